@@ -1,0 +1,705 @@
+"""The :class:`Plane` value type: a batch of oriented planes n·x + d = 0 with unit normals."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Generic
+
+import numpy as np
+import numpy.typing as npt
+
+from ._backend import ArrayT, as_float, check_finite, check_shape, is_torch, namespace
+from .errors import DegenerateInputError, ShapeError
+
+if TYPE_CHECKING:
+    import torch
+
+__all__ = ["Plane", "random_planes"]
+
+_ZERO_NORMAL_RTOL = 1e-12
+
+
+def _dot(a: Any, b: Any) -> Any:
+    return (a * b).sum(axis=-1)
+
+
+def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
+    """Divide by the norm; (near-)zero vectors raise :class:`DegenerateInputError`."""
+    xp = namespace(func, normal)
+    if xp is np:
+        scale = np.abs(normal).max(axis=-1, keepdims=True, initial=0.0)
+    else:
+        scale = xp.abs(normal).amax(dim=-1, keepdim=True)
+    bad = ~(scale > 0)
+    if bool(bad.any()):
+        raise DegenerateInputError(
+            f"{func}: `{name}` must be non-zero; got norm 0 <= {_ZERO_NORMAL_RTOL:g} "
+            "(relative to the largest component)"
+        )
+    # Scale first so that tiny or huge normals do not under/overflow in the squared norm.
+    unit = normal / scale
+    norm = xp.sqrt(_dot(unit, unit))[..., None]
+    return unit / norm, norm[..., 0] * scale[..., 0]
+
+
+@dataclass(frozen=True, eq=False, slots=True, init=False)
+class Plane(Generic[ArrayT]):
+    r"""A batch of planes :math:`\{x : n \cdot x + d = 0\}` with unit normals.
+
+    The normal is normalised on construction (the offset is divided by the same norm, so the set
+    of points is unchanged). numpy arrays are copied and made read-only; torch tensors are kept as
+    given (treat them as immutable). ``(n, d)`` and ``(-n, -d)`` describe the same set of points:
+    every comparison in symplane is sign-invariant.
+
+    Parameters
+    ----------
+    normal : array_like or torch.Tensor
+        Normal vectors, not necessarily unit length.
+    offset : array_like or torch.Tensor
+        Offsets ``d``; broadcast against ``normal.shape[:-1]``.
+
+    Attributes
+    ----------
+    normal : ndarray or Tensor
+        Unit normals.
+    offset : ndarray or Tensor
+        Offsets: the signed distance of the origin to the plane is ``offset``.
+
+    Shapes
+    ------
+    - ``normal``: ``(..., 3)``
+    - ``offset``: ``(...)`` (broadcastable)
+    - ``Plane.shape``: the broadcast batch shape ``(...)``
+
+    Raises
+    ------
+    ShapeError
+        If ``normal`` does not end in an axis of size 3, or the shapes do not broadcast.
+    DegenerateInputError
+        If a normal is zero.
+    NonFiniteInputError
+        If an entry is NaN or infinite.
+    TypeError
+        If ``normal`` and ``offset`` mix numpy arrays and torch tensors.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane
+    >>> p = Plane([0.0, 0.0, 2.0], -2.0)   # 2z - 2 = 0, i.e. z = 1
+    >>> p.normal, p.offset
+    (array([0., 0., 1.]), array(-1.))
+    >>> p.signed_distance([[0.0, 0.0, 3.0]])
+    array([2.])
+    >>> planes = Plane(np.eye(3), [0.0, 1.0, 2.0])   # a batch of three planes
+    >>> planes.shape
+    (3,)
+    >>> planes[1]
+    Plane(normal=[0. 1. 0.], offset=1.0)
+    """
+
+    normal: ArrayT
+    offset: ArrayT
+
+    def __init__(self, normal: Any, offset: Any) -> None:
+        func = "Plane"
+        xp = namespace(func, normal, offset)
+        n = as_float(normal, func, "normal", xp)
+        d = as_float(offset, func, "offset", xp, like=n)
+        if xp is np:
+            dtype = np.result_type(n, d)
+            n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
+        else:
+            dtype = xp.promote_types(n.dtype, d.dtype)
+            n, d = n.to(dtype), d.to(device=n.device, dtype=dtype)
+        check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+        try:
+            batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
+        except (ValueError, RuntimeError):
+            raise ShapeError(
+                f"{func}: `offset` of shape {tuple(d.shape)} does not broadcast against the batch "
+                f"shape {tuple(n.shape[:-1])} of `normal` (shape {tuple(n.shape)})"
+            ) from None
+        check_finite(n, func, "normal")
+        check_finite(d, func, "offset")
+        unit, norm = _normalize(n, func)
+        off = d / norm
+        unit = xp.broadcast_to(unit, (*batch, 3))
+        off = xp.broadcast_to(off, batch)
+        if xp is np:
+            unit = np.array(unit)
+            off = np.array(off)
+            unit.flags.writeable = False
+            off.flags.writeable = False
+        else:
+            unit = unit.contiguous()
+            off = off.contiguous()
+        object.__setattr__(self, "normal", unit)
+        object.__setattr__(self, "offset", off)
+
+    @classmethod
+    def _from_unit(cls, normal: Any, offset: Any) -> Plane[Any]:
+        """Build from normals already of unit length (no validation, internal)."""
+        obj = object.__new__(cls)
+        normal = normal + 0.0  # no negative zeros in results
+        offset = offset + 0.0
+        if not is_torch(normal):
+            normal = np.array(normal)
+            offset = np.array(offset)
+            normal.flags.writeable = False
+            offset.flags.writeable = False
+        object.__setattr__(obj, "normal", normal)
+        object.__setattr__(obj, "offset", offset)
+        return obj
+
+    # ----------------------------------------------------------------- constructors
+    @classmethod
+    def from_point_normal(cls, point: Any, normal: Any) -> Plane[Any]:
+        """The plane through ``point`` with normal ``normal``.
+
+        Parameters
+        ----------
+        point, normal : array_like or Tensor
+            A point on the plane and a (not necessarily unit) normal.
+
+        Shapes
+        ------
+        - ``point``, ``normal``: ``(..., 3)``, broadcast against each other.
+
+        Examples
+        --------
+        >>> Plane.from_point_normal([1.0, 2.0, 3.0], [0.0, 0.0, 5.0])
+        Plane(normal=[0. 0. 1.], offset=-3.0)
+        """
+        func = "Plane.from_point_normal"
+        xp = namespace(func, point, normal)
+        n = as_float(normal, func, "normal", xp)
+        p = as_float(point, func, "point", xp, like=n)
+        check_shape(p, func, "point", "(..., 3)", trailing=(3,))
+        check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+        check_finite(p, func, "point")
+        check_finite(n, func, "normal")
+        unit, _ = _normalize(n, func)
+        return cls(unit, -_dot(unit, p))
+
+    @classmethod
+    def from_equation(cls, equation: Any) -> Plane[Any]:
+        """The plane ``a x + b y + c z + e = 0`` from its coefficients ``(a, b, c, e)``.
+
+        Shapes
+        ------
+        - ``equation``: ``(..., 4)``
+
+        Examples
+        --------
+        >>> Plane.from_equation([0.0, 3.0, 4.0, 10.0])
+        Plane(normal=[0.  0.6 0.8], offset=2.0)
+        """
+        func = "Plane.from_equation"
+        eq = as_float(equation, func, "equation")
+        check_shape(eq, func, "equation", "(..., 4)", trailing=(4,))
+        return cls(eq[..., :3], eq[..., 3])
+
+    # ----------------------------------------------------------------- properties
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The batch shape ``(...)``."""
+        return tuple(self.offset.shape)
+
+    @property
+    def ndim(self) -> int:
+        """The number of batch dimensions."""
+        return len(self.shape)
+
+    @property
+    def dtype(self) -> Any:
+        """The floating dtype of the normals and offsets."""
+        return self.normal.dtype
+
+    @property
+    def equation(self) -> ArrayT:
+        """The coefficients ``(n_x, n_y, n_z, d)``, shape ``(..., 4)``.
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], 2.0).equation
+        array([0., 0., 1., 2.])
+        """
+        if is_torch(self.normal):
+            import torch
+
+            return torch.cat([self.normal, self.offset[..., None]], dim=-1)
+        return np.concatenate([self.normal, self.offset[..., None]], axis=-1)
+
+    @property
+    def origin_point(self) -> ArrayT:
+        """The point of the plane closest to the origin, ``-d n``, shape ``(..., 3)``.
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], 2.0).origin_point
+        array([-0., -0., -2.])
+        """
+        return -self.offset[..., None] * self.normal
+
+    # ----------------------------------------------------------------- geometry
+    def _coerce_points(self, points: Any, func: str, name: str = "points") -> Any:
+        xp = namespace(func, self.normal, points)
+        p = as_float(points, func, name, xp, like=self.normal)
+        check_shape(p, func, name, "(..., 3)", trailing=(3,))
+        return p
+
+    def _batch_nd(self, points: Any, extra: int) -> tuple[Any, Any]:
+        """Normals/offsets reshaped to broadcast against points with ``extra`` point axes."""
+        n, d = self.normal, self.offset
+        if is_torch(points):
+            n = n.to(device=points.device, dtype=points.dtype)
+            d = d.to(device=points.device, dtype=points.dtype)
+        else:
+            dtype = np.result_type(points.dtype, n.dtype)
+            n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
+        if self.ndim:
+            n = _expand(n, extra, vector=True)
+            d = _expand(d, extra, vector=False)
+        return n, d
+
+    def signed_distance(self, points: Any) -> Any:
+        """Signed distance ``n·x + d`` of points to the planes (positive on the normal's side).
+
+        Parameters
+        ----------
+        points : array_like or Tensor
+            Points; the plane batch dims broadcast against the points' batch dims.
+
+        Returns
+        -------
+        ndarray or Tensor
+            The signed distances.
+
+        Shapes
+        ------
+        - ``points``: ``(..., N, 3)``; a single (unbatched) plane also takes any ``(..., 3)``.
+        - return: ``(..., N)``
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], -1.0).signed_distance([[0, 0, 0], [0, 0, 3]])
+        array([-1.,  2.])
+        """
+        p = self._coerce_points(points, "Plane.signed_distance")
+        n, d = self._batch_nd(p, 1)
+        return _dot(p, n) + d
+
+    def project(self, points: Any) -> Any:
+        """Orthogonal projection of points onto the planes, ``x - (n·x + d) n``.
+
+        Shapes
+        ------
+        - ``points``: ``(..., N, 3)``; return: ``(..., N, 3)``
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], -1.0).project([[2.0, 3.0, 5.0]])
+        array([[2., 3., 1.]])
+        """
+        p = self._coerce_points(points, "Plane.project")
+        n, d = self._batch_nd(p, 1)
+        return p - (_dot(p, n) + d)[..., None] * n
+
+    def reflect(self, points: Any) -> Any:
+        """Mirror points across the planes, ``x - 2 (n·x + d) n``.
+
+        See :func:`symplane.reflect`.
+
+        Shapes
+        ------
+        - ``points``: ``(..., N, 3)``; return: ``(..., N, 3)``
+
+        Examples
+        --------
+        >>> Plane([1.0, 0.0, 0.0], 0.0).reflect([[2.0, 3.0, 5.0]])
+        array([[-2.,  3.,  5.]])
+        """
+        p = self._coerce_points(points, "Plane.reflect")
+        n, d = self._batch_nd(p, 1)
+        return p - 2.0 * (_dot(p, n) + d)[..., None] * n
+
+    # ----------------------------------------------------------------- sign handling
+    def flipped(self) -> Plane[ArrayT]:
+        """The same planes with the opposite orientation, ``(-n, -d)``.
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], 2.0).flipped()
+        Plane(normal=[ 0.  0. -1.], offset=-2.0)
+        """
+        return self._from_unit(-self.normal, -self.offset)
+
+    def canonical(self, *, reference: Any = None) -> Plane[ArrayT]:
+        """The same planes, oriented by a deterministic sign rule.
+
+        Without ``reference``, the largest-magnitude component of each normal is made positive
+        (ties broken by the lowest index). With ``reference`` (a direction, ``(..., 3)``), each
+        normal is oriented so that ``n·reference > 0``; normals orthogonal to the reference
+        fall back to the component rule.
+
+        Examples
+        --------
+        >>> Plane([0.0, -1.0, 0.5], 3.0).canonical()
+        Plane(normal=[ 0.         0.89442719 -0.4472136 ], offset=-2.6832815729997477)
+        >>> Plane([0.0, -1.0, 0.5], 3.0).canonical(reference=[0, 0, 1])
+        Plane(normal=[ 0.         -0.89442719  0.4472136 ], offset=2.6832815729997477)
+        """
+        n = self.normal
+        xp = namespace("Plane.canonical", n, reference)
+        idx = xp.abs(n).argmax(axis=-1) if xp is np else xp.abs(n).argmax(dim=-1)
+        if xp is np:
+            comp = np.take_along_axis(n, idx[..., None], axis=-1)[..., 0]
+            sign = np.where(comp < 0, -1.0, 1.0).astype(n.dtype)
+        else:
+            comp = xp.take_along_dim(n, idx[..., None], dim=-1)[..., 0]
+            sign = xp.where(comp < 0, -1.0, 1.0).to(n.dtype)
+        if reference is not None:
+            ref = self._coerce_points(reference, "Plane.canonical", "reference")
+            proj = _dot(n, ref.to(n.dtype) if xp is not np else ref.astype(n.dtype, copy=False))
+            if xp is np:
+                sign = np.where(proj > 0, 1.0, np.where(proj < 0, -1.0, sign)).astype(n.dtype)
+            else:
+                sign = xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)).to(n.dtype)
+            sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
+        return self._from_unit(n * sign[..., None], self.offset * sign)
+
+    # ----------------------------------------------------------------- transforms
+    def transform(self, rotation: Any, translation: Any, scale: Any = 1.0) -> Plane[ArrayT]:
+        """The planes moved by the similarity ``x' = s R x + t``.
+
+        A point ``x`` on the plane maps to ``x'`` on the returned plane, whose normal is ``R n``
+        and offset ``s d - (R n)·t``.
+
+        Parameters
+        ----------
+        rotation : array_like or Tensor
+            Orthogonal matrices ``R`` (a reflection, det = -1, is allowed).
+        translation : array_like or Tensor
+            Translations ``t``.
+        scale : float or array_like, optional
+            Positive scale factors ``s``.
+
+        Shapes
+        ------
+        - ``rotation``: ``(..., 3, 3)``; ``translation``: ``(..., 3)``; ``scale``: ``(...)``
+        - batch dims broadcast against ``Plane.shape``.
+
+        Raises
+        ------
+        ShapeError
+            On wrong shapes.
+        DegenerateInputError
+            If ``rotation`` is not orthogonal or ``scale`` is not positive.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])   # 90° about z
+        >>> Plane([1.0, 0.0, 0.0], -1.0).transform(rot, [0.0, 0.0, 0.0], 2.0)     # x = 1 -> y = 2
+        Plane(normal=[0. 1. 0.], offset=-2.0)
+        """
+        func = "Plane.transform"
+        xp = namespace(func, self.normal, rotation, translation, scale)
+        r = as_float(rotation, func, "rotation", xp, like=self.normal)
+        t = as_float(translation, func, "translation", xp, like=self.normal)
+        s = as_float(scale, func, "scale", xp, like=self.normal)
+        check_shape(r, func, "rotation", "(..., 3, 3)", trailing=(3, 3))
+        check_shape(t, func, "translation", "(..., 3)", trailing=(3,))
+        for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
+            check_finite(arr, func, name)
+        if bool((s <= 0).any()):
+            raise DegenerateInputError(f"{func}: `scale` must be positive; got {s}")
+        rtr = (r.mT if xp is not np else np.swapaxes(r, -1, -2)) @ r
+        eye = xp.eye(3, dtype=r.dtype) if xp is np else xp.eye(3, dtype=r.dtype, device=r.device)
+        err = float(xp.abs(rtr - eye).max())
+        tol = 1e-6 if r.dtype in (np.float32, getattr(xp, "float32", None)) else 1e-9
+        if err > tol:
+            raise DegenerateInputError(
+                f"{func}: `rotation` must be orthogonal; got max |R^T R - I| = {err:.3g} > {tol:g}"
+            )
+        n = self.normal
+        dtype = n.dtype
+        if xp is np:
+            dtype = np.result_type(n, r, t, s)
+            r, t, s, n = (a.astype(dtype, copy=False) for a in (r, t, s, n))
+            d = self.offset.astype(dtype, copy=False)
+        else:
+            dtype = xp.promote_types(xp.promote_types(n.dtype, r.dtype), t.dtype)
+            r, t, s, n = (a.to(dtype) for a in (r, t, s, n))
+            d = self.offset.to(dtype)
+        n_new = (r @ n[..., None])[..., 0]
+        d_new = s * d - _dot(n_new, t)
+        # Renormalise to remove the rounding of R (keeps |n| = 1 to the last bit).
+        n_new = n_new / xp.sqrt(_dot(n_new, n_new))[..., None]
+        shape = tuple(xp.broadcast_shapes(tuple(n_new.shape[:-1]), tuple(d_new.shape)))
+        return self._from_unit(xp.broadcast_to(n_new, (*shape, 3)), xp.broadcast_to(d_new, shape))
+
+    # ----------------------------------------------------------------- comparisons
+    def angle_to(self, other: Plane[Any]) -> Any:
+        """Angle between the planes' normals in degrees, sign-invariant, in ``[0, 90]``.
+
+        Computed as ``atan2(|n1 × n2|, |n1·n2|)``, which keeps full precision for small angles
+        (unlike ``arccos``).
+
+        Shapes
+        ------
+        - return: the broadcast of both batch shapes.
+
+        Examples
+        --------
+        >>> a = Plane([1.0, 0.0, 0.0], 0.0)
+        >>> float(a.angle_to(Plane([-1.0, 1.0, 0.0], 5.0)))
+        45.0
+        >>> float(a.angle_to(a.flipped()))
+        0.0
+        """
+        xp = namespace("Plane.angle_to", self.normal, other.normal)
+        n1, n2 = self.normal, other.normal
+        if xp is np:
+            dtype = np.result_type(n1, n2)
+            n1, n2 = n1.astype(dtype, copy=False), n2.astype(dtype, copy=False)
+            cross = np.cross(n1, n2)
+        else:
+            dtype = xp.promote_types(n1.dtype, n2.dtype)
+            n1, n2 = xp.broadcast_tensors(n1.to(dtype), n2.to(dtype))
+            cross = xp.linalg.cross(n1, n2)
+        sin = xp.sqrt(_dot(cross, cross))
+        cos = xp.abs(_dot(n1, n2))
+        deg = xp.arctan2(sin, cos) * (180.0 / np.pi)
+        return deg
+
+    def offset_difference(self, other: Plane[Any]) -> Any:
+        """Absolute difference of offsets after aligning the normals' signs.
+
+        Shapes
+        ------
+        - return: the broadcast of both batch shapes.
+
+        Examples
+        --------
+        >>> float(Plane([0, 0, 1.0], 1.0).offset_difference(Plane([0, 0, -1.0], -1.5)))
+        0.5
+        """
+        sign_dot = _dot(self.normal, other.normal)
+        sign = (sign_dot >= 0) * 2.0 - 1.0
+        return abs(self.offset - sign * other.offset)
+
+    def isclose(
+        self, other: Plane[Any], *, angle_tol_deg: float = 1e-6, offset_tol: float = 1e-9
+    ) -> Any:
+        """Element-wise, sign-invariant closeness test.
+
+        Two planes are close if their normals are within ``angle_tol_deg`` degrees (up to sign)
+        and, after aligning the signs, their offsets differ by at most ``offset_tol``.
+
+        Shapes
+        ------
+        - return: a boolean array of the broadcast of both batch shapes.
+
+        Examples
+        --------
+        >>> a = Plane([0.0, 0.0, 1.0], 1.0)
+        >>> bool(a.isclose(a.flipped()))
+        True
+        >>> bool(a.isclose(Plane([0.0, 0.01, 1.0], 1.0), angle_tol_deg=1.0, offset_tol=1e-3))
+        True
+        """
+        if angle_tol_deg < 0 or offset_tol < 0:
+            raise ValueError(
+                "Plane.isclose: `angle_tol_deg` and `offset_tol` must be >= 0; "
+                f"got {angle_tol_deg} and {offset_tol}"
+            )
+        return (self.angle_to(other) <= angle_tol_deg) & (
+            self.offset_difference(other) <= offset_tol
+        )
+
+    # ----------------------------------------------------------------- containers
+    def __getitem__(self, index: Any) -> Plane[ArrayT]:
+        if not self.ndim:
+            raise IndexError("Plane: a single (unbatched) plane cannot be indexed")
+        d = self.offset[index]
+        if is_torch(self.normal):
+            n = self.normal.movedim(-1, 0)[(slice(None), *_as_tuple(index))].movedim(0, -1)
+        else:
+            n = np.moveaxis(np.moveaxis(self.normal, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
+        return self._from_unit(n, d)
+
+    def __len__(self) -> int:
+        if not self.ndim:
+            raise TypeError("Plane: len() of a single (unbatched) plane")
+        return int(self.shape[0])
+
+    def __iter__(self) -> Any:
+        for i in range(len(self)):
+            yield self[i]
+
+    def reshape(self, *shape: int | Sequence[int]) -> Plane[ArrayT]:
+        """The same planes with a new batch shape.
+
+        Examples
+        --------
+        >>> Plane(np.eye(3)[[0, 1, 2, 0]], np.zeros(4)).reshape(2, 2).shape
+        (2, 2)
+        """
+        sh: tuple[int, ...]
+        if len(shape) == 1 and not isinstance(shape[0], int):
+            sh = tuple(shape[0])
+        else:
+            sh = tuple(int(s) for s in shape)  # type: ignore[arg-type]
+        return self._from_unit(self.normal.reshape(*sh, 3), self.offset.reshape(sh))
+
+    @classmethod
+    def stack(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
+        """Stack planes of equal batch shape along a new batch axis.
+
+        An empty sequence gives an empty numpy batch of shape ``(0,)``.
+
+        Examples
+        --------
+        >>> Plane.stack([Plane([1.0, 0, 0], 0.0), Plane([0, 1.0, 0], 2.0)]).shape
+        (2,)
+        """
+        if not planes:
+            return cls._from_unit(np.zeros((0, 3)), np.zeros((0,)))
+        xp = namespace("Plane.stack", *(p.normal for p in planes))
+        if axis < 0:
+            axis += planes[0].ndim + 1
+        if xp is np:
+            n = np.stack([p.normal for p in planes], axis=axis)
+            d = np.stack([p.offset for p in planes], axis=axis)
+        else:
+            n = xp.stack([p.normal for p in planes], dim=axis)
+            d = xp.stack([p.offset for p in planes], dim=axis)
+        return cls._from_unit(n, d)
+
+    def to(self, device: Any = None, dtype: Any = None) -> Plane[Any]:
+        """Move torch planes to a device and/or cast to a dtype (numpy: cast only).
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], 1.0).to(dtype=np.float32).dtype
+        dtype('float32')
+        """
+        if is_torch(self.normal):
+            return self._from_unit(
+                self.normal.to(device=device, dtype=dtype), self.offset.to(device=device, dtype=dtype)
+            )
+        if device not in (None, "cpu"):
+            raise TypeError("Plane.to: numpy planes have no device; use Plane.as_torch(device)")
+        if dtype is None:
+            return self
+        return self._from_unit(self.normal.astype(dtype), self.offset.astype(dtype))
+
+    def as_numpy(self) -> Plane[npt.NDArray[Any]]:
+        """The planes as numpy arrays (torch tensors are detached and moved to the CPU).
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], 1.0).as_numpy().offset
+        array(1.)
+        """
+        if not is_torch(self.normal):
+            return self
+        return self._from_unit(
+            self.normal.detach().cpu().numpy(), self.offset.detach().cpu().numpy()
+        )
+
+    def as_torch(self, device: Any = None, dtype: Any = None) -> Plane[torch.Tensor]:
+        """The planes as torch tensors on ``device`` (torch must be installed).
+
+        Examples
+        --------
+        >>> Plane([0.0, 0.0, 1.0], 1.0).as_torch().offset  # doctest: +SKIP
+        tensor(1., dtype=torch.float64)
+        """
+        from ._optional import require_torch
+
+        torch = require_torch("Plane.as_torch")
+        if is_torch(self.normal):
+            return self.to(device=device, dtype=dtype)
+        return self._from_unit(
+            torch.as_tensor(self.normal, device=device, dtype=dtype),
+            torch.as_tensor(self.offset, device=device, dtype=dtype),
+        )
+
+    def __repr__(self) -> str:
+        if self.ndim == 0:
+            n = self.normal.detach().cpu().numpy() if is_torch(self.normal) else self.normal
+            return f"Plane(normal={n}, offset={float(self.offset)!r})"
+        kind = "torch" if is_torch(self.normal) else "numpy"
+        return f"Plane(shape={self.shape}, dtype={self.dtype}, backend={kind})"
+
+
+def _as_tuple(index: Any) -> tuple[Any, ...]:
+    return index if isinstance(index, tuple) else (index,)
+
+
+def _expand(x: Any, extra: int, *, vector: bool) -> Any:
+    """Insert ``extra`` singleton axes before the component axis (vector) or at the end."""
+    if vector:
+        return x.reshape(*x.shape[:-1], *([1] * extra), x.shape[-1])
+    return x.reshape(*x.shape, *([1] * extra))
+
+
+def random_planes(
+    size: int | Sequence[int] = (),
+    *,
+    offset_scale: float = 1.0,
+    rng: np.random.Generator | int | None = None,
+    dtype: Any = None,
+    device: Any = None,
+) -> Plane[Any]:
+    """Random planes: normals uniform on the sphere, offsets uniform in ``[-offset_scale, offset_scale]``.
+
+    Parameters
+    ----------
+    size : int or tuple of int
+        Batch shape.
+    offset_scale : float
+        Half-width of the offset range.
+    rng : numpy.random.Generator or int, optional
+        Random generator or seed.
+    dtype : numpy or torch dtype, optional
+        Floating dtype (default float64).
+    device : str or torch.device, optional
+        If given, the planes are torch tensors on that device.
+
+    Shapes
+    ------
+    - return: ``Plane`` of shape ``size``
+
+    Examples
+    --------
+    >>> planes = random_planes(5, rng=0)
+    >>> planes.shape
+    (5,)
+    >>> bool(np.allclose(np.linalg.norm(planes.normal, axis=-1), 1.0))
+    True
+    """
+    gen = np.random.default_rng(rng)
+    shape = (size,) if isinstance(size, int) else tuple(size)
+    n = gen.normal(size=(*shape, 3))
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    while bool((norm < 1e-6).any()):  # astronomically rare; redraw to keep exact uniformity
+        n = np.where(norm < 1e-6, gen.normal(size=n.shape), n)
+        norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = n / norm
+    d = gen.uniform(-offset_scale, offset_scale, size=shape)
+    if device is not None or (dtype is not None and not isinstance(dtype, (type, np.dtype, str))):
+        from ._optional import require_torch
+
+        torch = require_torch("random_planes")
+        tdtype = dtype if dtype is not None else torch.float64
+        return Plane._from_unit(
+            torch.as_tensor(n, dtype=tdtype, device=device),
+            torch.as_tensor(d, dtype=tdtype, device=device),
+        )
+    npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
+    return Plane._from_unit(n.astype(npdtype), d.astype(npdtype))
