@@ -8,13 +8,40 @@ kind it was given.
 from __future__ import annotations
 
 from . import errors
+from .fitting import (
+    RansacReflectionFit,
+    ReflectionFit,
+    fit_plane,
+    fit_reflection,
+    fit_reflection_ransac,
+    reflection_objective,
+)
 from .plane import Plane, random_planes
+from .reflection import plane_from_reflection, reflect, reflection_matrix
+from .sdf import fit_plane_to_sdf, sdf_map, sdf_objective
+from .similarity import SDFTargets, Similarity, align_similarity, sdf_targets
 
 __version__ = "0.1.0.dev0"
 
 __all__ = [
     "Plane",
+    "RansacReflectionFit",
+    "ReflectionFit",
+    "SDFTargets",
+    "Similarity",
     "__version__",
+    "align_similarity",
     "errors",
+    "fit_plane",
+    "fit_plane_to_sdf",
+    "fit_reflection",
+    "fit_reflection_ransac",
+    "plane_from_reflection",
     "random_planes",
+    "reflect",
+    "reflection_matrix",
+    "reflection_objective",
+    "sdf_map",
+    "sdf_objective",
+    "sdf_targets",
 ]

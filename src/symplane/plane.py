@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Generic
+from typing import TYPE_CHECKING, Any, Generic, cast
 
 import numpy as np
-import numpy.typing as npt
 
 from ._backend import ArrayT, as_float, check_finite, check_shape, is_torch, namespace
 from .errors import DegenerateInputError, ShapeError
@@ -114,6 +113,7 @@ class Plane(Generic[ArrayT]):
             dtype = xp.promote_types(n.dtype, d.dtype)
             n, d = n.to(dtype), d.to(device=n.device, dtype=dtype)
         check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+        batch: tuple[int, ...]
         try:
             batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
         except (ValueError, RuntimeError):
@@ -152,6 +152,14 @@ class Plane(Generic[ArrayT]):
         object.__setattr__(obj, "normal", normal)
         object.__setattr__(obj, "offset", offset)
         return obj
+
+    @property
+    def _n(self) -> Any:
+        return self.normal
+
+    @property
+    def _d(self) -> Any:
+        return self.offset
 
     # ----------------------------------------------------------------- constructors
     @classmethod
@@ -205,7 +213,7 @@ class Plane(Generic[ArrayT]):
     @property
     def shape(self) -> tuple[int, ...]:
         """The batch shape ``(...)``."""
-        return tuple(self.offset.shape)
+        return tuple(self._d.shape)
 
     @property
     def ndim(self) -> int:
@@ -215,7 +223,7 @@ class Plane(Generic[ArrayT]):
     @property
     def dtype(self) -> Any:
         """The floating dtype of the normals and offsets."""
-        return self.normal.dtype
+        return self._n.dtype
 
     @property
     def equation(self) -> ArrayT:
@@ -226,11 +234,13 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).equation
         array([0., 0., 1., 2.])
         """
-        if is_torch(self.normal):
+        if is_torch(self._n):
             import torch
 
-            return torch.cat([self.normal, self.offset[..., None]], dim=-1)
-        return np.concatenate([self.normal, self.offset[..., None]], axis=-1)
+            out: Any = torch.cat([self._n, self._d[..., None]], dim=-1)
+        else:
+            out = np.concatenate([self._n, self._d[..., None]], axis=-1)
+        return cast(ArrayT, out)
 
     @property
     def origin_point(self) -> ArrayT:
@@ -241,18 +251,18 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).origin_point
         array([-0., -0., -2.])
         """
-        return -self.offset[..., None] * self.normal
+        return cast(ArrayT, -self._d[..., None] * self._n)
 
     # ----------------------------------------------------------------- geometry
     def _coerce_points(self, points: Any, func: str, name: str = "points") -> Any:
-        xp = namespace(func, self.normal, points)
-        p = as_float(points, func, name, xp, like=self.normal)
+        xp = namespace(func, self._n, points)
+        p = as_float(points, func, name, xp, like=self._n)
         check_shape(p, func, name, "(..., 3)", trailing=(3,))
         return p
 
     def _batch_nd(self, points: Any, extra: int) -> tuple[Any, Any]:
         """Normals/offsets reshaped to broadcast against points with ``extra`` point axes."""
-        n, d = self.normal, self.offset
+        n, d = self._n, self._d
         if is_torch(points):
             n = n.to(device=points.device, dtype=points.dtype)
             d = d.to(device=points.device, dtype=points.dtype)
@@ -334,7 +344,7 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).flipped()
         Plane(normal=[ 0.  0. -1.], offset=-2.0)
         """
-        return self._from_unit(-self.normal, -self.offset)
+        return self._from_unit(-self._n, -self._d)
 
     def canonical(self, *, reference: Any = None) -> Plane[ArrayT]:
         """The same planes, oriented by a deterministic sign rule.
@@ -351,7 +361,7 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, -1.0, 0.5], 3.0).canonical(reference=[0, 0, 1])
         Plane(normal=[ 0.         -0.89442719  0.4472136 ], offset=2.6832815729997477)
         """
-        n = self.normal
+        n = self._n
         xp = namespace("Plane.canonical", n, reference)
         idx = xp.abs(n).argmax(axis=-1) if xp is np else xp.abs(n).argmax(dim=-1)
         if xp is np:
@@ -368,7 +378,7 @@ class Plane(Generic[ArrayT]):
             else:
                 sign = xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)).to(n.dtype)
             sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
-        return self._from_unit(n * sign[..., None], self.offset * sign)
+        return self._from_unit(n * sign[..., None], self._d * sign)
 
     # ----------------------------------------------------------------- transforms
     def transform(self, rotation: Any, translation: Any, scale: Any = 1.0) -> Plane[ArrayT]:
@@ -406,10 +416,10 @@ class Plane(Generic[ArrayT]):
         Plane(normal=[0. 1. 0.], offset=-2.0)
         """
         func = "Plane.transform"
-        xp = namespace(func, self.normal, rotation, translation, scale)
-        r = as_float(rotation, func, "rotation", xp, like=self.normal)
-        t = as_float(translation, func, "translation", xp, like=self.normal)
-        s = as_float(scale, func, "scale", xp, like=self.normal)
+        xp = namespace(func, self._n, rotation, translation, scale)
+        r = as_float(rotation, func, "rotation", xp, like=self._n)
+        t = as_float(translation, func, "translation", xp, like=self._n)
+        s = as_float(scale, func, "scale", xp, like=self._n)
         check_shape(r, func, "rotation", "(..., 3, 3)", trailing=(3, 3))
         check_shape(t, func, "translation", "(..., 3)", trailing=(3,))
         for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
@@ -424,21 +434,23 @@ class Plane(Generic[ArrayT]):
             raise DegenerateInputError(
                 f"{func}: `rotation` must be orthogonal; got max |R^T R - I| = {err:.3g} > {tol:g}"
             )
-        n = self.normal
+        n = self._n
         dtype = n.dtype
         if xp is np:
             dtype = np.result_type(n, r, t, s)
             r, t, s, n = (a.astype(dtype, copy=False) for a in (r, t, s, n))
-            d = self.offset.astype(dtype, copy=False)
+            d = self._d.astype(dtype, copy=False)
         else:
             dtype = xp.promote_types(xp.promote_types(n.dtype, r.dtype), t.dtype)
             r, t, s, n = (a.to(dtype) for a in (r, t, s, n))
-            d = self.offset.to(dtype)
+            d = self._d.to(dtype)
         n_new = (r @ n[..., None])[..., 0]
         d_new = s * d - _dot(n_new, t)
         # Renormalise to remove the rounding of R (keeps |n| = 1 to the last bit).
         n_new = n_new / xp.sqrt(_dot(n_new, n_new))[..., None]
-        shape = tuple(xp.broadcast_shapes(tuple(n_new.shape[:-1]), tuple(d_new.shape)))
+        shape: tuple[int, ...] = tuple(
+            xp.broadcast_shapes(tuple(n_new.shape[:-1]), tuple(d_new.shape))
+        )
         return self._from_unit(xp.broadcast_to(n_new, (*shape, 3)), xp.broadcast_to(d_new, shape))
 
     # ----------------------------------------------------------------- comparisons
@@ -460,8 +472,8 @@ class Plane(Generic[ArrayT]):
         >>> float(a.angle_to(a.flipped()))
         0.0
         """
-        xp = namespace("Plane.angle_to", self.normal, other.normal)
-        n1, n2 = self.normal, other.normal
+        xp = namespace("Plane.angle_to", self._n, other.normal)
+        n1, n2 = self._n, other.normal
         if xp is np:
             dtype = np.result_type(n1, n2)
             n1, n2 = n1.astype(dtype, copy=False), n2.astype(dtype, copy=False)
@@ -487,9 +499,9 @@ class Plane(Generic[ArrayT]):
         >>> float(Plane([0, 0, 1.0], 1.0).offset_difference(Plane([0, 0, -1.0], -1.5)))
         0.5
         """
-        sign_dot = _dot(self.normal, other.normal)
+        sign_dot = _dot(self._n, other.normal)
         sign = (sign_dot >= 0) * 2.0 - 1.0
-        return abs(self.offset - sign * other.offset)
+        return abs(self._d - sign * other.offset)
 
     def isclose(
         self, other: Plane[Any], *, angle_tol_deg: float = 1e-6, offset_tol: float = 1e-9
@@ -524,11 +536,11 @@ class Plane(Generic[ArrayT]):
     def __getitem__(self, index: Any) -> Plane[ArrayT]:
         if not self.ndim:
             raise IndexError("Plane: a single (unbatched) plane cannot be indexed")
-        d = self.offset[index]
-        if is_torch(self.normal):
-            n = self.normal.movedim(-1, 0)[(slice(None), *_as_tuple(index))].movedim(0, -1)
+        d = self._d[index]
+        if is_torch(self._n):
+            n = self._n.movedim(-1, 0)[(slice(None), *_as_tuple(index))].movedim(0, -1)
         else:
-            n = np.moveaxis(np.moveaxis(self.normal, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
+            n = np.moveaxis(np.moveaxis(self._n, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
         return self._from_unit(n, d)
 
     def __len__(self) -> int:
@@ -553,7 +565,7 @@ class Plane(Generic[ArrayT]):
             sh = tuple(shape[0])
         else:
             sh = tuple(int(s) for s in shape)  # type: ignore[arg-type]
-        return self._from_unit(self.normal.reshape(*sh, 3), self.offset.reshape(sh))
+        return self._from_unit(self._n.reshape(*sh, 3), self._d.reshape(sh))
 
     @classmethod
     def stack(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
@@ -587,17 +599,17 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 1.0).to(dtype=np.float32).dtype
         dtype('float32')
         """
-        if is_torch(self.normal):
+        if is_torch(self._n):
             return self._from_unit(
-                self.normal.to(device=device, dtype=dtype), self.offset.to(device=device, dtype=dtype)
+                self._n.to(device=device, dtype=dtype), self._d.to(device=device, dtype=dtype)
             )
         if device not in (None, "cpu"):
             raise TypeError("Plane.to: numpy planes have no device; use Plane.as_torch(device)")
         if dtype is None:
             return self
-        return self._from_unit(self.normal.astype(dtype), self.offset.astype(dtype))
+        return self._from_unit(self._n.astype(dtype), self._d.astype(dtype))
 
-    def as_numpy(self) -> Plane[npt.NDArray[Any]]:
+    def as_numpy(self) -> Plane[Any]:
         """The planes as numpy arrays (torch tensors are detached and moved to the CPU).
 
         Examples
@@ -605,11 +617,9 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 1.0).as_numpy().offset
         array(1.)
         """
-        if not is_torch(self.normal):
+        if not is_torch(self._n):
             return self
-        return self._from_unit(
-            self.normal.detach().cpu().numpy(), self.offset.detach().cpu().numpy()
-        )
+        return self._from_unit(self._n.detach().cpu().numpy(), self._d.detach().cpu().numpy())
 
     def as_torch(self, device: Any = None, dtype: Any = None) -> Plane[torch.Tensor]:
         """The planes as torch tensors on ``device`` (torch must be installed).
@@ -622,18 +632,19 @@ class Plane(Generic[ArrayT]):
         from ._optional import require_torch
 
         torch = require_torch("Plane.as_torch")
-        if is_torch(self.normal):
+        if is_torch(self._n):
             return self.to(device=device, dtype=dtype)
         return self._from_unit(
-            torch.as_tensor(self.normal, device=device, dtype=dtype),
-            torch.as_tensor(self.offset, device=device, dtype=dtype),
+            torch.tensor(self._n, device=device, dtype=dtype),
+            torch.tensor(self._d, device=device, dtype=dtype),
         )
 
     def __repr__(self) -> str:
         if self.ndim == 0:
-            n = self.normal.detach().cpu().numpy() if is_torch(self.normal) else self.normal
-            return f"Plane(normal={n}, offset={float(self.offset)!r})"
-        kind = "torch" if is_torch(self.normal) else "numpy"
+            n = self._n.detach().cpu().numpy() if is_torch(self._n) else self._n
+            d = self._d.detach().cpu() if is_torch(self._d) else self._d
+            return f"Plane(normal={n}, offset={float(d)!r})"
+        kind = "torch" if is_torch(self._n) else "numpy"
         return f"Plane(shape={self.shape}, dtype={self.dtype}, backend={kind})"
 
 
@@ -656,7 +667,7 @@ def random_planes(
     dtype: Any = None,
     device: Any = None,
 ) -> Plane[Any]:
-    """Random planes: normals uniform on the sphere, offsets uniform in ``[-offset_scale, offset_scale]``.
+    """Random planes: normals uniform on the sphere, offsets uniform in ``±offset_scale``.
 
     Parameters
     ----------

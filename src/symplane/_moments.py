@@ -1,0 +1,286 @@
+"""Weighted first and second moments, centred before they are accumulated.
+
+Every fit in symplane reduces its data to a few 3×3 or 4×4 moment matrices and then solves a small
+eigenproblem in float64. This module computes those moments:
+
+- exactly centred (two passes) for torch tensors and for small numpy problems, vectorised over the
+  batch;
+- for large numpy problems, in cache-sized chunks of data that are shifted by a representative
+  point (the mean of a strided subsample) and converted to float64 inside the chunk, then
+  corrected for the remaining shift. This keeps data far from the origin (or in float32) accurate
+  while reading each input array from memory once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from ._backend import is_torch
+from .errors import DegenerateInputError
+
+__all__ = ["CrossMoments", "Moments", "cross_moments", "moments"]
+
+_CHUNK = 16384
+_F64 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class Moments:
+    """Total weight ``W (...)``, weighted mean ``(..., k)`` and centred scatter ``(..., k, k)``."""
+
+    weight: Any
+    mean: Any
+    scatter: Any
+
+
+@dataclass(frozen=True, slots=True)
+class CrossMoments:
+    """Moments of paired data ``(s, t)``.
+
+    ``cross`` is the centred cross-scatter ``Σ w (s - s̄)(t - t̄)ᵀ`` and ``sq_diff`` is
+    ``Σ w |s - t|²``, computed from the differences themselves (no cancellation when s ≈ t).
+    """
+
+    weight: Any
+    mean_s: Any
+    mean_t: Any
+    cross: Any
+    sq_diff: Any
+
+
+def _batch_shape(arrays: Sequence[Any], weights: Any, func: str) -> tuple[int, ...]:
+    from .errors import ShapeError
+
+    shapes = [tuple(a.shape[:-2]) for a in arrays]
+    if weights is not None:
+        shapes.append(tuple(weights.shape[:-1]))
+    try:
+        return tuple(np.broadcast_shapes(*shapes))
+    except ValueError:
+        raise ShapeError(
+            f"{func}: the batch dimensions of the inputs do not broadcast: "
+            + ", ".join(str(s) for s in shapes)
+        ) from None
+
+
+def _check_weight(weight: Any, func: str) -> None:
+    ok = bool((weight > 0).all()) if is_torch(weight) else bool(np.all(np.asarray(weight) > 0))
+    if not ok:
+        raise DegenerateInputError(
+            f"{func}: `weights` must have a positive sum over the points; got a total weight of 0"
+        )
+
+
+def moments(blocks: Sequence[Any], weights: Any, func: str) -> Moments:
+    """Weighted moments of the column-wise concatenation of ``blocks``.
+
+    Parameters
+    ----------
+    blocks
+        Arrays ``(..., N, k_i)`` of one backend; their batch dims broadcast.
+    weights
+        ``(..., N)`` non-negative weights, or None for unit weights.
+    func
+        The public function's name, for error messages.
+    """
+    batch = _batch_shape(blocks, weights, func)
+    n = int(blocks[0].shape[-2])
+    if not is_torch(blocks[0]) and n >= 2 * _CHUNK:
+        return _moments_chunked(blocks, weights, batch, n, func)
+    return _moments_dense(blocks, weights, batch, func)
+
+
+def _moments_dense(
+    blocks: Sequence[Any], weights: Any, batch: tuple[int, ...], func: str
+) -> Moments:
+    torch_mode = is_torch(blocks[0])
+    x: Any
+    xs: list[Any]
+    if torch_mode:
+        import torch
+
+        xs = [torch.broadcast_to(b.to(torch.float64), (*batch, *b.shape[-2:])) for b in blocks]
+        x = torch.cat(xs, dim=-1)
+    else:
+        xs = [
+            np.broadcast_to(np.asarray(b, dtype=np.float64), (*batch, *b.shape[-2:]))
+            for b in blocks
+        ]
+        x = np.concatenate(xs, axis=-1)
+    if weights is None:
+        n = x.shape[-2]
+        weight = x.new_full(batch, float(n)) if torch_mode else np.full(batch, float(n))
+        mean = x.mean(axis=-2)
+        xc = x - mean[..., None, :]
+        scatter = xc.swapaxes(-1, -2) @ xc
+        return Moments(weight, mean, scatter)
+    w = weights.to(torch.float64) if torch_mode else np.asarray(weights, dtype=np.float64)
+    w = w[..., :, None]
+    weight = w.sum(axis=-2)[..., 0]
+    if weight.shape != batch:
+        weight = torch.broadcast_to(weight, batch) if torch_mode else np.broadcast_to(weight, batch)
+    _check_weight(weight, func)
+    mean = (w * x).sum(axis=-2) / weight[..., None]
+    xc = x - mean[..., None, :]
+    scatter = (xc * w).swapaxes(-1, -2) @ xc
+    return Moments(weight, mean, scatter)
+
+
+def _shift_of(a: npt.NDArray[Any], n: int) -> _F64:
+    step = max(1, n // 64)
+    return np.asarray(a[::step].mean(axis=0, dtype=np.float64), dtype=np.float64)
+
+
+def _moments_chunked(
+    blocks: Sequence[Any], weights: Any, batch: tuple[int, ...], n: int, func: str
+) -> Moments:
+    widths = [int(b.shape[-1]) for b in blocks]
+    k = sum(widths)
+    bounds = np.cumsum([0, *widths])
+    views = [np.broadcast_to(b, (*batch, n, w)) for b, w in zip(blocks, widths, strict=True)]
+    wview = None if weights is None else np.broadcast_to(weights, (*batch, n))
+    out_w = np.empty(batch)
+    out_mean = np.empty((*batch, k))
+    out_scatter = np.empty((*batch, k, k))
+    buf = np.empty((_CHUNK, k))
+    wbuf = np.empty((_CHUNK, k)) if weights is not None else buf
+    ones = np.ones(_CHUNK)
+    for idx in np.ndindex(*batch):
+        arrs = [v[idx] for v in views]
+        shift = np.concatenate([_shift_of(a, n) for a in arrs])
+        gram = np.zeros((k, k))
+        total = np.zeros(k)
+        weight = 0.0
+        wi = None if wview is None else wview[idx]
+        for start in range(0, n, _CHUNK):
+            stop = min(start + _CHUNK, n)
+            m = stop - start
+            z = buf[:m]
+            for a, lo, hi in zip(arrs, bounds[:-1], bounds[1:], strict=True):
+                np.subtract(a[start:stop], shift[lo:hi], out=z[:, lo:hi])
+            if wi is None:
+                gram += z.T @ z
+                total += ones[:m] @ z
+                weight += m
+            else:
+                wc = np.asarray(wi[start:stop], dtype=np.float64)
+                wz = wbuf[:m]
+                np.multiply(z, wc[:, None], out=wz)
+                gram += wz.T @ z
+                total += wc @ z
+                weight += float(wc.sum())
+        out_w[idx] = weight
+        if not weight > 0:
+            _check_weight(np.asarray(weight), func)
+        delta = total / weight
+        out_mean[idx] = shift + delta
+        out_scatter[idx] = gram - weight * np.outer(delta, delta)
+    return Moments(out_w, out_mean, out_scatter)
+
+
+def cross_moments(src: Any, dst: Any, weights: Any, func: str) -> CrossMoments:
+    """Moments of paired points for the reflection fit (see :class:`CrossMoments`)."""
+    batch = _batch_shape([src, dst], weights, func)
+    n = int(src.shape[-2])
+    if not is_torch(src) and n >= 2 * _CHUNK:
+        return _cross_chunked(src, dst, weights, batch, n, func)
+    torch_mode = is_torch(src)
+    s: Any
+    t: Any
+    if torch_mode:
+        import torch
+
+        s = torch.broadcast_to(src.to(torch.float64), (*batch, n, 3))
+        t = torch.broadcast_to(dst.to(torch.float64), (*batch, n, 3))
+    else:
+        s = np.broadcast_to(np.asarray(src, dtype=np.float64), (*batch, n, 3))
+        t = np.broadcast_to(np.asarray(dst, dtype=np.float64), (*batch, n, 3))
+    u = s - t
+    if weights is None:
+        weight = s.new_full(batch, float(n)) if torch_mode else np.full(batch, float(n))
+        mean_s = s.mean(axis=-2)
+        mean_t = t.mean(axis=-2)
+        sc = s - mean_s[..., None, :]
+        tc = t - mean_t[..., None, :]
+        cross = sc.swapaxes(-1, -2) @ tc
+        sq = (u * u).sum(axis=(-2, -1))
+        return CrossMoments(weight, mean_s, mean_t, cross, sq)
+    w = weights.to(torch.float64) if torch_mode else np.asarray(weights, dtype=np.float64)
+    w = w[..., :, None]
+    weight = w.sum(axis=-2)[..., 0]
+    if weight.shape != batch:
+        weight = torch.broadcast_to(weight, batch) if torch_mode else np.broadcast_to(weight, batch)
+    _check_weight(weight, func)
+    mean_s = (w * s).sum(axis=-2) / weight[..., None]
+    mean_t = (w * t).sum(axis=-2) / weight[..., None]
+    sc = s - mean_s[..., None, :]
+    tc = t - mean_t[..., None, :]
+    cross = (sc * w).swapaxes(-1, -2) @ tc
+    sq = (w * u * u).sum(axis=(-2, -1))
+    return CrossMoments(weight, mean_s, mean_t, cross, sq)
+
+
+def _cross_chunked(
+    src: Any, dst: Any, weights: Any, batch: tuple[int, ...], n: int, func: str
+) -> CrossMoments:
+    sview = np.broadcast_to(src, (*batch, n, 3))
+    tview = np.broadcast_to(dst, (*batch, n, 3))
+    wview = None if weights is None else np.broadcast_to(weights, (*batch, n))
+    out = {
+        "weight": np.empty(batch),
+        "mean_s": np.empty((*batch, 3)),
+        "mean_t": np.empty((*batch, 3)),
+        "cross": np.empty((*batch, 3, 3)),
+        "sq_diff": np.empty(batch),
+    }
+    abuf = np.empty((_CHUNK, 3))
+    bbuf = np.empty((_CHUNK, 3))
+    wbuf = np.empty((_CHUNK, 3))
+    ones = np.ones(_CHUNK)
+    for idx in np.ndindex(*batch):
+        s, t = sview[idx], tview[idx]
+        shift = 0.5 * (_shift_of(s, n) + _shift_of(t, n))
+        gram = np.zeros((3, 3))
+        sum_a = np.zeros(3)
+        sum_b = np.zeros(3)
+        sq = 0.0
+        weight = 0.0
+        wi = None if wview is None else wview[idx]
+        for start in range(0, n, _CHUNK):
+            stop = min(start + _CHUNK, n)
+            m = stop - start
+            a, b = abuf[:m], bbuf[:m]
+            np.subtract(s[start:stop], shift, out=a)
+            np.subtract(t[start:stop], shift, out=b)
+            if wi is None:
+                gram += a.T @ b
+                sum_a += ones[:m] @ a
+                sum_b += ones[:m] @ b
+                weight += m
+                np.subtract(a, b, out=a)
+                sq += float(np.vdot(a, a))
+            else:
+                wc = np.asarray(wi[start:stop], dtype=np.float64)
+                wa = wbuf[:m]
+                np.multiply(a, wc[:, None], out=wa)
+                gram += wa.T @ b
+                sum_a += wc @ a
+                sum_b += wc @ b
+                weight += float(wc.sum())
+                np.subtract(a, b, out=a)
+                np.multiply(a, wc[:, None], out=wa)
+                sq += float(np.vdot(wa, a))
+        if not weight > 0:
+            _check_weight(np.asarray(weight), func)
+        da, db = sum_a / weight, sum_b / weight
+        out["weight"][idx] = weight
+        out["mean_s"][idx] = shift + da
+        out["mean_t"][idx] = shift + db
+        out["cross"][idx] = gram - weight * np.outer(da, db)
+        out["sq_diff"][idx] = sq
+    return CrossMoments(**out)

@@ -1,0 +1,575 @@
+"""Fitting planes: best-fit planes through points and symmetry planes from correspondences."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Generic
+
+import numpy as np
+import numpy.typing as npt
+
+from ._backend import ArrayT, all_finite, astype, eigh64, is_torch, namespace, result_dtype
+from ._moments import cross_moments, moments
+from ._validate import check_points, check_weights, raise_nonfinite
+from .errors import DegenerateInputError, ShapeError
+from .plane import Plane
+
+__all__ = [
+    "RansacReflectionFit",
+    "ReflectionFit",
+    "fit_plane",
+    "fit_reflection",
+    "fit_reflection_ransac",
+    "reflection_objective",
+]
+
+
+def _eps(dtype: Any) -> float:
+    if is_torch(dtype) or "torch" in str(type(dtype)):
+        import torch
+
+        return float(torch.finfo(dtype).eps)
+    return float(np.finfo(dtype).eps)
+
+
+def _cast_plane(normal: Any, offset: Any, dtype: Any) -> Plane[Any]:
+    return Plane._from_unit(astype(normal, dtype), astype(offset, dtype)).canonical()
+
+
+# ---------------------------------------------------------------------------------- fit_plane
+def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-10) -> Plane[ArrayT]:
+    r"""Best-fit plane through points (total least squares).
+
+    Minimises :math:`\sum_k w_k (n \cdot x_k + d)^2` over unit normals ``n`` and offsets ``d``:
+    ``d = -n·x̄`` for the weighted centroid ``x̄`` and ``n`` is the eigenvector of the smallest
+    eigenvalue of the centred weighted scatter matrix (computed in float64, centred before it is
+    accumulated). The normal's sign is arbitrary and returned canonical (largest-magnitude
+    component positive).
+
+    Parameters
+    ----------
+    points : array_like or Tensor
+        Points.
+    weights : array_like or Tensor, optional
+        Non-negative weights per point.
+    rtol : float
+        Relative tolerance of the degeneracy checks on the scatter's singular values.
+
+    Returns
+    -------
+    Plane
+        The best-fit planes, of the input's kind and floating dtype.
+
+    Shapes
+    ------
+    - ``points``: ``(..., N, 3)``; ``weights``: ``(..., N)``
+    - return: ``Plane`` of shape ``(...)``
+
+    Raises
+    ------
+    ShapeError
+        If ``points`` is not ``(..., N, 3)`` or ``weights`` does not match.
+    DegenerateInputError
+        If fewer than 3 points carry weight, the points are collinear (σ₂/σ₁ below ``rtol``), the
+        best-fit normal is not unique, or the total weight is zero.
+    NonFiniteInputError
+        If an input has NaN or infinite values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import fit_plane
+    >>> pts = np.array([[0, 0, 1], [1, 0, 1], [0, 1, 1], [1, 1, 1.0]])
+    >>> fit_plane(pts)
+    Plane(normal=[0. 0. 1.], offset=-1.0)
+    >>> fit_plane([[0.0, 0, 0], [1, 1, 1], [2, 2, 2]])
+    Traceback (most recent call last):
+    ...
+    symplane.errors.DegenerateInputError: fit_plane: `points` are collinear: ...
+    """
+    func = "fit_plane"
+    xp = namespace(func, points, weights)
+    p = check_points(points, func, "points", xp)
+    n_pts = int(p.shape[-2])
+    w = check_weights(weights, n_pts, func, xp, like=p)
+    if n_pts < 3:
+        raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
+    mom = moments([p], w, func)
+    if not (all_finite(mom.scatter) and all_finite(mom.mean)):
+        raise_nonfinite(func, points=p, weights=w)
+    evals, evecs = eigh64(mom.scatter)
+    _check_plane_spectrum(evals, func, rtol)
+    normal = evecs[..., :, 0]
+    offset = -(normal * mom.mean).sum(axis=-1)
+    return _cast_plane(normal, offset, p.dtype)
+
+
+def _check_plane_spectrum(evals: Any, func: str, rtol: float) -> None:
+    ev = np.asarray(evals.detach().cpu()) if is_torch(evals) else np.asarray(evals)
+    top = np.maximum(ev[..., 2], np.finfo(np.float64).tiny)
+    ratio = np.sqrt(np.clip(ev[..., 1], 0.0, None) / top)
+    if ev.size and bool((ev[..., 2] <= 0).any()):
+        raise DegenerateInputError(f"{func}: `points` all coincide (zero spread)")
+    if ratio.size and bool((ratio < rtol).any()):
+        worst = float(ratio.min())
+        raise DegenerateInputError(
+            f"{func}: `points` are collinear: σ₂/σ₁ = {worst:.3g} < rtol = {rtol:g}"
+        )
+    gap = (ev[..., 1] - ev[..., 0]) / top
+    if gap.size and bool((gap < rtol).any()):
+        raise DegenerateInputError(
+            f"{func}: the best-fit normal is not unique: the two smallest scatter eigenvalues "
+            f"agree to {float(gap.min()):.3g} (relative) < rtol = {rtol:g}"
+        )
+
+
+# ------------------------------------------------------------------------------ fit_reflection
+@dataclass(frozen=True, eq=False, slots=True)
+class ReflectionFit(Generic[ArrayT]):
+    """Result of :func:`fit_reflection`.
+
+    Attributes
+    ----------
+    plane : Plane
+        The symmetry plane (canonical sign).
+    rms : ndarray or Tensor
+        Weighted root-mean-square residual ``sqrt(Σ w |src - R(dst)|² / Σ w)``, shape ``(...)``.
+    """
+
+    plane: Plane[ArrayT]
+    rms: ArrayT
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class RansacReflectionFit(ReflectionFit[ArrayT]):
+    """Result of :func:`fit_reflection_ransac`: a :class:`ReflectionFit` plus the consensus set.
+
+    Attributes
+    ----------
+    inliers : ndarray or Tensor
+        Boolean mask of the correspondences within ``threshold`` of the final plane, shape
+        ``(N,)``; ``plane`` and ``rms`` are the closed-form fit on exactly these.
+    n_trials : int
+        Number of hypotheses drawn.
+    """
+
+    inliers: ArrayT
+    n_trials: int
+
+
+def _reflection_system(mom: Any) -> tuple[Any, Any]:
+    """The 3×3 matrix ``A`` with objective ``Σw|u|² + nᵀAn`` at the optimal offset, and mid."""
+    cross = mom.cross
+    du = mom.mean_s - mom.mean_t
+    a = 2.0 * (cross + cross.swapaxes(-1, -2)) - mom.weight[..., None, None] * (
+        du[..., :, None] * du[..., None, :]
+    )
+    mid = 0.5 * (mom.mean_s + mom.mean_t)
+    return a, mid
+
+
+def fit_reflection(
+    src: ArrayT, dst: ArrayT, *, weights: Any = None, rtol: float = 1e-10
+) -> ReflectionFit[ArrayT]:
+    r"""The symmetry plane that best maps ``dst`` onto ``src``, in closed form.
+
+    Returns the global minimiser over unit normals ``n`` and offsets ``d`` of
+
+    .. math::
+
+        E(n, d) = \sum_k w_k \,\lVert s_k - R_{n,d}(t_k) \rVert^2,
+        \qquad R_{n,d}(x) = x - 2 (n \cdot x + d)\, n .
+
+    With ``u_k = s_k - t_k`` and midpoints ``m_k``, the residual splits into the part of ``u_k``
+    orthogonal to ``n`` and twice the distance of ``m_k`` to the plane, so the optimal offset is
+    ``d = -n·m̄`` and :math:`E = \sum w|u|^2 + n^\top A n` with
+    :math:`A = 2 (S + S^\top) - W \bar u \bar u^\top`, where ``S`` is the centred cross-scatter of
+    ``s`` and ``t`` and ``W`` the total weight. ``n`` is the eigenvector of the smallest
+    eigenvalue of ``A``. See the docs page "Fitting symmetry planes" for the derivation. The
+    problem is symmetric in ``src`` and ``dst``.
+
+    Parameters
+    ----------
+    src, dst : array_like or Tensor
+        Corresponding points: ``src[k]`` should be the mirror image of ``dst[k]``.
+    weights : array_like or Tensor, optional
+        Non-negative weight per correspondence.
+    rtol : float
+        Relative tolerance of the uniqueness check on the eigen-gap of ``A``.
+
+    Returns
+    -------
+    ReflectionFit
+        ``.plane`` (canonical sign) and ``.rms``; numpy or torch as the input (gradients flow
+        through the torch path).
+
+    Shapes
+    ------
+    - ``src``, ``dst``: ``(..., N, 3)`` (batch dims broadcast); ``weights``: ``(..., N)``
+    - ``.plane``: ``(...)``; ``.rms``: ``(...)``
+
+    Raises
+    ------
+    ShapeError
+        On mismatched shapes.
+    DegenerateInputError
+        If there are no correspondences, the total weight is zero, ``src`` and ``dst`` coincide
+        (no displacement determines no plane), or the optimum is not unique (eigen-gap below
+        ``rtol``, e.g. two pairs displaced along orthogonal directions from one midpoint).
+    NonFiniteInputError
+        If an input has NaN or infinite values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane, fit_reflection
+    >>> plane = Plane([1.0, 0.0, 0.0], -0.5)                 # the plane x = 0.5
+    >>> dst = np.random.default_rng(0).normal(size=(100, 3))
+    >>> fit = fit_reflection(plane.reflect(dst), dst)
+    >>> bool(fit.plane.isclose(plane)), float(fit.rms) < 1e-12
+    (True, True)
+    """
+    func = "fit_reflection"
+    xp = namespace(func, src, dst, weights)
+    s = check_points(src, func, "src", xp)
+    t = check_points(dst, func, "dst", xp, like=s)
+    if s.shape[-2] != t.shape[-2]:
+        raise ShapeError(
+            f"{func}: `src` and `dst` must hold the same number of points N; got "
+            f"shapes {tuple(s.shape)} and {tuple(t.shape)}"
+        )
+    w = check_weights(weights, int(s.shape[-2]), func, xp, like=s)
+    mom = cross_moments(s, t, w, func)
+    a, mid = _reflection_system(mom)
+    if not (all_finite(a) and all_finite(mom.sq_diff) and all_finite(mid)):
+        raise_nonfinite(func, src=s, dst=t, weights=w)
+    dtype = result_dtype(s, t)
+    _check_coincide(mom, func, _eps(dtype))
+    evals, evecs = eigh64(a)
+    _check_gap(evals, mom.sq_diff, func, rtol)
+    normal = evecs[..., :, 0]
+    offset = -(normal * mid).sum(axis=-1)
+    objective = mom.sq_diff + evals[..., 0]
+    objective = objective.clamp(min=0.0) if is_torch(objective) else np.maximum(objective, 0.0)
+    rms = (objective / mom.weight) ** 0.5
+    return ReflectionFit(_cast_plane(normal, offset, dtype), astype(rms, dtype))
+
+
+def _host(x: Any) -> npt.NDArray[np.float64]:
+    return np.asarray(x.detach().cpu(), dtype=np.float64) if is_torch(x) else np.asarray(x, float)
+
+
+def _check_coincide(mom: Any, func: str, eps: float) -> None:
+    q = _host(mom.sq_diff)
+    weight = _host(mom.weight)
+    mag2 = (
+        (_host(mom.mean_s) ** 2).sum(-1)
+        + (_host(mom.mean_t) ** 2).sum(-1)
+        + np.abs(np.trace(_host(mom.cross), axis1=-2, axis2=-1)) / weight
+    )
+    bad = q <= (16 * eps) ** 2 * weight * np.maximum(mag2, np.finfo(np.float64).tiny)
+    if bool(np.any(bad)):
+        raise DegenerateInputError(
+            f"{func}: `src` and `dst` coincide (Σ w |src - dst|² = {float(q[bad].flat[0]):.3g}); "
+            "a reflection needs displaced pairs to determine a plane"
+        )
+
+
+def _check_gap(evals: Any, sq_diff: Any, func: str, rtol: float) -> None:
+    ev = _host(evals)
+    scale = np.maximum(np.abs(ev).max(axis=-1), _host(sq_diff))
+    gap = (ev[..., 1] - ev[..., 0]) / np.maximum(scale, np.finfo(np.float64).tiny)
+    if bool(np.any(gap < rtol)):
+        raise DegenerateInputError(
+            f"{func}: the symmetry plane is not unique: the two smallest eigenvalues of the "
+            f"normal equations agree to {float(gap.min()):.3g} (relative) < rtol = {rtol:g}"
+        )
+
+
+def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
+    r"""The objective :math:`\sum_k w_k \lVert s_k - R(t_k) \rVert^2` of a candidate plane.
+
+    Parameters
+    ----------
+    src, dst : array_like or Tensor
+        Corresponding points.
+    plane : Plane
+        Candidate mirror planes.
+    weights : array_like or Tensor, optional
+        Weights per correspondence.
+
+    Returns
+    -------
+    ndarray or Tensor
+        The weighted sum of squared residuals.
+
+    Shapes
+    ------
+    - ``src``, ``dst``: ``(..., N, 3)``; ``plane``: ``(...)``; ``weights``: ``(..., N)``
+    - return: ``(...)``
+
+    Examples
+    --------
+    >>> from symplane import Plane, reflection_objective
+    >>> float(reflection_objective([[1.0, 0, 0]], [[-1.0, 0, 0]], Plane([1.0, 0, 0], 0.0)))
+    0.0
+    """
+    func = "reflection_objective"
+    xp = namespace(func, src, dst, weights, plane.normal)
+    s = check_points(src, func, "src", xp)
+    t = check_points(dst, func, "dst", xp, like=s)
+    r = s - plane.reflect(t)
+    sq = (r * r).sum(axis=-1)
+    if weights is not None:
+        sq = sq * check_weights(weights, int(s.shape[-2]), func, xp, like=s)
+    return sq.sum(axis=-1)
+
+
+# ----------------------------------------------------------------------- fit_reflection_ransac
+def _residual_sq(
+    normals: npt.NDArray[np.float64],
+    offsets: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    mid: npt.NDArray[np.float64],
+    u_sq: npt.NDArray[np.float64],
+) -> npt.NDArray[np.float64]:
+    """Squared residuals ``|s - R(t)|² = |u|² - (n·u)² + 4 (n·m + d)²``, shape (K, N)."""
+    nu = normals @ u.T
+    dm = normals @ mid.T + offsets[:, None]
+    return np.asarray(u_sq[None, :] - nu * nu + 4.0 * dm * dm, dtype=np.float64)
+
+
+def fit_reflection_ransac(
+    src: ArrayT,
+    dst: ArrayT,
+    *,
+    threshold: float,
+    rng: np.random.Generator | int | None = None,
+    max_trials: int = 2000,
+    confidence: float = 0.999,
+    sample_size: int = 1,
+    min_inliers: int = 3,
+    refine_iterations: int = 5,
+) -> RansacReflectionFit[ArrayT]:
+    """Robust symmetry plane from correspondences with outliers (RANSAC, then closed-form refit).
+
+    A single correspondence ``(s, t)`` with ``s != t`` already determines a mirror plane: the
+    perpendicular bisector of the segment ``st``. Hypotheses are drawn from minimal samples of
+    ``sample_size`` correspondences (1 by default; larger samples use :func:`fit_reflection`),
+    scored by the truncated quadratic (MSAC) cost of the residuals ``|s - R(t)|``, and the number
+    of trials adapts to the inlier ratio found so far. The best hypothesis is refined by
+    alternating the closed-form fit on its inliers and re-selecting the inliers, and the result is
+    the closed-form fit on the final inlier set.
+
+    Parameters
+    ----------
+    src, dst : array_like or Tensor
+        Corresponding points.
+    threshold : float
+        Inlier threshold on the residual ``|src - R(dst)|``, in the data's units.
+    rng : numpy.random.Generator or int, optional
+        Random generator or seed; the result is deterministic for a given seed.
+    max_trials : int
+        Upper bound on the number of hypotheses.
+    confidence : float
+        Probability of drawing at least one all-inlier sample, used to stop early.
+    sample_size : int
+        Correspondences per hypothesis.
+    min_inliers : int
+        Fewest inliers accepted for the final plane.
+    refine_iterations : int
+        Rounds of refit/re-select on the best hypothesis.
+
+    Returns
+    -------
+    RansacReflectionFit
+        ``.plane``, ``.rms`` (over the inliers), ``.inliers`` (``(N,)`` bool) and ``.n_trials``.
+
+    Shapes
+    ------
+    - ``src``, ``dst``: ``(N, 3)`` (no batch dims)
+    - ``.inliers``: ``(N,)``
+
+    Raises
+    ------
+    ShapeError
+        If the inputs are not ``(N, 3)`` arrays of equal length.
+    DegenerateInputError
+        If no correspondence is displaced, or fewer than ``min_inliers`` correspondences agree
+        with any hypothesis.
+    ValueError
+        If ``threshold``, ``confidence``, ``max_trials``, ``sample_size`` are out of range.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane, fit_reflection_ransac
+    >>> rng = np.random.default_rng(0)
+    >>> plane = Plane([0.0, 1.0, 0.0], 0.2)
+    >>> dst = rng.normal(size=(200, 3))
+    >>> src = plane.reflect(dst)
+    >>> src[:120] = rng.normal(size=(120, 3))                  # 60 % outliers
+    >>> fit = fit_reflection_ransac(src, dst, threshold=0.05, rng=0)
+    >>> bool(fit.plane.isclose(plane)), int(fit.inliers.sum())
+    (True, 80)
+    """
+    func = "fit_reflection_ransac"
+    xp = namespace(func, src, dst)
+    s = check_points(src, func, "src", xp)
+    t = check_points(dst, func, "dst", xp, like=s)
+    if s.ndim != 2 or t.ndim != 2 or s.shape != t.shape:
+        raise ShapeError(
+            f"{func}: `src` and `dst` must both have shape (N, 3); got {tuple(s.shape)} and "
+            f"{tuple(t.shape)}"
+        )
+    if not (math.isfinite(threshold) and threshold > 0):
+        raise ValueError(f"{func}: `threshold` must be positive and finite; got {threshold}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"{func}: `confidence` must be in (0, 1); got {confidence}")
+    if max_trials < 1 or sample_size < 1 or min_inliers < 1 or refine_iterations < 0:
+        raise ValueError(
+            f"{func}: `max_trials`, `sample_size` and `min_inliers` must be >= 1 and "
+            f"`refine_iterations` >= 0; got {max_trials}, {sample_size}, {min_inliers}, "
+            f"{refine_iterations}"
+        )
+    s64, t64 = _host(s), _host(t)
+    if not (np.isfinite(s64).all() and np.isfinite(t64).all()):
+        raise_nonfinite(func, src=s64, dst=t64)
+    n = s64.shape[0]
+    centre = 0.25 * (s64.mean(axis=0) + t64.mean(axis=0)) * 2.0
+    u = s64 - t64
+    mid = 0.5 * (s64 + t64) - centre
+    u_sq = (u * u).sum(axis=1)
+    scale2 = max(float(u_sq.max()), float((mid * mid).sum(axis=1).max()), 1e-300)
+    displaced = np.flatnonzero(u_sq > (1e-12) ** 2 * scale2)
+    if displaced.size == 0:
+        raise DegenerateInputError(
+            f"{func}: `src` and `dst` coincide for every pair; a reflection needs displaced pairs"
+        )
+    if n < sample_size:
+        raise DegenerateInputError(
+            f"{func}: needs at least `sample_size` = {sample_size} correspondences; got N = {n}"
+        )
+    gen = np.random.default_rng(rng)
+    th2 = float(threshold) ** 2
+    best_cost = np.inf
+    best: tuple[npt.NDArray[np.float64], float] | None = None
+    best_count = 0
+    trials = 0
+    needed = float(max_trials)
+    batch = 64
+    while trials < min(needed, max_trials):
+        k = int(min(batch, max_trials - trials))
+        normals, offsets = _hypotheses(gen, k, sample_size, displaced, s64, t64, u, mid)
+        trials += k
+        if normals.shape[0] == 0:
+            continue
+        costs, counts = _score(normals, offsets, u, mid, u_sq, th2)
+        i = int(np.argmin(costs))
+        if costs[i] < best_cost:
+            best_cost = float(costs[i])
+            best = (normals[i], float(offsets[i]))
+            best_count = int(counts[i])
+            ratio = best_count / n
+            if ratio >= 1.0:
+                needed = 0
+            elif ratio > 0:
+                needed = math.log(1.0 - confidence) / math.log1p(-(ratio**sample_size))
+    if best is None:
+        raise DegenerateInputError(f"{func}: no valid hypothesis in {trials} trials")
+    normal, offset = best
+    inliers = _inliers(normal, offset, u, mid, u_sq, th2)
+    for _ in range(refine_iterations):
+        if inliers.sum() < max(min_inliers, 1):
+            break
+        try:
+            refit = fit_reflection(s64[inliers], t64[inliers])
+        except DegenerateInputError:
+            break
+        rn = np.asarray(refit.plane.normal)
+        ro = float(refit.plane.offset) + float(rn @ centre)
+        cost, _ = _score(rn[None], np.array([ro]), u, mid, u_sq, th2)
+        if cost[0] > best_cost:
+            break
+        best_cost = float(cost[0])
+        new_inliers = _inliers(rn, ro, u, mid, u_sq, th2)
+        if np.array_equal(new_inliers, inliers):
+            break
+        inliers = new_inliers
+    count = int(inliers.sum())
+    if count < min_inliers:
+        raise DegenerateInputError(
+            f"{func}: the best hypothesis has {count} inlier(s) within threshold {threshold:g}, "
+            f"fewer than `min_inliers` = {min_inliers}"
+        )
+    if is_torch(s):
+        import torch
+
+        mask: Any = torch.as_tensor(inliers, device=s.device)
+    else:
+        mask = inliers
+    final = fit_reflection(s[mask], t[mask])
+    return RansacReflectionFit(final.plane, final.rms, mask, trials)
+
+
+def _hypotheses(
+    gen: np.random.Generator,
+    k: int,
+    sample_size: int,
+    displaced: npt.NDArray[np.intp],
+    s64: npt.NDArray[np.float64],
+    t64: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    mid: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    if sample_size == 1:
+        idx = displaced[gen.integers(0, displaced.size, size=k)]
+        uu = u[idx]
+        normals = uu / np.linalg.norm(uu, axis=1, keepdims=True)
+        offsets = -(normals * mid[idx]).sum(axis=1)
+        return normals, offsets
+    n = s64.shape[0]
+    idx = np.stack([gen.choice(n, size=sample_size, replace=False) for _ in range(k)])
+    mom = cross_moments(s64[idx], t64[idx], None, "fit_reflection_ransac")
+    a, _ = _reflection_system(mom)
+    evals, evecs = np.linalg.eigh(a)
+    scale = np.maximum(np.abs(evals).max(axis=-1), mom.sq_diff)
+    ok = (evals[:, 1] - evals[:, 0]) > 1e-10 * np.maximum(scale, 1e-300)
+    normals = evecs[ok, :, 0]
+    mids = (u[idx] * 0 + mid[idx]).mean(axis=1)[ok]
+    offsets = -(normals * mids).sum(axis=1)
+    return normals, offsets
+
+
+def _score(
+    normals: npt.NDArray[np.float64],
+    offsets: npt.NDArray[np.float64],
+    u: npt.NDArray[np.float64],
+    mid: npt.NDArray[np.float64],
+    u_sq: npt.NDArray[np.float64],
+    th2: float,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """MSAC cost and inlier count of each hypothesis, over chunks of the data."""
+    k = normals.shape[0]
+    costs = np.zeros(k)
+    counts = np.zeros(k, dtype=np.int64)
+    step = max(1, 2**22 // max(k, 1))
+    for start in range(0, u.shape[0], step):
+        sl = slice(start, start + step)
+        r2 = _residual_sq(normals, offsets, u[sl], mid[sl], u_sq[sl])
+        costs += np.minimum(r2, th2).sum(axis=1)
+        counts += (r2 < th2).sum(axis=1)
+    return costs, counts
+
+
+def _inliers(
+    normal: npt.NDArray[np.float64],
+    offset: float,
+    u: npt.NDArray[np.float64],
+    mid: npt.NDArray[np.float64],
+    u_sq: npt.NDArray[np.float64],
+    th2: float,
+) -> npt.NDArray[np.bool_]:
+    r2 = _residual_sq(normal[None], np.array([offset]), u, mid, u_sq)[0]
+    return np.asarray(r2 < th2)

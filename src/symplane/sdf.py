@@ -1,0 +1,383 @@
+"""Planes from signed distances: the exact constrained fit and signed-distance maps."""
+
+from __future__ import annotations
+
+from typing import Any, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from ._backend import ArrayT, all_finite, as_float, astype, check_shape, eigh64, is_torch, namespace
+from ._moments import moments
+from ._validate import check_points, check_weights, raise_nonfinite
+from .errors import DegenerateInputError, ShapeError
+from .plane import Plane, _expand
+
+__all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
+
+_F64 = npt.NDArray[np.float64]
+
+
+def solve_sphere_quadratic(
+    c: npt.ArrayLike, b: npt.ArrayLike
+) -> tuple[_F64, _F64, npt.NDArray[np.bool_]]:
+    r"""Global minimiser of :math:`n^\top C n - 2 b^\top n` over the unit sphere, exactly.
+
+    The Lagrange conditions are :math:`(C - \lambda I) n = b`, :math:`|n| = 1`, and the global
+    minimum is the solution with :math:`\lambda \le \lambda_1` (the smallest eigenvalue of
+    ``C``). With :math:`C = Q \Lambda Q^\top`, :math:`\beta = Q^\top b` and
+    :math:`\mu = \lambda_1 - \lambda \ge 0`, ``μ`` is the unique root of the secular equation
+
+    .. math:: \varphi(\mu) = \sum_i \frac{\beta_i^2}{(\lambda_i - \lambda_1 + \mu)^2} = 1
+
+    on :math:`[|\beta_1|, |b|]`, found to machine precision by a safeguarded Newton iteration on
+    :math:`1/\sqrt{\varphi} - 1` (nearly linear in μ, so it converges in a few steps) with
+    bisection as the fallback. In the *hard case* (``b`` orthogonal to the eigenspace of
+    :math:`\lambda_1` and :math:`\varphi(0) \le 1`), :math:`\mu = 0` and
+    :math:`n = \sum_{i>1} \beta_i/(\lambda_i - \lambda_1)\, q_i \pm \tau q_1` with
+    :math:`\tau = \sqrt{1 - \varphi(0)}`; both signs are optimal and the ``+`` sign with the
+    canonical orientation of :math:`q_1` (largest-magnitude component positive) is returned.
+
+    Parameters
+    ----------
+    c : array_like
+        Symmetric positive semi-definite matrices.
+    b : array_like
+        Linear terms.
+
+    Returns
+    -------
+    normal : ndarray
+        Unit minimisers, float64.
+    multiplier : ndarray
+        The Lagrange multipliers λ.
+    hard : ndarray of bool
+        True where the hard case occurred (the minimiser is then one of two).
+
+    Shapes
+    ------
+    - ``c``: ``(..., 3, 3)``; ``b``: ``(..., 3)``
+    - ``normal``: ``(..., 3)``; ``multiplier``, ``hard``: ``(...)``
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane.sdf import solve_sphere_quadratic
+    >>> n, lam, hard = solve_sphere_quadratic(np.diag([1.0, 2.0, 3.0]), [0.0, 0.0, 0.5])
+    >>> np.round(n, 6), bool(hard)     # hard case: b ⟂ q1, so n tilts out of the q1 axis
+    (array([0.968246, 0.      , 0.25    ]), True)
+    """
+    cm = np.asarray(c, dtype=np.float64)
+    bv = np.asarray(b, dtype=np.float64)
+    batch = np.broadcast_shapes(cm.shape[:-2], bv.shape[:-1])
+    cm = np.broadcast_to(cm, (*batch, 3, 3))
+    bv = np.broadcast_to(bv, (*batch, 3))
+    evals, q = np.linalg.eigh(0.5 * (cm + np.swapaxes(cm, -1, -2)))
+    beta = np.einsum("...ji,...j->...i", q, bv)
+    delta = np.maximum(evals - evals[..., :1], 0.0)
+    lam_scale = np.maximum(np.abs(evals).max(axis=-1), np.finfo(np.float64).tiny)
+    b_norm = np.sqrt((bv * bv).sum(axis=-1))
+    eig_tol = 64 * np.finfo(np.float64).eps * lam_scale
+    in_first = delta <= eig_tol[..., None]  # the eigenspace of λ1 (may be 2- or 3-dimensional)
+    beta_first = np.sqrt(np.where(in_first, beta * beta, 0.0).sum(axis=-1))
+    b_tol = 64 * np.finfo(np.float64).eps * (b_norm + np.sqrt(lam_scale))
+    safe_delta = np.where(in_first, 1.0, delta)
+    phi0 = np.where(in_first, 0.0, beta * beta / (safe_delta * safe_delta)).sum(axis=-1)
+    hard = (beta_first <= b_tol) & (phi0 <= 1.0)
+
+    mu = _secular_root(beta, delta, beta_first, b_norm)
+    coef = beta / np.where(delta + mu[..., None] > 0, delta + mu[..., None], 1.0)
+    normal = np.einsum("...ij,...j->...i", q, coef)
+    if bool(hard.any()):
+        hard_coef = np.where(in_first, 0.0, beta / safe_delta)
+        q1 = q[..., :, 0]
+        idx = np.abs(q1).argmax(axis=-1)
+        sign = np.where(np.take_along_axis(q1, idx[..., None], axis=-1)[..., 0] < 0, -1.0, 1.0)
+        tau = np.sqrt(np.clip(1.0 - phi0, 0.0, None)) * sign
+        hard_normal = np.einsum("...ij,...j->...i", q, hard_coef) + tau[..., None] * q1
+        normal = np.where(hard[..., None], hard_normal, normal)
+        mu = np.where(hard, 0.0, mu)
+    normal = normal / np.sqrt((normal * normal).sum(axis=-1, keepdims=True))
+    return normal, evals[..., 0] - mu, hard
+
+
+def _secular_root(beta: _F64, delta: _F64, lo: _F64, hi: _F64) -> _F64:
+    """Root μ of Σ β²/(δ + μ)² = 1 on [lo, hi], batched safeguarded Newton on 1/√φ - 1."""
+    beta2 = beta * beta
+    lo = lo.copy()
+    hi = np.maximum(hi.copy(), lo)
+    mu = 0.5 * (lo + hi)
+    # Start from the one-term (μ = |β1|) or the all-terms (μ = |b|) estimate, whichever is valid.
+    mu = np.where(lo > 0, lo, mu)
+    for _ in range(100):
+        den = delta + mu[..., None]
+        safe = np.where(den > 0, den, 1.0)
+        phi = np.where(den > 0, beta2 / (safe * safe), 0.0).sum(axis=-1)
+        dphi = np.where(den > 0, -2.0 * beta2 / (safe * safe * safe), 0.0).sum(axis=-1)
+        ok = phi > 0
+        phi_s = np.where(ok, phi, 1.0)
+        h = np.where(ok, 1.0 / np.sqrt(phi_s) - 1.0, np.inf)
+        # h is increasing in μ: h < 0 means μ is below the root.
+        lo = np.where(h < 0, mu, lo)
+        hi = np.where(h > 0, mu, hi)
+        dh = np.where(ok, -0.5 * dphi / (phi_s * np.sqrt(phi_s)), 0.0)
+        newton = mu - np.where(dh > 0, h / np.where(dh > 0, dh, 1.0), np.inf)
+        inside = (newton > lo) & (newton < hi) & np.isfinite(newton)
+        new_mu = np.where(inside, newton, 0.5 * (lo + hi))
+        done = (np.abs(new_mu - mu) <= 4 * np.finfo(np.float64).eps * np.abs(mu)) | (h == 0)
+        mu = new_mu
+        if bool(done.all()):
+            break
+    return np.asarray(mu, dtype=np.float64)
+
+
+def fit_plane_to_sdf(
+    points: ArrayT, sdf: ArrayT, *, weights: Any = None, rtol: float = 1e-10
+) -> Plane[ArrayT]:
+    r"""The plane whose signed distances best match given values, exactly, with ``|n| = 1``.
+
+    Returns the global minimiser of
+
+    .. math:: \sum_k w_k \,(n \cdot p_k + d - s_k)^2 \quad \text{subject to} \quad |n| = 1 .
+
+    The offset is eliminated in closed form, ``d = s̄ - n·p̄`` (weighted means), which leaves
+    :math:`n^\top C n - 2 b^\top n + c_0` with ``C`` the centred weighted scatter of the points and
+    ``b`` their centred cross-moment with the signed distances: a quadratic on the sphere, solved
+    exactly by :func:`solve_sphere_quadratic` (eigendecomposition and the secular equation,
+    including the hard case). No iterative optimiser over ``(n, d)`` is involved.
+
+    Unlike :func:`fit_plane`, the orientation is determined by the data: negating ``sdf`` returns
+    the flipped plane.
+
+    On torch the result is differentiable: the multiplier λ is found on the host and re-attached
+    to the graph by one Newton step of the secular equation, so gradients are those of the exact
+    minimiser (implicit differentiation) without differentiating through an eigensolver. In the
+    hard case, where the minimiser is not unique, gradients are not defined.
+
+    Parameters
+    ----------
+    points : array_like or Tensor
+        Points (for example a predicted point map, flattened).
+    sdf : array_like or Tensor
+        Target signed distances per point.
+    weights : array_like or Tensor, optional
+        Non-negative weights (for example predicted confidences times a validity mask).
+    rtol : float
+        Relative tolerance of the collinearity check on the points' scatter.
+
+    Returns
+    -------
+    Plane
+        The fitted planes, of the input's kind and dtype.
+
+    Shapes
+    ------
+    - ``points``: ``(..., N, 3)``; ``sdf``: ``(..., N)``; ``weights``: ``(..., N)``; batch dims
+      broadcast, so one point set ``(N, 3)`` serves M signed-distance maps ``(M, N)``.
+    - return: ``Plane`` of the broadcast batch shape.
+
+    Raises
+    ------
+    ShapeError
+        On mismatched shapes.
+    DegenerateInputError
+        If fewer than 3 points, zero total weight, or collinear points (a continuum of minimisers).
+    NonFiniteInputError
+        If an input has NaN or infinite values.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane, fit_plane_to_sdf
+    >>> pts = np.random.default_rng(0).normal(size=(500, 3))
+    >>> truth = Plane([1.0, -2.0, 2.0], 0.3)
+    >>> fit_plane_to_sdf(pts, truth.signed_distance(pts)).isclose(truth).item()
+    True
+    >>> batch = Plane(np.eye(3), [0.0, 1.0, 2.0])       # three SDF maps of one point set
+    >>> fit_plane_to_sdf(pts, batch.signed_distance(pts)).isclose(batch).tolist()
+    [True, True, True]
+    """
+    func = "fit_plane_to_sdf"
+    xp = namespace(func, points, sdf, weights)
+    p = check_points(points, func, "points", xp)
+    s = as_float(sdf, func, "sdf", xp, like=p)
+    n_pts = int(p.shape[-2])
+    if s.ndim == 0 or s.shape[-1] != n_pts:
+        raise ShapeError(
+            f"{func}: `sdf` must have shape (..., N) with N = {n_pts} (from `points` of shape "
+            f"{tuple(p.shape)}); got shape {tuple(s.shape)}"
+        )
+    w = check_weights(weights, n_pts, func, xp, like=p)
+    if n_pts < 3:
+        raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
+    mom = moments([p, s[..., None]], w, func)
+    if not (all_finite(mom.scatter) and all_finite(mom.mean)):
+        raise_nonfinite(func, points=p, sdf=s, weights=w)
+    scatter = mom.scatter
+    c = scatter[..., :3, :3]
+    b = scatter[..., :3, 3]
+    _check_spread(c, func, rtol)
+    normal64, lam, hard = solve_sphere_quadratic(_host(c), _host(b))
+    if xp is np:
+        dtype = np.result_type(p.dtype, s.dtype)
+        normal = normal64
+    else:
+        dtype = xp.promote_types(p.dtype, s.dtype)
+        normal = _torch_normal(c, b, normal64, lam, hard)
+    offset = mom.mean[..., 3] - (normal * mom.mean[..., :3]).sum(axis=-1)
+    return Plane._from_unit(astype(normal, dtype), astype(offset, dtype))
+
+
+def _host(x: Any) -> _F64:
+    return np.asarray(x.detach().cpu(), dtype=np.float64) if is_torch(x) else np.asarray(x, float)
+
+
+def _check_spread(c: Any, func: str, rtol: float) -> None:
+    ev = _host(eigh64(c)[0])
+    top = ev[..., 2]
+    if bool((top <= 0).any()):
+        raise DegenerateInputError(f"{func}: `points` all coincide (zero spread)")
+    ratio = np.sqrt(np.clip(ev[..., 1], 0.0, None) / top)
+    if bool((ratio < rtol).any()):
+        raise DegenerateInputError(
+            f"{func}: `points` are collinear: σ₂/σ₁ = {float(ratio.min()):.3g} < rtol = {rtol:g}; "
+            "the normal's component across the line is undetermined"
+        )
+
+
+def _torch_normal(c: Any, b: Any, normal64: _F64, lam: _F64, hard: npt.NDArray[np.bool_]) -> Any:
+    """Re-attach the exact minimiser to the autograd graph by one Newton step on λ."""
+    import torch
+
+    n0 = torch.as_tensor(normal64, device=c.device)
+    if not (c.requires_grad or b.requires_grad) or bool(hard.all()):
+        return n0
+    lam0 = torch.as_tensor(lam, device=c.device)
+    eye = torch.eye(3, dtype=c.dtype, device=c.device)
+    # In the hard case C - λI is singular: shift it so that the solve stays finite there (those
+    # entries are replaced by the host solution below).
+    hard_t = torch.as_tensor(hard, device=c.device)
+    lam_safe = torch.where(hard_t, lam0 - 1.0, lam0)
+    m = c - lam_safe[..., None, None] * eye
+    x = torch.linalg.solve(m, b)
+    f = (x * x).sum(-1) - 1.0
+    y = torch.linalg.solve(m, x)
+    fprime = 2.0 * (x * y).sum(-1)
+    lam1 = lam_safe - f / fprime
+    n = torch.linalg.solve(c - lam1[..., None, None] * eye, b)
+    return torch.where(hard_t[..., None], n0, n)
+
+
+def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
+    r"""The objective :math:`\sum_k w_k (n \cdot p_k + d - s_k)^2` of a candidate plane.
+
+    Shapes
+    ------
+    - ``points``: ``(..., N, 3)``; ``sdf``, ``weights``: ``(..., N)``; ``plane``: ``(...)``
+    - return: ``(...)``
+
+    Examples
+    --------
+    >>> from symplane import Plane
+    >>> from symplane.sdf import sdf_objective
+    >>> float(sdf_objective([[0, 0, 2.0]], [1.0], Plane([0, 0, 1.0], -1.0)))
+    0.0
+    """
+    func = "sdf_objective"
+    xp = namespace(func, points, sdf, weights, plane.normal)
+    p = check_points(points, func, "points", xp)
+    s = as_float(sdf, func, "sdf", xp, like=p)
+    r = plane.signed_distance(p) - s
+    sq = r * r
+    if weights is not None:
+        sq = sq * check_weights(weights, int(p.shape[-2]), func, xp, like=p)
+    return sq.sum(axis=-1)
+
+
+def sdf_map(
+    point_map: ArrayT, plane: Plane[Any], *, valid: Any = None, fill_value: float = 0.0
+) -> ArrayT:
+    """Signed distance of every pixel's 3D point to each plane.
+
+    Parameters
+    ----------
+    point_map : array_like or Tensor
+        A 3D point per pixel (channels last).
+    plane : Plane
+        Planes; their batch dims broadcast against the point map's batch dims, so planes of shape
+        ``(M,)`` and one point map ``(H, W, 3)`` give ``(M, H, W)``.
+    valid : array_like or Tensor of bool, optional
+        Pixels with a valid point; the others are set to ``fill_value`` (never NaN).
+    fill_value : float
+        Value of invalid pixels.
+
+    Returns
+    -------
+    ndarray or Tensor
+        Signed-distance maps.
+
+    Shapes
+    ------
+    - ``point_map``: ``(..., H, W, 3)``; ``plane``: ``(...)``; ``valid``: ``(..., H, W)``
+    - return: ``(..., H, W)``
+
+    Raises
+    ------
+    ShapeError
+        If ``point_map`` is not ``(..., H, W, 3)`` or ``valid`` does not broadcast.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane, sdf_map
+    >>> pm = np.zeros((2, 2, 3)); pm[..., 2] = [[1.0, 2.0], [3.0, 4.0]]
+    >>> sdf_map(pm, Plane([0.0, 0.0, 1.0], -2.0))
+    array([[-1.,  0.],
+           [ 1.,  2.]])
+    >>> sdf_map(pm, Plane([0.0, 0.0, 1.0], -2.0), valid=[[True, False], [True, True]])
+    array([[-1.,  0.],
+           [ 1.,  2.]])
+    >>> sdf_map(pm, Plane(np.eye(3), np.zeros(3))).shape
+    (3, 2, 2)
+    """
+    func = "sdf_map"
+    xp = namespace(func, point_map, plane.normal, valid)
+    pm = as_float(point_map, func, "point_map", xp, like=plane.normal)
+    check_shape(pm, func, "point_map", "(..., H, W, 3)", trailing=(None, None, 3))
+    n, d = plane.normal, plane.offset
+    if xp is np:
+        dtype = np.result_type(pm.dtype, n.dtype) if pm.dtype != np.float32 else np.float32
+        n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
+    else:
+        n, d = n.to(device=pm.device, dtype=pm.dtype), d.to(device=pm.device, dtype=pm.dtype)
+    if plane.ndim:
+        n = _expand(n, 2, vector=True)
+        d = _expand(d, 2, vector=False)
+    out = (pm * n).sum(axis=-1) + d
+    if valid is None:
+        return cast(ArrayT, out)
+    if xp is np:
+        mask = np.asarray(valid, dtype=bool)
+    else:
+        mask = (
+            valid.to(device=pm.device, dtype=xp.bool)
+            if is_torch(valid)
+            else xp.as_tensor(np.asarray(valid, dtype=bool), device=pm.device)
+        )
+    if mask.ndim < 2:
+        raise ShapeError(
+            f"{func}: `valid` must have shape (..., H, W); got shape {tuple(mask.shape)}"
+        )
+    filled: Any
+    try:
+        if xp is np:
+            filled = np.where(mask, out, np.asarray(fill_value, dtype=out.dtype))
+        else:
+            fill = xp.as_tensor(fill_value, dtype=out.dtype, device=out.device)
+            filled = xp.where(mask, out, fill)
+    except (ValueError, RuntimeError):
+        raise ShapeError(
+            f"{func}: `valid` of shape {tuple(mask.shape)} does not broadcast against the "
+            f"signed-distance maps of shape {tuple(out.shape)}"
+        ) from None
+    return cast(ArrayT, filled)

@@ -1,0 +1,307 @@
+"""Similarity alignment (Umeyama) and the paper's self-consistent signed-distance targets."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Generic, cast
+
+import numpy as np
+
+from ._backend import (
+    ArrayT,
+    all_finite,
+    as_float,
+    astype,
+    check_shape,
+    is_torch,
+    namespace,
+    to_numpy64,
+)
+from ._moments import moments
+from ._validate import check_points, check_weights, raise_nonfinite
+from .errors import DegenerateInputError, ShapeError
+from .plane import Plane
+from .sdf import sdf_map
+
+__all__ = ["SDFTargets", "Similarity", "align_similarity", "sdf_targets"]
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class Similarity(Generic[ArrayT]):
+    """A batch of similarity transforms ``x' = s R x + t`` with ``det R = +1``, ``s > 0``.
+
+    Attributes
+    ----------
+    scale : ndarray or Tensor
+        Scale factors ``s``, shape ``(...)``.
+    rotation : ndarray or Tensor
+        Rotations ``R``, shape ``(..., 3, 3)``.
+    translation : ndarray or Tensor
+        Translations ``t``, shape ``(..., 3)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Similarity
+    >>> sim = Similarity(np.array(2.0), np.eye(3), np.array([0.0, 0.0, 1.0]))
+    >>> sim.apply([[1.0, 1.0, 1.0]])
+    array([[2., 2., 3.]])
+    >>> sim.inverse().apply(sim.apply([[1.0, 1.0, 1.0]]))
+    array([[1., 1., 1.]])
+    """
+
+    scale: ArrayT
+    rotation: ArrayT
+    translation: ArrayT
+
+    @property
+    def _s(self) -> Any:
+        return self.scale
+
+    @property
+    def _r(self) -> Any:
+        return self.rotation
+
+    @property
+    def _t(self) -> Any:
+        return self.translation
+
+    @property
+    def shape(self) -> tuple[int, ...]:
+        """The batch shape."""
+        return tuple(self._s.shape)
+
+    def apply(self, points: Any) -> Any:
+        """Transform points: ``s R x + t``.
+
+        Shapes
+        ------
+        - ``points``: ``(..., N, 3)`` (batch dims broadcast against the transform's);
+          return: ``(..., N, 3)``
+        """
+        func = "Similarity.apply"
+        xp = namespace(func, self._r, points)
+        p = as_float(points, func, "points", xp, like=self._r)
+        check_shape(p, func, "points", "(..., N, 3)", trailing=(None, 3))
+        r = astype(self._r, p.dtype)
+        s = astype(self._s, p.dtype)
+        t = astype(self._t, p.dtype)
+        return s[..., None, None] * (p @ r.swapaxes(-1, -2)) + t[..., None, :]
+
+    def apply_to_plane(self, plane: Plane[Any]) -> Plane[Any]:
+        """Move planes with the transform (see :meth:`Plane.transform`)."""
+        return plane.transform(self._r, self._t, self._s)
+
+    def inverse(self) -> Similarity[ArrayT]:
+        """The inverse transform ``x = R^T (x' - t) / s``."""
+        rt = self._r.swapaxes(-1, -2)
+        inv_s = 1.0 / self._s
+        t = -(rt @ self._t[..., None])[..., 0] * inv_s[..., None]
+        return Similarity(inv_s, rt, t)
+
+    @property
+    def matrix(self) -> ArrayT:
+        """The homogeneous 4×4 matrices (column vectors), shape ``(..., 4, 4)``."""
+        xp = namespace("Similarity.matrix", self._r)
+        top_left = self._s[..., None, None] * self._r
+        top = (
+            np.concatenate([top_left, self._t[..., None]], axis=-1)
+            if xp is np
+            else xp.cat([top_left, self._t[..., None]], dim=-1)
+        )
+        bottom = xp.zeros_like(top[..., :1, :])
+        bottom[..., 0, 3] = 1.0
+        out = np.concatenate([top, bottom], axis=-2) if xp is np else xp.cat([top, bottom], dim=-2)
+        return cast(ArrayT, out)
+
+
+def align_similarity(
+    src: ArrayT,
+    dst: ArrayT,
+    *,
+    weights: Any = None,
+    estimate_scale: bool = True,
+    rtol: float = 1e-10,
+) -> Similarity[ArrayT]:
+    r"""Least-squares similarity mapping ``src`` onto ``dst`` (Umeyama), reflections excluded.
+
+    Minimises :math:`\sum_k w_k \lVert d_k - (s R x_k + t) \rVert^2` over rotations ``R``
+    (``det R = +1``; reflections are never returned), scales ``s > 0`` (or ``s = 1`` with
+    ``estimate_scale=False``) and translations ``t``. With the centred weighted cross-covariance
+    :math:`\Sigma = U D V^\top`, :math:`R = U\,\mathrm{diag}(1, 1, \det U V^\top)\,V^\top`,
+    :math:`s = \mathrm{tr}(D\,\mathrm{diag}(1, 1, \det UV^\top)) / \sigma_x^2`, and
+    :math:`t = \bar d - s R \bar x`.
+
+    Parameters
+    ----------
+    src, dst : array_like or Tensor
+        Corresponding points.
+    weights : array_like or Tensor, optional
+        Non-negative weights per correspondence (e.g. a validity mask).
+    estimate_scale : bool
+        Fit the scale (True) or fix it to 1 (a rigid fit).
+    rtol : float
+        Relative tolerance of the degeneracy check on the singular values.
+
+    Returns
+    -------
+    Similarity
+        The transforms, of the input's kind and dtype.
+
+    Shapes
+    ------
+    - ``src``, ``dst``: ``(..., N, 3)``; ``weights``: ``(..., N)``
+    - return: ``Similarity`` of batch shape ``(...)``
+
+    Raises
+    ------
+    DegenerateInputError
+        If ``src`` has no spread, or the points are collinear (rotation about the line
+        undetermined), or the total weight is zero.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import align_similarity
+    >>> x = np.random.default_rng(0).normal(size=(50, 3))
+    >>> rot = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    >>> sim = align_similarity(x, 3.0 * x @ rot.T + [1.0, 2.0, 3.0])
+    >>> round(float(sim.scale), 12), bool(np.allclose(sim.rotation, rot))
+    (3.0, True)
+    """
+    func = "align_similarity"
+    xp = namespace(func, src, dst, weights)
+    x = check_points(src, func, "src", xp)
+    y = check_points(dst, func, "dst", xp, like=x)
+    if x.shape[-2] != y.shape[-2]:
+        raise ShapeError(
+            f"{func}: `src` and `dst` must hold the same number of points N; got shapes "
+            f"{tuple(x.shape)} and {tuple(y.shape)}"
+        )
+    w = check_weights(weights, int(x.shape[-2]), func, xp, like=x)
+    mom = moments([x, y], w, func)
+    if not (all_finite(mom.scatter) and all_finite(mom.mean)):
+        raise_nonfinite(func, src=x, dst=y, weights=w)
+    weight = mom.weight
+    cov = mom.scatter[..., 3:, :3] / weight[..., None, None]  # Σ_dst,src
+    var_src = (mom.scatter[..., 0, 0] + mom.scatter[..., 1, 1] + mom.scatter[..., 2, 2]) / weight
+    u, sing, vt = xp.linalg.svd(cov) if xp is not np else np.linalg.svd(cov)
+    det = xp.linalg.det(u @ vt)
+    sign = xp.where(det < 0, -1.0, 1.0) if xp is np else xp.where(det < 0, -1.0, 1.0).to(cov.dtype)
+    fix = xp.ones_like(sing)
+    fix[..., 2] = sign
+    if is_torch(fix):
+        fix = fix.clone()
+    var_h = to_numpy64(var_src)
+    sing_h = to_numpy64(sing)
+    if bool((var_h <= 0).any()):
+        raise DegenerateInputError(f"{func}: `src` points all coincide (zero spread)")
+    if bool((sing_h[..., 1] <= rtol * np.maximum(sing_h[..., 0], 1e-300)).any()):
+        raise DegenerateInputError(
+            f"{func}: the points are collinear or coincide (σ₂/σ₁ of the cross-covariance < "
+            f"rtol = {rtol:g}); the rotation about their line is undetermined"
+        )
+    rot = (u * fix[..., None, :]) @ vt
+    scale = (sing * fix).sum(axis=-1) / var_src if estimate_scale else xp.ones_like(var_src)
+    trans = mom.mean[..., 3:] - scale[..., None] * (rot @ mom.mean[..., :3, None])[..., 0]
+    dtype = x.dtype
+    return Similarity(astype(scale, dtype), astype(rot, dtype), astype(trans, dtype))
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class SDFTargets(Generic[ArrayT]):
+    """Result of :func:`sdf_targets`.
+
+    Attributes
+    ----------
+    sdf : ndarray or Tensor
+        Target signed-distance maps on the predicted points, ``(..., M, H, W)``; invalid pixels 0.
+    planes : Plane
+        The ground-truth planes moved into the predicted frame, ``(..., M)``.
+    similarity : Similarity
+        The alignment from ground-truth to predicted points, ``(...)``.
+    """
+
+    sdf: ArrayT
+    planes: Plane[ArrayT]
+    similarity: Similarity[ArrayT]
+
+
+def sdf_targets(
+    pred_points: ArrayT,
+    gt_points: ArrayT,
+    gt_planes: Plane[Any],
+    *,
+    valid: Any = None,
+) -> SDFTargets[ArrayT]:
+    """The paper's self-consistent signed-distance targets on a predicted point map.
+
+    A predicted point map lives in its own frame and scale. The ground-truth points of the same
+    pixels are aligned to the predicted ones by a similarity (:func:`align_similarity` over the
+    valid pixels), the ground-truth planes are moved by that similarity, and their signed distance
+    is evaluated on the *predicted* points, so that planes fitted later from predicted points and
+    predicted distances land in the same frame.
+
+    Parameters
+    ----------
+    pred_points : array_like or Tensor
+        Predicted point maps.
+    gt_points : array_like or Tensor
+        Ground-truth point maps of the same pixels.
+    gt_planes : Plane
+        Ground-truth planes per image (or one set shared by all images).
+    valid : array_like or Tensor of bool, optional
+        Pixels where the ground-truth point is valid.
+
+    Returns
+    -------
+    SDFTargets
+        ``.sdf``, ``.planes``, ``.similarity``.
+
+    Shapes
+    ------
+    - ``pred_points``, ``gt_points``: ``(..., H, W, 3)``; ``valid``: ``(..., H, W)``
+    - ``gt_planes``: ``(..., M)`` or ``(M,)``
+    - ``.sdf``: ``(..., M, H, W)``
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane, sdf_targets
+    >>> gt = np.random.default_rng(0).normal(size=(4, 5, 3))
+    >>> pred = 0.5 * gt + 1.0                                   # same scene, other frame
+    >>> out = sdf_targets(pred, gt, Plane([[1.0, 0, 0], [0, 1.0, 0]], [0.0, 0.0]))
+    >>> out.sdf.shape, bool(np.allclose(out.sdf[0], 0.5 * gt[..., 0]))
+    ((2, 4, 5), True)
+    """
+    func = "sdf_targets"
+    xp = namespace(func, pred_points, gt_points, valid, gt_planes.normal)
+    pred = as_float(pred_points, func, "pred_points", xp)
+    gt = as_float(gt_points, func, "gt_points", xp, like=pred)
+    check_shape(pred, func, "pred_points", "(..., H, W, 3)", trailing=(None, None, 3))
+    if tuple(gt.shape) != tuple(pred.shape):
+        raise ShapeError(
+            f"{func}: `gt_points` must have the shape of `pred_points` {tuple(pred.shape)}; got "
+            f"{tuple(gt.shape)}"
+        )
+    h, w = int(pred.shape[-3]), int(pred.shape[-2])
+    flat_pred = pred.reshape(*pred.shape[:-3], h * w, 3)
+    flat_gt = gt.reshape(*gt.shape[:-3], h * w, 3)
+    weights = None
+    mask = None
+    if valid is not None:
+        mask = as_float(valid, func, "valid", xp, like=pred)
+        if tuple(mask.shape[-2:]) != (h, w):
+            raise ShapeError(
+                f"{func}: `valid` must have shape (..., {h}, {w}); got {tuple(mask.shape)}"
+            )
+        weights = mask.reshape(*mask.shape[:-2], h * w)
+    sim = align_similarity(flat_gt, flat_pred, weights=weights)
+    batched = Similarity(
+        sim.scale[..., None], sim.rotation[..., None, :, :], sim.translation[..., None, :]
+    )
+    planes = batched.apply_to_plane(gt_planes)
+    sdf = sdf_map(
+        pred[..., None, :, :, :], planes, valid=None if mask is None else mask[..., None, :, :] > 0
+    )
+    return SDFTargets(sdf, planes, sim)
