@@ -1,0 +1,43 @@
+"""Shared fixtures and Hypothesis profiles.
+
+Profiles: ``ci`` (derandomized, moderate example count; selected when ``CI`` is set), ``dev``
+(the default) and ``thorough`` (more examples, for a scheduled run). Select one with
+``SYMPLANE_HYPOTHESIS_PROFILE``.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, settings
+
+settings.register_profile(
+    "ci",
+    derandomize=True,
+    deadline=None,
+    max_examples=40,
+    suppress_health_check=[HealthCheck.too_slow],
+)
+settings.register_profile("dev", deadline=None, max_examples=40)
+settings.register_profile("thorough", deadline=None, max_examples=500)
+settings.load_profile(
+    os.environ.get("SYMPLANE_HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev")
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _data_dir() -> Path:
+    env = os.environ.get("SYMPLANE_TEST_DATA")
+    return Path(env) if env else ROOT.parent / "shared" / "data"
+
+
+@pytest.fixture(scope="session")
+def data_dir() -> Path:
+    """``../shared/data`` (or ``$SYMPLANE_TEST_DATA``); skips the test when it is absent."""
+    path = _data_dir()
+    if not path.is_dir():
+        pytest.skip(f"test data folder {path} is absent")
+    return path
