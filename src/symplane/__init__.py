@@ -7,7 +7,8 @@ kind it was given.
 
 from __future__ import annotations
 
-from . import errors
+from . import cluster, errors, matching, metrics, visibility, viz
+from .cluster import PlaneCluster, PlaneClustering, cluster_planes, complete_dihedral, rotation_axes
 from .fitting import (
     RansacReflectionFit,
     ReflectionFit,
@@ -16,32 +17,47 @@ from .fitting import (
     fit_reflection_ransac,
     reflection_objective,
 )
+from .matching import PlaneMatching, match_planes
 from .plane import Plane, random_planes
 from .reflection import plane_from_reflection, reflect, reflection_matrix
 from .sdf import fit_plane_to_sdf, sdf_map, sdf_objective
 from .similarity import SDFTargets, Similarity, align_similarity, sdf_targets
+from .visibility import visible_planes
 
 __version__ = "0.1.0.dev0"
 
 __all__ = [
     "Plane",
+    "PlaneCluster",
+    "PlaneClustering",
+    "PlaneMatching",
     "RansacReflectionFit",
     "ReflectionFit",
     "SDFTargets",
     "Similarity",
     "__version__",
     "align_similarity",
+    "cluster",
+    "cluster_planes",
+    "complete_dihedral",
     "errors",
     "fit_plane",
     "fit_plane_to_sdf",
     "fit_reflection",
     "fit_reflection_ransac",
+    "match_planes",
+    "matching",
+    "metrics",
     "plane_from_reflection",
     "random_planes",
     "reflect",
     "reflection_matrix",
     "reflection_objective",
+    "rotation_axes",
     "sdf_map",
     "sdf_objective",
     "sdf_targets",
+    "visibility",
+    "visible_planes",
+    "viz",
 ]

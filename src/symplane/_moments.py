@@ -90,9 +90,11 @@ def moments(blocks: Sequence[Any], weights: Any, func: str) -> Moments:
     """
     batch = _batch_shape(blocks, weights, func)
     n = int(blocks[0].shape[-2])
-    if not is_torch(blocks[0]) and n >= 2 * _CHUNK:
-        return _moments_chunked(blocks, weights, batch, n, func)
-    return _moments_dense(blocks, weights, batch, func)
+    # Non-finite input propagates into the moments, which the callers check (one pass, no scan).
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        if not is_torch(blocks[0]) and n >= 2 * _CHUNK:
+            return _moments_chunked(blocks, weights, batch, n, func)
+        return _moments_dense(blocks, weights, batch, func)
 
 
 def _moments_dense(
@@ -187,8 +189,15 @@ def cross_moments(src: Any, dst: Any, weights: Any, func: str) -> CrossMoments:
     """Moments of paired points for the reflection fit (see :class:`CrossMoments`)."""
     batch = _batch_shape([src, dst], weights, func)
     n = int(src.shape[-2])
-    if not is_torch(src) and n >= 2 * _CHUNK:
-        return _cross_chunked(src, dst, weights, batch, n, func)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        if not is_torch(src) and n >= 2 * _CHUNK:
+            return _cross_chunked(src, dst, weights, batch, n, func)
+        return _cross_dense(src, dst, weights, batch, n, func)
+
+
+def _cross_dense(
+    src: Any, dst: Any, weights: Any, batch: tuple[int, ...], n: int, func: str
+) -> CrossMoments:
     torch_mode = is_torch(src)
     s: Any
     t: Any

@@ -38,7 +38,7 @@ def _cast_plane(normal: Any, offset: Any, dtype: Any) -> Plane[Any]:
 
 
 # ---------------------------------------------------------------------------------- fit_plane
-def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-10) -> Plane[ArrayT]:
+def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-6) -> Plane[ArrayT]:
     r"""Best-fit plane through points (total least squares).
 
     Minimises :math:`\sum_k w_k (n \cdot x_k + d)^2` over unit normals ``n`` and offsets ``d``:
@@ -54,7 +54,10 @@ def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-10) -> Pl
     weights : array_like or Tensor, optional
         Non-negative weights per point.
     rtol : float
-        Relative tolerance of the degeneracy checks on the scatter's singular values.
+        Collinearity tolerance on σ₂/σ₁, the ratio of the two largest singular values of the
+        centred points. The scatter matrix resolves this ratio only down to about √ε ≈ 1e-8 in
+        float64, hence the default 1e-6. Separately, the normal is reported not unique when the
+        two smallest scatter eigenvalues agree to 1e3·ε relative to the largest.
 
     Returns
     -------
@@ -117,10 +120,11 @@ def _check_plane_spectrum(evals: Any, func: str, rtol: float) -> None:
             f"{func}: `points` are collinear: σ₂/σ₁ = {worst:.3g} < rtol = {rtol:g}"
         )
     gap = (ev[..., 1] - ev[..., 0]) / top
-    if gap.size and bool((gap < rtol).any()):
+    gap_tol = 1e3 * np.finfo(np.float64).eps
+    if gap.size and bool((gap < gap_tol).any()):
         raise DegenerateInputError(
             f"{func}: the best-fit normal is not unique: the two smallest scatter eigenvalues "
-            f"agree to {float(gap.min()):.3g} (relative) < rtol = {rtol:g}"
+            f"agree to {float(gap.min()):.3g} (relative) < {gap_tol:.3g}"
         )
 
 

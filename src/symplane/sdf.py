@@ -132,7 +132,7 @@ def _secular_root(beta: _F64, delta: _F64, lo: _F64, hi: _F64) -> _F64:
 
 
 def fit_plane_to_sdf(
-    points: ArrayT, sdf: ArrayT, *, weights: Any = None, rtol: float = 1e-10
+    points: ArrayT, sdf: ArrayT, *, weights: Any = None, rtol: float = 1e-6
 ) -> Plane[ArrayT]:
     r"""The plane whose signed distances best match given values, exactly, with ``|n| = 1``.
 
@@ -163,7 +163,7 @@ def fit_plane_to_sdf(
     weights : array_like or Tensor, optional
         Non-negative weights (for example predicted confidences times a validity mask).
     rtol : float
-        Relative tolerance of the collinearity check on the points' scatter.
+        Collinearity tolerance on σ₂/σ₁ of the centred points (see :func:`fit_plane`).
 
     Returns
     -------
