@@ -1,0 +1,350 @@
+"""One-to-one matching of predicted and ground-truth planes (Hungarian assignment).
+
+Set-level code: numpy or torch input is accepted, computed on the host in float64, and numpy
+results are returned (not differentiable; tensors are synchronised to the CPU).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import linear_sum_assignment
+
+from ._backend import is_torch, to_numpy64
+from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from .plane import Plane
+
+__all__ = ["PlaneMatching", "angle_matrix", "dense_error_matrix", "match_planes"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+Rho = Literal["max_distance", "max_displacement"]
+
+
+def _planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tuple[Any, Any]:
+    """Unit normals ``(N, 3)`` and offsets ``(N,)`` in float64 from a Plane or an array.
+
+    Accepts a :class:`Plane` of shape ``()`` or ``(N,)``, an array of normals ``(N, 3)`` (offsets
+    zero, only when ``need_offset`` is False) or plane equations ``(N, 4)``.
+    """
+    if isinstance(x, Plane):
+        if x.ndim > 1:
+            raise ShapeError(f"{func}: `{name}` must be a Plane of shape () or (N,); got {x.shape}")
+        n = to_numpy64(x.normal).reshape(-1, 3)
+        d = to_numpy64(x.offset).reshape(-1)
+        return n, d
+    arr = to_numpy64(x) if is_torch(x) else np.asarray(x, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 3)), np.zeros((0,))
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    spec = "(N, 4)" if need_offset else "(N, 3) or (N, 4)"
+    ok_width = (4,) if need_offset else (3, 4)
+    if arr.ndim != 2 or arr.shape[1] not in ok_width:
+        raise ShapeError(f"{func}: `{name}` must be a Plane or have shape {spec}; got {arr.shape}")
+    if not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).sum())
+        raise NonFiniteInputError(
+            f"{func}: `{name}` must be finite; got {bad} NaN or infinite value(s)"
+        )
+    n = arr[:, :3]
+    norm = np.linalg.norm(n, axis=1)
+    if (norm == 0).any():
+        raise DegenerateInputError(
+            f"{func}: `{name}` has a zero normal (row {int(np.argmin(norm))})"
+        )
+    d = arr[:, 3] / norm if arr.shape[1] == 4 else np.zeros(len(arr))
+    return n / norm[:, None], d
+
+
+def _angles_deg(n1: FloatArray, n2: FloatArray) -> FloatArray:
+    """Sign-invariant angles ``(N1, N2)`` in degrees via ``atan2(|n1 × n2|, |n1 · n2|)``."""
+    cos = np.abs(n1 @ n2.T)
+    cross = np.cross(n1[:, None, :], n2[None, :, :])
+    sin = np.sqrt((cross * cross).sum(-1))
+    out: FloatArray = np.degrees(np.arctan2(sin, cos))
+    return out
+
+
+def angle_matrix(pred: Any, gt: Any) -> FloatArray:
+    """Sign-invariant angles between the normals of two plane sets, in degrees.
+
+    Computed as ``atan2(|a × b|, |a · b|)`` in float64, so small angles keep full precision.
+
+    Parameters
+    ----------
+    pred, gt : Plane or array_like or Tensor
+        Planes (shape ``()`` or ``(N,)``), normals ``(N, 3)`` or equations ``(N, 4)``.
+
+    Returns
+    -------
+    ndarray
+        Angles in ``[0, 90]``.
+
+    Raises
+    ------
+    ShapeError
+        On a wrong shape.
+    NonFiniteInputError
+        On NaN or infinite input.
+
+    Shapes
+    ------
+    - ``pred``: ``(Np,)`` planes or ``(Np, 3)``; ``gt``: ``(Ng,)`` or ``(Ng, 3)``
+    - return: ``(Np, Ng)``
+
+    Examples
+    --------
+    >>> angle_matrix([[1.0, 0, 0]], [[-1.0, 0, 0], [1.0, 1.0, 0]]).round(6)
+    array([[ 0., 45.]])
+    """
+    n1, _ = _planes_np(pred, "angle_matrix", "pred")
+    n2, _ = _planes_np(gt, "angle_matrix", "gt")
+    return _angles_deg(n1, n2)
+
+
+def _signed(points: FloatArray, n: FloatArray, d: FloatArray) -> FloatArray:
+    return points @ n.T + d  # (N, M)
+
+
+def _dense_matrix(
+    pn: FloatArray, pd: FloatArray, gn: FloatArray, gd: FloatArray, points: FloatArray, rho: Rho
+) -> tuple[FloatArray, FloatArray]:
+    """Dense errors ``E[b, a]`` (pred b, GT a) and the normalisers ``rho_a``."""
+    sg = _signed(points, gn, gd)  # (N, Ng)
+    sp = _signed(points, pn, pd)  # (N, Np)
+    rho_a = np.abs(sg).max(axis=0) if len(points) else np.zeros(len(gn))
+    if rho == "max_displacement":
+        rho_a = 2.0 * rho_a
+    if len(gn) and len(points) and (rho_a <= 0).any():
+        raise DegenerateInputError(
+            "dense error: every point lies on a ground-truth plane, so the normaliser "
+            f"rho = {rho_a.min():g} <= 0; pass points that are not all coplanar with it"
+        )
+    # |R_b(p) - R_a(p)| = 2 |s_a n_a - s_b n_b|; with the sign of b aligned (c = n_a.n_b >= 0)
+    # its square is (s_a - c s_b)^2 + (1 - c^2) s_b^2, free of cancellation for close planes.
+    if len(pn) == 0 or len(gn) == 0 or len(points) == 0:
+        shape = (len(pn), len(gn))
+        return (np.full(shape, np.nan) if len(points) == 0 else np.zeros(shape)), rho_a
+    cos = pn @ gn.T  # (Np, Ng)
+    cross = np.cross(pn[:, None, :], gn[None, :, :])
+    sin_sq = (cross * cross).sum(-1)
+    sign = np.where(cos >= 0, 1.0, -1.0)
+    c_al = np.abs(cos)
+    spb = sp[:, :, None] * sign[None, :, :]  # aligned s_b, (N, Np, Ng)
+    sq = (sg[:, None, :] - c_al[None] * spb) ** 2 + sin_sq[None] * spb**2
+    dist = 2.0 * np.sqrt(sq)  # (N, Np, Ng)
+    return dist.mean(axis=0) / rho_a[None, :], rho_a
+
+
+def _check_rho(rho: Any, func: str) -> Rho:
+    if rho not in ("max_distance", "max_displacement"):
+        raise ValueError(
+            f"{func}: `rho` must be 'max_distance' (ArchSym) or 'max_displacement' "
+            f"(SymmetryNet, twice as large); got {rho!r}"
+        )
+    return rho  # type: ignore[no-any-return]
+
+
+def _points_np(points: Any, func: str) -> FloatArray:
+    p = to_numpy64(points)
+    if p.ndim != 2 or p.shape[1] != 3:
+        if p.size == 0:
+            return np.zeros((0, 3))
+        raise ShapeError(f"{func}: `points` must have shape (N, 3); got {p.shape}")
+    if not np.isfinite(p).all():
+        bad = int((~np.isfinite(p)).sum())
+        raise NonFiniteInputError(
+            f"{func}: `points` must be finite; got {bad} NaN or infinite value(s)"
+        )
+    return p
+
+
+def dense_error_matrix(pred: Plane[Any], gt: Plane[Any], points: Any, *, rho: Rho) -> FloatArray:
+    r"""Dense symmetry errors between every predicted and every ground-truth plane.
+
+    For ground truth :math:`a` and prediction :math:`b`,
+    :math:`E_{ba} = \frac{1}{N}\sum_p \lVert R_b(p) - R_a(p)\rVert / \rho_a`, where :math:`R` is
+    the reflection and :math:`\rho_a = \max_p |n_a \cdot p + d_a|` (``rho="max_distance"``, the
+    ArchSym text) or twice that (``rho="max_displacement"``, SymmetryNet's
+    :math:`\max_p \lVert R_a(p) - p\rVert`).
+
+    Parameters
+    ----------
+    pred, gt : Plane or array_like
+        Planes of shape ``()`` or ``(N,)``, or equations ``(N, 4)``.
+    points : array_like or Tensor
+        The points over which the error is averaged.
+    rho : {"max_distance", "max_displacement"}
+        The normaliser (no default: the factor of 2 between them changes every threshold).
+
+    Returns
+    -------
+    ndarray
+        ``E``, NaN everywhere when ``points`` is empty.
+
+    Raises
+    ------
+    ShapeError
+        On wrong shapes.
+    DegenerateInputError
+        If every point lies on a ground-truth plane (``rho_a = 0``).
+
+    Shapes
+    ------
+    - ``pred``: ``(Np,)``; ``gt``: ``(Ng,)``; ``points``: ``(N, 3)``
+    - return: ``(Np, Ng)``
+
+    Examples
+    --------
+    >>> pts = np.array([[0.0, 0.0, -1.0], [0.0, 0.0, 1.0]])
+    >>> dense_error_matrix(Plane([0, 0, 1.0], -0.1), Plane([0, 0, 1.0], 0.0), pts,
+    ...                    rho="max_distance").round(6)
+    array([[0.2]])
+    """
+    func = "dense_error_matrix"
+    rho = _check_rho(rho, func)
+    pn, pd = _planes_np(pred, func, "pred", need_offset=True)
+    gn, gd = _planes_np(gt, func, "gt", need_offset=True)
+    return _dense_matrix(pn, pd, gn, gd, _points_np(points, func), rho)[0]
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PlaneMatching:
+    """A one-to-one assignment between predicted and ground-truth planes.
+
+    Attributes
+    ----------
+    pred_index, gt_index : ndarray of int64
+        Matched pairs ``(pred_index[k], gt_index[k])``, sorted by ``pred_index``.
+    cost : ndarray of float64
+        The cost of each matched pair.
+    cost_matrix : ndarray of float64
+        The full cost matrix ``(Np, Ng)``.
+
+    Shapes
+    ------
+    - ``pred_index``, ``gt_index``, ``cost``: ``(K,)`` with ``K = min(Np, Ng)``
+    - ``cost_matrix``: ``(Np, Ng)``
+
+    Examples
+    --------
+    >>> m = match_planes([[1.0, 0, 0], [0, 1.0, 0]], [[0, 1.0, 0]])
+    >>> m.pred_index, m.gt_index, m.cost
+    (array([1]), array([0]), array([0.]))
+    """
+
+    pred_index: IntArray
+    gt_index: IntArray
+    cost: FloatArray
+    cost_matrix: FloatArray
+
+    def __len__(self) -> int:
+        return int(self.pred_index.shape[0])
+
+    @property
+    def unmatched_pred(self) -> IntArray:
+        """Indices of predictions without a partner, ascending."""
+        return np.setdiff1d(np.arange(self.cost_matrix.shape[0]), self.pred_index).astype(np.int64)
+
+    @property
+    def unmatched_gt(self) -> IntArray:
+        """Indices of ground-truth planes without a partner, ascending."""
+        return np.setdiff1d(np.arange(self.cost_matrix.shape[1]), self.gt_index).astype(np.int64)
+
+
+def _assign(cost: FloatArray) -> tuple[IntArray, IntArray]:
+    if cost.shape[0] == 0 or cost.shape[1] == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r, c = linear_sum_assignment(cost)
+    return r.astype(np.int64), c.astype(np.int64)
+
+
+def match_planes(
+    pred: Any,
+    gt: Any,
+    *,
+    cost: Literal["angle", "dense"] | Callable[[Plane[Any], Plane[Any]], Any] = "angle",
+    points: Any = None,
+    rho: Rho = "max_distance",
+) -> PlaneMatching:
+    """Match predicted to ground-truth planes one-to-one, minimising the total cost.
+
+    Hungarian assignment (:func:`scipy.optimize.linear_sum_assignment`) on a sign-invariant cost.
+    Rectangular problems match ``min(Np, Ng)`` pairs; an empty side gives an empty matching.
+    Computed on the host in float64; not differentiable.
+
+    Parameters
+    ----------
+    pred, gt : Plane or array_like or Tensor
+        Planes of shape ``()`` or ``(N,)``, normals ``(N, 3)`` (``cost="angle"`` only) or
+        equations ``(N, 4)``.
+    cost : {"angle", "dense"} or callable
+        ``"angle"``: the angle between normals in degrees (:func:`angle_matrix`). ``"dense"``: the
+        dense symmetry error over ``points`` (:func:`dense_error_matrix`). A callable receives the
+        two :class:`Plane` batches (numpy, float64) and returns an ``(Np, Ng)`` cost matrix.
+    points : array_like, optional
+        Points for ``cost="dense"``.
+    rho : {"max_distance", "max_displacement"}
+        Normaliser of the dense cost.
+
+    Returns
+    -------
+    PlaneMatching
+        The matched index pairs, their costs and the full cost matrix.
+
+    Raises
+    ------
+    ShapeError
+        On wrong input shapes or a callable returning a wrong shape.
+    NonFiniteInputError
+        On NaN input or a non-finite cost.
+    ValueError
+        If ``cost`` is unknown or ``cost="dense"`` is used without points.
+
+    Shapes
+    ------
+    - ``pred``: ``(Np,)``; ``gt``: ``(Ng,)``; ``points``: ``(N, 3)``
+    - result arrays: ``(min(Np, Ng),)``; ``cost_matrix``: ``(Np, Ng)``
+
+    Examples
+    --------
+    >>> pred = [[0.0, 1.0, 0.01], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]
+    >>> m = match_planes(pred, [[1.0, 0, 0], [0, -1.0, 0]])
+    >>> m.pred_index, m.gt_index, m.cost.round(3)
+    (array([0, 1]), array([1, 0]), array([0.573, 0.   ]))
+    >>> len(match_planes(np.zeros((0, 3)), [[1.0, 0, 0]]))
+    0
+    """
+    func = "match_planes"
+    if not callable(cost) and cost not in ("angle", "dense"):
+        raise ValueError(f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}")
+    need_offset = cost == "dense"
+    pn, pd = _planes_np(pred, func, "pred", need_offset=need_offset and not isinstance(pred, Plane))
+    gn, gd = _planes_np(gt, func, "gt", need_offset=need_offset and not isinstance(gt, Plane))
+    if callable(cost):
+        mat = to_numpy64(cost(Plane._from_unit(pn, pd), Plane._from_unit(gn, gd)))
+        if mat.shape != (len(pn), len(gn)):
+            raise ShapeError(
+                f"{func}: the `cost` callable must return shape {(len(pn), len(gn))}; "
+                f"got {mat.shape}"
+            )
+    elif cost == "angle":
+        mat = _angles_deg(pn, gn)
+    elif cost == "dense":
+        if points is None:
+            raise ValueError(f"{func}: cost='dense' needs `points` of shape (N, 3); got None")
+        pts = _points_np(points, func)
+        if len(pts) == 0 and len(pn) and len(gn):
+            raise ValueError(f"{func}: cost='dense' needs at least one point; got shape (0, 3)")
+        mat = _dense_matrix(pn, pd, gn, gd, pts, _check_rho(rho, func))[0]
+    else:
+        raise ValueError(f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}")
+    if mat.size and not np.isfinite(mat).all():
+        raise NonFiniteInputError(f"{func}: the cost matrix has NaN or infinite entries")
+    r, c = _assign(mat)
+    return PlaneMatching(r, c, mat[r, c], mat)
