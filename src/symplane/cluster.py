@@ -30,7 +30,6 @@ import numpy.typing as npt
 from scipy import sparse
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
-from sklearn.cluster import DBSCAN
 
 from ._backend import to_numpy64
 from .errors import ShapeError
@@ -276,6 +275,8 @@ def _dbscan_labels(
         # Stored distances live in [0.5, 1]: explicit entries are neighbours, absent ones not.
         vals = np.concatenate([0.5 + 0.5 * ratio, 0.5 + 0.5 * ratio, np.full(num, 0.5)])
         graph = sparse.csr_matrix((vals, (rows, cols)), shape=(num, num))
+        from sklearn.cluster import DBSCAN  # imported on use: `import symplane` stays light
+
         db = DBSCAN(eps=1.0, min_samples=int(min_samples), metric="precomputed")
         db.fit(graph, sample_weight=w)
         core = np.zeros(num, bool)

@@ -139,6 +139,13 @@ class ReflectionFit(Generic[ArrayT]):
         The symmetry plane (canonical sign).
     rms : ndarray or Tensor
         Weighted root-mean-square residual ``sqrt(Σ w |src - R(dst)|² / Σ w)``, shape ``(...)``.
+
+    Examples
+    --------
+    >>> from symplane import fit_reflection
+    >>> fit = fit_reflection([[1.0, 0.0, 0.0]], [[-1.0, 0.0, 0.0]])
+    >>> fit.plane, float(fit.rms)
+    (Plane(normal=[1. 0. 0.], offset=0.0), 0.0)
     """
 
     plane: Plane[ArrayT]
@@ -156,6 +163,17 @@ class RansacReflectionFit(ReflectionFit[ArrayT]):
         ``(N,)``; ``plane`` and ``rms`` are the closed-form fit on exactly these.
     n_trials : int
         Number of hypotheses drawn.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import fit_reflection_ransac
+    >>> dst = np.random.default_rng(0).normal(size=(30, 3))
+    >>> src = dst * [-1.0, 1.0, 1.0]                       # mirror x = 0
+    >>> src[:5] += 3.0                                      # five wrong matches
+    >>> fit = fit_reflection_ransac(src, dst, threshold=0.01, rng=0)
+    >>> fit.inliers[:6].tolist(), fit.plane
+    ([False, False, False, False, False, True], Plane(normal=[1. 0. 0.], offset=0.0))
     """
 
     inliers: ArrayT

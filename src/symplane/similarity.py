@@ -220,6 +220,15 @@ class SDFTargets(Generic[ArrayT]):
         The ground-truth planes moved into the predicted frame, ``(..., M)``.
     similarity : Similarity
         The alignment from ground-truth to predicted points, ``(...)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symplane import Plane, sdf_targets
+    >>> gt = np.random.default_rng(0).normal(size=(3, 3, 3))
+    >>> out = sdf_targets(2.0 * gt, gt, Plane([0.0, 0.0, 1.0], 0.0))
+    >>> out.sdf.shape, round(float(out.similarity.scale), 6)
+    ((1, 3, 3), 2.0)
     """
 
     sdf: ArrayT

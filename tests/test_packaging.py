@@ -1,0 +1,83 @@
+"""The package as a user meets it: README code, optional dependencies, metadata."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import symplane
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_readme_python_blocks_run():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks, "the README has Python examples"
+    for block in blocks:
+        exec(compile(block, "README.md", "exec"), {})
+
+
+_NO_TORCH = """
+import sys
+
+class _NoTorch:                      # make `import torch` fail, as on a machine without it
+    def find_spec(self, name, path=None, target=None):
+        if name == "torch" or name.startswith("torch."):
+            raise ImportError("No module named 'torch'")
+        return None
+
+sys.meta_path.insert(0, _NoTorch())
+import numpy as np
+import symplane
+fit = symplane.fit_reflection([[2.0, 0, 0], [2.0, 1, 0]], [[0.0, 0, 0], [0.0, 1, 0]])
+assert fit.plane.isclose(symplane.Plane([1.0, 0, 0], -1.0))
+try:
+    symplane.Plane([0.0, 0, 1], 0.0).as_torch()
+except ImportError as err:
+    print(err)
+"""
+
+
+def test_core_works_without_torch_and_says_which_extra_is_missing():
+    out = subprocess.run(
+        [sys.executable, "-c", _NO_TORCH], capture_output=True, text=True, check=True
+    )
+    assert "pip install 'symplane[torch]'" in out.stdout
+
+
+def test_import_is_light():
+    code = (
+        "import sys, symplane\n"
+        "heavy = [m for m in ('torch', 'trimesh', 'cv2', 'pycolmap', 'matplotlib') "
+        "if m in sys.modules]\n"
+        "print(heavy)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_version_is_single_sourced():
+    tomllib = pytest.importorskip("tomllib")
+    meta = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))
+    assert "version" in meta["project"]["dynamic"]
+    assert re.fullmatch(r"\d+\.\d+\.\d+(\.dev\d+|rc\d+)?", symplane.__version__)
+    assert (ROOT / "src" / "symplane" / "py.typed").exists()
+
+
+def test_public_names_have_documented_shapes_and_examples():
+    missing = []
+    for name in symplane.__all__:
+        obj = getattr(symplane, name)
+        if name.startswith("_") or isinstance(obj, type(symplane)) or isinstance(obj, str):
+            continue
+        doc = obj.__doc__ or ""
+        if "Examples" not in doc:
+            missing.append(f"{name}: no Examples")
+        if callable(obj) and not isinstance(obj, type) and "Shapes" not in doc:
+            missing.append(f"{name}: no Shapes")
+    assert not missing, missing
