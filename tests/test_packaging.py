@@ -73,7 +73,7 @@ def test_public_names_have_documented_shapes_and_examples():
     missing = []
     for name in symplane.__all__:
         obj = getattr(symplane, name)
-        if name.startswith("_") or isinstance(obj, type(symplane)) or isinstance(obj, str):
+        if name.startswith("_") or isinstance(obj, (type(symplane), str)):
             continue
         doc = obj.__doc__ or ""
         if "Examples" not in doc:
