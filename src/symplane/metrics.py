@@ -68,7 +68,7 @@ REFLECT3D_THRESHOLDS_DEG: tuple[float, ...] = (
     0.5, 1.0, 2.0, 3.0, 5.0, 10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0,
 )  # fmt: skip
 #: symplane's default angle thresholds (degrees) for ``mode="archsym"``.
-ARCHSYM_THRESHOLDS_DEG: tuple[float, ...] = (1.0, 5.0, 10.0)
+ARCHSYM_THRESHOLDS_DEG: tuple[float, ...] = (1.0, 5.0, 15.0)
 
 
 # --------------------------------------------------------------------------- records
@@ -854,7 +854,7 @@ class Summary:
     --------
     >>> s = summarize([evaluate([[1.0, 0, 0]], [[1.0, 0, 0]], scene="s")])
     >>> print(s.to_markdown("ours"))
-    | Method | Geodesic (°) ↓ | F@1° ↑ | F@5° ↑ | F@10° ↑ |
+    | Method | Geodesic (°) ↓ | F@1° ↑ | F@5° ↑ | F@15° ↑ |
     |---|---|---|---|---|
     | ours | 0.00 | 1.000 | 1.000 | 1.000 |
     """
