@@ -32,7 +32,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ._backend import to_numpy64
-from .errors import ShapeError
+from .errors import InvalidArgumentError, ShapeError
 from .matching import _planes_np
 from .plane import Plane
 
@@ -109,7 +109,9 @@ def _check_positive(value: float, func: str, name: str, *, allow_inf: bool = Fal
     v = float(value)
     if math.isnan(v) or v <= 0 or (math.isinf(v) and not allow_inf):
         extra = " (or inf)" if allow_inf else ""
-        raise ValueError(f"{func}: `{name}` must be a positive finite number{extra}; got {value!r}")
+        raise InvalidArgumentError(
+            f"{func}: `{name}` must be a positive finite number{extra}; got {value!r}"
+        )
     return v
 
 
@@ -441,10 +443,12 @@ def cluster_planes(
     n, d = _planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
     angle_eps = _check_positive(angle_eps_deg, func, "angle_eps_deg")
     if angle_eps >= 90.0:
-        raise ValueError(f"{func}: `angle_eps_deg` must be < 90; got {angle_eps_deg!r}")
+        raise InvalidArgumentError(f"{func}: `angle_eps_deg` must be < 90; got {angle_eps_deg!r}")
     off_eps = _check_positive(offset_eps, func, "offset_eps", allow_inf=True)
     if isinstance(min_samples, bool) or int(min_samples) != min_samples or min_samples < 1:
-        raise ValueError(f"{func}: `min_samples` must be a positive integer; got {min_samples!r}")
+        raise InvalidArgumentError(
+            f"{func}: `min_samples` must be a positive integer; got {min_samples!r}"
+        )
     num = len(n)
     s = default_scale(d) if scale is None else _check_positive(scale, func, "scale")
     if weights is None:
@@ -457,9 +461,11 @@ def cluster_planes(
                 f"got {np.shape(to_numpy64(weights))}"
             )
         if not np.isfinite(w).all() or (w < 0).any():
-            raise ValueError(f"{func}: `weights` must be finite and non-negative")
+            raise InvalidArgumentError(f"{func}: `weights` must be finite and non-negative")
     if algorithm not in ("graph", "sklearn"):
-        raise ValueError(f"{func}: `algorithm` must be 'graph' or 'sklearn'; got {algorithm!r}")
+        raise InvalidArgumentError(
+            f"{func}: `algorithm` must be 'graph' or 'sklearn'; got {algorithm!r}"
+        )
     if num == 0:
         return PlaneClustering([], np.zeros(0, np.int64), np.zeros(0, np.int64), s)
     i, j, chord_sq, off = _neighbour_pairs(n, d, angle_eps, off_eps * s)
@@ -656,7 +662,7 @@ def complete_dihedral(
         else _check_positive(distance_tol, func, "distance_tol")
     )
     if max_order < 1 or min_members < 2:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{func}: need max_order >= 1 and min_members >= 2; got {max_order}, {min_members}"
         )
     m = len(n)

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 __all__ = [
     "DegenerateInputError",
+    "InvalidArgumentError",
     "NonFiniteInputError",
     "ShapeError",
     "SymplaneError",
@@ -45,3 +46,7 @@ class DegenerateInputError(SymplaneError, ValueError):
 
 class NonFiniteInputError(SymplaneError, ValueError):
     """An argument contains NaN or infinite values."""
+
+
+class InvalidArgumentError(SymplaneError, ValueError):
+    """An argument has a value outside its domain (a negative threshold, an unknown option)."""

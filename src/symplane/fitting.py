@@ -12,7 +12,7 @@ import numpy.typing as npt
 from ._backend import ArrayT, all_finite, astype, eigh64, is_torch, namespace, result_dtype
 from ._moments import cross_moments, moments
 from ._validate import check_points, check_weights, raise_nonfinite
-from .errors import DegenerateInputError, ShapeError
+from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 
 __all__ = [
@@ -446,11 +446,13 @@ def fit_reflection_ransac(
             f"{tuple(t.shape)}"
         )
     if not (math.isfinite(threshold) and threshold > 0):
-        raise ValueError(f"{func}: `threshold` must be positive and finite; got {threshold}")
+        raise InvalidArgumentError(
+            f"{func}: `threshold` must be positive and finite; got {threshold}"
+        )
     if not 0.0 < confidence < 1.0:
-        raise ValueError(f"{func}: `confidence` must be in (0, 1); got {confidence}")
+        raise InvalidArgumentError(f"{func}: `confidence` must be in (0, 1); got {confidence}")
     if max_trials < 1 or sample_size < 1 or min_inliers < 1 or refine_iterations < 0:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{func}: `max_trials`, `sample_size` and `min_inliers` must be >= 1 and "
             f"`refine_iterations` >= 0; got {max_trials}, {sample_size}, {min_inliers}, "
             f"{refine_iterations}"

@@ -15,7 +15,7 @@ import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
 from ._backend import is_torch, to_numpy64
-from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = ["PlaneMatching", "angle_matrix", "dense_error_matrix", "match_planes"]
@@ -143,7 +143,7 @@ def _dense_matrix(
 
 def _check_rho(rho: Any, func: str) -> Rho:
     if rho not in ("max_distance", "max_displacement"):
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{func}: `rho` must be 'max_distance' (ArchSym) or 'max_displacement' "
             f"(SymmetryNet, twice as large); got {rho!r}"
         )
@@ -322,7 +322,9 @@ def match_planes(
     """
     func = "match_planes"
     if not callable(cost) and cost not in ("angle", "dense"):
-        raise ValueError(f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}")
+        raise InvalidArgumentError(
+            f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"
+        )
     need_offset = cost == "dense"
     pn, pd = _planes_np(pred, func, "pred", need_offset=need_offset and not isinstance(pred, Plane))
     gn, gd = _planes_np(gt, func, "gt", need_offset=need_offset and not isinstance(gt, Plane))
@@ -337,13 +339,19 @@ def match_planes(
         mat = _angles_deg(pn, gn)
     elif cost == "dense":
         if points is None:
-            raise ValueError(f"{func}: cost='dense' needs `points` of shape (N, 3); got None")
+            raise InvalidArgumentError(
+                f"{func}: cost='dense' needs `points` of shape (N, 3); got None"
+            )
         pts = _points_np(points, func)
         if len(pts) == 0 and len(pn) and len(gn):
-            raise ValueError(f"{func}: cost='dense' needs at least one point; got shape (0, 3)")
+            raise InvalidArgumentError(
+                f"{func}: cost='dense' needs at least one point; got shape (0, 3)"
+            )
         mat = _dense_matrix(pn, pd, gn, gd, pts, _check_rho(rho, func))[0]
     else:
-        raise ValueError(f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}")
+        raise InvalidArgumentError(
+            f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"
+        )
     if mat.size and not np.isfinite(mat).all():
         raise NonFiniteInputError(f"{func}: the cost matrix has NaN or infinite entries")
     r, c = _assign(mat)

@@ -37,7 +37,7 @@ import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
 from ._backend import to_numpy64
-from .errors import NonFiniteInputError, ShapeError
+from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .matching import Rho, _angles_deg, _check_rho, _dense_matrix, _planes_np, _points_np
 
 __all__ = [
@@ -137,7 +137,7 @@ class FScoreCounts:
 # --------------------------------------------------------------------------- validation
 def _check_mode(mode: Any, func: str) -> Mode:
     if mode not in ("archsym", "reflect3d"):
-        raise ValueError(f"{func}: `mode` must be 'archsym' or 'reflect3d'; got {mode!r}")
+        raise InvalidArgumentError(f"{func}: `mode` must be 'archsym' or 'reflect3d'; got {mode!r}")
     return mode  # type: ignore[no-any-return]
 
 
@@ -158,7 +158,9 @@ def _visible(visible: Any, n_gt: int, func: str) -> BoolArray:
 def _thresholds(values: Any, func: str, name: str = "threshold_deg") -> FloatArray:
     t = np.atleast_1d(np.asarray(to_numpy64(values), dtype=np.float64)).reshape(-1)
     if not np.isfinite(t).all() or (t < 0).any():
-        raise ValueError(f"{func}: `{name}` must be finite and non-negative; got {values!r}")
+        raise InvalidArgumentError(
+            f"{func}: `{name}` must be finite and non-negative; got {values!r}"
+        )
     return t
 
 
@@ -352,7 +354,9 @@ def f_score_counts(
     mode = _check_mode(mode, func)
     thr = _thresholds(threshold_deg, func)
     if thr.shape != (1,):
-        raise ValueError(f"{func}: `threshold_deg` must be a single number; got {threshold_deg!r}")
+        raise InvalidArgumentError(
+            f"{func}: `threshold_deg` must be a single number; got {threshold_deg!r}"
+        )
     ang = _angle_matrix(pred, gt, func, mode)
     vis = _visible(visible, ang.shape[1], func)
     f, tp, fp, fn, ign = _counts(ang, vis, thr, mode, bool(strict), float(empty_fscore))
@@ -993,11 +997,13 @@ def table1_markdown(summaries: Mapping[str, Summary]) -> str:
     """
     items = list(summaries.items())
     if not items:
-        raise ValueError("table1_markdown: `summaries` is empty")
+        raise InvalidArgumentError("table1_markdown: `summaries` is empty")
     first = items[0][1]
     for _, s in items:
         if s.thresholds_deg != first.thresholds_deg or s.has_dense != first.has_dense:
-            raise ValueError("table1_markdown: summaries differ in thresholds or dense columns")
+            raise InvalidArgumentError(
+                "table1_markdown: summaries differ in thresholds or dense columns"
+            )
     head = first._header("Method")
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name, s in items:
@@ -1086,7 +1092,7 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     """
     func = "summarize"
     if median not in ("numpy", "upper"):
-        raise ValueError(f"{func}: `median` must be 'numpy' or 'upper'; got {median!r}")
+        raise InvalidArgumentError(f"{func}: `median` must be 'numpy' or 'upper'; got {median!r}")
     recs = list(records)
     if not recs:
         thr = ARCHSYM_THRESHOLDS_DEG
@@ -1098,7 +1104,7 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     mode, thr = recs[0].mode, recs[0].thresholds_deg
     for r in recs:
         if r.mode != mode or r.thresholds_deg != thr:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{func}: records mix modes or thresholds ({mode!r}, {thr}) vs "
                 f"({r.mode!r}, {r.thresholds_deg})"
             )

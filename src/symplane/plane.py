@@ -9,7 +9,7 @@ from typing import TYPE_CHECKING, Any, Generic, cast
 import numpy as np
 
 from ._backend import ArrayT, as_float, check_finite, check_shape, is_torch, namespace
-from .errors import DegenerateInputError, ShapeError
+from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 
 if TYPE_CHECKING:
     import torch
@@ -524,7 +524,7 @@ class Plane(Generic[ArrayT]):
         True
         """
         if angle_tol_deg < 0 or offset_tol < 0:
-            raise ValueError(
+            raise InvalidArgumentError(
                 "Plane.isclose: `angle_tol_deg` and `offset_tol` must be >= 0; "
                 f"got {angle_tol_deg} and {offset_tol}"
             )

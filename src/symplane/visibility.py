@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import to_numpy64
-from .errors import NonFiniteInputError, ShapeError
+from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .matching import _planes_np
 
 __all__ = ["SideCounts", "plane_side_counts", "visible_planes"]
@@ -166,10 +166,10 @@ def plane_side_counts(
     func = "visible_planes"
     crop = float(crop)
     if not (0.0 < crop <= 1.0):
-        raise ValueError(f"{func}: `crop` must be in (0, 1]; got {crop!r}")
+        raise InvalidArgumentError(f"{func}: `crop` must be in (0, 1]; got {crop!r}")
     n, d = _planes_np(planes, func, "planes", need_offset=True)
     if (point_map is None) == (depth is None):
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{func}: give either `depth` (with `intrinsics` and `cam_from_world`) or "
             "`point_map`, not both or neither"
         )
@@ -190,7 +190,7 @@ def plane_side_counts(
         pts = pc[ok]
     else:
         if intrinsics is None or cam_from_world is None:
-            raise ValueError(f"{func}: `depth` needs `intrinsics` and `cam_from_world`")
+            raise InvalidArgumentError(f"{func}: `depth` needs `intrinsics` and `cam_from_world`")
         pts, rot, trans = _camera_points(depth, intrinsics, cam_from_world, crop, valid)
         # Move the planes into the camera frame instead of the points into the world frame.
         n_cam = n @ rot.T
@@ -261,10 +261,14 @@ def visible_planes(
     """
     func = "visible_planes"
     if isinstance(min_pixels, bool) or int(min_pixels) != min_pixels or min_pixels < 0:
-        raise ValueError(f"{func}: `min_pixels` must be a non-negative integer; got {min_pixels!r}")
+        raise InvalidArgumentError(
+            f"{func}: `min_pixels` must be a non-negative integer; got {min_pixels!r}"
+        )
     frac = float(min_fraction)
     if not (0.0 <= frac <= 0.5):
-        raise ValueError(f"{func}: `min_fraction` must be in [0, 0.5]; got {min_fraction!r}")
+        raise InvalidArgumentError(
+            f"{func}: `min_fraction` must be in [0, 0.5]; got {min_fraction!r}"
+        )
     c = plane_side_counts(
         planes,
         depth=depth,

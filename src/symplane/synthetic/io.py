@@ -1,0 +1,582 @@
+"""Saving and loading rendered scenes as a folder of PNG, NPY and JSON files.
+
+Layout of a scene folder (format ``"symplane-synthetic-scene"``, version 1)::
+
+    <scene>/
+        scene.json              metadata, planes, cameras, per-view visibility (below)
+        rgb/<view>.png          colour image, 8-bit RGB PNG, (H, W, 3)
+        depth/<view>.npy        z-depth in the camera frame (OpenCV), float32 (H, W), 0 = invalid
+        valid/<view>.png        valid-depth mask, 8-bit grayscale PNG, 0 or 255
+        faces/<view>.npy        scene-mesh face index per pixel, int32 (H, W), -1 = background
+
+``scene.json`` holds ``format``, ``version``, ``kind``, ``seed``, ``scale``, ``center``,
+``n_building_faces``, ``world_from_local`` (4×4), ``planes_world`` (one ``[nx, ny, nz, d]``
+per plane, n·x + d = 0), ``visibility`` (the thresholds used), ``params`` (the sampled
+building parameters) and ``views``: a list of
+``{"name", "height", "width", "K" (3×3), "cam_from_world" (4×4), "planes_cam", "visible"}``.
+The mesh itself is not stored: ``make_scene(kind, seed=seed)`` rebuilds it exactly.
+
+PNG files are written and read with the standard library (zlib) only.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+import zlib
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, NamedTuple, overload
+
+import numpy as np
+import numpy.typing as npt
+
+from ..errors import InvalidArgumentError
+from ..plane import Plane
+from .render import View
+from .scenes import Scene
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "SavedScene",
+    "ViewDataset",
+    "ViewSample",
+    "load_scene",
+    "read_png",
+    "save_scene",
+    "write_png",
+]
+
+#: The ``format`` field of ``scene.json``.
+FORMAT = "symplane-synthetic-scene"
+#: The layout version written by :func:`save_scene`.
+FORMAT_VERSION = 1
+
+_PNG_SIG = b"\x89PNG\r\n\x1a\n"
+
+
+def _chunk(tag: bytes, data: bytes) -> bytes:
+    crc = zlib.crc32(tag + data) & 0xFFFFFFFF
+    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", crc)
+
+
+def write_png(path: str | Path, image: npt.ArrayLike) -> None:
+    """Write an 8-bit grayscale or RGB image as a PNG file (no filtering, zlib level 6).
+
+    Parameters
+    ----------
+    path : str or Path
+        Output file.
+    image : array_like of uint8
+        Grayscale ``(H, W)`` or RGB ``(H, W, 3)``.
+
+    Returns
+    -------
+    None
+
+    Shapes
+    ------
+    - ``image``: ``(H, W)`` or ``(H, W, 3)``
+
+    Raises
+    ------
+    ShapeError
+        If ``image`` has another shape.
+    TypeError
+        If ``image`` is not uint8.
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from symplane.synthetic import read_png, write_png
+    >>> img = np.arange(24, dtype=np.uint8).reshape(2, 4, 3)
+    >>> path = os.path.join(tempfile.mkdtemp(), "a.png")
+    >>> write_png(path, img)
+    >>> bool((read_png(path) == img).all())
+    True
+    """
+    from ..errors import ShapeError
+
+    a = np.asarray(image)
+    if a.dtype != np.uint8:
+        raise TypeError(f"write_png: `image` must be uint8; got {a.dtype}")
+    if a.ndim == 2:
+        colour = 0
+        a3 = a[:, :, None]
+    elif a.ndim == 3 and a.shape[2] == 3:
+        colour = 2
+        a3 = a
+    else:
+        raise ShapeError(f"write_png: `image` must be (H, W) or (H, W, 3); got {a.shape}")
+    h, w, c = a3.shape
+    if h == 0 or w == 0:
+        raise ShapeError(f"write_png: `image` must be non-empty; got {a.shape}")
+    rows = np.concatenate([np.zeros((h, 1), np.uint8), a3.reshape(h, w * c)], axis=1)
+    header = struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0)
+    data = _PNG_SIG + _chunk(b"IHDR", header)
+    data += _chunk(b"IDAT", zlib.compress(np.ascontiguousarray(rows).tobytes(), 6))
+    data += _chunk(b"IEND", b"")
+    Path(path).write_bytes(data)
+
+
+def _paeth(a: int, b: int, c: int) -> int:
+    p = a + b - c
+    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
+    if pa <= pb and pa <= pc:
+        return a
+    return b if pb <= pc else c
+
+
+def read_png(path: str | Path) -> npt.NDArray[np.uint8]:
+    """Read an 8-bit, non-interlaced grayscale, RGB or RGBA PNG (alpha is dropped).
+
+    All five PNG row filters are supported, so files re-saved by other tools load too.
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    ndarray of uint8
+        ``(H, W)`` for grayscale, ``(H, W, 3)`` for RGB or RGBA.
+
+    Shapes
+    ------
+    - return: ``(H, W)`` or ``(H, W, 3)``
+
+    Raises
+    ------
+    ValueError
+        If the file is not a PNG of a supported kind (bit depth 8, colour type 0, 2 or 6,
+        no interlacing).
+
+    Examples
+    --------
+    >>> import numpy as np, tempfile, os
+    >>> from symplane.synthetic import read_png, write_png
+    >>> path = os.path.join(tempfile.mkdtemp(), "m.png")
+    >>> write_png(path, np.array([[0, 255]], dtype=np.uint8))
+    >>> read_png(path)
+    array([[  0, 255]], dtype=uint8)
+    """
+    raw = Path(path).read_bytes()
+    if raw[:8] != _PNG_SIG:
+        raise InvalidArgumentError(f"read_png: {str(path)!r} is not a PNG file (bad signature)")
+    pos = 8
+    idat = bytearray()
+    width = height = colour = -1
+    while pos < len(raw):
+        (length,) = struct.unpack(">I", raw[pos : pos + 4])
+        tag = raw[pos + 4 : pos + 8]
+        body = raw[pos + 8 : pos + 8 + length]
+        pos += 12 + length
+        if tag == b"IHDR":
+            width, height, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", body)
+            if depth != 8 or colour not in (0, 2, 6) or interlace != 0:
+                raise InvalidArgumentError(
+                    f"read_png: {str(path)!r} must be an 8-bit, non-interlaced gray/RGB/RGBA "
+                    f"PNG; got bit depth {depth}, colour type {colour}, interlace {interlace}"
+                )
+        elif tag == b"IDAT":
+            idat += body
+        elif tag == b"IEND":
+            break
+    if width < 0:
+        raise InvalidArgumentError(f"read_png: {str(path)!r} has no IHDR chunk")
+    channels = {0: 1, 2: 3, 6: 4}[colour]
+    stride = width * channels
+    buf = np.frombuffer(zlib.decompress(bytes(idat)), dtype=np.uint8)
+    if buf.size != height * (stride + 1):
+        raise InvalidArgumentError(
+            f"read_png: {str(path)!r} has {buf.size} image bytes; expected {height * (stride + 1)}"
+        )
+    buf = buf.reshape(height, stride + 1)
+    out = np.zeros((height, stride), dtype=np.uint8)
+    prev = np.zeros(stride, dtype=np.uint8)
+    for r in range(height):
+        kind, line = int(buf[r, 0]), buf[r, 1:]
+        if kind == 0:
+            cur = line.copy()
+        elif kind == 1:  # Sub: cumulative sum per channel, modulo 256
+            cur = (np.cumsum(line.reshape(width, channels), axis=0) % 256).astype(np.uint8)
+            cur = cur.reshape(stride)
+        elif kind == 2:  # Up
+            cur = (line.astype(np.uint16) + prev).astype(np.uint8)
+        elif kind in (3, 4):  # Average, Paeth: sequential
+            vals = line.tolist()
+            up = prev.tolist()
+            res = [0] * stride
+            for i in range(stride):
+                left = res[i - channels] if i >= channels else 0
+                if kind == 3:
+                    pred = (left + up[i]) // 2
+                else:
+                    pred = _paeth(left, up[i], up[i - channels] if i >= channels else 0)
+                res[i] = (vals[i] + pred) & 255
+            cur = np.array(res, dtype=np.uint8)
+        else:
+            raise InvalidArgumentError(f"read_png: {str(path)!r} uses unknown row filter {kind}")
+        out[r] = cur
+        prev = cur
+    img = out.reshape(height, width, channels)
+    if channels == 1:
+        return img[:, :, 0].copy()
+    return img[:, :, :3].copy()
+
+
+# --------------------------------------------------------------------------- scenes
+@dataclass(frozen=True, eq=False)
+class SavedScene:
+    """A rendered scene loaded from disk (see the module docstring for the layout).
+
+    Attributes
+    ----------
+    root : Path
+        The scene folder.
+    kind : str
+        The scene kind.
+    seed : int
+        The scene seed (``make_scene(kind, seed=seed)`` rebuilds the mesh).
+    planes : Plane
+        Symmetry planes in world coordinates.
+    views : list of View
+        The views, in saved order.
+    metadata : dict
+        The full ``scene.json``.
+
+    Shapes
+    ------
+    - ``planes``: ``(P,)``
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> import tempfile
+    >>> from symplane.synthetic import load_scene, make_scene, render_views, save_scene
+    >>> scene = make_scene("octagon", seed=0)
+    >>> saved = load_scene(save_scene(tempfile.mkdtemp() + "/o", scene,
+    ...                               render_views(scene, 2, size=16, seed=0)))
+    >>> saved.kind, saved.seed, [v.name for v in saved.views]
+    ('octagon', 0, ['view_0000', 'view_0001'])
+    >>> bool(saved.planes.isclose(scene.planes).all())
+    True
+    """
+
+    root: Path
+    kind: str
+    seed: int
+    planes: Plane[npt.NDArray[Any]]
+    views: list[View]
+    metadata: dict[str, Any]
+
+
+def _view_record(view: View) -> dict[str, Any]:
+    return {
+        "name": view.name,
+        "height": view.height,
+        "width": view.width,
+        "K": np.asarray(view.K).tolist(),
+        "cam_from_world": np.asarray(view.cam_from_world).tolist(),
+        "planes_cam": np.asarray(view.planes_cam.as_numpy().equation).tolist(),
+        "visible": [bool(b) for b in view.visible],
+    }
+
+
+def save_scene(
+    path: str | Path,
+    scene: Scene,
+    views: Sequence[View],
+    *,
+    visibility: dict[str, Any] | None = None,
+    overwrite: bool = False,
+) -> Path:
+    """Save rendered views of a scene as a folder (layout in the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+        The scene folder (created).
+    scene : Scene
+        The scene the views were rendered from.
+    views : sequence of View
+        The views; their names must be unique file-name stems.
+    visibility : dict, optional
+        The visibility thresholds used, recorded in ``scene.json`` (default: the defaults of
+        :func:`~symplane.synthetic.render_view`).
+    overwrite : bool
+        Allow writing into a folder that already has a ``scene.json``.
+
+    Returns
+    -------
+    Path
+        The folder.
+
+    Shapes
+    ------
+    - per view: ``rgb/*.png`` ``(H, W, 3)``; ``depth/*.npy``, ``valid/*.png``, ``faces/*.npy``
+      ``(H, W)``
+
+    Raises
+    ------
+    FileExistsError
+        If the folder holds a scene and ``overwrite`` is False.
+    ValueError
+        If ``views`` is empty or names repeat or are not plain file names.
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> import tempfile
+    >>> from symplane.synthetic import load_scene, make_scene, render_views, save_scene
+    >>> scene = make_scene("facade", seed=0)
+    >>> root = save_scene(tempfile.mkdtemp() + "/s", scene, render_views(scene, 1, size=16, seed=0))
+    >>> loaded = load_scene(root)
+    >>> loaded.kind, len(loaded.views), loaded.views[0].rgb.shape
+    ('facade', 1, (16, 16, 3))
+    """
+    func = "save_scene"
+    root = Path(path)
+    if not views:
+        raise InvalidArgumentError(f"{func}: `views` must hold at least one view; got 0")
+    names = [v.name for v in views]
+    if len(set(names)) != len(names):
+        raise InvalidArgumentError(f"{func}: view names must be unique; got {names}")
+    for n in names:
+        if not n or Path(n).name != n or n.startswith("."):
+            raise InvalidArgumentError(f"{func}: view names must be plain file names; got {n!r}")
+    if (root / "scene.json").exists() and not overwrite:
+        raise FileExistsError(f"{func}: {str(root)!r} already holds a scene; pass overwrite=True")
+    for sub in ("rgb", "depth", "valid", "faces"):
+        (root / sub).mkdir(parents=True, exist_ok=True)
+    for v in views:
+        write_png(root / "rgb" / f"{v.name}.png", v.rgb)
+        np.save(root / "depth" / f"{v.name}.npy", np.asarray(v.depth, dtype=np.float32))
+        write_png(root / "valid" / f"{v.name}.png", np.where(v.valid, 255, 0).astype(np.uint8))
+        np.save(root / "faces" / f"{v.name}.npy", np.asarray(v.face_index, dtype=np.int32))
+    vis = visibility or {"crop": 0.8, "min_pixels": "ceil(1000*H*W/1e6)", "min_side_fraction": 0.05}
+    meta = {
+        "format": FORMAT,
+        "version": FORMAT_VERSION,
+        "kind": scene.kind,
+        "seed": int(scene.seed),
+        "scale": float(scene.scale),
+        "center": np.asarray(scene.center).tolist(),
+        "n_building_faces": int(scene.n_building_faces),
+        "world_from_local": np.asarray(scene.world_from_local).tolist(),
+        "planes_world": np.asarray(scene.planes.as_numpy().equation).tolist(),
+        "visibility": vis,
+        "params": scene.params,
+        "views": [_view_record(v) for v in views],
+    }
+    (root / "scene.json").write_text(json.dumps(meta, indent=1, default=_jsonable))
+    return root
+
+
+def _jsonable(value: Any) -> Any:
+    """JSON fallback for numpy scalars and arrays."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"save_scene: cannot store a {type(value).__name__} in scene.json")
+
+
+def _read_meta(root: Path) -> dict[str, Any]:
+    path = root / "scene.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"load_scene: no scene.json in {str(root)!r}")
+    meta: dict[str, Any] = json.loads(path.read_text())
+    if meta.get("format") != FORMAT:
+        raise InvalidArgumentError(
+            f"load_scene: {str(path)!r} has format {meta.get('format')!r}; expected {FORMAT!r}"
+        )
+    if int(meta.get("version", -1)) > FORMAT_VERSION:
+        raise InvalidArgumentError(
+            f"load_scene: {str(path)!r} has layout version {meta.get('version')}; this symplane "
+            f"reads versions <= {FORMAT_VERSION}"
+        )
+    return meta
+
+
+def _load_view(root: Path, rec: dict[str, Any], n_building_faces: int) -> View:
+    name = rec["name"]
+    rgb = read_png(root / "rgb" / f"{name}.png")
+    depth = np.load(root / "depth" / f"{name}.npy").astype(np.float64)
+    valid = read_png(root / "valid" / f"{name}.png") > 127
+    faces = np.load(root / "faces" / f"{name}.npy").astype(np.int64)
+    planes_eq = np.asarray(rec["planes_cam"], dtype=np.float64).reshape(-1, 4)
+    planes = Plane(planes_eq[:, :3], planes_eq[:, 3])
+    return View(
+        rgb=rgb,
+        depth=depth,
+        valid=valid,
+        K=np.asarray(rec["K"], dtype=np.float64),
+        cam_from_world=np.asarray(rec["cam_from_world"], dtype=np.float64),
+        planes_cam=planes,
+        visible=np.asarray(rec["visible"], dtype=bool),
+        face_index=faces,
+        building=valid & (faces >= 0) & (faces < n_building_faces),
+        name=name,
+    )
+
+
+def load_scene(path: str | Path) -> SavedScene:
+    """Load a scene folder written by :func:`save_scene` (all views, eagerly).
+
+    Parameters
+    ----------
+    path : str or Path
+        The scene folder.
+
+    Returns
+    -------
+    SavedScene
+        Planes, views and metadata.
+
+    Shapes
+    ------
+    - ``planes``: ``(P,)``; each view as in :class:`~symplane.synthetic.View` (depth is
+      float32 precision, returned as float64).
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no ``scene.json``.
+    ValueError
+        If the format or version is not one this version reads.
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> import tempfile
+    >>> from symplane.synthetic import load_scene, make_scene, render_views, save_scene
+    >>> scene = make_scene("tower", seed=1)
+    >>> root = save_scene(tempfile.mkdtemp() + "/t", scene, render_views(scene, 1, size=16, seed=0))
+    >>> load_scene(root).planes.shape
+    (4,)
+    """
+    root = Path(path)
+    meta = _read_meta(root)
+    planes_eq = np.asarray(meta["planes_world"], dtype=np.float64).reshape(-1, 4)
+    nb = int(meta["n_building_faces"])
+    return SavedScene(
+        root=root,
+        kind=str(meta["kind"]),
+        seed=int(meta["seed"]),
+        planes=Plane(planes_eq[:, :3], planes_eq[:, 3]),
+        views=[_load_view(root, rec, nb) for rec in meta["views"]],
+        metadata=meta,
+    )
+
+
+class ViewSample(NamedTuple):
+    """One item of a :class:`ViewDataset`: a view and its scene's world planes.
+
+    Parameters
+    ----------
+    view : View
+        The view (image, depth, masks, camera, planes in the camera frame, visibility).
+    planes_world : Plane
+        The scene's planes in world coordinates.
+    kind : str
+        The scene kind.
+    scene_dir : Path
+        The scene folder.
+
+    Shapes
+    ------
+    - ``planes_world``: ``(P,)``
+
+    Examples
+    --------
+    >>> from symplane.synthetic import ViewSample
+    >>> ViewSample._fields
+    ('view', 'planes_world', 'kind', 'scene_dir')
+    """
+
+    view: View
+    planes_world: Plane[npt.NDArray[Any]]
+    kind: str
+    scene_dir: Path
+
+
+class ViewDataset(Sequence[ViewSample]):
+    """A torch-free, lazily loading sequence over every view of every scene folder under a root.
+
+    ``root`` may itself be a scene folder, or contain scene folders at any depth (each
+    recognised by its ``scene.json``); they are visited in sorted path order. Items load from
+    disk on access, so the dataset is cheap to build and can be wrapped by any training loop
+    (``torch.utils.data.Dataset`` only needs ``__len__`` and ``__getitem__``).
+
+    Parameters
+    ----------
+    root : str or Path
+        The folder to index.
+
+    Raises
+    ------
+    FileNotFoundError
+        If no ``scene.json`` is found under ``root``.
+
+    Shapes
+    ------
+    - ``len(dataset)``: the total number of views; ``dataset[i].view.rgb``: ``(H, W, 3)``
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> import tempfile
+    >>> from symplane.synthetic import ViewDataset, make_scene, render_views, save_scene
+    >>> root = tempfile.mkdtemp()
+    >>> for i, kind in enumerate(["facade", "hall"]):
+    ...     s = make_scene(kind, seed=i)
+    ...     _ = save_scene(f"{root}/{kind}", s, render_views(s, 2, size=16, seed=i))
+    >>> data = ViewDataset(root)
+    >>> len(data), data[3].kind, data[3].planes_world.shape
+    (4, 'hall', (2,))
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        base = Path(root)
+        files = sorted(base.rglob("scene.json"))
+        if not files:
+            raise FileNotFoundError(f"ViewDataset: no scene.json under {str(base)!r}")
+        self._index: list[tuple[Path, dict[str, Any], int]] = []
+        self._meta: dict[Path, dict[str, Any]] = {}
+        for f in files:
+            meta = _read_meta(f.parent)
+            self._meta[f.parent] = meta
+            for i in range(len(meta["views"])):
+                self._index.append((f.parent, meta, i))
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    @overload
+    def __getitem__(self, index: int) -> ViewSample: ...
+
+    @overload
+    def __getitem__(self, index: slice) -> list[ViewSample]: ...
+
+    def __getitem__(self, index: int | slice) -> ViewSample | list[ViewSample]:
+        if isinstance(index, slice):
+            return [self[i] for i in range(*index.indices(len(self)))]
+        if not -len(self) <= index < len(self):
+            raise IndexError(f"ViewDataset: index {index} out of range for {len(self)} views")
+        scene_dir, meta, i = self._index[index]
+        eq = np.asarray(meta["planes_world"], dtype=np.float64).reshape(-1, 4)
+        view = _load_view(scene_dir, meta["views"][i], int(meta["n_building_faces"]))
+        return ViewSample(view, Plane(eq[:, :3], eq[:, 3]), str(meta["kind"]), scene_dir)
+
+    def __iter__(self) -> Iterator[ViewSample]:
+        for i in range(len(self)):
+            yield self[i]
+
+    @property
+    def scenes(self) -> list[Path]:
+        """The scene folders found, in order."""
+        return list(self._meta)
