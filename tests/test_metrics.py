@@ -344,3 +344,33 @@ def test_bad_input():
         evaluate_batch(np.ones((2, 3, 3)), np.ones((3, 1, 3)))
     with pytest.raises(NonFiniteInputError, match="pred"):
         evaluate_batch(np.full((1, 1, 3), np.nan), np.ones((1, 1, 3)))
+
+
+def test_hungarian_reading_can_lose_a_true_positive_that_the_default_keeps():
+    # Regression for a counterexample found by Hypothesis: with the literal "Hungarian on angles,
+    # then threshold" reading, adding an accurate prediction of an invisible GT plane lowered F
+    # from 0.75 to 0.5; the default matching keeps it at 0.75.
+    pred = np.array(
+        [
+            [0.48804663, -0.74305324, -0.45791088],
+            [0.48170878, -0.75699199, -0.4414972],
+            [0.66205216, -0.74934915, 0.01275854],
+            [-0.0079417, 0.79799508, -0.60261163],
+        ]
+    )
+    gt = np.array(
+        [
+            [0.48167952, -0.75581573, -0.44353964],
+            [0.65651551, -0.75415707, 0.01531335],
+            [-0.01254437, 0.79795369, -0.60258821],
+            [-0.23838434, 0.00624031, 0.97115085],
+            [0.48964665, -0.19855861, 0.84901157],
+        ]
+    )
+    added = np.vstack([pred, [[-0.23865279, 0.00499904, 0.9710921]]])
+    kw = {"visible": [True, True, True, False, True], "threshold_deg": 5.0}
+    assert f_score(pred, gt, **kw) == pytest.approx(0.75)
+    assert f_score(added, gt, **kw) == pytest.approx(0.75)
+    assert f_score(added, gt, matching="hungarian", **kw) == pytest.approx(0.5)
+    with pytest.raises(ValueError, match="`matching` must be"):
+        f_score(pred, gt, matching="greedy", **kw)

@@ -59,6 +59,8 @@ __all__ = [
 ]
 
 Mode = Literal["archsym", "reflect3d"]
+#: The ``"archsym"`` F-score assignment of predictions to GT planes (see :func:`f_score_counts`).
+Matching = Literal["max_under_threshold", "hungarian"]
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
 BoolArray = npt.NDArray[np.bool_]
@@ -196,6 +198,7 @@ def _counts(
     mode: Mode,
     strict: bool,
     empty_fscore: float,
+    matching: Matching = "max_under_threshold",
 ) -> tuple[FloatArray, IntArray, IntArray, IntArray, IntArray]:
     """F-scores and counts ``(T,)`` at every threshold from a (Np, Ng) angle matrix."""
     n_p, n_g = ang.shape
@@ -218,12 +221,21 @@ def _counts(
         return f, hit_p.astype(np.int64), (n_p - hit_p).astype(np.int64), (n_g - hit_g), zero
     n_vis = int(vis.sum())
     if n_p and n_g:
+        tp = np.zeros(nt, np.int64)
+        ign = np.zeros(nt, np.int64)
         r, c = linear_sum_assignment(ang)
-        cost = ang[r, c]
-        under = cost[None, :] < thr[:, None] if strict else cost[None, :] <= thr[:, None]
-        vc = vis[c][None, :]
-        tp = (under & vc).sum(1).astype(np.int64)
-        ign = (under & ~vc).sum(1).astype(np.int64)
+        for t, limit in enumerate(thr):
+            hit = ang < limit if strict else ang <= limit
+            if matching == "max_under_threshold" and hit.any() and not hit.all():
+                # Hungarian on a saturated cost: every pair under the threshold is cheaper than
+                # any pair above it, so the assignment maximises the pairs under the threshold
+                # (total angle breaks ties).
+                big = 90.0 * (min(n_p, n_g) + 1.0) + 1.0
+                r, c = linear_sum_assignment(np.where(hit, ang, big + ang))
+            under = hit[r, c]
+            vc = vis[c]
+            tp[t] = int((under & vc).sum())
+            ign[t] = int((under & ~vc).sum())
     else:
         tp, ign = zero, zero
     fp = n_p - tp - ign
@@ -300,6 +312,7 @@ def f_score_counts(
     mode: Mode = "archsym",
     strict: bool = True,
     empty_fscore: float = 1.0,
+    matching: Matching = "max_under_threshold",
 ) -> FScoreCounts:
     """The F-score of predicted normals against GT normals at one threshold, with its counts.
 
@@ -323,6 +336,13 @@ def f_score_counts(
         ``<`` (True, default, as Reflect3D and NeRD) or ``<=``.
     empty_fscore : float
         F when there is nothing to count (``"archsym"``).
+    matching : {"max_under_threshold", "hungarian"}
+        ``"archsym"`` assignment of predictions to GT planes, both one-to-one by the Hungarian
+        algorithm. ``"max_under_threshold"`` (default) saturates the cost above the threshold,
+        so the matching has the most pairs under the threshold (smallest total angle among
+        those): adding an accurate prediction then never lowers F. ``"hungarian"`` minimises the
+        total angle and thresholds afterwards, the literal reading of the paper's text, which can
+        trade a pair under the threshold for a cheaper total.
 
     Returns
     -------
@@ -359,7 +379,8 @@ def f_score_counts(
         )
     ang = _angle_matrix(pred, gt, func, mode)
     vis = _visible(visible, ang.shape[1], func)
-    f, tp, fp, fn, ign = _counts(ang, vis, thr, mode, bool(strict), float(empty_fscore))
+    matching = _check_matching(matching, func)
+    f, tp, fp, fn, ign = _counts(ang, vis, thr, mode, bool(strict), float(empty_fscore), matching)
     return FScoreCounts(int(tp[0]), int(fp[0]), int(fn[0]), int(ign[0]), float(f[0]))
 
 
@@ -372,6 +393,7 @@ def f_score(
     mode: Mode = "archsym",
     strict: bool = True,
     empty_fscore: float = 1.0,
+    matching: Matching = "max_under_threshold",
 ) -> float:
     """The F-score of predicted against GT normals at one threshold (see :func:`f_score_counts`).
 
@@ -389,6 +411,8 @@ def f_score(
         ``<`` (default) or ``<=``.
     empty_fscore : float
         F when there is nothing to count.
+    matching : {"max_under_threshold", "hungarian"}
+        See :func:`f_score_counts`.
 
     Returns
     -------
@@ -422,6 +446,7 @@ def f_score(
         mode=mode,
         strict=strict,
         empty_fscore=empty_fscore,
+        matching=matching,
     ).fscore
 
 
@@ -549,6 +574,14 @@ class ImageRecord:
     ignored: IntArray
 
 
+def _check_matching(matching: Any, func: str) -> Matching:
+    if matching not in ("max_under_threshold", "hungarian"):
+        raise InvalidArgumentError(
+            f"{func}: `matching` must be 'max_under_threshold' or 'hungarian'; got {matching!r}"
+        )
+    return matching  # type: ignore[no-any-return]
+
+
 def _default_thresholds(mode: Mode) -> tuple[float, ...]:
     return REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
 
@@ -564,8 +597,9 @@ def _image_record(
     scene: str,
     image: str,
     dense: DistanceRecord | None,
+    matching: Matching = "max_under_threshold",
 ) -> ImageRecord:
-    f, tp, fp, fn, ign = _counts(ang, vis, thr, mode, strict, empty_fscore)
+    f, tp, fp, fn, ign = _counts(ang, vis, thr, mode, strict, empty_fscore, matching)
     n_p, n_g = ang.shape
     geo = _distances(ang, vis, mode)
     return ImageRecord(
@@ -586,6 +620,7 @@ def evaluate(
     strict: bool = True,
     rho: Rho = "max_distance",
     empty_fscore: float = 1.0,
+    matching: Matching = "max_under_threshold",
 ) -> ImageRecord:
     """Score one image: geodesic distance, F-scores at several thresholds and dense error.
 
@@ -611,6 +646,8 @@ def evaluate(
         Dense-error normaliser.
     empty_fscore : float
         F when there is nothing to count (see :func:`f_score_counts`).
+    matching : {"max_under_threshold", "hungarian"}
+        ``"archsym"`` assignment (see :func:`f_score_counts`).
 
     Returns
     -------
@@ -651,8 +688,19 @@ def evaluate(
             dense = DistanceRecord(math.nan, math.nan, math.nan)
         else:
             dense = _distances(_dense_matrix(pn, pd, gn, gd, pts, rho)[0], vis, mode)
+    matching = _check_matching(matching, func)
     return _image_record(
-        ang, vis, thr, thr_t, mode, bool(strict), float(empty_fscore), scene, image, dense
+        ang,
+        vis,
+        thr,
+        thr_t,
+        mode,
+        bool(strict),
+        float(empty_fscore),
+        scene,
+        image,
+        dense,
+        matching,
     )
 
 
@@ -669,6 +717,7 @@ def evaluate_batch(
     mode: Mode = "archsym",
     strict: bool = True,
     empty_fscore: float = 1.0,
+    matching: Matching = "max_under_threshold",
 ) -> list[ImageRecord]:
     """Score many images at once from padded normal arrays (angles only, vectorised).
 
@@ -685,7 +734,7 @@ def evaluate_batch(
         Which padded rows are real (default all).
     scenes, images : sequence of str, optional
         Identifiers per image (default ``""`` and the image's index).
-    thresholds_deg, mode, strict, empty_fscore
+    thresholds_deg, mode, strict, empty_fscore, matching
         As in :func:`evaluate`.
 
     Returns
@@ -718,6 +767,7 @@ def evaluate_batch(
     """
     func = "evaluate_batch"
     mode = _check_mode(mode, func)
+    matching = _check_matching(matching, func)
     thr_t = tuple(float(t) for t in (thresholds_deg or _default_thresholds(mode)))
     thr = _thresholds(thr_t, func, "thresholds_deg")
     p = to_numpy64(pred)
@@ -772,7 +822,9 @@ def evaluate_batch(
         a = ang[k] if full else ang[k][pm[k]][:, gm[k]]
         v = vis[k] if full else vis[k][gm[k]]
         out.append(
-            _image_record(a, v, thr, thr_t, mode, strict_b, empty, scene_ids[k], image_ids[k], None)
+            _image_record(
+                a, v, thr, thr_t, mode, strict_b, empty, scene_ids[k], image_ids[k], None, matching
+            )
         )
     return out
 
