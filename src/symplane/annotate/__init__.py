@@ -1,0 +1,80 @@
+"""The annotation pipeline: symmetry planes of a building from a collection of images.
+
+The paper's dataset-curation pipeline as reusable parts: pair selection
+(:mod:`~symplane.annotate.pairs`), matching an image against flipped images
+(:mod:`~symplane.annotate.matchers`), lifting matches to 3D
+(:mod:`~symplane.annotate.lifting`), one robust plane per pair
+(:mod:`~symplane.annotate.candidates`), clustering into the scene's planes
+(:func:`annotate_scene`), COLMAP input (:mod:`~symplane.annotate.colmap`) and exports
+(:mod:`~symplane.annotate.export`).
+
+Importing this package imports neither OpenCV, pycolmap nor trimesh; they are loaded when used
+(``pip install 'symplane[annotate,colmap]'``).
+"""
+
+from __future__ import annotations
+
+from .candidates import (
+    CandidateSettings,
+    ExecutorLike,
+    PairCandidate,
+    candidate_planes,
+    extract_features,
+)
+from .lifting import Lifted, lift, lift_depth, lift_sparse
+from .matchers import FeatureMatcher, Features, Matcher, Matches, SiftMatcher
+from .pairs import (
+    ImagePair,
+    SimilarityFn,
+    covisibility_similarity,
+    descriptor_similarity,
+    select_pairs,
+)
+from .pipeline import PlaneAnnotation, SceneAnnotation, annotate_scene
+from .scene import (
+    IMAGE_SUFFIXES,
+    AnnotationInputError,
+    Frame,
+    SceneImages,
+    SparseGeometry,
+    is_synthetic_folder,
+    list_images,
+    load_synthetic,
+    read_image,
+    scene_from_views,
+)
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "AnnotationInputError",
+    "CandidateSettings",
+    "ExecutorLike",
+    "FeatureMatcher",
+    "Features",
+    "Frame",
+    "ImagePair",
+    "Lifted",
+    "Matcher",
+    "Matches",
+    "PairCandidate",
+    "PlaneAnnotation",
+    "SceneAnnotation",
+    "SceneImages",
+    "SiftMatcher",
+    "SimilarityFn",
+    "SparseGeometry",
+    "annotate_scene",
+    "candidate_planes",
+    "covisibility_similarity",
+    "descriptor_similarity",
+    "extract_features",
+    "is_synthetic_folder",
+    "lift",
+    "lift_depth",
+    "lift_sparse",
+    "list_images",
+    "load_synthetic",
+    "read_image",
+    "scene_from_views",
+    "select_pairs",
+]

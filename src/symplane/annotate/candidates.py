@@ -1,0 +1,464 @@
+"""One candidate symmetry plane per image pair: match, lift, robust fit.
+
+For a pair ``(i, j)`` (image ``i`` against the flipped image ``j``), each match ``(a, b)`` is
+mapped back into image ``j`` (``b -> flip(b)``), both ends are lifted to 3D (depth map or
+nearest triangulated keypoint), and the 3D pairs ``(X_i, X_j)`` -- related by the unknown
+reflection, ``X_i = R(X_j)`` -- go into :func:`symplane.fit_reflection_ransac`. A pair whose
+evidence is too thin is kept with ``plane = None`` and a ``status`` saying why, so that the
+provenance of every decision survives.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import time
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor
+from dataclasses import dataclass, field, replace
+from typing import Any, Literal, TypeVar
+
+import numpy as np
+import numpy.typing as npt
+
+from ..camera import flip_image, flip_pixels
+from ..errors import DegenerateInputError
+from ..fitting import fit_reflection_ransac
+from ..plane import Plane
+from .lifting import lift
+from .matchers import FeatureMatcher, Features, Matcher, Matches, SiftMatcher
+from .pairs import ImagePair
+from .scene import Frame, SceneImages
+
+__all__ = [
+    "CandidateSettings",
+    "ExecutorLike",
+    "PairCandidate",
+    "candidate_planes",
+    "extract_features",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+ExecutorLike = Executor | Literal["process", "serial"]
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
+
+
+@dataclass(frozen=True)
+class CandidateSettings:
+    """Thresholds of the per-pair fit.
+
+    Attributes
+    ----------
+    threshold : float
+        RANSAC inlier threshold on ``|X_i - R(X_j)|``, relative to the scene scale.
+    min_inliers : int
+        Fewest RANSAC inliers for a pair to propose a plane.
+    min_inlier_ratio : float
+        Fewest inliers as a fraction of the lifted correspondences.
+    sparse_radius : float
+        Pixel radius of the nearest-keypoint lookup for sparse geometry.
+    max_trials : int
+        RANSAC hypotheses per pair.
+
+    Examples
+    --------
+    >>> CandidateSettings().min_inliers
+    12
+    """
+
+    threshold: float = 0.02
+    min_inliers: int = 12
+    min_inlier_ratio: float = 0.15
+    sparse_radius: float = 3.0
+    max_trials: int = 1000
+
+
+@dataclass(frozen=True, eq=False)
+class PairCandidate:
+    """The outcome of one image pair, accepted or not, with its provenance.
+
+    Attributes
+    ----------
+    pair : ImagePair
+        Frame indices ``(query, flipped)``.
+    names : (str, str)
+        The two frames' names.
+    plane : Plane or None
+        The fitted plane (batch shape ``()``), None when rejected.
+    status : str
+        ``"accepted"`` or the reason for rejection.
+    n_candidates : int
+        Tentative matches (before the matcher's geometric check).
+    n_matches : int
+        Matches returned by the matcher.
+    n_lifted : int
+        Matches whose two ends were lifted to distinct 3D points.
+    n_inliers : int
+        RANSAC inliers (0 when rejected before fitting).
+    rms : float
+        RMS of ``|X_i - R(X_j)|`` over the inliers (``nan`` when not fitted).
+    residuals : ndarray
+        ``|X_i - R(X_j)|`` of the inliers.
+    uv_query, uv_flipped : ndarray
+        Inlier pixels in image ``query`` and in the *unflipped* image ``flipped``.
+    points_query, points_flipped : ndarray
+        The inlier 3D pairs ``X_i``, ``X_j``.
+    point_ids : ndarray of int64
+        Sparse point ids of both ends of each inlier (``-1`` for depth lifting).
+    timings : dict
+        Seconds spent in ``"matching"``, ``"lifting"`` and ``"fitting"``.
+
+    Shapes
+    ------
+    - ``residuals``: ``(K,)``; ``uv_*``: ``(K, 2)``; ``points_*``: ``(K, 3)``;
+      ``point_ids``: ``(K, 2)``
+
+    Examples
+    --------
+    >>> c = PairCandidate(ImagePair(0, 1), ("a", "b"), None, "too few matches (3 < 12)")
+    >>> c.accepted, c.support
+    (False, 0.0)
+    """
+
+    pair: ImagePair
+    names: tuple[str, str]
+    plane: Plane[Any] | None
+    status: str
+    n_candidates: int = 0
+    n_matches: int = 0
+    n_lifted: int = 0
+    n_inliers: int = 0
+    rms: float = math.nan
+    residuals: FloatArray = field(default_factory=lambda: np.zeros(0))
+    uv_query: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    uv_flipped: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
+    points_query: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    points_flipped: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    point_ids: IntArray = field(default_factory=lambda: np.zeros((0, 2), np.int64))
+    timings: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def accepted(self) -> bool:
+        """Whether the pair proposes a plane."""
+        return self.plane is not None
+
+    @property
+    def support(self) -> float:
+        """The evidence of the pair: its number of inliers (0 when rejected)."""
+        return float(self.n_inliers) if self.accepted else 0.0
+
+
+# --------------------------------------------------------------------------- executors
+def _iterate(
+    fn: Callable[[_T], _R],
+    items: Sequence[_T],
+    executor: ExecutorLike,
+    n_workers: int | None,
+    progress: bool,
+    desc: str,
+) -> list[_R]:
+    """Map ``fn`` over ``items`` serially, in a new process pool, or in a given executor."""
+    bar: Any = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(items), desc=desc, unit="item", leave=False)
+
+    def tick(results: Iterable[_R]) -> Iterator[_R]:
+        for r in results:
+            if bar is not None:
+                bar.update(1)
+            yield r
+
+    try:
+        if executor == "serial" or len(items) <= 1:
+            return list(tick(map(fn, items)))
+        if executor == "process":
+            workers = n_workers or min(4, os.cpu_count() or 1)
+            if workers <= 1:
+                return list(tick(map(fn, items)))
+            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+                return list(tick(pool.map(fn, items)))
+        if isinstance(executor, Executor):
+            return list(tick(executor.map(fn, items)))
+        raise ValueError(
+            f"executor must be 'process', 'serial' or a concurrent.futures.Executor; got "
+            f"{executor!r}"
+        )
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _resolve_workers(executor: ExecutorLike, n_workers: int | None) -> int | None:
+    if n_workers is not None and n_workers < 1:
+        raise ValueError(f"n_workers must be >= 1; got {n_workers}")
+    return n_workers
+
+
+# --------------------------------------------------------------------------- features
+def _extract_job(job: tuple[Any, Frame, bool]) -> tuple[Features, float]:
+    matcher, frame, flipped = job
+    t0 = time.perf_counter()
+    img = frame.load_image()
+    feats = matcher.extract(flip_image(img) if flipped else img)
+    return feats, time.perf_counter() - t0
+
+
+def extract_features(
+    scene: SceneImages,
+    matcher: FeatureMatcher,
+    *,
+    executor: ExecutorLike = "serial",
+    n_workers: int | None = None,
+    progress: bool = False,
+) -> tuple[list[Features], list[Features], float]:
+    """Features of every image and of every flipped image.
+
+    Parameters
+    ----------
+    scene : SceneImages
+        The scene.
+    matcher : FeatureMatcher
+        The feature extractor.
+    executor : {"process", "serial"} or Executor
+        How to run the ``2 M`` extractions.
+    n_workers : int, optional
+        Worker count for ``"process"``.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    tuple
+        ``(features, flipped_features, seconds)``: seconds summed over the extractions.
+
+    Raises
+    ------
+    AnnotationInputError
+        If an image cannot be read.
+
+    Shapes
+    ------
+    - two lists of ``M`` :class:`Features`
+
+    Examples
+    --------
+    >>> _ = __import__("pytest").importorskip("cv2")
+    >>> from symplane.annotate.scene import Frame
+    >>> img = (np.random.default_rng(0).random((64, 64, 3)) * 255).astype(np.uint8)
+    >>> s = SceneImages([Frame("a", np.eye(3), np.eye(4), 64, 64, image=img)], np.zeros((0, 3)))
+    >>> f, ff, sec = extract_features(s, SiftMatcher())
+    >>> len(f), len(ff)
+    (1, 1)
+    """
+    _resolve_workers(executor, n_workers)
+    jobs = [(matcher, f, flipped) for flipped in (False, True) for f in scene.frames]
+    out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features")
+    m = len(scene.frames)
+    feats = [o[0] for o in out]
+    return feats[:m], feats[m:], float(sum(o[1] for o in out))
+
+
+# --------------------------------------------------------------------------- one pair
+@dataclass(frozen=True, eq=False)
+class _PairJob:
+    pair: ImagePair
+    query: Frame
+    flipped: Frame
+    matcher: Any
+    features: tuple[Features, Features] | None
+    settings: CandidateSettings
+    scale: float
+    seed: int
+
+
+def _strip(frame: Frame, keep_image: bool) -> Frame:
+    # Workers that only match cached features need the geometry, not the pixels.
+    return frame if keep_image else replace(frame, image=None)
+
+
+def _run_pair(job: _PairJob) -> PairCandidate:
+    fq, ff, st = job.query, job.flipped, job.settings
+    names = (fq.name, ff.name)
+    timings = {"matching": 0.0, "lifting": 0.0, "fitting": 0.0}
+    t0 = time.perf_counter()
+    matches: Matches
+    if job.features is not None:
+        matches = job.matcher.match_features(*job.features)
+    else:
+        matches = job.matcher.match(fq.load_image(), flip_image(ff.load_image()))
+    timings["matching"] = time.perf_counter() - t0
+    base: dict[str, Any] = {
+        "n_candidates": int(matches.n_candidates),
+        "n_matches": len(matches),
+        "timings": timings,
+    }
+    if len(matches) < st.min_inliers:
+        return PairCandidate(
+            job.pair,
+            names,
+            None,
+            f"too few matches ({len(matches)} < {st.min_inliers})",
+            **base,
+        )
+    t0 = time.perf_counter()
+    uv_q = np.asarray(matches.uv_a, dtype=np.float64)
+    uv_f = np.asarray(flip_pixels(np.asarray(matches.uv_b, dtype=np.float64), ff.width))
+    lq = lift(fq, uv_q, sparse_radius=st.sparse_radius)
+    lf = lift(ff, uv_f, sparse_radius=st.sparse_radius)
+    ok = lq.ok & lf.ok
+    # The same sparse point on both ends proposes nothing (a self-match on the mirror plane).
+    ok &= ~((lq.point_ids >= 0) & (lq.point_ids == lf.point_ids))
+    ok &= np.linalg.norm(lq.points - lf.points, axis=1) > 1e-9 * job.scale
+    idx = np.flatnonzero(ok)
+    timings["lifting"] = time.perf_counter() - t0
+    base["n_lifted"] = len(idx)
+    if len(idx) < st.min_inliers:
+        return PairCandidate(
+            job.pair, names, None, f"too few lifted matches ({len(idx)} < {st.min_inliers})", **base
+        )
+    src, dst = lq.points[idx], lf.points[idx]
+    t0 = time.perf_counter()
+    try:
+        fit = fit_reflection_ransac(
+            src,
+            dst,
+            threshold=st.threshold * job.scale,
+            rng=np.random.default_rng([job.seed, job.pair.query, job.pair.flipped]),
+            max_trials=st.max_trials,
+            min_inliers=st.min_inliers,
+        )
+    except DegenerateInputError as err:
+        timings["fitting"] = time.perf_counter() - t0
+        return PairCandidate(job.pair, names, None, f"no consensus: {err}", **base)
+    timings["fitting"] = time.perf_counter() - t0
+    inl = np.asarray(fit.inliers, dtype=bool)
+    k = int(inl.sum())
+    res = np.linalg.norm(src[inl] - np.asarray(fit.plane.reflect(dst[inl])), axis=1)
+    sel = idx[inl]
+    detail: dict[str, Any] = {
+        **base,
+        "n_inliers": k,
+        "rms": float(fit.rms),
+        "residuals": res,
+        "uv_query": uv_q[sel],
+        "uv_flipped": uv_f[sel],
+        "points_query": src[inl],
+        "points_flipped": dst[inl],
+        "point_ids": np.stack([lq.point_ids[sel], lf.point_ids[sel]], axis=1),
+    }
+    ratio = k / len(idx)
+    if ratio < st.min_inlier_ratio:
+        return PairCandidate(
+            job.pair,
+            names,
+            None,
+            f"inlier ratio {ratio:.2f} < {st.min_inlier_ratio:g}",
+            **detail,
+        )
+    return PairCandidate(job.pair, names, fit.plane.canonical(), "accepted", **detail)
+
+
+def candidate_planes(
+    scene: SceneImages,
+    pairs: Sequence[ImagePair],
+    *,
+    matcher: Matcher | None = None,
+    features: tuple[Sequence[Features], Sequence[Features]] | None = None,
+    settings: CandidateSettings | None = None,
+    scale: float | None = None,
+    executor: ExecutorLike = "serial",
+    n_workers: int | None = None,
+    seed: int = 0,
+    progress: bool = False,
+) -> list[PairCandidate]:
+    """One robust symmetry-plane fit per image pair, with support, residuals and provenance.
+
+    Parameters
+    ----------
+    scene : SceneImages
+        The frames (with depth or sparse geometry).
+    pairs : sequence of ImagePair
+        The pairs, e.g. from :func:`~symplane.annotate.pairs.select_pairs`.
+    matcher : Matcher, optional
+        Default :class:`~symplane.annotate.matchers.SiftMatcher`. A :class:`FeatureMatcher`
+        uses ``features`` (computed here when not given).
+    features : (list of Features, list of Features), optional
+        Precomputed features of the images and of the flipped images.
+    settings : CandidateSettings, optional
+        Thresholds (RANSAC threshold relative to ``scale``).
+    scale : float, optional
+        Scene scale; default :meth:`SceneImages.scale`.
+    executor : {"process", "serial"} or Executor
+        How to run the pairs.
+    n_workers : int, optional
+        Workers for ``"process"``.
+    seed : int
+        Base seed; pair ``(i, j)`` uses RANSAC seed ``[seed, i, j]``.
+    progress : bool
+        Show progress bars.
+
+    Returns
+    -------
+    list of PairCandidate
+        One per pair, in the order of ``pairs`` (rejected ones included).
+
+    Raises
+    ------
+    AnnotationInputError
+        If a frame has no geometry to lift with.
+    ValueError
+        On an unknown executor or a pair index out of range.
+
+    Shapes
+    ------
+    - ``len(pairs)`` candidates
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest")
+    >>> _ = pytest.importorskip("trimesh"), pytest.importorskip("cv2")
+    >>> from symplane.synthetic import make_scene, render_views
+    >>> from symplane.annotate import scene_from_views, select_pairs
+    >>> views = render_views(make_scene("facade", seed=0), 2, size=(240, 320), seed=0)
+    >>> s = scene_from_views(views)
+    >>> cands = candidate_planes(s, select_pairs(len(s)))
+    >>> len(cands), sum(c.accepted for c in cands) >= 1
+    (4, True)
+    """
+    m = len(scene.frames)
+    for p in pairs:
+        if not (0 <= p.query < m and 0 <= p.flipped < m):
+            raise ValueError(f"candidate_planes: pair {tuple(p)} is out of range for {m} frames")
+    _resolve_workers(executor, n_workers)
+    mt: Matcher = matcher if matcher is not None else SiftMatcher()
+    st = settings or CandidateSettings()
+    s = float(scale) if scale is not None else scene.scale()
+    use_features = isinstance(mt, FeatureMatcher)
+    if isinstance(mt, FeatureMatcher) and features is None:
+        fa, fb, _ = extract_features(
+            scene, mt, executor=executor, n_workers=n_workers, progress=progress
+        )
+        features = (fa, fb)
+    jobs = [
+        _PairJob(
+            pair=p,
+            query=_strip(scene.frames[p.query], not use_features),
+            flipped=_strip(scene.frames[p.flipped], not use_features),
+            matcher=mt,
+            features=(features[0][p.query], features[1][p.flipped])
+            if use_features and features is not None
+            else None,
+            settings=st,
+            scale=s,
+            seed=seed,
+        )
+        for p in pairs
+    ]
+    return _iterate(_run_pair, jobs, executor, n_workers, progress, "pairs")

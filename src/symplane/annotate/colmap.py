@@ -1,0 +1,266 @@
+"""COLMAP reconstructions as annotation input, and CPU structure from motion with pycolmap.
+
+Both functions return a :class:`~symplane.annotate.scene.SceneImages` in the same layout as the
+synthetic scenes: frames with ``K`` and an OpenCV ``cam_from_world`` (COLMAP's world-to-camera
+convention is the same; only the pixel origin differs, so principal points and keypoints are
+shifted by -0.5 to OpenCV's integer pixel centres), with sparse geometry (each image's
+keypoints that carry a 3D point) instead of depth maps.
+
+Distortion: COLMAP's default camera (``SIMPLE_RADIAL``) has a small radial term. Lifting looks
+up the nearest *observed* keypoint, so it is unaffected; ``K`` drops the distortion, which only
+matters for drawing (a few pixels at the image border).
+
+Tested with pycolmap 4.2 (``symplane[colmap]``), whose PyPI wheel runs SIFT extraction,
+exhaustive matching and incremental mapping on the CPU.
+"""
+
+from __future__ import annotations
+
+import shutil
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._optional import require
+from .scene import AnnotationInputError, Frame, SceneImages, SparseGeometry, list_images, read_image
+
+__all__ = ["read_colmap", "run_sfm"]
+
+
+def _pose_matrix(image: Any) -> np.ndarray:
+    pose = image.cam_from_world
+    pose = pose() if callable(pose) else pose  # a method in pycolmap 4.x, an attribute before
+    m = np.asarray(pose.matrix(), dtype=np.float64)
+    out = np.eye(4)
+    out[:3] = m[:3]
+    return out
+
+
+def read_colmap(
+    reconstruction: str | Path | Any,
+    image_dir: str | Path,
+    *,
+    min_registered: int = 2,
+    n_images: int | None = None,
+) -> SceneImages:
+    """Convert a COLMAP reconstruction (a folder, or a ``pycolmap.Reconstruction``) to a scene.
+
+    Parameters
+    ----------
+    reconstruction : str, Path or pycolmap.Reconstruction
+        A sparse model folder (``cameras.bin``/``images.bin``/``points3D.bin`` or ``.txt``) or
+        a reconstruction object.
+    image_dir : str or Path
+        The folder the image names are relative to.
+    min_registered : int
+        Fewest registered images accepted.
+    n_images : int, optional
+        Number of input images, reported in the error message when too few registered.
+
+    Returns
+    -------
+    SceneImages
+        ``source = "colmap"``; ``points``/``colors`` are the 3D points; ``metadata`` has
+        ``n_registered``, ``n_points`` and ``mean_reprojection_error``.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the folder holds no reconstruction, or fewer than ``min_registered`` images are
+        registered.
+    ImportError
+        Without pycolmap.
+
+    Shapes
+    ------
+    - ``points``: ``(P, 3)``; per frame ``sparse.uv``: ``(N, 2)``
+
+    Examples
+    --------
+    >>> pycolmap = __import__("pytest").importorskip("pycolmap")
+    >>> import tempfile
+    >>> read_colmap(tempfile.mkdtemp(), ".")
+    Traceback (most recent call last):
+    ...
+    symplane.annotate.scene.AnnotationInputError: read_colmap: ... holds no COLMAP ...
+    """
+    func = "read_colmap"
+    pycolmap = require("pycolmap", func)
+    if isinstance(reconstruction, (str, Path)):
+        folder = Path(reconstruction)
+        if not any((folder / f"images.{ext}").is_file() for ext in ("bin", "txt")):
+            raise AnnotationInputError(
+                f"{func}: {str(folder)!r} holds no COLMAP reconstruction (images.bin/.txt)"
+            )
+        try:
+            rec = pycolmap.Reconstruction(str(folder))
+        except Exception as err:  # pycolmap raises its own runtime errors
+            raise AnnotationInputError(f"{func}: cannot read {str(folder)!r}: {err}") from err
+    else:
+        rec = reconstruction
+    root = Path(image_dir)
+    regs = [img for _, img in sorted(rec.images.items()) if img.has_pose]
+    total = n_images if n_images is not None else len(rec.images)
+    if len(regs) < min_registered:
+        raise AnnotationInputError(
+            f"{func}: only {len(regs)} of {total} images registered in the reconstruction; "
+            f"need at least {min_registered}"
+        )
+    point_index: dict[int, int] = {}
+    xyz: list[np.ndarray] = []
+    rgb: list[np.ndarray] = []
+    for pid, p in sorted(rec.points3D.items()):
+        point_index[int(pid)] = len(xyz)
+        xyz.append(np.asarray(p.xyz, dtype=np.float64))
+        rgb.append(np.asarray(p.color, dtype=np.uint8))
+    points = np.array(xyz).reshape(-1, 3)
+    colors = np.array(rgb, dtype=np.uint8).reshape(-1, 3)
+    frames = []
+    for img in regs:
+        cam = rec.cameras[img.camera_id]
+        k = np.asarray(cam.calibration_matrix(), dtype=np.float64).copy()
+        k[0, 2] -= 0.5  # COLMAP pixel centres at +0.5 -> OpenCV integer centres
+        k[1, 2] -= 0.5
+        uv, ids = [], []
+        for p2 in img.points2D:
+            if p2.has_point3D():
+                uv.append(np.asarray(p2.xy, dtype=np.float64) - 0.5)
+                ids.append(int(p2.point3D_id))
+        ids_a = np.array(ids, dtype=np.int64)
+        sparse = SparseGeometry(
+            np.array(uv).reshape(-1, 2),
+            points[[point_index[i] for i in ids]].reshape(-1, 3),
+            ids_a,
+        )
+        frames.append(
+            Frame(
+                name=str(img.name),
+                K=k,
+                cam_from_world=_pose_matrix(img),
+                width=int(cam.width),
+                height=int(cam.height),
+                path=root / str(img.name),
+                sparse=sparse,
+            )
+        )
+    errors = [float(p.error) for p in rec.points3D.values()]
+    meta = {
+        "n_images": int(total),
+        "n_registered": len(regs),
+        "n_points": len(points),
+        "mean_reprojection_error": float(np.mean(errors)) if errors else float("nan"),
+    }
+    return SceneImages(frames, points, colors, "colmap", None, meta)
+
+
+def run_sfm(
+    image_dir: str | Path,
+    work_dir: str | Path | None = None,
+    *,
+    max_image_size: int = 1600,
+    max_num_features: int = 8192,
+    num_threads: int = 2,
+    single_camera: bool = False,
+    min_registered: int = 2,
+) -> SceneImages:
+    """Structure from motion on a folder of images with pycolmap on the CPU.
+
+    SIFT extraction (images downscaled to ``max_image_size``), exhaustive matching and
+    incremental mapping; the largest model is converted with :func:`read_colmap`. Every image
+    is checked to be readable first, so a corrupt file gets a clear error instead of being
+    silently skipped by COLMAP.
+
+    Parameters
+    ----------
+    image_dir : str or Path
+        Folder of images.
+    work_dir : str or Path, optional
+        Where ``database.db`` and ``sparse/`` go (a temporary folder, removed afterwards, when
+        omitted).
+    max_image_size : int
+        Longest side used by feature extraction.
+    max_num_features : int
+        SIFT features per image.
+    num_threads : int
+        Threads of extraction and mapping.
+    single_camera : bool
+        Assume one camera for all images.
+    min_registered : int
+        Fewest registered images accepted (default 2).
+
+    Returns
+    -------
+    SceneImages
+        As :func:`read_colmap`, with ``metadata["work_dir"]`` when kept.
+
+    Raises
+    ------
+    AnnotationInputError
+        On an empty folder, an unreadable image, no reconstruction or too few registered
+        images.
+    ImportError
+        Without pycolmap or OpenCV.
+
+    Shapes
+    ------
+    - as :func:`read_colmap`
+
+    Examples
+    --------
+    >>> _ = __import__("pytest").importorskip("pycolmap")
+    >>> import tempfile
+    >>> run_sfm(tempfile.mkdtemp())
+    Traceback (most recent call last):
+    ...
+    symplane.annotate.scene.AnnotationInputError: list_images: ... holds no image files ...
+    """
+    func = "run_sfm"
+    images = list_images(image_dir)
+    pycolmap = require("pycolmap", func)
+    for p in images:
+        read_image(p)  # raises AnnotationInputError on an unreadable file
+    tmp: str | None = None
+    if work_dir is None:
+        tmp = tempfile.mkdtemp(prefix="symplane-sfm-")
+        work = Path(tmp)
+    else:
+        work = Path(work_dir)
+        work.mkdir(parents=True, exist_ok=True)
+    try:
+        db = work / "database.db"
+        if db.exists():
+            db.unlink()
+        out = work / "sparse"
+        out.mkdir(exist_ok=True)
+        ext = pycolmap.FeatureExtractionOptions()
+        ext.max_image_size = int(max_image_size)
+        ext.num_threads = int(num_threads)
+        ext.sift.max_num_features = int(max_num_features)
+        mode = pycolmap.CameraMode.SINGLE if single_camera else pycolmap.CameraMode.AUTO
+        pycolmap.extract_features(
+            str(db),
+            str(image_dir),
+            image_names=[p.name for p in images],
+            camera_mode=mode,
+            extraction_options=ext,
+            device=pycolmap.Device.cpu,
+        )
+        pycolmap.match_exhaustive(str(db), device=pycolmap.Device.cpu)
+        opts = pycolmap.IncrementalPipelineOptions()
+        opts.num_threads = int(num_threads)
+        recs = pycolmap.incremental_mapping(str(db), str(image_dir), str(out), options=opts)
+        if not recs:
+            raise AnnotationInputError(
+                f"{func}: COLMAP registered none of the {len(images)} images in "
+                f"{str(image_dir)!r} (not enough overlap or texture)"
+            )
+        best = max(recs.values(), key=lambda r: r.num_reg_images())
+        scene = read_colmap(best, image_dir, min_registered=min_registered, n_images=len(images))
+        if tmp is None:
+            scene.metadata["work_dir"] = str(work)
+        return scene
+    finally:
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)

@@ -1,0 +1,255 @@
+"""Lifting pixel matches to 3D: from dense depth maps or from sparse SfM points.
+
+Both lifters return a :class:`Lifted` with a point per pixel, a validity mask (never dropping
+rows) and the provenance of each point: the frame it came from and, for sparse geometry, the id of
+the 3D point it was taken from.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.spatial import cKDTree
+
+from ..camera import unproject_pixels
+from ..errors import ShapeError
+from .scene import AnnotationInputError, Frame
+
+__all__ = ["Lifted", "lift", "lift_depth", "lift_sparse"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+
+
+@dataclass(frozen=True, eq=False)
+class Lifted:
+    """3D points of pixels of one frame.
+
+    Attributes
+    ----------
+    points : ndarray
+        World point of each pixel (zeros where ``ok`` is False).
+    ok : ndarray of bool
+        Whether the pixel could be lifted.
+    point_ids : ndarray of int64
+        Id of the sparse 3D point used, ``-1`` for depth-map lifting or failures.
+    frame : str
+        Name of the frame the points came from.
+
+    Shapes
+    ------
+    - ``points``: ``(N, 3)``; ``ok``, ``point_ids``: ``(N,)``
+
+    Examples
+    --------
+    >>> Lifted(np.zeros((1, 3)), np.array([False]), np.array([-1]), "a").ok
+    array([False])
+    """
+
+    points: FloatArray
+    ok: BoolArray
+    point_ids: IntArray
+    frame: str
+
+
+def _check_uv(uv: npt.ArrayLike, func: str) -> FloatArray:
+    a = np.asarray(uv, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ShapeError(f"{func}: `uv` must have shape (N, 2); got {a.shape}")
+    return a
+
+
+def lift_depth(
+    frame: Frame, uv: npt.ArrayLike, *, max_relative_step: float = 0.02, window: int = 1
+) -> Lifted:
+    """Lift pixels with the frame's depth map (bilinear depth at the sub-pixel position).
+
+    A pixel is lifted only if every depth in the ``(2 window + 1)``-square around its nearest
+    pixel is valid and the depths agree to ``max_relative_step`` (max/min - 1): features on
+    depth discontinuities (silhouettes, which SIFT likes) would otherwise get the depth of the
+    background or an average of both sides.
+
+    Parameters
+    ----------
+    frame : Frame
+        A frame with ``depth``.
+    uv : array_like
+        Pixels (OpenCV centres).
+    max_relative_step : float
+        Largest relative depth spread accepted in the window.
+    window : int
+        Half-size of the consistency window.
+
+    Returns
+    -------
+    Lifted
+        Points, mask, ``point_ids = -1``.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the frame has no depth map.
+    ShapeError
+        If ``uv`` is not ``(N, 2)``.
+
+    Shapes
+    ------
+    - ``uv``: ``(N, 2)``; result ``(N, 3)``
+
+    Examples
+    --------
+    >>> from symplane.camera import intrinsics_matrix
+    >>> depth = np.full((5, 5), 2.0); depth[:, 4] = 9.0
+    >>> f = Frame("a", intrinsics_matrix(10, 10, 2, 2), np.eye(4), 5, 5, depth=depth)
+    >>> r = lift_depth(f, [[2.0, 2.0], [3.5, 2.0]])
+    >>> r.points[0], r.ok
+    (array([0., 0., 2.]), array([ True, False]))
+    """
+    func = "lift_depth"
+    if frame.depth is None:
+        raise AnnotationInputError(f"{func}: frame {frame.name!r} has no depth map")
+    pix = _check_uv(uv, func)
+    depth = np.asarray(frame.depth, dtype=np.float64)
+    h, w = depth.shape
+    good = np.isfinite(depth) & (depth > 0)
+    if frame.valid is not None:
+        good &= frame.valid
+    z = np.where(good, depth, np.nan)
+    n = len(pix)
+    ok: BoolArray = np.asarray(np.isfinite(pix).all(axis=1))
+    r = np.rint(np.where(ok[:, None], pix, 0.0)).astype(np.int64)
+    ok &= (
+        (r[:, 0] >= window) & (r[:, 0] < w - window) & (r[:, 1] >= window) & (r[:, 1] < h - window)
+    )
+    zmin = np.full(n, np.inf)
+    zmax = np.full(n, -np.inf)
+    rc = np.where(ok[:, None], r, window)
+    for dv in range(-window, window + 1):
+        for du in range(-window, window + 1):
+            vals = z[rc[:, 1] + dv, rc[:, 0] + du]
+            bad = ~np.isfinite(vals)
+            ok &= ~bad
+            zmin = np.fmin(zmin, vals)
+            zmax = np.fmax(zmax, vals)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ok &= zmax <= zmin * (1.0 + max_relative_step)
+    # Bilinear interpolation inside the (consistent, valid) window.
+    p = np.where(ok[:, None], pix, rc.astype(np.float64))
+    u0 = np.clip(np.floor(p[:, 0]).astype(np.int64), 0, w - 2)
+    v0 = np.clip(np.floor(p[:, 1]).astype(np.int64), 0, h - 2)
+    fu = np.clip(p[:, 0] - u0, 0.0, 1.0)
+    fv = np.clip(p[:, 1] - v0, 0.0, 1.0)
+    zz = np.where(good, depth, 0.0)
+    zi = (
+        zz[v0, u0] * (1 - fu) * (1 - fv)
+        + zz[v0, u0 + 1] * fu * (1 - fv)
+        + zz[v0 + 1, u0] * (1 - fu) * fv
+        + zz[v0 + 1, u0 + 1] * fu * fv
+    )
+    corners_ok = good[v0, u0] & good[v0, u0 + 1] & good[v0 + 1, u0] & good[v0 + 1, u0 + 1]
+    zi = np.where(corners_ok, zi, np.nan_to_num(z[rc[:, 1], rc[:, 0]]))
+    ok &= zi > 0
+    pts = unproject_pixels(p, np.where(ok, zi, 1.0), frame.K, frame.cam_from_world)
+    pts[~ok] = 0.0
+    return Lifted(pts, ok, np.full(n, -1, np.int64), frame.name)
+
+
+def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lifted:
+    """Lift pixels with the nearest triangulated keypoint of the frame within ``radius`` pixels.
+
+    Parameters
+    ----------
+    frame : Frame
+        A frame with ``sparse`` geometry.
+    uv : array_like
+        Pixels (OpenCV centres, full resolution).
+    radius : float
+        Largest pixel distance to the keypoint.
+
+    Returns
+    -------
+    Lifted
+        The keypoints' 3D points and their ids.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the frame has no sparse geometry.
+    ShapeError
+        If ``uv`` is not ``(N, 2)``.
+
+    Shapes
+    ------
+    - ``uv``: ``(N, 2)``; result ``(N, 3)``
+
+    Examples
+    --------
+    >>> from symplane.annotate.scene import SparseGeometry
+    >>> g = SparseGeometry(np.array([[10.0, 10.0]]), np.array([[1.0, 2.0, 3.0]]), np.array([7]))
+    >>> f = Frame("a", np.eye(3), np.eye(4), 20, 20, sparse=g)
+    >>> r = lift_sparse(f, [[11.0, 10.0], [15.0, 15.0]])
+    >>> r.points[0], r.ok, r.point_ids
+    (array([1., 2., 3.]), array([ True, False]), array([ 7, -1]))
+    """
+    func = "lift_sparse"
+    if frame.sparse is None:
+        raise AnnotationInputError(f"{func}: frame {frame.name!r} has no sparse geometry")
+    pix = _check_uv(uv, func)
+    n = len(pix)
+    g = frame.sparse
+    if len(g) == 0 or n == 0:
+        return Lifted(np.zeros((n, 3)), np.zeros(n, bool), np.full(n, -1, np.int64), frame.name)
+    tree = cKDTree(g.uv)
+    finite: BoolArray = np.asarray(np.isfinite(pix).all(axis=1))
+    dist, idx = tree.query(np.where(finite[:, None], pix, 0.0), k=1, distance_upper_bound=radius)
+    ok = finite & np.isfinite(dist) & (idx < len(g))
+    safe = np.where(ok, idx, 0)
+    pts = np.where(ok[:, None], g.xyz[safe], 0.0)
+    ids = np.where(ok, g.point_ids[safe], -1).astype(np.int64)
+    return Lifted(pts, ok, ids, frame.name)
+
+
+def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lifted:
+    """Lift with the depth map when the frame has one, else with its sparse points.
+
+    Parameters
+    ----------
+    frame : Frame
+        The frame.
+    uv : array_like
+        Pixels.
+    sparse_radius : float
+        See :func:`lift_sparse`.
+
+    Returns
+    -------
+    Lifted
+        The points.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the frame has neither depth nor sparse geometry.
+
+    Shapes
+    ------
+    - ``uv``: ``(N, 2)``; result ``(N, 3)``
+
+    Examples
+    --------
+    >>> f = Frame("a", np.eye(3), np.eye(4), 4, 4)
+    >>> lift(f, np.zeros((1, 2)))
+    Traceback (most recent call last):
+    ...
+    symplane.annotate.scene.AnnotationInputError: lift: frame 'a' has neither a depth map nor ...
+    """
+    if frame.depth is not None:
+        return lift_depth(frame, uv)
+    if frame.sparse is not None:
+        return lift_sparse(frame, uv, radius=sparse_radius)
+    raise AnnotationInputError(
+        f"lift: frame {frame.name!r} has neither a depth map nor sparse 3D points to lift with"
+    )

@@ -1,0 +1,363 @@
+"""The scene annotation: candidates of all pairs, clustered into the scene's symmetry planes."""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from ..cluster import cluster_planes, complete_dihedral
+from ..plane import Plane
+from .candidates import (
+    CandidateSettings,
+    ExecutorLike,
+    PairCandidate,
+    candidate_planes,
+    extract_features,
+)
+from .matchers import FeatureMatcher, Features, Matcher, SiftMatcher
+from .pairs import (
+    ImagePair,
+    SimilarityFn,
+    covisibility_similarity,
+    descriptor_similarity,
+    select_pairs,
+)
+from .scene import SceneImages
+
+__all__ = ["PlaneAnnotation", "SceneAnnotation", "annotate_scene"]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True, eq=False)
+class PlaneAnnotation:
+    """One annotated symmetry plane and the evidence behind it.
+
+    Attributes
+    ----------
+    plane : Plane
+        The plane (batch shape ``()``, canonical sign), world frame.
+    support : float
+        Total RANSAC inliers of the member pairs (0 for a plane added by dihedral completion).
+    n_pairs : int
+        Number of member pairs.
+    members : ndarray of int64
+        Indices of the member candidates in :attr:`SceneAnnotation.candidates`.
+    completed : bool
+        Added by :func:`symplane.complete_dihedral` rather than observed.
+    angle_spread_deg : float
+        Largest angle between a member's plane and this plane (consistency across pairs).
+    offset_spread : float
+        Largest sign-aligned offset difference of a member, relative to the scene scale.
+
+    Shapes
+    ------
+    - ``plane``: ``()``; ``members``: ``(n_pairs,)``
+
+    Examples
+    --------
+    >>> a = PlaneAnnotation(Plane([1.0, 0, 0], 0.0), 40.0, 2, np.array([0, 3]))
+    >>> a.completed, a.n_pairs
+    (False, 2)
+    """
+
+    plane: Plane[Any]
+    support: float
+    n_pairs: int
+    members: IntArray
+    completed: bool = False
+    angle_spread_deg: float = 0.0
+    offset_spread: float = 0.0
+
+
+@dataclass(frozen=True, eq=False)
+class SceneAnnotation:
+    """The symmetry planes of a scene with per-pair provenance.
+
+    Attributes
+    ----------
+    annotations : list of PlaneAnnotation
+        By decreasing support (completed planes last).
+    candidates : list of PairCandidate
+        Every pair tried, accepted or not.
+    labels : ndarray of int64
+        Index into ``annotations`` of each candidate's cluster, ``-1`` for rejected pairs and
+        noise.
+    scale : float
+        The scene scale all tolerances were relative to.
+    names : list of str
+        Frame names (pair indices refer to them).
+    timings : dict
+        Seconds per stage: ``"features"``, ``"similarity"``, ``"matching"``, ``"lifting"``,
+        ``"fitting"`` (summed over workers), ``"clustering"`` and the wall-clock ``"total"``.
+    settings : dict
+        The settings used, for the JSON export.
+
+    Shapes
+    ------
+    - ``planes``: ``(K,)``; ``support``: ``(K,)``; ``labels``: ``(len(candidates),)``
+
+    Examples
+    --------
+    >>> ann = SceneAnnotation([], [], np.zeros(0, np.int64), 1.0, [])
+    >>> ann.planes.shape, ann.support.shape
+    ((0,), (0,))
+    """
+
+    annotations: list[PlaneAnnotation]
+    candidates: list[PairCandidate]
+    labels: IntArray
+    scale: float
+    names: list[str]
+    timings: dict[str, float] = field(default_factory=dict)
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def planes(self) -> Plane[Any]:
+        """All planes as one batch ``(K,)``."""
+        if not self.annotations:
+            return Plane._from_unit(np.zeros((0, 3)), np.zeros(0))
+        return Plane._from_unit(
+            np.stack([np.asarray(a.plane.normal) for a in self.annotations]),
+            np.array([float(a.plane.offset) for a in self.annotations]),
+        )
+
+    @property
+    def support(self) -> FloatArray:
+        """Support of each plane, ``(K,)``."""
+        return np.array([a.support for a in self.annotations], dtype=np.float64)
+
+    @property
+    def pairs(self) -> list[ImagePair]:
+        """The pairs tried, in candidate order."""
+        return [c.pair for c in self.candidates]
+
+
+def _spread(
+    plane: Plane[Any], members: Sequence[PairCandidate], scale: float
+) -> tuple[float, float]:
+    n0, d0 = np.asarray(plane.normal), float(plane.offset)
+    ang, off = 0.0, 0.0
+    for c in members:
+        if c.plane is None:
+            continue
+        n, d = np.asarray(c.plane.normal), float(c.plane.offset)
+        dot = float(n @ n0)
+        sgn = 1.0 if dot >= 0 else -1.0
+        ang = max(ang, math.degrees(math.acos(min(1.0, abs(dot)))))
+        off = max(off, abs(sgn * d - d0) / scale)
+    return ang, off
+
+
+def annotate_scene(
+    scene: SceneImages,
+    *,
+    matcher: Matcher | None = None,
+    similarity: SimilarityFn | Literal["auto"] | None = "auto",
+    n_neighbors: int = 10,
+    within_view: bool = True,
+    pairs: Sequence[ImagePair] | None = None,
+    settings: CandidateSettings | None = None,
+    angle_eps_deg: float = 2.0,
+    offset_eps: float = 0.02,
+    min_pairs: int = 2,
+    min_support: float | None = None,
+    dihedral: bool = False,
+    executor: ExecutorLike = "process",
+    n_workers: int | None = None,
+    seed: int = 0,
+    progress: bool = False,
+) -> SceneAnnotation:
+    """Annotate a scene with its symmetry planes (the paper's dataset-curation pipeline).
+
+    1. Features of every image and every flipped image (when the matcher is a
+       :class:`~symplane.annotate.matchers.FeatureMatcher`).
+    2. Pairs: within-view ``(i, i)`` and, per image, the flips of the ``n_neighbors`` most
+       similar images under ``similarity``.
+    3. Per pair, in ``executor``: match, lift, robust fit
+       (:func:`~symplane.annotate.candidates.candidate_planes`).
+    4. Clustering of the accepted pairs' planes with :func:`symplane.cluster_planes`, weighted
+       by inliers, in a scale-aware neighbourhood: angles within ``angle_eps_deg`` and offsets
+       within ``offset_eps`` times the scene scale (:meth:`SceneImages.scale`, the median
+       camera-to-point distance: SfM scale is arbitrary). Clusters with fewer than
+       ``min_pairs`` pairs are dropped.
+    5. Optionally, :func:`symplane.complete_dihedral` adds the missing planes of k-fold groups.
+
+    Parameters
+    ----------
+    scene : SceneImages
+        The frames with their geometry.
+    matcher : Matcher, optional
+        Default :class:`~symplane.annotate.matchers.SiftMatcher`.
+    similarity : callable, "auto" or None
+        Pair ranking (:data:`~symplane.annotate.pairs.SimilarityFn`). ``"auto"``: descriptor
+        similarity when features exist, else co-visibility for sparse scenes, else none (all
+        pairs rank equally).
+    n_neighbors : int
+        Cross-view partners per image.
+    within_view : bool
+        Include each image with its own flip.
+    pairs : sequence of ImagePair, optional
+        Explicit pairs (overrides the selection).
+    settings : CandidateSettings, optional
+        Per-pair thresholds.
+    angle_eps_deg, offset_eps : float
+        Clustering radii (degrees; fraction of the scene scale).
+    min_pairs : int
+        Fewest member pairs of a reported plane.
+    min_support : float, optional
+        DBSCAN core weight in inliers; default ``2 * settings.min_inliers``.
+    dihedral : bool
+        Complete dihedral groups.
+    executor : {"process", "serial"} or Executor
+        ``"process"`` (default): a new process pool; ``"serial"``: in this process; or any
+        :class:`concurrent.futures.Executor` (e.g. a thread pool, or an adapter to a cluster).
+    n_workers : int, optional
+        Pool size for ``"process"`` (default ``min(4, cpu_count)``).
+    seed : int
+        Seed of RANSAC and of the vocabulary.
+    progress : bool
+        Show progress bars (tqdm).
+
+    Returns
+    -------
+    SceneAnnotation
+        Planes by support with provenance.
+
+    Raises
+    ------
+    AnnotationInputError
+        If a frame has no geometry.
+    ValueError
+        On invalid settings.
+
+    Shapes
+    ------
+    - ``result.planes``: ``(K,)``
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest")
+    >>> _ = pytest.importorskip("trimesh"), pytest.importorskip("cv2")
+    >>> from symplane.synthetic import make_scene, render_views
+    >>> from symplane.annotate import scene_from_views
+    >>> scene = make_scene("facade", seed=0)
+    >>> s = scene_from_views(render_views(scene, 4, size=(240, 320), seed=0))
+    >>> ann = annotate_scene(s, executor="serial")
+    >>> tol = 0.01 * scene.scale
+    >>> bool(ann.planes[0].isclose(scene.planes[0], angle_tol_deg=1.0, offset_tol=tol))
+    True
+    """
+    if min_pairs < 1 or angle_eps_deg <= 0 or offset_eps <= 0:
+        raise ValueError(
+            "annotate_scene: need min_pairs >= 1 and positive angle_eps_deg, offset_eps; got "
+            f"{min_pairs}, {angle_eps_deg}, {offset_eps}"
+        )
+    t_start = time.perf_counter()
+    mt: Matcher = matcher if matcher is not None else SiftMatcher()
+    st = settings or CandidateSettings()
+    scale = scene.scale()
+    timings = dict.fromkeys(
+        ("features", "similarity", "matching", "lifting", "fitting", "clustering"), 0.0
+    )
+    features: tuple[list[Features], list[Features]] | None = None
+    if isinstance(mt, FeatureMatcher):
+        fa, fb, sec = extract_features(
+            scene, mt, executor=executor, n_workers=n_workers, progress=progress
+        )
+        features = (fa, fb)
+        timings["features"] = sec
+    if pairs is None:
+        t0 = time.perf_counter()
+        sim: FloatArray | None = None
+        if similarity == "auto":
+            if features is not None:
+                sim = descriptor_similarity(scene, features[0], features[1], seed=seed)
+            elif any(f.sparse is not None for f in scene.frames):
+                sim = covisibility_similarity(scene)
+        elif similarity is not None:
+            sim = np.asarray(similarity(scene, *(features or ([], []))), dtype=np.float64)
+        pair_list = select_pairs(
+            len(scene.frames), sim, n_neighbors=n_neighbors, within_view=within_view
+        )
+        timings["similarity"] = time.perf_counter() - t0
+    else:
+        pair_list = list(pairs)
+    cands = candidate_planes(
+        scene,
+        pair_list,
+        matcher=mt,
+        features=features,
+        settings=st,
+        scale=scale,
+        executor=executor,
+        n_workers=n_workers,
+        seed=seed,
+        progress=progress,
+    )
+    for c in cands:
+        for k in ("matching", "lifting", "fitting"):
+            timings[k] += c.timings.get(k, 0.0)
+    t0 = time.perf_counter()
+    acc = [i for i, c in enumerate(cands) if c.plane is not None]
+    labels = np.full(len(cands), -1, np.int64)
+    annotations: list[PlaneAnnotation] = []
+    if acc:
+        eq = np.stack([np.asarray(cands[i].plane.equation) for i in acc])  # type: ignore[union-attr]
+        w = np.array([cands[i].support for i in acc])
+        core = float(min_support) if min_support is not None else 2.0 * st.min_inliers
+        res = cluster_planes(
+            Plane(eq[:, :3], eq[:, 3]),
+            angle_eps_deg=angle_eps_deg,
+            offset_eps=offset_eps,
+            min_samples=max(1, math.ceil(core)),
+            scale=scale,
+            weights=w,
+        )
+        for cl in res:
+            members = np.array([acc[int(i)] for i in cl.members], dtype=np.int64)
+            if len(members) < min_pairs:
+                continue
+            ang, off = _spread(cl.plane, [cands[i] for i in members], scale)
+            labels[members] = len(annotations)
+            annotations.append(
+                PlaneAnnotation(cl.plane, float(cl.support), len(members), members, False, ang, off)
+            )
+    if dihedral and len(annotations) >= 2:
+        observed = Plane._from_unit(
+            np.stack([np.asarray(a.plane.normal) for a in annotations]),
+            np.array([float(a.plane.offset) for a in annotations]),
+        )
+        comp = complete_dihedral(
+            observed, angle_tol_deg=angle_eps_deg, distance_tol=offset_eps * scale
+        )
+        for j in range(comp.added.shape[0]):
+            annotations.append(
+                PlaneAnnotation(
+                    comp.added[j].canonical(), 0.0, 0, np.zeros(0, np.int64), completed=True
+                )
+            )
+    timings["clustering"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    settings_record: dict[str, Any] = {
+        "matcher": type(mt).__name__,
+        "n_neighbors": n_neighbors,
+        "within_view": within_view,
+        "ransac_threshold": st.threshold,
+        "min_inliers": st.min_inliers,
+        "min_inlier_ratio": st.min_inlier_ratio,
+        "sparse_radius": st.sparse_radius,
+        "angle_eps_deg": angle_eps_deg,
+        "offset_eps": offset_eps,
+        "min_pairs": min_pairs,
+        "dihedral": dihedral,
+        "seed": seed,
+    }
+    return SceneAnnotation(annotations, cands, labels, scale, scene.names, timings, settings_record)

@@ -1,0 +1,517 @@
+"""Inputs of the annotation pipeline: calibrated frames with dense or sparse geometry.
+
+A :class:`SceneImages` is what every source is converted to: a list of :class:`Frame` (image,
+intrinsics ``K`` and OpenCV ``cam_from_world``, see :mod:`symplane.camera`) that carry either a
+dense z-depth map (the synthetic scenes, or any depth estimator) or the sparse triangulated
+keypoints of a structure-from-motion reconstruction (:class:`SparseGeometry`), plus scene points
+for the scene scale and for drawing. Sources:
+
+- :func:`scene_from_views`: rendered :class:`symplane.synthetic.View` objects in memory;
+- :func:`load_synthetic`: a saved synthetic scene folder (the layout of
+  :mod:`symplane.synthetic.io`: ``scene.json``, ``rgb/``, ``depth/``, ``valid/``);
+- :func:`symplane.annotate.colmap.read_colmap` and :func:`~symplane.annotate.colmap.run_sfm`:
+  COLMAP reconstructions (pycolmap).
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from .._optional import require
+from ..camera import camera_center, unproject_depth
+from ..errors import SymplaneError
+from ..plane import Plane
+
+__all__ = [
+    "IMAGE_SUFFIXES",
+    "AnnotationInputError",
+    "Frame",
+    "SceneImages",
+    "SparseGeometry",
+    "is_synthetic_folder",
+    "list_images",
+    "load_synthetic",
+    "read_image",
+    "scene_from_views",
+]
+
+FloatArray = npt.NDArray[np.float64]
+IntArray = npt.NDArray[np.int64]
+BoolArray = npt.NDArray[np.bool_]
+ImageArray = npt.NDArray[np.uint8]
+
+#: File name suffixes (lower case) treated as images when listing a folder.
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
+
+
+class AnnotationInputError(SymplaneError, ValueError):
+    """The input of the annotation pipeline is unusable.
+
+    For example no images, an unreadable file, too few registered images or missing geometry.
+    The message says which input and why.
+    """
+
+
+@dataclass(frozen=True, eq=False)
+class SparseGeometry:
+    """Keypoints of one image that carry a triangulated 3D point.
+
+    Attributes
+    ----------
+    uv : ndarray
+        Keypoint pixel coordinates (OpenCV centres, full image resolution).
+    xyz : ndarray
+        The 3D point of each keypoint, world frame.
+    point_ids : ndarray of int64
+        Identifier of each 3D point (the same point seen in two images has the same id).
+
+    Shapes
+    ------
+    - ``uv``: ``(N, 2)``; ``xyz``: ``(N, 3)``; ``point_ids``: ``(N,)``
+
+    Examples
+    --------
+    >>> g = SparseGeometry(np.zeros((2, 2)), np.ones((2, 3)), np.array([4, 7]))
+    >>> len(g)
+    2
+    """
+
+    uv: FloatArray
+    xyz: FloatArray
+    point_ids: IntArray
+
+    def __len__(self) -> int:
+        return int(self.uv.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class Frame:
+    """One calibrated image with its geometry.
+
+    Attributes
+    ----------
+    name : str
+        Image name (unique within a scene).
+    K : ndarray
+        Intrinsics, OpenCV pixel centres, full resolution.
+    cam_from_world : ndarray
+        OpenCV pose ``x_cam = R x_world + t``.
+    width, height : int
+        Image size in pixels.
+    image : ndarray of uint8 or None
+        RGB pixels, or None to read them from ``path`` on demand.
+    path : Path or None
+        Image file.
+    depth : ndarray or None
+        z-depth map (0 or non-finite = invalid).
+    valid : ndarray of bool or None
+        Valid-depth mask.
+    sparse : SparseGeometry or None
+        Triangulated keypoints.
+
+    Shapes
+    ------
+    - ``K``: ``(3, 3)``; ``cam_from_world``: ``(4, 4)``; ``image``: ``(H, W, 3)``;
+      ``depth``, ``valid``: ``(H, W)``
+
+    Examples
+    --------
+    >>> f = Frame("a", np.eye(3), np.eye(4), 4, 3, image=np.zeros((3, 4, 3), np.uint8))
+    >>> f.load_image().shape, f.has_depth, f.center
+    ((3, 4, 3), False, array([0., 0., 0.]))
+    """
+
+    name: str
+    K: FloatArray
+    cam_from_world: FloatArray
+    width: int
+    height: int
+    image: ImageArray | None = None
+    path: Path | None = None
+    depth: FloatArray | None = None
+    valid: BoolArray | None = None
+    sparse: SparseGeometry | None = None
+
+    @property
+    def has_depth(self) -> bool:
+        """Whether a dense depth map is attached."""
+        return self.depth is not None
+
+    @property
+    def center(self) -> FloatArray:
+        """The camera centre in world coordinates, ``(3,)``."""
+        return camera_center(self.cam_from_world)
+
+    def load_image(self) -> ImageArray:
+        """The RGB image, ``(H, W, 3)`` uint8 (read from ``path`` when not held in memory).
+
+        Raises
+        ------
+        AnnotationInputError
+            If the file cannot be read or its size differs from ``(height, width)``.
+        """
+        if self.image is not None:
+            return self.image
+        if self.path is None:
+            raise AnnotationInputError(f"Frame {self.name!r}: has neither `image` nor `path`")
+        img = read_image(self.path)
+        if img.shape[:2] != (self.height, self.width):
+            raise AnnotationInputError(
+                f"Frame {self.name!r}: {str(self.path)!r} is {img.shape[1]}x{img.shape[0]} "
+                f"pixels, but its camera is {self.width}x{self.height}"
+            )
+        return img
+
+
+@dataclass(frozen=True, eq=False)
+class SceneImages:
+    """A scene ready for annotation: frames, scene points and optional reference planes.
+
+    Attributes
+    ----------
+    frames : list of Frame
+        The calibrated images.
+    points : ndarray
+        Scene points (sparse SfM points, or a subsample of the depth maps), world frame.
+    colors : ndarray of uint8
+        RGB colour of each point.
+    source : str
+        ``"synthetic"``, ``"colmap"`` or ``"arrays"``.
+    reference_planes : Plane or None
+        Known planes (the synthetic ground truth), never used by the pipeline itself.
+    metadata : dict
+        Source-specific information (scene kind and scale, SfM statistics).
+
+    Shapes
+    ------
+    - ``points``: ``(P, 3)``; ``colors``: ``(P, 3)``
+
+    Examples
+    --------
+    >>> f = Frame("a", np.eye(3), np.eye(4), 4, 3)
+    >>> s = SceneImages([f], np.array([[0.0, 0.0, 2.0], [0.0, 0.0, 4.0]]))
+    >>> s.names, s.scale()
+    (['a'], 3.0)
+    """
+
+    frames: list[Frame]
+    points: FloatArray
+    colors: ImageArray = field(default_factory=lambda: np.zeros((0, 3), np.uint8))
+    source: str = "arrays"
+    reference_planes: Plane[Any] | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def names(self) -> list[str]:
+        """Frame names, in order."""
+        return [f.name for f in self.frames]
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def scale(self) -> float:
+        """The scene scale: the median distance from a camera centre to the points it sees.
+
+        Points seen by a frame are its sparse keypoints' 3D points, or (for depth maps) its
+        scene points in front of it; without per-frame geometry, the distance from every camera to
+        every scene point. SfM reconstructions have an arbitrary scale, so every tolerance of the
+        pipeline (RANSAC threshold, clustering offset radius) is relative to this number.
+
+        Returns
+        -------
+        float
+            A positive scale (``1.0`` when there is no geometry at all).
+
+        Raises
+        ------
+        AnnotationInputError
+            Never for well-formed scenes; documented for symmetry with the loaders.
+        """
+        dists: list[FloatArray] = []
+        for f in self.frames:
+            c = f.center
+            if f.sparse is not None and len(f.sparse):
+                dists.append(np.linalg.norm(f.sparse.xyz - c, axis=1))
+            elif f.depth is not None:
+                z = np.asarray(f.depth)
+                ok = np.isfinite(z) & (z > 0)
+                if f.valid is not None:
+                    ok &= f.valid
+                if ok.any():
+                    # z-depth underestimates the distance off-axis; the median is what matters.
+                    dists.append(z[ok][:: max(1, int(ok.sum()) // 5000)])
+        if not dists and len(self.points):
+            dists = [
+                np.linalg.norm(self.points[None] - f.center[None, None], axis=2).ravel()
+                for f in self.frames
+            ]
+        if not dists:
+            return 1.0
+        med = float(np.median(np.concatenate(dists)))
+        return med if med > 0 and np.isfinite(med) else 1.0
+
+
+def read_image(path: str | Path) -> ImageArray:
+    """Read an image file as RGB uint8 (OpenCV; EXIF orientation ignored, as COLMAP does).
+
+    Parameters
+    ----------
+    path : str or Path
+        The file.
+
+    Returns
+    -------
+    ndarray of uint8
+        The pixels.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the file does not exist or cannot be decoded.
+
+    Shapes
+    ------
+    - return: ``(H, W, 3)``
+
+    Examples
+    --------
+    >>> import tempfile, os
+    >>> from symplane.synthetic import write_png
+    >>> p = os.path.join(tempfile.mkdtemp(), "x.png")
+    >>> write_png(p, np.full((2, 3, 3), 7, np.uint8))
+    >>> read_image(p).shape
+    (2, 3, 3)
+    """
+    p = Path(path)
+    if not p.is_file():
+        raise AnnotationInputError(f"read_image: {str(p)!r} does not exist or is not a file")
+    if p.suffix.lower() == ".png":
+        from ..synthetic.io import read_png
+
+        try:
+            img = read_png(p)
+        except (ValueError, OSError, zlib.error, struct.error):
+            img = None
+        if img is not None:
+            return np.ascontiguousarray(np.stack([img] * 3, -1) if img.ndim == 2 else img)
+    cv2 = require("cv2", "read_image")
+    flags = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
+    bgr = cv2.imread(str(p), flags)
+    if bgr is None:
+        raise AnnotationInputError(f"read_image: cannot decode {str(p)!r} as an image")
+    return np.ascontiguousarray(bgr[:, :, ::-1])
+
+
+def list_images(folder: str | Path) -> list[Path]:
+    """The image files directly in ``folder`` (by suffix, see :data:`IMAGE_SUFFIXES`), sorted.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder.
+
+    Returns
+    -------
+    list of Path
+        Sorted by name.
+
+    Raises
+    ------
+    AnnotationInputError
+        If ``folder`` is not a directory or holds no image.
+
+    Shapes
+    ------
+    - return: a list of ``M >= 1`` paths
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> list_images(tempfile.mkdtemp())
+    Traceback (most recent call last):
+    ...
+    symplane.annotate.scene.AnnotationInputError: list_images: ... holds no image files ...
+    """
+    root = Path(folder)
+    if not root.is_dir():
+        raise AnnotationInputError(f"list_images: {str(root)!r} is not a directory")
+    files = sorted(p for p in root.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    if not files:
+        raise AnnotationInputError(
+            f"list_images: {str(root)!r} holds no image files "
+            f"(suffixes {', '.join(IMAGE_SUFFIXES)})"
+        )
+    return files
+
+
+def is_synthetic_folder(folder: str | Path) -> bool:
+    """Whether ``folder`` is a saved synthetic scene (it has a ``scene.json``).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The folder.
+
+    Returns
+    -------
+    bool
+        True for the layout of :mod:`symplane.synthetic.io`.
+
+    Shapes
+    ------
+    - return: a Python bool
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> is_synthetic_folder(tempfile.mkdtemp())
+    False
+    """
+    return (Path(folder) / "scene.json").is_file()
+
+
+def _depth_points(frames: Sequence[Frame], stride: int) -> tuple[FloatArray, ImageArray]:
+    pts: list[FloatArray] = []
+    cols: list[ImageArray] = []
+    for f in frames:
+        if f.depth is None:
+            continue
+        pm = unproject_depth(f.depth, f.K, f.cam_from_world, valid=f.valid)
+        sl = (slice(stride // 2, None, stride), slice(stride // 2, None, stride))
+        ok = pm.valid[sl]
+        pts.append(pm.points[sl][ok])
+        cols.append(f.load_image()[sl][ok])
+    if not pts:
+        return np.zeros((0, 3)), np.zeros((0, 3), np.uint8)
+    return np.concatenate(pts), np.concatenate(cols)
+
+
+def scene_from_views(
+    views: Sequence[Any],
+    *,
+    reference_planes: Plane[Any] | None = None,
+    point_stride: int = 4,
+    metadata: dict[str, Any] | None = None,
+) -> SceneImages:
+    """Wrap rendered views as a scene.
+
+    Views are anything with ``rgb``, ``depth``, ``valid``, ``K``, ``cam_from_world`` and
+    ``name``, such as :class:`symplane.synthetic.View`.
+
+    Parameters
+    ----------
+    views : sequence of View
+        The views.
+    reference_planes : Plane, optional
+        Ground-truth planes, kept for reporting only.
+    point_stride : int
+        Scene points are every ``point_stride``-th pixel of each depth map in each direction.
+    metadata : dict, optional
+        Stored as :attr:`SceneImages.metadata`.
+
+    Returns
+    -------
+    SceneImages
+        ``source = "synthetic"``.
+
+    Raises
+    ------
+    AnnotationInputError
+        If ``views`` is empty.
+
+    Shapes
+    ------
+    - per view: ``rgb`` ``(H, W, 3)``; ``depth``, ``valid`` ``(H, W)``
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> from symplane.synthetic import make_scene, render_views
+    >>> scene = make_scene("facade", seed=0)
+    >>> s = scene_from_views(render_views(scene, 2, size=32, seed=0))
+    >>> len(s), s.frames[0].has_depth, s.points.shape[1]
+    (2, True, 3)
+    """
+    if not views:
+        raise AnnotationInputError("scene_from_views: `views` is empty")
+    frames = []
+    for i, v in enumerate(views):
+        rgb = np.asarray(v.rgb, dtype=np.uint8)
+        frames.append(
+            Frame(
+                name=str(getattr(v, "name", f"view_{i:04d}")),
+                K=np.asarray(v.K, dtype=np.float64),
+                cam_from_world=np.asarray(v.cam_from_world, dtype=np.float64),
+                width=int(rgb.shape[1]),
+                height=int(rgb.shape[0]),
+                image=rgb,
+                depth=np.asarray(v.depth, dtype=np.float64),
+                valid=np.asarray(v.valid, dtype=bool),
+            )
+        )
+    pts, cols = _depth_points(frames, max(1, int(point_stride)))
+    return SceneImages(frames, pts, cols, "synthetic", reference_planes, dict(metadata or {}))
+
+
+def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
+    """Load a saved synthetic scene folder (``scene.json``, ``rgb/``, ``depth/``, ``valid/``).
+
+    The layout is the one written by :func:`symplane.synthetic.save_scene`; the folder's
+    ground-truth planes become :attr:`SceneImages.reference_planes`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scene folder.
+    point_stride : int
+        See :func:`scene_from_views`.
+
+    Returns
+    -------
+    SceneImages
+        The scene, with ``metadata`` holding ``kind``, ``seed`` and ``scale`` from
+        ``scene.json``.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the folder is missing, or its ``scene.json`` is of another format or version.
+
+    Shapes
+    ------
+    - as :func:`scene_from_views`
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> import tempfile
+    >>> from symplane.synthetic import make_scene, render_views, save_scene
+    >>> scene = make_scene("hall", seed=0)
+    >>> root = save_scene(tempfile.mkdtemp() + "/h", scene, render_views(scene, 2, size=32, seed=0))
+    >>> s = load_synthetic(root)
+    >>> s.metadata["kind"], s.reference_planes.shape
+    ('hall', (2,))
+    """
+    from ..synthetic.io import load_scene
+
+    try:
+        saved = load_scene(path)
+    except (FileNotFoundError, ValueError, KeyError, OSError) as err:
+        raise AnnotationInputError(f"load_synthetic: cannot load {str(path)!r}: {err}") from err
+    meta = {
+        "kind": saved.kind,
+        "seed": saved.seed,
+        "scale": float(saved.metadata.get("scale", float("nan"))),
+        "root": str(saved.root),
+    }
+    return scene_from_views(
+        saved.views, reference_planes=saved.planes, point_stride=point_stride, metadata=meta
+    )

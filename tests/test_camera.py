@@ -1,0 +1,207 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from symplane import Plane
+from symplane.camera import (
+    camera_center,
+    colmap_to_opencv_pixels,
+    flip_camera,
+    flip_image,
+    flip_intrinsics,
+    flip_pixels,
+    intrinsics_matrix,
+    invert_pose,
+    opencv_to_colmap_pixels,
+    plane_extent,
+    project_plane,
+    project_points,
+    scale_intrinsics,
+    unproject_depth,
+    unproject_pixels,
+)
+from symplane.errors import DegenerateInputError, NonFiniteInputError, ShapeError
+
+
+def _rotation(rng: np.random.Generator) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q * np.sign(np.diag(r))
+    if np.linalg.det(q) < 0:
+        q[:, 0] = -q[:, 0]
+    return q
+
+
+def _pose(rng: np.random.Generator) -> np.ndarray:
+    p = np.eye(4)
+    p[:3, :3] = _rotation(rng)
+    p[:3, 3] = rng.normal(size=3)
+    return p
+
+
+seeds = st.integers(0, 2**31 - 1)
+
+
+@given(seeds)
+def test_project_unproject_round_trip(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    k = intrinsics_matrix(*rng.uniform(50, 500, 2), *rng.uniform(0, 200, 2), rng.normal())
+    pose = _pose(rng)
+    uv = rng.uniform(0, 200, size=(20, 2))
+    depth = rng.uniform(0.5, 30.0, size=20)
+    x = unproject_pixels(uv, depth, k, pose)
+    proj = project_points(x, k, pose)
+    np.testing.assert_allclose(proj.uv, uv, atol=1e-7)
+    np.testing.assert_allclose(proj.depth, depth, rtol=1e-10)
+    assert proj.in_front.all()
+
+
+@given(seeds, st.integers(1, 4000), st.sampled_from(["opencv", "colmap"]))
+def test_flip_twice_is_identity(seed: int, width: int, convention: str) -> None:
+    uv = np.random.default_rng(seed).uniform(-10, width + 10, size=(7, 2))
+    once = flip_pixels(uv, width, convention=convention)  # type: ignore[arg-type]
+    np.testing.assert_allclose(flip_pixels(once, width, convention=convention), uv, atol=1e-9)  # type: ignore[arg-type]
+    np.testing.assert_array_equal(once[:, 1], uv[:, 1])
+
+
+def test_flip_pixel_conventions_agree_with_arrays() -> None:
+    img = np.arange(2 * 5).reshape(2, 5)
+    flipped = flip_image(img)
+    for u in range(5):
+        ((fu, _),) = flip_pixels(np.array([[u, 0.0]]), 5)
+        assert flipped[0, int(fu)] == img[0, u]
+    # The same pixel in COLMAP coordinates: convert, flip, convert back.
+    uv_cv = np.array([[1.0, 1.0]])
+    via_colmap = colmap_to_opencv_pixels(
+        flip_pixels(opencv_to_colmap_pixels(uv_cv), 5, convention="colmap")
+    )
+    np.testing.assert_allclose(via_colmap, flip_pixels(uv_cv, 5))
+
+
+def test_flip_pixels_torch() -> None:
+    torch = pytest.importorskip("torch")
+    t = torch.tensor([[0.0, 1.0], [3.0, 2.0]])
+    out = flip_pixels(t, 4)
+    assert isinstance(out, torch.Tensor)
+    assert out.tolist() == [[3.0, 1.0], [0.0, 2.0]]
+    assert t.tolist() == [[0.0, 1.0], [3.0, 2.0]]  # input untouched
+
+
+@given(seeds)
+def test_flip_camera_matches_flipped_projection(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    w = int(rng.integers(16, 1000))
+    k = intrinsics_matrix(300.0, 310.0, w / 2 + rng.normal(), 120.0, 0.3)
+    pose = _pose(rng)
+    x = camera_center(pose) + invert_pose(pose)[:3, :3] @ np.array([0.1, -0.2, 3.0])
+    kf, pf = flip_camera(k, pose, w)
+    a = project_points(x[None], kf, pf).uv
+    b = flip_pixels(project_points(x[None], k, pose).uv, w)
+    np.testing.assert_allclose(a, b, atol=1e-7)
+    assert np.linalg.det(pf[:3, :3]) == pytest.approx(-1.0)
+    np.testing.assert_allclose(flip_intrinsics(flip_intrinsics(k, w), w), k, atol=1e-12)
+
+
+@given(seeds)
+def test_mirror_camera_of_symmetric_scene_is_a_real_camera(seed: int) -> None:
+    # data.md §4.3: F P M = K' [D R A | ...] with a proper rotation D R A.
+    rng = np.random.default_rng(seed)
+    plane = Plane(rng.normal(size=3), rng.normal())
+    m = np.eye(4)
+    n = np.asarray(plane.normal)
+    m[:3, :3] = np.eye(3) - 2 * np.outer(n, n)
+    m[:3, 3] = -2 * float(plane.offset) * n
+    k = intrinsics_matrix(200.0, 200.0, 100.0, 80.0)
+    pose = _pose(rng)
+    kf, pf = flip_camera(k, pose, 201)
+    proper = pf @ m
+    assert np.linalg.det(proper[:3, :3]) == pytest.approx(1.0)
+    x = rng.normal(size=(5, 3)) + camera_center(pose) + 5 * invert_pose(pose)[:3, 2]
+    # The flipped image of X equals the mirrored camera's image of the mirror point M X.
+    mx = x @ m[:3, :3].T + m[:3, 3]
+    np.testing.assert_allclose(
+        project_points(x, kf, pf).uv, project_points(mx, kf, proper).uv, atol=1e-6
+    )
+
+
+def test_unproject_depth_matches_pixels_and_mask() -> None:
+    rng = np.random.default_rng(0)
+    k = intrinsics_matrix(40.0, 40.0, 7.5, 5.5)
+    pose = _pose(rng)
+    depth = rng.uniform(1, 5, size=(12, 16))
+    depth[0, 0] = 0.0
+    depth[1, 1] = np.nan
+    extra = np.ones_like(depth, bool)
+    extra[2, 2] = False
+    pm = unproject_depth(depth, k, pose, valid=extra)
+    assert pm.points.shape == (12, 16, 3)
+    assert not pm.valid[0, 0]
+    assert not pm.valid[1, 1]
+    assert not pm.valid[2, 2]
+    assert pm.valid.sum() == 12 * 16 - 3
+    assert np.isfinite(pm.points).all()
+    proj = project_points(pm.points[pm.valid], k, pose)
+    v, u = np.nonzero(pm.valid)
+    np.testing.assert_allclose(proj.uv, np.stack([u, v], 1), atol=1e-8)
+    np.testing.assert_allclose(proj.depth, depth[pm.valid])
+
+
+def test_scale_intrinsics_keeps_rays() -> None:
+    k = intrinsics_matrix(100.0, 100.0, 63.5, 47.5)
+    ks = scale_intrinsics(k, 0.5)
+    x = np.array([[0.3, -0.1, 2.0]])
+    uv = project_points(x, k, np.eye(4)).uv
+    uvs = project_points(x, ks, np.eye(4)).uv
+    np.testing.assert_allclose(uvs, (uv + 0.5) * 0.5 - 0.5)
+    with pytest.raises(ValueError, match="factor"):
+        scale_intrinsics(k, 0.0)
+
+
+def test_plane_extent_and_projection() -> None:
+    k = intrinsics_matrix(100.0, 100.0, 99.5, 99.5)
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 0.0, 10.0]  # camera 10 m in front of the plane x = 0 ... looking +z
+    plane = Plane([1.0, 0.0, 0.0], 0.0)
+    rng = np.random.default_rng(1)
+    pts = np.concatenate(
+        [
+            np.stack([np.zeros(200), rng.uniform(-2, 2, 200), rng.uniform(-3, 3, 200)], 1),
+            rng.normal(size=(50, 3)) + np.array([5.0, 0.0, 0.0]),
+        ]
+    )
+    quad = plane_extent(plane, pts, band=0.05, quantiles=(0.0, 1.0))
+    np.testing.assert_allclose(np.asarray(plane.signed_distance(quad)), 0.0, atol=1e-12)
+    assert quad[:, 1].min() > -2.01
+    assert quad[:, 1].max() < 2.01
+    poly = project_plane(quad, k, pose)
+    assert poly.shape == (4, 2)
+    # The plane x = 0 contains the optical axis: it projects onto the vertical line u = cx.
+    np.testing.assert_allclose(poly[:, 0], 99.5, atol=1e-9)
+    # Half behind the camera: clipped at the near plane, never wrapped around.
+    pose2 = np.eye(4)
+    half = project_plane(quad, k, pose2, near=0.1)
+    assert len(half) >= 3
+    assert np.isfinite(half).all()
+
+
+def test_camera_errors() -> None:
+    with pytest.raises(ShapeError):
+        project_points(np.zeros((3, 2)), np.eye(3), np.eye(4))
+    with pytest.raises(ShapeError):
+        project_points(np.zeros((3, 3)), np.eye(3), np.eye(3))
+    with pytest.raises(DegenerateInputError):
+        intrinsics_matrix(0.0, 1.0, 0.0, 0.0)
+    with pytest.raises(NonFiniteInputError):
+        unproject_pixels([[np.nan, 0.0]], [1.0], np.eye(3), np.eye(4))
+    with pytest.raises(ShapeError):
+        unproject_pixels([[0.0, 0.0]], [1.0, 2.0], np.eye(3), np.eye(4))
+    with pytest.raises(ValueError, match="convention"):
+        flip_pixels(np.zeros((1, 2)), 4, convention="matlab")  # type: ignore[arg-type]
+    with pytest.raises(ShapeError):
+        flip_pixels(np.zeros((1, 3)), 4)
+    with pytest.raises(ShapeError):
+        unproject_depth(np.zeros(4), np.eye(3), np.eye(4))
+    with pytest.raises(ShapeError):
+        plane_extent(Plane(np.eye(3), 0.0), np.zeros((4, 3)), band=1.0)
