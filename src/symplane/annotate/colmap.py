@@ -164,6 +164,7 @@ def run_sfm(
     num_threads: int = 2,
     single_camera: bool = False,
     min_registered: int = 2,
+    verbose: bool = False,
 ) -> SceneImages:
     """Structure from motion on a folder of images with pycolmap on the CPU.
 
@@ -189,6 +190,8 @@ def run_sfm(
         Assume one camera for all images.
     min_registered : int
         Fewest registered images accepted (default 2).
+    verbose : bool
+        Keep COLMAP's informational log lines (off by default: warnings and errors only).
 
     Returns
     -------
@@ -222,6 +225,10 @@ def run_sfm(
     for p in images:
         read_image(p)  # raises AnnotationInputError on an unreadable file
     tmp: str | None = None
+    log = getattr(pycolmap, "logging", None)
+    old_level = getattr(log, "minloglevel", None)
+    if log is not None and old_level is not None and not verbose:
+        log.minloglevel = 1  # glog: 0 info, 1 warning; COLMAP's progress lines are info
     if work_dir is None:
         tmp = tempfile.mkdtemp(prefix="symplane-sfm-")
         work = Path(tmp)
@@ -262,5 +269,7 @@ def run_sfm(
             scene.metadata["work_dir"] = str(work)
         return scene
     finally:
+        if log is not None and old_level is not None:
+            log.minloglevel = old_level
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
