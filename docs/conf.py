@@ -31,6 +31,9 @@ extensions = [
 napoleon_google_docstring = False
 napoleon_numpy_docstring = True
 napoleon_use_rtype = False
+# Attributes as :ivar: fields: NamedTuple fields are also autodoc members, and two attribute
+# directives for one field would be duplicate object descriptions.
+napoleon_use_ivar = True
 napoleon_custom_sections = [("Shapes", "notes_style")]
 
 autosummary_generate = True
