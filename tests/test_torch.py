@@ -152,3 +152,17 @@ def test_import_does_not_import_torch():
     code = "import sys, symplane; print('torch' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_zero_weights_give_finite_gradients():
+    rng = np.random.default_rng(4)
+    dst = t64(rng.normal(size=(20, 3))).requires_grad_()
+    src = t64(Plane([0.3, 1.0, -0.2], 0.1).reflect(dst.detach().numpy()) + 0.01).requires_grad_()
+    w = t64(np.r_[np.zeros(5), np.ones(15)]).requires_grad_()
+    fit = sp.fit_reflection(src, dst, weights=w)
+    (fit.plane.normal.sum() + fit.plane.offset + fit.rms).backward()
+    sdf = sp.fit_plane_to_sdf(dst, src[:, 0], weights=w)
+    (sdf.normal.sum() + sdf.offset).backward()
+    for g in (src.grad, dst.grad, w.grad):
+        assert g is not None
+        assert bool(torch.isfinite(g).all())

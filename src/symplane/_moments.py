@@ -97,39 +97,46 @@ def moments(blocks: Sequence[Any], weights: Any, func: str) -> Moments:
         return _moments_dense(blocks, weights, batch, func)
 
 
+def _f64_broadcast(x: Any, shape: tuple[int, ...]) -> Any:
+    """``x`` in float64, broadcast to ``shape`` (a view where possible)."""
+    if is_torch(x):
+        import torch
+
+        return torch.broadcast_to(x.to(torch.float64), shape)
+    return np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
+
+
+def _dense_weights(
+    weights: Any, like: Any, batch: tuple[int, ...], n: int, func: str
+) -> tuple[Any, Any]:
+    """Weights as ``(..., N, 1)`` float64 (None for unit weights) and their totals ``(...)``."""
+    if weights is None:
+        total = like.new_full(batch, float(n)) if is_torch(like) else np.full(batch, float(n))
+        return None, total
+    w = _f64_broadcast(weights, (*batch, n))[..., :, None]
+    total = w.sum(axis=-2)[..., 0]
+    _check_weight(total, func)
+    return w, total
+
+
+def _weighted_mean(x: Any, w: Any, total: Any) -> Any:
+    return x.mean(axis=-2) if w is None else (w * x).sum(axis=-2) / total[..., None]
+
+
 def _moments_dense(
     blocks: Sequence[Any], weights: Any, batch: tuple[int, ...], func: str
 ) -> Moments:
-    torch_mode = is_torch(blocks[0])
-    x: Any
-    xs: list[Any]
-    if torch_mode:
+    xs = [_f64_broadcast(b, (*batch, *b.shape[-2:])) for b in blocks]
+    if is_torch(blocks[0]):
         import torch
 
-        xs = [torch.broadcast_to(b.to(torch.float64), (*batch, *b.shape[-2:])) for b in blocks]
-        x = torch.cat(xs, dim=-1)
+        x: Any = torch.cat(xs, dim=-1)
     else:
-        xs = [
-            np.broadcast_to(np.asarray(b, dtype=np.float64), (*batch, *b.shape[-2:]))
-            for b in blocks
-        ]
         x = np.concatenate(xs, axis=-1)
-    if weights is None:
-        n = x.shape[-2]
-        weight = x.new_full(batch, float(n)) if torch_mode else np.full(batch, float(n))
-        mean = x.mean(axis=-2)
-        xc = x - mean[..., None, :]
-        scatter = xc.swapaxes(-1, -2) @ xc
-        return Moments(weight, mean, scatter)
-    w = weights.to(torch.float64) if torch_mode else np.asarray(weights, dtype=np.float64)
-    w = w[..., :, None]
-    weight = w.sum(axis=-2)[..., 0]
-    if weight.shape != batch:
-        weight = torch.broadcast_to(weight, batch) if torch_mode else np.broadcast_to(weight, batch)
-    _check_weight(weight, func)
-    mean = (w * x).sum(axis=-2) / weight[..., None]
+    w, weight = _dense_weights(weights, x, batch, int(x.shape[-2]), func)
+    mean = _weighted_mean(x, w, weight)
     xc = x - mean[..., None, :]
-    scatter = (xc * w).swapaxes(-1, -2) @ xc
+    scatter = (xc if w is None else xc * w).swapaxes(-1, -2) @ xc
     return Moments(weight, mean, scatter)
 
 
@@ -198,39 +205,20 @@ def cross_moments(src: Any, dst: Any, weights: Any, func: str) -> CrossMoments:
 def _cross_dense(
     src: Any, dst: Any, weights: Any, batch: tuple[int, ...], n: int, func: str
 ) -> CrossMoments:
-    torch_mode = is_torch(src)
-    s: Any
-    t: Any
-    if torch_mode:
-        import torch
-
-        s = torch.broadcast_to(src.to(torch.float64), (*batch, n, 3))
-        t = torch.broadcast_to(dst.to(torch.float64), (*batch, n, 3))
-    else:
-        s = np.broadcast_to(np.asarray(src, dtype=np.float64), (*batch, n, 3))
-        t = np.broadcast_to(np.asarray(dst, dtype=np.float64), (*batch, n, 3))
-    u = s - t
-    if weights is None:
-        weight = s.new_full(batch, float(n)) if torch_mode else np.full(batch, float(n))
-        mean_s = s.mean(axis=-2)
-        mean_t = t.mean(axis=-2)
-        sc = s - mean_s[..., None, :]
-        tc = t - mean_t[..., None, :]
-        cross = sc.swapaxes(-1, -2) @ tc
-        sq = (u * u).sum(axis=(-2, -1))
-        return CrossMoments(weight, mean_s, mean_t, cross, sq)
-    w = weights.to(torch.float64) if torch_mode else np.asarray(weights, dtype=np.float64)
-    w = w[..., :, None]
-    weight = w.sum(axis=-2)[..., 0]
-    if weight.shape != batch:
-        weight = torch.broadcast_to(weight, batch) if torch_mode else np.broadcast_to(weight, batch)
-    _check_weight(weight, func)
-    mean_s = (w * s).sum(axis=-2) / weight[..., None]
-    mean_t = (w * t).sum(axis=-2) / weight[..., None]
+    s = _f64_broadcast(src, (*batch, n, 3))
+    t = _f64_broadcast(dst, (*batch, n, 3))
+    w, weight = _dense_weights(weights, s, batch, n, func)
+    mean_s = _weighted_mean(s, w, weight)
+    mean_t = _weighted_mean(t, w, weight)
     sc = s - mean_s[..., None, :]
     tc = t - mean_t[..., None, :]
-    cross = (sc * w).swapaxes(-1, -2) @ tc
-    sq = (w * u * u).sum(axis=(-2, -1))
+    u = s - t
+    uu = u * u  # Σ w |u|² from the differences themselves: no cancellation when s ≈ t
+    if w is not None:
+        sc = sc * w
+        uu = uu * w
+    cross = sc.swapaxes(-1, -2) @ tc
+    sq = uu.sum(axis=(-2, -1))
     return CrossMoments(weight, mean_s, mean_t, cross, sq)
 
 
