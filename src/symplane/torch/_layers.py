@@ -1,0 +1,465 @@
+"""Building blocks shared by the torch heads: DPT reassembly and fusion, positions, a decoder.
+
+Private module. Every block is written for symplane; module and parameter names follow VGGT's
+DPT head (``norm``, ``projects``, ``resize_layers``, ``scratch.layer{1..4}_rn``,
+``scratch.refinenet{1..4}``, ``scratch.output_conv1``, ``scratch.output_conv2``) so that its
+point-head weights can be loaded by name (:func:`symplane.torch.load_vggt_point_head`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from ..errors import ShapeError
+
+__all__ = [
+    "DPTBase",
+    "FusionBlock",
+    "QueryDecoder",
+    "ResidualConvUnit",
+    "channel_layer_norm",
+    "grid_tokens",
+    "image_hw",
+    "inv_log",
+    "sincos_grid",
+]
+
+_POS_CACHE: dict[tuple[int, int, int, torch.dtype, str], Tensor] = {}
+
+
+def sincos_grid(
+    h: int, w: int, channels: int, *, dtype: torch.dtype, device: torch.device
+) -> Tensor:
+    """A 2-D sine/cosine embedding of an ``h × w`` grid, ``[1, channels, h, w]`` (cached).
+
+    Pixel centres are spread over ``[-w/δ, w/δ] × [-h/δ, h/δ]`` with ``δ`` the grid diagonal, so
+    the embedding depends on the aspect ratio but not on the resolution. The first half of the
+    channels encodes x, the second half y; each half holds sines then cosines of the coordinate
+    times the frequencies ``100^(-k/q)``, ``k = 0..q-1``, ``q = channels / 4``.
+    """
+    if channels % 4 != 0:
+        raise ValueError(f"sincos_grid: `channels` must be a multiple of 4; got {channels}")
+    key = (h, w, channels, dtype, str(device))
+    hit = _POS_CACHE.get(key)
+    if hit is not None:
+        return hit
+    diag = math.hypot(h, w)
+    xs = torch.linspace(-w / diag, w / diag, w, dtype=torch.float64)
+    ys = torch.linspace(-h / diag, h / diag, h, dtype=torch.float64)
+    q = channels // 4
+    freq = 100.0 ** (-torch.arange(q, dtype=torch.float64) / max(q, 1))
+    ex = xs[:, None] * freq[None, :]  # [w, q]
+    ey = ys[:, None] * freq[None, :]  # [h, q]
+    emb_x = torch.cat([ex.sin(), ex.cos()], dim=1).T[:, None, :].expand(2 * q, h, w)
+    emb_y = torch.cat([ey.sin(), ey.cos()], dim=1).T[:, :, None].expand(2 * q, h, w)
+    out = torch.cat([emb_x, emb_y], dim=0)[None].to(device=device, dtype=dtype).contiguous()
+    if len(_POS_CACHE) > 64:
+        _POS_CACHE.clear()
+    _POS_CACHE[key] = out
+    return out
+
+
+def channel_layer_norm(x: Tensor, eps: float = 1e-6) -> Tensor:
+    """Normalise each pixel of ``x [N, C, H, W]`` over its channels (no affine parameters)."""
+    mean = x.mean(dim=1, keepdim=True)
+    var = (x - mean).pow(2).mean(dim=1, keepdim=True)
+    return (x - mean) * torch.rsqrt(var + eps)
+
+
+def inv_log(x: Tensor) -> Tensor:
+    """``sign(x)·(exp|x| − 1)``: linear near 0, exponential for large values."""
+    return torch.sign(x) * torch.expm1(x.abs())
+
+
+def grid_tokens(tokens: Tensor, start: int, ph: int, pw: int) -> Tensor:
+    """Patch tokens ``[B, S, P, C]`` (row-major patches after ``start``) → ``[B·S, C, ph, pw]``."""
+    b, s, _, c = tokens.shape
+    patches = tokens[:, :, start:]
+    return patches.reshape(b * s, ph * pw, c).transpose(1, 2).reshape(b * s, c, ph, pw)
+
+
+def image_hw(
+    images: Tensor | None, image_size: tuple[int, int] | None, patch_size: int, func: str
+) -> tuple[int, int]:
+    """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``; both multiples of the patch."""
+    if (images is None) == (image_size is None):
+        raise ValueError(f"{func}: give exactly one of `images` and `image_size`")
+    if image_size is not None:
+        h, w = int(image_size[0]), int(image_size[1])
+    elif images is not None:
+        if images.ndim not in (4, 5):
+            raise ShapeError(
+                f"{func}: `images` must have shape [B, S, 3, H, W] or [S, 3, H, W]; got "
+                f"{tuple(images.shape)}"
+            )
+        h, w = int(images.shape[-2]), int(images.shape[-1])
+    if h <= 0 or w <= 0 or h % patch_size or w % patch_size:
+        raise ShapeError(
+            f"{func}: image height and width must be positive multiples of patch_size = "
+            f"{patch_size}; got {h}×{w}"
+        )
+    return h, w
+
+
+class ResidualConvUnit(nn.Module):
+    """ReLU → 3×3 conv → ReLU → 3×3 conv, plus the rectified input (computed out of place).
+
+    The skip term is ``relu(x)``, not ``x``: that is what VGGT's unit computes (its first ReLU
+    acts in place on the input), so pretrained weights see the same function.
+    """
+
+    def __init__(self, features: int) -> None:
+        super().__init__()
+        self.conv1 = nn.Conv2d(features, features, 3, padding=1)
+        self.conv2 = nn.Conv2d(features, features, 3, padding=1)
+
+    def forward(self, x: Tensor) -> Tensor:
+        r = F.relu(x)
+        y: Tensor = self.conv2(F.relu(self.conv1(r)))
+        return y + r
+
+
+class FusionBlock(nn.Module):
+    """One DPT fusion step: add a refined skip, refine, resize, 1×1 projection."""
+
+    def __init__(self, features: int, *, has_residual: bool) -> None:
+        super().__init__()
+        self.resConfUnit1: ResidualConvUnit | None = (
+            ResidualConvUnit(features) if has_residual else None
+        )
+        self.resConfUnit2 = ResidualConvUnit(features)
+        self.out_conv = nn.Conv2d(features, features, 1)
+
+    def forward(
+        self, x: Tensor, skip: Tensor | None = None, size: Sequence[int] | None = None
+    ) -> Tensor:
+        if skip is not None and self.resConfUnit1 is not None:
+            x = x + self.resConfUnit1(skip)
+        x = self.resConfUnit2(x)
+        if size is None:
+            x = F.interpolate(x, scale_factor=2.0, mode="bilinear", align_corners=True)
+        else:
+            x = F.interpolate(x, size=tuple(size), mode="bilinear", align_corners=True)
+        out: Tensor = self.out_conv(x)
+        return out
+
+
+class _Scratch(nn.Module):
+    """Container with VGGT's ``scratch`` names: lateral convs, fusion blocks, output convs."""
+
+    def __init__(self, out_channels: Sequence[int], features: int, output_dim: int) -> None:
+        super().__init__()
+        self.layer1_rn = nn.Conv2d(out_channels[0], features, 3, padding=1, bias=False)
+        self.layer2_rn = nn.Conv2d(out_channels[1], features, 3, padding=1, bias=False)
+        self.layer3_rn = nn.Conv2d(out_channels[2], features, 3, padding=1, bias=False)
+        self.layer4_rn = nn.Conv2d(out_channels[3], features, 3, padding=1, bias=False)
+        self.refinenet1 = FusionBlock(features, has_residual=True)
+        self.refinenet2 = FusionBlock(features, has_residual=True)
+        self.refinenet3 = FusionBlock(features, has_residual=True)
+        self.refinenet4 = FusionBlock(features, has_residual=False)
+        half = features // 2
+        self.output_conv1 = nn.Conv2d(features, half, 3, padding=1)
+        self.output_conv2 = nn.Sequential(
+            nn.Conv2d(half, 32, 3, padding=1), nn.ReLU(), nn.Conv2d(32, output_dim, 1)
+        )
+
+
+class DPTBase(nn.Module):
+    """Token reassembly and DPT fusion shared by :class:`DPTHead` and :class:`SymmetryHead`."""
+
+    def __init__(
+        self,
+        *,
+        dim_in: int,
+        features: int,
+        out_channels: Sequence[int],
+        intermediate_layer_idx: Sequence[int],
+        patch_size: int,
+        pos_embed: bool,
+        down_ratio: int,
+        output_dim: int,
+        owner: str,
+    ) -> None:
+        super().__init__()
+        oc = tuple(int(c) for c in out_channels)
+        idx = tuple(int(i) for i in intermediate_layer_idx)
+        if len(oc) != 4 or len(idx) != 4:
+            raise ShapeError(
+                f"{owner}: `out_channels` and `intermediate_layer_idx` must have 4 entries; got "
+                f"{len(oc)} and {len(idx)}"
+            )
+        if features < 2 or features % 4 != 0:
+            raise ValueError(
+                f"{owner}: `features` must be a positive multiple of 4; got {features}"
+            )
+        if patch_size < 1 or down_ratio < 1 or dim_in < 1 or min(oc) < 1:
+            raise ValueError(
+                f"{owner}: `dim_in`, `out_channels`, `patch_size` and `down_ratio` must be "
+                f"positive; got {dim_in}, {oc}, {patch_size}, {down_ratio}"
+            )
+        if pos_embed and any(c % 4 for c in oc):
+            raise ValueError(f"{owner}: with `pos_embed`, `out_channels` must be multiples of 4")
+        self.owner = owner
+        self.dim_in = int(dim_in)
+        self.features = int(features)
+        self.out_channels = oc
+        self.intermediate_layer_idx = idx
+        self.patch_size = int(patch_size)
+        self.pos_embed = bool(pos_embed)
+        self.down_ratio = int(down_ratio)
+        self.norm = nn.LayerNorm(dim_in)
+        self.projects = nn.ModuleList([nn.Conv2d(dim_in, c, 1) for c in oc])
+        self.resize_layers = nn.ModuleList(
+            [
+                nn.ConvTranspose2d(oc[0], oc[0], kernel_size=4, stride=4),
+                nn.ConvTranspose2d(oc[1], oc[1], kernel_size=2, stride=2),
+                nn.Identity(),
+                nn.Conv2d(oc[3], oc[3], kernel_size=3, stride=2, padding=1),
+            ]
+        )
+        self.scratch = _Scratch(oc, features, output_dim)
+
+    # -- input checks -------------------------------------------------------------------------
+    def _image_hw(
+        self, images: Tensor | None, image_size: tuple[int, int] | None, func: str
+    ) -> tuple[int, int]:
+        return image_hw(images, image_size, self.patch_size, func)
+
+    def _layer_tokens(
+        self, tokens: Sequence[Tensor], patch_start_idx: int, hw: tuple[int, int], func: str
+    ) -> tuple[list[Tensor], int, int, int, int]:
+        """Check the token list and return the 4 grid feature maps, B, S, ph, pw."""
+        if not isinstance(tokens, (list, tuple)):
+            raise TypeError(
+                f"{func}: `aggregated_tokens_list` must be a list of tensors; got "
+                f"{type(tokens).__name__}"
+            )
+        need = max(max(self.intermediate_layer_idx), -min(self.intermediate_layer_idx) - 1) + 1
+        if len(tokens) < need:
+            raise ShapeError(
+                f"{func}: `aggregated_tokens_list` must hold at least {need} tensors for "
+                f"intermediate_layer_idx = {self.intermediate_layer_idx}; got {len(tokens)}"
+            )
+        ph, pw = hw[0] // self.patch_size, hw[1] // self.patch_size
+        grids = []
+        first = tokens[self.intermediate_layer_idx[0]]
+        b, s = int(first.shape[0]), int(first.shape[1]) if first.ndim == 4 else -1
+        for i in self.intermediate_layer_idx:
+            t = self.check_tokens(tokens[i], patch_start_idx, ph, pw, func, f"[{i}]", b, s)
+            grids.append(grid_tokens(t, patch_start_idx, ph, pw))
+        return grids, b, s, ph, pw
+
+    def check_tokens(
+        self,
+        t: Tensor,
+        start: int,
+        ph: int,
+        pw: int,
+        func: str,
+        where: str,
+        b: int | None = None,
+        s: int | None = None,
+        dim: int | None = None,
+    ) -> Tensor:
+        """Validate one token tensor ``[B, S, start + ph·pw, dim]`` and cast it to the weights."""
+        dim = self.dim_in if dim is None else dim
+        want = start + ph * pw
+        if t.ndim != 4 or int(t.shape[2]) != want or int(t.shape[3]) != dim:
+            raise ShapeError(
+                f"{func}: `aggregated_tokens_list{where}` must have shape [B, S, {want}, {dim}] "
+                f"(patch_start_idx = {start} plus {ph}×{pw} patches); got {tuple(t.shape)}"
+            )
+        if b is not None and s is not None and (int(t.shape[0]), int(t.shape[1])) != (b, s):
+            raise ShapeError(
+                f"{func}: all token tensors must share [B, S] = [{b}, {s}]; "
+                f"`aggregated_tokens_list{where}` has {tuple(t.shape[:2])}"
+            )
+        return t.to(self.norm.weight.dtype)
+
+    def _check_grids(self, grids: Sequence[Tensor], func: str) -> None:
+        if len(grids) != 4:
+            raise ShapeError(f"{func}: `grid_features` must hold 4 tensors; got {len(grids)}")
+        shape0 = tuple(grids[0].shape)
+        for k, g in enumerate(grids):
+            if g.ndim != 4 or int(g.shape[1]) != self.dim_in or tuple(g.shape) != shape0:
+                raise ShapeError(
+                    f"{func}: `grid_features[{k}]` must have shape [B·S, {self.dim_in}, ph, pw] "
+                    f"like `grid_features[0]` {shape0}; got {tuple(g.shape)}"
+                )
+
+    def _check_pyramid(self, pyramid: Sequence[Tensor], func: str) -> None:
+        if len(pyramid) != 4:
+            raise ShapeError(f"{func}: `pyramid` must hold 4 tensors; got {len(pyramid)}")
+        n0 = int(pyramid[0].shape[0]) if pyramid[0].ndim == 4 else -1
+        for k, p in enumerate(pyramid):
+            if p.ndim != 4 or int(p.shape[1]) != self.out_channels[k] or int(p.shape[0]) != n0:
+                raise ShapeError(
+                    f"{func}: `pyramid[{k}]` must have shape [B·S, {self.out_channels[k]}, h, w] "
+                    f"with the batch of `pyramid[0]`; got {tuple(p.shape)}"
+                )
+
+    # -- stages ------------------------------------------------------------------------------
+    def _pos(self, x: Tensor, ratio: float = 0.1) -> Tensor:
+        if not self.pos_embed:
+            return x
+        h, w = int(x.shape[-2]), int(x.shape[-1])
+        return x + ratio * sincos_grid(h, w, int(x.shape[1]), dtype=x.dtype, device=x.device)
+
+    def reassemble(self, grids: Sequence[Tensor]) -> list[Tensor]:
+        """``[B·S, dim_in, ph, pw]`` ×4 → the 4 pyramid levels (before ``layer*_rn``)."""
+        out = []
+        for k, g in enumerate(grids):
+            x = self.norm(g.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)
+            x = self._pos(self.projects[k](x))
+            out.append(self.resize_layers[k](x))
+        return out
+
+    def laterals(self, pyramid: Sequence[Tensor]) -> list[Tensor]:
+        """The 4 pyramid levels → width-``features`` laterals (``scratch.layer*_rn``)."""
+        sc = self.scratch
+        convs = (sc.layer1_rn, sc.layer2_rn, sc.layer3_rn, sc.layer4_rn)
+        return [conv(p.to(self.norm.weight.dtype)) for conv, p in zip(convs, pyramid, strict=True)]
+
+    def fuse(self, lat: Sequence[Tensor], out_hw: tuple[int, int]) -> Tensor:
+        """DPT fusion of 4 laterals, ``output_conv1``, upsampling to ``out_hw``, positions."""
+        sc = self.scratch
+        x = sc.refinenet4(lat[3], size=lat[2].shape[2:])
+        x = sc.refinenet3(x, lat[2], size=lat[1].shape[2:])
+        x = sc.refinenet2(x, lat[1], size=lat[0].shape[2:])
+        x = sc.refinenet1(x, lat[0])
+        x = sc.output_conv1(x)
+        x = F.interpolate(x, size=out_hw, mode="bilinear", align_corners=True)
+        return self._pos(x)
+
+    def out_hw(self, image_hw: tuple[int, int]) -> tuple[int, int]:
+        """Output resolution for an image of ``image_hw`` (``down_ratio`` applied)."""
+        return image_hw[0] // self.down_ratio, image_hw[1] // self.down_ratio
+
+
+class _DecoderLayer(nn.Module):
+    """Pre-norm decoder layer: self-attention, cross-attention, feed-forward (all residual)."""
+
+    def __init__(self, dim: int, heads: int, ffn_dim: int, dropout: float) -> None:
+        super().__init__()
+        self.norm1 = nn.LayerNorm(dim)
+        self.self_attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.norm2 = nn.LayerNorm(dim)
+        self.cross_attn = nn.MultiheadAttention(dim, heads, dropout=dropout, batch_first=True)
+        self.norm3 = nn.LayerNorm(dim)
+        self.ffn = nn.Sequential(
+            nn.Linear(dim, ffn_dim), nn.ReLU(), nn.Dropout(dropout), nn.Linear(ffn_dim, dim)
+        )
+        self.drop = nn.Dropout(dropout)
+
+    def forward(self, q: Tensor, q_pos: Tensor, mem: Tensor, mem_pos: Tensor) -> Tensor:
+        x = self.norm1(q)
+        qk = x + q_pos
+        q = q + self.drop(self.self_attn(qk, qk, x, need_weights=False)[0])
+        x = self.norm2(q)
+        q = q + self.drop(self.cross_attn(x + q_pos, mem + mem_pos, mem, need_weights=False)[0])
+        x = self.norm3(q)
+        out: Tensor = q + self.drop(self.ffn(x))
+        return out
+
+
+class QueryDecoder(nn.Module):
+    """A stack of pre-norm layers; positions enter queries/keys only, never values."""
+
+    def __init__(self, dim: int, layers: int, heads: int, ffn_dim: int, dropout: float) -> None:
+        super().__init__()
+        self.layers = nn.ModuleList(
+            [_DecoderLayer(dim, heads, ffn_dim, dropout) for _ in range(layers)]
+        )
+        self.norm = nn.LayerNorm(dim)
+
+    def forward(self, q: Tensor, q_pos: Tensor, mem: Tensor, mem_pos: Tensor) -> Tensor:
+        for layer in self.layers:
+            q = layer(q, q_pos, mem, mem_pos)
+        out: Tensor = self.norm(q)
+        return out
+
+
+class MemoryQueries(nn.Module):
+    """Memory projection, learned instance queries and their decoder (shared by both heads)."""
+
+    def __init__(
+        self,
+        *,
+        memory_dim: int,
+        num_queries: int,
+        embed_dim: int,
+        decoder_layers: int,
+        num_heads: int,
+        ffn_dim: int,
+        dropout: float,
+        owner: str,
+    ) -> None:
+        super().__init__()
+        if num_queries < 1 or decoder_layers < 0 or memory_dim < 1:
+            raise ValueError(
+                f"{owner}: `num_queries` and `memory_dim` must be positive and `decoder_layers` "
+                f"non-negative; got {num_queries}, {memory_dim}, {decoder_layers}"
+            )
+        if embed_dim % num_heads != 0 or embed_dim % 4 != 0:
+            raise ValueError(
+                f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
+                f"embed_dim = {embed_dim}, num_heads = {num_heads}"
+            )
+        self.memory_dim = int(memory_dim)
+        self.embed_dim = int(embed_dim)
+        self.num_queries = int(num_queries)
+        self.mem_norm = nn.LayerNorm(memory_dim)
+        self.mem_proj = nn.Linear(memory_dim, embed_dim)
+        self.query_feat = nn.Embedding(num_queries, embed_dim)
+        self.query_pos = nn.Embedding(num_queries, embed_dim)
+        self.decoder = QueryDecoder(embed_dim, decoder_layers, num_heads, ffn_dim, dropout)
+
+    def forward(self, memory: Tensor, memory_pos: Tensor | None) -> Tensor:
+        """``memory [B, N, memory_dim]`` (+ positions ``[B or 1, N, E]``) → ``[B, M, E]``."""
+        mem = self.mem_proj(self.mem_norm(memory.to(self.mem_proj.weight.dtype)))
+        b = int(mem.shape[0])
+        pos = torch.zeros_like(mem) if memory_pos is None else memory_pos.to(mem.dtype)
+        q = self.query_feat.weight[None].expand(b, -1, -1)
+        q_pos = self.query_pos.weight[None].expand(b, -1, -1)
+        out: Tensor = self.decoder(q, q_pos, mem, pos)
+        return out
+
+    def check_memory(self, memory: Tensor, memory_pos: Tensor | None, func: str) -> None:
+        """Raise :class:`ShapeError` unless ``memory`` is ``[B, N, memory_dim]``, N ≥ 1."""
+        if memory.ndim != 3 or int(memory.shape[2]) != self.memory_dim or memory.shape[1] < 1:
+            raise ShapeError(
+                f"{func}: `memory` must have shape [B, N, {self.memory_dim}] with N ≥ 1; got "
+                f"{tuple(memory.shape)}"
+            )
+        if memory_pos is not None and (
+            memory_pos.ndim != 3
+            or tuple(memory_pos.shape[1:]) != (int(memory.shape[1]), self.embed_dim)
+            or int(memory_pos.shape[0]) not in (1, int(memory.shape[0]))
+        ):
+            raise ShapeError(
+                f"{func}: `memory_pos` must have shape [B or 1, {int(memory.shape[1])}, "
+                f"{self.embed_dim}]; got {tuple(memory_pos.shape)}"
+            )
+
+
+def vggt_memory(
+    tokens: Tensor, start: int, ph: int, pw: int, include_special: bool, embed_dim: int
+) -> tuple[Tensor, Tensor]:
+    """Decoder memory from one token tensor ``[B, S, P, C]``: ``[B, S·N, C]`` and positions.
+
+    Positions are the 2-D sine/cosine embedding of the patch grid (zeros for special tokens),
+    repeated for every frame, shape ``[1, S·N, embed_dim]``.
+    """
+    b, s, _, c = tokens.shape
+    first = 0 if include_special else start
+    mem = tokens[:, :, first:].reshape(b, -1, c)
+    grid = sincos_grid(ph, pw, embed_dim, dtype=tokens.dtype, device=tokens.device)
+    pos = grid[0].reshape(embed_dim, ph * pw).T
+    if include_special:
+        pos = torch.cat([pos.new_zeros(start, embed_dim), pos], dim=0)
+    return mem, pos.repeat(s, 1)[None]

@@ -1,0 +1,459 @@
+r"""The paper's *Direct* baseline: regress a normal and a point on the plane per query.
+
+:class:`DirectPlaneHead` shares :class:`~symplane.torch.SymmetryHead`'s query decoder over the
+backbone's final-layer tokens, and maps each refined query to a unit normal
+:math:`\hat n`, a point :math:`\hat p` on the plane (so :math:`\hat d = -\hat n \cdot \hat p`)
+and a logit. :class:`DirectMatcher` and :class:`DirectCriterion` match and supervise it against
+GT planes :math:`(n, d)` in the same (predicted point-map) frame with
+
+.. math:: C_{ij} = w_n \bigl(1 - |\hat n_i \cdot n_j|\bigr) + w_p\, |n_j \cdot \hat p_i + d_j|
+
+(sign-invariant orientation and the distance of the predicted point to the GT plane), plus
+binary cross-entropy on the logits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy.optimize import linear_sum_assignment
+from torch import Tensor, nn
+
+from ..errors import ShapeError
+from ..plane import Plane
+from ._layers import MemoryQueries, image_hw, vggt_memory
+
+__all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
+
+
+def _mlp(dim: int, hidden: int, out: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, out))
+
+
+class DirectPlaneHead(nn.Module):
+    """Direct plane regression: per query a unit normal, a point on the plane and a logit.
+
+    Parameters
+    ----------
+    dim_in : int
+        Token width of the backbone (2048 for VGGT).
+    num_queries : int
+        Number of queries M.
+    embed_dim, decoder_layers, num_heads, ffn_dim, dropout
+        Query decoder configuration (as :class:`~symplane.torch.SymmetryHead`).
+    memory_layer_idx : int
+        Token layer used as memory.
+    memory_include_special_tokens : bool
+        Also attend to camera/register tokens.
+    memory_dim : int, optional
+        Width of tokens given to :meth:`forward_memory` (default ``dim_in``).
+    patch_size : int
+        Backbone patch size.
+    mlp_hidden : int
+        Hidden width of the normal, point and logit MLPs.
+
+    Shapes
+    ------
+    - ``"normal"``, ``"point"``: ``[B, M, 3]``; ``"offset"``, ``"logits"``: ``[B, M]``;
+      ``"queries"``: ``[B, M, E]``
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import DirectPlaneHead
+    >>> head = DirectPlaneHead(dim_in=16, num_queries=3, embed_dim=8, decoder_layers=1,
+    ...                        num_heads=2, ffn_dim=16, mlp_hidden=8)
+    >>> tokens = [torch.randn(1, 1, 5 + 4, 16) for _ in range(24)]
+    >>> out = head(tokens, torch.zeros(1, 1, 3, 28, 28), 5)
+    >>> tuple(out["normal"].shape), bool(torch.allclose(out["normal"].norm(dim=-1), torch.ones(1)))
+    ((1, 3, 3), True)
+    """
+
+    def __init__(
+        self,
+        dim_in: int = 2048,
+        num_queries: int = 8,
+        embed_dim: int = 256,
+        decoder_layers: int = 3,
+        num_heads: int = 8,
+        ffn_dim: int = 2048,
+        dropout: float = 0.0,
+        memory_layer_idx: int = -1,
+        memory_include_special_tokens: bool = False,
+        memory_dim: int | None = None,
+        patch_size: int = 14,
+        mlp_hidden: int = 256,
+    ) -> None:
+        super().__init__()
+        if patch_size < 1:
+            raise ValueError(f"DirectPlaneHead: `patch_size` must be positive; got {patch_size}")
+        self.dim_in = int(dim_in)
+        self.patch_size = int(patch_size)
+        self.embed_dim = int(embed_dim)
+        self.memory_layer_idx = int(memory_layer_idx)
+        self.memory_include_special_tokens = bool(memory_include_special_tokens)
+        self.queries = MemoryQueries(
+            memory_dim=dim_in if memory_dim is None else memory_dim,
+            num_queries=num_queries,
+            embed_dim=embed_dim,
+            decoder_layers=decoder_layers,
+            num_heads=num_heads,
+            ffn_dim=ffn_dim,
+            dropout=dropout,
+            owner="DirectPlaneHead",
+        )
+        self.normal_head = _mlp(embed_dim, mlp_hidden, 3)
+        self.point_head = _mlp(embed_dim, mlp_hidden, 3)
+        self.cls = _mlp(embed_dim, mlp_hidden, 1)
+
+    def forward(
+        self,
+        aggregated_tokens_list: Sequence[Tensor],
+        images: Tensor | None = None,
+        patch_start_idx: int = 5,
+        *,
+        image_size: tuple[int, int] | None = None,
+    ) -> dict[str, Tensor]:
+        """Run on a VGGT-layout token list (called like VGGT's point head).
+
+        Parameters
+        ----------
+        aggregated_tokens_list : list of Tensor
+            Per-layer tokens ``[B, S, P, dim_in]``.
+        images : Tensor, optional
+            Images, for their shape only (exactly one of ``images``, ``image_size``).
+        patch_start_idx : int
+            First patch token.
+        image_size : (int, int), optional
+            ``(H, W)``.
+
+        Returns
+        -------
+        dict of str to Tensor
+            ``"normal"``, ``"point"``, ``"offset"``, ``"logits"``, ``"queries"``.
+
+        Shapes
+        ------
+        - see the class docstring
+
+        Raises
+        ------
+        ShapeError
+            On a wrong image size or token shape.
+        """
+        func = "DirectPlaneHead.forward"
+        hw = image_hw(images, image_size, self.patch_size, func)
+        ph, pw = hw[0] // self.patch_size, hw[1] // self.patch_size
+        n = len(aggregated_tokens_list)
+        mi = self.memory_layer_idx
+        if not -n <= mi < n:
+            raise ShapeError(
+                f"{func}: memory_layer_idx = {mi} is out of range for a list of {n} tensors"
+            )
+        t = aggregated_tokens_list[mi]
+        want = patch_start_idx + ph * pw
+        if t.ndim != 4 or int(t.shape[2]) != want or int(t.shape[3]) != self.queries.memory_dim:
+            raise ShapeError(
+                f"{func}: `aggregated_tokens_list[{mi}]` must have shape "
+                f"[B, S, {want}, {self.queries.memory_dim}] (patch_start_idx = {patch_start_idx} "
+                f"plus {ph}×{pw} patches); got {tuple(t.shape)}"
+            )
+        memory, pos = vggt_memory(
+            t, patch_start_idx, ph, pw, self.memory_include_special_tokens, self.embed_dim
+        )
+        return self.forward_memory(memory, pos)
+
+    def forward_memory(self, memory: Tensor, memory_pos: Tensor | None = None) -> dict[str, Tensor]:
+        """Run on memory tokens of any backbone.
+
+        Parameters
+        ----------
+        memory : Tensor
+            Memory tokens.
+        memory_pos : Tensor, optional
+            Positions added to the keys.
+
+        Returns
+        -------
+        dict of str to Tensor
+            As :meth:`forward`.
+
+        Shapes
+        ------
+        - ``memory``: ``[B, N, memory_dim]``; ``memory_pos``: ``[B or 1, N, E]``
+        """
+        self.queries.check_memory(memory, memory_pos, "DirectPlaneHead.forward_memory")
+        q = self.queries(memory, memory_pos)
+        raw = self.normal_head(q)
+        normal = raw / raw.norm(dim=-1, keepdim=True).clamp_min(1e-6)
+        point = self.point_head(q)
+        offset = -(normal * point).sum(dim=-1)
+        logits = self.cls(q)[..., 0]
+        return {"normal": normal, "point": point, "offset": offset, "logits": logits, "queries": q}
+
+
+def _check_targets(
+    outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]], func: str
+) -> tuple[int, int]:
+    for key in ("normal", "point", "logits"):
+        if key not in outputs:
+            raise KeyError(f"{func}: `outputs` must contain {key!r}")
+    normal = outputs["normal"]
+    if (
+        normal.ndim != 3
+        or normal.shape[-1] != 3
+        or tuple(outputs["point"].shape) != tuple(normal.shape)
+    ):
+        raise ShapeError(
+            f"{func}: outputs['normal'] and outputs['point'] must have shape [B, M, 3]; got "
+            f"{tuple(normal.shape)} and {tuple(outputs['point'].shape)}"
+        )
+    b, m = int(normal.shape[0]), int(normal.shape[1])
+    if len(targets) != b:
+        raise ShapeError(f"{func}: `targets` must hold B = {b} planes; got {len(targets)}")
+    for i, t in enumerate(targets):
+        if not isinstance(t, Plane) or t.ndim != 1:
+            raise ShapeError(f"{func}: targets[{i}] must be a Plane of shape (N,)")
+    return b, m
+
+
+def _pair_cost(
+    normal: Tensor, point: Tensor, gt_n: Tensor, gt_d: Tensor, w_n: float, w_p: float
+) -> Tensor:
+    ang = 1.0 - (normal @ gt_n.T).abs()  # [M, N]
+    dist = (point @ gt_n.T + gt_d[None]).abs()
+    return w_n * ang + w_p * dist
+
+
+class DirectMatcher(nn.Module):
+    """Hungarian matching for :class:`DirectPlaneHead` on the module docstring's cost.
+
+    Parameters
+    ----------
+    cost_normal, cost_point, cost_class : float
+        Weights of the orientation, point-to-plane and classification costs.
+
+    Shapes
+    ------
+    - ``outputs["normal"]``, ``outputs["point"]``: ``[B, M, 3]``; ``targets[b]``: Plane ``(N_b,)``
+    - returns B pairs ``(pred_idx, tgt_idx)``, int64 ``[min(M, N_b)]``
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane import Plane
+    >>> from symplane.torch import DirectMatcher
+    >>> out = {"normal": torch.eye(3)[None, :2], "point": torch.zeros(1, 2, 3),
+    ...        "logits": torch.zeros(1, 2)}
+    >>> DirectMatcher()(out, [Plane(torch.tensor([[0.0, -1.0, 0.0]]), torch.zeros(1))])
+    [(tensor([1]), tensor([0]))]
+    """
+
+    def __init__(
+        self, cost_normal: float = 1.0, cost_point: float = 1.0, cost_class: float = 0.0
+    ) -> None:
+        super().__init__()
+        self.cost_normal = float(cost_normal)
+        self.cost_point = float(cost_point)
+        self.cost_class = float(cost_class)
+
+    @torch.no_grad()
+    def forward(
+        self, outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]]
+    ) -> list[tuple[Tensor, Tensor]]:
+        """Match every image.
+
+        Parameters
+        ----------
+        outputs : mapping
+            :class:`DirectPlaneHead` outputs.
+        targets : sequence of Plane
+            GT planes per image, in the predicted frame.
+
+        Returns
+        -------
+        list of (Tensor, Tensor)
+            Matched indices per image.
+
+        Shapes
+        ------
+        - see the class docstring
+        """
+        _check_targets(outputs, targets, "DirectMatcher")
+        out: list[tuple[Tensor, Tensor]] = []
+        empty = torch.zeros(0, dtype=torch.int64)
+        for i, t in enumerate(targets):
+            if t.shape[0] == 0:
+                out.append((empty, empty.clone()))
+                continue
+            n = outputs["normal"][i].float()
+            gt_n = t.normal.to(n.device, torch.float32)
+            gt_d = t.offset.to(n.device, torch.float32)
+            cost = _pair_cost(
+                n, outputs["point"][i].float(), gt_n, gt_d, self.cost_normal, self.cost_point
+            )
+            if self.cost_class:
+                cost = cost - self.cost_class * torch.sigmoid(outputs["logits"][i].float())[:, None]
+            cost = torch.nan_to_num(cost, nan=1e6, posinf=1e6, neginf=-1e6)
+            rows, cols = linear_sum_assignment(cost.cpu().numpy().astype(np.float64))
+            out.append(
+                (torch.as_tensor(rows, dtype=torch.int64), torch.as_tensor(cols, dtype=torch.int64))
+            )
+        return out
+
+
+class DirectCriterion(nn.Module):
+    r"""Loss of :class:`DirectPlaneHead`: matched normal and point-to-plane terms plus BCE.
+
+    Per matched pair, ``loss_normal = min(|n̂ − n|₁, |n̂ + n|₁)`` (sign-invariant) and
+    ``loss_point = |n·p̂ + d|``, each averaged over matched pairs; ``loss_cls`` is BCE on every
+    logit against "matched". ``loss = weight_normal·loss_normal + weight_point·loss_point +
+    weight_cls·loss_cls``.
+
+    Parameters
+    ----------
+    matcher : DirectMatcher, optional
+        The matcher (default ``DirectMatcher()``).
+    weight_normal, weight_point, weight_cls : float
+        Loss weights.
+    neg_weight : float
+        BCE weight of unmatched queries.
+
+    Shapes
+    ------
+    - inputs as :class:`DirectMatcher`; every returned value is a scalar tensor
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane import Plane
+    >>> from symplane.torch import DirectCriterion
+    >>> out = {"normal": torch.eye(3)[None, :1], "point": torch.zeros(1, 1, 3),
+    ...        "logits": torch.zeros(1, 1)}
+    >>> gt = Plane(torch.tensor([[-1.0, 0.0, 0.0]]), torch.tensor([0.5]))
+    >>> losses = DirectCriterion()(out, [gt])
+    >>> float(losses["loss_normal"]), float(losses["loss_point"])
+    (0.0, 0.5)
+    """
+
+    def __init__(
+        self,
+        matcher: DirectMatcher | None = None,
+        weight_normal: float = 1.0,
+        weight_point: float = 1.0,
+        weight_cls: float = 1.0,
+        neg_weight: float = 1.0,
+    ) -> None:
+        super().__init__()
+        self.matcher = DirectMatcher() if matcher is None else matcher
+        self.weight_normal = float(weight_normal)
+        self.weight_point = float(weight_point)
+        self.weight_cls = float(weight_cls)
+        self.neg_weight = float(neg_weight)
+
+    def forward(
+        self, outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]]
+    ) -> dict[str, Tensor]:
+        """Compute the losses.
+
+        Parameters
+        ----------
+        outputs : mapping
+            :class:`DirectPlaneHead` outputs.
+        targets : sequence of Plane
+            GT planes per image (may be empty).
+
+        Returns
+        -------
+        dict of str to Tensor
+            ``"loss"``, ``"loss_normal"``, ``"loss_point"``, ``"loss_cls"``, ``"num_matched"``.
+
+        Shapes
+        ------
+        - see the class docstring
+        """
+        b, m = _check_targets(outputs, targets, "DirectCriterion")
+        indices = self.matcher(outputs, targets)
+        normal, point, logits = outputs["normal"], outputs["point"], outputs["logits"]
+        zero = normal.sum() * 0.0 + point.sum() * 0.0
+        l_n, l_p = zero, zero
+        labels = torch.zeros(b, m, dtype=logits.dtype, device=logits.device)
+        count = 0
+        for i, (src, tgt) in enumerate(indices):
+            if src.numel() == 0:
+                continue
+            src = src.to(normal.device)
+            labels[i, src] = 1.0
+            gt_n = targets[i].normal.to(normal.device, normal.dtype)[tgt.to(normal.device)]
+            gt_d = targets[i].offset.to(normal.device, normal.dtype)[tgt.to(normal.device)]
+            n = normal[i, src]
+            diff = torch.minimum((n - gt_n).abs().sum(-1), (n + gt_n).abs().sum(-1))
+            l_n = l_n + diff.sum()
+            l_p = l_p + ((point[i, src] * gt_n).sum(-1) + gt_d).abs().sum()
+            count += int(src.numel())
+        denom = max(count, 1)
+        weight = torch.where(
+            labels > 0, torch.ones_like(labels), labels.new_full((), self.neg_weight)
+        )
+        loss_cls = F.binary_cross_entropy_with_logits(logits, labels, weight=weight)
+        loss_normal, loss_point = l_n / denom, l_p / denom
+        loss = (
+            self.weight_normal * loss_normal
+            + self.weight_point * loss_point
+            + self.weight_cls * loss_cls
+        )
+        return {
+            "loss": loss,
+            "loss_normal": loss_normal,
+            "loss_point": loss_point,
+            "loss_cls": loss_cls,
+            "num_matched": torch.tensor(count),
+        }
+
+
+def extract_direct_planes(
+    outputs: Mapping[str, Tensor], *, logit_threshold: float = 0.0
+) -> list[Plane[Tensor]]:
+    """The planes of the queries with ``logit > logit_threshold``, per image.
+
+    Parameters
+    ----------
+    outputs : mapping
+        :class:`DirectPlaneHead` outputs.
+    logit_threshold : float
+        Query threshold on the raw logit.
+
+    Returns
+    -------
+    list of Plane
+        Planes ``(K_b,)`` per image (empty ``(0,)`` when none passes).
+
+    Shapes
+    ------
+    - ``outputs["normal"]``: ``[B, M, 3]``; ``outputs["offset"]``, ``outputs["logits"]``:
+      ``[B, M]``
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import extract_direct_planes
+    >>> out = {"normal": torch.eye(3)[None, :2], "offset": torch.zeros(1, 2),
+    ...        "logits": torch.tensor([[1.0, -1.0]])}
+    >>> [p.shape for p in extract_direct_planes(out)]
+    [(1,)]
+    """
+    normal, offset, logits = outputs["normal"], outputs["offset"], outputs["logits"]
+    if normal.ndim != 3 or tuple(offset.shape) != tuple(normal.shape[:2]):
+        raise ShapeError(
+            "extract_direct_planes: outputs['normal'] must be [B, M, 3] and outputs['offset'] "
+            f"[B, M]; got {tuple(normal.shape)} and {tuple(offset.shape)}"
+        )
+    out = []
+    for i in range(int(normal.shape[0])):
+        keep = logits[i] > logit_threshold
+        plane: Plane[Tensor] = Plane(normal[i][keep], offset[i][keep])
+        out.append(plane)
+    return out

@@ -1,0 +1,243 @@
+"""Symmetry planes from a SymmetryHead's outputs: threshold, weight, exact batched plane fit."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from ..errors import DegenerateInputError, ShapeError
+from ..plane import Plane
+from ..sdf import fit_plane_to_sdf
+
+__all__ = ["PlaneDetections", "extract_detections", "extract_planes"]
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class PlaneDetections:
+    """The planes detected in one image, with their scores.
+
+    Attributes
+    ----------
+    planes : Plane
+        Fitted planes, in the frame of the point map, ``(K,)`` (K may be 0).
+    scores : Tensor
+        ``sigmoid(logit)`` of each kept query, ``[K]``.
+    query_index : Tensor
+        Which query each plane came from, int64 ``[K]``.
+    num_pixels : Tensor
+        Confident valid pixels used by each fit, int64 ``[K]``.
+
+    Shapes
+    ------
+    - ``planes``: ``(K,)``; ``scores``, ``query_index``, ``num_pixels``: ``[K]``
+    """
+
+    planes: Plane[Tensor]
+    scores: Tensor
+    query_index: Tensor
+    num_pixels: Tensor
+
+
+def _empty(like: Tensor) -> PlaneDetections:
+    z = torch.zeros(0, dtype=torch.int64, device=like.device)
+    plane: Plane[Tensor] = Plane(like.new_zeros((0, 3)), like.new_zeros((0,)))
+    return PlaneDetections(plane, like.new_zeros((0,)), z, z.clone())
+
+
+def extract_detections(
+    outputs: Mapping[str, Tensor],
+    point_map: Tensor,
+    *,
+    logit_threshold: float = 0.0,
+    conf_threshold: float = 1.0,
+    valid: Tensor | None = None,
+    min_pixels: int = 16,
+) -> list[PlaneDetections]:
+    """Like :func:`extract_planes`, also returning scores, query indices and pixel counts.
+
+    Parameters
+    ----------
+    outputs : mapping
+        ``"sdf"``, ``"conf"`` ``[B, M, H, W]`` and ``"logits"`` ``[B, M]``.
+    point_map : Tensor
+        The point map the signed distances refer to (for example the backbone's own).
+    logit_threshold : float
+        Keep queries with ``logit > logit_threshold`` (0 ↔ probability 0.5).
+    conf_threshold : float
+        Keep pixels with ``conf >= conf_threshold`` (1 keeps all with ``expp1``).
+    valid : Tensor, optional
+        Pixels with a usable point.
+    min_pixels : int
+        A query needs at least this many kept pixels (and 3 non-collinear points).
+
+    Returns
+    -------
+    list of PlaneDetections
+        One per image.
+
+    Shapes
+    ------
+    - ``point_map``: ``[B, H, W, 3]``; ``valid``: ``[B, H, W]``; outputs as above
+
+    Raises
+    ------
+    ShapeError
+        On inconsistent shapes.
+    KeyError
+        If an output is missing.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane import Plane, sdf_map
+    >>> from symplane.torch import extract_detections
+    >>> pm = torch.randn(1, 8, 8, 3, dtype=torch.float64)
+    >>> truth = Plane(torch.tensor([[0.0, 0.6, 0.8]], dtype=torch.float64),
+    ...               torch.tensor([0.3], dtype=torch.float64))
+    >>> outputs = {"sdf": sdf_map(pm[0], truth)[None], "conf": torch.ones(1, 1, 8, 8),
+    ...            "logits": torch.tensor([[2.0]])}
+    >>> det = extract_detections(outputs, pm)[0]
+    >>> det.query_index.tolist(), det.num_pixels.tolist(), bool(det.planes.isclose(truth).all())
+    ([0], [64], True)
+    """
+    func = "extract_planes"
+    for key in ("sdf", "conf", "logits"):
+        if key not in outputs:
+            raise KeyError(f"{func}: `outputs` must contain {key!r}")
+    sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
+    if sdf.ndim != 4 or tuple(conf.shape) != tuple(sdf.shape):
+        raise ShapeError(
+            f"{func}: outputs['sdf'] and outputs['conf'] must both have shape [B, M, H, W]; got "
+            f"{tuple(sdf.shape)} and {tuple(conf.shape)}"
+        )
+    b, m, h, w = (int(v) for v in sdf.shape)
+    if tuple(logits.shape) != (b, m):
+        raise ShapeError(
+            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
+        )
+    if tuple(point_map.shape) != (b, h, w, 3):
+        raise ShapeError(
+            f"{func}: `point_map` must have shape [{b}, {h}, {w}, 3] to match outputs['sdf']; "
+            f"got {tuple(point_map.shape)}"
+        )
+    if valid is not None and tuple(valid.shape) != (b, h, w):
+        raise ShapeError(
+            f"{func}: `valid` must have shape [{b}, {h}, {w}]; got {tuple(valid.shape)}"
+        )
+    dtype = torch.promote_types(point_map.dtype, sdf.dtype)
+    result = []
+    for i in range(b):
+        pts = point_map[i].reshape(-1, 3).to(dtype)
+        ok = torch.isfinite(pts).all(dim=1)
+        if valid is not None:
+            ok = ok & valid[i].reshape(-1).to(torch.bool)
+        keep = (conf[i].reshape(m, -1) >= conf_threshold) & ok[None]
+        counts = keep.sum(dim=1)
+        chosen = torch.nonzero((logits[i] > logit_threshold) & (counts >= max(min_pixels, 3)))[:, 0]
+        if chosen.numel() == 0:
+            result.append(_empty(pts))
+            continue
+        s = sdf[i].reshape(m, -1)[chosen].to(dtype)
+        wgt = torch.where(keep[chosen], conf[i].reshape(m, -1)[chosen].to(dtype), 0.0)
+        s = torch.where(keep[chosen], s, 0.0)
+        safe_pts = torch.where(ok[:, None], pts, 0.0)
+        try:
+            planes = fit_plane_to_sdf(safe_pts, s, weights=wgt)
+            good = chosen
+        except DegenerateInputError:
+            fitted, kept = [], []
+            for j in range(int(chosen.numel())):
+                try:
+                    fitted.append(fit_plane_to_sdf(safe_pts, s[j], weights=wgt[j]))
+                    kept.append(j)
+                except DegenerateInputError:
+                    continue
+            if not kept:
+                result.append(_empty(pts))
+                continue
+            planes = Plane.stack(fitted)
+            good = chosen[torch.tensor(kept, device=chosen.device)]
+        result.append(
+            PlaneDetections(
+                planes, torch.sigmoid(logits[i, good]), good, counts[good].to(torch.int64)
+            )
+        )
+    return result
+
+
+def extract_planes(
+    outputs: Mapping[str, Tensor],
+    point_map: Tensor,
+    *,
+    logit_threshold: float = 0.0,
+    conf_threshold: float = 1.0,
+    valid: Tensor | None = None,
+    min_pixels: int = 16,
+) -> list[Plane[Tensor]]:
+    """Fit one plane per confident query of each image, exactly, from its signed-distance map.
+
+    For image b, the queries with ``logit > logit_threshold`` are kept; for each, the valid pixels
+    with ``conf >= conf_threshold`` enter :func:`symplane.fit_plane_to_sdf` with weights
+    ``conf`` (all kept queries of the image in one batched call, one point set shared by the M
+    maps). Queries with fewer than ``min_pixels`` kept pixels, or whose pixels are collinear,
+    are dropped; an image with no valid query gives an empty ``Plane`` of shape ``(0,)``. The fit
+    is differentiable (torch) when the inputs require gradients.
+
+    Parameters
+    ----------
+    outputs : mapping
+        A :class:`SymmetryHead` output: ``"sdf"``, ``"conf"``, ``"logits"``.
+    point_map : Tensor
+        The point map the signed distances refer to.
+    logit_threshold : float
+        Keep queries with ``logit > logit_threshold`` (0 ↔ probability 0.5).
+    conf_threshold : float
+        Keep pixels with ``conf >= conf_threshold``.
+    valid : Tensor, optional
+        Pixels with a usable point (non-finite points are always dropped).
+    min_pixels : int
+        Minimum kept pixels per query.
+
+    Returns
+    -------
+    list of Plane
+        Per image, planes of shape ``(K_b,)`` in the point map's frame (float64 if either input
+        is float64), in query order.
+
+    Shapes
+    ------
+    - ``outputs["sdf"]``, ``outputs["conf"]``: ``[B, M, H, W]``; ``outputs["logits"]``:
+      ``[B, M]``; ``point_map``: ``[B, H, W, 3]``; ``valid``: ``[B, H, W]``
+    - returns B planes of shapes ``(K_b,)``, ``K_b ≤ M``
+
+    Raises
+    ------
+    ShapeError
+        On inconsistent shapes.
+    KeyError
+        If an output is missing.
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane import Plane, sdf_map
+    >>> from symplane.torch import extract_planes
+    >>> pm = torch.randn(2, 6, 6, 3, dtype=torch.float64)
+    >>> truth = Plane(torch.eye(3, dtype=torch.float64)[:2], torch.zeros(2, dtype=torch.float64))
+    >>> outputs = {"sdf": sdf_map(pm[:, None], truth), "conf": torch.ones(2, 2, 6, 6),
+    ...            "logits": torch.tensor([[1.0, 1.0], [1.0, -1.0]])}
+    >>> [p.shape for p in extract_planes(outputs, pm)]
+    [(2,), (1,)]
+    """
+    dets = extract_detections(
+        outputs,
+        point_map,
+        logit_threshold=logit_threshold,
+        conf_threshold=conf_threshold,
+        valid=valid,
+        min_pixels=min_pixels,
+    )
+    return [d.planes for d in dets]

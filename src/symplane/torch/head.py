@@ -1,0 +1,597 @@
+"""Dense prediction heads: a single-instance DPT head and the multi-instance SymmetryHead.
+
+:class:`SymmetryHead` is the detector of ArchSym: learned instance queries attend to a
+backbone's final-layer tokens, each refined query modulates (FiLM after a parameter-free
+LayerNorm, as in adaLN) the four laterals of a DPT decoder, and the decoder then runs once per
+instance, with the instances folded into the batch, to give a signed-distance map, a confidence
+map and a classification logit per query. :class:`DPTHead` is the same decoder without queries
+(one output map), used as a point head for small backbones and as the single-instance reference
+in the benchmark.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Literal
+
+import torch
+from torch import Tensor, nn
+from torch.utils.checkpoint import checkpoint
+
+from ..errors import ShapeError
+from ._layers import DPTBase, MemoryQueries, channel_layer_norm, inv_log, vggt_memory
+
+__all__ = ["DPTHead", "SymmetryHead"]
+
+SDFActivation = Literal["linear", "inv_log"]
+ValueActivation = Literal["linear", "inv_log", "exp"]
+
+
+def _value_act(x: Tensor, kind: str) -> Tensor:
+    if kind == "inv_log":
+        return inv_log(x)
+    if kind == "exp":
+        return torch.exp(x)
+    return x
+
+
+class DPTHead(DPTBase):
+    """A single-instance DPT head (VGGT's point/depth-head layout), written for symplane.
+
+    Maps a backbone's token list to one dense map per frame: ``output_dim - 1`` value channels
+    and a confidence ``1 + exp(·)``. Module names follow VGGT's ``DPTHead``.
+
+    Parameters
+    ----------
+    dim_in : int
+        Token width (2048 for VGGT: frame and global attention outputs concatenated).
+    output_dim : int
+        Channels of the last 1×1 convolution; the last one is the confidence.
+    activation : {"inv_log", "linear", "exp"}
+        Activation of the value channels.
+    features : int
+        Fusion width F (multiple of 4).
+    out_channels : sequence of 4 int
+        Widths of the 4 pyramid levels.
+    intermediate_layer_idx : sequence of 4 int
+        Token layers feeding the 4 levels.
+    patch_size : int
+        Patch size of the backbone; image sides must be multiples of it.
+    pos_embed : bool
+        Add a sine/cosine image-plane embedding (×0.1) to the levels and the upsampled map.
+    down_ratio : int
+        Output at ``H/down_ratio × W/down_ratio``.
+
+    Shapes
+    ------
+    - ``aggregated_tokens_list``: L tensors ``[B, S, patch_start_idx + (H/p)(W/p), dim_in]``
+    - ``images``: ``[B, S, 3, H, W]`` (used only for its shape)
+    - returns ``(values [B, S, H, W, output_dim - 1], conf [B, S, H, W])``
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import DPTHead
+    >>> head = DPTHead(dim_in=8, features=8, out_channels=(4, 4, 8, 8),
+    ...                intermediate_layer_idx=(0, 1, 2, 3))
+    >>> tokens = [torch.randn(1, 1, 5 + 4, 8) for _ in range(4)]
+    >>> points, conf = head(tokens, torch.zeros(1, 1, 3, 28, 28), 5)
+    >>> tuple(points.shape), tuple(conf.shape), bool((conf >= 1).all())
+    ((1, 1, 28, 28, 3), (1, 1, 28, 28), True)
+    """
+
+    def __init__(
+        self,
+        dim_in: int = 2048,
+        output_dim: int = 4,
+        activation: ValueActivation = "inv_log",
+        features: int = 256,
+        out_channels: Sequence[int] = (256, 512, 1024, 1024),
+        intermediate_layer_idx: Sequence[int] = (4, 11, 17, 23),
+        patch_size: int = 14,
+        pos_embed: bool = True,
+        down_ratio: int = 1,
+    ) -> None:
+        if output_dim < 2:
+            raise ValueError(f"DPTHead: `output_dim` must be at least 2; got {output_dim}")
+        if activation not in ("inv_log", "linear", "exp"):
+            raise ValueError(
+                f"DPTHead: `activation` must be 'inv_log', 'linear' or 'exp'; got {activation!r}"
+            )
+        super().__init__(
+            dim_in=dim_in,
+            features=features,
+            out_channels=out_channels,
+            intermediate_layer_idx=intermediate_layer_idx,
+            patch_size=patch_size,
+            pos_embed=pos_embed,
+            down_ratio=down_ratio,
+            output_dim=output_dim,
+            owner="DPTHead",
+        )
+        self.activation = activation
+
+    def forward(
+        self,
+        aggregated_tokens_list: Sequence[Tensor],
+        images: Tensor | None = None,
+        patch_start_idx: int = 5,
+        *,
+        image_size: tuple[int, int] | None = None,
+    ) -> tuple[Tensor, Tensor]:
+        """Dense values and confidence from a VGGT-layout token list.
+
+        Parameters
+        ----------
+        aggregated_tokens_list : list of Tensor
+            The backbone's per-layer tokens.
+        images : Tensor, optional
+            The input images (shape only); exactly one of ``images`` and ``image_size``.
+        patch_start_idx : int
+            Index of the first patch token (5 for VGGT: camera + 4 register tokens).
+        image_size : (int, int), optional
+            ``(H, W)`` instead of ``images``.
+
+        Returns
+        -------
+        (Tensor, Tensor)
+            Values and confidence.
+
+        Shapes
+        ------
+        - returns ``[B, S, H', W', output_dim - 1]`` and ``[B, S, H', W']``
+        """
+        func = "DPTHead.forward"
+        hw = self._image_hw(images, image_size, func)
+        grids, b, s, _, _ = self._layer_tokens(aggregated_tokens_list, patch_start_idx, hw, func)
+        vals, conf = self.forward_features(grids, hw)
+        return vals.reshape(b, s, *vals.shape[1:]), conf.reshape(b, s, *conf.shape[1:])
+
+    def forward_features(
+        self, grid_features: Sequence[Tensor], image_size: tuple[int, int]
+    ) -> tuple[Tensor, Tensor]:
+        """From 4 token grids ``[N, dim_in, ph, pw]``: values and confidence.
+
+        Parameters
+        ----------
+        grid_features : sequence of 4 Tensor
+            Patch tokens as image-shaped grids.
+        image_size : (int, int)
+            ``(H, W)`` of the input image.
+
+        Returns
+        -------
+        (Tensor, Tensor)
+            Values and confidence.
+
+        Shapes
+        ------
+        - ``grid_features[k]``: ``[N, dim_in, ph, pw]``
+        - returns ``[N, H', W', output_dim - 1]`` and ``[N, H', W']``
+        """
+        self._check_grids(grid_features, "DPTHead.forward_features")
+        return self.forward_pyramid(self.reassemble(grid_features), image_size)
+
+    def forward_pyramid(
+        self, pyramid: Sequence[Tensor], image_size: tuple[int, int]
+    ) -> tuple[Tensor, Tensor]:
+        """From a 4-level feature pyramid ``[N, out_channels[k], h_k, w_k]`` (fine to coarse).
+
+        Parameters
+        ----------
+        pyramid : sequence of 4 Tensor
+            Feature maps of any backbone, finest first.
+        image_size : (int, int)
+            ``(H, W)`` of the output before ``down_ratio``.
+
+        Returns
+        -------
+        (Tensor, Tensor)
+            Values and confidence.
+
+        Shapes
+        ------
+        - ``pyramid[k]``: ``[N, out_channels[k], h_k, w_k]``
+        - returns ``[N, H', W', output_dim - 1]`` and ``[N, H', W']``
+        """
+        self._check_pyramid(pyramid, "DPTHead.forward_pyramid")
+        z = self.fuse(self.laterals(pyramid), self.out_hw(image_size))
+        o = self.scratch.output_conv2(z).permute(0, 2, 3, 1)
+        vals = _value_act(o[..., :-1], self.activation)
+        conf = 1.0 + torch.exp(o[..., -1])
+        return vals, conf
+
+
+class SymmetryHead(DPTBase):
+    """ArchSym's symmetry head: per instance query, a signed-distance map, confidence and logit.
+
+    The shared part runs once per frame: 4 token layers → ``norm`` → ``projects`` (+ positions)
+    → ``resize_layers`` → ``scratch.layer*_rn`` gives laterals ``L_k``, normalised per pixel
+    over channels without affine parameters, ``N_k = LN(L_k)``. The decoder memory is the
+    final-layer patch tokens (``mem_norm``, ``mem_proj``, with 2-D sine/cosine positions on the
+    keys); ``num_queries`` learned queries run through a pre-norm transformer decoder; a 2-layer
+    MLP (``film``) maps each refined query to 4 (γ, β) pairs, one per fusion block, with its last
+    layer zero-initialised so that every instance starts as the same DPT head. Each instance then
+    sees ``(1 + γ_k)·N_k + β_k`` in place of ``L_k``; instances are folded into the batch and
+    pass the DPT fusion and output convolutions together (or ``instance_chunk_size`` at a time,
+    optionally with gradient checkpointing; chunking does not change the result). Channel 0 of
+    the last convolution is the signed distance, channel 1 the confidence ``1 + exp(·) ≥ 1``; the
+    logit is a 2-layer MLP on the global average of the last upsampled feature map.
+
+    Parameters
+    ----------
+    dim_in : int
+        Token width of the backbone (2048 for VGGT).
+    num_queries : int
+        Number of instance queries M.
+    embed_dim : int
+        Decoder width E (a multiple of ``num_heads`` and of 4).
+    decoder_layers, num_heads, ffn_dim, dropout
+        Transformer decoder configuration.
+    features : int
+        DPT fusion width F (a multiple of 4).
+    out_channels : sequence of 4 int
+        Widths of the pyramid levels.
+    intermediate_layer_idx : sequence of 4 int
+        Token layers feeding the pyramid.
+    memory_layer_idx : int
+        Token layer used as decoder memory (-1: the last).
+    memory_include_special_tokens : bool
+        Also give the camera/register tokens to the decoder (with zero positions).
+    memory_dim : int, optional
+        Width of memory tokens given to :meth:`forward_features` / :meth:`forward_pyramid`
+        (default ``dim_in``).
+    patch_size : int
+        Backbone patch size.
+    pos_embed : bool
+        Sine/cosine image-plane embeddings on the levels and on the upsampled map.
+    film_mlp_hidden : int
+        Hidden width of the FiLM MLP.
+    film_init : {"zero", "small"}
+        Last FiLM layer zero (adaLN-Zero) or ``normal(std=1e-3)``.
+    sdf_activation : {"linear", "inv_log"}
+        Activation of the signed-distance channel.
+    cls_hidden : int
+        Hidden width of the classification MLP.
+    cls_prior : float, optional
+        Initialise the logit bias to ``log(p / (1 - p))``.
+    down_ratio : int
+        Output at ``H/down_ratio × W/down_ratio``.
+    checkpoint_fusion : bool
+        Recompute the per-instance stages in the backward pass (saves memory when training).
+    instance_chunk_size : int, optional
+        Instances per fused batch (None: all M at once).
+
+    Shapes
+    ------
+    - ``aggregated_tokens_list``: L tensors ``[B, S, P, dim_in]``, ``P = patch_start_idx +
+      (H/patch_size)·(W/patch_size)``, patches row-major
+    - ``"sdf"``, ``"conf"``: ``[B, M, H', W']`` (``[B, S, M, H', W']`` when S > 1)
+    - ``"logits"``: ``[B, M]``; ``"queries"``: ``[B, M, E]``; ``"film"``: ``[B, M, 4, 2, F]``
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import SymmetryHead
+    >>> head = SymmetryHead(dim_in=16, num_queries=3, embed_dim=16, decoder_layers=1,
+    ...                     num_heads=2, ffn_dim=32, features=8, out_channels=(4, 4, 8, 8),
+    ...                     film_mlp_hidden=8, cls_hidden=8)
+    >>> tokens = [torch.randn(2, 1, 5 + 2 * 3, 16) for _ in range(24)]   # VGGT layout
+    >>> out = head(tokens, torch.zeros(2, 1, 3, 28, 42), patch_start_idx=5)
+    >>> tuple(out["sdf"].shape), tuple(out["logits"].shape), bool((out["conf"] >= 1).all())
+    ((2, 3, 28, 42), (2, 3), True)
+    """
+
+    def __init__(
+        self,
+        dim_in: int = 2048,
+        num_queries: int = 8,
+        embed_dim: int = 256,
+        decoder_layers: int = 3,
+        num_heads: int = 8,
+        ffn_dim: int = 2048,
+        dropout: float = 0.0,
+        features: int = 256,
+        out_channels: Sequence[int] = (256, 512, 1024, 1024),
+        intermediate_layer_idx: Sequence[int] = (4, 11, 17, 23),
+        memory_layer_idx: int = -1,
+        memory_include_special_tokens: bool = False,
+        memory_dim: int | None = None,
+        patch_size: int = 14,
+        pos_embed: bool = True,
+        film_mlp_hidden: int = 256,
+        film_init: Literal["zero", "small"] = "zero",
+        sdf_activation: SDFActivation = "linear",
+        cls_hidden: int = 128,
+        cls_prior: float | None = None,
+        down_ratio: int = 1,
+        checkpoint_fusion: bool = False,
+        instance_chunk_size: int | None = None,
+    ) -> None:
+        owner = "SymmetryHead"
+        super().__init__(
+            dim_in=dim_in,
+            features=features,
+            out_channels=out_channels,
+            intermediate_layer_idx=intermediate_layer_idx,
+            patch_size=patch_size,
+            pos_embed=pos_embed,
+            down_ratio=down_ratio,
+            output_dim=2,
+            owner=owner,
+        )
+        if sdf_activation not in ("linear", "inv_log"):
+            raise ValueError(
+                f"{owner}: `sdf_activation` must be 'linear' or 'inv_log'; got {sdf_activation!r}"
+            )
+        if film_init not in ("zero", "small"):
+            raise ValueError(f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}")
+        if instance_chunk_size is not None and instance_chunk_size < 1:
+            raise ValueError(
+                f"{owner}: `instance_chunk_size` must be None or positive; got "
+                f"{instance_chunk_size}"
+            )
+        if cls_prior is not None and not 0.0 < cls_prior < 1.0:
+            raise ValueError(f"{owner}: `cls_prior` must lie in (0, 1); got {cls_prior}")
+        self.num_queries = int(num_queries)
+        self.embed_dim = int(embed_dim)
+        self.memory_layer_idx = int(memory_layer_idx)
+        self.memory_include_special_tokens = bool(memory_include_special_tokens)
+        self.sdf_activation = sdf_activation
+        self.checkpoint_fusion = bool(checkpoint_fusion)
+        self.instance_chunk_size = instance_chunk_size
+        self.queries = MemoryQueries(
+            memory_dim=dim_in if memory_dim is None else memory_dim,
+            num_queries=num_queries,
+            embed_dim=embed_dim,
+            decoder_layers=decoder_layers,
+            num_heads=num_heads,
+            ffn_dim=ffn_dim,
+            dropout=dropout,
+            owner=owner,
+        )
+        last = nn.Linear(film_mlp_hidden, 8 * features)
+        self.film = nn.Sequential(nn.Linear(embed_dim, film_mlp_hidden), nn.GELU(), last)
+        if film_init == "zero":
+            nn.init.zeros_(last.weight)
+        else:
+            nn.init.normal_(last.weight, std=1e-3)
+        nn.init.zeros_(last.bias)
+        half = features // 2
+        cls_out = nn.Linear(cls_hidden, 1)
+        self.cls = nn.Sequential(nn.Linear(half, cls_hidden), nn.ReLU(), cls_out)
+        if cls_prior is not None:
+            nn.init.constant_(cls_out.bias, float(torch.logit(torch.tensor(cls_prior))))
+
+    # -- entry points ------------------------------------------------------------------------
+    def forward(
+        self,
+        aggregated_tokens_list: Sequence[Tensor],
+        images: Tensor | None = None,
+        patch_start_idx: int = 5,
+        *,
+        image_size: tuple[int, int] | None = None,
+        return_film: bool = False,
+    ) -> dict[str, Tensor]:
+        """Run on a VGGT-layout token list, called exactly like VGGT's point head.
+
+        Parameters
+        ----------
+        aggregated_tokens_list : list of Tensor
+            The aggregator's per-layer tokens (24 for VGGT).
+        images : Tensor, optional
+            Input images ``[B, S, 3, H, W]``, used only for their shape.
+        patch_start_idx : int
+            Index of the first patch token (5 for VGGT).
+        image_size : (int, int), optional
+            ``(H, W)`` instead of ``images`` (exactly one of the two).
+        return_film : bool
+            Also return the FiLM parameters under ``"film"``.
+
+        Returns
+        -------
+        dict of str to Tensor
+            ``"sdf"``, ``"conf"``, ``"logits"``, ``"queries"`` (and ``"film"``).
+
+        Shapes
+        ------
+        - ``aggregated_tokens_list[i]``: ``[B, S, patch_start_idx + ph·pw, dim_in]``
+        - outputs as in the class docstring
+
+        Raises
+        ------
+        ShapeError
+            If the image size is not a multiple of ``patch_size``, a token tensor has the wrong
+            shape (the message gives the expected token count), or the list is too short.
+        ValueError
+            If both or neither of ``images`` and ``image_size`` are given.
+        """
+        func = "SymmetryHead.forward"
+        hw = self._image_hw(images, image_size, func)
+        grids, b, s, ph, pw = self._layer_tokens(aggregated_tokens_list, patch_start_idx, hw, func)
+        n_layers = len(aggregated_tokens_list)
+        mi = self.memory_layer_idx
+        if not -n_layers <= mi < n_layers:
+            raise ShapeError(
+                f"{func}: memory_layer_idx = {mi} is out of range for a list of {n_layers} tensors"
+            )
+        mem_tokens = self.check_tokens(
+            aggregated_tokens_list[mi], patch_start_idx, ph, pw, func, f"[{mi}]", b, s
+        )
+        memory, memory_pos = vggt_memory(
+            mem_tokens,
+            patch_start_idx,
+            ph,
+            pw,
+            self.memory_include_special_tokens,
+            self.embed_dim,
+        )
+        return self.forward_features(
+            grids, memory, hw, num_frames=s, memory_pos=memory_pos, return_film=return_film
+        )
+
+    def forward_features(
+        self,
+        grid_features: Sequence[Tensor],
+        memory: Tensor,
+        image_size: tuple[int, int],
+        *,
+        num_frames: int = 1,
+        memory_pos: Tensor | None = None,
+        return_film: bool = False,
+    ) -> dict[str, Tensor]:
+        """Run on 4 image-shaped token grids of any ViT backbone and its memory tokens.
+
+        Parameters
+        ----------
+        grid_features : sequence of 4 Tensor
+            Patch tokens of the 4 intermediate layers, as grids.
+        memory : Tensor
+            Decoder memory tokens.
+        image_size : (int, int)
+            ``(H, W)`` of the input image.
+        num_frames : int
+            Frames S per batch element (the grids hold ``B·S`` maps).
+        memory_pos : Tensor, optional
+            Positions added to the memory keys (default none).
+        return_film : bool
+            Also return the FiLM parameters.
+
+        Returns
+        -------
+        dict of str to Tensor
+            As :meth:`forward`.
+
+        Shapes
+        ------
+        - ``grid_features[k]``: ``[B·S, dim_in, ph, pw]``; ``memory``: ``[B, N, memory_dim]``;
+          ``memory_pos``: ``[B or 1, N, E]``
+        """
+        self._check_grids(grid_features, "SymmetryHead.forward_features")
+        return self.forward_pyramid(
+            self.reassemble(grid_features),
+            memory,
+            image_size,
+            num_frames=num_frames,
+            memory_pos=memory_pos,
+            return_film=return_film,
+        )
+
+    def forward_pyramid(
+        self,
+        pyramid: Sequence[Tensor],
+        memory: Tensor,
+        image_size: tuple[int, int],
+        *,
+        num_frames: int = 1,
+        memory_pos: Tensor | None = None,
+        return_film: bool = False,
+    ) -> dict[str, Tensor]:
+        """Run on a 4-level feature pyramid (finest first) and memory tokens from any backbone.
+
+        Parameters
+        ----------
+        pyramid : sequence of 4 Tensor
+            Feature maps with ``out_channels[k]`` channels; any sizes, finest first.
+        memory : Tensor
+            Decoder memory tokens.
+        image_size : (int, int)
+            ``(H, W)`` of the output before ``down_ratio``.
+        num_frames : int
+            Frames S per batch element.
+        memory_pos : Tensor, optional
+            Positions added to the memory keys.
+        return_film : bool
+            Also return the FiLM parameters.
+
+        Returns
+        -------
+        dict of str to Tensor
+            As :meth:`forward`.
+
+        Shapes
+        ------
+        - ``pyramid[k]``: ``[B·S, out_channels[k], h_k, w_k]``; ``memory``: ``[B, N, memory_dim]``
+
+        Raises
+        ------
+        ShapeError
+            On inconsistent shapes.
+
+        Examples
+        --------
+        >>> import torch
+        >>> from symplane.torch import SymmetryHead
+        >>> head = SymmetryHead(dim_in=8, num_queries=2, embed_dim=8, decoder_layers=1,
+        ...                     num_heads=2, ffn_dim=16, features=8, out_channels=(4, 4, 4, 4),
+        ...                     film_mlp_hidden=8, cls_hidden=8, memory_dim=12)
+        >>> pyramid = [torch.randn(1, 4, 16 // 2**k, 16 // 2**k) for k in range(4)]
+        >>> out = head.forward_pyramid(pyramid, torch.randn(1, 10, 12), (32, 32))
+        >>> tuple(out["sdf"].shape), tuple(out["queries"].shape)
+        ((1, 2, 32, 32), (1, 2, 8))
+        """
+        func = "SymmetryHead.forward_pyramid"
+        self._check_pyramid(pyramid, func)
+        self.queries.check_memory(memory, memory_pos, func)
+        b = int(memory.shape[0])
+        s = int(num_frames)
+        if s < 1 or int(pyramid[0].shape[0]) != b * s:
+            raise ShapeError(
+                f"{func}: the pyramid batch must be B·S = {b}·{num_frames} (B from `memory`); "
+                f"got {int(pyramid[0].shape[0])}"
+            )
+        h, w = int(image_size[0]), int(image_size[1])
+        if h < 1 or w < 1:
+            raise ShapeError(f"{func}: `image_size` must be positive; got {image_size}")
+        out_hw = self.out_hw((h, w))
+        n1, n2, n3, n4 = (channel_layer_norm(x) for x in self.laterals(pyramid))
+        queries = self.queries(memory, memory_pos)  # [B, M, E]
+        m = self.num_queries
+        film = self.film(queries).reshape(b, m, 4, 2, self.features)
+        film_frames = film[:, None].expand(b, s, m, 4, 2, self.features).reshape(b * s, m, 4, 2, -1)
+        chunk = m if self.instance_chunk_size is None else min(self.instance_chunk_size, m)
+        sdfs, confs, logits = [], [], []
+        for m0 in range(0, m, chunk):
+            fp = film_frames[:, m0 : m0 + chunk]
+            if self.checkpoint_fusion and torch.is_grad_enabled():
+                res = checkpoint(self._instances, fp, n1, n2, n3, n4, out_hw, use_reentrant=False)
+            else:
+                res = self._instances(fp, n1, n2, n3, n4, out_hw)
+            sdfs.append(res[0])
+            confs.append(res[1])
+            logits.append(res[2])
+        sdf = torch.cat(sdfs, dim=1)  # [B·S, M, H', W']
+        conf = torch.cat(confs, dim=1)
+        logit = torch.cat(logits, dim=1).reshape(b, s, m).mean(dim=1)
+        hp, wp = out_hw
+        if s > 1:
+            sdf = sdf.reshape(b, s, m, hp, wp)
+            conf = conf.reshape(b, s, m, hp, wp)
+        out = {"sdf": sdf, "conf": conf, "logits": logit, "queries": queries}
+        if return_film:
+            out["film"] = film
+        return out
+
+    # -- per-instance stages -----------------------------------------------------------------
+    def _instances(
+        self, film: Tensor, n1: Tensor, n2: Tensor, n3: Tensor, n4: Tensor, out_hw: tuple[int, int]
+    ) -> tuple[Tensor, Tensor, Tensor]:
+        """FiLM, fusion and output for ``Mc`` instances: film ``[N, Mc, 4, 2, F]``."""
+        n, mc = int(film.shape[0]), int(film.shape[1])
+        mod = []
+        for k, lat in enumerate((n1, n2, n3, n4)):
+            gamma = film[:, :, k, 0, :, None, None]
+            beta = film[:, :, k, 1, :, None, None]
+            g = (1.0 + gamma) * lat[:, None] + beta  # one broadcast, never M copies first
+            mod.append(g.reshape(n * mc, *lat.shape[1:]))
+        z = self.fuse(mod, out_hw)  # [N·Mc, F/2, H', W']
+        logit = self.cls(z.mean(dim=(2, 3)))[:, 0].reshape(n, mc)
+        o = self.scratch.output_conv2(z)
+        act: Callable[[Tensor], Tensor] = inv_log if self.sdf_activation == "inv_log" else _ident
+        sdf = act(o[:, 0]).reshape(n, mc, *out_hw)
+        conf = (1.0 + torch.exp(o[:, 1])).reshape(n, mc, *out_hw)
+        return sdf, conf, logit
+
+
+def _ident(x: Tensor) -> Tensor:
+    return x

@@ -1,0 +1,359 @@
+r"""Hungarian matching and the confidence-aware signed-distance loss of ArchSym.
+
+For prediction i (signed distances :math:`\hat s_{ik}`, confidences :math:`c_{ik} \ge 1`) and
+ground-truth plane j (target signed distances :math:`s_{jk}`) over the valid pixels k of an
+image, the pair cost is
+
+.. math:: L_{ij} = \frac{1}{K} \sum_k \bigl( c_{ik}\, |\hat s_{ik} - s_{jk}| - \alpha \log c_{ik}
+   \bigr),
+
+the paper's sum divided by the pixel count K (the same for every pair, so the assignment does
+not change, and the loss does not depend on the resolution). :class:`SymmetryMatcher` solves
+the assignment per image; :class:`SymmetryCriterion` averages :math:`L_{ij}` over the matched
+pairs and adds binary cross-entropy on the logits (matched queries positive). Because
+:math:`c \ge 1`, the log term is not positive and the loss can be negative.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import TypedDict
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from scipy.optimize import linear_sum_assignment
+from torch import Tensor, nn
+
+from ..errors import ShapeError
+
+__all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
+
+
+class SymmetryTarget(TypedDict):
+    """Ground truth of one image for :class:`SymmetryMatcher` / :class:`SymmetryCriterion`.
+
+    Keys: ``"sdf"``, the target signed-distance maps of the image's N planes on the predicted
+    point map, ``[N, H, W]`` (N may be 0); ``"valid"``, the pixels where the target is defined,
+    ``[H, W]`` bool.
+    """
+
+    sdf: Tensor
+    valid: Tensor
+
+
+def _check(
+    outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget], func: str
+) -> tuple[int, int, int, int]:
+    for key in ("sdf", "conf", "logits"):
+        if key not in outputs:
+            raise KeyError(f"{func}: `outputs` must contain {key!r}")
+    sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
+    if sdf.ndim != 4 or tuple(conf.shape) != tuple(sdf.shape):
+        raise ShapeError(
+            f"{func}: outputs['sdf'] and outputs['conf'] must both have shape [B, M, H, W]; got "
+            f"{tuple(sdf.shape)} and {tuple(conf.shape)}"
+        )
+    b, m, h, w = (int(v) for v in sdf.shape)
+    if tuple(logits.shape) != (b, m):
+        raise ShapeError(
+            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
+        )
+    if len(targets) != b:
+        raise ShapeError(f"{func}: `targets` must hold B = {b} entries; got {len(targets)}")
+    for i, t in enumerate(targets):
+        ts, tv = t["sdf"], t["valid"]
+        if ts.ndim != 3 or tuple(ts.shape[1:]) != (h, w):
+            raise ShapeError(
+                f"{func}: targets[{i}]['sdf'] must have shape [N, {h}, {w}]; got {tuple(ts.shape)}"
+            )
+        if tuple(tv.shape) != (h, w):
+            raise ShapeError(
+                f"{func}: targets[{i}]['valid'] must have shape [{h}, {w}]; got {tuple(tv.shape)}"
+            )
+    return b, m, h, w
+
+
+def _pixels(valid: Tensor, num: int | None, generator: torch.Generator | None) -> Tensor:
+    """Flat indices of valid pixels, or ``num`` of them drawn without replacement."""
+    idx = torch.nonzero(valid.reshape(-1), as_tuple=False)[:, 0]
+    if num is not None and idx.numel() > num:
+        perm = torch.randperm(idx.numel(), generator=generator, device="cpu")[:num]
+        idx = idx[perm.to(idx.device)]
+    return idx
+
+
+class SymmetryMatcher(nn.Module):
+    r"""One-to-one matching of predicted instances and GT planes per image (Hungarian).
+
+    Per image, one set of pixels (all valid pixels, or ``num_points`` of them drawn at random) is
+    shared by every prediction and target. The cost of prediction i and plane j is
+    ``cost_sdf·(mean_k c_ik·|ŝ_ik − s_jk| − alpha·mean_k log c_ik) − cost_class·σ(logit_i)``
+    (the paper's :math:`L_{ij}` when ``cost_class = 0``), computed in float32 without gradient
+    and solved with :func:`scipy.optimize.linear_sum_assignment` on the host.
+
+    Parameters
+    ----------
+    alpha : float
+        Weight of the confidence regulariser.
+    cost_sdf, cost_class : float
+        Weights of the signed-distance and classification costs.
+    num_points : int, optional
+        Pixels sampled per image (None: all valid pixels, deterministic).
+    seed : int, optional
+        Seed of the pixel sampler (None: torch's global generator).
+
+    Shapes
+    ------
+    - ``outputs["sdf"]``, ``outputs["conf"]``: ``[B, M, H, W]``; ``outputs["logits"]``:
+      ``[B, M]``
+    - ``targets[b]["sdf"]``: ``[N_b, H, W]``; ``targets[b]["valid"]``: ``[H, W]``
+    - returns B pairs ``(pred_idx, tgt_idx)`` of int64, each ``[min(M, N_b)]``
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import SymmetryMatcher
+    >>> g = torch.stack([torch.full((4, 4), 1.0), torch.full((4, 4), -1.0)])
+    >>> outputs = {"sdf": -g[None], "conf": torch.ones(1, 2, 4, 4), "logits": torch.zeros(1, 2)}
+    >>> SymmetryMatcher(num_points=None)(outputs, [{"sdf": g, "valid": torch.ones(4, 4) > 0}])
+    [(tensor([0, 1]), tensor([1, 0]))]
+    """
+
+    def __init__(
+        self,
+        alpha: float = 0.2,
+        cost_sdf: float = 1.0,
+        cost_class: float = 0.0,
+        num_points: int | None = 112 * 112,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__()
+        if num_points is not None and num_points < 1:
+            raise ValueError(f"SymmetryMatcher: `num_points` must be positive; got {num_points}")
+        self.alpha = float(alpha)
+        self.cost_sdf = float(cost_sdf)
+        self.cost_class = float(cost_class)
+        self.num_points = num_points
+        self._gen: torch.Generator | None = None
+        if seed is not None:
+            self._gen = torch.Generator().manual_seed(int(seed))
+        self._warned = False
+
+    @torch.no_grad()
+    def cost_matrix(
+        self, sdf: Tensor, conf: Tensor, logits: Tensor, target_sdf: Tensor, valid: Tensor
+    ) -> Tensor:
+        """The ``[M, N]`` matching cost of one image.
+
+        Parameters
+        ----------
+        sdf, conf : Tensor
+            Predictions of one image.
+        logits : Tensor
+            Its logits.
+        target_sdf : Tensor
+            Its target maps.
+        valid : Tensor
+            Its valid pixels.
+
+        Returns
+        -------
+        Tensor
+            Float32 costs (finite).
+
+        Shapes
+        ------
+        - ``sdf``, ``conf``: ``[M, H, W]``; ``logits``: ``[M]``; ``target_sdf``: ``[N, H, W]``;
+          ``valid``: ``[H, W]``; return ``[M, N]``
+        """
+        idx = _pixels(valid, self.num_points, self._gen)
+        m, n = int(sdf.shape[0]), int(target_sdf.shape[0])
+        if idx.numel() == 0:
+            return sdf.new_zeros((m, n), dtype=torch.float32)
+        s = sdf.reshape(m, -1)[:, idx].float()
+        c = conf.reshape(m, -1)[:, idx].float()
+        g = target_sdf.reshape(n, -1)[:, idx].float()
+        data = torch.stack([(c * (s - g[j]).abs()).mean(dim=1) for j in range(n)], dim=1)
+        reg = -self.alpha * torch.log(c).mean(dim=1)
+        cost = self.cost_sdf * (data + reg[:, None])
+        if self.cost_class:
+            cost = cost - self.cost_class * torch.sigmoid(logits.float())[:, None]
+        return torch.nan_to_num(cost, nan=1e6, posinf=1e6, neginf=-1e6)
+
+    @torch.no_grad()
+    def forward(
+        self, outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget]
+    ) -> list[tuple[Tensor, Tensor]]:
+        """Match every image; an image without GT planes or valid pixels gets empty indices.
+
+        Parameters
+        ----------
+        outputs : mapping
+            Head outputs (``"sdf"``, ``"conf"``, ``"logits"``).
+        targets : sequence of SymmetryTarget
+            One per image.
+
+        Returns
+        -------
+        list of (Tensor, Tensor)
+            Matched prediction and target indices per image (int64, on the CPU).
+
+        Shapes
+        ------
+        - see the class docstring
+        """
+        _, m, _, _ = _check(outputs, targets, "SymmetryMatcher")
+        out: list[tuple[Tensor, Tensor]] = []
+        empty = torch.zeros(0, dtype=torch.int64)
+        for i, t in enumerate(targets):
+            n = int(t["sdf"].shape[0])
+            if n == 0 or not bool(t["valid"].any()):
+                out.append((empty, empty.clone()))
+                continue
+            if n > m and not self._warned:
+                warnings.warn(
+                    f"SymmetryMatcher: an image has {n} target planes but only {m} queries; "
+                    f"only {m} are matched",
+                    stacklevel=2,
+                )
+                self._warned = True
+            cost = self.cost_matrix(
+                outputs["sdf"][i], outputs["conf"][i], outputs["logits"][i], t["sdf"], t["valid"]
+            )
+            rows, cols = linear_sum_assignment(cost.cpu().numpy().astype(np.float64))
+            out.append(
+                (torch.as_tensor(rows, dtype=torch.int64), torch.as_tensor(cols, dtype=torch.int64))
+            )
+        return out
+
+
+class SymmetryCriterion(nn.Module):
+    r"""ArchSym's training loss: matched confidence-aware L1 on signed distances plus BCE.
+
+    ``loss_sdf`` is the mean over matched pairs (all images of the batch) of
+    :math:`L_{ij} = \mathrm{mean}_k [c_{ik}|\hat s_{ik} - s_{jk}| - \alpha \log c_{ik}]` over the
+    image's valid pixels (or ``loss_points`` of them); ``loss_cls`` is the binary cross-entropy
+    of every query's logit against "matched" (weight 1 for positives, ``neg_weight`` for
+    negatives, mean over B·M). ``loss = weight_sdf·loss_sdf + weight_cls·loss_cls``. A batch
+    without any GT plane gives ``loss_sdf = 0`` (still attached to the graph) and a
+    classification loss pushing every logit down. ``l1_sdf`` (mean |ŝ − s| of matched pairs,
+    without confidence) is returned for monitoring; it is not part of ``loss``.
+
+    Parameters
+    ----------
+    matcher : SymmetryMatcher, optional
+        The matcher (default ``SymmetryMatcher(alpha=alpha)``).
+    alpha : float
+        Weight of the confidence regulariser.
+    weight_sdf, weight_cls : float
+        Loss weights.
+    neg_weight : float
+        BCE weight of unmatched queries.
+    loss_points : int, optional
+        Pixels sampled per image for the loss (None: all valid pixels).
+    seed : int, optional
+        Seed of the loss pixel sampler.
+
+    Shapes
+    ------
+    - inputs as :class:`SymmetryMatcher`; every returned value is a scalar tensor
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import SymmetryCriterion, SymmetryMatcher
+    >>> crit = SymmetryCriterion(SymmetryMatcher(num_points=None))
+    >>> outputs = {"sdf": torch.zeros(1, 2, 4, 4), "conf": torch.ones(1, 2, 4, 4),
+    ...            "logits": torch.zeros(1, 2)}
+    >>> target = {"sdf": torch.ones(1, 4, 4), "valid": torch.ones(4, 4, dtype=torch.bool)}
+    >>> losses = crit(outputs, [target])
+    >>> round(float(losses["loss_sdf"]), 4), int(losses["num_matched"])
+    (1.0, 1)
+    >>> round(float(crit(outputs, [{"sdf": torch.zeros(0, 4, 4),
+    ...                             "valid": target["valid"]}])["loss_sdf"]), 4)
+    0.0
+    """
+
+    def __init__(
+        self,
+        matcher: SymmetryMatcher | None = None,
+        alpha: float = 0.2,
+        weight_sdf: float = 1.0,
+        weight_cls: float = 1.0,
+        neg_weight: float = 1.0,
+        loss_points: int | None = None,
+        seed: int | None = None,
+    ) -> None:
+        super().__init__()
+        if loss_points is not None and loss_points < 1:
+            raise ValueError(
+                f"SymmetryCriterion: `loss_points` must be positive; got {loss_points}"
+            )
+        self.matcher = SymmetryMatcher(alpha=alpha) if matcher is None else matcher
+        self.alpha = float(alpha)
+        self.weight_sdf = float(weight_sdf)
+        self.weight_cls = float(weight_cls)
+        self.neg_weight = float(neg_weight)
+        self.loss_points = loss_points
+        self._gen: torch.Generator | None = None
+        if seed is not None:
+            self._gen = torch.Generator().manual_seed(int(seed))
+
+    def forward(
+        self, outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget]
+    ) -> dict[str, Tensor]:
+        """Compute the losses.
+
+        Parameters
+        ----------
+        outputs : mapping
+            Head outputs (``"sdf"``, ``"conf"``, ``"logits"``).
+        targets : sequence of SymmetryTarget
+            One per image.
+
+        Returns
+        -------
+        dict of str to Tensor
+            ``"loss"``, ``"loss_sdf"``, ``"loss_cls"``, ``"l1_sdf"``, ``"num_matched"``.
+
+        Shapes
+        ------
+        - see the class docstring
+        """
+        b, m, _, _ = _check(outputs, targets, "SymmetryCriterion")
+        indices = self.matcher(outputs, targets)
+        sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
+        total = sdf.sum() * 0.0 + conf.sum() * 0.0
+        l1 = total.detach().clone()
+        labels = torch.zeros(b, m, dtype=logits.dtype, device=logits.device)
+        count = 0
+        for i, (src, tgt) in enumerate(indices):
+            if src.numel() == 0:
+                continue
+            src = src.to(sdf.device)
+            labels[i, src] = 1.0
+            idx = _pixels(targets[i]["valid"].to(sdf.device), self.loss_points, self._gen)
+            s = sdf[i, src].reshape(src.numel(), -1)[:, idx]
+            c = conf[i, src].reshape(src.numel(), -1)[:, idx]
+            g = targets[i]["sdf"].to(sdf.device, sdf.dtype)[tgt.to(sdf.device)]
+            g = g.reshape(tgt.numel(), -1)[:, idx]
+            err = (s - g).abs()
+            total = total + (c * err - self.alpha * torch.log(c)).mean(dim=1).sum()
+            l1 = l1 + err.detach().mean(dim=1).sum()
+            count += int(src.numel())
+        denom = max(count, 1)
+        loss_sdf = total / denom
+        weight = torch.where(
+            labels > 0, torch.ones_like(labels), labels.new_full((), self.neg_weight)
+        )
+        loss_cls = F.binary_cross_entropy_with_logits(logits, labels, weight=weight)
+        loss = self.weight_sdf * loss_sdf + self.weight_cls * loss_cls
+        return {
+            "loss": loss,
+            "loss_sdf": loss_sdf,
+            "loss_cls": loss_cls,
+            "l1_sdf": l1 / denom,
+            "num_matched": torch.tensor(count),
+        }

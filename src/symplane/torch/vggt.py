@@ -1,0 +1,267 @@
+"""The optional frozen-VGGT code path: weight loading and a frozen-backbone detector.
+
+VGGT (``facebookresearch/vggt``) is not on PyPI and its weights are not bundled; nothing here
+imports it. With VGGT installed, the paper's setup is::
+
+    from vggt.models.vggt import VGGT                      # not a symplane dependency
+    vggt = VGGT.from_pretrained("facebook/VGGT-1B")        # downloads ~5 GB
+    head = SymmetryHead()                                  # VGGT's defaults
+    report = load_vggt_point_head(head, vggt.state_dict()) # optional warm start
+    model = FrozenBackboneDetector(vggt.aggregator, head, point_head=vggt.point_head)
+    out = model(images)            # [B, 1, 3, 518, 518] in [0, 1]; gradients only in `head`
+
+``images`` must be in ``[0, 1]`` (the aggregator normalises them itself) with sides multiples of
+14. The same wrapper runs symplane's small :class:`~symplane.torch.TinyAggregator`, which has
+VGGT's output layout, so the examples exercise this exact path on a CPU.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+
+__all__ = ["FrozenBackboneDetector", "VGGTLoadReport", "load_vggt_point_head"]
+
+
+@dataclass(frozen=True, slots=True)
+class VGGTLoadReport:
+    """What :func:`load_vggt_point_head` did.
+
+    Attributes
+    ----------
+    used : tuple of str
+        Head keys that were loaded (names after prefix stripping).
+    ignored : tuple of str
+        Keys of the given dict that were not loaded: other modules of VGGT, names the head lacks,
+        or tensors of another shape (e.g. ``scratch.output_conv2.2.*``: 4 vs 2 outputs).
+    missing : tuple of str
+        Head keys left at their initial values (decoder, FiLM, classifier, ...).
+
+    Shapes
+    ------
+    - each attribute: a tuple of key names
+    """
+
+    used: tuple[str, ...]
+    ignored: tuple[str, ...]
+    missing: tuple[str, ...]
+
+
+def load_vggt_point_head(
+    head: nn.Module, state_dict: Mapping[str, Tensor], *, prefix: str | None = None
+) -> VGGTLoadReport:
+    """Initialise a head's DPT parts from VGGT point-head weights, matching names and shapes.
+
+    Accepts either the point head's own state dict (``norm.weight``, ``projects.0.weight``,
+    ``scratch.refinenet1.out_conv.weight``, ...) or a whole VGGT state dict, whose point-head keys
+    start with ``"point_head."`` (detected automatically, or given as ``prefix``). A key is
+    loaded when the head has a parameter or buffer of that name and shape; nothing else changes.
+
+    Parameters
+    ----------
+    head : nn.Module
+        A :class:`~symplane.torch.SymmetryHead` or :class:`~symplane.torch.DPTHead`.
+    state_dict : mapping of str to Tensor
+        The weights.
+    prefix : str, optional
+        Prefix of the point-head keys (default: ``"point_head."`` if any key has it, else
+        none).
+
+    Returns
+    -------
+    VGGTLoadReport
+        Used, ignored and missing keys.
+
+    Shapes
+    ------
+    - loaded tensors keep the head's shapes
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import DPTHead, SymmetryHead, load_vggt_point_head
+    >>> cfg = dict(dim_in=8, features=8, out_channels=(4, 4, 8, 8))
+    >>> vggt_like = {f"point_head.{k}": v for k, v in DPTHead(**cfg).state_dict().items()}
+    >>> vggt_like["aggregator.camera_token"] = torch.zeros(1, 2, 1, 8)
+    >>> head = SymmetryHead(**cfg, num_queries=2, embed_dim=8, num_heads=2, ffn_dim=8,
+    ...                     film_mlp_hidden=8, cls_hidden=8)
+    >>> report = load_vggt_point_head(head, vggt_like)
+    >>> len(report.used), len(report.ignored), report.ignored[0]
+    (60, 3, 'point_head.scratch.output_conv2.2.weight')
+    """
+    if prefix is None:
+        prefix = "point_head." if any(k.startswith("point_head.") for k in state_dict) else ""
+    own = head.state_dict()
+    used: list[str] = []
+    ignored: list[str] = []
+    updates: dict[str, Tensor] = {}
+    for key, value in state_dict.items():
+        if not key.startswith(prefix):
+            ignored.append(key)
+            continue
+        name = key[len(prefix) :]
+        target = own.get(name)
+        if target is None or tuple(target.shape) != tuple(value.shape):
+            ignored.append(key)
+            continue
+        updates[name] = value
+        used.append(name)
+    with torch.no_grad():
+        for name, value in updates.items():
+            own[name].copy_(value.to(own[name].dtype))
+    done = set(used)
+    missing = tuple(k for k in own if k not in done)
+    return VGGTLoadReport(tuple(used), tuple(ignored), missing)
+
+
+class FrozenBackboneDetector(nn.Module):
+    """A frozen token backbone (VGGT's aggregator or any module with its layout) plus a head.
+
+    The backbone's parameters get ``requires_grad = False`` and it always runs in ``eval()``
+    mode under :func:`torch.no_grad` (``train()`` on this wrapper does not switch it back), so
+    gradients reach only the head. The optional point head (frozen the same way) supplies the
+    point map the signed distances refer to.
+
+    Parameters
+    ----------
+    backbone : nn.Module
+        Called as ``backbone(images) -> (aggregated_tokens_list, patch_start_idx)``.
+    head : nn.Module
+        Called as ``head(aggregated_tokens_list, images, patch_start_idx) -> dict``.
+    point_head : nn.Module, optional
+        Called like ``head``, returning ``(points [B, S, H, W, 3], conf [B, S, H, W])``.
+    autocast_dtype : torch.dtype, optional
+        Run the backbone under autocast with this dtype (e.g. ``torch.bfloat16`` on a GPU); the
+        heads always run in their own dtype.
+
+    Shapes
+    ------
+    - ``images``: ``[B, S, 3, H, W]`` in ``[0, 1]``
+    - returns the head's dict, plus ``"points"`` ``[B, H, W, 3]`` and ``"points_conf"``
+      ``[B, H, W]`` (``[B, S, ...]`` when S > 1) when a point head is given
+
+    Examples
+    --------
+    >>> import torch
+    >>> from symplane.torch import FrozenBackboneDetector, SymmetryHead, TinyVGGT
+    >>> tiny = TinyVGGT(embed_dim=16, depth=2, num_heads=2, features=8)
+    >>> head = SymmetryHead(**tiny.head_config(), num_queries=2, embed_dim=8, decoder_layers=1,
+    ...                     num_heads=2, ffn_dim=16, film_mlp_hidden=8, cls_hidden=8)
+    >>> model = FrozenBackboneDetector(tiny.aggregator, head, point_head=tiny.point_head)
+    >>> out = model(torch.rand(1, 1, 3, 28, 28))
+    >>> tuple(out["sdf"].shape), tuple(out["points"].shape)
+    ((1, 2, 28, 28), (1, 28, 28, 3))
+    >>> any(p.requires_grad for p in model.backbone.parameters())
+    False
+    """
+
+    def __init__(
+        self,
+        backbone: nn.Module,
+        head: nn.Module,
+        point_head: nn.Module | None = None,
+        *,
+        autocast_dtype: torch.dtype | None = None,
+    ) -> None:
+        super().__init__()
+        self.backbone = backbone
+        self.head = head
+        self.point_head = point_head
+        self.autocast_dtype = autocast_dtype
+        for frozen in (backbone, point_head):
+            if frozen is not None:
+                frozen.requires_grad_(False)
+                frozen.eval()
+
+    def train(self, mode: bool = True) -> FrozenBackboneDetector:
+        """Set the head's mode; the frozen parts stay in ``eval()``.
+
+        Parameters
+        ----------
+        mode : bool
+            Training mode for the head.
+
+        Returns
+        -------
+        FrozenBackboneDetector
+            ``self``.
+
+        Shapes
+        ------
+        - not applicable
+        """
+        super().train(mode)
+        self.backbone.eval()
+        if self.point_head is not None:
+            self.point_head.eval()
+        return self
+
+    def backbone_outputs(
+        self, images: Tensor
+    ) -> tuple[list[Tensor], int, Tensor | None, Tensor | None]:
+        """Run the frozen parts: tokens, patch start, and the point map with its confidence.
+
+        Parameters
+        ----------
+        images : Tensor
+            Images in ``[0, 1]``.
+
+        Returns
+        -------
+        (list of Tensor, int, Tensor or None, Tensor or None)
+            Tokens, ``patch_start_idx``, points, point confidence (None without a point head).
+
+        Shapes
+        ------
+        - ``images``: ``[B, S, 3, H, W]``; points ``[B, S, H, W, 3]``; confidence ``[B, S, H, W]``
+        """
+        ctx: Callable[[], Any]
+        if self.autocast_dtype is not None:
+            dev, dt = images.device.type, self.autocast_dtype
+
+            def ctx() -> Any:
+                return torch.autocast(dev, dtype=dt)
+
+        else:
+
+            def ctx() -> Any:
+                return torch.autocast(images.device.type, enabled=False)
+
+        with torch.no_grad():
+            with ctx():
+                tokens, start = self.backbone(images)
+            tokens = [t.float() if t.is_floating_point() else t for t in tokens]
+            points = conf = None
+            if self.point_head is not None:
+                points, conf = self.point_head(tokens, images, start)
+        return list(tokens), int(start), points, conf
+
+    def forward(self, images: Tensor) -> dict[str, Tensor]:
+        """Frozen backbone (and point head) without gradient, then the trainable head.
+
+        Parameters
+        ----------
+        images : Tensor
+            Images in ``[0, 1]``.
+
+        Returns
+        -------
+        dict of str to Tensor
+            The head's outputs, plus ``"points"`` and ``"points_conf"`` with a point head.
+
+        Shapes
+        ------
+        - see the class docstring
+        """
+        tokens, start, points, conf = self.backbone_outputs(images)
+        out: dict[str, Tensor] = dict(self.head(tokens, images, start))
+        if points is not None and conf is not None:
+            if points.shape[1] == 1:
+                points, conf = points[:, 0], conf[:, 0]
+            out["points"] = points
+            out["points_conf"] = conf
+        return out

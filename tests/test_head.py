@@ -1,0 +1,346 @@
+"""SymmetryHead, DPTHead, the tiny backbone and the frozen-VGGT code path."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from typing import Any
+
+import pytest
+
+torch = pytest.importorskip("torch")
+
+from symplane.errors import ShapeError  # noqa: E402
+from symplane.torch import (  # noqa: E402
+    DPTHead,
+    FrozenBackboneDetector,
+    SymmetryCriterion,
+    SymmetryHead,
+    SymmetryMatcher,
+    TinyAggregator,
+    load_vggt_point_head,
+)
+from symplane.torch._layers import ResidualConvUnit  # noqa: E402
+
+
+@pytest.fixture(autouse=True)
+def _one_thread() -> Any:
+    """Tiny tensors: one thread is faster and immune to contention on a shared CPU."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+DIM = 32
+SMALL: dict[str, Any] = {
+    "dim_in": DIM,
+    "embed_dim": 16,
+    "decoder_layers": 1,
+    "num_heads": 2,
+    "ffn_dim": 32,
+    "features": 16,
+    "out_channels": (8, 8, 16, 16),
+    "film_mlp_hidden": 16,
+    "cls_hidden": 8,
+}
+
+
+def tokens(b: int, s: int, h: int, w: int, dim: int = DIM, n: int = 24, seed: int = 0) -> list[Any]:
+    g = torch.Generator().manual_seed(seed)
+    p = 5 + (h // 14) * (w // 14)
+    return [torch.randn(b, s, p, dim, generator=g) for _ in range(n)]
+
+
+def randomise_film(head: SymmetryHead, seed: int = 0) -> None:
+    g = torch.Generator().manual_seed(seed)
+    with torch.no_grad():
+        last = head.film[2]
+        last.weight.copy_(torch.randn(last.weight.shape, generator=g) * 0.05)
+        last.bias.copy_(torch.randn(last.bias.shape, generator=g) * 0.1)
+
+
+@pytest.mark.parametrize(("b", "s"), [(1, 1), (2, 1), (1, 2)])
+@pytest.mark.parametrize(("h", "w"), [(56, 56), (70, 42)])
+@pytest.mark.parametrize("m", [1, 8])
+def test_output_shapes(b: int, s: int, h: int, w: int, m: int) -> None:
+    head = SymmetryHead(**SMALL, num_queries=m)
+    out = head(tokens(b, s, h, w), torch.zeros(b, s, 3, h, w), 5, return_film=True)
+    dense = (b, m, h, w) if s == 1 else (b, s, m, h, w)
+    assert tuple(out["sdf"].shape) == dense
+    assert tuple(out["conf"].shape) == dense
+    assert tuple(out["logits"].shape) == (b, m)
+    assert tuple(out["queries"].shape) == (b, m, 16)
+    assert tuple(out["film"].shape) == (b, m, 4, 2, 16)
+    assert bool((out["conf"] >= 1).all())
+    assert bool((out["film"] == 0).all())  # adaLN-Zero initialisation
+
+
+def test_down_ratio_and_image_size() -> None:
+    head = SymmetryHead(**SMALL, num_queries=2, down_ratio=2)
+    out = head(tokens(1, 1, 56, 28), image_size=(56, 28))
+    assert tuple(out["sdf"].shape) == (1, 2, 28, 14)
+
+
+def test_sdf_activation_and_sign() -> None:
+    t = tokens(1, 1, 28, 28)
+    lin = SymmetryHead(**SMALL, num_queries=2)
+    randomise_film(lin)
+    with torch.no_grad():
+        lin.scratch.output_conv2[2].bias[0] -= float(lin(t, image_size=(28, 28))["sdf"].mean())
+    inv = SymmetryHead(**SMALL, num_queries=2, sdf_activation="inv_log")
+    inv.load_state_dict(lin.state_dict())
+    a = lin(t, image_size=(28, 28))["sdf"]
+    assert bool((a < 0).any())
+    assert bool((a > 0).any())
+    b = inv(t, image_size=(28, 28))["sdf"]
+    torch.testing.assert_close(b, torch.sign(a) * torch.expm1(a.abs()))
+
+
+def test_zero_film_gives_identical_instances_small_film_does_not() -> None:
+    t = tokens(1, 1, 42, 42)
+    head = SymmetryHead(**SMALL, num_queries=3)
+    out = head(t, image_size=(42, 42))
+    assert torch.equal(out["sdf"][:, 0], out["sdf"][:, 1])
+    assert torch.equal(out["logits"][:, 0], out["logits"][:, 2])
+    randomise_film(head)
+    out = head(t, image_size=(42, 42))
+    assert not torch.allclose(out["sdf"][:, 0], out["sdf"][:, 1])
+
+
+@pytest.mark.parametrize("chunk", [1, 3])
+def test_chunked_equals_folded(chunk: int) -> None:
+    t = tokens(2, 1, 42, 56)
+    torch.manual_seed(0)
+    folded = SymmetryHead(**SMALL, num_queries=7)
+    randomise_film(folded)
+    chunked = SymmetryHead(**SMALL, num_queries=7, instance_chunk_size=chunk)
+    chunked.load_state_dict(folded.state_dict())
+    a = folded(t, image_size=(42, 56))
+    c = chunked(t, image_size=(42, 56))
+    for key in ("sdf", "conf", "logits", "queries"):
+        torch.testing.assert_close(a[key], c[key], atol=1e-5, rtol=1e-5)
+
+
+def test_checkpointing_gives_the_same_values_and_gradients() -> None:
+    t = tokens(1, 1, 28, 42)
+    torch.manual_seed(1)
+    plain = SymmetryHead(**SMALL, num_queries=4, instance_chunk_size=2)
+    randomise_film(plain)
+    ckpt = SymmetryHead(**SMALL, num_queries=4, instance_chunk_size=2, checkpoint_fusion=True)
+    ckpt.load_state_dict(plain.state_dict())
+    grads = []
+    for head in (plain, ckpt):
+        out = head(t, image_size=(28, 42))
+        (out["sdf"].square().mean() + out["conf"].mean() + out["logits"].sum()).backward()
+        grads.append({n: p.grad.clone() for n, p in head.named_parameters()})
+    for name in grads[0]:
+        torch.testing.assert_close(grads[0][name], grads[1][name], atol=1e-5, rtol=1e-4)
+
+
+def test_permuting_queries_permutes_outputs() -> None:
+    t = tokens(1, 1, 28, 28)
+    head = SymmetryHead(**SMALL, num_queries=4)
+    randomise_film(head)
+    out = head(t, image_size=(28, 28))
+    perm = torch.tensor([2, 0, 3, 1])
+    with torch.no_grad():
+        head.queries.query_feat.weight.copy_(head.queries.query_feat.weight[perm])
+        head.queries.query_pos.weight.copy_(head.queries.query_pos.weight[perm])
+    out2 = head(t, image_size=(28, 28))
+    torch.testing.assert_close(out2["sdf"], out["sdf"][:, perm], atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(out2["logits"], out["logits"][:, perm], atol=1e-5, rtol=1e-5)
+
+
+def test_gradients_reach_every_head_parameter_and_no_frozen_one() -> None:
+    torch.manual_seed(0)
+    backbone = TinyAggregator(embed_dim=16, depth=4, num_heads=2)
+    point_head = DPTHead(
+        dim_in=32, features=8, out_channels=(4, 4, 8, 8), intermediate_layer_idx=(0, 1, 2, 3)
+    )
+    cfg = {**SMALL, "intermediate_layer_idx": (0, 1, 2, 3)}
+    head = SymmetryHead(**cfg, num_queries=3, film_init="small")
+    model = FrozenBackboneDetector(backbone, head, point_head=point_head)
+    model.train()
+    assert not backbone.training
+    assert not point_head.training
+    assert head.training
+    images = torch.rand(2, 1, 3, 28, 42)
+    out = model(images)
+    assert tuple(out["points"].shape) == (2, 28, 42, 3)
+    g = torch.Generator().manual_seed(0)
+    targets = [
+        {"sdf": torch.randn(2, 28, 42, generator=g), "valid": torch.ones(28, 42, dtype=torch.bool)},
+        {
+            "sdf": torch.randn(1, 28, 42, generator=g),
+            "valid": torch.rand(28, 42, generator=g) > 0.3,
+        },
+    ]
+    losses = SymmetryCriterion(SymmetryMatcher(num_points=200, seed=0))(out, targets)
+    losses["loss"].backward()
+    for name, p in head.named_parameters():
+        assert p.grad is not None, name
+        assert bool(p.grad.abs().sum() > 0), name
+    for p in (*backbone.parameters(), *point_head.parameters()):
+        assert not p.requires_grad
+        assert p.grad is None
+
+
+def test_vggt_layout_is_accepted() -> None:
+    """24 token tensors [B, S, P, 2048] with 5 special tokens, as VGGT's aggregator returns."""
+    cfg = {**SMALL, "dim_in": 2048}
+    head = SymmetryHead(**cfg, num_queries=8)
+    toks = tokens(1, 1, 28, 42, dim=2048)
+    assert len(toks) == 24
+    assert tuple(toks[0].shape) == (1, 1, 5 + 2 * 3, 2048)
+    out = head(toks, torch.zeros(1, 1, 3, 28, 42), patch_start_idx=5)
+    assert tuple(out["sdf"].shape) == (1, 8, 28, 42)
+    with_special = SymmetryHead(**cfg, num_queries=2, memory_include_special_tokens=True)
+    assert tuple(with_special(toks, image_size=(28, 42))["logits"].shape) == (1, 2)
+    # bf16 tokens (VGGT under autocast) are cast to the head's dtype
+    out16 = head([t.bfloat16() for t in toks], image_size=(28, 42))
+    assert out16["sdf"].dtype == torch.float32
+
+
+def test_forward_features_and_pyramid_entry_points() -> None:
+    head = SymmetryHead(**SMALL, num_queries=2, memory_dim=12)
+    grids = [torch.randn(2, DIM, 3, 4) for _ in range(4)]
+    out = head.forward_features(grids, torch.randn(2, 7, 12), (42, 56))
+    assert tuple(out["sdf"].shape) == (2, 2, 42, 56)
+    pyr = [torch.randn(2, c, 24 // 2**k, 20 // 2**k) for k, c in enumerate((8, 8, 16, 16))]
+    out = head.forward_pyramid(pyr, torch.randn(1, 5, 12), (50, 40), num_frames=2)
+    assert tuple(out["sdf"].shape) == (1, 2, 2, 50, 40)
+    assert tuple(out["logits"].shape) == (1, 2)
+
+
+def test_bad_inputs_raise_typed_errors() -> None:
+    head = SymmetryHead(**SMALL, num_queries=2)
+    t = tokens(1, 1, 28, 28)
+    with pytest.raises(ShapeError, match=r"\[B, S, 9, 32\]"):
+        head([x[:, :, :-1] for x in t], image_size=(28, 28))
+    with pytest.raises(ShapeError, match="multiples of patch_size"):
+        head(t, image_size=(30, 28))
+    with pytest.raises(ShapeError, match="at least 24 tensors"):
+        head(t[:10], image_size=(28, 28))
+    with pytest.raises(ShapeError, match=r"\[B, S, 9, 32\]"):
+        head([x[..., :16] for x in t], image_size=(28, 28))
+    with pytest.raises(ValueError, match="exactly one"):
+        head(t, torch.zeros(1, 1, 3, 28, 28), image_size=(28, 28))
+    with pytest.raises(ValueError, match="exactly one"):
+        head(t)
+    with pytest.raises(ShapeError, match="memory"):
+        head.forward_features([torch.randn(1, DIM, 2, 2)] * 4, torch.randn(1, 4, 5), (28, 28))
+    with pytest.raises(ShapeError, match="pyramid"):
+        head.forward_pyramid([torch.randn(1, 3, 2, 2)] * 4, torch.randn(1, 4, DIM), (28, 28))
+    with pytest.raises(ShapeError, match="4 entries"):
+        SymmetryHead(**{**SMALL, "out_channels": (8, 8, 16)})
+    with pytest.raises(ValueError, match="num_heads"):
+        SymmetryHead(**{**SMALL, "embed_dim": 18})
+    with pytest.raises(ValueError, match="instance_chunk_size"):
+        SymmetryHead(**SMALL, instance_chunk_size=0)
+
+
+def test_residual_unit_is_out_of_place() -> None:
+    unit = ResidualConvUnit(4)
+    x = torch.randn(1, 4, 5, 5)
+    x0 = x.clone()
+    y = unit(x)
+    assert torch.equal(x, x0)
+    expected = unit.conv2(torch.relu(unit.conv1(torch.relu(x)))) + torch.relu(x)
+    torch.testing.assert_close(y, expected)
+
+
+def test_dpt_head_matches_vggt_layout() -> None:
+    head = DPTHead(dim_in=16, features=8, out_channels=(4, 4, 8, 8))
+    points, conf = head(tokens(2, 1, 28, 42, dim=16), torch.zeros(2, 1, 3, 28, 42), 5)
+    assert tuple(points.shape) == (2, 1, 28, 42, 3)
+    assert tuple(conf.shape) == (2, 1, 28, 42)
+    assert bool((conf >= 1).all())
+
+
+# VGGT point-head key names (DPTHead(dim_in=2048, output_dim=4)), 62 tensors in all.
+VGGT_POINT_HEAD_KEYS = (
+    ["norm.weight", "norm.bias"]
+    + [f"projects.{i}.{p}" for i in range(4) for p in ("weight", "bias")]
+    + [f"resize_layers.{i}.{p}" for i in (0, 1, 3) for p in ("weight", "bias")]
+    + [f"scratch.layer{i}_rn.weight" for i in range(1, 5)]
+    + [
+        f"scratch.refinenet{i}.{part}.{p}"
+        for i in (1, 2, 3)
+        for part in (
+            "out_conv",
+            "resConfUnit1.conv1",
+            "resConfUnit1.conv2",
+            "resConfUnit2.conv1",
+            "resConfUnit2.conv2",
+        )
+        for p in ("weight", "bias")
+    ]
+    + [
+        f"scratch.refinenet4.{part}.{p}"
+        for part in ("out_conv", "resConfUnit2.conv1", "resConfUnit2.conv2")
+        for p in ("weight", "bias")
+    ]
+    + [f"scratch.output_conv1.{p}" for p in ("weight", "bias")]
+    + [f"scratch.output_conv2.{i}.{p}" for i in (0, 2) for p in ("weight", "bias")]
+)
+
+
+def test_head_key_names_follow_vggt() -> None:
+    assert len(VGGT_POINT_HEAD_KEYS) == 62
+    dpt_keys = set(DPTHead(dim_in=16, features=8, out_channels=(4, 4, 8, 8)).state_dict())
+    assert dpt_keys == set(VGGT_POINT_HEAD_KEYS)
+    sym_keys = set(SymmetryHead(**SMALL).state_dict())
+    assert set(VGGT_POINT_HEAD_KEYS) <= sym_keys
+
+
+def test_load_vggt_point_head_reports_used_and_ignored_keys() -> None:
+    head = SymmetryHead(**SMALL, num_queries=2)
+    before = {k: v.clone() for k, v in head.state_dict().items()}
+    donor = DPTHead(dim_in=DIM, output_dim=4, features=16, out_channels=(8, 8, 16, 16))
+    g = torch.Generator().manual_seed(3)
+    sd = {
+        f"point_head.{k}": torch.randn(v.shape, generator=g) for k, v in donor.state_dict().items()
+    }
+    sd["aggregator.patch_embed.cls_token"] = torch.zeros(1, 1, 8)
+    sd["camera_head.trunk.0.weight"] = torch.zeros(4, 4)
+    report = load_vggt_point_head(head, sd)
+    assert len(report.used) == 60
+    assert set(report.ignored) == {
+        "point_head.scratch.output_conv2.2.weight",
+        "point_head.scratch.output_conv2.2.bias",
+        "aggregator.patch_embed.cls_token",
+        "camera_head.trunk.0.weight",
+    }
+    after = head.state_dict()
+    for name in report.used:
+        assert torch.equal(after[name], sd[f"point_head.{name}"]), name
+    assert "film.2.weight" in report.missing
+    assert "scratch.output_conv2.2.weight" in report.missing
+    for name in report.missing:
+        assert torch.equal(after[name], before[name]), name
+    # the point head's own dict (no prefix) works too
+    own = {k[len("point_head.") :]: v for k, v in sd.items() if k.startswith("point_head.")}
+    assert (
+        len(
+            load_vggt_point_head(
+                DPTHead(dim_in=DIM, features=16, out_channels=(8, 8, 16, 16)), own
+            ).used
+        )
+        == 62
+    )
+
+
+def test_import_symplane_does_not_import_torch() -> None:
+    code = "import sys, symplane; print('torch' in sys.modules)"
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert res.stdout.strip() == "False"
+
+
+def test_symplane_torch_without_torch_names_the_extra() -> None:
+    code = (
+        "import sys; sys.modules['torch'] = None\n"
+        "try:\n    import symplane.torch\nexcept ImportError as e:\n    print(e)\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "symplane[torch]" in res.stdout
