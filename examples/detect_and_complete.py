@@ -1,4 +1,8 @@
-"""One image → symmetry planes → the point cloud completed by reflection (ArchSym's application).
+"""
+Single-image detection and symmetry completion
+==============================================
+
+One image → symmetry planes → the point cloud completed by reflection (ArchSym's application).
 
 A single view sees only part of a building. Reflecting the visible points across the detected
 symmetry planes (and across the compositions of those reflections, i.e. the symmetry group
@@ -97,7 +101,7 @@ def detect_with_checkpoint(path: Path, view: Any) -> tuple[Plane[Any], np.ndarra
 
 def main() -> None:
     """Detect (or take exact) planes on one view, complete its points, write PLY/GLB/PNG."""
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--checkpoint", type=Path, help="detector.pt from train_detector.py")
     ap.add_argument("--kind", default="octagon", choices=["facade", "hall", "tower", "octagon"])
     ap.add_argument("--seed", type=int, default=2024, help="scene seed (not a training scene)")

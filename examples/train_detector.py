@@ -1,4 +1,8 @@
-"""Train SymmetryHead and the Direct baseline on synthetic scenes; print the paper's Table 1.
+"""
+Training SymmetryHead against the Direct baseline
+=================================================
+
+Train SymmetryHead and the Direct baseline on synthetic scenes; print the paper's Table 1.
 
 The pipeline is ArchSym's, at toy scale, on a CPU:
 

@@ -238,7 +238,7 @@ class SymmetryCriterion(nn.Module):
     of every query's logit against "matched" (weight 1 for positives, ``neg_weight`` for
     negatives, mean over B·M). ``loss = weight_sdf·loss_sdf + weight_cls·loss_cls``. A batch
     without any GT plane gives ``loss_sdf = 0`` (still attached to the graph) and a
-    classification loss pushing every logit down. ``l1_sdf`` (mean |ŝ − s| of matched pairs,
+    classification loss pushing every logit down. ``l1_sdf`` (mean ``|ŝ − s|`` of matched pairs,
     without confidence) is returned for monitoring; it is not part of ``loss``.
 
     Parameters
