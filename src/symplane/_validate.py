@@ -6,10 +6,10 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import all_finite, as_float, check_shape, is_torch
+from ._backend import all_finite, as_float, check_shape, is_torch, namespace
 from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
 
-__all__ = ["check_points", "check_weights", "raise_nonfinite"]
+__all__ = ["check_pairs", "check_points", "check_weights", "raise_nonfinite"]
 
 
 def check_points(x: Any, func: str, name: str, xp: Any, like: Any = None) -> Any:
@@ -21,6 +21,23 @@ def check_points(x: Any, func: str, name: str, xp: Any, like: Any = None) -> Any
             f"{func}: `{name}` is empty (N = 0); at least one point is needed"
         )
     return arr
+
+
+def check_pairs(src: Any, dst: Any, weights: Any, func: str) -> tuple[Any, Any, Any, Any]:
+    """Validate corresponding points ``(..., N, 3)`` and their weights ``(..., N)``.
+
+    Returns the backend and the float ``src``, ``dst`` and ``weights`` (None stays None).
+    """
+    xp = namespace(func, src, dst, weights)
+    s = check_points(src, func, "src", xp)
+    t = check_points(dst, func, "dst", xp, like=s)
+    if s.shape[-2] != t.shape[-2]:
+        raise ShapeError(
+            f"{func}: `src` and `dst` must hold the same number of points N; got shapes "
+            f"{tuple(s.shape)} and {tuple(t.shape)}"
+        )
+    w = check_weights(weights, int(s.shape[-2]), func, xp, like=s)
+    return xp, s, t, w
 
 
 def check_weights(weights: Any, n: int, func: str, xp: Any, like: Any) -> Any:

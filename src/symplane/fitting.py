@@ -11,7 +11,7 @@ import numpy.typing as npt
 
 from ._backend import ArrayT, all_finite, astype, eigh64, is_torch, namespace, result_dtype
 from ._moments import cross_moments, moments
-from ._validate import check_points, check_weights, raise_nonfinite
+from ._validate import check_pairs, check_points, check_weights, raise_nonfinite
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 
@@ -253,15 +253,7 @@ def fit_reflection(
     (True, True)
     """
     func = "fit_reflection"
-    xp = namespace(func, src, dst, weights)
-    s = check_points(src, func, "src", xp)
-    t = check_points(dst, func, "dst", xp, like=s)
-    if s.shape[-2] != t.shape[-2]:
-        raise ShapeError(
-            f"{func}: `src` and `dst` must hold the same number of points N; got "
-            f"shapes {tuple(s.shape)} and {tuple(t.shape)}"
-        )
-    w = check_weights(weights, int(s.shape[-2]), func, xp, like=s)
+    _, s, t, w = check_pairs(src, dst, weights, func)
     mom = cross_moments(s, t, w, func)
     a, mid = _reflection_system(mom)
     if not (all_finite(a) and all_finite(mom.sq_diff) and all_finite(mid)):
@@ -338,14 +330,11 @@ def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any 
     0.0
     """
     func = "reflection_objective"
-    xp = namespace(func, src, dst, weights, plane.normal)
-    s = check_points(src, func, "src", xp)
-    t = check_points(dst, func, "dst", xp, like=s)
+    namespace(func, src, plane.normal)  # mixing backends with the plane is a TypeError
+    _, s, t, w = check_pairs(src, dst, weights, func)
     r = s - plane.reflect(t)
     sq = (r * r).sum(axis=-1)
-    if weights is not None:
-        sq = sq * check_weights(weights, int(s.shape[-2]), func, xp, like=s)
-    return sq.sum(axis=-1)
+    return (sq if w is None else sq * w).sum(axis=-1)
 
 
 # ----------------------------------------------------------------------- fit_reflection_ransac

@@ -18,7 +18,7 @@ from ._backend import (
     to_numpy64,
 )
 from ._moments import moments
-from ._validate import check_points, check_weights, raise_nonfinite
+from ._validate import check_pairs, raise_nonfinite
 from .errors import DegenerateInputError, ShapeError
 from .plane import Plane
 from .sdf import sdf_map
@@ -170,15 +170,7 @@ def align_similarity(
     (3.0, True)
     """
     func = "align_similarity"
-    xp = namespace(func, src, dst, weights)
-    x = check_points(src, func, "src", xp)
-    y = check_points(dst, func, "dst", xp, like=x)
-    if x.shape[-2] != y.shape[-2]:
-        raise ShapeError(
-            f"{func}: `src` and `dst` must hold the same number of points N; got shapes "
-            f"{tuple(x.shape)} and {tuple(y.shape)}"
-        )
-    w = check_weights(weights, int(x.shape[-2]), func, xp, like=x)
+    xp, x, y, w = check_pairs(src, dst, weights, func)
     mom = moments([x, y], w, func)
     if not (all_finite(mom.scatter) and all_finite(mom.mean)):
         raise_nonfinite(func, src=x, dst=y, weights=w)

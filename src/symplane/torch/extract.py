@@ -11,6 +11,7 @@ from torch import Tensor
 from ..errors import DegenerateInputError, ShapeError
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf
+from .loss import check_head_outputs
 
 __all__ = ["PlaneDetections", "extract_detections", "extract_planes"]
 
@@ -104,20 +105,8 @@ def extract_detections(
     ([0], [64], True)
     """
     func = "extract_planes"
-    for key in ("sdf", "conf", "logits"):
-        if key not in outputs:
-            raise KeyError(f"{func}: `outputs` must contain {key!r}")
+    b, m, h, w = check_head_outputs(outputs, func)
     sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
-    if sdf.ndim != 4 or tuple(conf.shape) != tuple(sdf.shape):
-        raise ShapeError(
-            f"{func}: outputs['sdf'] and outputs['conf'] must both have shape [B, M, H, W]; got "
-            f"{tuple(sdf.shape)} and {tuple(conf.shape)}"
-        )
-    b, m, h, w = (int(v) for v in sdf.shape)
-    if tuple(logits.shape) != (b, m):
-        raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
-        )
     if tuple(point_map.shape) != (b, h, w, 3):
         raise ShapeError(
             f"{func}: `point_map` must have shape [{b}, {h}, {w}, 3] to match outputs['sdf']; "

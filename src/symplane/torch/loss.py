@@ -43,9 +43,8 @@ class SymmetryTarget(TypedDict):
     valid: Tensor
 
 
-def _check(
-    outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget], func: str
-) -> tuple[int, int, int, int]:
+def check_head_outputs(outputs: Mapping[str, Tensor], func: str) -> tuple[int, int, int, int]:
+    """Validate a :class:`SymmetryHead` output dict; return ``(B, M, H, W)``."""
     for key in ("sdf", "conf", "logits"):
         if key not in outputs:
             raise KeyError(f"{func}: `outputs` must contain {key!r}")
@@ -60,6 +59,13 @@ def _check(
         raise ShapeError(
             f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
         )
+    return b, m, h, w
+
+
+def _check(
+    outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget], func: str
+) -> tuple[int, int, int, int]:
+    b, m, h, w = check_head_outputs(outputs, func)
     if len(targets) != b:
         raise ShapeError(f"{func}: `targets` must hold B = {b} entries; got {len(targets)}")
     for i, t in enumerate(targets):
