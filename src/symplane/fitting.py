@@ -9,7 +9,16 @@ from typing import Any, Generic
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import ArrayT, all_finite, astype, eigh64, is_torch, namespace, result_dtype
+from ._backend import (
+    ArrayT,
+    all_finite,
+    astype,
+    eigh64,
+    is_torch,
+    namespace,
+    result_dtype,
+    to_numpy64,
+)
 from ._moments import cross_moments, moments
 from ._validate import check_pairs, check_points, check_weights, raise_nonfinite
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
@@ -109,7 +118,7 @@ def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-6) -> Pla
 
 
 def _check_plane_spectrum(evals: Any, func: str, rtol: float) -> None:
-    ev = np.asarray(evals.detach().cpu()) if is_torch(evals) else np.asarray(evals)
+    ev = to_numpy64(evals)
     top = np.maximum(ev[..., 2], np.finfo(np.float64).tiny)
     ratio = np.sqrt(np.clip(ev[..., 1], 0.0, None) / top)
     if ev.size and bool((ev[..., 2] <= 0).any()):
@@ -270,17 +279,13 @@ def fit_reflection(
     return ReflectionFit(_cast_plane(normal, offset, dtype), astype(rms, dtype))
 
 
-def _host(x: Any) -> npt.NDArray[np.float64]:
-    return np.asarray(x.detach().cpu(), dtype=np.float64) if is_torch(x) else np.asarray(x, float)
-
-
 def _check_coincide(mom: Any, func: str, eps: float) -> None:
-    q = _host(mom.sq_diff)
-    weight = _host(mom.weight)
+    q = to_numpy64(mom.sq_diff)
+    weight = to_numpy64(mom.weight)
     mag2 = (
-        (_host(mom.mean_s) ** 2).sum(-1)
-        + (_host(mom.mean_t) ** 2).sum(-1)
-        + np.abs(np.trace(_host(mom.cross), axis1=-2, axis2=-1)) / weight
+        (to_numpy64(mom.mean_s) ** 2).sum(-1)
+        + (to_numpy64(mom.mean_t) ** 2).sum(-1)
+        + np.abs(np.trace(to_numpy64(mom.cross), axis1=-2, axis2=-1)) / weight
     )
     bad = q <= (16 * eps) ** 2 * weight * np.maximum(mag2, np.finfo(np.float64).tiny)
     if bool(np.any(bad)):
@@ -291,8 +296,8 @@ def _check_coincide(mom: Any, func: str, eps: float) -> None:
 
 
 def _check_gap(evals: Any, sq_diff: Any, func: str, rtol: float) -> None:
-    ev = _host(evals)
-    scale = np.maximum(np.abs(ev).max(axis=-1), _host(sq_diff))
+    ev = to_numpy64(evals)
+    scale = np.maximum(np.abs(ev).max(axis=-1), to_numpy64(sq_diff))
     gap = (ev[..., 1] - ev[..., 0]) / np.maximum(scale, np.finfo(np.float64).tiny)
     if bool(np.any(gap < rtol)):
         raise DegenerateInputError(
@@ -446,7 +451,7 @@ def fit_reflection_ransac(
             f"`refine_iterations` >= 0; got {max_trials}, {sample_size}, {min_inliers}, "
             f"{refine_iterations}"
         )
-    s64, t64 = _host(s), _host(t)
+    s64, t64 = to_numpy64(s), to_numpy64(t)
     if not (np.isfinite(s64).all() and np.isfinite(t64).all()):
         raise_nonfinite(func, src=s64, dst=t64)
     n = s64.shape[0]

@@ -7,7 +7,17 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import ArrayT, all_finite, as_float, astype, check_shape, eigh64, is_torch, namespace
+from ._backend import (
+    ArrayT,
+    all_finite,
+    as_float,
+    astype,
+    check_shape,
+    eigh64,
+    is_torch,
+    namespace,
+    to_numpy64,
+)
 from ._moments import moments
 from ._validate import check_points, check_weights, raise_nonfinite
 from .errors import DegenerateInputError, ShapeError
@@ -217,7 +227,7 @@ def fit_plane_to_sdf(
     c = scatter[..., :3, :3]
     b = scatter[..., :3, 3]
     _check_spread(c, func, rtol)
-    normal64, lam, hard = solve_sphere_quadratic(_host(c), _host(b))
+    normal64, lam, hard = solve_sphere_quadratic(to_numpy64(c), to_numpy64(b))
     if xp is np:
         dtype = np.result_type(p.dtype, s.dtype)
         normal = normal64
@@ -228,12 +238,8 @@ def fit_plane_to_sdf(
     return Plane._from_unit(astype(normal, dtype), astype(offset, dtype))
 
 
-def _host(x: Any) -> _F64:
-    return np.asarray(x.detach().cpu(), dtype=np.float64) if is_torch(x) else np.asarray(x, float)
-
-
 def _check_spread(c: Any, func: str, rtol: float) -> None:
-    ev = _host(eigh64(c)[0])
+    ev = to_numpy64(eigh64(c)[0])
     top = ev[..., 2]
     if bool((top <= 0).any()):
         raise DegenerateInputError(f"{func}: `points` all coincide (zero spread)")
