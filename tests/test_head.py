@@ -20,7 +20,15 @@ from symplane.torch import (  # noqa: E402
     TinyAggregator,
     load_vggt_point_head,
 )
-from symplane.torch._layers import ResidualConvUnit  # noqa: E402
+from symplane.torch._layers import (  # noqa: E402
+    ResidualConvUnit,
+    channel_layer_norm,
+    conv1x1,
+    grid_tokens,
+    sincos_grid,
+)
+
+FILM_TARGETS = ("lateral", "skip", "path")
 
 
 @pytest.fixture(autouse=True)
@@ -97,9 +105,10 @@ def test_sdf_activation_and_sign() -> None:
     torch.testing.assert_close(b, torch.sign(a) * torch.expm1(a.abs()))
 
 
-def test_zero_film_gives_identical_instances_small_film_does_not() -> None:
+@pytest.mark.parametrize("film_target", FILM_TARGETS)
+def test_zero_film_gives_identical_instances_small_film_does_not(film_target: str) -> None:
     t = tokens(1, 1, 42, 42)
-    head = SymmetryHead(**SMALL, num_queries=3)
+    head = SymmetryHead(**SMALL, num_queries=3, film_target=film_target)
     out = head(t, image_size=(42, 42))
     assert torch.equal(out["sdf"][:, 0], out["sdf"][:, 1])
     assert torch.equal(out["logits"][:, 0], out["logits"][:, 2])
@@ -108,13 +117,16 @@ def test_zero_film_gives_identical_instances_small_film_does_not() -> None:
     assert not torch.allclose(out["sdf"][:, 0], out["sdf"][:, 1])
 
 
+@pytest.mark.parametrize("film_target", FILM_TARGETS)
 @pytest.mark.parametrize("chunk", [1, 3])
-def test_chunked_equals_folded(chunk: int) -> None:
+def test_chunked_equals_folded(chunk: int, film_target: str) -> None:
     t = tokens(2, 1, 42, 56)
     torch.manual_seed(0)
-    folded = SymmetryHead(**SMALL, num_queries=7)
+    folded = SymmetryHead(**SMALL, num_queries=7, film_target=film_target)
     randomise_film(folded)
-    chunked = SymmetryHead(**SMALL, num_queries=7, instance_chunk_size=chunk)
+    chunked = SymmetryHead(
+        **SMALL, num_queries=7, instance_chunk_size=chunk, film_target=film_target
+    )
     chunked.load_state_dict(folded.state_dict())
     a = folded(t, image_size=(42, 56))
     c = chunked(t, image_size=(42, 56))
@@ -122,12 +134,14 @@ def test_chunked_equals_folded(chunk: int) -> None:
         torch.testing.assert_close(a[key], c[key], atol=1e-5, rtol=1e-5)
 
 
-def test_checkpointing_gives_the_same_values_and_gradients() -> None:
+@pytest.mark.parametrize("film_target", FILM_TARGETS)
+def test_checkpointing_gives_the_same_values_and_gradients(film_target: str) -> None:
     t = tokens(1, 1, 28, 42)
     torch.manual_seed(1)
-    plain = SymmetryHead(**SMALL, num_queries=4, instance_chunk_size=2)
+    cfg = {**SMALL, "num_queries": 4, "instance_chunk_size": 2, "film_target": film_target}
+    plain = SymmetryHead(**cfg)
     randomise_film(plain)
-    ckpt = SymmetryHead(**SMALL, num_queries=4, instance_chunk_size=2, checkpoint_fusion=True)
+    ckpt = SymmetryHead(**cfg, checkpoint_fusion=True)
     ckpt.load_state_dict(plain.state_dict())
     grads = []
     for head in (plain, ckpt):
@@ -238,6 +252,96 @@ def test_bad_inputs_raise_typed_errors() -> None:
         SymmetryHead(**{**SMALL, "embed_dim": 18})
     with pytest.raises(ValueError, match="instance_chunk_size"):
         SymmetryHead(**SMALL, instance_chunk_size=0)
+    with pytest.raises(ValueError, match="film_target"):
+        SymmetryHead(**SMALL, film_target="both")
+
+
+# -- a literal reference: VGGT's order of operations, plain convolutions, one instance at a time --
+def _vggt_block(block: Any, x: Any, size: Any) -> Any:
+    """VGGT's fusion tail: RCU2, bilinear resize, then the 1×1 ``out_conv`` (a plain conv)."""
+    x = block.resConfUnit2(x)
+    if size is None:
+        x = torch.nn.functional.interpolate(
+            x, scale_factor=2.0, mode="bilinear", align_corners=True
+        )
+    else:
+        x = torch.nn.functional.interpolate(
+            x, size=tuple(size), mode="bilinear", align_corners=True
+        )
+    return block.out_conv(x)
+
+
+def _reference_maps(head: Any, lat: list[Any], out_hw: Any, mod: Any, mode: str) -> Any:
+    """One instance (``mod(x, k)`` its FiLM; ``mode="none"``: DPTHead) through the decoder."""
+    sc = head.scratch
+    ln = channel_layer_norm if mode != "none" else (lambda x: x)
+    x = _vggt_block(sc.refinenet4, mod(ln(lat[3]), 3), lat[2].shape[2:])
+    for k, block in ((2, sc.refinenet3), (1, sc.refinenet2), (0, sc.refinenet1)):
+        size = lat[k - 1].shape[2:] if k else None
+        if mode in ("lateral", "none"):
+            x = x + block.resConfUnit1(mod(ln(lat[k]), k))
+        elif mode == "skip":
+            x = x + mod(ln(block.resConfUnit1(lat[k])), k)
+        else:
+            x = mod(ln(x), k) + block.resConfUnit1(lat[k])
+        x = _vggt_block(block, x, size)
+    z = torch.nn.functional.interpolate(
+        sc.output_conv1(x), size=out_hw, mode="bilinear", align_corners=True
+    )
+    z = z + 0.1 * sincos_grid(*out_hw, z.shape[1], dtype=z.dtype, device=z.device)
+    return z, sc.output_conv2(z)
+
+
+def test_conv1x1_is_the_convolution() -> None:
+    conv = torch.nn.Conv2d(6, 5, 1)
+    x = torch.randn(3, 6, 4, 7)
+    torch.testing.assert_close(conv1x1(conv, x), conv(x), atol=1e-6, rtol=1e-5)
+    plain = torch.nn.Conv2d(6, 5, 1, bias=False)
+    torch.testing.assert_close(conv1x1(plain, x), plain(x), atol=1e-6, rtol=1e-5)
+
+
+def test_dpt_head_equals_vggts_order_of_operations() -> None:
+    """Projecting before the resize (and 1×1 convs as products) changes nothing but rounding."""
+    torch.manual_seed(3)
+    head = DPTHead(dim_in=16, features=8, out_channels=(4, 4, 8, 8)).double()
+    t = [x.double() for x in tokens(2, 1, 28, 42, dim=16)]
+    points, conf = head(t, image_size=(28, 42))
+    grids = [grid_tokens(t[i], 5, 2, 3) for i in head.intermediate_layer_idx]
+    pyramid = []
+    for k, g in enumerate(grids):
+        x = head.norm(g.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)
+        pyramid.append(head.resize_layers[k](head._pos(head.projects[k](x))))
+    lat = head.laterals(pyramid)
+    _, o = _reference_maps(head, lat, (28, 42), lambda x, k: x, "none")
+    o = o.permute(0, 2, 3, 1)
+    ref_points = torch.sign(o[..., :3]) * torch.expm1(o[..., :3].abs())
+    torch.testing.assert_close(points[:, 0], ref_points, atol=1e-10, rtol=1e-10)
+    torch.testing.assert_close(conf[:, 0], 1 + torch.exp(o[..., 3]), atol=1e-10, rtol=1e-10)
+
+
+@pytest.mark.parametrize("film_target", FILM_TARGETS)
+def test_symmetry_head_equals_a_loop_over_instances(film_target: str) -> None:
+    """Folded instances, shared skips and reordered convs equal the literal per-instance loop."""
+    torch.manual_seed(4)
+    head = SymmetryHead(**SMALL, num_queries=3, film_target=film_target, instance_chunk_size=2)
+    randomise_film(head)
+    head = head.double()
+    t = [x.double() for x in tokens(1, 1, 42, 28)]
+    out = head(t, image_size=(42, 28), return_film=True)
+    grids = [grid_tokens(t[i], 5, 3, 2) for i in head.intermediate_layer_idx]
+    lat = head.laterals(head.reassemble(grids))
+    for i in range(3):
+        f = out["film"][0, i]
+
+        def mod(x: Any, k: int, f: Any = f) -> Any:
+            return (1 + f[k, 0, :, None, None]) * x + f[k, 1, :, None, None]
+
+        z, o = _reference_maps(head, lat, (42, 28), mod, film_target)
+        close = {"atol": 1e-10, "rtol": 1e-10}
+        torch.testing.assert_close(out["sdf"][0, i], o[0, 0], **close)
+        torch.testing.assert_close(out["conf"][0, i], 1 + torch.exp(o[0, 1]), **close)
+        logit = head.cls(z.mean(dim=(2, 3)))[0, 0]
+        torch.testing.assert_close(out["logits"][0, i], logit, **close)
 
 
 def test_residual_unit_is_out_of_place() -> None:

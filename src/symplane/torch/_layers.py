@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from typing import cast
 
 import torch
 import torch.nn.functional as F
@@ -23,9 +24,11 @@ __all__ = [
     "QueryDecoder",
     "ResidualConvUnit",
     "channel_layer_norm",
+    "conv1x1",
     "grid_tokens",
     "image_hw",
     "inv_log",
+    "resize",
     "sincos_grid",
 ]
 
@@ -69,6 +72,30 @@ def channel_layer_norm(x: Tensor, eps: float = 1e-6) -> Tensor:
     mean = x.mean(dim=1, keepdim=True)
     var = (x - mean).pow(2).mean(dim=1, keepdim=True)
     return (x - mean) * torch.rsqrt(var + eps)
+
+
+def conv1x1(conv: nn.Conv2d, x: Tensor) -> Tensor:
+    """Apply the 1×1 convolution ``conv`` to ``x [N, C, H, W]`` as one batched matrix product.
+
+    The same function as ``conv(x)``; on CPUs the batched product is about 1.5–2× faster than the
+    convolution kernel for 1×1 filters (measured in ``benchmarks/bench_head.py``'s setting).
+    """
+    n, c, h, w = x.shape
+    co = int(conv.weight.shape[0])
+    weight = conv.weight.reshape(1, co, c).expand(n, co, c)
+    flat = x.reshape(n, c, h * w)
+    if conv.bias is None:
+        y = torch.bmm(weight, flat)
+    else:
+        y = torch.baddbmm(conv.bias.reshape(1, co, 1).expand(n, co, 1), weight, flat)
+    return y.reshape(n, co, h, w)
+
+
+def resize(x: Tensor, size: Sequence[int] | None) -> Tensor:
+    """Bilinear resize with ``align_corners=True`` to ``size`` (None: twice the size)."""
+    if size is None:
+        return F.interpolate(x, scale_factor=2.0, mode="bilinear", align_corners=True)
+    return F.interpolate(x, size=tuple(size), mode="bilinear", align_corners=True)
 
 
 def inv_log(x: Tensor) -> Tensor:
@@ -125,7 +152,12 @@ class ResidualConvUnit(nn.Module):
 
 
 class FusionBlock(nn.Module):
-    """One DPT fusion step: add a refined skip, refine, resize, 1×1 projection."""
+    """One DPT fusion step: add a refined skip, refine, 1×1 projection, resize.
+
+    VGGT resizes before the 1×1 ``out_conv``; both are linear and the bilinear weights of every
+    output pixel sum to 1, so projecting first gives the same map (up to rounding) at a quarter
+    of the cost when the block doubles the resolution.
+    """
 
     def __init__(self, features: int, *, has_residual: bool) -> None:
         super().__init__()
@@ -135,18 +167,23 @@ class FusionBlock(nn.Module):
         self.resConfUnit2 = ResidualConvUnit(features)
         self.out_conv = nn.Conv2d(features, features, 1)
 
+    def refine_skip(self, skip: Tensor) -> Tensor:
+        """``resConfUnit1`` on the skip input (blocks built with ``has_residual=True``)."""
+        if self.resConfUnit1 is None:
+            raise ValueError("FusionBlock.refine_skip: this block was built without a skip input")
+        out: Tensor = self.resConfUnit1(skip)
+        return out
+
+    def finish(self, x: Tensor, size: Sequence[int] | None = None) -> Tensor:
+        """``resConfUnit2``, ``out_conv`` and the resize, on ``x`` with the skip already added."""
+        return resize(conv1x1(self.out_conv, self.resConfUnit2(x)), size)
+
     def forward(
         self, x: Tensor, skip: Tensor | None = None, size: Sequence[int] | None = None
     ) -> Tensor:
         if skip is not None and self.resConfUnit1 is not None:
             x = x + self.resConfUnit1(skip)
-        x = self.resConfUnit2(x)
-        if size is None:
-            x = F.interpolate(x, scale_factor=2.0, mode="bilinear", align_corners=True)
-        else:
-            x = F.interpolate(x, size=tuple(size), mode="bilinear", align_corners=True)
-        out: Tensor = self.out_conv(x)
-        return out
+        return self.finish(x, size)
 
 
 class _Scratch(nn.Module):
@@ -315,7 +352,7 @@ class DPTBase(nn.Module):
         out = []
         for k, g in enumerate(grids):
             x = self.norm(g.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)
-            x = self._pos(self.projects[k](x))
+            x = self._pos(conv1x1(cast(nn.Conv2d, self.projects[k]), x))
             out.append(self.resize_layers[k](x))
         return out
 
@@ -332,9 +369,18 @@ class DPTBase(nn.Module):
         x = sc.refinenet3(x, lat[2], size=lat[1].shape[2:])
         x = sc.refinenet2(x, lat[1], size=lat[0].shape[2:])
         x = sc.refinenet1(x, lat[0])
-        x = sc.output_conv1(x)
-        x = F.interpolate(x, size=out_hw, mode="bilinear", align_corners=True)
-        return self._pos(x)
+        return self.output_features(x, out_hw)
+
+    def output_features(self, x: Tensor, out_hw: tuple[int, int]) -> Tensor:
+        """``output_conv1``, bilinear upsampling to ``out_hw`` and positions: ``Z``."""
+        x = self.scratch.output_conv1(x)
+        return self._pos(resize(x, out_hw))
+
+    def output_maps(self, z: Tensor) -> Tensor:
+        """``output_conv2`` (3×3, ReLU, 1×1) on the upsampled features ``z``."""
+        seq = self.scratch.output_conv2
+        first, last = cast(nn.Conv2d, seq[0]), cast(nn.Conv2d, seq[2])
+        return conv1x1(last, F.relu(first(z)))
 
     def out_hw(self, image_hw: tuple[int, int]) -> tuple[int, int]:
         """Output resolution for an image of ``image_hw`` (``down_ratio`` applied)."""

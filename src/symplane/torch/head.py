@@ -24,6 +24,7 @@ from ._layers import DPTBase, MemoryQueries, channel_layer_norm, inv_log, vggt_m
 __all__ = ["DPTHead", "SymmetryHead"]
 
 SDFActivation = Literal["linear", "inv_log"]
+FiLMTarget = Literal["lateral", "skip", "path"]
 ValueActivation = Literal["linear", "inv_log", "exp"]
 
 
@@ -196,7 +197,7 @@ class DPTHead(DPTBase):
         """
         self._check_pyramid(pyramid, "DPTHead.forward_pyramid")
         z = self.fuse(self.laterals(pyramid), self.out_hw(image_size))
-        o = self.scratch.output_conv2(z).permute(0, 2, 3, 1)
+        o = self.output_maps(z).permute(0, 2, 3, 1)
         vals = _value_act(o[..., :-1], self.activation)
         conf = 1.0 + torch.exp(o[..., -1])
         return vals, conf
@@ -301,6 +302,7 @@ class SymmetryHead(DPTBase):
         pos_embed: bool = True,
         film_mlp_hidden: int = 256,
         film_init: Literal["zero", "small"] = "zero",
+        film_target: FiLMTarget = "lateral",
         sdf_activation: SDFActivation = "linear",
         cls_hidden: int = 128,
         cls_prior: float | None = None,
@@ -326,6 +328,10 @@ class SymmetryHead(DPTBase):
             )
         if film_init not in ("zero", "small"):
             raise ValueError(f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}")
+        if film_target not in ("lateral", "skip", "path"):
+            raise ValueError(
+                f"{owner}: `film_target` must be 'lateral', 'skip' or 'path'; got {film_target!r}"
+            )
         if instance_chunk_size is not None and instance_chunk_size < 1:
             raise ValueError(
                 f"{owner}: `instance_chunk_size` must be None or positive; got "
@@ -338,6 +344,7 @@ class SymmetryHead(DPTBase):
         self.memory_layer_idx = int(memory_layer_idx)
         self.memory_include_special_tokens = bool(memory_include_special_tokens)
         self.sdf_activation = sdf_activation
+        self.film_target: FiLMTarget = film_target
         self.checkpoint_fusion = bool(checkpoint_fusion)
         self.instance_chunk_size = instance_chunk_size
         self.queries = MemoryQueries(
@@ -544,7 +551,7 @@ class SymmetryHead(DPTBase):
         if h < 1 or w < 1:
             raise ShapeError(f"{func}: `image_size` must be positive; got {image_size}")
         out_hw = self.out_hw((h, w))
-        n1, n2, n3, n4 = (channel_layer_norm(x) for x in self.laterals(pyramid))
+        shared = self._shared_skips(self.laterals(pyramid))
         queries = self.queries(memory, memory_pos)  # [B, M, E]
         m = self.num_queries
         film = self.film(queries).reshape(b, m, 4, 2, self.features)
@@ -554,9 +561,9 @@ class SymmetryHead(DPTBase):
         for m0 in range(0, m, chunk):
             fp = film_frames[:, m0 : m0 + chunk]
             if self.checkpoint_fusion and torch.is_grad_enabled():
-                res = checkpoint(self._instances, fp, n1, n2, n3, n4, out_hw, use_reentrant=False)
+                res = checkpoint(self._instances, fp, *shared, out_hw, use_reentrant=False)
             else:
-                res = self._instances(fp, n1, n2, n3, n4, out_hw)
+                res = self._instances(fp, *shared, out_hw)
             sdfs.append(res[0])
             confs.append(res[1])
             logits.append(res[2])
@@ -572,21 +579,57 @@ class SymmetryHead(DPTBase):
             out["film"] = film
         return out
 
-    # -- per-instance stages -----------------------------------------------------------------
+    # -- shared and per-instance stages -----------------------------------------------------
+    def _shared_skips(self, lat: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """What the instances share, per fusion block (finest first), for ``film_target``.
+
+        ``"lateral"``: ``LN(L_k)``. ``"skip"``: ``LN(RCU1_k(L_k))`` (``LN(L_4)`` for the
+        coarsest block, which has no skip). ``"path"``: ``RCU1_k(L_k)`` unmodulated, and
+        ``LN(L_4)``, the coarsest block's path.
+        """
+        sc = self.scratch
+        blocks = (sc.refinenet1, sc.refinenet2, sc.refinenet3)
+        if self.film_target == "lateral":
+            n1, n2, n3 = (channel_layer_norm(x) for x in lat[:3])
+        elif self.film_target == "skip":
+            refined = (blk.refine_skip(x) for blk, x in zip(blocks, lat[:3], strict=True))
+            n1, n2, n3 = (channel_layer_norm(r) for r in refined)
+        else:
+            n1, n2, n3 = (blk.refine_skip(x) for blk, x in zip(blocks, lat[:3], strict=True))
+        return n1, n2, n3, channel_layer_norm(lat[3])
+
     def _instances(
-        self, film: Tensor, n1: Tensor, n2: Tensor, n3: Tensor, n4: Tensor, out_hw: tuple[int, int]
+        self, film: Tensor, s1: Tensor, s2: Tensor, s3: Tensor, s4: Tensor, out_hw: tuple[int, int]
     ) -> tuple[Tensor, Tensor, Tensor]:
         """FiLM, fusion and output for ``Mc`` instances: film ``[N, Mc, 4, 2, F]``."""
         n, mc = int(film.shape[0]), int(film.shape[1])
-        mod = []
-        for k, lat in enumerate((n1, n2, n3, n4)):
+
+        def modulate(x: Tensor, k: int, add: Tensor | None = None) -> Tensor:
+            """``(1 + γ_k)·x + β_k (+ add)``: x ``[N, F, h, w]`` (broadcast) or ``[N, Mc, ...]``."""
             gamma = film[:, :, k, 0, :, None, None]
             beta = film[:, :, k, 1, :, None, None]
-            g = (1.0 + gamma) * lat[:, None] + beta  # one broadcast, never M copies first
-            mod.append(g.reshape(n * mc, *lat.shape[1:]))
-        z = self.fuse(mod, out_hw)  # [N·Mc, F/2, H', W']
+            x5 = x[:, None] if x.ndim == 4 else x
+            y = (1.0 + gamma) * x5 + beta
+            if add is not None:
+                y = y + add[:, None]
+            return y.reshape(n * mc, *x.shape[-3:])
+
+        sc = self.scratch
+        shared = (s1, s2, s3, s4)
+        x = sc.refinenet4.finish(modulate(s4, 3), size=s3.shape[2:])
+        for k, block in ((2, sc.refinenet3), (1, sc.refinenet2), (0, sc.refinenet1)):
+            size = shared[k - 1].shape[2:] if k else None
+            if self.film_target == "lateral":
+                x = x + block.refine_skip(modulate(shared[k], k))
+            elif self.film_target == "skip":
+                x = x + modulate(shared[k], k)
+            else:
+                x5 = channel_layer_norm(x).reshape(n, mc, *x.shape[1:])
+                x = modulate(x5, k, add=shared[k])
+            x = block.finish(x, size)
+        z = self.output_features(x, out_hw)  # [N·Mc, F/2, H', W']
         logit = self.cls(z.mean(dim=(2, 3)))[:, 0].reshape(n, mc)
-        o = self.scratch.output_conv2(z)
+        o = self.output_maps(z)
         act: Callable[[Tensor], Tensor] = inv_log if self.sdf_activation == "inv_log" else _ident
         sdf = act(o[:, 0]).reshape(n, mc, *out_hw)
         conf = (1.0 + torch.exp(o[:, 1])).reshape(n, mc, *out_hw)
