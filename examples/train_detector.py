@@ -319,6 +319,12 @@ def main() -> None:
     ap.add_argument(
         "--threads", type=int, default=1, help="torch threads (1: robust on a shared CPU)"
     )
+    ap.add_argument(
+        "--film-target",
+        choices=("lateral", "skip", "path"),
+        default="lateral",
+        help="what FiLM modulates in each fusion block (SymmetryHead's film_target)",
+    )
     args = ap.parse_args()
     cfg = QUICK if args.quick else FULL
     torch.set_num_threads(args.threads)
@@ -363,6 +369,7 @@ def main() -> None:
         film_mlp_hidden=64,
         cls_hidden=32,
         down_ratio=cfg.down_ratio,
+        film_target=args.film_target,
     )
     # Warm start of the shared DPT parts from the (trained, frozen) point head, by name, as
     # load_vggt_point_head does for VGGT's point head.
@@ -393,7 +400,7 @@ def main() -> None:
     torch.save(
         {
             "config": cfg.__dict__,
-            "head_kw": head_kw,
+            "head_kw": {**head_kw, "film_target": args.film_target},
             "backbone": backbone.state_dict(),
             "symmetry_head": sym.state_dict(),
         },
