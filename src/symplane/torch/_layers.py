@@ -147,7 +147,7 @@ class ResidualConvUnit(nn.Module):
 
     def forward(self, x: Tensor) -> Tensor:
         r = F.relu(x)
-        y: Tensor = self.conv2(F.relu(self.conv1(r)))
+        y: Tensor = self.conv2(F.relu(self.conv1(r), inplace=True))  # in place on a fresh map
         return y + r
 
 
@@ -345,7 +345,8 @@ class DPTBase(nn.Module):
         if not self.pos_embed:
             return x
         h, w = int(x.shape[-2]), int(x.shape[-1])
-        return x + ratio * sincos_grid(h, w, int(x.shape[1]), dtype=x.dtype, device=x.device)
+        grid = sincos_grid(h, w, int(x.shape[1]), dtype=x.dtype, device=x.device)
+        return torch.add(x, grid, alpha=ratio)
 
     def reassemble(self, grids: Sequence[Tensor]) -> list[Tensor]:
         """``[B·S, dim_in, ph, pw]`` ×4 → the 4 pyramid levels (before ``layer*_rn``)."""
@@ -380,7 +381,7 @@ class DPTBase(nn.Module):
         """``output_conv2`` (3×3, ReLU, 1×1) on the upsampled features ``z``."""
         seq = self.scratch.output_conv2
         first, last = cast(nn.Conv2d, seq[0]), cast(nn.Conv2d, seq[2])
-        return conv1x1(last, F.relu(first(z)))
+        return conv1x1(last, F.relu(first(z), inplace=True))
 
     def out_hw(self, image_hw: tuple[int, int]) -> tuple[int, int]:
         """Output resolution for an image of ``image_hw`` (``down_ratio`` applied)."""

@@ -613,13 +613,15 @@ class SymmetryHead(DPTBase):
         n, mc = int(film.shape[0]), int(film.shape[1])
 
         def modulate(x: Tensor, k: int, add: Tensor | None = None) -> Tensor:
-            """``(1 + γ_k)·x + β_k (+ add)``: x ``[N, F, h, w]`` (broadcast) or ``[N, Mc, ...]``."""
+            """``(1 + γ_k)·x + β_k (+ add)``; x and add ``[N, F, h, w]`` or ``[N, Mc, F, h, w]``."""
             gamma = film[:, :, k, 0, :, None, None]
             beta = film[:, :, k, 1, :, None, None]
             x5 = x[:, None] if x.ndim == 4 else x
-            y = (1.0 + gamma) * x5 + beta
-            if add is not None:
-                y = y + add[:, None]
+            if add is None:
+                y = torch.addcmul(beta, x5, 1.0 + gamma)  # one pass over the folded maps
+            else:
+                a5 = add[:, None] if add.ndim == 4 else add
+                y = torch.addcmul(a5 + beta, x5, 1.0 + gamma)
             return y.reshape(n * mc, *x.shape[-3:])
 
         sc = self.scratch
@@ -630,7 +632,7 @@ class SymmetryHead(DPTBase):
             if self.film_target == "lateral":
                 x = x + block.refine_skip(modulate(shared[k], k))
             elif self.film_target == "skip":
-                x = x + modulate(shared[k], k)
+                x = modulate(shared[k], k, add=x.reshape(n, mc, *x.shape[1:]))
             else:
                 x5 = channel_layer_norm(x).reshape(n, mc, *x.shape[1:])
                 x = modulate(x5, k, add=shared[k])
