@@ -26,7 +26,7 @@ The pipeline is ArchSym's, at toy scale, on a CPU:
    predicted points), aggregated with :func:`symplane.metrics.summarize`.
 
 Run ``python examples/train_detector.py --quick`` (CI, < 3 minutes on 2 cores) or without
-``--quick`` for the full run (16 minutes on a shared 2-core CPU), which also writes
+``--quick`` for the full run (16–20 minutes on a shared 2-core CPU), which also writes
 ``curves.png`` and ``detector.pt`` (used by ``examples/detect_and_complete.py``).
 """
 
@@ -322,7 +322,7 @@ def main() -> None:
     ap.add_argument(
         "--film-target",
         choices=("lateral", "skip", "path"),
-        default="lateral",
+        default="skip",
         help="what FiLM modulates in each fusion block (SymmetryHead's film_target)",
     )
     args = ap.parse_args()

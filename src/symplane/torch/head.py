@@ -213,8 +213,9 @@ class SymmetryHead(DPTBase):
     keys); ``num_queries`` learned queries run through a pre-norm transformer decoder; a 2-layer
     MLP (``film``) maps each refined query to 4 (γ, β) pairs, one per fusion block, with its last
     layer zero-initialised so that every instance starts as the same DPT head. Each instance then
-    sees ``(1 + γ_k)·N_k + β_k`` in place of ``L_k`` (``film_target`` moves the modulation to
-    the refined skip or the running input of each block); instances are folded into the batch and
+    adds ``(1 + γ_k)·N_k + β_k`` with ``N_k = LN(RCU1_k(L_k))``, the refined skip of fusion
+    block k, shared by all instances (``film_target`` moves the modulation to the lateral or to
+    the running input of each block); instances are folded into the batch and
     pass the DPT fusion and output convolutions together (or ``instance_chunk_size`` at a time,
     optionally with gradient checkpointing; chunking does not change the result). Channel 0 of
     the last convolution is the signed distance, channel 1 the confidence ``1 + exp(·) ≥ 1``; the
@@ -255,9 +256,9 @@ class SymmetryHead(DPTBase):
         What FiLM modulates in fusion block k, which computes ``x ← RCU2(x + RCU1(L_k))``:
         ``"lateral"`` the lateral, ``x + RCU1(FiLM(LN(L_k)))``; ``"skip"`` the refined skip,
         ``x + FiLM(LN(RCU1(L_k)))``; ``"path"`` the running input, ``FiLM(LN(x)) + RCU1(L_k)``.
-        The coarsest block (no skip) always sees ``FiLM(LN(L_4))``. With ``"skip"`` and
-        ``"path"``, ``RCU1`` runs once per frame and is shared by the instances (27 % fewer
-        multiply-accumulates at M = 8 and VGGT's size).
+        The coarsest block (no skip) always sees ``FiLM(LN(L_4))``. With ``"skip"`` (default)
+        and ``"path"``, ``RCU1`` runs once per frame and is shared by the instances (27 % fewer
+        multiply-accumulates at M = 8 and VGGT's size, about 20 % less time on a CPU).
     sdf_activation : {"linear", "inv_log"}
         Activation of the signed-distance channel.
     cls_hidden : int
@@ -310,7 +311,7 @@ class SymmetryHead(DPTBase):
         pos_embed: bool = True,
         film_mlp_hidden: int = 256,
         film_init: Literal["zero", "small"] = "zero",
-        film_target: FiLMTarget = "lateral",
+        film_target: FiLMTarget = "skip",
         sdf_activation: SDFActivation = "linear",
         cls_hidden: int = 128,
         cls_prior: float | None = None,
