@@ -8,6 +8,7 @@ Profiles: ``ci`` (derandomized, moderate example count; selected when ``CI`` is 
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -41,3 +42,13 @@ def data_dir() -> Path:
     if not path.is_dir():
         pytest.skip(f"test data folder {path} is absent")
     return path
+
+
+@pytest.fixture
+def one_torch_thread() -> Iterator[None]:
+    """Run a test with one torch thread: faster on tiny tensors, immune to CPU contention."""
+    torch = pytest.importorskip("torch")
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

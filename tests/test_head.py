@@ -31,13 +31,7 @@ from symplane.torch._layers import (  # noqa: E402
 FILM_TARGETS = ("lateral", "skip", "path")
 
 
-@pytest.fixture(autouse=True)
-def _one_thread() -> Any:
-    """Tiny tensors: one thread is faster and immune to contention on a shared CPU."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 DIM = 32

@@ -9,7 +9,7 @@ point-head weights can be loaded by name (:func:`symplane.torch.load_vggt_point_
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import cast
 
 import torch
@@ -181,8 +181,8 @@ class FusionBlock(nn.Module):
     def forward(
         self, x: Tensor, skip: Tensor | None = None, size: Sequence[int] | None = None
     ) -> Tensor:
-        if skip is not None and self.resConfUnit1 is not None:
-            x = x + self.resConfUnit1(skip)
+        if skip is not None:
+            x = x + self.refine_skip(skip)
         return self.finish(x, size)
 
 
@@ -363,13 +363,29 @@ class DPTBase(nn.Module):
         convs = (sc.layer1_rn, sc.layer2_rn, sc.layer3_rn, sc.layer4_rn)
         return [conv(p.to(self.norm.weight.dtype)) for conv, p in zip(convs, pyramid, strict=True)]
 
+    def fuse_blocks(
+        self,
+        x: Tensor,
+        sizes: Sequence[Sequence[int]],
+        block_input: Callable[[Tensor, int, FusionBlock], Tensor],
+    ) -> Tensor:
+        """VGGT's fusion order: ``refinenet4`` on ``x``, then ``refinenet3``, 2 and 1.
+
+        ``block_input(x, k, block)`` gives the input of the block at level ``k`` (2, 1, 0) from
+        the running map ``x`` (plain DPT: ``x + RCU1(L_k)``); block k resizes to ``sizes[k - 1]``
+        and the finest one doubles the resolution.
+        """
+        sc = self.scratch
+        x = sc.refinenet4.finish(x, size=sizes[2])
+        for k, block in ((2, sc.refinenet3), (1, sc.refinenet2), (0, sc.refinenet1)):
+            x = block.finish(block_input(x, k, block), size=sizes[k - 1] if k else None)
+        return x
+
     def fuse(self, lat: Sequence[Tensor], out_hw: tuple[int, int]) -> Tensor:
         """DPT fusion of 4 laterals, ``output_conv1``, upsampling to ``out_hw``, positions."""
-        sc = self.scratch
-        x = sc.refinenet4(lat[3], size=lat[2].shape[2:])
-        x = sc.refinenet3(x, lat[2], size=lat[1].shape[2:])
-        x = sc.refinenet2(x, lat[1], size=lat[0].shape[2:])
-        x = sc.refinenet1(x, lat[0])
+        x = self.fuse_blocks(
+            lat[3], [t.shape[2:] for t in lat], lambda x, k, blk: x + blk.refine_skip(lat[k])
+        )
         return self.output_features(x, out_hw)
 
     def output_features(self, x: Tensor, out_hw: tuple[int, int]) -> Tensor:

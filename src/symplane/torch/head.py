@@ -19,7 +19,14 @@ from torch import Tensor, nn
 from torch.utils.checkpoint import checkpoint
 
 from ..errors import ShapeError
-from ._layers import DPTBase, MemoryQueries, channel_layer_norm, inv_log, vggt_memory
+from ._layers import (
+    DPTBase,
+    FusionBlock,
+    MemoryQueries,
+    channel_layer_norm,
+    inv_log,
+    vggt_memory,
+)
 
 __all__ = ["DPTHead", "SymmetryHead"]
 
@@ -625,19 +632,17 @@ class SymmetryHead(DPTBase):
                 y = torch.addcmul(a5 + beta, x5, 1.0 + gamma)
             return y.reshape(n * mc, *x.shape[-3:])
 
-        sc = self.scratch
         shared = (s1, s2, s3, s4)
-        x = sc.refinenet4.finish(modulate(s4, 3), size=s3.shape[2:])
-        for k, block in ((2, sc.refinenet3), (1, sc.refinenet2), (0, sc.refinenet1)):
-            size = shared[k - 1].shape[2:] if k else None
+
+        def block_input(x: Tensor, k: int, block: FusionBlock) -> Tensor:
             if self.film_target == "lateral":
-                x = x + block.refine_skip(modulate(shared[k], k))
-            elif self.film_target == "skip":
-                x = modulate(shared[k], k, add=x.reshape(n, mc, *x.shape[1:]))
-            else:
-                x5 = channel_layer_norm(x).reshape(n, mc, *x.shape[1:])
-                x = modulate(x5, k, add=shared[k])
-            x = block.finish(x, size)
+                return x + block.refine_skip(modulate(shared[k], k))
+            if self.film_target == "skip":
+                return modulate(shared[k], k, add=x.reshape(n, mc, *x.shape[1:]))
+            x5 = channel_layer_norm(x).reshape(n, mc, *x.shape[1:])
+            return modulate(x5, k, add=shared[k])
+
+        x = self.fuse_blocks(modulate(s4, 3), [t.shape[2:] for t in shared], block_input)
         z = self.output_features(x, out_hw)  # [N·Mc, F/2, H', W']
         logit = self.cls(z.mean(dim=(2, 3)))[:, 0].reshape(n, mc)
         o = self.output_maps(z)

@@ -17,9 +17,8 @@ VGGT's output layout, so the examples exercise this exact path on a CPU.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import Tensor, nn
@@ -219,20 +218,13 @@ class FrozenBackboneDetector(nn.Module):
         ------
         - ``images``: ``[B, S, 3, H, W]``; points ``[B, S, H, W, 3]``; confidence ``[B, S, H, W]``
         """
-        ctx: Callable[[], Any]
-        if self.autocast_dtype is not None:
-            dev, dt = images.device.type, self.autocast_dtype
-
-            def ctx() -> Any:
-                return torch.autocast(dev, dtype=dt)
-
-        else:
-
-            def ctx() -> Any:
-                return torch.autocast(images.device.type, enabled=False)
-
+        autocast = torch.autocast(
+            images.device.type,
+            dtype=self.autocast_dtype,
+            enabled=self.autocast_dtype is not None,
+        )
         with torch.no_grad():
-            with ctx():
+            with autocast:
                 tokens, start = self.backbone(images)
             tokens = [t.float() if t.is_floating_point() else t for t in tokens]
             points = conf = None
