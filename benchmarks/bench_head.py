@@ -13,8 +13,10 @@ the floor of the time ratio wherever those products are compute-bound, whatever 
 implementation; elementwise and resampling work comes on top. Configurations: ``single``
 (:class:`~symplane.torch.DPTHead`), ``single-vggt`` (the same head computed in VGGT's order of
 operations: resize before the 1×1 projection, 1×1 convolutions as convolutions), and
-``<film_target>-<fold|chunkN|m1>`` for :class:`~symplane.torch.SymmetryHead`; ``+bf16`` runs a
-row under CPU autocast to bfloat16 and compares it with ``single+bf16``.
+``<film_target>-<fold|chunkN|m1>`` for :class:`~symplane.torch.SymmetryHead` (``path``, the
+paper's Eqs. 4–5, is the default head; ``none-fold`` is the "w/o FiLM" ablation, one DPT pass
+with 2·M output maps, which has no instances to chunk); ``+bf16`` runs a row under CPU autocast
+to bfloat16 and compares it with ``single+bf16``.
 
 Run::
 
@@ -34,7 +36,12 @@ import sys
 import time
 from typing import Any
 
-FILM = {"lateral": "FiLM on laterals", "skip": "FiLM on refined skips", "path": "FiLM on paths"}
+FILM = {
+    "path": "FiLM on paths (default, Eqs. 4–5)",
+    "skip": "FiLM on refined skips",
+    "lateral": "FiLM on laterals",
+    "none": "no FiLM (w/o FiLM ablation, 2·M maps in one pass)",
+}
 
 
 def describe(config: str) -> str:
@@ -51,6 +58,8 @@ def describe(config: str) -> str:
     film, mode = config.split("-")
     if mode == "m1":
         return f"SymmetryHead M = 1, {FILM[film]}"
+    if film == "none":  # one pass for all M: no instances to fold or chunk
+        return f"SymmetryHead, {FILM[film]}"
     how = "all M folded" if mode == "fold" else f"chunks of {mode.removeprefix('chunk')}"
     return f"SymmetryHead, {FILM[film]}, {how}"
 
@@ -160,8 +169,8 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument(
         "--configs",
-        default="single,single-vggt,lateral-m1,lateral-fold,lateral-chunk2,skip-fold,skip-chunk2,"
-        "path-chunk2,single+bf16,skip-chunk2+bf16",
+        default="single,single-vggt,path-m1,path-fold,path-chunk2,skip-fold,skip-chunk2,"
+        "lateral-chunk2,none-fold,single+bf16,path-chunk2+bf16",
     )
     ap.add_argument("--quick", action="store_true", help="126×126, 1 repeat")
     ap.add_argument("--worker", help=argparse.SUPPRESS)

@@ -26,7 +26,7 @@ def scene(b: int, m: int, h: int = 12, w: int = 10, seed: int = 0) -> tuple[Any,
 def outputs(sdf: Any, logits: Any, conf: Any | None = None) -> dict[str, Any]:
     return {
         "sdf": sdf,
-        "conf": torch.ones_like(sdf) if conf is None else conf,
+        "conf": torch.full_like(sdf, 3.0) if conf is None else conf,
         "logits": torch.as_tensor(logits, dtype=sdf.dtype),
     }
 

@@ -10,7 +10,7 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from symplane.errors import ShapeError  # noqa: E402
+from symplane.errors import InvalidArgumentError, ShapeError  # noqa: E402
 from symplane.torch import (  # noqa: E402
     DPTHead,
     FrozenBackboneDetector,
@@ -18,6 +18,7 @@ from symplane.torch import (  # noqa: E402
     SymmetryHead,
     SymmetryMatcher,
     TinyAggregator,
+    extract_planes,
     load_vggt_point_head,
 )
 from symplane.torch._layers import (  # noqa: E402
@@ -28,7 +29,7 @@ from symplane.torch._layers import (  # noqa: E402
     sincos_grid,
 )
 
-FILM_TARGETS = ("lateral", "skip", "path")
+FILM_TARGETS = ("lateral", "skip", "path")  # the modes with FiLM; "none" is tested on its own
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -248,6 +249,21 @@ def test_bad_inputs_raise_typed_errors() -> None:
         SymmetryHead(**SMALL, instance_chunk_size=0)
     with pytest.raises(ValueError, match="film_target"):
         SymmetryHead(**SMALL, film_target="both")
+    with pytest.raises(InvalidArgumentError, match=r"`film_target`.*'none'.*got 'skips'"):
+        SymmetryHead(**SMALL, film_target="skips")
+
+
+def test_default_film_target_is_the_papers_path() -> None:
+    """Eqs. 4–5 modulate the running fused feature: ``"path"`` is the default."""
+    head = SymmetryHead(**SMALL, num_queries=2)
+    assert head.film_target == "path"
+    randomise_film(head)
+    path = SymmetryHead(**SMALL, num_queries=2, film_target="path")
+    path.load_state_dict(head.state_dict())
+    t = tokens(1, 1, 28, 28)
+    a, b = head(t, image_size=(28, 28)), path(t, image_size=(28, 28))
+    for key in ("sdf", "conf", "logits"):
+        assert torch.equal(a[key], b[key]), key
 
 
 # -- a literal reference: VGGT's order of operations, plain convolutions, one instance at a time --
@@ -354,6 +370,149 @@ def test_dpt_head_matches_vggt_layout() -> None:
     assert tuple(points.shape) == (2, 1, 28, 42, 3)
     assert tuple(conf.shape) == (2, 1, 28, 42)
     assert bool((conf >= 1).all())
+
+
+# -- film_target="none": the paper's "w/o FiLM" ablation (Table A2) ------------------------------
+NO_FILM: dict[str, Any] = {**SMALL, "film_target": "none"}
+
+
+@pytest.mark.parametrize(("b", "s"), [(1, 1), (2, 1), (1, 2)])
+def test_no_film_output_shapes(b: int, s: int) -> None:
+    m = 3
+    head = SymmetryHead(**NO_FILM, num_queries=m)
+    assert head.film is None
+    assert head.scratch.output_conv2[2].out_channels == 2 * m
+    assert head.cls[0].in_features == SMALL["embed_dim"]
+    out = head(tokens(b, s, 42, 56), torch.zeros(b, s, 3, 42, 56), 5)
+    assert set(out) == {"sdf", "conf", "logits", "queries"}
+    dense = (b, m, 42, 56) if s == 1 else (b, s, m, 42, 56)
+    assert tuple(out["sdf"].shape) == dense
+    assert tuple(out["conf"].shape) == dense
+    assert tuple(out["logits"].shape) == (b, m)
+    assert tuple(out["queries"].shape) == (b, m, 16)
+    assert bool((out["conf"] >= 1).all())
+
+
+def test_no_film_is_one_dpt_pass_with_2m_channels_and_query_logits() -> None:
+    """Channel i is query i's signed distance, channel M + i its confidence; no LayerNorm."""
+    torch.manual_seed(5)
+    m = 3
+    head = SymmetryHead(**NO_FILM, num_queries=m, sdf_activation="inv_log").double()
+    t = [x.double() for x in tokens(1, 2, 42, 28)]
+    out = head(t, image_size=(42, 28))
+    grids = [grid_tokens(t[i], 5, 3, 2) for i in head.intermediate_layer_idx]
+    lat = head.laterals(head.reassemble(grids))
+    _, o = _reference_maps(head, lat, (42, 28), lambda x, k: x, "none")  # DPTHead's fusion
+    o = o.reshape(1, 2, 2 * m, 42, 28)
+    close = {"atol": 1e-10, "rtol": 1e-10}
+    ref_sdf = o[:, :, :m]
+    torch.testing.assert_close(
+        out["sdf"], torch.sign(ref_sdf) * torch.expm1(ref_sdf.abs()), **close
+    )
+    torch.testing.assert_close(out["conf"], 1 + torch.exp(o[:, :, m:]), **close)
+    torch.testing.assert_close(out["logits"], head.cls(out["queries"])[..., 0], **close)
+    # the M maps are genuinely different output channels
+    for i in range(m):
+        for j in range(i):
+            assert not torch.allclose(out["sdf"][:, :, i], out["sdf"][:, :, j])
+            assert not torch.allclose(out["conf"][:, :, i], out["conf"][:, :, j])
+
+
+def test_no_film_gradients_reach_queries_through_logits_and_the_output_conv() -> None:
+    torch.manual_seed(0)
+    head = SymmetryHead(**NO_FILM, num_queries=3)
+    out = head(tokens(1, 1, 28, 42), image_size=(28, 42))
+    out["logits"].sum().backward()
+    q = head.queries
+    for p in (q.query_feat.weight, q.query_pos.weight, q.mem_proj.weight, *q.decoder.parameters()):
+        assert p.grad is not None
+        assert bool(p.grad.abs().sum() > 0)
+    assert head.scratch.output_conv2[2].weight.grad is None  # the maps do not see the queries
+    head.zero_grad(set_to_none=True)
+    out = head(tokens(1, 1, 28, 42), image_size=(28, 42))
+    (out["sdf"].square().mean() + out["conf"].mean()).backward()
+    last = head.scratch.output_conv2[2].weight.grad
+    assert last is not None
+    assert bool((last.abs().sum(dim=(1, 2, 3)) > 0).all())  # every one of the 2·M channels
+    assert q.query_feat.weight.grad is None
+
+
+def test_no_film_trains_with_the_criterion_and_extracts_planes() -> None:
+    """The loss, matcher and extract_planes take the "none" outputs unchanged."""
+    torch.manual_seed(0)
+    backbone = TinyAggregator(embed_dim=16, depth=4, num_heads=2)
+    point_head = DPTHead(
+        dim_in=32, features=8, out_channels=(4, 4, 8, 8), intermediate_layer_idx=(0, 1, 2, 3)
+    )
+    head = SymmetryHead(**NO_FILM, num_queries=3, intermediate_layer_idx=(0, 1, 2, 3))
+    model = FrozenBackboneDetector(backbone, head, point_head=point_head)
+    model.train()
+    out = model(torch.rand(2, 1, 3, 28, 42))
+    g = torch.Generator().manual_seed(0)
+    targets = [
+        {"sdf": torch.randn(2, 28, 42, generator=g), "valid": torch.ones(28, 42, dtype=torch.bool)},
+        {"sdf": torch.randn(1, 28, 42, generator=g), "valid": torch.ones(28, 42, dtype=torch.bool)},
+    ]
+    SymmetryCriterion(SymmetryMatcher(num_points=200, seed=0))(out, targets)["loss"].backward()
+    for name, p in head.named_parameters():
+        assert p.grad is not None, name
+        assert bool(p.grad.abs().sum() > 0), name
+    planes = extract_planes(
+        {k: v.detach() for k, v in out.items()},
+        out["points"].detach(),
+        logit_threshold=-1e9,
+        conf_threshold=0.0,
+    )
+    assert len(planes) == 2
+    assert all(tuple(pl.shape) == (3,) for pl in planes)
+
+
+def test_no_film_checkpointing_is_exact_and_chunk_size_is_ignored() -> None:
+    t = tokens(1, 1, 28, 42)
+    torch.manual_seed(1)
+    plain = SymmetryHead(**NO_FILM, num_queries=4)
+    ckpt = SymmetryHead(**NO_FILM, num_queries=4, instance_chunk_size=3, checkpoint_fusion=True)
+    ckpt.load_state_dict(plain.state_dict())
+    grads, outs = [], []
+    for head in (plain, ckpt):
+        out = head(t, image_size=(28, 42))
+        (out["sdf"].square().mean() + out["conf"].mean() + out["logits"].sum()).backward()
+        outs.append(out)
+        grads.append({n: p.grad.clone() for n, p in head.named_parameters()})
+    for key in ("sdf", "conf", "logits"):
+        torch.testing.assert_close(outs[0][key], outs[1][key], atol=1e-6, rtol=1e-6)
+    for name in grads[0]:
+        torch.testing.assert_close(grads[0][name], grads[1][name], atol=1e-5, rtol=1e-4)
+    with pytest.raises(ValueError, match="instance_chunk_size"):
+        SymmetryHead(**NO_FILM, instance_chunk_size=0)
+
+
+def test_no_film_return_film_raises() -> None:
+    head = SymmetryHead(**NO_FILM, num_queries=2, memory_dim=12)
+    with pytest.raises(InvalidArgumentError, match=r"SymmetryHead\.forward: `return_film=True`"):
+        head(tokens(1, 1, 28, 28), image_size=(28, 28), return_film=True)
+    grids = [torch.randn(1, DIM, 2, 2) for _ in range(4)]
+    with pytest.raises(InvalidArgumentError, match="film_target='none'"):
+        head.forward_features(grids, torch.randn(1, 4, 12), (28, 28), return_film=True)
+    pyr = [torch.randn(1, c, 8 // 2**k, 8 // 2**k) for k, c in enumerate((8, 8, 16, 16))]
+    with pytest.raises(InvalidArgumentError, match="forward_pyramid"):
+        head.forward_pyramid(pyr, torch.randn(1, 4, 12), (16, 16), return_film=True)
+
+
+def test_no_film_loads_the_vggt_point_head_but_its_output_conv() -> None:
+    head = SymmetryHead(**NO_FILM, num_queries=3)
+    assert set(VGGT_POINT_HEAD_KEYS) <= set(head.state_dict())
+    assert not any(k.startswith("film.") for k in head.state_dict())
+    donor = DPTHead(dim_in=DIM, output_dim=4, features=16, out_channels=(8, 8, 16, 16))
+    sd = {f"point_head.{k}": v.clone() for k, v in donor.state_dict().items()}
+    report = load_vggt_point_head(head, sd)
+    assert len(report.used) == 60
+    assert set(report.ignored) == {
+        "point_head.scratch.output_conv2.2.weight",
+        "point_head.scratch.output_conv2.2.bias",
+    }
+    assert "scratch.output_conv2.2.weight" in report.missing
+    assert "cls.0.weight" in report.missing
 
 
 # VGGT point-head key names (DPTHead(dim_in=2048, output_dim=4)), 62 tensors in all.

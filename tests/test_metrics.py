@@ -283,7 +283,7 @@ def test_invisible_accurate_prediction_never_lowers_but_duplicate_does(seed, k, 
     idx = np.nonzero(has)[0]
     copies = rng.integers(1, 3, len(idx))
     pred = _perturb(rng, np.repeat(gt[idx], copies, axis=0), 1.0)
-    kw = {"visible": vis, "threshold_deg": 5.0}
+    kw = {"visible": vis, "threshold_deg": 5.0, "matching": "max_under_threshold"}
     before = f_score(pred, gt, **kw)
     added = np.vstack([pred, _perturb(rng, gt[target : target + 1], 0.5)])
     assert f_score(added, gt, **kw) >= before
@@ -369,8 +369,11 @@ def test_hungarian_reading_can_lose_a_true_positive_that_the_default_keeps():
     )
     added = np.vstack([pred, [[-0.23865279, 0.00499904, 0.9710921]]])
     kw = {"visible": [True, True, True, False, True], "threshold_deg": 5.0}
-    assert f_score(pred, gt, **kw) == pytest.approx(0.75)
-    assert f_score(added, gt, **kw) == pytest.approx(0.75)
+    mut = "max_under_threshold"
+    assert f_score(pred, gt, matching=mut, **kw) == pytest.approx(0.75)
+    assert f_score(added, gt, matching=mut, **kw) == pytest.approx(0.75)
+    # the default is the paper's Alg. 2 as written, which this case shows is not monotone
     assert f_score(added, gt, matching="hungarian", **kw) == pytest.approx(0.5)
+    assert f_score(added, gt, **kw) == pytest.approx(0.5)
     with pytest.raises(ValueError, match="`matching` must be"):
         f_score(pred, gt, matching="greedy", **kw)

@@ -81,7 +81,7 @@ def test_sdf_targets_are_self_consistent():
     pred = 0.5 * gt @ rot.T + [1.0, 0.0, -1.0]
     gt_planes = random_planes((2, 3), rng=1)
     valid = rng.uniform(size=(2, 6, 7)) > 0.2
-    out = sdf_targets(pred, gt, gt_planes, valid=valid)
+    out = sdf_targets(pred, gt, gt_planes, valid=valid, orientation="as_given")
     assert out.sdf.shape == (2, 3, 6, 7)
     # the distances of the moved planes on the predicted points are the GT distances, scaled
     gt_sdf = sdf_map(gt[:, None], gt_planes)
@@ -93,6 +93,10 @@ def test_sdf_targets_are_self_consistent():
     # one shared set of GT planes for a batch of images
     shared = sdf_targets(pred, gt, gt_planes[0], valid=valid)
     assert shared.sdf.shape == (2, 3, 6, 7)
+    # the default sign rule: the same maps up to sign, with the camera (origin) on the + side
+    oriented = sdf_targets(pred, gt, gt_planes, valid=valid)
+    np.testing.assert_allclose(np.abs(oriented.sdf), np.abs(out.sdf), atol=1e-12)
+    assert np.all(oriented.planes.offset >= 0.0)
 
 
 def test_sdf_targets_shape_errors():

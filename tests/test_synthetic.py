@@ -607,3 +607,29 @@ def test_antialias_keeps_geometry_and_smooths_colour(scenes):
     for bad in (0, 2, 11, 1.0, True):
         with pytest.raises(ValueError, match="antialias"):
             render_view(scene, cam, antialias=bad)
+
+
+def test_wide_viewpoints_vary_distance_pitch_and_framing():
+    from symplane.errors import InvalidArgumentError
+
+    scene = make_scene("tower", seed=4)
+    std = sample_cameras(scene, 12, size=32, seed=1)
+    wide = sample_cameras(scene, 12, size=32, seed=1, variety="wide")
+    again = sample_cameras(scene, 12, size=32, seed=1, variety="wide")
+    assert all(
+        np.array_equal(a.cam_from_world, b.cam_from_world) for a, b in zip(wide, again, strict=True)
+    )
+
+    def spread(cams):
+        dist = [np.linalg.norm(c.center - scene.center) / scene.radius for c in cams]
+        pitch = [np.degrees(np.arcsin(-c.cam_from_world[2, 2])) for c in cams]  # forward · z
+        focal = [c.K[0, 0] for c in cams]
+        return np.ptp(dist), np.ptp(pitch), max(focal) / min(focal)
+
+    sd, sp, sf = spread(std)
+    wd, wp, wf = spread(wide)
+    assert wd > sd
+    assert wf > sf
+    assert wp > 0.5 * sp  # the pitch keeps (most of) its range
+    with pytest.raises(InvalidArgumentError, match="`variety`"):
+        sample_cameras(scene, 1, size=32, seed=1, variety="everything")

@@ -198,7 +198,7 @@ def _counts(
     mode: Mode,
     strict: bool,
     empty_fscore: float,
-    matching: Matching = "max_under_threshold",
+    matching: Matching = "hungarian",
 ) -> tuple[FloatArray, IntArray, IntArray, IntArray, IntArray]:
     """F-scores and counts ``(T,)`` at every threshold from a (Np, Ng) angle matrix."""
     n_p, n_g = ang.shape
@@ -312,7 +312,7 @@ def f_score_counts(
     mode: Mode = "archsym",
     strict: bool = True,
     empty_fscore: float = 1.0,
-    matching: Matching = "max_under_threshold",
+    matching: Matching = "hungarian",
 ) -> FScoreCounts:
     """The F-score of predicted normals against GT normals at one threshold, with its counts.
 
@@ -336,13 +336,15 @@ def f_score_counts(
         ``<`` (True, default, as Reflect3D and NeRD) or ``<=``.
     empty_fscore : float
         F when there is nothing to count (``"archsym"``).
-    matching : {"max_under_threshold", "hungarian"}
+    matching : {"hungarian", "max_under_threshold"}
         ``"archsym"`` assignment of predictions to GT planes, both one-to-one by the Hungarian
-        algorithm. ``"max_under_threshold"`` (default) saturates the cost above the threshold,
-        so the matching has the most pairs under the threshold (smallest total angle among
-        those): adding an accurate prediction then never lowers F. ``"hungarian"`` minimises the
-        total angle and thresholds afterwards, the literal reading of the paper's text, which can
-        trade a pair under the threshold for a cheaper total.
+        algorithm. ``"hungarian"`` (default) minimises the total angle and thresholds
+        afterwards: the paper's Alg. 2 as written, so scores are comparable with its tables. It
+        can trade a pair under the threshold for a cheaper total (a pinned case: adding an
+        accurate prediction of an invisible plane lowers F from 0.75 to 0.5).
+        ``"max_under_threshold"`` saturates the cost above the threshold, so the matching has
+        the most pairs under the threshold (smallest total angle among those): adding an
+        accurate prediction then never lowers F.
 
     Returns
     -------
@@ -393,7 +395,7 @@ def f_score(
     mode: Mode = "archsym",
     strict: bool = True,
     empty_fscore: float = 1.0,
-    matching: Matching = "max_under_threshold",
+    matching: Matching = "hungarian",
 ) -> float:
     """The F-score of predicted against GT normals at one threshold (see :func:`f_score_counts`).
 
@@ -411,7 +413,7 @@ def f_score(
         ``<`` (default) or ``<=``.
     empty_fscore : float
         F when there is nothing to count.
-    matching : {"max_under_threshold", "hungarian"}
+    matching : {"hungarian", "max_under_threshold"}
         See :func:`f_score_counts`.
 
     Returns
@@ -597,7 +599,7 @@ def _image_record(
     scene: str,
     image: str,
     dense: DistanceRecord | None,
-    matching: Matching = "max_under_threshold",
+    matching: Matching = "hungarian",
 ) -> ImageRecord:
     f, tp, fp, fn, ign = _counts(ang, vis, thr, mode, strict, empty_fscore, matching)
     n_p, n_g = ang.shape
@@ -620,7 +622,7 @@ def evaluate(
     strict: bool = True,
     rho: Rho = "max_distance",
     empty_fscore: float = 1.0,
-    matching: Matching = "max_under_threshold",
+    matching: Matching = "hungarian",
 ) -> ImageRecord:
     """Score one image: geodesic distance, F-scores at several thresholds and dense error.
 
@@ -646,7 +648,7 @@ def evaluate(
         Dense-error normaliser.
     empty_fscore : float
         F when there is nothing to count (see :func:`f_score_counts`).
-    matching : {"max_under_threshold", "hungarian"}
+    matching : {"hungarian", "max_under_threshold"}
         ``"archsym"`` assignment (see :func:`f_score_counts`).
 
     Returns
@@ -717,7 +719,7 @@ def evaluate_batch(
     mode: Mode = "archsym",
     strict: bool = True,
     empty_fscore: float = 1.0,
-    matching: Matching = "max_under_threshold",
+    matching: Matching = "hungarian",
 ) -> list[ImageRecord]:
     """Score many images at once from padded normal arrays (angles only, vectorised).
 

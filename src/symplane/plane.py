@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, cast
 
 import numpy as np
 
-from ._backend import ArrayT, as_float, check_finite, check_shape, is_torch, namespace
+from ._backend import ArrayT, as_float, astype, check_finite, check_shape, is_torch, namespace
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 
 if TYPE_CHECKING:
@@ -378,6 +379,70 @@ class Plane(Generic[ArrayT]):
             else:
                 sign = xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)).to(n.dtype)
             sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
+        return self._from_unit(n * sign[..., None], self._d * sign)
+
+    def oriented_toward(
+        self, point: Any, *, atol: float = 0.0, tie_direction: Any = (1.0, 0.0, 0.0)
+    ) -> Plane[ArrayT]:
+        """The same planes, each oriented so that ``point`` lies on its positive side.
+
+        A plane and its flip ``(-n, -d)`` are the same set of points; a signed-distance map is
+        defined only once a sign is chosen. This rule picks the sign a *viewer at* ``point``
+        can determine: ``n·point + d > 0``. For SDF targets in a camera frame (``point`` the
+        camera centre, the origin), the signed distance of every pixel then measures how far it
+        is from the plane *towards the camera's side*, whatever sign the annotation stored.
+
+        A plane that passes within ``atol`` of ``point`` (for example a facade's symmetry plane
+        seen exactly head-on) has no viewer side; it is oriented by ``tie_direction`` instead:
+        ``n·tie_direction > 0`` (default the camera's x axis, so the normal points to the
+        image's right), with :meth:`canonical`'s largest-component rule when ``n`` is also
+        orthogonal to ``tie_direction``.
+
+        Parameters
+        ----------
+        point : array_like or Tensor
+            The viewpoint; broadcasts against the plane batch.
+        atol : float
+            Distance below which ``point`` counts as on the plane (in the points' unit).
+        tie_direction : array_like or Tensor
+            Direction used for planes through ``point``.
+
+        Returns
+        -------
+        Plane
+            The same planes, signs chosen; ``signed_distance(point) >= -atol`` everywhere.
+
+        Shapes
+        ------
+        - ``point``: ``(..., 3)`` broadcasting against the batch; ``tie_direction``: ``(3,)``
+          or ``(..., 3)``; return: the batch shape
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``atol`` is negative or not finite.
+
+        Examples
+        --------
+        >>> p = Plane([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]], [-2.0, 0.0])
+        >>> p = p.oriented_toward([0.0, 0.0, 0.0])
+        >>> p.normal.tolist(), p.offset.tolist()
+        ([[-0.0, -0.0, -1.0], [1.0, 0.0, 0.0]], [2.0, 0.0])
+        """
+        func = "Plane.oriented_toward"
+        atol = float(atol)
+        if not math.isfinite(atol) or atol < 0.0:
+            raise InvalidArgumentError(f"{func}: `atol` must be finite and >= 0; got {atol}")
+        n = self._n
+        xp = namespace(func, n, point)
+        p = self._coerce_points(point, func, "point")
+        sd = _dot(n, astype(p, n.dtype)) + self._d
+        tie = self.canonical(reference=tie_direction)
+        on_plane = xp.abs(sd) <= atol
+        tie_sign = (tie._n * n).sum(-1)  # ±1: the tie rule's sign relative to n
+        side = 1.0 - 2.0 * astype(sd < 0, n.dtype)
+        sign = xp.where(on_plane, tie_sign, side)
+        sign = xp.broadcast_to(sign, self.shape)
         return self._from_unit(n * sign[..., None], self._d * sign)
 
     # ----------------------------------------------------------------- transforms

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Generic, cast
+from typing import Any, Generic, Literal, cast
 
 import numpy as np
 
@@ -19,11 +19,14 @@ from ._backend import (
 )
 from ._moments import moments
 from ._validate import check_pairs, raise_nonfinite
-from .errors import DegenerateInputError, ShapeError
+from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 from .sdf import sdf_map
 
 __all__ = ["SDFTargets", "Similarity", "align_similarity", "sdf_targets"]
+
+#: Sign rules for :func:`sdf_targets`: orient each plane towards the camera, or keep its sign.
+Orientation = Literal["camera", "as_given"]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -234,6 +237,8 @@ def sdf_targets(
     gt_planes: Plane[Any],
     *,
     valid: Any = None,
+    orientation: Orientation = "camera",
+    camera_center: Any = None,
 ) -> SDFTargets[ArrayT]:
     """The paper's self-consistent signed-distance targets on a predicted point map.
 
@@ -242,6 +247,18 @@ def sdf_targets(
     valid pixels), the ground-truth planes are moved by that similarity, and their signed distance
     is evaluated on the *predicted* points, so that planes fitted later from predicted points and
     predicted distances land in the same frame.
+
+    **Sign.** A plane ``(n, d)`` and its flip ``(-n, -d)`` are the same plane, but their signed
+    distance maps are opposite; the paper does not say which one is the target. With
+    ``orientation="camera"`` (default) each moved plane is oriented so that the camera centre
+    lies on its positive side (:meth:`Plane.oriented_toward`; a plane through the camera, within
+    ``1e-9`` times the largest coordinate of the predicted points, has its normal point to the
+    image's right, +x). This sign is determined by the image alone: the same plane seen from
+    two cameras on opposite sides gets opposite world-frame signs, as it should, and flipping any
+    ground-truth plane's sign leaves the targets unchanged. ``orientation="as_given"`` keeps the
+    annotation's sign (an arbitrary one, which a single image cannot determine); use it with a
+    sign-invariant loss (``SymmetryMatcher(sign_invariant=True)``) or for planes whose stored
+    sign is meaningful.
 
     Parameters
     ----------
@@ -253,11 +270,16 @@ def sdf_targets(
         Ground-truth planes per image (or one set shared by all images).
     valid : array_like or Tensor of bool, optional
         Pixels where the ground-truth point is valid.
+    orientation : {"camera", "as_given"}
+        The sign rule for the targets (see above).
+    camera_center : array_like or Tensor, optional
+        The camera centre in the *predicted* frame, ``(..., 3)`` (default the origin, as for
+        VGGT's camera-frame point maps).
 
     Returns
     -------
     SDFTargets
-        ``.sdf``, ``.planes``, ``.similarity``.
+        ``.sdf``, ``.planes`` (oriented by ``orientation``), ``.similarity``.
 
     Shapes
     ------
@@ -271,11 +293,21 @@ def sdf_targets(
     >>> from symplane import Plane, sdf_targets
     >>> gt = np.random.default_rng(0).normal(size=(4, 5, 3))
     >>> pred = 0.5 * gt + 1.0                                   # same scene, other frame
-    >>> out = sdf_targets(pred, gt, Plane([[1.0, 0, 0], [0, 1.0, 0]], [0.0, 0.0]))
+    >>> planes = Plane([[1.0, 0, 0], [0, 1.0, 0]], [0.0, 0.0])
+    >>> out = sdf_targets(pred, gt, planes, orientation="as_given")
     >>> out.sdf.shape, bool(np.allclose(out.sdf[0], 0.5 * gt[..., 0]))
     ((2, 4, 5), True)
+    >>> out = sdf_targets(pred, gt, planes)          # the camera (origin) on the positive side
+    >>> out.planes.equation.tolist()
+    [[-1.0, -0.0, -0.0, 1.0], [-0.0, -1.0, -0.0, 1.0]]
+    >>> bool(np.allclose(out.sdf, -sdf_targets(pred, gt, planes, orientation="as_given").sdf))
+    True
     """
     func = "sdf_targets"
+    if orientation not in ("camera", "as_given"):
+        raise InvalidArgumentError(
+            f"{func}: `orientation` must be 'camera' or 'as_given'; got {orientation!r}"
+        )
     xp = namespace(func, pred_points, gt_points, valid, gt_planes.normal)
     pred = as_float(pred_points, func, "pred_points", xp)
     gt = as_float(gt_points, func, "gt_points", xp, like=pred)
@@ -302,6 +334,15 @@ def sdf_targets(
         sim.scale[..., None], sim.rotation[..., None, :, :], sim.translation[..., None, :]
     )
     planes = batched.apply_to_plane(gt_planes)
+    if orientation == "camera":
+        centre = astype(np.zeros(3), pred.dtype) if xp is np else pred.new_zeros(3)
+        if camera_center is not None:
+            centre = as_float(camera_center, func, "camera_center", xp, like=pred)
+            check_shape(centre, func, "camera_center", "(..., 3)", trailing=(3,))
+            centre = centre[..., None, :]
+        n_values = int(np.prod(flat_pred.shape))
+        extent = float(xp.abs(flat_pred).max()) if n_values else 0.0
+        planes = planes.oriented_toward(centre, atol=1e-9 * extent)
     sdf = sdf_map(
         pred[..., None, :, :, :], planes, valid=None if mask is None else mask[..., None, :, :] > 0
     )

@@ -37,6 +37,8 @@ FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
 Backend = Literal["auto", "embree", "numpy"]
 Lighting = Literal["symmetric", "sun"]
+#: Viewpoint ranges of :func:`sample_cameras`.
+Variety = Literal["standard", "wide"]
 
 
 def has_embree() -> bool:
@@ -696,6 +698,7 @@ def sample_cameras(
     size: int | tuple[int, int],
     seed: int,
     backend: Backend = "auto",
+    variety: Variety = "standard",
 ) -> list[Camera]:
     """Sample cameras looking at the building, as a photographer on the ground would.
 
@@ -706,6 +709,13 @@ def sample_cameras(
     varied around the one that frames the building (half-angle 0.85–1.25 times the framing one,
     clipped to 18–50°). A camera whose 8×8 probe rays hit the building less than 20 % of the
     time (occluded by clutter) is resampled (at most 10 tries; the best is kept).
+
+    ``variety="wide"`` varies what photo collections vary, for detection benchmarks: distance
+    1.2–4.5 radii, camera height 1.5 m to 1.3 building heights (so the pitch ranges from
+    looking up to looking down), a look-at point anywhere within 0.45 radii of the centre
+    horizontally and 0.35 building heights vertically, a field of view 0.45–1.3 times the
+    framing one (zoomed-in, partial views), roll about 4°, and wider arcs (facade ±55°, hall
+    ±50° about each long side). The building's placement and yaw come from the scene itself.
 
     Parameters
     ----------
@@ -719,6 +729,8 @@ def sample_cameras(
         Seed of the camera sampler.
     backend : {"auto", "embree", "numpy"}
         Ray caster for the occlusion probe.
+    variety : {"standard", "wide"}
+        The range of viewpoints (see above).
 
     Returns
     -------
@@ -751,28 +763,45 @@ def sample_cameras(
     _check_count(n_views, func)
     _check_seed(seed, func)
     h, w = _check_size(size, func)
-    rng = np.random.default_rng([int(seed), 7])
+    if variety not in ("standard", "wide"):
+        raise InvalidArgumentError(
+            f"{func}: `variety` must be 'standard' or 'wide'; got {variety!r}"
+        )
+    wide = variety == "wide"
+    rng = np.random.default_rng([int(seed), 7] if not wide else [int(seed), 7, 1])
     rot = scene.world_from_local[:3, :3]
     shift = scene.world_from_local[:3, 3]
     top = float(scene.local_bounds[1, 2])
+    # (facade arc, hall arc, distance range in radii, top height factor, fov factors, roll°)
+    arcs = (np.radians(55), np.radians(50)) if wide else (np.pi / 6, np.pi / 5)
+    dist_range = (1.2, 4.5) if wide else (1.8, 3.0)
+    top_factor = 1.3 if wide else 0.8
+    fov_range = (0.45, 1.3) if wide else (0.85, 1.25)
+    roll_deg = 4.0 if wide else 2.0
     cams: list[Camera] = []
     for _ in range(n_views):
         best: tuple[float, Camera] = (-1.0, Camera(np.eye(3), np.eye(4), h, w))
         for _attempt in range(10):
             if scene.kind == "facade":
-                az = -np.pi / 2 + rng.uniform(-np.pi / 6, np.pi / 6)
+                az = -np.pi / 2 + rng.uniform(-arcs[0], arcs[0])
             elif scene.kind == "hall":
-                az = rng.choice([-np.pi / 2, np.pi / 2]) + rng.uniform(-np.pi / 5, np.pi / 5)
+                az = rng.choice([-np.pi / 2, np.pi / 2]) + rng.uniform(-arcs[1], arcs[1])
             else:
                 az = rng.uniform(0.0, 2.0 * np.pi)
-            dist = rng.uniform(1.8, 3.0) * scene.radius
-            height = rng.uniform(1.5, max(2.0, 0.8 * top))
+            dist = rng.uniform(*dist_range) * scene.radius
+            height = rng.uniform(1.5, max(2.0, top_factor * top))
             centre_l = np.array([dist * np.cos(az), dist * np.sin(az), height])
             centre = rot @ centre_l + shift
-            target = scene.center + rng.normal(0.0, 0.05 * scene.scale, size=3)
-            pose = _look_at(centre, target, float(rng.normal(0.0, np.radians(2.0))))
+            if wide:  # look anywhere on the building: off-centre and partial views
+                r, phi = 0.45 * scene.radius * np.sqrt(rng.uniform()), rng.uniform(0, 2 * np.pi)
+                off_l = np.array([r * np.cos(phi), r * np.sin(phi), rng.uniform(-0.35, 0.35) * top])
+                target = scene.center + rot @ off_l
+            else:
+                target = scene.center + rng.normal(0.0, 0.05 * scene.scale, size=3)
+            pose = _look_at(centre, target, float(rng.normal(0.0, np.radians(roll_deg))))
             framing = np.arcsin(min(1.0, scene.radius / float(np.linalg.norm(target - centre))))
-            half = np.clip(framing * rng.uniform(0.85, 1.25), np.radians(18), np.radians(50))
+            lo_fov = np.radians(10 if wide else 18)
+            half = np.clip(framing * rng.uniform(*fov_range), lo_fov, np.radians(50))
             f = 0.5 * min(h, w) / np.tan(half)
             k = np.array([[f, 0.0, (w - 1) / 2], [0.0, f, (h - 1) / 2], [0.0, 0.0, 1.0]])
             cam = Camera(k, pose, h, w)
@@ -818,6 +847,7 @@ def render_views(
     crop: float = 0.8,
     min_pixels: int | None = None,
     min_side_fraction: float = 0.05,
+    variety: Variety = "standard",
 ) -> list[View]:
     """Sample ``n_views`` cameras (:func:`sample_cameras`) and render them (:func:`render_view`).
 
@@ -839,6 +869,8 @@ def render_views(
         Odd supersampling factor, see :func:`render_view`.
     crop, min_pixels, min_side_fraction
         Visibility thresholds, see :func:`render_view`.
+    variety : {"standard", "wide"}
+        The range of viewpoints, see :func:`sample_cameras`.
 
     Returns
     -------
@@ -866,7 +898,7 @@ def render_views(
     >>> [v.name for v in views], views[0].rgb.dtype
     (['view_0000', 'view_0001'], dtype('uint8'))
     """
-    cams = sample_cameras(scene, n_views, size=size, seed=seed, backend=backend)
+    cams = sample_cameras(scene, n_views, size=size, seed=seed, backend=backend, variety=variety)
     return [
         render_view(
             scene,

@@ -29,12 +29,18 @@ from .direct import (  # noqa: E402
     DirectPlaneHead,
     extract_direct_planes,
 )
-from .extract import PlaneDetections, extract_detections, extract_planes  # noqa: E402
+from .extract import (  # noqa: E402
+    DEFAULT_CONF_THRESHOLD,
+    PlaneDetections,
+    extract_detections,
+    extract_planes,
+)
 from .head import DPTHead, SymmetryHead  # noqa: E402
 from .loss import SymmetryCriterion, SymmetryMatcher, SymmetryTarget  # noqa: E402
 from .vggt import FrozenBackboneDetector, VGGTLoadReport, load_vggt_point_head  # noqa: E402
 
 __all__ = [
+    "DEFAULT_CONF_THRESHOLD",
     "DPTHead",
     "DirectCriterion",
     "DirectMatcher",

@@ -4,16 +4,26 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Literal
 
 import torch
 from torch import Tensor
 
-from ..errors import DegenerateInputError, ShapeError
+from ..errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf
 from .loss import check_head_outputs
 
-__all__ = ["PlaneDetections", "extract_detections", "extract_planes"]
+__all__ = ["DEFAULT_CONF_THRESHOLD", "PlaneDetections", "extract_detections", "extract_planes"]
+
+#: Default confidence threshold of Eq. 9 (pixels with ``conf >= 2``). With the loss
+#: ``c·|ŝ - s| - α log c`` the optimal confidence of a pixel is ``c = α / |ŝ - s|`` (clipped at
+#: 1), so ``c >= 2`` keeps the pixels whose predicted error is below ``α / 2`` (0.1 point-map
+#: units with α = 0.2). Chosen on validation scenes; see the docs page on detection.
+DEFAULT_CONF_THRESHOLD = 2.0
+
+#: How the kept pixels are weighted in the plane fit.
+Weighting = Literal["uniform", "confidence"]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -53,9 +63,10 @@ def extract_detections(
     point_map: Tensor,
     *,
     logit_threshold: float = 0.0,
-    conf_threshold: float = 1.0,
+    conf_threshold: float = DEFAULT_CONF_THRESHOLD,
     valid: Tensor | None = None,
     min_pixels: int = 16,
+    weighting: Weighting = "uniform",
 ) -> list[PlaneDetections]:
     """Like :func:`extract_planes`, also returning scores, query indices and pixel counts.
 
@@ -73,6 +84,8 @@ def extract_detections(
         Pixels with a usable point.
     min_pixels : int
         A query needs at least this many kept pixels (and 3 non-collinear points).
+    weighting : {"uniform", "confidence"}
+        The paper's unweighted fit (Eq. 9), or weights ``conf`` on the kept pixels.
 
     Returns
     -------
@@ -98,13 +111,17 @@ def extract_detections(
     >>> pm = torch.randn(1, 8, 8, 3, dtype=torch.float64)
     >>> truth = Plane(torch.tensor([[0.0, 0.6, 0.8]], dtype=torch.float64),
     ...               torch.tensor([0.3], dtype=torch.float64))
-    >>> outputs = {"sdf": sdf_map(pm[0], truth)[None], "conf": torch.ones(1, 1, 8, 8),
+    >>> outputs = {"sdf": sdf_map(pm[0], truth)[None], "conf": torch.full((1, 1, 8, 8), 3.0),
     ...            "logits": torch.tensor([[2.0]])}
     >>> det = extract_detections(outputs, pm)[0]
     >>> det.query_index.tolist(), det.num_pixels.tolist(), bool(det.planes.isclose(truth).all())
     ([0], [64], True)
     """
     func = "extract_planes"
+    if weighting not in ("uniform", "confidence"):
+        raise InvalidArgumentError(
+            f"{func}: `weighting` must be 'uniform' or 'confidence'; got {weighting!r}"
+        )
     b, m, h, w = check_head_outputs(outputs, func)
     sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
     if tuple(point_map.shape) != (b, h, w, 3):
@@ -130,7 +147,11 @@ def extract_detections(
             result.append(_empty(pts))
             continue
         s = sdf[i].reshape(m, -1)[chosen].to(dtype)
-        wgt = torch.where(keep[chosen], conf[i].reshape(m, -1)[chosen].to(dtype), 0.0)
+        kept_px = keep[chosen]
+        if weighting == "confidence":
+            wgt = torch.where(kept_px, conf[i].reshape(m, -1)[chosen].to(dtype), 0.0)
+        else:
+            wgt = kept_px.to(dtype)
         s = torch.where(keep[chosen], s, 0.0)
         safe_pts = torch.where(ok[:, None], pts, 0.0)
         try:
@@ -162,18 +183,22 @@ def extract_planes(
     point_map: Tensor,
     *,
     logit_threshold: float = 0.0,
-    conf_threshold: float = 1.0,
+    conf_threshold: float = DEFAULT_CONF_THRESHOLD,
     valid: Tensor | None = None,
     min_pixels: int = 16,
+    weighting: Weighting = "uniform",
 ) -> list[Plane[Tensor]]:
     """Fit one plane per confident query of each image, exactly, from its signed-distance map.
 
-    For image b, the queries with ``logit > logit_threshold`` are kept; for each, the valid pixels
-    with ``conf >= conf_threshold`` enter :func:`symplane.fit_plane_to_sdf` with weights
-    ``conf`` (all kept queries of the image in one batched call, one point set shared by the M
-    maps). Queries with fewer than ``min_pixels`` kept pixels, or whose pixels are collinear,
-    are dropped; an image with no valid query gives an empty ``Plane`` of shape ``(0,)``. The fit
-    is differentiable (torch) when the inputs require gradients.
+    This is the paper's Eq. 9: for image b, the queries with ``logit > logit_threshold`` are
+    kept; for each, the valid pixels with ``conf >= conf_threshold`` enter
+    :func:`symplane.fit_plane_to_sdf`, an unweighted constrained least squares
+    ``min_{|n|=1, d} Σ (n·x̂ + d - ŝ)²`` over the kept pixels (``weighting="confidence"``
+    weights them by ``conf`` instead). All kept queries of an image go in one batched call, one
+    point set shared by the M maps. Queries with fewer than ``min_pixels`` kept pixels, or
+    whose pixels are collinear, are dropped; an image with no valid query gives an empty
+    ``Plane`` of shape ``(0,)``. The fit is differentiable (torch) when the inputs require
+    gradients.
 
     Parameters
     ----------
@@ -216,7 +241,7 @@ def extract_planes(
     >>> from symplane.torch import extract_planes
     >>> pm = torch.randn(2, 6, 6, 3, dtype=torch.float64)
     >>> truth = Plane(torch.eye(3, dtype=torch.float64)[:2], torch.zeros(2, dtype=torch.float64))
-    >>> outputs = {"sdf": sdf_map(pm[:, None], truth), "conf": torch.ones(2, 2, 6, 6),
+    >>> outputs = {"sdf": sdf_map(pm[:, None], truth), "conf": torch.full((2, 2, 6, 6), 3.0),
     ...            "logits": torch.tensor([[1.0, 1.0], [1.0, -1.0]])}
     >>> [p.shape for p in extract_planes(outputs, pm)]
     [(2,), (1,)]
@@ -228,5 +253,6 @@ def extract_planes(
         conf_threshold=conf_threshold,
         valid=valid,
         min_pixels=min_pixels,
+        weighting=weighting,
     )
     return [d.planes for d in dets]

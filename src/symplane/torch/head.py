@@ -2,23 +2,25 @@
 
 :class:`SymmetryHead` is the detector of ArchSym: learned instance queries attend to a
 backbone's final-layer tokens, each refined query modulates (FiLM after a parameter-free
-LayerNorm, as in adaLN) the four laterals of a DPT decoder, and the decoder then runs once per
-instance, with the instances folded into the batch, to give a signed-distance map, a confidence
-map and a classification logit per query. :class:`DPTHead` is the same decoder without queries
+LayerNorm, as in adaLN) the running fused feature before each of the four fusion blocks of a DPT
+decoder (the paper's Eqs. 4–5), and the decoder then runs once per instance, with the instances
+folded into the batch, to give a signed-distance map, a confidence map and a classification logit
+per query. ``film_target="none"`` is the paper's "w/o FiLM" ablation: one DPT pass per frame with
+2·M output channels. :class:`DPTHead` is the same decoder without queries
 (one output map), used as a point head for small backbones and as the single-instance reference
 in the benchmark.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Literal
 
 import torch
 from torch import Tensor, nn
 from torch.utils.checkpoint import checkpoint
 
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 from ._layers import (
     DPTBase,
     FusionBlock,
@@ -31,7 +33,8 @@ from ._layers import (
 __all__ = ["DPTHead", "SymmetryHead"]
 
 SDFActivation = Literal["linear", "inv_log"]
-FiLMTarget = Literal["lateral", "skip", "path"]
+FiLMTarget = Literal["path", "skip", "lateral", "none"]
+_FILM_TARGETS = ("path", "skip", "lateral", "none")
 ValueActivation = Literal["linear", "inv_log", "exp"]
 
 
@@ -214,19 +217,29 @@ class SymmetryHead(DPTBase):
     """ArchSym's symmetry head: per instance query, a signed-distance map, confidence and logit.
 
     The shared part runs once per frame: 4 token layers → ``norm`` → ``projects`` (+ positions)
-    → ``resize_layers`` → ``scratch.layer*_rn`` gives laterals ``L_k``, normalised per pixel
-    over channels without affine parameters, ``N_k = LN(L_k)``. The decoder memory is the
+    → ``resize_layers`` → ``scratch.layer*_rn`` gives laterals ``L_k``. The decoder memory is the
     final-layer patch tokens (``mem_norm``, ``mem_proj``, with 2-D sine/cosine positions on the
     keys); ``num_queries`` learned queries run through a pre-norm transformer decoder; a 2-layer
     MLP (``film``) maps each refined query to 4 (γ, β) pairs, one per fusion block, with its last
-    layer zero-initialised so that every instance starts as the same DPT head. Each instance then
-    adds ``(1 + γ_k)·N_k + β_k`` with ``N_k = LN(RCU1_k(L_k))``, the refined skip of fusion
-    block k, shared by all instances (``film_target`` moves the modulation to the lateral or to
-    the running input of each block); instances are folded into the batch and
-    pass the DPT fusion and output convolutions together (or ``instance_chunk_size`` at a time,
-    optionally with gradient checkpointing; chunking does not change the result). Channel 0 of
-    the last convolution is the signed distance, channel 1 the confidence ``1 + exp(·) ≥ 1``; the
-    logit is a 2-layer MLP on the global average of the last upsampled feature map.
+    layer zero-initialised so that every instance starts as the same DPT head. With the default
+    ``film_target="path"`` (the paper's Eqs. 4–5) each instance modulates the running fused
+    feature G entering each fusion block, ``G̃ = (1 + γ_k)·LN(G) + β_k`` with ``LN`` a per-pixel
+    LayerNorm over channels without affine parameters, then ``G ← FusionBlock(G̃, L_k)``; the
+    coarsest block's input is ``LN(L_4)``. ``"skip"`` and ``"lateral"`` move the modulation to
+    the refined skip or to the lateral of each block (see ``film_target``). Instances are folded
+    into the batch and pass the DPT fusion and output convolutions together (or
+    ``instance_chunk_size`` at a time, optionally with gradient checkpointing; chunking does not
+    change the result). Channel 0 of the last convolution is the signed distance, channel 1 the
+    confidence ``1 + exp(·) ≥ 1``; the logit is a 2-layer MLP on the global average of the last
+    upsampled feature map.
+
+    ``film_target="none"`` is the paper's "w/o FiLM" ablation (Table A2): no ``film`` MLP
+    (``self.film is None``), no LayerNorm, one plain DPT fusion per frame over the laterals
+    (exactly :class:`DPTHead`'s), and a last convolution with 2·M channels: channel ``i`` is
+    the signed distance of query ``i`` and channel ``M + i`` its confidence (``i < M``). The
+    queries still run through the decoder; the logit is ``cls(query)``, a 2-layer MLP on each
+    refined query (input width ``embed_dim``). The outputs keep the keys, shapes and
+    activations of the other modes, except ``"film"``, which does not exist.
 
     Parameters
     ----------
@@ -256,16 +269,21 @@ class SymmetryHead(DPTBase):
     pos_embed : bool
         Sine/cosine image-plane embeddings on the levels and on the upsampled map.
     film_mlp_hidden : int
-        Hidden width of the FiLM MLP.
+        Hidden width of the FiLM MLP (unused with ``film_target="none"``).
     film_init : {"zero", "small"}
-        Last FiLM layer zero (adaLN-Zero) or ``normal(std=1e-3)``.
-    film_target : {"lateral", "skip", "path"}
+        Last FiLM layer zero (adaLN-Zero) or ``normal(std=1e-3)`` (unused with ``"none"``).
+    film_target : {"path", "skip", "lateral", "none"}
         What FiLM modulates in fusion block k, which computes ``x ← RCU2(x + RCU1(L_k))``:
-        ``"lateral"`` the lateral, ``x + RCU1(FiLM(LN(L_k)))``; ``"skip"`` the refined skip,
-        ``x + FiLM(LN(RCU1(L_k)))``; ``"path"`` the running input, ``FiLM(LN(x)) + RCU1(L_k)``.
-        The coarsest block (no skip) always sees ``FiLM(LN(L_4))``. With ``"skip"`` (default)
-        and ``"path"``, ``RCU1`` runs once per frame and is shared by the instances (27 % fewer
-        multiply-accumulates at M = 8 and VGGT's size, about 20 % less time on a CPU).
+        ``"path"`` (default; the paper's Eqs. 4–5) the running input, ``FiLM(LN(x)) +
+        RCU1(L_k)``; ``"skip"`` the refined skip, ``x + FiLM(LN(RCU1(L_k)))``; ``"lateral"``
+        the lateral, ``x + RCU1(FiLM(LN(L_k)))``. The coarsest block (no skip) always sees
+        ``FiLM(LN(L_4))``. ``"skip"`` and ``"lateral"`` are variants, not the paper's. With
+        ``"path"`` and ``"skip"``, ``RCU1`` runs once per frame and is shared by the instances.
+        ``"skip"`` has the same multiply-accumulates as ``"path"`` and, running ``LN`` on the
+        shared maps instead of per instance, takes less time (8.20 s against 9.23 s at M = 8,
+        VGGT's size, chunks of 2, on this project's CPU: ``benchmarks/bench_head.py``);
+        ``"lateral"`` runs ``RCU1`` per instance and costs more than ``"path"`` (37 % more
+        multiply-accumulates, 10.39 s). ``"none"``: no FiLM, the "w/o FiLM" ablation above.
     sdf_activation : {"linear", "inv_log"}
         Activation of the signed-distance channel.
     cls_hidden : int
@@ -275,9 +293,11 @@ class SymmetryHead(DPTBase):
     down_ratio : int
         Output at ``H/down_ratio × W/down_ratio``.
     checkpoint_fusion : bool
-        Recompute the per-instance stages in the backward pass (saves memory when training).
+        Recompute the per-instance stages in the backward pass (saves memory when training);
+        with ``film_target="none"``, the single fusion and output pass.
     instance_chunk_size : int, optional
-        Instances per fused batch (None: all M at once).
+        Instances per fused batch (None: all M at once). Validated but ignored with
+        ``film_target="none"``, which has no per-instance dense work.
 
     Shapes
     ------
@@ -285,6 +305,12 @@ class SymmetryHead(DPTBase):
       (H/patch_size)·(W/patch_size)``, patches row-major
     - ``"sdf"``, ``"conf"``: ``[B, M, H', W']`` (``[B, S, M, H', W']`` when S > 1)
     - ``"logits"``: ``[B, M]``; ``"queries"``: ``[B, M, E]``; ``"film"``: ``[B, M, 4, 2, F]``
+      (not with ``film_target="none"``)
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``film_target`` is not one of ``"path"``, ``"skip"``, ``"lateral"``, ``"none"``.
 
     Examples
     --------
@@ -297,6 +323,14 @@ class SymmetryHead(DPTBase):
     >>> out = head(tokens, torch.zeros(2, 1, 3, 28, 42), patch_start_idx=5)
     >>> tuple(out["sdf"].shape), tuple(out["logits"].shape), bool((out["conf"] >= 1).all())
     ((2, 3, 28, 42), (2, 3), True)
+    >>> head.film_target
+    'path'
+    >>> plain = SymmetryHead(dim_in=16, num_queries=3, embed_dim=16, decoder_layers=1,
+    ...                      num_heads=2, ffn_dim=32, features=8, out_channels=(4, 4, 8, 8),
+    ...                      cls_hidden=8, film_target="none")     # "w/o FiLM"
+    >>> out = plain(tokens, image_size=(28, 42))
+    >>> plain.film is None, plain.scratch.output_conv2[2].out_channels, tuple(out["sdf"].shape)
+    (True, 6, (2, 3, 28, 42))
     """
 
     def __init__(
@@ -318,7 +352,7 @@ class SymmetryHead(DPTBase):
         pos_embed: bool = True,
         film_mlp_hidden: int = 256,
         film_init: Literal["zero", "small"] = "zero",
-        film_target: FiLMTarget = "skip",
+        film_target: FiLMTarget = "path",
         sdf_activation: SDFActivation = "linear",
         cls_hidden: int = 128,
         cls_prior: float | None = None,
@@ -327,6 +361,11 @@ class SymmetryHead(DPTBase):
         instance_chunk_size: int | None = None,
     ) -> None:
         owner = "SymmetryHead"
+        if film_target not in _FILM_TARGETS:
+            raise InvalidArgumentError(
+                f"{owner}: `film_target` must be 'path', 'skip', 'lateral' or 'none'; got "
+                f"{film_target!r}"
+            )
         super().__init__(
             dim_in=dim_in,
             features=features,
@@ -335,7 +374,7 @@ class SymmetryHead(DPTBase):
             patch_size=patch_size,
             pos_embed=pos_embed,
             down_ratio=down_ratio,
-            output_dim=2,
+            output_dim=2 * max(int(num_queries), 1) if film_target == "none" else 2,
             owner=owner,
         )
         if sdf_activation not in ("linear", "inv_log"):
@@ -344,10 +383,6 @@ class SymmetryHead(DPTBase):
             )
         if film_init not in ("zero", "small"):
             raise ValueError(f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}")
-        if film_target not in ("lateral", "skip", "path"):
-            raise ValueError(
-                f"{owner}: `film_target` must be 'lateral', 'skip' or 'path'; got {film_target!r}"
-            )
         if instance_chunk_size is not None and instance_chunk_size < 1:
             raise ValueError(
                 f"{owner}: `instance_chunk_size` must be None or positive; got "
@@ -373,16 +408,19 @@ class SymmetryHead(DPTBase):
             dropout=dropout,
             owner=owner,
         )
-        last = nn.Linear(film_mlp_hidden, 8 * features)
-        self.film = nn.Sequential(nn.Linear(embed_dim, film_mlp_hidden), nn.GELU(), last)
-        if film_init == "zero":
-            nn.init.zeros_(last.weight)
-        else:
-            nn.init.normal_(last.weight, std=1e-3)
-        nn.init.zeros_(last.bias)
-        half = features // 2
+        self.film: nn.Sequential | None = None
+        if film_target != "none":
+            last = nn.Linear(film_mlp_hidden, 8 * features)
+            self.film = nn.Sequential(nn.Linear(embed_dim, film_mlp_hidden), nn.GELU(), last)
+            if film_init == "zero":
+                nn.init.zeros_(last.weight)
+            else:
+                nn.init.normal_(last.weight, std=1e-3)
+            nn.init.zeros_(last.bias)
+        # the logit reads the pooled map Z (F/2 channels), or the query itself without FiLM
+        cls_in = embed_dim if film_target == "none" else features // 2
         cls_out = nn.Linear(cls_hidden, 1)
-        self.cls = nn.Sequential(nn.Linear(half, cls_hidden), nn.ReLU(), cls_out)
+        self.cls = nn.Sequential(nn.Linear(cls_in, cls_hidden), nn.ReLU(), cls_out)
         if cls_prior is not None:
             nn.init.constant_(cls_out.bias, float(torch.logit(torch.tensor(cls_prior))))
 
@@ -409,7 +447,8 @@ class SymmetryHead(DPTBase):
         image_size : (int, int), optional
             ``(H, W)`` instead of ``images`` (exactly one of the two).
         return_film : bool
-            Also return the FiLM parameters under ``"film"``.
+            Also return the FiLM parameters under ``"film"`` (an error with
+            ``film_target="none"``).
 
         Returns
         -------
@@ -428,8 +467,11 @@ class SymmetryHead(DPTBase):
             shape (the message gives the expected token count), or the list is too short.
         ValueError
             If both or neither of ``images`` and ``image_size`` are given.
+        InvalidArgumentError
+            If ``return_film=True`` with ``film_target="none"``, which has no FiLM parameters.
         """
         func = "SymmetryHead.forward"
+        self._check_return_film(return_film, func)
         hw = self._image_hw(images, image_size, func)
         grids, b, s, ph, pw = self._layer_tokens(aggregated_tokens_list, patch_start_idx, hw, func)
         n_layers = len(aggregated_tokens_list)
@@ -490,6 +532,7 @@ class SymmetryHead(DPTBase):
         - ``grid_features[k]``: ``[B·S, dim_in, ph, pw]``; ``memory``: ``[B, N, memory_dim]``;
           ``memory_pos``: ``[B or 1, N, E]``
         """
+        self._check_return_film(return_film, "SymmetryHead.forward_features")
         self._check_grids(grid_features, "SymmetryHead.forward_features")
         return self.forward_pyramid(
             self.reassemble(grid_features),
@@ -540,6 +583,8 @@ class SymmetryHead(DPTBase):
         ------
         ShapeError
             On inconsistent shapes.
+        InvalidArgumentError
+            If ``return_film=True`` with ``film_target="none"``.
 
         Examples
         --------
@@ -554,6 +599,7 @@ class SymmetryHead(DPTBase):
         ((1, 2, 32, 32), (1, 2, 8))
         """
         func = "SymmetryHead.forward_pyramid"
+        self._check_return_film(return_film, func)
         self._check_pyramid(pyramid, func)
         self.queries.check_memory(memory, memory_pos, func)
         b = int(memory.shape[0])
@@ -567,9 +613,22 @@ class SymmetryHead(DPTBase):
         if h < 1 or w < 1:
             raise ShapeError(f"{func}: `image_size` must be positive; got {image_size}")
         out_hw = self.out_hw((h, w))
+        m = self.num_queries
+        if self.film is None:  # film_target="none": one plain DPT pass per frame
+            l1, l2, l3, l4 = self.laterals(pyramid)
+            queries = self.queries(memory, memory_pos)  # [B, M, E]
+            # instance_chunk_size has nothing to chunk here; checkpointing covers the one pass
+            if self.checkpoint_fusion and torch.is_grad_enabled():
+                o: Tensor = checkpoint(
+                    self._plain_maps, l1, l2, l3, l4, out_hw, use_reentrant=False
+                )
+            else:
+                o = self._plain_maps(l1, l2, l3, l4, out_hw)  # [B·S, 2M, H', W']
+            sdf = self._sdf_act(o[:, :m])
+            conf = 1.0 + torch.exp(o[:, m:])
+            return self._outputs(sdf, conf, self.cls(queries)[..., 0], queries, b, s, out_hw)
         shared = self._shared_skips(self.laterals(pyramid))
         queries = self.queries(memory, memory_pos)  # [B, M, E]
-        m = self.num_queries
         film = self.film(queries).reshape(b, m, 4, 2, self.features)
         film_frames = film[:, None].expand(b, s, m, 4, 2, self.features).reshape(b * s, m, 4, 2, -1)
         chunk = m if self.instance_chunk_size is None else min(self.instance_chunk_size, m)
@@ -586,14 +645,42 @@ class SymmetryHead(DPTBase):
         sdf = torch.cat(sdfs, dim=1)  # [B·S, M, H', W']
         conf = torch.cat(confs, dim=1)
         logit = torch.cat(logits, dim=1).reshape(b, s, m).mean(dim=1)
-        hp, wp = out_hw
-        if s > 1:
-            sdf = sdf.reshape(b, s, m, hp, wp)
-            conf = conf.reshape(b, s, m, hp, wp)
-        out = {"sdf": sdf, "conf": conf, "logits": logit, "queries": queries}
+        out = self._outputs(sdf, conf, logit, queries, b, s, out_hw)
         if return_film:
             out["film"] = film
         return out
+
+    def _outputs(
+        self,
+        sdf: Tensor,
+        conf: Tensor,
+        logit: Tensor,
+        queries: Tensor,
+        b: int,
+        s: int,
+        out_hw: tuple[int, int],
+    ) -> dict[str, Tensor]:
+        """The output dict from ``[B·S, M, H', W']`` maps (``[B, S, M, H', W']`` when S > 1)."""
+        if s > 1:
+            sdf = sdf.reshape(b, s, self.num_queries, *out_hw)
+            conf = conf.reshape(b, s, self.num_queries, *out_hw)
+        return {"sdf": sdf, "conf": conf, "logits": logit, "queries": queries}
+
+    def _check_return_film(self, return_film: bool, func: str) -> None:
+        if return_film and self.film is None:
+            raise InvalidArgumentError(
+                f"{func}: `return_film=True` needs FiLM parameters, but this head was built "
+                f"with film_target='none' (no FiLM); pass return_film=False"
+            )
+
+    def _sdf_act(self, x: Tensor) -> Tensor:
+        return inv_log(x) if self.sdf_activation == "inv_log" else x
+
+    def _plain_maps(
+        self, l1: Tensor, l2: Tensor, l3: Tensor, l4: Tensor, out_hw: tuple[int, int]
+    ) -> Tensor:
+        """``film_target="none"``: DPT fusion of the laterals and ``output_conv2`` (2·M maps)."""
+        return self.output_maps(self.fuse((l1, l2, l3, l4), out_hw))
 
     # -- shared and per-instance stages -----------------------------------------------------
     def _shared_skips(self, lat: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
@@ -646,11 +733,6 @@ class SymmetryHead(DPTBase):
         z = self.output_features(x, out_hw)  # [N·Mc, F/2, H', W']
         logit = self.cls(z.mean(dim=(2, 3)))[:, 0].reshape(n, mc)
         o = self.output_maps(z)
-        act: Callable[[Tensor], Tensor] = inv_log if self.sdf_activation == "inv_log" else _ident
-        sdf = act(o[:, 0]).reshape(n, mc, *out_hw)
+        sdf = self._sdf_act(o[:, 0]).reshape(n, mc, *out_hw)
         conf = (1.0 + torch.exp(o[:, 1])).reshape(n, mc, *out_hw)
         return sdf, conf, logit
-
-
-def _ident(x: Tensor) -> Tensor:
-    return x

@@ -109,6 +109,11 @@ class SymmetryMatcher(nn.Module):
         Pixels sampled per image (None: all valid pixels, deterministic).
     seed : int, optional
         Seed of the pixel sampler (None: torch's global generator).
+    sign_invariant : bool
+        Score each pair against the better of ``s_j`` and ``-s_j`` (a plane and its flip are
+        the same plane), for targets whose sign the image does not determine
+        (``sdf_targets(..., orientation="as_given")``). Default False: targets oriented by
+        :func:`symplane.sdf_targets`' camera rule carry a sign the image determines.
 
     Shapes
     ------
@@ -134,8 +139,10 @@ class SymmetryMatcher(nn.Module):
         cost_class: float = 0.0,
         num_points: int | None = 112 * 112,
         seed: int | None = None,
+        sign_invariant: bool = False,
     ) -> None:
         super().__init__()
+        self.sign_invariant = bool(sign_invariant)
         if num_points is not None and num_points < 1:
             raise ValueError(f"SymmetryMatcher: `num_points` must be positive; got {num_points}")
         self.alpha = float(alpha)
@@ -182,6 +189,9 @@ class SymmetryMatcher(nn.Module):
         c = conf.reshape(m, -1)[:, idx].float()
         g = target_sdf.reshape(n, -1)[:, idx].float()
         data = torch.stack([(c * (s - g[j]).abs()).mean(dim=1) for j in range(n)], dim=1)
+        if self.sign_invariant:
+            flip = torch.stack([(c * (s + g[j]).abs()).mean(dim=1) for j in range(n)], dim=1)
+            data = torch.minimum(data, flip)
         reg = -self.alpha * torch.log(c).mean(dim=1)
         cost = self.cost_sdf * (data + reg[:, None])
         if self.cost_class:
@@ -345,6 +355,10 @@ class SymmetryCriterion(nn.Module):
             c = conf[i, src].reshape(src.numel(), -1)[:, idx]
             g = targets[i]["sdf"].to(sdf.device, sdf.dtype)[tgt.to(sdf.device)]
             g = g.reshape(tgt.numel(), -1)[:, idx]
+            if self.matcher.sign_invariant:
+                with torch.no_grad():
+                    keep = (c * (s - g).abs()).mean(dim=1) <= (c * (s + g).abs()).mean(dim=1)
+                g = torch.where(keep[:, None], g, -g)
             err = (s - g).abs()
             total = total + (c * err - self.alpha * torch.log(c)).mean(dim=1).sum()
             l1 = l1 + err.detach().mean(dim=1).sum()

@@ -1,0 +1,881 @@
+r"""Training-sample augmentation that keeps image, geometry and symmetry planes consistent.
+
+ArchSym (Suppl. A.1) trains with a random centre crop, a random horizontal flip and colour
+jitter. For a symmetry detector a training sample is an image *and* its camera-frame geometry: a
+point map, a validity mask, the symmetry planes, their visibility and the intrinsics
+(:class:`DetectionSample`). Every transform here changes all of them together, so that the
+signed-distance targets computed from the transformed sample are the transformed targets.
+
+Conventions: OpenCV camera frame (x right, y down, z forward), planes
+:math:`n \cdot x + d = 0` with unit normals, pixel centres at integer coordinates (``u`` is the
+column index), see :mod:`symplane.camera`.
+
+Why the flip maps :math:`(n_x, n_y, n_z, d)` to :math:`(-n_x, n_y, n_z, d)`
+-------------------------------------------------------------------------------------------
+Let :math:`D = \mathrm{diag}(-1, 1, 1)` be the mirror through the camera's ``yz`` plane and
+:math:`F` the pixel flip :math:`u \mapsto W - 1 - u`. A camera point :math:`x` projects to
+:math:`\pi(K x)`; with :math:`K' = F K D` (:func:`symplane.camera.flip_intrinsics`) the mirrored
+point :math:`x' = D x` projects to :math:`\pi(K' x') = \pi(F K D D x) = F\,\pi(K x)`, since
+:math:`D^2 = I` and :math:`F` is affine with last row :math:`(0, 0, 1)`. So the left-right
+flipped photo, with its mirrored principal point, is exactly the image of the mirrored world
+:math:`\{D x\}`, and the flipped point map holds :math:`D x` at the flipped pixel: the ``x``
+coordinate changes sign.
+
+A plane :math:`\{x : n \cdot x + d = 0\}` is mapped by :math:`D` to
+:math:`\{y : n \cdot (D y) + d = 0\} = \{y : (D n) \cdot y + d = 0\}` (as :math:`D^\top = D^{-1}
+= D`), so :math:`n' = D n = (-n_x, n_y, n_z)` (still a unit vector) and :math:`d' = d`. A
+symmetry of the world, the reflection :math:`S` about a plane, becomes the symmetry
+:math:`D S D` of the mirrored world, the reflection about the mirrored plane, so symmetry planes
+stay symmetry planes.
+
+Why the targets commute with the flip
+-------------------------------------
+At the flipped pixel :math:`W - 1 - u` the signed distance of the flipped sample is
+
+.. math:: n' \cdot x' + d' = (D n)^\top (D x) + d = n^\top D^\top D\, x + d = n \cdot x + d,
+
+the original signed distance at pixel :math:`u`. Signed-distance maps (:func:`symplane.sdf_map`)
+of the flipped sample are therefore the original maps flipped left-right, and so are the
+self-consistent targets of :func:`symplane.sdf_targets` when the predicted point map is flipped
+the same way (the aligning similarity :math:`(s, R, t)` becomes :math:`(s, D R D, D t)`, still a
+proper rotation). Flipping twice gives the sample back exactly (``hflip(hflip(s))`` equals ``s``
+field by field; for ``K`` this holds whenever ``W - 1 - cx`` is exact in floating point, as it is
+for every principal point near the image centre). The visibility of a plane is unchanged: the
+signed distances move with their pixels and the central crop of the visibility test is
+symmetric.
+
+Cropping and resizing
+---------------------
+A centre crop keeps points and planes (they are in the camera frame, which does not move) and
+shifts the principal point by the crop origin: :math:`c_x' = c_x - c_0`, :math:`c_y' = c_y -
+r_0`. Resizing maps pixel centres as :math:`u' = (u + 0.5) s - 0.5`
+(:func:`symplane.camera.scale_intrinsics`); the image is resampled bilinearly, the point map and
+mask by nearest neighbour, so that no point is blended across a depth edge.
+
+Backends: ``image``, ``points`` and ``valid`` may be numpy arrays or torch tensors (all three of
+one kind) and come back as the same kind, on the same device. :func:`hflip` and
+:func:`center_crop` run on the tensors' device; :func:`resize`, :func:`color_jitter`,
+:func:`normalize_scale` and the visibility update compute on the host in numpy and convert back.
+Planes, visibility and intrinsics are always numpy. Nothing here is differentiable or meant to
+be: these are data-loading transforms.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Generic, cast
+
+import numpy as np
+import numpy.typing as npt
+
+from ._backend import ArrayT, as_float, is_torch, namespace
+from .camera import _check_k, flip_image, flip_intrinsics, scale_intrinsics
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from .plane import Plane
+from .visibility import visible_planes
+
+__all__ = [
+    "DetectionSample",
+    "augment",
+    "center_crop",
+    "color_jitter",
+    "hflip",
+    "normalize_scale",
+    "random_center_crop",
+    "resize",
+]
+
+FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
+_MIRROR = (-1.0, 1.0, 1.0)
+# ITU-R 601 luma, as in torchvision's rgb_to_grayscale.
+_LUMA = np.array([0.299, 0.587, 0.114])
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class DetectionSample(Generic[ArrayT]):
+    """One training sample of a symmetry detector: an image and its camera-frame geometry.
+
+    Fields are validated on construction. Arrays are not copied: treat them as immutable (the
+    transforms in this module never write into their input).
+
+    Parameters
+    ----------
+    image : ndarray or Tensor
+        The image, channels last, ``uint8`` or floating with values in ``[0, 1]``.
+    points : ndarray or Tensor
+        Camera-frame (OpenCV) 3D point of every pixel; integer input becomes float64.
+    valid : ndarray or Tensor of bool
+        Pixels whose point is valid.
+    planes : Plane
+        Symmetry planes in the camera frame (torch planes are converted to numpy).
+    visible : ndarray of bool, optional
+        Visibility of each plane (:func:`symplane.visible_planes`).
+    K : ndarray, optional
+        Pinhole intrinsics (OpenCV pixel centres), stored as float64.
+
+    Attributes
+    ----------
+    image, points, valid, planes, visible, K
+        As given (``visible`` as a bool array, ``K`` as float64).
+
+    Raises
+    ------
+    ShapeError
+        If a field has the wrong shape; the message names the field.
+    TypeError
+        If ``image``, ``points`` and ``valid`` mix numpy and torch, ``image`` is neither
+        ``uint8`` nor floating, ``valid`` or ``visible`` is not boolean, or ``planes`` is not a
+        :class:`~symplane.Plane`.
+    DegenerateInputError
+        If ``K`` has a zero focal length or a last row other than ``[0, 0, 1]``.
+    NonFiniteInputError
+        If ``K`` is not finite.
+
+    Shapes
+    ------
+    - ``image``: ``(H, W, C)``; ``points``: ``(H, W, 3)``; ``valid``: ``(H, W)``
+    - ``planes``: ``(P,)``; ``visible``: ``(P,)``; ``K``: ``(3, 3)``
+
+    Examples
+    --------
+    >>> s = DetectionSample(np.zeros((2, 3, 3)), np.ones((2, 3, 3)), np.ones((2, 3), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.5]))
+    >>> s.image.shape, s.planes.shape, s.visible, s.K
+    ((2, 3, 3), (1,), None, None)
+    """
+
+    image: ArrayT
+    points: ArrayT
+    valid: ArrayT
+    planes: Plane[Any]
+    visible: BoolArray | None = None
+    K: FloatArray | None = None
+
+    def __post_init__(self) -> None:
+        func = "DetectionSample"
+        image, points, valid = (
+            a if is_torch(a) else np.asarray(a) for a in (self.image, self.points, self.valid)
+        )
+        xp = namespace(func, image, points, valid)
+        if not _is_image_dtype(image):
+            raise TypeError(f"{func}: `image` must be uint8 or floating; got dtype {image.dtype}")
+        if image.ndim != 3:
+            raise ShapeError(f"{func}: `image` must have shape (H, W, C); got {tuple(image.shape)}")
+        h, w = int(image.shape[0]), int(image.shape[1])
+        points = as_float(points, func, "points", xp)
+        if tuple(points.shape) != (h, w, 3):
+            raise ShapeError(
+                f"{func}: `points` must have shape (H, W, 3) = ({h}, {w}, 3) like `image`; got "
+                f"{tuple(points.shape)}"
+            )
+        if not _is_bool(valid):
+            raise TypeError(f"{func}: `valid` must have dtype bool; got dtype {valid.dtype}")
+        if tuple(valid.shape) != (h, w):
+            raise ShapeError(
+                f"{func}: `valid` must have shape (H, W) = ({h}, {w}) like `image`; got "
+                f"{tuple(valid.shape)}"
+            )
+        if not isinstance(self.planes, Plane):
+            raise TypeError(f"{func}: `planes` must be a Plane; got {type(self.planes).__name__}")
+        planes = self.planes.as_numpy()
+        if planes.ndim != 1:
+            raise ShapeError(f"{func}: `planes` must have shape (P,); got {planes.shape}")
+        visible = self.visible
+        if visible is not None:
+            vis = np.asarray(_host(visible))
+            if vis.dtype != np.bool_:
+                raise TypeError(f"{func}: `visible` must have dtype bool; got dtype {vis.dtype}")
+            if vis.shape != planes.shape:
+                raise ShapeError(
+                    f"{func}: `visible` must have shape (P,) = {planes.shape} like `planes`; got "
+                    f"{vis.shape}"
+                )
+            visible = vis
+        k = None if self.K is None else _check_k(self.K, func)
+        for name, value in (
+            ("image", image),
+            ("points", points),
+            ("valid", valid),
+            ("planes", planes),
+            ("visible", visible),
+            ("K", k),
+        ):
+            object.__setattr__(self, name, value)
+
+
+# --------------------------------------------------------------------------- backend helpers
+def _is_bool(x: Any) -> bool:
+    if is_torch(x):
+        import torch
+
+        return bool(x.dtype == torch.bool)
+    return bool(x.dtype == np.bool_)
+
+
+def _is_image_dtype(x: Any) -> bool:
+    if is_torch(x):
+        import torch
+
+        return bool(x.dtype == torch.uint8 or x.is_floating_point())
+    return bool(x.dtype == np.uint8 or np.issubdtype(x.dtype, np.floating))
+
+
+def _host(x: Any) -> npt.NDArray[Any]:
+    """A numpy view/copy of ``x`` (tensors detached, moved to the CPU; half floats as float32)."""
+    if is_torch(x):
+        t = x.detach().cpu()
+        if t.is_floating_point() and t.dtype.itemsize < 4:
+            t = t.float()
+        return np.asarray(t.numpy())
+    return np.asarray(x)
+
+
+def _back(arr: npt.NDArray[Any], like: Any) -> Any:
+    """``arr`` as the kind (numpy/torch), dtype and device of ``like``."""
+    if is_torch(like):
+        import torch
+
+        return torch.as_tensor(np.ascontiguousarray(arr)).to(device=like.device, dtype=like.dtype)
+    return arr.astype(like.dtype, copy=False)
+
+
+def _flip_lr(x: Any) -> Any:
+    if is_torch(x):
+        import torch
+
+        return torch.flip(x, dims=(1,))
+    return flip_image(x)
+
+
+def _copy(x: Any) -> Any:
+    return x.clone() if is_torch(x) else np.array(x)
+
+
+def _hw(sample: DetectionSample[Any]) -> tuple[int, int]:
+    return int(sample.image.shape[0]), int(sample.image.shape[1])
+
+
+def _generator(rng: int | np.random.Generator, func: str) -> np.random.Generator:
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise TypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
+
+
+def _check_sample(sample: Any, func: str) -> None:
+    if not isinstance(sample, DetectionSample):
+        raise TypeError(f"{func}: `sample` must be a DetectionSample; got {type(sample).__name__}")
+
+
+def _fraction(value: Any, func: str, name: str) -> float:
+    if isinstance(value, bool):
+        raise InvalidArgumentError(f"{func}: `{name}` must be a number in (0, 1]; got {value!r}")
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"{func}: `{name}` must be a number in (0, 1]; got {value!r}"
+        ) from None
+    if not (0.0 < f <= 1.0):
+        raise InvalidArgumentError(f"{func}: `{name}` must be in (0, 1]; got {value!r}")
+    return f
+
+
+def _size(size: Any, func: str) -> tuple[int, int]:
+    pair = size if isinstance(size, (tuple, list)) else (size, size)
+    if len(pair) != 2:
+        raise InvalidArgumentError(
+            f"{func}: `size` must be an int or a pair (height, width); got {size!r}"
+        )
+    out = []
+    for s in pair:
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 1:
+            raise InvalidArgumentError(
+                f"{func}: `size` must be a positive int or a pair of them; got {size!r}"
+            )
+        out.append(int(s))
+    return out[0], out[1]
+
+
+def _jitter_amount(value: Any, func: str, name: str) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"{func}: `{name}` must be a non-negative number; got {value!r}"
+        ) from None
+    if not (math.isfinite(x) and x >= 0.0):
+        raise InvalidArgumentError(f"{func}: `{name}` must be finite and >= 0; got {value!r}")
+    return x
+
+
+# --------------------------------------------------------------------------- transforms
+def hflip(sample: DetectionSample[ArrayT]) -> DetectionSample[ArrayT]:
+    r"""Flip a sample left-right: the photo of the mirrored world, with its mirrored camera.
+
+    The image, point map and mask are mirrored left-right, the points' ``x`` coordinates change
+    sign (:math:`x' = D x`, :math:`D = \mathrm{diag}(-1, 1, 1)`), plane normals become
+    :math:`(-n_x, n_y, n_z)` with the offsets unchanged, ``K`` becomes
+    :func:`~symplane.camera.flip_intrinsics` ``(K, W)`` and the visibility is unchanged. Signed
+    distances move with their pixels (see the module docstring), and ``hflip(hflip(s))`` is
+    ``s`` exactly. numpy and torch (on its device).
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+
+    Returns
+    -------
+    DetectionSample
+        The flipped sample (new arrays; the input is not modified).
+
+    Raises
+    ------
+    TypeError
+        If ``sample`` is not a :class:`DetectionSample`.
+
+    Shapes
+    ------
+    - every field keeps its shape
+
+    Examples
+    --------
+    >>> pts = np.array([[[1.0, 0, 2], [2.0, 0, 2]]])
+    >>> s = DetectionSample(np.zeros((1, 2, 3)), pts, np.ones((1, 2), bool),
+    ...                     Plane([[1.0, 0, 0]], [-1.0]))
+    >>> f = hflip(s)
+    >>> f.points[0].tolist(), f.planes.normal.tolist(), f.planes.offset.tolist()
+    ([[-2.0, 0.0, 2.0], [-1.0, 0.0, 2.0]], [[-1.0, 0.0, 0.0]], [-1.0])
+    """
+    func = "hflip"
+    _check_sample(sample, func)
+    _, w = _hw(sample)
+    pts = _flip_lr(sample.points)
+    sign: Any
+    if is_torch(pts):
+        import torch
+
+        sign = torch.tensor(_MIRROR, dtype=pts.dtype, device=pts.device)
+    else:
+        sign = np.array(_MIRROR, dtype=pts.dtype)
+    planes = sample.planes
+    mirrored = Plane._from_unit(
+        planes.normal * np.array(_MIRROR, dtype=planes.normal.dtype), planes.offset
+    )
+    return DetectionSample(
+        _flip_lr(sample.image),
+        pts * sign,
+        _flip_lr(sample.valid),
+        mirrored,
+        None if sample.visible is None else sample.visible.copy(),
+        None if sample.K is None else flip_intrinsics(sample.K, w),
+    )
+
+
+def _crop_window(h: int, w: int, fh: float, fw: float) -> tuple[int, int, int, int]:
+    """Rows ``[r0, r0 + ch)`` and columns ``[c0, c0 + cw)`` of the centred crop."""
+    ch = min(h, max(1, math.floor(fh * h + 0.5)))
+    cw = min(w, max(1, math.floor(fw * w + 0.5)))
+    return (h - ch) // 2, (w - cw) // 2, ch, cw
+
+
+def _recompute_visibility(sample: DetectionSample[Any]) -> BoolArray | None:
+    """Alg. 1 on the sample as if it were a photo of its size (camera-frame point map)."""
+    if sample.visible is None:
+        return None
+    pts = _host(sample.points)
+    ok = _host(sample.valid) & (pts[..., 2] > 0)
+    return visible_planes(sample.planes, point_map=pts, valid=ok)
+
+
+def _crop(
+    sample: DetectionSample[ArrayT], fh: float, fw: float, *, update_visibility: bool
+) -> DetectionSample[ArrayT]:
+    h, w = _hw(sample)
+    r0, c0, ch, cw = _crop_window(h, w, fh, fw)
+    if (ch, cw) == (h, w):
+        return sample
+    rows, cols = slice(r0, r0 + ch), slice(c0, c0 + cw)
+    k = None
+    if sample.K is not None:
+        k = sample.K.copy()
+        k[0, 2] -= c0
+        k[1, 2] -= r0
+    out = DetectionSample(
+        _copy(sample.image[rows, cols]),
+        _copy(sample.points[rows, cols]),
+        _copy(sample.valid[rows, cols]),
+        sample.planes,
+        sample.visible,
+        k,
+    )
+    if update_visibility and out.visible is not None:
+        out = replace(out, visible=_recompute_visibility(out))
+    return out
+
+
+def center_crop(
+    sample: DetectionSample[ArrayT], fraction: float | tuple[float, float]
+) -> DetectionSample[ArrayT]:
+    """Keep the central ``fraction`` of the image's height and width.
+
+    The crop keeps ``round(fh H)`` rows and ``round(fw W)`` columns (rounded half up, at least
+    one), starting at row ``r0 = (H - round(fh H)) // 2`` and column ``c0`` likewise. Points and
+    planes are unchanged (the camera frame does not move); ``K``'s principal point moves by the
+    crop origin, ``cx -> cx - c0``, ``cy -> cy - r0``.
+
+    When ``sample.visible`` is given it is recomputed with :func:`symplane.visible_planes`
+    (ArchSym Alg. 1, with its defaults: an 80 % central crop, 1000 pixels, 5 % per side) applied
+    to the *cropped* sample as it would be to a photo of that size. The geometry used is the
+    cropped camera-frame point map: a pixel counts where ``valid`` is true and its depth, the
+    point's ``z``, is positive. This equals Alg. 1 on the depth map ``points[..., 2]`` with the
+    cropped ``K`` and the identity pose when the points were unprojected from that depth. A crop
+    that keeps every pixel returns the sample unchanged, its visibility included. numpy and torch
+    (on its device; the visibility update runs on the host).
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+    fraction : float or (float, float)
+        Kept fraction of both sides, or ``(fh, fw)``; each in ``(0, 1]``.
+
+    Returns
+    -------
+    DetectionSample
+        The cropped sample.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If a fraction is outside ``(0, 1]``.
+    TypeError
+        If ``sample`` is not a :class:`DetectionSample`.
+
+    Shapes
+    ------
+    - ``image``: ``(H, W, C) -> (h, w, C)``; ``points``: ``(h, w, 3)``; ``valid``: ``(h, w)``
+      with ``h = round(fh H)``, ``w = round(fw W)``; planes, visibility and ``K`` keep their shape
+
+    Examples
+    --------
+    >>> K = np.array([[10.0, 0, 4.5], [0, 10.0, 4.5], [0, 0, 1]])
+    >>> s = DetectionSample(np.zeros((10, 10, 3)), np.ones((10, 10, 3)), np.ones((10, 10), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.0]), K=K)
+    >>> c = center_crop(s, 0.8)
+    >>> c.image.shape, c.K[:2, 2].tolist()
+    ((8, 8, 3), [3.5, 3.5])
+    """
+    func = "center_crop"
+    _check_sample(sample, func)
+    if isinstance(fraction, (tuple, list)):
+        if len(fraction) != 2:
+            raise InvalidArgumentError(
+                f"{func}: `fraction` must be a number or a pair (fh, fw); got {fraction!r}"
+            )
+        fh, fw = (_fraction(f, func, "fraction") for f in fraction)
+    else:
+        fh = fw = _fraction(fraction, func, "fraction")
+    return _crop(sample, fh, fw, update_visibility=True)
+
+
+def random_center_crop(
+    sample: DetectionSample[ArrayT],
+    rng: int | np.random.Generator,
+    *,
+    min_fraction: float = 0.8,
+) -> DetectionSample[ArrayT]:
+    """A :func:`center_crop` with one fraction for both sides drawn from ``U[min_fraction, 1]``.
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+    rng : int or numpy.random.Generator
+        Seed or generator (one uniform number is drawn).
+    min_fraction : float
+        Smallest kept fraction, in ``(0, 1]`` (ArchSym: 0.8).
+
+    Returns
+    -------
+    DetectionSample
+        The cropped sample (aspect ratio kept up to rounding).
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``min_fraction`` is outside ``(0, 1]``.
+    TypeError
+        If ``rng`` is neither an int nor a Generator.
+
+    Shapes
+    ------
+    - as :func:`center_crop`
+
+    Examples
+    --------
+    >>> s = DetectionSample(np.zeros((10, 10, 3)), np.ones((10, 10, 3)), np.ones((10, 10), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.0]))
+    >>> random_center_crop(s, 0, min_fraction=0.5).image.shape
+    (8, 8, 3)
+    """
+    func = "random_center_crop"
+    _check_sample(sample, func)
+    lo = _fraction(min_fraction, func, "min_fraction")
+    f = float(_generator(rng, func).uniform(lo, 1.0))
+    return _crop(sample, f, f, update_visibility=True)
+
+
+def _linear_taps(n_in: int, n_out: int) -> tuple[Any, Any, FloatArray]:
+    """Bilinear taps: output centre ``i`` samples input ``(i + 0.5) n_in / n_out - 0.5``."""
+    src = (np.arange(n_out) + 0.5) * (n_in / n_out) - 0.5
+    src = np.clip(src, 0.0, n_in - 1.0)
+    i0 = np.floor(src).astype(np.intp)
+    i1 = np.minimum(i0 + 1, n_in - 1)
+    return i0, i1, src - i0
+
+
+def _nearest_taps(n_in: int, n_out: int) -> Any:
+    """The input pixel whose centre is nearest to each output centre (exact integer floor)."""
+    idx = ((2 * np.arange(n_out) + 1) * n_in) // (2 * n_out)
+    return np.minimum(idx, n_in - 1)
+
+
+def _resize_intrinsics(k: FloatArray, sy: float, sx: float) -> FloatArray:
+    """``S K`` with the pixel-centre map ``u' = (u + 0.5) s - 0.5`` per axis."""
+    if sx == sy:
+        return scale_intrinsics(k, sx)
+    s = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+    out: FloatArray = s @ k
+    out[2] = k[2]
+    return out
+
+
+def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> DetectionSample[ArrayT]:
+    """Resample a sample to ``size`` pixels: bilinear image, nearest-neighbour geometry.
+
+    Pixel centres map as ``u' = (u + 0.5) W' / W - 0.5`` (and likewise for rows), the
+    convention of :func:`symplane.camera.scale_intrinsics`, which gives the new ``K`` (with a
+    separate factor per axis when the aspect ratio changes). The image is interpolated
+    bilinearly at those positions (edge pixels repeated, no antialiasing: meant for the modest
+    rescaling of the training recipe); ``uint8`` images are rounded back to ``uint8``. Points and
+    mask take the input pixel nearest to each output centre, so that no point is blended across
+    a depth edge; a resized point therefore projects to within half an input pixel of its new
+    pixel centre (exactly onto it for odd integer downsampling factors). Planes and visibility
+    are unchanged (resampling does not change what the image shows). A resize to the current
+    size returns the sample unchanged. Computed on the host; torch in, torch out.
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+    size : int or (int, int)
+        Output ``(height, width)``, or one int for a square output.
+
+    Returns
+    -------
+    DetectionSample
+        The resized sample.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``size`` is not a positive int or a pair of them.
+    TypeError
+        If ``sample`` is not a :class:`DetectionSample`.
+
+    Shapes
+    ------
+    - ``image``: ``(H, W, C) -> (H', W', C)``; ``points``: ``(H', W', 3)``; ``valid``:
+      ``(H', W')``
+
+    Examples
+    --------
+    >>> K = np.array([[10.0, 0, 2.5], [0, 10.0, 2.5], [0, 0, 1]])
+    >>> s = DetectionSample(np.zeros((6, 6, 3)), np.ones((6, 6, 3)), np.ones((6, 6), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.0]), K=K)
+    >>> r = resize(s, 3)
+    >>> r.points.shape, r.K[0].tolist()
+    ((3, 3, 3), [5.0, 0.0, 1.0])
+    """
+    func = "resize"
+    _check_sample(sample, func)
+    ho, wo = _size(size, func)
+    h, w = _hw(sample)
+    if (ho, wo) == (h, w):
+        return sample
+    img = _host(sample.image)
+    y0, y1, wy = _linear_taps(h, ho)
+    x0, x1, wx = _linear_taps(w, wo)
+    f = img.astype(np.float64)
+    f = f[y0] * (1.0 - wy)[:, None, None] + f[y1] * wy[:, None, None]
+    f = f[:, x0] * (1.0 - wx)[None, :, None] + f[:, x1] * wx[None, :, None]
+    if img.dtype == np.uint8:
+        f = np.clip(np.rint(f), 0.0, 255.0)
+    rows, cols = _nearest_taps(h, ho), _nearest_taps(w, wo)
+    pts = _host(sample.points)[rows][:, cols]
+    val = _host(sample.valid)[rows][:, cols]
+    k = None if sample.K is None else _resize_intrinsics(sample.K, ho / h, wo / w)
+    return DetectionSample(
+        _back(f, sample.image),
+        _back(pts, sample.points),
+        _back(val, sample.valid),
+        sample.planes,
+        sample.visible,
+        k,
+    )
+
+
+def _jitter_factors(
+    gen: np.random.Generator, amounts: tuple[float, float, float]
+) -> tuple[float, float, float]:
+    """Brightness, contrast and saturation factors ``~ U[max(0, 1 - x), 1 + x]``."""
+    b, c, s = (float(gen.uniform(max(0.0, 1.0 - x), 1.0 + x)) for x in amounts)
+    return b, c, s
+
+
+def _apply_jitter(
+    sample: DetectionSample[ArrayT], factors: tuple[float, float, float]
+) -> DetectionSample[ArrayT]:
+    if all(f == 1.0 for f in factors):
+        return sample
+    b, c, s = factors
+    img = _host(sample.image)
+    top = 255.0 if img.dtype == np.uint8 else 1.0
+    x = img.astype(np.float64)
+    channels = x.shape[-1]
+
+    def gray(a: FloatArray) -> FloatArray:
+        g = a @ _LUMA if channels == 3 else a.mean(axis=-1)
+        return np.asarray(g)[..., None]
+
+    if b != 1.0:
+        x = np.clip(x * b, 0.0, top)
+    if c != 1.0:
+        m = float(gray(x).mean()) if x.size else 0.0
+        x = np.clip((x - m) * c + m, 0.0, top)
+    if s != 1.0:
+        g = gray(x)
+        x = np.clip((x - g) * s + g, 0.0, top)
+    if img.dtype == np.uint8:
+        x = np.rint(x)
+    return replace(sample, image=_back(x, sample.image))
+
+
+def color_jitter(
+    sample: DetectionSample[ArrayT],
+    rng: int | np.random.Generator,
+    *,
+    brightness: float = 0.2,
+    contrast: float = 0.2,
+    saturation: float = 0.2,
+) -> DetectionSample[ArrayT]:
+    """Random brightness, contrast and saturation changes of the image (geometry untouched).
+
+    Factors are drawn from ``U[max(0, 1 - x), 1 + x]`` in that order and applied in that
+    order, each followed by clipping to the valid range (``[0, 1]`` for floating images,
+    ``[0, 255]`` for ``uint8``, rounded back): brightness scales the image; contrast blends it
+    with its mean grey level; saturation blends each pixel with its grey value (ITU-R 601 luma
+    for 3 channels, the channel mean otherwise). A factor of exactly 1 is skipped, so zero
+    amounts return the sample unchanged. The dtype is kept. Computed on the host; torch in,
+    torch out.
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+    rng : int or numpy.random.Generator
+        Seed or generator (three uniform numbers are drawn).
+    brightness, contrast, saturation : float
+        Jitter amounts, ``>= 0`` (ArchSym-style default 0.2).
+
+    Returns
+    -------
+    DetectionSample
+        The sample with a new image.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If an amount is negative or not finite.
+    TypeError
+        If ``rng`` is neither an int nor a Generator.
+
+    Shapes
+    ------
+    - ``image``: ``(H, W, C)``, unchanged
+
+    Examples
+    --------
+    >>> s = DetectionSample(np.full((2, 2, 3), 0.5), np.ones((2, 2, 3)), np.ones((2, 2), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.0]))
+    >>> j = color_jitter(s, 0, brightness=0.5, contrast=0.0, saturation=0.0)
+    >>> j.image.dtype, bool((j.image != 0.5).all()), j.points is s.points
+    (dtype('float64'), True, True)
+    """
+    func = "color_jitter"
+    _check_sample(sample, func)
+    amounts = (
+        _jitter_amount(brightness, func, "brightness"),
+        _jitter_amount(contrast, func, "contrast"),
+        _jitter_amount(saturation, func, "saturation"),
+    )
+    return _apply_jitter(sample, _jitter_factors(_generator(rng, func), amounts))
+
+
+def normalize_scale(sample: DetectionSample[ArrayT]) -> tuple[DetectionSample[ArrayT], float]:
+    """VGGT's scale normalisation: divide points and plane offsets by the mean point norm.
+
+    ``s`` is the mean of ``||p||`` over the valid pixels (computed in float64 on the host).
+    Points (valid or not) are divided by ``s``, plane offsets too (normals are unchanged), so
+    every signed distance is divided by ``s``; image, mask, visibility and ``K`` are unchanged.
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+
+    Returns
+    -------
+    (DetectionSample, float)
+        The normalised sample and ``s``.
+
+    Raises
+    ------
+    DegenerateInputError
+        If no pixel is valid or the valid points all sit at the origin (``s = 0``).
+    NonFiniteInputError
+        If a valid point is not finite.
+    TypeError
+        If ``sample`` is not a :class:`DetectionSample`.
+
+    Shapes
+    ------
+    - every field keeps its shape
+
+    Examples
+    --------
+    >>> pts = np.zeros((1, 2, 3)); pts[..., 2] = [2.0, 6.0]
+    >>> s = DetectionSample(np.zeros((1, 2, 3)), pts, np.ones((1, 2), bool),
+    ...                     Plane([[0.0, 0, 1]], [-4.0]))
+    >>> out, scale = normalize_scale(s)
+    >>> scale, out.points[0, :, 2].tolist(), out.planes.offset.tolist()
+    (4.0, [0.5, 1.5], [-1.0])
+    """
+    func = "normalize_scale"
+    _check_sample(sample, func)
+    pts = _host(sample.points).astype(np.float64)[_host(sample.valid)]
+    if len(pts) == 0:
+        raise DegenerateInputError(
+            f"{func}: `sample.valid` selects no pixel; the scale is undefined"
+        )
+    if not np.isfinite(pts).all():
+        raise NonFiniteInputError(f"{func}: the valid points of `sample.points` must be finite")
+    scale = float(np.linalg.norm(pts, axis=-1).mean())
+    if not scale > 0.0:
+        raise DegenerateInputError(
+            f"{func}: the valid points all lie at the origin; got mean norm {scale!r}"
+        )
+    planes = sample.planes
+    out = replace(
+        sample,
+        points=cast(Any, sample.points) / scale,
+        planes=Plane._from_unit(planes.normal, planes.offset / scale),
+    )
+    return out, scale
+
+
+def augment(
+    sample: DetectionSample[ArrayT],
+    rng: int | np.random.Generator,
+    *,
+    flip_probability: float = 0.5,
+    crop_min_fraction: float = 0.8,
+    jitter: float | tuple[float, float, float] = (0.2, 0.2, 0.2),
+    size: int | tuple[int, int] | None = None,
+) -> DetectionSample[ArrayT]:
+    """ArchSym's training augmentation: random centre crop, resize, random flip, colour jitter.
+
+    In this order, from one generator: a centre crop keeping a fraction ``U[crop_min_fraction,
+    1]`` of both sides (:func:`center_crop`), a :func:`resize` to ``size`` (default: the input
+    size), a horizontal flip (:func:`hflip`) with probability ``flip_probability``, and
+    :func:`color_jitter`. The random numbers are drawn up front, in a fixed order (crop fraction,
+    flip coin, three jitter factors), so the same seed always gives the same output. When a crop
+    happened and ``sample.visible`` is given, the visibility is recomputed (as in
+    :func:`center_crop`) on the final, resized geometry.
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+    rng : int or numpy.random.Generator
+        Seed or generator.
+    flip_probability : float
+        Probability of the horizontal flip, in ``[0, 1]``.
+    crop_min_fraction : float
+        Smallest kept fraction of each side, in ``(0, 1]``; 1 disables the crop.
+    jitter : float or (float, float, float)
+        Brightness, contrast and saturation amounts (one number for all three), each ``>= 0``.
+    size : int or (int, int), optional
+        Output ``(height, width)``; default the input size.
+
+    Returns
+    -------
+    DetectionSample
+        The augmented sample.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If an option is out of its domain.
+    TypeError
+        If ``rng`` is neither an int nor a Generator.
+
+    Shapes
+    ------
+    - ``image``: ``(H, W, C) -> size + (C,)``; ``points``, ``valid`` likewise; planes,
+      visibility and ``K`` keep their shape
+
+    Examples
+    --------
+    >>> s = DetectionSample(np.zeros((10, 10, 3)), np.ones((10, 10, 3)), np.ones((10, 10), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.0]))
+    >>> a = augment(s, 0)
+    >>> a.image.shape, bool((augment(s, 0).points == a.points).all())
+    ((10, 10, 3), True)
+    """
+    func = "augment"
+    _check_sample(sample, func)
+    p = float(flip_probability)
+    if not (0.0 <= p <= 1.0):
+        raise InvalidArgumentError(
+            f"{func}: `flip_probability` must be in [0, 1]; got {flip_probability!r}"
+        )
+    lo = _fraction(crop_min_fraction, func, "crop_min_fraction")
+    if isinstance(jitter, (tuple, list)):
+        if len(jitter) != 3:
+            raise InvalidArgumentError(
+                f"{func}: `jitter` must be a number or a triple (brightness, contrast, "
+                f"saturation); got {jitter!r}"
+            )
+        amounts = tuple(_jitter_amount(x, func, "jitter") for x in jitter)
+    else:
+        amounts = (_jitter_amount(jitter, func, "jitter"),) * 3
+    target = _hw(sample) if size is None else _size(size, func)
+    gen = _generator(rng, func)
+    fraction = float(gen.uniform(lo, 1.0))
+    flip = bool(gen.random() < p)
+    factors = _jitter_factors(gen, cast(tuple[float, float, float], amounts))
+
+    out = _crop(sample, fraction, fraction, update_visibility=False)
+    cropped = out is not sample
+    out = resize(out, target)
+    if cropped and out.visible is not None:
+        out = replace(out, visible=_recompute_visibility(out))
+    if flip:
+        out = hflip(out)
+    return _apply_jitter(out, factors)
