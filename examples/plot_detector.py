@@ -5,7 +5,8 @@ Signed-distance maps, confidence and extracted planes of a SymmetryHead
 :class:`~symplane.torch.SymmetryHead` predicts, for each of its instance queries, a map of the
 signed distance from every pixel's 3D point to one symmetry plane, a confidence map
 (``≥ 1``) and a logit. Planes are then recovered exactly from those maps and the point map by
-:func:`~symplane.torch.extract_planes`.
+:func:`~symplane.torch.extract_planes` (the paper's Eq. 9: queries with a positive logit,
+pixels with confidence at least 2, an unweighted fit).
 
 To stay within a few seconds this example does not train a detector across scenes (that is
 ``examples/train_detector.py``): a tiny head sits on a frozen, randomly initialised toy
@@ -58,7 +59,7 @@ head = SymmetryHead(dim_in=32, num_queries=4, embed_dim=16, decoder_layers=1, nu
                     cls_hidden=8, intermediate_layer_idx=(0, 1, 2, 3))  # fmt: skip
 criterion = SymmetryCriterion(SymmetryMatcher(num_points=None))
 opt = torch.optim.Adam(head.parameters(), lr=3e-3)
-steps = 300
+steps = 600
 sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, steps)
 for _ in range(steps):
     out = head(tokens, image, start)

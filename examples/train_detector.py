@@ -58,7 +58,7 @@ import os
 import shutil
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -684,20 +684,20 @@ def run_all(
     """Backbones (one per seed) then every (seed, variant) head, in parallel processes."""
     ctx = mp.get_context("spawn")
     results = []
+    # the slow SDF heads first, so that the pool stays busy to the end
+    order = sorted(variants, key=lambda v: v in ("direct", "oracle-direct", "wo-film"))
     with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        futures = [pool.submit(backbone_task, str(work), s, cfg_d) for s in seeds]
-        for f in futures:
+        backbones = {pool.submit(backbone_task, str(work), s, cfg_d): s for s in seeds}
+        heads = []
+        for f in as_completed(backbones):  # a seed's heads start as soon as its backbone is done
             r = f.result()
             print(
                 f"stage A seed {r['seed']}: point error {r['point_error']:.3f} "
                 f"({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
                 flush=True,
             )
-        jobs = [(s, v) for s in seeds for v in variants]
-        # the slow SDF heads first, so that the pool stays busy to the end
-        jobs.sort(key=lambda j: j[1] in ("direct", "oracle-direct", "wo-film"))
-        futures = [pool.submit(head_task, str(work), s, v, cfg_d) for s, v in jobs]
-        for f in futures:
+            heads += [pool.submit(head_task, str(work), r["seed"], v, cfg_d) for v in order]
+        for f in as_completed(heads):
             r = f.result()
             r.pop("log", None)
             results.append(r)

@@ -105,10 +105,15 @@ def test_sdf_targets_follow_the_prediction_frame(plane, sim, seed):
     gen = np.random.default_rng(seed)
     gt = gen.normal(size=(5, 6, 3)) * [1.0, 2.0, 0.5]
     pred = s * gt @ rot.T + t
-    out = sp.sdf_targets(pred, gt, sp.Plane.stack([plane, plane.flipped()]))
+    both = sp.Plane.stack([plane, plane.flipped()])
+    out = sp.sdf_targets(pred, gt, both, orientation="as_given")
     # exact up to a similarity: the targets are the GT distances scaled by s, sign preserved
     np.testing.assert_allclose(out.sdf[0], s * sp.sdf_map(gt, plane), atol=1e-8 * (1 + s))
     np.testing.assert_allclose(out.sdf[1], -out.sdf[0], atol=1e-8 * (1 + s))
+    # the default camera rule gives a plane and its flip the same targets, up to the sign rule
+    cam = sp.sdf_targets(pred, gt, both)
+    np.testing.assert_allclose(cam.sdf[1], cam.sdf[0], atol=1e-8 * (1 + s))
+    np.testing.assert_allclose(np.abs(cam.sdf[0]), np.abs(out.sdf[0]), atol=1e-8 * (1 + s))
     # and a plane refitted from predicted points and targets is the moved GT plane
     refit = sp.fit_plane_to_sdf(pred.reshape(-1, 3), out.sdf[0].reshape(-1))
     assert bool(

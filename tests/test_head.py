@@ -329,15 +329,20 @@ def test_dpt_head_equals_vggts_order_of_operations() -> None:
     torch.testing.assert_close(conf[:, 0], 1 + torch.exp(o[..., 3]), atol=1e-10, rtol=1e-10)
 
 
+@pytest.mark.parametrize("grad", [True, False])
 @pytest.mark.parametrize("film_target", FILM_TARGETS)
-def test_symmetry_head_equals_a_loop_over_instances(film_target: str) -> None:
-    """Folded instances, shared skips and reordered convs equal the literal per-instance loop."""
+def test_symmetry_head_equals_a_loop_over_instances(film_target: str, grad: bool) -> None:
+    """Folded instances, shared skips and reordered convs equal the literal per-instance loop.
+
+    With and without autograd: inference modulates fresh maps in place.
+    """
     torch.manual_seed(4)
     head = SymmetryHead(**SMALL, num_queries=3, film_target=film_target, instance_chunk_size=2)
     randomise_film(head)
     head = head.double()
     t = [x.double() for x in tokens(1, 1, 42, 28)]
-    out = head(t, image_size=(42, 28), return_film=True)
+    with torch.set_grad_enabled(grad):
+        out = head(t, image_size=(42, 28), return_film=True)
     grids = [grid_tokens(t[i], 5, 3, 2) for i in head.intermediate_layer_idx]
     lat = head.laterals(head.reassemble(grids))
     for i in range(3):

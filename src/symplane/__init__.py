@@ -7,7 +7,7 @@ kind it was given.
 
 from __future__ import annotations
 
-from . import camera, cluster, errors, matching, metrics, visibility, viz
+from . import augment, camera, cluster, errors, matching, metrics, visibility, viz
 from .cluster import PlaneCluster, PlaneClustering, cluster_planes, complete_dihedral, rotation_axes
 from .fitting import (
     RansacReflectionFit,
@@ -37,6 +37,7 @@ __all__ = [
     "Similarity",
     "__version__",
     "align_similarity",
+    "augment",
     "camera",
     "cluster",
     "cluster_planes",

@@ -727,7 +727,11 @@ class SymmetryHead(DPTBase):
             if self.film_target == "skip":
                 return modulate(shared[k], k, add=x.reshape(n, mc, *x.shape[1:]))
             x5 = channel_layer_norm(x).reshape(n, mc, *x.shape[1:])
-            return modulate(x5, k, add=shared[k])
+            if torch.is_grad_enabled() and x5.requires_grad:
+                return modulate(x5, k, add=shared[k])
+            # inference: modulate the fresh normalised map in place (no full-size temporaries)
+            x5.mul_(1.0 + film[:, :, k, 0, :, None, None]).add_(film[:, :, k, 1, :, None, None])
+            return x5.add_(shared[k][:, None]).reshape(n * mc, *x.shape[1:])
 
         x = self.fuse_blocks(modulate(s4, 3), [t.shape[2:] for t in shared], block_input)
         z = self.output_features(x, out_hw)  # [N·Mc, F/2, H', W']
