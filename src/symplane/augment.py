@@ -115,10 +115,7 @@ class DetectionSample(Generic[ArrayT]):
     K : ndarray, optional
         Pinhole intrinsics (OpenCV pixel centres), stored as float64.
 
-    Attributes
-    ----------
-    image, points, valid, planes, visible, K
-        As given (``visible`` as a bool array, ``K`` as float64).
+    The fields are the parameters, as given (``visible`` as a bool array, ``K`` as float64).
 
     Raises
     ------

@@ -279,11 +279,11 @@ class SymmetryHead(DPTBase):
         the lateral, ``x + RCU1(FiLM(LN(L_k)))``. The coarsest block (no skip) always sees
         ``FiLM(LN(L_4))``. ``"skip"`` and ``"lateral"`` are variants, not the paper's. With
         ``"path"`` and ``"skip"``, ``RCU1`` runs once per frame and is shared by the instances.
-        ``"skip"`` has the same multiply-accumulates as ``"path"`` and, running ``LN`` on the
-        shared maps instead of per instance, takes less time (8.20 s against 9.23 s at M = 8,
-        VGGT's size, chunks of 2, on this project's CPU: ``benchmarks/bench_head.py``);
-        ``"lateral"`` runs ``RCU1`` per instance and costs more than ``"path"`` (37 % more
-        multiply-accumulates, 10.39 s). ``"none"``: no FiLM, the "w/o FiLM" ablation above.
+        ``"skip"`` has the same multiply-accumulates as ``"path"`` and, with the per-instance
+        ``LN`` of ``"path"`` computed by batched products, about the same time (8.04 s against
+        7.79 s for ``"path"`` at M = 8, VGGT's size, chunks of 2, same run, on this project's
+        CPU: ``benchmarks/bench_head.py``); ``"lateral"`` runs ``RCU1`` per instance and costs
+        more (37 % more multiply-accumulates). ``"none"``: no FiLM, the "w/o FiLM" ablation.
     sdf_activation : {"linear", "inv_log"}
         Activation of the signed-distance channel.
     cls_hidden : int
