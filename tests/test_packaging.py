@@ -81,3 +81,24 @@ def test_public_names_have_documented_shapes_and_examples():
         if callable(obj) and not isinstance(obj, type) and "Shapes" not in doc:
             missing.append(f"{name}: no Shapes")
     assert not missing, missing
+
+
+def test_errors_are_symplane_errors_defined_in_one_place():
+    """Every ``raise ValueError`` is a :mod:`symplane.errors` class; all classes live there."""
+    src = ROOT / "src" / "symplane"
+    plain, classes = [], []
+    for path in sorted(src.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        rel = path.relative_to(src)
+        plain += [
+            f"{rel}:{i}"
+            for i, line in enumerate(text.splitlines(), 1)
+            if "raise ValueError(" in line
+        ]
+        if path.name != "errors.py":
+            classes += [
+                f"{rel}: {m}"
+                for m in re.findall(r"^class (\w+)\((?:\w+Error|Exception)", text, re.M)
+            ]
+    assert not plain, plain
+    assert not classes, classes

@@ -114,11 +114,6 @@ def astype(x: Any, dtype: Any) -> Any:
     return np.asarray(x).astype(dtype, copy=False)
 
 
-def float64(xp: Any) -> Any:
-    """The float64 dtype of backend ``xp``."""
-    return xp.float64
-
-
 def result_dtype(*arrays: Any) -> Any:
     """The floating dtype of a result computed from ``arrays`` (numpy/torch promotion)."""
     if is_torch(arrays[0]):
@@ -189,12 +184,3 @@ def to_numpy64(x: Any) -> npt.NDArray[np.float64]:
     if is_torch(x):
         return np.asarray(x.detach().cpu().double().numpy())
     return np.asarray(x, dtype=np.float64)
-
-
-def from_numpy(x: npt.NDArray[Any], like: Any) -> Any:
-    """Convert a numpy result to the backend, device and dtype of ``like``."""
-    if is_torch(like):
-        import torch
-
-        return torch.as_tensor(x, device=like.device, dtype=like.dtype)
-    return x.astype(like.dtype, copy=False)

@@ -31,7 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import is_torch
-from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = [
@@ -169,7 +169,7 @@ def scale_intrinsics(K: Any, factor: float) -> FloatArray:
     func = "scale_intrinsics"
     k = _check_k(K, func)
     if not (math.isfinite(factor) and factor > 0):
-        raise ValueError(f"{func}: `factor` must be positive; got {factor!r}")
+        raise InvalidArgumentError(f"{func}: `factor` must be positive; got {factor!r}")
     out = k.copy()
     out[:2, :2] *= factor
     out[:2, 2] = (k[:2, 2] + 0.5) * factor - 0.5
@@ -484,9 +484,11 @@ def flip_pixels(uv: Any, width: int, *, convention: PixelConvention = "opencv") 
     """
     func = "flip_pixels"
     if convention not in ("opencv", "colmap"):
-        raise ValueError(f"{func}: `convention` must be 'opencv' or 'colmap'; got {convention!r}")
+        raise InvalidArgumentError(
+            f"{func}: `convention` must be 'opencv' or 'colmap'; got {convention!r}"
+        )
     if int(width) != width or width < 1:
-        raise ValueError(f"{func}: `width` must be a positive integer; got {width!r}")
+        raise InvalidArgumentError(f"{func}: `width` must be a positive integer; got {width!r}")
     shift = float(width) - (1.0 if convention == "opencv" else 0.0)
     if is_torch(uv):
         out_t = uv.clone() if uv.is_floating_point() else uv.to(float)

@@ -14,12 +14,13 @@ Examples
 ...     Plane(np.zeros(3), 0.0)
 ... except DegenerateInputError as err:
 ...     print(err)
-Plane: `normal` must be non-zero; got norm 0 <= 1e-12 (relative to the largest component)
+Plane: `normal` must be non-zero; got a vector whose largest component is 0
 """
 
 from __future__ import annotations
 
 __all__ = [
+    "AnnotationInputError",
     "DegenerateInputError",
     "InvalidArgumentError",
     "NonFiniteInputError",
@@ -50,3 +51,11 @@ class NonFiniteInputError(SymplaneError, ValueError):
 
 class InvalidArgumentError(SymplaneError, ValueError):
     """An argument has a value outside its domain (a negative threshold, an unknown option)."""
+
+
+class AnnotationInputError(SymplaneError, ValueError):
+    """The input of the annotation pipeline is unusable.
+
+    For example no images, an unreadable file, too few registered images or missing geometry.
+    The message says which input and why. Also importable from :mod:`symplane.annotate`.
+    """

@@ -555,7 +555,7 @@ def _hypotheses(
     scale = np.maximum(np.abs(evals).max(axis=-1), mom.sq_diff)
     ok = (evals[:, 1] - evals[:, 0]) > 1e-10 * np.maximum(scale, 1e-300)
     normals = evecs[ok, :, 0]
-    mids = (u[idx] * 0 + mid[idx]).mean(axis=1)[ok]
+    mids = mid[idx].mean(axis=1)[ok]
     offsets = -(normals * mids).sum(axis=1)
     return normals, offsets
 

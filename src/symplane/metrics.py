@@ -166,10 +166,6 @@ def _thresholds(values: Any, func: str, name: str = "threshold_deg") -> FloatArr
     return t
 
 
-def _mean_or_nan(x: FloatArray) -> float:
-    return float(x.mean()) if x.size else math.nan
-
-
 def _record(ex: float, co: float) -> DistanceRecord:
     return DistanceRecord(ex, co, 0.5 * (ex + co))
 

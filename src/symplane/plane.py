@@ -17,8 +17,6 @@ if TYPE_CHECKING:
 
 __all__ = ["Plane", "random_planes"]
 
-_ZERO_NORMAL_RTOL = 1e-12
-
 
 def _dot(a: Any, b: Any) -> Any:
     return (a * b).sum(axis=-1)
@@ -34,8 +32,7 @@ def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
     bad = ~(scale > 0)
     if bool(bad.any()):
         raise DegenerateInputError(
-            f"{func}: `{name}` must be non-zero; got norm 0 <= {_ZERO_NORMAL_RTOL:g} "
-            "(relative to the largest component)"
+            f"{func}: `{name}` must be non-zero; got a vector whose largest component is 0"
         )
     # Scale first so that tiny or huge normals do not under/overflow in the squared norm.
     unit = normal / scale

@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..camera import flip_image, flip_pixels
-from ..errors import DegenerateInputError
+from ..errors import DegenerateInputError, InvalidArgumentError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
 from .lifting import lift
@@ -186,7 +186,7 @@ def _iterate(
                 return list(tick(pool.map(fn, items)))
         if isinstance(executor, Executor):
             return list(tick(executor.map(fn, items)))
-        raise ValueError(
+        raise InvalidArgumentError(
             f"executor must be 'process', 'serial' or a concurrent.futures.Executor; got "
             f"{executor!r}"
         )
@@ -197,7 +197,7 @@ def _iterate(
 
 def _resolve_workers(executor: ExecutorLike, n_workers: int | None) -> int | None:
     if n_workers is not None and n_workers < 1:
-        raise ValueError(f"n_workers must be >= 1; got {n_workers}")
+        raise InvalidArgumentError(f"n_workers must be >= 1; got {n_workers}")
     return n_workers
 
 
@@ -435,7 +435,9 @@ def candidate_planes(
     m = len(scene.frames)
     for p in pairs:
         if not (0 <= p.query < m and 0 <= p.flipped < m):
-            raise ValueError(f"candidate_planes: pair {tuple(p)} is out of range for {m} frames")
+            raise InvalidArgumentError(
+                f"candidate_planes: pair {tuple(p)} is out of range for {m} frames"
+            )
     _resolve_workers(executor, n_workers)
     mt: Matcher = matcher if matcher is not None else SiftMatcher()
     st = settings or CandidateSettings()

@@ -47,7 +47,7 @@ import numpy.typing as npt
 
 from .._optional import require
 from ..camera import plane_extent, project_plane
-from ..errors import SymplaneError
+from ..errors import InvalidArgumentError, SymplaneError
 from ..plane import Plane
 from .pipeline import SceneAnnotation
 from .scene import SceneImages
@@ -555,7 +555,9 @@ def export_scene_3d(
     dest = Path(path)
     suffix = dest.suffix.lower()
     if suffix not in (".glb", ".ply"):
-        raise ValueError(f"export_scene_3d: suffix must be .glb or .ply; got {dest.suffix!r}")
+        raise InvalidArgumentError(
+            f"export_scene_3d: suffix must be .glb or .ply; got {dest.suffix!r}"
+        )
     pts = np.asarray(scene.points, dtype=np.float64)
     cols = np.asarray(scene.colors, dtype=np.uint8)
     if len(cols) != len(pts):

@@ -34,13 +34,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
 from .._optional import require
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = ["FeatureMatcher", "Features", "Matcher", "Matches", "SiftMatcher"]
 
@@ -238,14 +238,18 @@ class SiftMatcher:
 
     def __post_init__(self) -> None:
         if not 0.0 < self.ratio <= 1.0:
-            raise ValueError(f"SiftMatcher: `ratio` must be in (0, 1]; got {self.ratio!r}")
+            raise InvalidArgumentError(
+                f"SiftMatcher: `ratio` must be in (0, 1]; got {self.ratio!r}"
+            )
         if self.n_features < 1 or self.max_size < 16 or self.min_matches < 8:
-            raise ValueError(
+            raise InvalidArgumentError(
                 "SiftMatcher: need n_features >= 1, max_size >= 16 and min_matches >= 8; got "
                 f"{self.n_features}, {self.max_size}, {self.min_matches}"
             )
         if not (math.isfinite(self.ransac_px) and self.ransac_px > 0):
-            raise ValueError(f"SiftMatcher: `ransac_px` must be positive; got {self.ransac_px!r}")
+            raise InvalidArgumentError(
+                f"SiftMatcher: `ransac_px` must be positive; got {self.ransac_px!r}"
+            )
 
     def _working_scale(self, h: int, w: int) -> float:
         return min(1.0, self.max_size / max(h, w))
@@ -379,7 +383,3 @@ class SiftMatcher:
         - images: ``(H, W, 3)``; return arrays ``(N, 2)``
         """
         return self.match_features(self.extract(image_a), self.extract(image_b))
-
-
-def _is_feature_matcher(matcher: Any) -> bool:
-    return isinstance(matcher, FeatureMatcher)

@@ -20,7 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 from .matchers import Features
 from .scene import SceneImages
 
@@ -106,7 +106,7 @@ ImagePair(query=1, flipped=1), ImagePair(query=2, flipped=0), ImagePair(query=2,
     """
     func = "select_pairs"
     if n_images < 1 or n_neighbors < 0:
-        raise ValueError(
+        raise InvalidArgumentError(
             f"{func}: need n_images >= 1 and n_neighbors >= 0; got {n_images}, {n_neighbors}"
         )
     if similarity is None:

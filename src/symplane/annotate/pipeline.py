@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ..cluster import cluster_planes, complete_dihedral
+from ..errors import InvalidArgumentError
 from ..plane import Plane
 from .candidates import (
     CandidateSettings,
@@ -256,7 +257,7 @@ def annotate_scene(
     True
     """
     if min_pairs < 1 or angle_eps_deg <= 0 or offset_eps <= 0:
-        raise ValueError(
+        raise InvalidArgumentError(
             "annotate_scene: need min_pairs >= 1 and positive angle_eps_deg, offset_eps; got "
             f"{min_pairs}, {angle_eps_deg}, {offset_eps}"
         )

@@ -27,7 +27,7 @@ import numpy.typing as npt
 
 from .._optional import require
 from ..camera import camera_center, unproject_depth
-from ..errors import SymplaneError
+from ..errors import AnnotationInputError
 from ..plane import Plane
 
 __all__ = [
@@ -50,14 +50,6 @@ ImageArray = npt.NDArray[np.uint8]
 
 #: File name suffixes (lower case) treated as images when listing a folder.
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
-
-
-class AnnotationInputError(SymplaneError, ValueError):
-    """The input of the annotation pipeline is unusable.
-
-    For example no images, an unreadable file, too few registered images or missing geometry.
-    The message says which input and why.
-    """
 
 
 @dataclass(frozen=True, eq=False)
@@ -338,7 +330,7 @@ def list_images(folder: str | Path) -> list[Path]:
     >>> list_images(tempfile.mkdtemp())
     Traceback (most recent call last):
     ...
-    symplane.annotate.scene.AnnotationInputError: list_images: ... holds no image files ...
+    symplane.errors.AnnotationInputError: list_images: ... holds no image files ...
     """
     root = Path(folder)
     if not root.is_dir():

@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = [
     "DPTBase",
@@ -46,7 +46,9 @@ def sincos_grid(
     times the frequencies ``100^(-k/q)``, ``k = 0..q-1``, ``q = channels / 4``.
     """
     if channels % 4 != 0:
-        raise ValueError(f"sincos_grid: `channels` must be a multiple of 4; got {channels}")
+        raise InvalidArgumentError(
+            f"sincos_grid: `channels` must be a multiple of 4; got {channels}"
+        )
     key = (h, w, channels, dtype, str(device))
     hit = _POS_CACHE.get(key)
     if hit is not None:
@@ -127,7 +129,7 @@ def image_hw(
 ) -> tuple[int, int]:
     """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``; both multiples of the patch."""
     if (images is None) == (image_size is None):
-        raise ValueError(f"{func}: give exactly one of `images` and `image_size`")
+        raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
     if image_size is not None:
         h, w = int(image_size[0]), int(image_size[1])
     elif images is not None:
@@ -182,7 +184,9 @@ class FusionBlock(nn.Module):
     def refine_skip(self, skip: Tensor) -> Tensor:
         """``resConfUnit1`` on the skip input (blocks built with ``has_residual=True``)."""
         if self.resConfUnit1 is None:
-            raise ValueError("FusionBlock.refine_skip: this block was built without a skip input")
+            raise InvalidArgumentError(
+                "FusionBlock.refine_skip: this block was built without a skip input"
+            )
         out: Tensor = self.resConfUnit1(skip)
         return out
 
@@ -243,16 +247,18 @@ class DPTBase(nn.Module):
                 f"{len(oc)} and {len(idx)}"
             )
         if features < 2 or features % 4 != 0:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{owner}: `features` must be a positive multiple of 4; got {features}"
             )
         if patch_size < 1 or down_ratio < 1 or dim_in < 1 or min(oc) < 1:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{owner}: `dim_in`, `out_channels`, `patch_size` and `down_ratio` must be "
                 f"positive; got {dim_in}, {oc}, {patch_size}, {down_ratio}"
             )
         if pos_embed and any(c % 4 for c in oc):
-            raise ValueError(f"{owner}: with `pos_embed`, `out_channels` must be multiples of 4")
+            raise InvalidArgumentError(
+                f"{owner}: with `pos_embed`, `out_channels` must be multiples of 4"
+            )
         self.owner = owner
         self.dim_in = int(dim_in)
         self.features = int(features)
@@ -476,12 +482,12 @@ class MemoryQueries(nn.Module):
     ) -> None:
         super().__init__()
         if num_queries < 1 or decoder_layers < 0 or memory_dim < 1:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{owner}: `num_queries` and `memory_dim` must be positive and `decoder_layers` "
                 f"non-negative; got {num_queries}, {memory_dim}, {decoder_layers}"
             )
         if embed_dim % num_heads != 0 or embed_dim % 4 != 0:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
                 f"embed_dim = {embed_dim}, num_heads = {num_heads}"
             )

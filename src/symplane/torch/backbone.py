@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 from ._layers import sincos_grid
 from .head import DPTHead
 
@@ -82,7 +82,7 @@ class TinyAggregator(nn.Module):
     ) -> None:
         super().__init__()
         if embed_dim % 4 or embed_dim % num_heads or depth < 1:
-            raise ValueError(
+            raise InvalidArgumentError(
                 "TinyAggregator: `embed_dim` must be a multiple of 4 and of `num_heads`, and "
                 f"`depth` positive; got embed_dim = {embed_dim}, num_heads = {num_heads}, "
                 f"depth = {depth}"

@@ -22,7 +22,7 @@ import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 from torch import Tensor, nn
 
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 from ..plane import Plane
 from ._layers import MemoryQueries, image_hw, vggt_memory
 
@@ -89,7 +89,9 @@ class DirectPlaneHead(nn.Module):
     ) -> None:
         super().__init__()
         if patch_size < 1:
-            raise ValueError(f"DirectPlaneHead: `patch_size` must be positive; got {patch_size}")
+            raise InvalidArgumentError(
+                f"DirectPlaneHead: `patch_size` must be positive; got {patch_size}"
+            )
         self.dim_in = int(dim_in)
         self.patch_size = int(patch_size)
         self.embed_dim = int(embed_dim)

@@ -104,9 +104,11 @@ class DPTHead(DPTBase):
         down_ratio: int = 1,
     ) -> None:
         if output_dim < 2:
-            raise ValueError(f"DPTHead: `output_dim` must be at least 2; got {output_dim}")
+            raise InvalidArgumentError(
+                f"DPTHead: `output_dim` must be at least 2; got {output_dim}"
+            )
         if activation not in ("inv_log", "linear", "exp"):
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"DPTHead: `activation` must be 'inv_log', 'linear' or 'exp'; got {activation!r}"
             )
         super().__init__(
@@ -378,18 +380,20 @@ class SymmetryHead(DPTBase):
             owner=owner,
         )
         if sdf_activation not in ("linear", "inv_log"):
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{owner}: `sdf_activation` must be 'linear' or 'inv_log'; got {sdf_activation!r}"
             )
         if film_init not in ("zero", "small"):
-            raise ValueError(f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}")
+            raise InvalidArgumentError(
+                f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}"
+            )
         if instance_chunk_size is not None and instance_chunk_size < 1:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"{owner}: `instance_chunk_size` must be None or positive; got "
                 f"{instance_chunk_size}"
             )
         if cls_prior is not None and not 0.0 < cls_prior < 1.0:
-            raise ValueError(f"{owner}: `cls_prior` must lie in (0, 1); got {cls_prior}")
+            raise InvalidArgumentError(f"{owner}: `cls_prior` must lie in (0, 1); got {cls_prior}")
         self.num_queries = int(num_queries)
         self.embed_dim = int(embed_dim)
         self.memory_layer_idx = int(memory_layer_idx)

@@ -26,7 +26,7 @@ import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 from torch import Tensor, nn
 
-from ..errors import ShapeError
+from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
 
@@ -144,7 +144,9 @@ class SymmetryMatcher(nn.Module):
         super().__init__()
         self.sign_invariant = bool(sign_invariant)
         if num_points is not None and num_points < 1:
-            raise ValueError(f"SymmetryMatcher: `num_points` must be positive; got {num_points}")
+            raise InvalidArgumentError(
+                f"SymmetryMatcher: `num_points` must be positive; got {num_points}"
+            )
         self.alpha = float(alpha)
         self.cost_sdf = float(cost_sdf)
         self.cost_class = float(cost_class)
@@ -304,7 +306,7 @@ class SymmetryCriterion(nn.Module):
     ) -> None:
         super().__init__()
         if loss_points is not None and loss_points < 1:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"SymmetryCriterion: `loss_points` must be positive; got {loss_points}"
             )
         self.matcher = SymmetryMatcher(alpha=alpha) if matcher is None else matcher
