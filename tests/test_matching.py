@@ -106,3 +106,19 @@ def test_torch_input():
     m = match_planes(torch.eye(3), torch.eye(3)[[2, 0]])
     assert isinstance(m.pred_index, np.ndarray)
     assert m.gt_index.tolist() == [1, 0]
+
+
+def test_plane_sets_are_normalised_like_plane_at_any_scale():
+    """The shared plane-set parser pre-scales by the largest component, as ``Plane`` does."""
+    from symplane import cluster_planes
+    from symplane.metrics import geodesic_distance
+
+    true = np.degrees(np.arccos(1 / np.sqrt(3)))  # (1, 1, 1) against (1, 0, 0): 54.74°
+    assert geodesic_distance(np.full((1, 3), 1e200), np.eye(3)[:1]).value == pytest.approx(true)
+    assert geodesic_distance(np.full((1, 3), 1e-300), np.eye(3)[:1]).value == pytest.approx(true)
+    huge = match_planes(np.array([[1e200, 1e200, 0.0, 0.0]]), np.eye(4)[:1])
+    assert float(huge.cost[0]) == pytest.approx(45.0)
+    tiny = cluster_planes(np.array([[1e-300, 0.0, 0.0, 1e-300]] * 5), min_samples=2)
+    assert tiny.labels.tolist() == [0] * 5
+    with pytest.raises(NonFiniteInputError, match="overflows"):
+        match_planes(np.array([[1e-300, 0.0, 0.0, 1e10]]), np.eye(4)[:1])

@@ -32,8 +32,8 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from ._backend import to_numpy64
+from ._planes import angles_deg, planes_np
 from .errors import InvalidArgumentError, ShapeError
-from .matching import _planes_np
 from .plane import Plane
 
 __all__ = [
@@ -440,7 +440,7 @@ def cluster_planes(
     ([1.0, 2.0, 3.0], array([], dtype=int64))
     """
     func = "cluster_planes"
-    n, d = _planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
+    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
     angle_eps = _check_positive(angle_eps_deg, func, "angle_eps_deg")
     if angle_eps >= 90.0:
         raise InvalidArgumentError(f"{func}: `angle_eps_deg` must be < 90; got {angle_eps_deg!r}")
@@ -654,7 +654,7 @@ def complete_dihedral(
     (8, 3)
     """
     func = "complete_dihedral"
-    n, d = _planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
+    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
     tol = _check_positive(angle_tol_deg, func, "angle_tol_deg")
     dtol = (
         0.02 * default_scale(d)
@@ -716,7 +716,7 @@ def complete_dihedral(
             cand_n = np.asarray(ideal.normal)[slot]
             cand_d = float(np.asarray(ideal.offset)[slot])
             dup = any(
-                math.degrees(math.acos(min(1.0, abs(float(cand_n @ an))))) <= tol
+                float(angles_deg(cand_n[None], an[None])[0, 0]) <= tol
                 and abs(cand_d - math.copysign(1.0, float(cand_n @ an)) * ad) <= dtol
                 for an, ad in zip(added_n, added_d, strict=True)
             )
@@ -831,7 +831,7 @@ def rotation_axes(planes: Any, *, parallel_tol_deg: float = 1e-6) -> RotationAxe
     (array([[1., 0., 0.]]), array([[0., 0., 1.]]), array([180.]))
     """
     func = "rotation_axes"
-    n, d = _planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
+    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
     tol = _check_positive(parallel_tol_deg, func, "parallel_tol_deg")
     ii, jj = np.triu_indices(len(n), k=1)
     ni, nj = n[ii], n[jj]

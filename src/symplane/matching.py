@@ -14,60 +14,15 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
-from ._backend import is_torch, to_numpy64
-from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from ._backend import to_numpy64
+from ._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = ["PlaneMatching", "angle_matrix", "dense_error_matrix", "match_planes"]
 
 FloatArray = npt.NDArray[np.float64]
 IntArray = npt.NDArray[np.int64]
-Rho = Literal["max_distance", "max_displacement"]
-
-
-def _planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tuple[Any, Any]:
-    """Unit normals ``(N, 3)`` and offsets ``(N,)`` in float64 from a Plane or an array.
-
-    Accepts a :class:`Plane` of shape ``()`` or ``(N,)``, an array of normals ``(N, 3)`` (offsets
-    zero, only when ``need_offset`` is False) or plane equations ``(N, 4)``.
-    """
-    if isinstance(x, Plane):
-        if x.ndim > 1:
-            raise ShapeError(f"{func}: `{name}` must be a Plane of shape () or (N,); got {x.shape}")
-        n = to_numpy64(x.normal).reshape(-1, 3)
-        d = to_numpy64(x.offset).reshape(-1)
-        return n, d
-    arr = to_numpy64(x) if is_torch(x) else np.asarray(x, dtype=np.float64)
-    if arr.size == 0:
-        return np.zeros((0, 3)), np.zeros((0,))
-    if arr.ndim == 1:
-        arr = arr[None, :]
-    spec = "(N, 4)" if need_offset else "(N, 3) or (N, 4)"
-    ok_width = (4,) if need_offset else (3, 4)
-    if arr.ndim != 2 or arr.shape[1] not in ok_width:
-        raise ShapeError(f"{func}: `{name}` must be a Plane or have shape {spec}; got {arr.shape}")
-    if not np.isfinite(arr).all():
-        bad = int((~np.isfinite(arr)).sum())
-        raise NonFiniteInputError(
-            f"{func}: `{name}` must be finite; got {bad} NaN or infinite value(s)"
-        )
-    n = arr[:, :3]
-    norm = np.linalg.norm(n, axis=1)
-    if (norm == 0).any():
-        raise DegenerateInputError(
-            f"{func}: `{name}` has a zero normal (row {int(np.argmin(norm))})"
-        )
-    d = arr[:, 3] / norm if arr.shape[1] == 4 else np.zeros(len(arr))
-    return n / norm[:, None], d
-
-
-def _angles_deg(n1: FloatArray, n2: FloatArray) -> FloatArray:
-    """Sign-invariant angles ``(N1, N2)`` in degrees via ``atan2(|n1 × n2|, |n1 · n2|)``."""
-    cos = np.abs(n1 @ n2.T)
-    cross = np.cross(n1[:, None, :], n2[None, :, :])
-    sin = np.sqrt((cross * cross).sum(-1))
-    out: FloatArray = np.degrees(np.arctan2(sin, cos))
-    return out
 
 
 def angle_matrix(pred: Any, gt: Any) -> FloatArray:
@@ -102,66 +57,9 @@ def angle_matrix(pred: Any, gt: Any) -> FloatArray:
     >>> angle_matrix([[1.0, 0, 0]], [[-1.0, 0, 0], [1.0, 1.0, 0]]).round(6)
     array([[ 0., 45.]])
     """
-    n1, _ = _planes_np(pred, "angle_matrix", "pred")
-    n2, _ = _planes_np(gt, "angle_matrix", "gt")
-    return _angles_deg(n1, n2)
-
-
-def _signed(points: FloatArray, n: FloatArray, d: FloatArray) -> FloatArray:
-    return points @ n.T + d  # (N, M)
-
-
-def _dense_matrix(
-    pn: FloatArray, pd: FloatArray, gn: FloatArray, gd: FloatArray, points: FloatArray, rho: Rho
-) -> tuple[FloatArray, FloatArray]:
-    """Dense errors ``E[b, a]`` (pred b, GT a) and the normalisers ``rho_a``."""
-    sg = _signed(points, gn, gd)  # (N, Ng)
-    sp = _signed(points, pn, pd)  # (N, Np)
-    rho_a = np.abs(sg).max(axis=0) if len(points) else np.zeros(len(gn))
-    if rho == "max_displacement":
-        rho_a = 2.0 * rho_a
-    if len(gn) and len(points) and (rho_a <= 0).any():
-        raise DegenerateInputError(
-            "dense error: every point lies on a ground-truth plane, so the normaliser "
-            f"rho = {rho_a.min():g} <= 0; pass points that are not all coplanar with it"
-        )
-    # |R_b(p) - R_a(p)| = 2 |s_a n_a - s_b n_b|; with the sign of b aligned (c = n_a.n_b >= 0)
-    # its square is (s_a - c s_b)^2 + (1 - c^2) s_b^2, free of cancellation for close planes.
-    if len(pn) == 0 or len(gn) == 0 or len(points) == 0:
-        shape = (len(pn), len(gn))
-        return (np.full(shape, np.nan) if len(points) == 0 else np.zeros(shape)), rho_a
-    cos = pn @ gn.T  # (Np, Ng)
-    cross = np.cross(pn[:, None, :], gn[None, :, :])
-    sin_sq = (cross * cross).sum(-1)
-    sign = np.where(cos >= 0, 1.0, -1.0)
-    c_al = np.abs(cos)
-    spb = sp[:, :, None] * sign[None, :, :]  # aligned s_b, (N, Np, Ng)
-    sq = (sg[:, None, :] - c_al[None] * spb) ** 2 + sin_sq[None] * spb**2
-    dist = 2.0 * np.sqrt(sq)  # (N, Np, Ng)
-    return dist.mean(axis=0) / rho_a[None, :], rho_a
-
-
-def _check_rho(rho: Any, func: str) -> Rho:
-    if rho not in ("max_distance", "max_displacement"):
-        raise InvalidArgumentError(
-            f"{func}: `rho` must be 'max_distance' (ArchSym) or 'max_displacement' "
-            f"(SymmetryNet, twice as large); got {rho!r}"
-        )
-    return rho  # type: ignore[no-any-return]
-
-
-def _points_np(points: Any, func: str) -> FloatArray:
-    p = to_numpy64(points)
-    if p.ndim != 2 or p.shape[1] != 3:
-        if p.size == 0:
-            return np.zeros((0, 3))
-        raise ShapeError(f"{func}: `points` must have shape (N, 3); got {p.shape}")
-    if not np.isfinite(p).all():
-        bad = int((~np.isfinite(p)).sum())
-        raise NonFiniteInputError(
-            f"{func}: `points` must be finite; got {bad} NaN or infinite value(s)"
-        )
-    return p
+    n1, _ = planes_np(pred, "angle_matrix", "pred")
+    n2, _ = planes_np(gt, "angle_matrix", "gt")
+    return angles_deg(n1, n2)
 
 
 def dense_error_matrix(pred: Plane[Any], gt: Plane[Any], points: Any, *, rho: Rho) -> FloatArray:
@@ -207,10 +105,10 @@ def dense_error_matrix(pred: Plane[Any], gt: Plane[Any], points: Any, *, rho: Rh
     array([[0.2]])
     """
     func = "dense_error_matrix"
-    rho = _check_rho(rho, func)
-    pn, pd = _planes_np(pred, func, "pred", need_offset=True)
-    gn, gd = _planes_np(gt, func, "gt", need_offset=True)
-    return _dense_matrix(pn, pd, gn, gd, _points_np(points, func), rho)[0]
+    rho = check_rho(rho, func)
+    pn, pd = planes_np(pred, func, "pred", need_offset=True)
+    gn, gd = planes_np(gt, func, "gt", need_offset=True)
+    return dense_matrix(pn, pd, gn, gd, points_np(points, func), rho)[0]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -326,8 +224,8 @@ def match_planes(
             f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"
         )
     need_offset = cost == "dense"
-    pn, pd = _planes_np(pred, func, "pred", need_offset=need_offset and not isinstance(pred, Plane))
-    gn, gd = _planes_np(gt, func, "gt", need_offset=need_offset and not isinstance(gt, Plane))
+    pn, pd = planes_np(pred, func, "pred", need_offset=need_offset and not isinstance(pred, Plane))
+    gn, gd = planes_np(gt, func, "gt", need_offset=need_offset and not isinstance(gt, Plane))
     if callable(cost):
         mat = to_numpy64(cost(Plane._from_unit(pn, pd), Plane._from_unit(gn, gd)))
         if mat.shape != (len(pn), len(gn)):
@@ -336,18 +234,18 @@ def match_planes(
                 f"got {mat.shape}"
             )
     elif cost == "angle":
-        mat = _angles_deg(pn, gn)
+        mat = angles_deg(pn, gn)
     elif cost == "dense":
         if points is None:
             raise InvalidArgumentError(
                 f"{func}: cost='dense' needs `points` of shape (N, 3); got None"
             )
-        pts = _points_np(points, func)
+        pts = points_np(points, func)
         if len(pts) == 0 and len(pn) and len(gn):
             raise InvalidArgumentError(
                 f"{func}: cost='dense' needs at least one point; got shape (0, 3)"
             )
-        mat = _dense_matrix(pn, pd, gn, gd, pts, _check_rho(rho, func))[0]
+        mat = dense_matrix(pn, pd, gn, gd, pts, check_rho(rho, func))[0]
     else:
         raise InvalidArgumentError(
             f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"

@@ -37,8 +37,8 @@ import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
 from ._backend import to_numpy64
+from ._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
-from .matching import Rho, _angles_deg, _check_rho, _dense_matrix, _planes_np, _points_np
 
 __all__ = [
     "ARCHSYM_THRESHOLDS_DEG",
@@ -242,9 +242,9 @@ def _counts(
 
 
 def _angle_matrix(pred: Any, gt: Any, func: str, mode: Mode) -> FloatArray:
-    pn, _ = _planes_np(pred, func, "pred")
-    gn, _ = _planes_np(gt, func, "gt")
-    return _reflect3d_angles(pn, gn) if mode == "reflect3d" else _angles_deg(pn, gn)
+    pn, _ = planes_np(pred, func, "pred")
+    gn, _ = planes_np(gt, func, "gt")
+    return _reflect3d_angles(pn, gn) if mode == "reflect3d" else angles_deg(pn, gn)
 
 
 # --------------------------------------------------------------------------- public scores
@@ -510,14 +510,14 @@ def dense_symmetry_error(
     """
     func = "dense_symmetry_error"
     mode = _check_mode(mode, func)
-    rho = _check_rho(rho, func)
-    pn, pd = _planes_np(pred_planes, func, "pred_planes", need_offset=True)
-    gn, gd = _planes_np(gt_planes, func, "gt_planes", need_offset=True)
-    pts = _points_np(points, func)
+    rho = check_rho(rho, func)
+    pn, pd = planes_np(pred_planes, func, "pred_planes", need_offset=True)
+    gn, gd = planes_np(gt_planes, func, "gt_planes", need_offset=True)
+    pts = points_np(points, func)
     vis = _visible(visible, len(gn), func)
     if len(pts) == 0:
         return DistanceRecord(math.nan, math.nan, math.nan)
-    mat, _ = _dense_matrix(pn, pd, gn, gd, pts, rho)
+    mat, _ = dense_matrix(pn, pd, gn, gd, pts, rho)
     return _distances(mat, vis, mode)
 
 
@@ -674,18 +674,18 @@ def evaluate(
     thr_t = tuple(float(t) for t in (thresholds_deg or _default_thresholds(mode)))
     thr = _thresholds(thr_t, func, "thresholds_deg")
     dense_mode = points is not None
-    pn, pd = _planes_np(pred, func, "pred", need_offset=dense_mode)
-    gn, gd = _planes_np(gt, func, "gt", need_offset=dense_mode)
+    pn, pd = planes_np(pred, func, "pred", need_offset=dense_mode)
+    gn, gd = planes_np(gt, func, "gt", need_offset=dense_mode)
     vis = _visible(visible, len(gn), func)
-    ang = _reflect3d_angles(pn, gn) if mode == "reflect3d" else _angles_deg(pn, gn)
+    ang = _reflect3d_angles(pn, gn) if mode == "reflect3d" else angles_deg(pn, gn)
     dense = None
     if dense_mode:
-        pts = _points_np(points, func)
-        rho = _check_rho(rho, func)
+        pts = points_np(points, func)
+        rho = check_rho(rho, func)
         if len(pts) == 0:
             dense = DistanceRecord(math.nan, math.nan, math.nan)
         else:
-            dense = _distances(_dense_matrix(pn, pd, gn, gd, pts, rho)[0], vis, mode)
+            dense = _distances(dense_matrix(pn, pd, gn, gd, pts, rho)[0], vis, mode)
     matching = _check_matching(matching, func)
     return _image_record(
         ang,

@@ -19,8 +19,8 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import to_numpy64
+from ._planes import planes_np
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
-from .matching import _planes_np
 
 __all__ = ["SideCounts", "plane_side_counts", "visible_planes"]
 
@@ -167,7 +167,7 @@ def plane_side_counts(
     crop = float(crop)
     if not (0.0 < crop <= 1.0):
         raise InvalidArgumentError(f"{func}: `crop` must be in (0, 1]; got {crop!r}")
-    n, d = _planes_np(planes, func, "planes", need_offset=True)
+    n, d = planes_np(planes, func, "planes", need_offset=True)
     if (point_map is None) == (depth is None):
         raise InvalidArgumentError(
             f"{func}: give either `depth` (with `intrinsics` and `cam_from_world`) or "

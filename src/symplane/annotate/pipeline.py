@@ -11,6 +11,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from .._planes import angles_deg
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import InvalidArgumentError
 from ..plane import Plane
@@ -152,7 +153,7 @@ def _spread(
         n, d = np.asarray(c.plane.normal), float(c.plane.offset)
         dot = float(n @ n0)
         sgn = 1.0 if dot >= 0 else -1.0
-        ang = max(ang, math.degrees(math.acos(min(1.0, abs(dot)))))
+        ang = max(ang, float(angles_deg(n[None], n0[None])[0, 0]))
         off = max(off, abs(sgn * d - d0) / scale)
     return ang, off
 

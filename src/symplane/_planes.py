@@ -1,0 +1,133 @@
+"""Host-side helpers for sets of planes, shared by matching, metrics, clustering and visibility.
+
+One parser for plane sets (a :class:`~symplane.Plane`, normals or equations, numpy or torch)
+with the normalisation rule of :class:`~symplane.Plane` (scale by the largest component first,
+so that tiny or huge normals neither underflow nor overflow), the one sign-invariant angle
+between normals (``atan2(|a × b|, |a · b|)``, full precision near 0°) and the dense symmetry
+error matrix. Everything here is float64 numpy on the host.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from ._backend import is_torch, to_numpy64
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from .plane import Plane
+
+FloatArray = npt.NDArray[np.float64]
+Rho = Literal["max_distance", "max_displacement"]
+
+
+def planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tuple[Any, Any]:
+    """Unit normals ``(N, 3)`` and offsets ``(N,)`` in float64 from a Plane or an array.
+
+    Accepts a :class:`Plane` of shape ``()`` or ``(N,)``, an array of normals ``(N, 3)`` (offsets
+    zero, only when ``need_offset`` is False) or plane equations ``(N, 4)``.
+    """
+    if isinstance(x, Plane):
+        if x.ndim > 1:
+            raise ShapeError(f"{func}: `{name}` must be a Plane of shape () or (N,); got {x.shape}")
+        n = to_numpy64(x.normal).reshape(-1, 3)
+        d = to_numpy64(x.offset).reshape(-1)
+        return n, d
+    arr = to_numpy64(x) if is_torch(x) else np.asarray(x, dtype=np.float64)
+    if arr.size == 0:
+        return np.zeros((0, 3)), np.zeros((0,))
+    if arr.ndim == 1:
+        arr = arr[None, :]
+    spec = "(N, 4)" if need_offset else "(N, 3) or (N, 4)"
+    ok_width = (4,) if need_offset else (3, 4)
+    if arr.ndim != 2 or arr.shape[1] not in ok_width:
+        raise ShapeError(f"{func}: `{name}` must be a Plane or have shape {spec}; got {arr.shape}")
+    if not np.isfinite(arr).all():
+        bad = int((~np.isfinite(arr)).sum())
+        raise NonFiniteInputError(
+            f"{func}: `{name}` must be finite; got {bad} NaN or infinite value(s)"
+        )
+    # Plane's rule: divide by the largest component first, so that the squared norm of a tiny
+    # (1e-300) or huge (1e200) normal neither underflows nor overflows
+    scale = np.abs(arr[:, :3]).max(axis=1)
+    if (scale == 0).any():
+        raise DegenerateInputError(
+            f"{func}: `{name}` has a zero normal (row {int(np.argmin(scale))})"
+        )
+    n = arr[:, :3] / scale[:, None]
+    norm = np.linalg.norm(n, axis=1)
+    with np.errstate(over="ignore"):  # reported just below, by name
+        d = (arr[:, 3] / scale) / norm if arr.shape[1] == 4 else np.zeros(len(arr))
+    if not np.isfinite(d).all():
+        raise NonFiniteInputError(
+            f"{func}: `{name}` has an offset that overflows once its normal is made unit "
+            f"(row {int(np.argmin(np.isfinite(d)))})"
+        )
+    return n / norm[:, None], d
+
+
+def angles_deg(n1: FloatArray, n2: FloatArray) -> FloatArray:
+    """Sign-invariant angles ``(N1, N2)`` in degrees via ``atan2(|n1 × n2|, |n1 · n2|)``."""
+    cos = np.abs(n1 @ n2.T)
+    cross = np.cross(n1[:, None, :], n2[None, :, :])
+    sin = np.sqrt((cross * cross).sum(-1))
+    out: FloatArray = np.degrees(np.arctan2(sin, cos))
+    return out
+
+
+def signed(points: FloatArray, n: FloatArray, d: FloatArray) -> FloatArray:
+    return points @ n.T + d  # (N, M)
+
+
+def dense_matrix(
+    pn: FloatArray, pd: FloatArray, gn: FloatArray, gd: FloatArray, points: FloatArray, rho: Rho
+) -> tuple[FloatArray, FloatArray]:
+    """Dense errors ``E[b, a]`` (pred b, GT a) and the normalisers ``rho_a``."""
+    sg = signed(points, gn, gd)  # (N, Ng)
+    sp = signed(points, pn, pd)  # (N, Np)
+    rho_a = np.abs(sg).max(axis=0) if len(points) else np.zeros(len(gn))
+    if rho == "max_displacement":
+        rho_a = 2.0 * rho_a
+    if len(gn) and len(points) and (rho_a <= 0).any():
+        raise DegenerateInputError(
+            "dense error: every point lies on a ground-truth plane, so the normaliser "
+            f"rho = {rho_a.min():g} <= 0; pass points that are not all coplanar with it"
+        )
+    # |R_b(p) - R_a(p)| = 2 |s_a n_a - s_b n_b|; with the sign of b aligned (c = n_a.n_b >= 0)
+    # its square is (s_a - c s_b)^2 + (1 - c^2) s_b^2, free of cancellation for close planes.
+    if len(pn) == 0 or len(gn) == 0 or len(points) == 0:
+        shape = (len(pn), len(gn))
+        return (np.full(shape, np.nan) if len(points) == 0 else np.zeros(shape)), rho_a
+    cos = pn @ gn.T  # (Np, Ng)
+    cross = np.cross(pn[:, None, :], gn[None, :, :])
+    sin_sq = (cross * cross).sum(-1)
+    sign = np.where(cos >= 0, 1.0, -1.0)
+    c_al = np.abs(cos)
+    spb = sp[:, :, None] * sign[None, :, :]  # aligned s_b, (N, Np, Ng)
+    sq = (sg[:, None, :] - c_al[None] * spb) ** 2 + sin_sq[None] * spb**2
+    dist = 2.0 * np.sqrt(sq)  # (N, Np, Ng)
+    return dist.mean(axis=0) / rho_a[None, :], rho_a
+
+
+def check_rho(rho: Any, func: str) -> Rho:
+    if rho not in ("max_distance", "max_displacement"):
+        raise InvalidArgumentError(
+            f"{func}: `rho` must be 'max_distance' (ArchSym) or 'max_displacement' "
+            f"(SymmetryNet, twice as large); got {rho!r}"
+        )
+    return rho  # type: ignore[no-any-return]
+
+
+def points_np(points: Any, func: str) -> FloatArray:
+    p = to_numpy64(points)
+    if p.ndim != 2 or p.shape[1] != 3:
+        if p.size == 0:
+            return np.zeros((0, 3))
+        raise ShapeError(f"{func}: `points` must have shape (N, 3); got {p.shape}")
+    if not np.isfinite(p).all():
+        bad = int((~np.isfinite(p)).sum())
+        raise NonFiniteInputError(
+            f"{func}: `points` must be finite; got {bad} NaN or infinite value(s)"
+        )
+    return p
