@@ -153,3 +153,27 @@ def test_extraction_is_eq9_threshold_and_unweighted_fit():
     assert not torch.allclose(weighted.normal, got.normal, rtol=0, atol=1e-9)
     with pytest.raises(InvalidArgumentError, match="`weighting`"):
         extract_planes(outputs, pm, weighting="conf")
+
+
+def test_bad_options_and_confidences_get_typed_errors():
+    from symplane import camera, plane_from_reflection
+
+    pm = torch.randn(1, 4, 4, 3, dtype=torch.float64)
+    outputs = {
+        "sdf": torch.zeros(1, 1, 4, 4),
+        "conf": torch.full((1, 1, 4, 4), 3.0),
+        "logits": torch.ones(1, 1),
+    }
+    for kw in ({"min_pixels": -1}, {"min_pixels": 2.5}, {"conf_threshold": float("nan")}):
+        with pytest.raises(InvalidArgumentError, match=f"`{next(iter(kw))}`"):
+            extract_planes(outputs, pm, **kw)
+    target = [{"sdf": torch.zeros(1, 4, 4), "valid": torch.ones(4, 4, dtype=torch.bool)}]
+    for bad in (0.0, -1.0, float("nan")):
+        conf = outputs["conf"].clone()
+        conf[0, 0, 1, 1] = bad
+        with pytest.raises(InvalidArgumentError, match=r"outputs\['conf'\] must be positive"):
+            SymmetryCriterion(SymmetryMatcher(num_points=None))({**outputs, "conf": conf}, target)
+    with pytest.raises(InvalidArgumentError, match="`atol`"):
+        plane_from_reflection(np.eye(4), atol=float("nan"))
+    with pytest.raises(InvalidArgumentError, match="`width`"):
+        camera.flip_intrinsics(np.diag([100.0, 100.0, 1.0]), -5)

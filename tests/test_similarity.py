@@ -35,6 +35,7 @@ def test_weights_and_inverse(pts, sim, seed):
     rng = np.random.default_rng(seed)
     noisy = dst.copy()
     bad = rng.uniform(size=len(pts)) < 0.2
+    bad[:4] = False  # 4 inliers at least: with fewer, the weighted points can be collinear
     noisy[bad] += rng.normal(size=(int(bad.sum()), 3)) * 10
     est = align_similarity(pts, noisy, weights=(~bad).astype(float))
     if (~bad).sum() >= 4:

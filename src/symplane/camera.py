@@ -618,6 +618,8 @@ def flip_intrinsics(K: Any, width: int) -> FloatArray:
     ------
     ShapeError
         If ``K`` is not ``(3, 3)``.
+    InvalidArgumentError
+        If ``width`` is not a positive integer.
 
     Shapes
     ------
@@ -629,6 +631,10 @@ def flip_intrinsics(K: Any, width: int) -> FloatArray:
     array([100.,  -0.,  33.])
     """
     k = _check_k(K, "flip_intrinsics")
+    if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
+        raise InvalidArgumentError(
+            f"flip_intrinsics: `width` must be a positive integer; got {width!r}"
+        )
     fl = np.array([[-1.0, 0.0, width - 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
     out: FloatArray = fl @ k @ _FLIP
     return out

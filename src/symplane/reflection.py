@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
 from ._backend import as_float, check_finite, check_shape, eigh64, namespace
-from .errors import DegenerateInputError
+from .errors import DegenerateInputError, InvalidArgumentError
 from .plane import Plane
 
 __all__ = ["plane_from_reflection", "reflect", "reflection_matrix"]
@@ -152,7 +153,9 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
     check_finite(m, func, "matrix")
     xp = namespace(func, m)
     single = m.dtype == (np.float32 if xp is np else xp.float32)
-    tol = atol if atol is not None else (1e-4 if single else 1e-8)
+    if atol is not None and not (isinstance(atol, (int, float)) and 0.0 <= float(atol) < math.inf):
+        raise InvalidArgumentError(f"{func}: `atol` must be a finite number >= 0; got {atol!r}")
+    tol = float(atol) if atol is not None else (1e-4 if single else 1e-8)
     m64 = m.astype(np.float64) if xp is np else m.to(xp.float64)
     lin = m64[..., :3, :3]
     trans = m64[..., :3, 3]

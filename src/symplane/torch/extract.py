@@ -122,6 +122,13 @@ def extract_detections(
         raise InvalidArgumentError(
             f"{func}: `weighting` must be 'uniform' or 'confidence'; got {weighting!r}"
         )
+    for name, value in (("logit_threshold", logit_threshold), ("conf_threshold", conf_threshold)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
+            raise InvalidArgumentError(f"{func}: `{name}` must be a number; got {value!r}")
+    if isinstance(min_pixels, bool) or not isinstance(min_pixels, int) or min_pixels < 1:
+        raise InvalidArgumentError(
+            f"{func}: `min_pixels` must be a positive integer; got {min_pixels!r}"
+        )
     b, m, h, w = check_head_outputs(outputs, func)
     sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
     if tuple(point_map.shape) != (b, h, w, 3):

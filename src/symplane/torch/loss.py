@@ -16,6 +16,7 @@ pairs and adds binary cross-entropy on the logits (matched queries positive). Be
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping, Sequence
 from typing import TypedDict
@@ -66,6 +67,12 @@ def _check(
     outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget], func: str
 ) -> tuple[int, int, int, int]:
     b, m, h, w = check_head_outputs(outputs, func)
+    # log(c) and c·|ŝ - s| need c > 0 (the head's 1 + exp(·) is >= 1); NaN fails this too
+    if bool((~(outputs["conf"] > 0)).any()):
+        raise InvalidArgumentError(
+            f"{func}: outputs['conf'] must be positive everywhere (the loss takes its log); got "
+            f"a minimum of {float(torch.nan_to_num(outputs['conf'], nan=-math.inf).min()):g}"
+        )
     if len(targets) != b:
         raise ShapeError(f"{func}: `targets` must hold B = {b} entries; got {len(targets)}")
     for i, t in enumerate(targets):
