@@ -143,7 +143,7 @@ HEAD_KW: dict[str, Any] = {
 
 
 # --------------------------------------------------------------------------- data
-def _record(v: Any, kind: str, seed: int, cfg: Config) -> dict[str, Any]:
+def _record(v: Any, kind: str, seed: int) -> dict[str, Any]:
     pts = v.points_cam()
     sample = DetectionSample(
         image=v.rgb, points=pts, valid=v.valid, planes=v.planes_cam, visible=v.visible, K=v.K
@@ -175,7 +175,7 @@ def render(kinds: list[str], seeds: range, cfg: Config, view_seed: int) -> list[
             views = render_views(
                 scene, cfg.views, size=cfg.size, seed=view_seed + seed, variety="wide"
             )
-            out.extend(_record(v, kind, seed, cfg) for v in views)
+            out.extend(_record(v, kind, seed) for v in views)
     return out
 
 
@@ -266,7 +266,7 @@ def cache(detector: FrozenBackboneDetector, data: list[dict[str, Any]], dr: int)
         gt_sdf = sdf_map(gt_pts, gt_planes, valid=s["valid"])
         vis = torch.from_numpy(s["visible"])
         sim = cam.similarity
-        gt_moved = sim.scale * gt_pts[s["valid"]] @ sim.rotation.T + sim.translation
+        gt_moved = sim.apply(gt_pts[s["valid"]])
 
         def lo(x: torch.Tensor, vis: torch.Tensor = vis) -> torch.Tensor:
             return x[vis][:, ::dr, ::dr].float().contiguous()

@@ -23,7 +23,12 @@ from symplane.camera import (
     unproject_depth,
     unproject_pixels,
 )
-from symplane.errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from symplane.errors import (
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+    ShapeError,
+)
 
 
 def _rotation(rng: np.random.Generator) -> np.ndarray:
@@ -205,3 +210,16 @@ def test_camera_errors() -> None:
         unproject_depth(np.zeros(4), np.eye(3), np.eye(4))
     with pytest.raises(ShapeError):
         plane_extent(Plane(np.eye(3), 0.0), np.zeros((4, 3)), band=1.0)
+
+
+def test_scale_intrinsics_per_axis():
+    """``(s_x, s_y)`` maps pixel centres per axis: ``S K`` with ``S`` the centre map."""
+    k = intrinsics_matrix(100.0, 90.0, 31.5, 23.5)
+    sx, sy = 0.5, 0.75
+    s = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(scale_intrinsics(k, (sx, sy)), s @ k, rtol=1e-15, atol=1e-13)
+    np.testing.assert_array_equal(scale_intrinsics(k, (0.5, 0.5)), scale_intrinsics(k, 0.5))
+    with pytest.raises(InvalidArgumentError, match="`factor`"):
+        scale_intrinsics(k, (0.5, -1.0))
+    with pytest.raises(InvalidArgumentError, match="`factor`"):
+        scale_intrinsics(k, "2")

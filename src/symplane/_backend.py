@@ -179,6 +179,15 @@ def _count_nonfinite(x: Any) -> int:
     return int((~np.isfinite(x)).sum())
 
 
+def from_numpy(x: npt.NDArray[Any], like: Any) -> Any:
+    """A numpy result as the kind (numpy or torch), dtype and device of ``like``."""
+    if is_torch(like):
+        import torch
+
+        return torch.as_tensor(np.ascontiguousarray(x)).to(device=like.device, dtype=like.dtype)
+    return x.astype(like.dtype, copy=False)
+
+
 def to_numpy64(x: Any) -> npt.NDArray[np.float64]:
     """A float64 numpy copy/view of ``x`` (tensors are detached and moved to the CPU)."""
     if is_torch(x):

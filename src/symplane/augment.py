@@ -69,7 +69,7 @@ from typing import Any, Generic, cast
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import ArrayT, as_float, is_torch, namespace
+from ._backend import ArrayT, as_float, from_numpy, is_torch, namespace
 from .camera import _check_k, flip_image, flip_intrinsics, scale_intrinsics
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
@@ -227,15 +227,6 @@ def _host(x: Any) -> npt.NDArray[Any]:
             t = t.float()
         return np.asarray(t.numpy())
     return np.asarray(x)
-
-
-def _back(arr: npt.NDArray[Any], like: Any) -> Any:
-    """``arr`` as the kind (numpy/torch), dtype and device of ``like``."""
-    if is_torch(like):
-        import torch
-
-        return torch.as_tensor(np.ascontiguousarray(arr)).to(device=like.device, dtype=like.dtype)
-    return arr.astype(like.dtype, copy=False)
 
 
 def _flip_lr(x: Any) -> Any:
@@ -542,16 +533,6 @@ def _nearest_taps(n_in: int, n_out: int) -> Any:
     return np.minimum(idx, n_in - 1)
 
 
-def _resize_intrinsics(k: FloatArray, sy: float, sx: float) -> FloatArray:
-    """``S K`` with the pixel-centre map ``u' = (u + 0.5) s - 0.5`` per axis."""
-    if sx == sy:
-        return scale_intrinsics(k, sx)
-    s = np.array([[sx, 0.0, 0.5 * sx - 0.5], [0.0, sy, 0.5 * sy - 0.5], [0.0, 0.0, 1.0]])
-    out: FloatArray = s @ k
-    out[2] = k[2]
-    return out
-
-
 def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> DetectionSample[ArrayT]:
     """Resample a sample to ``size`` pixels: bilinear image, nearest-neighbour geometry.
 
@@ -616,11 +597,11 @@ def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> Dete
     rows, cols = _nearest_taps(h, ho), _nearest_taps(w, wo)
     pts = _host(sample.points)[rows][:, cols]
     val = _host(sample.valid)[rows][:, cols]
-    k = None if sample.K is None else _resize_intrinsics(sample.K, ho / h, wo / w)
+    k = None if sample.K is None else scale_intrinsics(sample.K, (wo / w, ho / h))
     return DetectionSample(
-        _back(f, sample.image),
-        _back(pts, sample.points),
-        _back(val, sample.valid),
+        from_numpy(f, sample.image),
+        from_numpy(pts, sample.points),
+        from_numpy(val, sample.valid),
         sample.planes,
         sample.visible,
         k,
@@ -660,7 +641,7 @@ def _apply_jitter(
         x = np.clip((x - g) * s + g, 0.0, top)
     if img.dtype == np.uint8:
         x = np.rint(x)
-    return replace(sample, image=_back(x, sample.image))
+    return replace(sample, image=from_numpy(x, sample.image))
 
 
 def color_jitter(

@@ -133,18 +133,20 @@ def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float, skew: float = 
     return _check_k(k, "intrinsics_matrix")
 
 
-def scale_intrinsics(K: Any, factor: float) -> FloatArray:
+def scale_intrinsics(K: Any, factor: float | tuple[float, float]) -> FloatArray:
     """Intrinsics of the same camera after resizing its image by ``factor`` (OpenCV centres).
 
-    Resizing maps pixel centres as ``u' = (u + 0.5) factor - 0.5``, so the focal lengths and skew
-    scale by ``factor`` and the principal point by the same affine map.
+    Resizing maps pixel centres as ``u' = (u + 0.5) s_x - 0.5`` and ``v' = (v + 0.5) s_y - 0.5``,
+    so the first row of ``K`` (``fx``, skew) scales by ``s_x``, the second (``fy``) by ``s_y``,
+    and the principal point follows the same affine maps.
 
     Parameters
     ----------
     K : array_like
         Intrinsics.
-    factor : float
-        New size over old size (``0.5`` halves the image).
+    factor : float or (float, float)
+        New size over old size (``0.5`` halves the image), or ``(s_x, s_y)``: the width's and
+        the height's factors.
 
     Returns
     -------
@@ -153,8 +155,8 @@ def scale_intrinsics(K: Any, factor: float) -> FloatArray:
 
     Raises
     ------
-    ValueError
-        If ``factor`` is not positive.
+    InvalidArgumentError
+        If a factor is not a positive finite number.
 
     Shapes
     ------
@@ -168,11 +170,18 @@ def scale_intrinsics(K: Any, factor: float) -> FloatArray:
     """
     func = "scale_intrinsics"
     k = _check_k(K, func)
-    if not (math.isfinite(factor) and factor > 0):
-        raise InvalidArgumentError(f"{func}: `factor` must be positive; got {factor!r}")
+    pair = factor if isinstance(factor, (tuple, list)) and len(factor) == 2 else (factor, factor)
+    for f in pair:
+        if isinstance(f, bool) or not isinstance(f, (int, float, np.number)):
+            raise InvalidArgumentError(
+                f"{func}: `factor` must be a positive number or a pair of them; got {factor!r}"
+            )
+        if not (math.isfinite(f) and f > 0):
+            raise InvalidArgumentError(f"{func}: `factor` must be positive; got {factor!r}")
     out = k.copy()
-    out[:2, :2] *= factor
-    out[:2, 2] = (k[:2, 2] + 0.5) * factor - 0.5
+    for row, f in ((0, float(pair[0])), (1, float(pair[1]))):
+        out[row, :2] *= f
+        out[row, 2] = (k[row, 2] + 0.5) * f - 0.5
     return out
 
 
