@@ -62,7 +62,9 @@ def bench_fit_reflection(n: int, repeats: int) -> None:
     scipy_obj = objective(x_scipy)
     direct_ours = float(reflection_objective(src, dst, fit.plane))
     unit = x_scipy[:3] / np.linalg.norm(x_scipy[:3])
-    direct_scipy = float(reflection_objective(src, dst, Plane._from_unit(unit, x_scipy[3])))
+    direct_scipy = float(
+        reflection_objective(src, dst, Plane.from_unit(unit, x_scipy[3], validate=False))
+    )
 
     print(f"\n### fit_reflection, N = {n:,} correspondences (float64)\n")
     print(HEADER)

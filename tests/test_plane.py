@@ -199,3 +199,32 @@ def test_plane_has_no_hash_or_array_equality():
     p = Plane([0.0, 0.0, 1.0], 2.0)
     assert p == p  # identity
     assert p != Plane([0.0, 0.0, 1.0], 2.0)  # eq=False: compare with isclose
+
+
+def test_from_unit_keeps_offsets_and_checks_unit_length():
+    p = Plane.from_unit([0.0, 0.6, 0.8], 5.0)
+    np.testing.assert_array_equal(p.offset, 5.0)
+    np.testing.assert_allclose(np.linalg.norm(p.normal), 1.0, rtol=1e-15)
+    assert not p.normal.flags.writeable
+    batch = Plane.from_unit(np.eye(3), [1.0, 2.0, 3.0])
+    assert batch.shape == (3,)
+    np.testing.assert_array_equal(batch.offset, [1.0, 2.0, 3.0])
+    with pytest.raises(DegenerateInputError, match=r"unit length.*Plane\(normal, offset\)"):
+        Plane.from_unit([0.0, 0.0, 2.0], 1.0)
+    with pytest.raises(NonFiniteInputError, match="offset"):
+        Plane.from_unit([0.0, 0.0, 1.0], np.nan)
+    with pytest.raises(ShapeError, match="normal"):
+        Plane.from_unit([0.0, 1.0], 1.0)
+    fast = Plane.from_unit(np.array([0.0, 0.0, 1.0]), np.array(-2.0), validate=False)
+    np.testing.assert_array_equal(fast.offset, -2.0)
+    assert Plane.from_unit(np.array([[0.0, 0.0, 1.0]]), np.zeros(1)).shape == (1,)
+
+
+def test_from_unit_torch_without_validation_keeps_the_graph():
+    torch = pytest.importorskip("torch")
+    n = torch.tensor([0.0, 0.0, 1.0], requires_grad=True)
+    d = torch.tensor(2.0, requires_grad=True)
+    p = Plane.from_unit(n, d, validate=False)
+    p.signed_distance(torch.ones(1, 3)).sum().backward()
+    assert d.grad is not None
+    assert float(d.grad) == 1.0

@@ -12,13 +12,12 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 
 from ._backend import is_torch, to_numpy64
+from ._types import FloatArray
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
-FloatArray = npt.NDArray[np.float64]
 Rho = Literal["max_distance", "max_displacement"]
 
 

@@ -70,6 +70,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import ArrayT, as_float, from_numpy, is_torch, namespace
+from ._types import BoolArray, FloatArray
 from .camera import _check_k, flip_image, flip_intrinsics, scale_intrinsics
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
@@ -86,8 +87,6 @@ __all__ = [
     "resize",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 _MIRROR = (-1.0, 1.0, 1.0)
 # ITU-R 601 luma, as in torchvision's rgb_to_grayscale.
 _LUMA = np.array([0.299, 0.587, 0.114])
@@ -351,8 +350,8 @@ def hflip(sample: DetectionSample[ArrayT]) -> DetectionSample[ArrayT]:
     else:
         sign = np.array(_MIRROR, dtype=pts.dtype)
     planes = sample.planes
-    mirrored = Plane._from_unit(
-        planes.normal * np.array(_MIRROR, dtype=planes.normal.dtype), planes.offset
+    mirrored = Plane.from_unit(
+        planes.normal * np.array(_MIRROR, dtype=planes.normal.dtype), planes.offset, validate=False
     )
     return DetectionSample(
         _flip_lr(sample.image),
@@ -762,7 +761,7 @@ def normalize_scale(sample: DetectionSample[ArrayT]) -> tuple[DetectionSample[Ar
     out = replace(
         sample,
         points=cast(Any, sample.points) / scale,
-        planes=Plane._from_unit(planes.normal, planes.offset / scale),
+        planes=Plane.from_unit(planes.normal, planes.offset / scale, validate=False),
     )
     return out, scale
 

@@ -31,6 +31,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import is_torch
+from ._types import BoolArray, FloatArray
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
@@ -55,8 +56,6 @@ __all__ = [
     "unproject_pixels",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 PixelConvention = Literal["opencv", "colmap"]
 
 _FLIP = np.diag([-1.0, 1.0, 1.0])

@@ -33,6 +33,7 @@ from scipy.spatial import cKDTree
 
 from ._backend import to_numpy64
 from ._planes import angles_deg, planes_np
+from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, ShapeError
 from .plane import Plane
 
@@ -48,8 +49,6 @@ __all__ = [
     "rotation_axes",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 #: Fixed generic direction that splits the sphere into the two hemispheres of the embedding.
 _SPLIT = np.array([0.5257311121, 0.6180339887, 0.5847102846])
@@ -187,8 +186,10 @@ class PlaneClustering(list[PlaneCluster]):
         """All cluster centres as one batch of shape ``(len(self),)``."""
         if not self:
             return Plane.stack([])
-        return Plane._from_unit(
-            np.stack([c.plane.normal for c in self]), np.stack([c.plane.offset for c in self])
+        return Plane.from_unit(
+            np.stack([c.plane.normal for c in self]),
+            np.stack([c.plane.offset for c in self]),
+            validate=False,
         )
 
 
@@ -475,7 +476,7 @@ def cluster_planes(
     if k == 0:
         return PlaneClustering([], raw, np.arange(num, dtype=np.int64), s)
     centre, offset = _centres(n, d, w, raw, k, angle_eps)
-    canon = Plane._from_unit(centre, offset).canonical()
+    canon = Plane.from_unit(centre, offset, validate=False).canonical()
     cn, cd = np.asarray(canon.normal), np.asarray(canon.offset)
     support = np.bincount(raw[raw >= 0], weights=w[raw >= 0], minlength=k)
     order = np.lexsort((cd, cn[:, 2], cn[:, 1], cn[:, 0], -support))
@@ -487,7 +488,7 @@ def cluster_planes(
     starts = np.searchsorted(lab_sorted, np.arange(k + 1))
     clusters = [
         PlaneCluster(
-            Plane._from_unit(cn[o], cd[o]),
+            Plane.from_unit(cn[o], cd[o], validate=False),
             _readonly(members_sorted[starts[r] : starts[r + 1]].astype(np.int64)),
             float(support[o]),
         )
@@ -706,7 +707,7 @@ def complete_dihedral(
         offsets = -(normals @ point)
         gap = np.abs((phi[None, :] - slots[:, None] + 90.0) % 180.0 - 90.0)
         missing = np.nonzero(gap.min(axis=1) > tol)[0].astype(np.int64)
-        ideal = Plane._from_unit(normals, offsets).canonical()
+        ideal = Plane.from_unit(normals, offsets, validate=False).canonical()
         groups.append(
             DihedralGroup(
                 _readonly(point), _readonly(axis), k, ideal, _readonly(idx), _readonly(missing)
@@ -725,8 +726,8 @@ def complete_dihedral(
                 added_d.append(cand_d)
     add_n = np.array(added_n).reshape(-1, 3)
     add_d = np.array(added_d, dtype=np.float64)
-    added = Plane._from_unit(add_n, add_d)
-    full = Plane._from_unit(np.concatenate([n, add_n]), np.concatenate([d, add_d]))
+    added = Plane.from_unit(add_n, add_d, validate=False)
+    full = Plane.from_unit(np.concatenate([n, add_n]), np.concatenate([d, add_d]), validate=False)
     return DihedralCompletion(full, added, groups)
 
 

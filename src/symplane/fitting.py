@@ -43,7 +43,7 @@ def _eps(dtype: Any) -> float:
 
 
 def _cast_plane(normal: Any, offset: Any, dtype: Any) -> Plane[Any]:
-    return Plane._from_unit(astype(normal, dtype), astype(offset, dtype)).canonical()
+    return Plane.from_unit(astype(normal, dtype), astype(offset, dtype), validate=False).canonical()
 
 
 # ---------------------------------------------------------------------------------- fit_plane

@@ -11,18 +11,15 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
 from ._backend import to_numpy64
 from ._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = ["PlaneMatching", "angle_matrix", "dense_error_matrix", "match_planes"]
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 
 def angle_matrix(pred: Any, gt: Any) -> FloatArray:
@@ -227,7 +224,9 @@ def match_planes(
     pn, pd = planes_np(pred, func, "pred", need_offset=need_offset and not isinstance(pred, Plane))
     gn, gd = planes_np(gt, func, "gt", need_offset=need_offset and not isinstance(gt, Plane))
     if callable(cost):
-        mat = to_numpy64(cost(Plane._from_unit(pn, pd), Plane._from_unit(gn, gd)))
+        mat = to_numpy64(
+            cost(Plane.from_unit(pn, pd, validate=False), Plane.from_unit(gn, gd, validate=False))
+        )
         if mat.shape != (len(pn), len(gn)):
             raise ShapeError(
                 f"{func}: the `cost` callable must return shape {(len(pn), len(gn))}; "

@@ -33,11 +33,11 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
 from ._backend import to_numpy64
 from ._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from ._types import BoolArray, FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 
 __all__ = [
@@ -61,9 +61,6 @@ __all__ = [
 Mode = Literal["archsym", "reflect3d"]
 #: The ``"archsym"`` F-score assignment of predictions to GT planes (see :func:`f_score_counts`).
 Matching = Literal["max_under_threshold", "hungarian"]
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
-BoolArray = npt.NDArray[np.bool_]
 
 #: The 14 thresholds (degrees) of Reflect3D's evaluation code.
 REFLECT3D_THRESHOLDS_DEG: tuple[float, ...] = (

@@ -40,6 +40,46 @@ def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
     return unit / norm, norm[..., 0] * scale[..., 0]
 
 
+def _checked(normal: Any, offset: Any, func: str) -> tuple[Any, Any, tuple[int, ...]]:
+    """Convert, promote, and check shape and finiteness of a normal/offset pair."""
+    xp = namespace(func, normal, offset)
+    n = as_float(normal, func, "normal", xp)
+    d = as_float(offset, func, "offset", xp, like=n)
+    if xp is np:
+        dtype = np.result_type(n, d)
+        n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
+    else:
+        dtype = xp.promote_types(n.dtype, d.dtype)
+        n, d = n.to(dtype), d.to(device=n.device, dtype=dtype)
+    check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+    try:
+        batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
+    except (ValueError, RuntimeError):
+        raise ShapeError(
+            f"{func}: `offset` of shape {tuple(d.shape)} does not broadcast against the batch "
+            f"shape {tuple(n.shape[:-1])} of `normal` (shape {tuple(n.shape)})"
+        ) from None
+    check_finite(n, func, "normal")
+    check_finite(d, func, "offset")
+    return n, d, batch
+
+
+def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
+    """Store normals and offsets: broadcast to ``batch``, read-only numpy or contiguous torch."""
+    if is_torch(unit):
+        if batch is not None:
+            unit = unit.broadcast_to((*batch, 3)).contiguous()
+            off = off.broadcast_to(batch).contiguous()
+    else:
+        if batch is not None:
+            unit, off = np.broadcast_to(unit, (*batch, 3)), np.broadcast_to(off, batch)
+        unit, off = np.array(unit), np.array(off)
+        unit.flags.writeable = False
+        off.flags.writeable = False
+    object.__setattr__(obj, "normal", unit)
+    object.__setattr__(obj, "offset", off)
+
+
 @dataclass(frozen=True, eq=False, slots=True, init=False)
 class Plane(Generic[ArrayT]):
     r"""A batch of planes :math:`\{x : n \cdot x + d = 0\}` with unit normals.
@@ -100,55 +140,74 @@ class Plane(Generic[ArrayT]):
     offset: ArrayT
 
     def __init__(self, normal: Any, offset: Any) -> None:
-        func = "Plane"
-        xp = namespace(func, normal, offset)
-        n = as_float(normal, func, "normal", xp)
-        d = as_float(offset, func, "offset", xp, like=n)
-        if xp is np:
-            dtype = np.result_type(n, d)
-            n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
-        else:
-            dtype = xp.promote_types(n.dtype, d.dtype)
-            n, d = n.to(dtype), d.to(device=n.device, dtype=dtype)
-        check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
-        batch: tuple[int, ...]
-        try:
-            batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
-        except (ValueError, RuntimeError):
-            raise ShapeError(
-                f"{func}: `offset` of shape {tuple(d.shape)} does not broadcast against the batch "
-                f"shape {tuple(n.shape[:-1])} of `normal` (shape {tuple(n.shape)})"
-            ) from None
-        check_finite(n, func, "normal")
-        check_finite(d, func, "offset")
-        unit, norm = _normalize(n, func)
-        off = d / norm
-        unit = xp.broadcast_to(unit, (*batch, 3))
-        off = xp.broadcast_to(off, batch)
-        if xp is np:
-            unit = np.array(unit)
-            off = np.array(off)
-            unit.flags.writeable = False
-            off.flags.writeable = False
-        else:
-            unit = unit.contiguous()
-            off = off.contiguous()
-        object.__setattr__(self, "normal", unit)
-        object.__setattr__(self, "offset", off)
+        n, d, batch = _checked(normal, offset, "Plane")
+        unit, norm = _normalize(n, "Plane")
+        _set(self, unit, d / norm, batch)
 
     @classmethod
-    def _from_unit(cls, normal: Any, offset: Any) -> Plane[Any]:
-        """Build from normals already of unit length (no validation, internal)."""
+    def from_unit(cls, normal: Any, offset: Any, *, validate: bool = True) -> Plane[Any]:
+        """Build planes whose normals already have unit length, keeping the offsets as given.
+
+        ``Plane(n, d)`` divides ``d`` by ``|n|`` (it reads ``n·x + d = 0`` for any ``n``).
+        When ``d`` is already a distance (metres) and ``n`` a unit vector, this constructor keeps
+        ``d`` exactly: it only removes the rounding in ``|n|``.
+
+        Parameters
+        ----------
+        normal : array_like or Tensor
+            Unit normals.
+        offset : array_like or Tensor
+            Signed distances of the origin to the planes, used unchanged.
+        validate : bool, default True
+            Check shapes, finiteness and ``| |n| - 1 | <= 1e-6`` (``1e-3`` in float32). With
+            ``False`` nothing is checked and nothing is copied to the host, so building planes
+            from CUDA tensors never synchronises with the device; the caller promises unit,
+            finite normals of shape ``(..., 3)`` and offsets of the batch shape.
+
+        Returns
+        -------
+        Plane
+
+        Shapes
+        ------
+        - ``normal``: ``(..., 3)``
+        - ``offset``: ``(...)`` (broadcastable when validated, exactly ``(...)`` otherwise)
+
+        Raises
+        ------
+        DegenerateInputError
+            If ``validate`` and a normal is not of unit length.
+        ShapeError, NonFiniteInputError
+            As for `Plane`, when ``validate``.
+
+        Examples
+        --------
+        >>> from symplane import Plane
+        >>> Plane.from_unit([0.0, 0.0, 1.0], -2.0).offset
+        array(-2.)
+        >>> Plane([0.0, 0.0, 2.0], -2.0).offset   # the general constructor rescales
+        array(-1.)
+        """
+        if not isinstance(validate, bool):
+            raise InvalidArgumentError(
+                f"Plane.from_unit: `validate` must be a bool; got {validate!r}"
+            )
         obj = object.__new__(cls)
-        normal = normal + 0.0  # no negative zeros in results
-        offset = offset + 0.0
-        if not is_torch(normal):
-            normal = np.array(normal)
-            offset = np.array(offset)
-            normal.flags.writeable = False
-            offset.flags.writeable = False
-        object.__setattr__(obj, "normal", normal)
-        object.__setattr__(obj, "offset", offset)
+        if not validate:
+            _set(obj, normal + 0.0, offset + 0.0, None)  # + 0.0: no negative zeros
+            return obj
+        func = "Plane.from_unit"
+        n, d, batch = _checked(normal, offset, func)
+        xp = namespace(func, n)
+        norm = xp.sqrt((n * n).sum(-1))
+        tol = 1e-3 if n.dtype in (np.float32, getattr(xp, "float32", None)) else 1e-6
+        worst = float(xp.abs(norm - 1.0).max()) if math.prod(norm.shape) else 0.0
+        if worst > tol:
+            raise DegenerateInputError(
+                f"{func}: `normal` must have unit length (| |n| - 1 | <= {tol:g}); the largest "
+                f"deviation is {worst:.3g}. Use Plane(normal, offset) to normalise n and scale d"
+            )
+        _set(obj, n / norm[..., None], d + 0.0, batch)
         return obj
 
     @property
@@ -342,7 +401,7 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).flipped()
         Plane(normal=[ 0.  0. -1.], offset=-2.0)
         """
-        return self._from_unit(-self._n, -self._d)
+        return self.from_unit(-self._n, -self._d, validate=False)
 
     def canonical(self, *, reference: Any = None) -> Plane[ArrayT]:
         """The same planes, oriented by a deterministic sign rule.
@@ -376,7 +435,7 @@ class Plane(Generic[ArrayT]):
             else:
                 sign = xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)).to(n.dtype)
             sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
-        return self._from_unit(n * sign[..., None], self._d * sign)
+        return self.from_unit(n * sign[..., None], self._d * sign, validate=False)
 
     def oriented_toward(
         self, point: Any, *, atol: float = 0.0, tie_direction: Any = (1.0, 0.0, 0.0)
@@ -440,7 +499,7 @@ class Plane(Generic[ArrayT]):
         side = 1.0 - 2.0 * astype(sd < 0, n.dtype)
         sign = xp.where(on_plane, tie_sign, side)
         sign = xp.broadcast_to(sign, self.shape)
-        return self._from_unit(n * sign[..., None], self._d * sign)
+        return self.from_unit(n * sign[..., None], self._d * sign, validate=False)
 
     # ----------------------------------------------------------------- transforms
     def transform(self, rotation: Any, translation: Any, scale: Any = 1.0) -> Plane[ArrayT]:
@@ -513,7 +572,9 @@ class Plane(Generic[ArrayT]):
         shape: tuple[int, ...] = tuple(
             xp.broadcast_shapes(tuple(n_new.shape[:-1]), tuple(d_new.shape))
         )
-        return self._from_unit(xp.broadcast_to(n_new, (*shape, 3)), xp.broadcast_to(d_new, shape))
+        return self.from_unit(
+            xp.broadcast_to(n_new, (*shape, 3)), xp.broadcast_to(d_new, shape), validate=False
+        )
 
     # ----------------------------------------------------------------- comparisons
     def angle_to(self, other: Plane[Any]) -> Any:
@@ -603,7 +664,7 @@ class Plane(Generic[ArrayT]):
             n = self._n.movedim(-1, 0)[(slice(None), *_as_tuple(index))].movedim(0, -1)
         else:
             n = np.moveaxis(np.moveaxis(self._n, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
-        return self._from_unit(n, d)
+        return self.from_unit(n, d, validate=False)
 
     def __len__(self) -> int:
         if not self.ndim:
@@ -627,7 +688,7 @@ class Plane(Generic[ArrayT]):
             sh = tuple(shape[0])
         else:
             sh = tuple(int(s) for s in shape)  # type: ignore[arg-type]
-        return self._from_unit(self._n.reshape(*sh, 3), self._d.reshape(sh))
+        return self.from_unit(self._n.reshape(*sh, 3), self._d.reshape(sh), validate=False)
 
     @classmethod
     def stack(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
@@ -641,7 +702,7 @@ class Plane(Generic[ArrayT]):
         (2,)
         """
         if not planes:
-            return cls._from_unit(np.zeros((0, 3)), np.zeros((0,)))
+            return cls.from_unit(np.zeros((0, 3)), np.zeros((0,)), validate=False)
         xp = namespace("Plane.stack", *(p.normal for p in planes))
         if axis < 0:
             axis += planes[0].ndim + 1
@@ -651,7 +712,7 @@ class Plane(Generic[ArrayT]):
         else:
             n = xp.stack([p.normal for p in planes], dim=axis)
             d = xp.stack([p.offset for p in planes], dim=axis)
-        return cls._from_unit(n, d)
+        return cls.from_unit(n, d, validate=False)
 
     def to(self, device: Any = None, dtype: Any = None) -> Plane[Any]:
         """Move torch planes to a device and/or cast to a dtype (numpy: cast only).
@@ -662,14 +723,16 @@ class Plane(Generic[ArrayT]):
         dtype('float32')
         """
         if is_torch(self._n):
-            return self._from_unit(
-                self._n.to(device=device, dtype=dtype), self._d.to(device=device, dtype=dtype)
+            return self.from_unit(
+                self._n.to(device=device, dtype=dtype),
+                self._d.to(device=device, dtype=dtype),
+                validate=False,
             )
         if device not in (None, "cpu"):
             raise TypeError("Plane.to: numpy planes have no device; use Plane.as_torch(device)")
         if dtype is None:
             return self
-        return self._from_unit(self._n.astype(dtype), self._d.astype(dtype))
+        return self.from_unit(self._n.astype(dtype), self._d.astype(dtype), validate=False)
 
     def as_numpy(self) -> Plane[Any]:
         """The planes as numpy arrays (torch tensors are detached and moved to the CPU).
@@ -681,7 +744,9 @@ class Plane(Generic[ArrayT]):
         """
         if not is_torch(self._n):
             return self
-        return self._from_unit(self._n.detach().cpu().numpy(), self._d.detach().cpu().numpy())
+        return self.from_unit(
+            self._n.detach().cpu().numpy(), self._d.detach().cpu().numpy(), validate=False
+        )
 
     def as_torch(self, device: Any = None, dtype: Any = None) -> Plane[torch.Tensor]:
         """The planes as torch tensors on ``device`` (torch must be installed).
@@ -696,9 +761,10 @@ class Plane(Generic[ArrayT]):
         torch = require_torch("Plane.as_torch")
         if is_torch(self._n):
             return self.to(device=device, dtype=dtype)
-        return self._from_unit(
+        return self.from_unit(
             torch.tensor(self._n, device=device, dtype=dtype),
             torch.tensor(self._d, device=device, dtype=dtype),
+            validate=False,
         )
 
     def __repr__(self) -> str:
@@ -770,9 +836,10 @@ def random_planes(
 
         torch = require_torch("random_planes")
         tdtype = dtype if dtype is not None else torch.float64
-        return Plane._from_unit(
+        return Plane.from_unit(
             torch.as_tensor(n, dtype=tdtype, device=device),
             torch.as_tensor(d, dtype=tdtype, device=device),
+            validate=False,
         )
     npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
-    return Plane._from_unit(n.astype(npdtype), d.astype(npdtype))
+    return Plane.from_unit(n.astype(npdtype), d.astype(npdtype), validate=False)

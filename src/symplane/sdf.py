@@ -235,7 +235,7 @@ def fit_plane_to_sdf(
         dtype = xp.promote_types(p.dtype, s.dtype)
         normal = _torch_normal(c, b, normal64, lam, hard)
     offset = mom.mean[..., 3] - (normal * mom.mean[..., :3]).sum(axis=-1)
-    return Plane._from_unit(astype(normal, dtype), astype(offset, dtype))
+    return Plane.from_unit(astype(normal, dtype), astype(offset, dtype), validate=False)
 
 
 def _check_spread(c: Any, func: str, rtol: float) -> None:

@@ -20,12 +20,10 @@ import numpy.typing as npt
 
 from ._backend import to_numpy64
 from ._planes import planes_np
+from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 
 __all__ = ["SideCounts", "plane_side_counts", "visible_planes"]
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False, slots=True)

@@ -20,8 +20,8 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Literal, TypeVar
 
 import numpy as np
-import numpy.typing as npt
 
+from .._types import FloatArray, IntArray
 from ..camera import flip_image, flip_pixels
 from ..errors import DegenerateInputError, InvalidArgumentError
 from ..fitting import fit_reflection_ransac
@@ -39,8 +39,6 @@ __all__ = [
     "extract_features",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 ExecutorLike = Executor | Literal["process", "serial"]
 
 _T = TypeVar("_T")

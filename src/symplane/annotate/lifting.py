@@ -13,15 +13,12 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from .._types import BoolArray, FloatArray, IntArray
 from ..camera import unproject_pixels
 from ..errors import ShapeError
 from .scene import AnnotationInputError, Frame
 
 __all__ = ["Lifted", "lift", "lift_depth", "lift_sparse"]
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
-BoolArray = npt.NDArray[np.bool_]
 
 
 @dataclass(frozen=True, eq=False)

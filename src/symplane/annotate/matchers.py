@@ -40,11 +40,10 @@ import numpy as np
 import numpy.typing as npt
 
 from .._optional import require
+from .._types import FloatArray
 from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = ["FeatureMatcher", "Features", "Matcher", "Matches", "SiftMatcher"]
-
-FloatArray = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)

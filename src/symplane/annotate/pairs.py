@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from .._types import FloatArray
 from ..errors import InvalidArgumentError, ShapeError
 from .matchers import Features
 from .scene import SceneImages
@@ -32,7 +33,6 @@ __all__ = [
     "select_pairs",
 ]
 
-FloatArray = npt.NDArray[np.float64]
 
 #: A ranking function: ``(scene, features, flipped_features) -> (M, M)`` similarity, where
 #: entry ``[i, j]`` scores image ``i`` against the flipped image ``j`` (larger is more similar).

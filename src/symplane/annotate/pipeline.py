@@ -9,9 +9,9 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 
 from .._planes import angles_deg
+from .._types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import InvalidArgumentError
 from ..plane import Plane
@@ -33,9 +33,6 @@ from .pairs import (
 from .scene import SceneImages
 
 __all__ = ["PlaneAnnotation", "SceneAnnotation", "annotate_scene"]
-
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -125,10 +122,11 @@ class SceneAnnotation:
     def planes(self) -> Plane[Any]:
         """All planes as one batch ``(K,)``."""
         if not self.annotations:
-            return Plane._from_unit(np.zeros((0, 3)), np.zeros(0))
-        return Plane._from_unit(
+            return Plane.from_unit(np.zeros((0, 3)), np.zeros(0), validate=False)
+        return Plane.from_unit(
             np.stack([np.asarray(a.plane.normal) for a in self.annotations]),
             np.array([float(a.plane.offset) for a in self.annotations]),
+            validate=False,
         )
 
     @property
@@ -333,9 +331,10 @@ def annotate_scene(
                 PlaneAnnotation(cl.plane, float(cl.support), len(members), members, False, ang, off)
             )
     if dihedral and len(annotations) >= 2:
-        observed = Plane._from_unit(
+        observed = Plane.from_unit(
             np.stack([np.asarray(a.plane.normal) for a in annotations]),
             np.array([float(a.plane.offset) for a in annotations]),
+            validate=False,
         )
         comp = complete_dihedral(
             observed, angle_tol_deg=angle_eps_deg, distance_tol=offset_eps * scale

@@ -23,9 +23,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from .._optional import require
+from .._types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import camera_center, unproject_depth
 from ..errors import AnnotationInputError
 from ..plane import Plane
@@ -43,10 +43,6 @@ __all__ = [
     "scene_from_views",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
-BoolArray = npt.NDArray[np.bool_]
-ImageArray = npt.NDArray[np.uint8]
 
 #: File name suffixes (lower case) treated as images when listing a folder.
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")

@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._optional import require
+from .._types import BoolArray, FloatArray
 from ..errors import InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx
@@ -33,8 +34,6 @@ __all__ = [
     "sample_cameras",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-BoolArray = npt.NDArray[np.bool_]
 Backend = Literal["auto", "embree", "numpy"]
 Lighting = Literal["symmetric", "sun"]
 #: Viewpoint ranges of :func:`sample_cameras`.

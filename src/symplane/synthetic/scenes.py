@@ -20,6 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._optional import require
+from .._types import FloatArray, IntArray
 from ..errors import InvalidArgumentError
 from ..plane import Plane
 from . import texture as tx
@@ -32,8 +33,6 @@ __all__ = [
     "symmetry_group",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 SceneKind = Literal["facade", "hall", "tower", "octagon"]
 #: The scene kinds and the number of symmetry planes of each.

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .._types import FloatArray, IntArray
 from ..errors import InvalidArgumentError
 
 __all__ = [
@@ -33,8 +34,6 @@ __all__ = [
     "value_noise",
 ]
 
-FloatArray = npt.NDArray[np.float64]
-IntArray = npt.NDArray[np.int64]
 
 WALL, TRIM, ROOF, WINDOW, DOOR, ACCENT = 0, 1, 2, 3, 4, 5
 GROUND, PROP, FOLIAGE, TRUNK, OTHER_WALL, OTHER_ROOF, ACCENT_OTHER = 6, 7, 8, 9, 10, 11, 12
