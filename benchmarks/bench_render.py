@@ -15,7 +15,7 @@ import argparse
 from _timing import machine, median_time
 
 from symplane.synthetic import SCENE_KINDS, has_embree, make_scene, render_view, sample_cameras
-from symplane.synthetic.render import _cast
+from symplane.synthetic._raycast import cast as cast_rays
 
 
 def main() -> None:
@@ -36,7 +36,7 @@ def main() -> None:
                 reps = args.repeats if size == 256 else max(3, args.repeats // 2)
                 full = median_time(lambda: render_view(scene, cam, backend=backend), reps)  # noqa: B023
                 cast = median_time(
-                    lambda: _cast(scene, cam.K, cam.cam_from_world, size, size, backend),  # noqa: B023
+                    lambda: cast_rays(scene, cam.K, cam.cam_from_world, size, size, backend),  # noqa: B023
                     reps,
                 )
                 rays = size * size / full

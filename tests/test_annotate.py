@@ -334,6 +334,84 @@ def test_atomic_write_keeps_old_file_on_failure(tmp_path: Path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["planes.json"]
 
 
+def test_atomic_writes_keep_the_old_file_and_leave_no_temporary(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import os
+
+    from symplane.annotate.export import write_json_atomic
+    from symplane.synthetic import read_png, write_png
+
+    old = np.full((2, 3), 7, np.uint8)
+    png, js = tmp_path / "a.png", tmp_path / "a.json"
+    write_png(png, old)
+    write_json_atomic(js, {"v": 1})
+    # A file written atomically gets the permissions of an ordinary new file (the umask's).
+    (tmp_path / "plain").write_text("x")
+    assert js.stat().st_mode == png.stat().st_mode == (tmp_path / "plain").stat().st_mode
+    (tmp_path / "plain").unlink()
+
+    def failing_fsync(fd: int) -> None:  # the data is written; the disk then fails
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="disk full"):
+        write_png(png, np.zeros((4, 4), np.uint8))
+    with pytest.raises(OSError, match="disk full"):
+        write_json_atomic(js, {"v": 2})
+    with pytest.raises(OSError, match="disk full"):
+        write_png(tmp_path / "new.png", old)  # no previous file: none is left either
+    monkeypatch.undo()
+    np.testing.assert_array_equal(read_png(png), old)
+    assert json.loads(js.read_text()) == {"v": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.png"]
+
+
+def test_missing_files_are_named_by_their_reader(tmp_path: Path) -> None:
+    from symplane.annotate import read_image
+    from symplane.annotate.export import read_annotation_json
+    from symplane.synthetic import read_png
+
+    missing = tmp_path / "nope.png"
+    with pytest.raises(FileNotFoundError, match=r"read_png: .*nope\.png"):
+        read_png(missing)
+    with pytest.raises(FileNotFoundError, match=r"read_annotation_json: .*nope\.png"):
+        read_annotation_json(missing)
+    with pytest.raises(AnnotationInputError, match=r"read_image: .*does not exist"):
+        read_image(missing)
+
+
+def test_exports_keep_their_documented_names() -> None:
+    import symplane.annotate as ann
+    from symplane.annotate import export
+    from symplane.synthetic import read_png, write_png
+
+    for f in (export.draw_planes, export.save_plane_overlays, export.export_scene_3d):
+        assert f.__module__ == "symplane.annotate.export"
+    assert read_png.__module__ == write_png.__module__ == "symplane.synthetic.io"
+    assert ann.CandidateSettings is ann.candidates.CandidateSettings
+    assert ann.CandidateSettings.__module__ == "symplane.annotate.candidates"
+
+
+def test_candidate_planes_given_resolved_settings_matches_its_defaults(facade_scene: Any) -> None:
+    # annotate_scene hands its resolved matcher, thresholds, scale and features down;
+    # candidate_planes called alone resolves the same defaults itself.
+    from symplane.annotate import extract_features
+
+    _, s = facade_scene
+    pairs = [ImagePair(0, 1), ImagePair(1, 1)]
+    alone = candidate_planes(s, pairs)
+    m = SiftMatcher()
+    fa, fb, _ = extract_features(s, m)
+    given = candidate_planes(
+        s, pairs, matcher=m, features=(fa, fb), settings=CandidateSettings(), scale=s.scale()
+    )
+    assert [c.status for c in given] == [c.status for c in alone]
+    for a, b in zip(alone, given, strict=True):
+        assert a.n_inliers == b.n_inliers
+        np.testing.assert_array_equal(a.residuals, b.residuals)
+
+
 # --------------------------------------------------------------------------- real photos
 @pytest.fixture(scope="module")
 def berlin(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Any:

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -7,6 +9,7 @@ from hypothesis import strategies as st
 
 from symplane import Plane
 from symplane.camera import (
+    Camera,
     camera_center,
     colmap_to_opencv_pixels,
     flip_camera,
@@ -223,3 +226,133 @@ def test_scale_intrinsics_per_axis():
         scale_intrinsics(k, (0.5, -1.0))
     with pytest.raises(InvalidArgumentError, match="`factor`"):
         scale_intrinsics(k, "2")
+
+
+# --------------------------------------------------------------------------- the Camera model
+def _camera(seed: int, h: int = 12, w: int = 16) -> Camera:
+    rng = np.random.default_rng(seed)
+    k = intrinsics_matrix(*rng.uniform(20, 80, 2), *rng.uniform(2, 12, 2), rng.normal())
+    return Camera(k, _pose(rng), h, w)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "error", "match"),
+    [
+        ({"K": np.eye(2)}, ShapeError, "`K` must have shape"),
+        ({"K": np.diag([np.nan, 1.0, 1.0])}, NonFiniteInputError, "`K` must be finite"),
+        ({"K": np.diag([-10.0, 10.0, 1.0])}, DegenerateInputError, "positive focal"),
+        ({"K": np.diag([10.0, 0.0, 1.0])}, DegenerateInputError, "non-zero focal"),
+        ({"K": np.diag([10.0, 10.0, 2.0])}, DegenerateInputError, r"last row \[0, 0, 1\]"),
+        ({"cam_from_world": np.eye(3)}, ShapeError, "`cam_from_world` must have shape"),
+        ({"cam_from_world": np.full((4, 4), np.inf)}, NonFiniteInputError, "must be finite"),
+        ({"cam_from_world": 2.0 * np.eye(4)}, DegenerateInputError, "must be rigid"),
+        ({"cam_from_world": np.diag([1.0, 1.0, 1.0, 2.0])}, DegenerateInputError, "rigid"),
+        ({"cam_from_world": np.eye(4) + 0.01 * np.eye(4, k=1)}, DegenerateInputError, "rigid"),
+        ({"height": 0}, InvalidArgumentError, "`height` must be a positive integer"),
+        ({"width": 4.0}, InvalidArgumentError, "`width` must be a positive integer"),
+        ({"width": True}, InvalidArgumentError, "`width`"),
+    ],
+)
+def test_camera_rejects_invalid_fields(kwargs: dict, error: type, match: str) -> None:
+    fields = {"K": np.diag([10.0, 10.0, 1.0]), "cam_from_world": np.eye(4), "height": 8, "width": 8}
+    fields.update(kwargs)
+    with pytest.raises(error, match=match):
+        Camera(**fields)
+
+
+def test_camera_copies_normalises_and_freezes() -> None:
+    k = intrinsics_matrix(50.0, 40.0, 7.5, 5.5)
+    pose = np.eye(4)[:3] + 0.0
+    pose[:, 3] = [1.0, 2.0, 3.0]
+    cam = Camera(k, pose, np.int64(12), 16)
+    assert [f.name for f in dataclasses.fields(Camera)] == [
+        "K",
+        "cam_from_world",
+        "height",
+        "width",
+    ]
+    assert cam.cam_from_world.shape == (4, 4)
+    np.testing.assert_array_equal(cam.cam_from_world[3], [0, 0, 0, 1])
+    assert type(cam.height) is int
+    assert cam.height == 12
+    k[0, 0] = 1.0  # the camera holds its own copy
+    assert cam.K[0, 0] == 50.0
+    with pytest.raises(ValueError, match="read-only"):
+        cam.K[0, 0] = 2.0
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cam.width = 3  # type: ignore[misc]
+    # An improper orthogonal pose (a flipped camera) is a valid camera.
+    assert np.linalg.det(Camera(k, np.diag([-1.0, 1, 1, 1]), 4, 4).cam_from_world) == -1.0
+
+
+@given(seeds)
+def test_camera_methods_are_the_module_functions(seed: int) -> None:
+    cam = _camera(seed)
+    k, pose = cam.K, cam.cam_from_world
+    rng = np.random.default_rng(seed + 1)
+    np.testing.assert_array_equal(cam.world_from_cam, invert_pose(pose))
+    np.testing.assert_array_equal(cam.center, camera_center(pose))
+    np.testing.assert_allclose(cam.world_from_cam @ pose, np.eye(4), atol=1e-12)
+    x = rng.normal(size=(7, 3)) + np.array([0.0, 0.0, 4.0])
+    for got, want in zip(cam.project(x), project_points(x, k, pose), strict=True):
+        np.testing.assert_array_equal(got, want)
+    depth = rng.uniform(1.0, 5.0, (cam.height, cam.width))
+    depth[0, 0], depth[1, 1], depth[2, 2] = 0.0, -1.0, np.nan
+    mask = rng.random(depth.shape) < 0.8
+    got_pm, want_pm = cam.unproject(depth, valid=mask), unproject_depth(depth, k, pose, valid=mask)
+    np.testing.assert_array_equal(got_pm.points, want_pm.points)
+    np.testing.assert_array_equal(got_pm.valid, want_pm.valid)
+    # unproject_cam: the same rays in the camera frame, zeros where the depth is unusable.
+    pc = cam.unproject_cam(depth)
+    ok = np.isfinite(depth) & (depth > 0)
+    np.testing.assert_allclose(pc[..., 2], np.where(ok, depth, 0.0), rtol=1e-15)
+    world = (pc - pose[:3, 3]) @ pose[:3, :3]
+    np.testing.assert_allclose(world, cam.unproject(depth).points, atol=1e-9)
+    v, u = np.nonzero(ok)
+    np.testing.assert_allclose(
+        pc[v, u], unproject_pixels(np.stack([u, v], -1), depth[v, u], k, np.eye(4)), atol=1e-12
+    )
+    kf, pf = flip_camera(k, pose, cam.width)
+    np.testing.assert_array_equal(cam.flipped().K, kf)
+    np.testing.assert_array_equal(cam.flipped().cam_from_world, pf)
+    uv = cam.project(x).uv
+    np.testing.assert_allclose(cam.flipped().project(x).uv, flip_pixels(uv, cam.width), atol=1e-9)
+    small = cam.resized(6, 4)
+    assert (small.height, small.width) == (6, 4)
+    np.testing.assert_array_equal(small.K, scale_intrinsics(k, (4 / 16, 6 / 12)))
+    np.testing.assert_array_equal(small.cam_from_world, pose)
+
+
+def test_camera_unproject_checks_the_image_size() -> None:
+    cam = Camera(intrinsics_matrix(10.0, 10.0, 1.0, 1.0), np.eye(4), 3, 4)
+    for method in (cam.unproject, cam.unproject_cam):
+        with pytest.raises(ShapeError, match=r"image's shape \(3, 4\)"):
+            method(np.ones((4, 3)))
+    with pytest.raises(InvalidArgumentError, match="`width`"):
+        cam.resized(3, 0)
+
+
+def test_unprojection_beyond_the_pinhole_form() -> None:
+    # A K that is not upper triangular still unprojects exactly (linear solve, not closed form).
+    k = np.array([[80.0, 0.5, 30.0], [2.0, 70.0, 20.0], [0.0, 0.0, 1.0]])
+    rng = np.random.default_rng(3)
+    pose = _pose(rng)
+    uv = rng.uniform(0, 60, (10, 2))
+    x = unproject_pixels(uv, rng.uniform(1, 5, 10), k, pose)
+    np.testing.assert_allclose(project_points(x, k, pose).uv, uv, atol=1e-9)
+
+
+def test_frame_camera_is_the_camera_model() -> None:
+    from symplane.annotate import Frame
+
+    rng = np.random.default_rng(5)
+    k, pose = intrinsics_matrix(40.0, 40.0, 9.5, 5.5), _pose(rng)
+    f = Frame("a", k, pose, 20, 12)
+    cam = f.camera
+    assert isinstance(cam, Camera)
+    assert (cam.height, cam.width) == (12, 20)
+    np.testing.assert_array_equal(cam.K, k)
+    np.testing.assert_array_equal(cam.cam_from_world, pose)
+    np.testing.assert_array_equal(f.center, cam.center)
+    with pytest.raises(DegenerateInputError, match="rigid"):
+        _ = Frame("b", k, 3.0 * pose, 20, 12).camera

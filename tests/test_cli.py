@@ -185,6 +185,37 @@ def test_interrupted_write_leaves_previous_output(
     monkeypatch.setattr(export.json, "dump", real_dump)
 
 
+def test_load_scene_images_synthetic_folder(synthetic_folder: Path) -> None:
+    from symplane.annotate import load_scene_images, load_synthetic
+
+    said: list[str] = []
+    s = load_scene_images(synthetic_folder, reconstruction="ignored", log=said.append)
+    assert said == [f"reading synthetic scene {synthetic_folder}"]
+    ref = load_synthetic(synthetic_folder)
+    assert s.source == "synthetic"
+    assert s.names == ref.names
+    np.testing.assert_array_equal(s.points, ref.points)
+    assert load_scene_images(str(synthetic_folder)).names == ref.names  # log is optional
+
+
+def test_load_scene_images_photo_folder_errors(tmp_path: Path) -> None:
+    from symplane.annotate import AnnotationInputError, load_scene_images
+
+    with pytest.raises(AnnotationInputError, match="is not a directory"):
+        load_scene_images(tmp_path / "nope")
+    (tmp_path / "empty").mkdir()
+    with pytest.raises(AnnotationInputError, match="holds no image files"):
+        load_scene_images(tmp_path / "empty", log=print)
+    pytest.importorskip("pycolmap")
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    cv2.imwrite(str(photos / "a.png"), np.zeros((32, 32, 3), np.uint8))
+    said: list[str] = []
+    with pytest.raises(AnnotationInputError, match="holds no COLMAP reconstruction"):
+        load_scene_images(photos, reconstruction=tmp_path / "empty", log=said.append)
+    assert said == [f"reading COLMAP model {tmp_path / 'empty'}"]
+
+
 @pytest.mark.realdata
 def test_cli_on_berlin(data_dir: Path, tmp_path: Path) -> None:
     pytest.importorskip("pycolmap")

@@ -251,6 +251,8 @@ def test_bad_inputs_raise_typed_errors() -> None:
         SymmetryHead(**SMALL, film_target="both")
     with pytest.raises(InvalidArgumentError, match=r"`film_target`.*'none'.*got 'skips'"):
         SymmetryHead(**SMALL, film_target="skips")
+    with pytest.raises(InvalidArgumentError, match="must be a list of tensors; got generator"):
+        head((x for x in t), image_size=(28, 28))
 
 
 def test_default_film_target_is_the_papers_path() -> None:

@@ -633,3 +633,54 @@ def test_wide_viewpoints_vary_distance_pitch_and_framing():
     assert wp > 0.5 * sp  # the pitch keeps (most of) its range
     with pytest.raises(InvalidArgumentError, match="`variety`"):
         sample_cameras(scene, 1, size=32, seed=1, variety="everything")
+
+
+def test_one_camera_model(scenes, views):
+    import symplane.camera
+    import symplane.synthetic
+    import symplane.synthetic.render as render_mod
+
+    assert Camera is symplane.camera.Camera
+    assert render_mod.Camera is Camera
+    for name in render_mod.__all__:  # every public name still lives at the old path
+        assert getattr(render_mod, name) is getattr(symplane.synthetic, name)
+    assert render_mod.sample_cameras.__module__ == "symplane.synthetic.render"
+    assert render_mod.has_embree.__module__ == "symplane.synthetic.render"
+    cams = sample_cameras(scenes["tower"], 2, size=(20, 28), seed=1)
+    assert all(type(c) is Camera for c in cams)
+    assert (cams[0].height, cams[0].width) == (20, 28)
+    view = views["hall"][0]
+    cam = view.camera
+    assert isinstance(cam, Camera)
+    assert (cam.height, cam.width) == (view.height, view.width)
+    np.testing.assert_array_equal(cam.K, view.K)
+    np.testing.assert_array_equal(cam.cam_from_world, view.cam_from_world)
+    # The view's camera maths is the camera model's, bit for bit.
+    np.testing.assert_array_equal(view.world_from_cam, cam.world_from_cam)
+    np.testing.assert_array_equal(view.points_cam(), cam.unproject_cam(view.depth))
+    pm = cam.unproject(view.depth, valid=view.valid)
+    np.testing.assert_array_equal(view.points_world()[view.valid], pm.points[view.valid])
+    np.testing.assert_array_equal(pm.valid, view.valid)
+    again = render_view(scenes["hall"], cam, name=view.name)
+    np.testing.assert_array_equal(again.rgb, view.rgb)
+    np.testing.assert_array_equal(again.depth, view.depth)
+
+
+def test_plane_polygon_vertices_lie_on_their_planes(scenes, views):
+    scene = scenes["octagon"]
+    for view in views["octagon"]:
+        polys = plane_polygons(view, scene)
+        assert len(polys) == scene.planes.shape[0]
+        cam = view.camera
+        for i, poly in enumerate(polys):
+            if len(poly) == 0:
+                continue
+            # Cast each vertex's pixel ray onto the plane (camera frame) and back to the world.
+            rays = np.concatenate([poly, np.ones((len(poly), 1))], axis=1) @ np.linalg.inv(cam.K).T
+            n, d = np.asarray(view.planes_cam.normal[i]), float(view.planes_cam.offset[i])
+            pc = rays * (-d / (rays @ n))[:, None]
+            assert (pc[:, 2] > 0).all()
+            world = pc @ cam.world_from_cam[:3, :3].T + cam.world_from_cam[:3, 3]
+            dist = np.abs(scene.planes[i].signed_distance(world))
+            assert dist.max() < 1e-6 * scene.scale
+            np.testing.assert_allclose(cam.project(world).uv, poly, atol=1e-6)

@@ -117,3 +117,26 @@ def test_bad_input():
         visible_planes(Plane([1.0, 0, 0], 0.0), point_map=np.zeros((4, 4, 3)), min_pixels=-1)
     with pytest.raises(ValueError, match="crop"):
         visible_planes(Plane([1.0, 0, 0], 0.0), point_map=np.zeros((4, 4, 3)), crop=0.0)
+
+
+@pytest.mark.parametrize(
+    "k",
+    [
+        K,  # the pinhole form: closed-form unprojection
+        np.array([[60.0, 0.7, 39.5], [1.5, 58.0, 29.5], [0.0, 0.0, 1.0]]),  # general: a solve
+    ],
+)
+def test_depth_counts_use_the_camera_unprojection(k):
+    from symplane.camera import unproject_pixels
+
+    rng = np.random.default_rng(7)
+    pose = _random_pose(rng)
+    depth = rng.uniform(1.0, 4.0, (60, 80))
+    v, u = np.mgrid[0:60, 0:80]
+    pm = unproject_pixels(np.stack([u, v], -1).astype(float), depth, k, pose)
+    planes = Plane.from_point_normal(pm[[10, 30, 50], [20, 40, 60]], rng.normal(size=(3, 3)))
+    a = plane_side_counts(planes, depth=depth, intrinsics=k, cam_from_world=pose)
+    b = plane_side_counts(planes, point_map=pm)
+    assert a.n_valid == b.n_valid == 48 * 64
+    assert np.abs(a.n_positive - b.n_positive).max() <= 1  # points on a plane, up to rounding
+    assert np.abs(a.n_negative - b.n_negative).max() <= 1

@@ -1,4 +1,8 @@
-r"""Pinhole cameras in one place: intrinsics, OpenCV poses, (un)projection and image flips.
+r"""Pinhole cameras in one place: the :class:`Camera` model, poses, (un)projection, image flips.
+
+:class:`Camera` bundles ``K``, ``cam_from_world`` and the image size, validated once. Its methods,
+the functions below, the renderer, the annotation frames and :mod:`symplane.visibility` share one
+implementation of each piece of maths (pose inversion, projection, unprojection).
 
 Conventions
 -----------
@@ -25,17 +29,38 @@ tensors to tensors.
 from __future__ import annotations
 
 import math
-from typing import Any, Literal, NamedTuple
+from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 
 from ._backend import is_torch
+from ._flips import (
+    PixelConvention,
+    colmap_to_opencv_pixels,
+    flip_camera,
+    flip_image,
+    flip_intrinsics,
+    flip_pixels,
+    opencv_to_colmap_pixels,
+)
+from ._pinhole import (
+    as_f64,
+    cam_to_pixels,
+    check_k,
+    check_points,
+    check_pose,
+    invert_rigid,
+    pixel_grid,
+    pixel_rays,
+    transform_points,
+)
+from ._planes import plane_extent, project_plane
 from ._types import BoolArray, FloatArray
-from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
-from .plane import Plane
+from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 
 __all__ = [
+    "Camera",
     "PixelConvention",
     "PointMap",
     "Projection",
@@ -56,43 +81,9 @@ __all__ = [
     "unproject_pixels",
 ]
 
-PixelConvention = Literal["opencv", "colmap"]
 
-_FLIP = np.diag([-1.0, 1.0, 1.0])
-
-
-def _f64(x: Any, func: str, name: str) -> FloatArray:
-    a = np.asarray(x.detach().cpu().numpy() if is_torch(x) else x, dtype=np.float64)
-    if not np.isfinite(a).all():
-        raise NonFiniteInputError(f"{func}: `{name}` must be finite")
-    return a
-
-
-def _check_k(k: Any, func: str) -> FloatArray:
-    a = _f64(k, func, "K")
-    if a.shape != (3, 3):
-        raise ShapeError(f"{func}: `K` must have shape (3, 3); got {a.shape}")
-    if a[0, 0] == 0 or a[1, 1] == 0 or not np.allclose(a[2], [0.0, 0.0, 1.0]):
-        raise DegenerateInputError(
-            f"{func}: `K` must have non-zero focal lengths and last row [0, 0, 1]; got {a.tolist()}"
-        )
-    return a
-
-
-def _check_pose(pose: Any, func: str, name: str = "cam_from_world") -> FloatArray:
-    a = _f64(pose, func, name)
-    if a.shape not in ((4, 4), (3, 4)):
-        raise ShapeError(f"{func}: `{name}` must have shape (4, 4) or (3, 4); got {a.shape}")
-    out = np.eye(4)
-    out[:3] = a[:3]
-    return out
-
-
-def _check_points(x: Any, func: str, name: str, width: int) -> FloatArray:
-    a = _f64(x, func, name)
-    if a.ndim < 1 or a.shape[-1] != width:
-        raise ShapeError(f"{func}: `{name}` must have shape (..., {width}); got {a.shape}")
-    return a
+# symplane.augment imports this name; its home is symplane._pinhole.check_k.
+_check_k = check_k
 
 
 def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float, skew: float = 0.0) -> FloatArray:
@@ -129,7 +120,7 @@ def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float, skew: float = 
            [  0. ,   0. ,   1. ]])
     """
     k = np.array([[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=np.float64)
-    return _check_k(k, "intrinsics_matrix")
+    return check_k(k, "intrinsics_matrix")
 
 
 def scale_intrinsics(K: Any, factor: float | tuple[float, float]) -> FloatArray:
@@ -168,7 +159,7 @@ def scale_intrinsics(K: Any, factor: float | tuple[float, float]) -> FloatArray:
            [ 0. , 50. , 11.5]])
     """
     func = "scale_intrinsics"
-    k = _check_k(K, func)
+    k = check_k(K, func)
     pair = factor if isinstance(factor, (tuple, list)) and len(factor) == 2 else (factor, factor)
     for f in pair:
         if isinstance(f, bool) or not isinstance(f, (int, float, np.number)):
@@ -212,11 +203,7 @@ def invert_pose(cam_from_world: Any) -> FloatArray:
     >>> invert_pose(pose)[:3, 3]
     array([-1., -2., -3.])
     """
-    p = _check_pose(cam_from_world, "invert_pose")
-    out = np.eye(4)
-    out[:3, :3] = p[:3, :3].T
-    out[:3, 3] = -p[:3, :3].T @ p[:3, 3]
-    return out
+    return invert_rigid(check_pose(cam_from_world, "invert_pose"))
 
 
 def camera_center(cam_from_world: Any) -> FloatArray:
@@ -312,15 +299,12 @@ def project_points(points: Any, K: Any, cam_from_world: Any) -> Projection:
     array([[55., 30.]])
     """
     func = "project_points"
-    x = _check_points(points, func, "points", 3)
-    k = _check_k(K, func)
-    p = _check_pose(cam_from_world, func)
-    xc = x @ p[:3, :3].T + p[:3, 3]
+    x = check_points(points, func, "points", 3)
+    k = check_k(K, func)
+    p = check_pose(cam_from_world, func)
+    xc = transform_points(x, p)
     z = xc[..., 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        hom = xc @ k.T
-        uv = hom[..., :2] / hom[..., 2:3]
-    return Projection(uv, z.copy(), np.asarray(z > 0))
+    return Projection(cam_to_pixels(xc, k), z.copy(), np.asarray(z > 0))
 
 
 def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatArray:
@@ -358,20 +342,17 @@ def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatA
     array([[ 0.1, -0.2,  2. ]])
     """
     func = "unproject_pixels"
-    pix = _check_points(uv, func, "uv", 2)
-    z = _f64(depth, func, "depth")
+    pix = check_points(uv, func, "uv", 2)
+    z = as_f64(depth, func, "depth")
     if z.shape != pix.shape[:-1]:
         raise ShapeError(
             f"{func}: `depth` must have shape {pix.shape[:-1]} (that of `uv` without its last "
             f"axis); got {z.shape}"
         )
-    k = _check_k(K, func)
-    wfc = invert_pose(_check_pose(cam_from_world, func))
-    hom = np.concatenate([pix, np.ones((*pix.shape[:-1], 1))], axis=-1)
-    rays = np.linalg.solve(k, hom.reshape(-1, 3).T).T.reshape(hom.shape)
-    xc = rays * z[..., None]
-    out: FloatArray = xc @ wfc[:3, :3].T + wfc[:3, 3]
-    return out
+    k = check_k(K, func)
+    wfc = invert_rigid(check_pose(cam_from_world, func))
+    xc = pixel_rays(pix[..., 0], pix[..., 1], k) * z[..., None]
+    return transform_points(xc, wfc)
 
 
 class PointMap(NamedTuple):
@@ -443,393 +424,277 @@ def unproject_depth(depth: Any, K: Any, cam_from_world: Any, *, valid: Any = Non
         if v.shape != z.shape:
             raise ShapeError(f"{func}: `valid` must have shape {z.shape}; got {v.shape}")
         ok &= v
-    h, w = z.shape
-    u, v_ = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    u, v_ = pixel_grid(*z.shape)
     zz = np.where(ok, z, 0.0)
     pts = unproject_pixels(np.stack([u, v_], axis=-1), zz, K, cam_from_world)
     return PointMap(pts, ok)
 
 
-def flip_pixels(uv: Any, width: int, *, convention: PixelConvention = "opencv") -> Any:
-    """Pixel coordinates after a horizontal flip of an image of width ``width``.
+# A rotation read from float32 files is orthonormal to about 1e-7; a scaled or sheared matrix is
+# off by far more.
+_RIGID_TOL = 1e-5
 
-    ``u -> W - 1 - u`` with OpenCV's integer pixel centres, ``u -> W - u`` with COLMAP's centres
-    at ``+0.5``; ``v`` is unchanged. The map is an involution. numpy in, numpy out; a torch
-    tensor in gives a tensor out.
 
-    Parameters
+def _check_size(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InvalidArgumentError(f"Camera: `{name}` must be a positive integer; got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True, eq=False)
+class Camera:
+    r"""A pinhole camera: intrinsics, pose and image size (conventions of :mod:`symplane.camera`).
+
+    The one camera model of symplane: :class:`symplane.synthetic.View` and
+    :class:`symplane.annotate.Frame` expose theirs as ``.camera``, and the methods here are the
+    module's functions (:func:`project_points`, :func:`unproject_depth`, ...) applied to it.
+    The fields are checked and copied on construction and stored read-only.
+
+    Attributes
     ----------
-    uv : array_like or Tensor
-        Pixel coordinates.
-    width : int
-        Image width in pixels.
-    convention : {"opencv", "colmap"}
-        Where pixel centres are.
-
-    Returns
-    -------
-    ndarray or Tensor
-        The flipped coordinates.
+    K : ndarray
+        Intrinsics ``[[fx, skew, cx], [0, fy, cy], [0, 0, 1]]`` with ``fx, fy > 0``.
+    cam_from_world : ndarray
+        The pose, :math:`x_{cam} = R\,x_{world} + t`; ``R`` orthogonal: a rotation, or an
+        improper one for a flipped camera (:meth:`flipped`). A ``(3, 4)`` input is stored
+        ``(4, 4)``.
+    height, width : int
+        Image size in pixels.
 
     Raises
     ------
     ShapeError
-        If ``uv`` does not end in an axis of size 2.
-    ValueError
-        On an unknown convention or a non-positive width.
-
-    Shapes
-    ------
-    - ``uv``, return: ``(..., 2)``
-
-    Examples
-    --------
-    >>> flip_pixels(np.array([[0.0, 5.0], [9.0, 1.0]]), 10)
-    array([[9., 5.],
-           [0., 1.]])
-    >>> flip_pixels(np.array([0.5, 5.0]), 10, convention="colmap")
-    array([9.5, 5. ])
-    """
-    func = "flip_pixels"
-    if convention not in ("opencv", "colmap"):
-        raise InvalidArgumentError(
-            f"{func}: `convention` must be 'opencv' or 'colmap'; got {convention!r}"
-        )
-    if int(width) != width or width < 1:
-        raise InvalidArgumentError(f"{func}: `width` must be a positive integer; got {width!r}")
-    shift = float(width) - (1.0 if convention == "opencv" else 0.0)
-    if is_torch(uv):
-        out_t = uv.clone() if uv.is_floating_point() else uv.to(float)
-        if out_t.ndim < 1 or out_t.shape[-1] != 2:
-            raise ShapeError(f"{func}: `uv` must have shape (..., 2); got {tuple(uv.shape)}")
-        out_t[..., 0] = shift - out_t[..., 0]
-        return out_t
-    a = np.array(uv, dtype=np.result_type(np.asarray(uv).dtype, np.float64))
-    if a.ndim < 1 or a.shape[-1] != 2:
-        raise ShapeError(f"{func}: `uv` must have shape (..., 2); got {a.shape}")
-    a[..., 0] = shift - a[..., 0]
-    return a
-
-
-def flip_image(image: Any) -> npt.NDArray[Any]:
-    """The horizontally flipped image (columns reversed), as a contiguous copy.
-
-    Parameters
-    ----------
-    image : array_like
-        An image, grayscale or with channels last.
-
-    Returns
-    -------
-    ndarray
-        ``image[:, ::-1]``; pixel ``(u, v)`` of the result is pixel ``(W - 1 - u, v)`` of the
-        input (see :func:`flip_pixels`).
-
-    Raises
-    ------
-    ShapeError
-        If ``image`` has fewer than 2 dimensions.
-
-    Shapes
-    ------
-    - ``image``, return: ``(H, W)`` or ``(H, W, C)``
-
-    Examples
-    --------
-    >>> flip_image(np.array([[1, 2, 3]]))
-    array([[3, 2, 1]])
-    """
-    a = np.asarray(image)
-    if a.ndim < 2:
-        raise ShapeError(f"flip_image: `image` must be (H, W) or (H, W, C); got {a.shape}")
-    return np.ascontiguousarray(a[:, ::-1])
-
-
-def colmap_to_opencv_pixels(uv: Any) -> FloatArray:
-    """Convert COLMAP pixel coordinates (top-left centre at 0.5) to OpenCV's (at 0).
-
-    Parameters
-    ----------
-    uv : array_like
-        COLMAP coordinates.
-
-    Returns
-    -------
-    ndarray
-        ``uv - 0.5``.
-
-    Raises
-    ------
-    ShapeError
-        If ``uv`` does not end in an axis of size 2.
-
-    Shapes
-    ------
-    - ``uv``, return: ``(..., 2)``
-
-    Examples
-    --------
-    >>> colmap_to_opencv_pixels([[0.5, 0.5]])
-    array([[0., 0.]])
-    """
-    return _check_points(uv, "colmap_to_opencv_pixels", "uv", 2) - 0.5
-
-
-def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
-    """Convert OpenCV pixel coordinates to COLMAP's (the inverse of the function above).
-
-    Parameters
-    ----------
-    uv : array_like
-        OpenCV coordinates.
-
-    Returns
-    -------
-    ndarray
-        ``uv + 0.5``.
-
-    Raises
-    ------
-    ShapeError
-        If ``uv`` does not end in an axis of size 2.
-
-    Shapes
-    ------
-    - ``uv``, return: ``(..., 2)``
-
-    Examples
-    --------
-    >>> opencv_to_colmap_pixels([[0.0, 0.0]])
-    array([[0.5, 0.5]])
-    """
-    return _check_points(uv, "opencv_to_colmap_pixels", "uv", 2) + 0.5
-
-
-def flip_intrinsics(K: Any, width: int) -> FloatArray:
-    """Intrinsics ``F K D`` of the flipped image (``D = diag(-1, 1, 1)``, ``F`` the pixel flip).
-
-    ``fx`` and ``fy`` are unchanged, the skew changes sign and ``cx -> W - 1 - cx``.
-
-    Parameters
-    ----------
-    K : array_like
-        Intrinsics of the original image.
-    width : int
-        Image width.
-
-    Returns
-    -------
-    ndarray
-        Intrinsics of the flipped image, used with the pose of :func:`flip_camera`.
-
-    Raises
-    ------
-    ShapeError
-        If ``K`` is not ``(3, 3)``.
-    InvalidArgumentError
-        If ``width`` is not a positive integer.
-
-    Shapes
-    ------
-    - ``K``, return: ``(3, 3)``
-
-    Examples
-    --------
-    >>> flip_intrinsics(intrinsics_matrix(100.0, 90.0, 30.0, 20.0), 64)[0]
-    array([100.,  -0.,  33.])
-    """
-    k = _check_k(K, "flip_intrinsics")
-    if isinstance(width, bool) or not isinstance(width, (int, np.integer)) or width < 1:
-        raise InvalidArgumentError(
-            f"flip_intrinsics: `width` must be a positive integer; got {width!r}"
-        )
-    fl = np.array([[-1.0, 0.0, width - 1.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]])
-    out: FloatArray = fl @ k @ _FLIP
-    return out
-
-
-def flip_camera(K: Any, cam_from_world: Any, width: int) -> tuple[FloatArray, FloatArray]:
-    r"""A camera ``(K', P')`` that sees the world as the horizontally flipped image shows it.
-
-    Projecting a world point with ``(K', P')`` gives the pixel of :func:`flip_pixels` applied to
-    its projection with ``(K, P)``. ``K' = F K D`` is a valid pinhole matrix; ``P' = D P`` is an
-    *improper* pose (``det R' = -1``): the flipped image is the image of the mirrored world. For
-    a world invariant under a reflection ``M`` (linear part ``A``), ``D P`` may be replaced by the
-    proper pose ``D P M`` (rotation ``D R A``), so the flipped image is an ordinary image of the
-    same scene from a real camera, the mirror of the original one.
-
-    Parameters
-    ----------
-    K : array_like
-        Intrinsics.
-    cam_from_world : array_like
-        Pose.
-    width : int
-        Image width.
-
-    Returns
-    -------
-    tuple of ndarray
-        ``(K', cam_from_world')`` with ``cam_from_world' = diag(-1, 1, 1, 1) @ cam_from_world``.
-
-    Raises
-    ------
-    ShapeError
-        On wrong shapes.
-
-    Shapes
-    ------
-    - ``K``: ``(3, 3)``; ``cam_from_world``: ``(4, 4)`` or ``(3, 4)``; returns ``(3, 3)``,
-      ``(4, 4)``
-
-    Examples
-    --------
-    >>> K = intrinsics_matrix(100.0, 100.0, 31.5, 23.5)
-    >>> Kf, Pf = flip_camera(K, np.eye(4), 64)
-    >>> x = np.array([[0.3, 0.1, 2.0]])
-    >>> uv = project_points(x, K, np.eye(4)).uv
-    >>> np.allclose(project_points(x, Kf, Pf).uv, flip_pixels(uv, 64))
-    True
-    """
-    func = "flip_camera"
-    pose = _check_pose(cam_from_world, func)
-    d4 = np.diag([-1.0, 1.0, 1.0, 1.0])
-    return flip_intrinsics(K, width), d4 @ pose
-
-
-def plane_extent(
-    plane: Plane[Any], points: Any, *, band: float, quantiles: tuple[float, float] = (0.02, 0.98)
-) -> FloatArray:
-    """The part of a plane that the scene covers: a rectangle over the points near it.
-
-    Points within ``band`` of the plane are projected onto it; the rectangle spans the given
-    quantiles of their in-plane coordinates (in the basis of :func:`symplane.viz.plane_basis`).
-    When fewer than 3 points are that close, all points are used.
-
-    Parameters
-    ----------
-    plane : Plane
-        One plane (batch shape ``()``).
-    points : array_like
-        Scene points, world frame.
-    band : float
-        Distance to the plane within which a point counts as on it.
-    quantiles : (float, float)
-        Lower and upper quantiles of the in-plane coordinates.
-
-    Returns
-    -------
-    ndarray
-        The rectangle's corners, in order around it, on the plane.
-
-    Raises
-    ------
-    ShapeError
-        If ``plane`` is batched or ``points`` is not ``(N, 3)``.
+        If ``K`` is not ``(3, 3)`` or the pose not ``(4, 4)``/``(3, 4)``.
+    NonFiniteInputError
+        If ``K`` or the pose is not finite.
     DegenerateInputError
-        If ``points`` is empty.
+        If ``fx`` or ``fy`` is not positive, the last row of ``K`` is not ``[0, 0, 1]`` or the
+        pose is not rigid (``R`` orthogonal, last row ``[0, 0, 0, 1]``).
+    InvalidArgumentError
+        If ``height`` or ``width`` is not a positive integer.
 
     Shapes
     ------
-    - ``points``: ``(N, 3)``; return: ``(4, 3)``
+    - ``K``: ``(3, 3)``; ``cam_from_world``: ``(4, 4)`` (``(3, 4)`` accepted)
 
     Examples
     --------
-    >>> pts = np.array([[0.0, y, z] for y in (-1, 1) for z in (0, 2)] + [[5.0, 0, 0]])
-    >>> plane_extent(Plane([1.0, 0, 0], 0.0), pts, band=0.1, quantiles=(0.0, 1.0))
-    array([[ 0., -1.,  0.],
-           [ 0.,  1.,  0.],
-           [ 0.,  1.,  2.],
-           [ 0., -1.,  2.]])
+    >>> cam = Camera(intrinsics_matrix(100.0, 100.0, 31.5, 23.5), np.eye(4), 48, 64)
+    >>> cam.center
+    array([0., 0., 0.])
+    >>> cam.project([[0.1, -0.2, 2.0]]).uv
+    array([[36.5, 13.5]])
+    >>> cam.unproject(np.full((48, 64), 2.0)).points[13, 36]
+    array([ 0.1, -0.2,  2. ])
+    >>> float(cam.flipped().K[0, 2]), float(cam.resized(24, 32).K[0, 2])
+    (31.5, 15.5)
+    >>> Camera(np.eye(3), 2.0 * np.eye(4), 8, 8)
+    Traceback (most recent call last):
+    ...
+    symplane.errors.DegenerateInputError: Camera: `cam_from_world` must be rigid ...
     """
-    func = "plane_extent"
-    from .viz import plane_basis
 
-    pl = plane.as_numpy().to(dtype=np.float64)
-    if pl.shape != ():
-        raise ShapeError(f"{func}: `plane` must be a single plane; got batch shape {pl.shape}")
-    x = _check_points(points, func, "points", 3).reshape(-1, 3)
-    if len(x) == 0:
-        raise DegenerateInputError(f"{func}: `points` is empty")
-    n, d = np.asarray(pl.normal), float(pl.offset)
-    sd = x @ n + d
-    near = np.abs(sd) <= band
-    sel = x[near] if near.sum() >= 3 else x
-    proj = sel - (sel @ n + d)[:, None] * n
-    e1, e2 = plane_basis(pl)
-    a, b = proj @ e1, proj @ e2
-    lo, hi = quantiles
-    a0, a1 = np.quantile(a, [lo, hi])
-    b0, b1 = np.quantile(b, [lo, hi])
-    base = -d * n
-    corners = [base + ca * e1 + cb * e2 for ca, cb in ((a0, b0), (a1, b0), (a1, b1), (a0, b1))]
-    return np.asarray(np.stack(corners) + 0.0)
+    K: FloatArray
+    cam_from_world: FloatArray
+    height: int
+    width: int
+
+    def __post_init__(self) -> None:
+        func = "Camera"
+        k = check_k(self.K, func)
+        if not (k[0, 0] > 0 and k[1, 1] > 0):
+            raise DegenerateInputError(
+                f"{func}: `K` must have positive focal lengths; got fx={k[0, 0]!r}, fy={k[1, 1]!r}"
+            )
+        raw = as_f64(self.cam_from_world, func, "cam_from_world")
+        pose = check_pose(raw, func)
+        r = pose[:3, :3]
+        off = float(np.abs(r @ r.T - np.eye(3)).max())
+        if off > _RIGID_TOL or (raw.shape == (4, 4) and not np.allclose(raw[3], [0, 0, 0, 1])):
+            raise DegenerateInputError(
+                f"{func}: `cam_from_world` must be rigid (orthogonal R, last row [0, 0, 0, 1]); "
+                f"|R R^T - I| = {off:.3g}"
+            )
+        k = k.copy()  # check_k may hand back the caller's array; check_pose makes a new one
+        k.setflags(write=False)
+        pose.setflags(write=False)
+        object.__setattr__(self, "K", k)
+        object.__setattr__(self, "cam_from_world", pose)
+        object.__setattr__(self, "height", _check_size(self.height, "height"))
+        object.__setattr__(self, "width", _check_size(self.width, "width"))
+
+    @property
+    def world_from_cam(self) -> FloatArray:
+        """The inverse pose (:func:`invert_pose`), ``(4, 4)``."""
+        return invert_rigid(self.cam_from_world)
+
+    @property
+    def center(self) -> FloatArray:
+        """The camera centre in world coordinates (:func:`camera_center`), ``(3,)``."""
+        return invert_rigid(self.cam_from_world)[:3, 3].copy()
+
+    def project(self, points: Any) -> Projection:
+        """Project world points into the image (:func:`project_points`).
+
+        Parameters
+        ----------
+        points : array_like
+            World points.
+
+        Returns
+        -------
+        Projection
+            ``uv``, ``depth`` and ``in_front``; ``uv`` may lie outside the image.
+
+        Raises
+        ------
+        ShapeError
+            If ``points`` does not end in an axis of size 3.
+
+        Shapes
+        ------
+        - ``points``: ``(..., 3)``; ``uv``: ``(..., 2)``; ``depth``, ``in_front``: ``(...)``
+
+        Examples
+        --------
+        >>> cam = Camera(intrinsics_matrix(100.0, 100.0, 50.0, 40.0), np.eye(4), 80, 100)
+        >>> cam.project([[0.1, -0.2, 2.0]]).uv
+        array([[55., 30.]])
+        """
+        return project_points(points, self.K, self.cam_from_world)
+
+    def _depth(self, depth: Any, func: str) -> FloatArray:
+        z = np.asarray(depth.detach().cpu().numpy() if is_torch(depth) else depth, np.float64)
+        if z.shape != (hw := (self.height, self.width)):
+            raise ShapeError(f"{func}: `depth` must have the image's shape {hw}; got {z.shape}")
+        return z
+
+    def unproject(self, depth: Any, *, valid: Any = None) -> PointMap:
+        """The world point of every pixel of a z-depth map (:func:`unproject_depth`).
+
+        Parameters
+        ----------
+        depth : array_like
+            z-depth per pixel; non-finite or non-positive values are invalid.
+        valid : array_like of bool, optional
+            Extra mask of usable pixels.
+
+        Returns
+        -------
+        PointMap
+            ``points`` and ``valid``; invalid pixels hold the camera centre.
+
+        Raises
+        ------
+        ShapeError
+            If ``depth`` or ``valid`` is not ``(height, width)``.
+
+        Shapes
+        ------
+        - ``depth``, ``valid``: ``(height, width)``; ``points``: ``(height, width, 3)``
+
+        Examples
+        --------
+        >>> pose = np.eye(4); pose[:3, 3] = [0.0, 0.0, 1.0]
+        >>> cam = Camera(intrinsics_matrix(10.0, 10.0, 1.0, 1.0), pose, 3, 3)
+        >>> cam.unproject(np.full((3, 3), 2.0)).points[1, 1]
+        array([0., 0., 1.])
+        """
+        z = self._depth(depth, "Camera.unproject")
+        return unproject_depth(z, self.K, self.cam_from_world, valid=valid)
+
+    def unproject_cam(self, depth: Any) -> FloatArray:
+        """The camera-frame point ``depth K^-1 [u, v, 1]`` of every pixel.
+
+        Pixels whose depth is not finite and positive give the camera centre (zeros).
+
+        Parameters
+        ----------
+        depth : array_like
+            z-depth per pixel.
+
+        Returns
+        -------
+        ndarray
+            One point per pixel, camera frame (``points[..., 2]`` is the valid depth).
+
+        Raises
+        ------
+        ShapeError
+            If ``depth`` is not ``(height, width)``.
+
+        Shapes
+        ------
+        - ``depth``: ``(height, width)``; return: ``(height, width, 3)``
+
+        Examples
+        --------
+        >>> cam = Camera(intrinsics_matrix(10.0, 10.0, 1.0, 1.0), np.eye(4), 3, 3)
+        >>> cam.unproject_cam(np.full((3, 3), 2.0))[0, 2]
+        array([ 0.2, -0.2,  2. ])
+        """
+        z = self._depth(depth, "Camera.unproject_cam")
+        zz = np.where(np.isfinite(z) & (z > 0), z, 0.0)
+        rays = pixel_rays(*pixel_grid(self.height, self.width), self.K)
+        out: FloatArray = rays * zz[..., None]
+        return out
+
+    def flipped(self) -> Camera:
+        """The camera of the horizontally flipped image (:func:`flip_camera`; improper pose).
+
+        Returns
+        -------
+        Camera
+            ``K' = F K D``, ``cam_from_world' = diag(-1, 1, 1, 1) @ cam_from_world``, same size.
+
+        Shapes
+        ------
+        - as the fields
+
+        Examples
+        --------
+        >>> cam = Camera(intrinsics_matrix(100.0, 100.0, 30.0, 20.0), np.eye(4), 48, 64)
+        >>> float(cam.flipped().K[0, 2]), float(np.linalg.det(cam.flipped().cam_from_world))
+        (33.0, -1.0)
+        """
+        k, pose = flip_camera(self.K, self.cam_from_world, self.width)
+        return Camera(k, pose, self.height, self.width)
+
+    def resized(self, height: int, width: int) -> Camera:
+        """The same camera for its image resampled to ``height x width`` (:func:`scale_intrinsics`).
+
+        Parameters
+        ----------
+        height, width : int
+            The new image size.
+
+        Returns
+        -------
+        Camera
+            Intrinsics scaled by ``width / self.width`` and ``height / self.height``; same pose.
+
+        Raises
+        ------
+        InvalidArgumentError
+            If a size is not a positive integer.
+
+        Shapes
+        ------
+        - as the fields
+
+        Examples
+        --------
+        >>> cam = Camera(intrinsics_matrix(100.0, 100.0, 31.5, 23.5), np.eye(4), 48, 64)
+        >>> cam.resized(24, 32).K[:2]
+        array([[50. ,  0. , 15.5],
+               [ 0. , 50. , 11.5]])
+        """
+        h, w = _check_size(height, "height"), _check_size(width, "width")
+        k = scale_intrinsics(self.K, (w / self.width, h / self.height))
+        return Camera(k, self.cam_from_world, h, w)
 
 
-def project_plane(polygon: Any, K: Any, cam_from_world: Any, *, near: float = 1e-3) -> FloatArray:
-    """Project a planar polygon (e.g. from :func:`plane_extent`) into an image, for drawing.
-
-    The polygon is clipped against the camera's near plane ``z = near`` (Sutherland–Hodgman)
-    before projection, so parts behind the camera never wrap around. The result may extend
-    beyond the image; drawing code clips it.
-
-    Parameters
-    ----------
-    polygon : array_like
-        Polygon corners in world coordinates, in order.
-    K : array_like
-        Intrinsics.
-    cam_from_world : array_like
-        Pose.
-    near : float
-        Near-plane depth.
-
-    Returns
-    -------
-    ndarray
-        Pixel coordinates of the clipped polygon's corners (OpenCV centres); ``(0, 2)`` when
-        it lies entirely behind the camera.
-
-    Raises
-    ------
-    ShapeError
-        If ``polygon`` is not ``(M, 3)``.
-
-    Shapes
-    ------
-    - ``polygon``: ``(M, 3)``; return: ``(M', 2)`` with ``M' <= 2 M``
-
-    Examples
-    --------
-    >>> K = intrinsics_matrix(100.0, 100.0, 50.0, 50.0)
-    >>> quad = np.array([[-1.0, -1, 4], [1, -1, 4], [1, 1, 4], [-1, 1, 4]])
-    >>> project_plane(quad, K, np.eye(4))
-    array([[25., 25.],
-           [75., 25.],
-           [75., 75.],
-           [25., 75.]])
-    >>> project_plane(quad - [0, 0, 8], K, np.eye(4)).shape
-    (0, 2)
-    """
-    func = "project_plane"
-    poly = _check_points(polygon, func, "polygon", 3)
-    if poly.ndim != 2:
-        raise ShapeError(f"{func}: `polygon` must have shape (M, 3); got {poly.shape}")
-    k = _check_k(K, func)
-    p = _check_pose(cam_from_world, func)
-    xc = poly @ p[:3, :3].T + p[:3, 3]
-    out: list[FloatArray] = []
-    m = len(xc)
-    for i in range(m):
-        a, b = xc[i], xc[(i + 1) % m]
-        ina, inb = a[2] >= near, b[2] >= near
-        if ina:
-            out.append(a)
-        if ina != inb:
-            s = (near - a[2]) / (b[2] - a[2])
-            out.append(a + s * (b - a))
-    if not out:
-        return np.zeros((0, 2))
-    cam = np.stack(out)
-    hom = cam @ k.T
-    return np.asarray(hom[:, :2] / hom[:, 2:3])
+# The image flips and plane geometry live in private modules; their documented home is this one.
+for _name in __all__:
+    if getattr(globals()[_name], "__module__", "").startswith("symplane._"):
+        globals()[_name].__module__ = __name__

@@ -18,6 +18,10 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .annotate import SceneAnnotation, SceneImages
 
 __all__ = ["build_parser", "main"]
 
@@ -87,21 +91,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _stderr(msg: str) -> None:
+    print(msg, file=sys.stderr)
+
+
 def _say(quiet: bool, msg: str) -> None:
     if not quiet:
-        print(msg, file=sys.stderr)
+        _stderr(msg)
 
 
 def _annotate(args: argparse.Namespace) -> int:
-    from .annotate import (
-        AnnotationInputError,
-        SiftMatcher,
-        annotate_scene,
-        is_synthetic_folder,
-        list_images,
-        load_synthetic,
-    )
-    from .annotate.export import export_scene_3d, save_plane_overlays, write_annotation_json
+    from .annotate import AnnotationInputError, SiftMatcher, annotate_scene, load_scene_images
 
     images_dir = Path(args.images_dir)
     if not images_dir.is_dir():
@@ -109,36 +109,14 @@ def _annotate(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         raise AnnotationInputError(f"--workers must be >= 1; got {args.workers}")
     t0 = time.perf_counter()
-    if is_synthetic_folder(images_dir):
-        _say(args.quiet, f"reading synthetic scene {images_dir}")
-        scene = load_synthetic(images_dir)
-    else:
-        from .annotate.colmap import read_colmap, run_sfm
-
-        names = list_images(images_dir)
-        if args.reconstruction is not None:
-            _say(args.quiet, f"reading COLMAP model {args.reconstruction}")
-            scene = read_colmap(
-                args.reconstruction,
-                images_dir,
-                min_registered=args.min_registered,
-                n_images=len(names),
-            )
-        else:
-            _say(args.quiet, f"structure from motion on {len(names)} images (pycolmap, CPU)")
-            scene = run_sfm(
-                images_dir,
-                args.work_dir,
-                max_image_size=max(args.max_size, 1024),
-                min_registered=args.min_registered,
-            )
-        for f in scene.frames:
-            f.load_image()  # every registered image must be readable and of its camera's size
-        _say(
-            args.quiet,
-            f"registered {scene.metadata['n_registered']}/{scene.metadata['n_images']} images, "
-            f"{scene.metadata['n_points']} points",
-        )
+    scene = load_scene_images(
+        images_dir,
+        reconstruction=args.reconstruction,
+        work_dir=args.work_dir,
+        max_image_size=max(args.max_size, 1024),  # SfM needs enough resolution to register
+        min_registered=args.min_registered,
+        log=None if args.quiet else _stderr,
+    )
     ann = annotate_scene(
         scene,
         matcher=SiftMatcher(max_size=args.max_size, n_features=args.features),
@@ -150,29 +128,41 @@ def _annotate(args: argparse.Namespace) -> int:
         seed=args.seed,
         progress=not args.quiet,
     )
-    out = write_annotation_json(args.out, ann, scene)
+    out = _write_outputs(args, scene, ann)
+    _summary(args.quiet, ann, out, time.perf_counter() - t0)
+    return EXIT_OK
+
+
+def _write_outputs(args: argparse.Namespace, scene: SceneImages, ann: SceneAnnotation) -> Path:
+    """``--out`` (JSON), then with ``--viz`` the overlays and the 3D scene."""
+    from .annotate import export
+
+    out = export.write_annotation_json(args.out, ann, scene)
     if args.viz is not None:
         viz = Path(args.viz)
-        save_plane_overlays(scene, ann, viz)
+        export.save_plane_overlays(scene, ann, viz)
         try:
-            export_scene_3d(scene, ann, viz / "scene.glb")
-            export_scene_3d(scene, ann, viz / "scene.ply")
+            export.export_scene_3d(scene, ann, viz / "scene.glb")
+            export.export_scene_3d(scene, ann, viz / "scene.ply")
         except ImportError as err:
             _say(args.quiet, f"skipping the 3D scene export: {err}")
+    return out
+
+
+def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> None:
     n_acc = sum(c.accepted for c in ann.candidates)
     _say(
-        args.quiet,
+        quiet,
         f"{len(ann.annotations)} plane(s) from {n_acc}/{len(ann.candidates)} accepted pairs "
-        f"in {time.perf_counter() - t0:.1f} s -> {out}",
+        f"in {seconds:.1f} s -> {out}",
     )
     for i, a in enumerate(ann.annotations):
         n = [round(float(v), 4) for v in a.plane.normal]
         _say(
-            args.quiet,
+            quiet,
             f"  plane {i}: normal {n} offset {float(a.plane.offset):.4f} support {a.support:.0f} "
             f"({a.n_pairs} pairs)",
         )
-    return EXIT_OK
 
 
 def main(argv: Sequence[str] | None = None) -> int:

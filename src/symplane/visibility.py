@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import to_numpy64
+from ._pinhole import pixel_rays
 from ._planes import planes_np
 from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
@@ -95,9 +96,8 @@ def _camera_points(
     u = uu + cols.start
     v_ = vv + rows.start
     zz = zc[ok]
-    pix = np.stack([u.astype(np.float64), v_.astype(np.float64), np.ones(len(u))], axis=1)
     # OpenCV pinhole: pixel (u, v) = column, row of the pixel centre; x_cam = z K^-1 [u, v, 1].
-    rays = np.linalg.solve(k, pix.T).T
+    rays = pixel_rays(u.astype(np.float64), v_.astype(np.float64), k)
     return rays * zz[:, None], pose[:3, :3], pose[:3, 3]
 
 

@@ -8,36 +8,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import to_numpy64
+from ._planes import plane_basis
 from .plane import Plane
 
 __all__ = ["plane_basis", "plane_quad", "plot_planes_3d"]
 
-
-def plane_basis(plane: Plane[Any]) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
-    """Two unit vectors spanning each plane, orthogonal to each other and to the normal.
-
-    The first in-plane axis is the projection of the world axis least aligned with the normal,
-    so that the basis is deterministic and well conditioned.
-
-    Shapes
-    ------
-    - ``plane``: ``(...)``; returns two arrays ``(..., 3)``
-
-    Examples
-    --------
-    >>> from symplane import Plane
-    >>> from symplane.viz import plane_basis
-    >>> e1, e2 = plane_basis(Plane([0.0, 0.0, 1.0], 0.0))
-    >>> e1, e2
-    (array([1., 0., 0.]), array([0., 1., 0.]))
-    """
-    n = to_numpy64(plane.normal)
-    axis = np.eye(3)[np.abs(n).argmin(axis=-1)]
-    e1 = axis - (axis * n).sum(-1, keepdims=True) * n
-    e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
-    e2 = np.cross(n, e1)
-    return e1, e2
+# The in-plane basis is plane geometry (shared with symplane.camera.plane_extent); its public,
+# documented home stays here.
+plane_basis.__module__ = __name__
 
 
 def plane_quad(

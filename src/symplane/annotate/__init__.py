@@ -6,7 +6,8 @@ The paper's dataset-curation pipeline as reusable parts: pair selection
 (:mod:`~symplane.annotate.lifting`), one robust plane per pair
 (:mod:`~symplane.annotate.candidates`), clustering into the scene's planes
 (:func:`annotate_scene`), COLMAP input (:mod:`~symplane.annotate.colmap`) and exports
-(:mod:`~symplane.annotate.export`).
+(:mod:`~symplane.annotate.export`). :func:`load_scene_images` turns a folder (a saved synthetic
+scene, or photos with or without a COLMAP model) into the :class:`SceneImages` to annotate.
 
 Importing this package imports neither OpenCV, pycolmap nor trimesh; they are loaded when used
 (``pip install 'symplane[annotate,colmap]'``).
@@ -21,6 +22,7 @@ from .candidates import (
     candidate_planes,
     extract_features,
 )
+from .colmap import load_scene_images
 from .lifting import Lifted, lift, lift_depth, lift_sparse
 from .matchers import FeatureMatcher, Features, Matcher, Matches, SiftMatcher
 from .pairs import (
@@ -73,6 +75,7 @@ __all__ = [
     "lift_depth",
     "lift_sparse",
     "list_images",
+    "load_scene_images",
     "load_synthetic",
     "read_image",
     "scene_from_views",

@@ -17,7 +17,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field, replace
-from typing import Any, Literal, TypeVar
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -26,8 +26,9 @@ from ..camera import flip_image, flip_pixels
 from ..errors import DegenerateInputError, InvalidArgumentError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
+from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_workers, resolve_run
 from .lifting import lift
-from .matchers import FeatureMatcher, Features, Matcher, Matches, SiftMatcher
+from .matchers import FeatureMatcher, Features, Matcher, Matches
 from .pairs import ImagePair
 from .scene import Frame, SceneImages
 
@@ -39,40 +40,11 @@ __all__ = [
     "extract_features",
 ]
 
-ExecutorLike = Executor | Literal["process", "serial"]
-
 _T = TypeVar("_T")
 _R = TypeVar("_R")
 
-
-@dataclass(frozen=True)
-class CandidateSettings:
-    """Thresholds of the per-pair fit.
-
-    Attributes
-    ----------
-    threshold : float
-        RANSAC inlier threshold on ``|X_i - R(X_j)|``, relative to the scene scale.
-    min_inliers : int
-        Fewest RANSAC inliers for a pair to propose a plane.
-    min_inlier_ratio : float
-        Fewest inliers as a fraction of the lifted correspondences.
-    sparse_radius : float
-        Pixel radius of the nearest-keypoint lookup for sparse geometry.
-    max_trials : int
-        RANSAC hypotheses per pair.
-
-    Examples
-    --------
-    >>> CandidateSettings().min_inliers
-    12
-    """
-
-    threshold: float = 0.02
-    min_inliers: int = 12
-    min_inlier_ratio: float = 0.15
-    sparse_radius: float = 3.0
-    max_trials: int = 1000
+# Defined with the run settings (one place for the defaults), documented here.
+CandidateSettings.__module__ = __name__
 
 
 @dataclass(frozen=True, eq=False)
@@ -193,12 +165,6 @@ def _iterate(
             bar.close()
 
 
-def _resolve_workers(executor: ExecutorLike, n_workers: int | None) -> int | None:
-    if n_workers is not None and n_workers < 1:
-        raise InvalidArgumentError(f"n_workers must be >= 1; got {n_workers}")
-    return n_workers
-
-
 # --------------------------------------------------------------------------- features
 def _extract_job(job: tuple[Any, Frame, bool]) -> tuple[Features, float]:
     matcher, frame, flipped = job
@@ -248,14 +214,14 @@ def extract_features(
     Examples
     --------
     >>> _ = __import__("pytest").importorskip("cv2")
-    >>> from symplane.annotate.scene import Frame
+    >>> from symplane.annotate import Frame, SiftMatcher
     >>> img = (np.random.default_rng(0).random((64, 64, 3)) * 255).astype(np.uint8)
     >>> s = SceneImages([Frame("a", np.eye(3), np.eye(4), 64, 64, image=img)], np.zeros((0, 3)))
     >>> f, ff, sec = extract_features(s, SiftMatcher())
     >>> len(f), len(ff)
     (1, 1)
     """
-    _resolve_workers(executor, n_workers)
+    check_workers(n_workers)
     jobs = [(matcher, f, flipped) for flipped in (False, True) for f in scene.frames]
     out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features")
     m = len(scene.frames)
@@ -430,35 +396,44 @@ def candidate_planes(
     >>> len(cands), sum(c.accepted for c in cands) >= 1
     (4, True)
     """
-    m = len(scene.frames)
+    _check_pairs(pairs, len(scene.frames))
+    run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress)
+    if features is None and isinstance(run.matcher, FeatureMatcher):
+        fa, fb, _ = extract_features(
+            scene, run.matcher, executor=executor, n_workers=n_workers, progress=progress
+        )
+        features = (fa, fb)
+    return _fit_pairs(scene, pairs, run, features)
+
+
+def _check_pairs(pairs: Sequence[ImagePair], m: int) -> None:
     for p in pairs:
         if not (0 <= p.query < m and 0 <= p.flipped < m):
             raise InvalidArgumentError(
                 f"candidate_planes: pair {tuple(p)} is out of range for {m} frames"
             )
-    _resolve_workers(executor, n_workers)
-    mt: Matcher = matcher if matcher is not None else SiftMatcher()
-    st = settings or CandidateSettings()
-    s = float(scale) if scale is not None else scene.scale()
-    use_features = isinstance(mt, FeatureMatcher)
-    if isinstance(mt, FeatureMatcher) and features is None:
-        fa, fb, _ = extract_features(
-            scene, mt, executor=executor, n_workers=n_workers, progress=progress
-        )
-        features = (fa, fb)
+
+
+def _fit_pairs(
+    scene: SceneImages,
+    pairs: Sequence[ImagePair],
+    run: RunSettings,
+    features: tuple[Sequence[Features], Sequence[Features]] | None,
+) -> list[PairCandidate]:
+    """One job per pair, mapped over ``run.executor``; ``features`` serve feature matchers only."""
     jobs = [
         _PairJob(
             pair=p,
-            query=_strip(scene.frames[p.query], not use_features),
-            flipped=_strip(scene.frames[p.flipped], not use_features),
-            matcher=mt,
+            query=_strip(scene.frames[p.query], not run.uses_features),
+            flipped=_strip(scene.frames[p.flipped], not run.uses_features),
+            matcher=run.matcher,
             features=(features[0][p.query], features[1][p.flipped])
-            if use_features and features is not None
+            if run.uses_features and features is not None
             else None,
-            settings=st,
-            scale=s,
-            seed=seed,
+            settings=run.settings,
+            scale=run.scale,
+            seed=run.seed,
         )
         for p in pairs
     ]
-    return _iterate(_run_pair, jobs, executor, n_workers, progress, "pairs")
+    return _iterate(_run_pair, jobs, run.executor, run.n_workers, run.progress, "pairs")

@@ -12,12 +12,16 @@ matters for drawing (a few pixels at the image border).
 
 Tested with pycolmap 4.2 (``symplane[colmap]``), whose PyPI wheel runs SIFT extraction,
 exhaustive matching and incremental mapping on the CPU.
+
+:func:`load_scene_images` picks the source of a folder (a saved synthetic scene, photos with a
+COLMAP model, or photos alone) the way ``symplane annotate`` does.
 """
 
 from __future__ import annotations
 
 import shutil
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +30,7 @@ import numpy as np
 from .._optional import require
 from .scene import AnnotationInputError, Frame, SceneImages, SparseGeometry, list_images, read_image
 
-__all__ = ["read_colmap", "run_sfm"]
+__all__ = ["load_scene_images", "read_colmap", "run_sfm"]
 
 
 def _pose_matrix(image: Any) -> np.ndarray:
@@ -273,3 +277,106 @@ def run_sfm(
             log.minloglevel = old_level
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
+
+
+def load_scene_images(
+    folder: str | Path,
+    *,
+    reconstruction: str | Path | None = None,
+    work_dir: str | Path | None = None,
+    max_image_size: int = 1600,
+    min_registered: int = 2,
+    log: Callable[[str], None] | None = None,
+) -> SceneImages:
+    """A folder as a scene to annotate: a saved synthetic scene, or photos and their cameras.
+
+    - A folder with a ``scene.json`` is a saved synthetic scene: its depth maps and cameras are
+      used (:func:`~symplane.annotate.load_synthetic`), ``reconstruction`` is ignored.
+    - Otherwise the folder holds photos (:func:`~symplane.annotate.list_images`). Their cameras
+      and sparse points come from the COLMAP model in ``reconstruction``
+      (:func:`read_colmap`), or from structure from motion on the CPU (:func:`run_sfm`). Every
+      registered image is then read once, so an unreadable file or one whose size differs from
+      its camera's fails here rather than in the middle of the annotation.
+
+    This is what ``symplane annotate IMAGES_DIR [--reconstruction DIR]`` does before annotating.
+
+    Parameters
+    ----------
+    folder : str or Path
+        The synthetic scene folder, or the folder of photos.
+    reconstruction : str or Path, optional
+        A COLMAP sparse model of the photos (``cameras``/``images``/``points3D``).
+    work_dir : str or Path, optional
+        Keep the SfM database and model here (default: a temporary folder).
+    max_image_size : int
+        Longest image side used by the SfM feature extraction.
+    min_registered : int
+        Fewest registered photos accepted.
+    log : callable, optional
+        Called with a one-line progress message before each slow step and with the
+        registration summary.
+
+    Returns
+    -------
+    SceneImages
+        ``source`` is ``"synthetic"`` or ``"colmap"``; photo scenes have ``metadata`` with
+        ``n_images``, ``n_registered`` and ``n_points``.
+
+    Raises
+    ------
+    AnnotationInputError
+        If the folder is missing or holds no images, an image cannot be read, the model cannot
+        be read, or fewer than ``min_registered`` photos are registered.
+    ImportError
+        For photos, without pycolmap or OpenCV.
+
+    Shapes
+    ------
+    - as :func:`~symplane.annotate.load_synthetic` or :func:`read_colmap`
+
+    Examples
+    --------
+    >>> load_scene_images("no/such/folder")
+    Traceback (most recent call last):
+    ...
+    symplane.errors.AnnotationInputError: list_images: 'no/such/folder' is not a directory
+
+    A saved synthetic scene needs no reconstruction:
+
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> import tempfile
+    >>> from symplane.synthetic import make_scene, render_views, save_scene
+    >>> scene = make_scene("facade", seed=0)
+    >>> root = save_scene(tempfile.mkdtemp() + "/f", scene, render_views(scene, 2, size=16, seed=0))
+    >>> s = load_scene_images(root, log=lambda msg: print(msg.split()[:3]))
+    ['reading', 'synthetic', 'scene']
+    >>> s.source, len(s)
+    ('synthetic', 2)
+    """
+    from .scene import is_synthetic_folder, load_synthetic  # the one non-COLMAP source
+
+    say = log if log is not None else _quiet
+    root = Path(folder)
+    if is_synthetic_folder(root):
+        say(f"reading synthetic scene {root}")
+        return load_synthetic(root)
+    names = list_images(root)
+    if reconstruction is not None:
+        say(f"reading COLMAP model {reconstruction}")
+        scene = read_colmap(
+            reconstruction, root, min_registered=min_registered, n_images=len(names)
+        )
+    else:
+        say(f"structure from motion on {len(names)} images (pycolmap, CPU)")
+        scene = run_sfm(
+            root, work_dir, max_image_size=max_image_size, min_registered=min_registered
+        )
+    for f in scene.frames:
+        f.load_image()  # every registered image must be readable and of its camera's size
+    meta = scene.metadata
+    say(f"registered {meta['n_registered']}/{meta['n_images']} images, {meta['n_points']} points")
+    return scene
+
+
+def _quiet(message: str) -> None:
+    """The default ``log`` of :func:`load_scene_images`: say nothing."""

@@ -83,7 +83,8 @@ def lift_depth(
     Returns
     -------
     Lifted
-        Points, mask, ``point_ids = -1``.
+        World points from the interpolated depth, the mask of lifted pixels, and
+        ``point_ids`` all ``-1`` (a depth map carries no point identities).
 
     Raises
     ------
@@ -94,7 +95,8 @@ def lift_depth(
 
     Shapes
     ------
-    - ``uv``: ``(N, 2)``; result ``(N, 3)``
+    - ``uv``: ``(N, 2)``; ``frame.depth``: ``(H, W)``
+    - result: ``points`` ``(N, 3)``, ``ok`` and ``point_ids`` ``(N,)``
 
     Examples
     --------
@@ -169,18 +171,19 @@ def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lift
     Returns
     -------
     Lifted
-        The keypoints' 3D points and their ids.
+        The nearest keypoint's 3D point and its id (``-1`` where no keypoint is that close).
 
     Raises
     ------
-    AnnotationInputError
-        If the frame has no sparse geometry.
     ShapeError
         If ``uv`` is not ``(N, 2)``.
+    AnnotationInputError
+        If the frame has no sparse geometry (``frame.sparse`` is None).
 
     Shapes
     ------
-    - ``uv``: ``(N, 2)``; result ``(N, 3)``
+    - ``uv``: ``(N, 2)`` queries against the ``(M, 2)`` keypoints of ``frame.sparse``
+    - result: ``points`` ``(N, 3)``, ``ok`` and ``point_ids`` ``(N,)``
 
     Examples
     --------

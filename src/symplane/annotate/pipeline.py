@@ -15,14 +15,9 @@ from .._types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import InvalidArgumentError
 from ..plane import Plane
-from .candidates import (
-    CandidateSettings,
-    ExecutorLike,
-    PairCandidate,
-    candidate_planes,
-    extract_features,
-)
-from .matchers import FeatureMatcher, Features, Matcher, SiftMatcher
+from ._settings import CandidateSettings, ExecutorLike, RunSettings, resolve_run
+from .candidates import PairCandidate, candidate_planes, extract_features
+from .matchers import FeatureMatcher, Features, Matcher
 from .pairs import (
     ImagePair,
     SimilarityFn,
@@ -121,13 +116,7 @@ class SceneAnnotation:
     @property
     def planes(self) -> Plane[Any]:
         """All planes as one batch ``(K,)``."""
-        if not self.annotations:
-            return Plane.from_unit(np.zeros((0, 3)), np.zeros(0), validate=False)
-        return Plane.from_unit(
-            np.stack([np.asarray(a.plane.normal) for a in self.annotations]),
-            np.array([float(a.plane.offset) for a in self.annotations]),
-            validate=False,
-        )
+        return Plane.stack([a.plane for a in self.annotations])
 
     @property
     def support(self) -> FloatArray:
@@ -154,6 +143,44 @@ def _spread(
         ang = max(ang, float(angles_deg(n[None], n0[None])[0, 0]))
         off = max(off, abs(sgn * d - d0) / scale)
     return ang, off
+
+
+#: The stages timed by :func:`annotate_scene`, in report order (``"total"`` comes last).
+_STAGES = ("features", "similarity", "matching", "lifting", "fitting", "clustering")
+
+_FeaturePair = tuple[list[Features], list[Features]]
+
+
+@dataclass(frozen=True, eq=False)
+class _Choices:
+    """Every choice of one :func:`annotate_scene` run, resolved once."""
+
+    run: RunSettings
+    n_neighbors: int
+    within_view: bool
+    angle_eps_deg: float
+    offset_eps: float
+    min_pairs: int
+    core_weight: float  # DBSCAN core weight in inliers
+    dihedral: bool
+
+    def record(self) -> dict[str, Any]:
+        """The settings as stored in :attr:`SceneAnnotation.settings` (and the JSON)."""
+        st = self.run.settings
+        return {
+            "matcher": type(self.run.matcher).__name__,
+            "n_neighbors": self.n_neighbors,
+            "within_view": self.within_view,
+            "ransac_threshold": st.threshold,
+            "min_inliers": st.min_inliers,
+            "min_inlier_ratio": st.min_inlier_ratio,
+            "sparse_radius": st.sparse_radius,
+            "angle_eps_deg": self.angle_eps_deg,
+            "offset_eps": self.offset_eps,
+            "min_pairs": self.min_pairs,
+            "dihedral": self.dihedral,
+            "seed": self.run.seed,
+        }
 
 
 def annotate_scene(
@@ -261,104 +288,136 @@ def annotate_scene(
             f"{min_pairs}, {angle_eps_deg}, {offset_eps}"
         )
     t_start = time.perf_counter()
-    mt: Matcher = matcher if matcher is not None else SiftMatcher()
-    st = settings or CandidateSettings()
-    scale = scene.scale()
-    timings = dict.fromkeys(
-        ("features", "similarity", "matching", "lifting", "fitting", "clustering"), 0.0
+    # The scale is the scene's own here; candidate_planes accepts another.
+    run = resolve_run(scene, matcher, settings, None, executor, n_workers, seed, progress)
+    ch = _Choices(
+        run,
+        n_neighbors,
+        within_view,
+        angle_eps_deg,
+        offset_eps,
+        min_pairs,
+        float(min_support) if min_support is not None else 2.0 * run.settings.min_inliers,
+        dihedral,
     )
-    features: tuple[list[Features], list[Features]] | None = None
-    if isinstance(mt, FeatureMatcher):
-        fa, fb, sec = extract_features(
-            scene, mt, executor=executor, n_workers=n_workers, progress=progress
-        )
-        features = (fa, fb)
-        timings["features"] = sec
+    timings = dict.fromkeys(_STAGES, 0.0)
+    features = _features(scene, run, timings)
     if pairs is None:
-        t0 = time.perf_counter()
-        sim: FloatArray | None = None
-        if similarity == "auto":
-            if features is not None:
-                sim = descriptor_similarity(scene, features[0], features[1], seed=seed)
-            elif any(f.sparse is not None for f in scene.frames):
-                sim = covisibility_similarity(scene)
-        elif similarity is not None:
-            sim = np.asarray(similarity(scene, *(features or ([], []))), dtype=np.float64)
-        pair_list = select_pairs(
-            len(scene.frames), sim, n_neighbors=n_neighbors, within_view=within_view
-        )
-        timings["similarity"] = time.perf_counter() - t0
-    else:
-        pair_list = list(pairs)
+        pairs = _choose_pairs(scene, ch, features, similarity, timings)
+    cands = _fit_candidates(scene, list(pairs), run, features, timings)
+    t0 = time.perf_counter()
+    labels, annotations = _cluster(cands, ch)
+    annotations += _complete_groups(annotations, ch)
+    timings["clustering"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    return SceneAnnotation(annotations, cands, labels, run.scale, scene.names, timings, ch.record())
+
+
+def _features(
+    scene: SceneImages, run: RunSettings, timings: dict[str, float]
+) -> _FeaturePair | None:
+    """Step 1: features of every image and flipped image, once, for a feature matcher."""
+    if not isinstance(run.matcher, FeatureMatcher):
+        return None
+    fa, fb, sec = extract_features(
+        scene, run.matcher, executor=run.executor, n_workers=run.n_workers, progress=run.progress
+    )
+    timings["features"] = sec
+    return fa, fb
+
+
+def _choose_pairs(
+    scene: SceneImages,
+    ch: _Choices,
+    features: _FeaturePair | None,
+    similarity: SimilarityFn | Literal["auto"] | None,
+    timings: dict[str, float],
+) -> list[ImagePair]:
+    """Step 2: within-view pairs and each image's most similar flipped partners."""
+    t0 = time.perf_counter()
+    sim: FloatArray | None = None
+    if similarity == "auto":
+        if features is not None:
+            sim = descriptor_similarity(scene, features[0], features[1], seed=ch.run.seed)
+        elif any(f.sparse is not None for f in scene.frames):
+            sim = covisibility_similarity(scene)
+    elif similarity is not None:
+        sim = np.asarray(similarity(scene, *(features or ([], []))), dtype=np.float64)
+    pairs = select_pairs(
+        len(scene.frames), sim, n_neighbors=ch.n_neighbors, within_view=ch.within_view
+    )
+    timings["similarity"] = time.perf_counter() - t0
+    return pairs
+
+
+def _fit_candidates(
+    scene: SceneImages,
+    pairs: list[ImagePair],
+    run: RunSettings,
+    features: _FeaturePair | None,
+    timings: dict[str, float],
+) -> list[PairCandidate]:
+    """Step 3: one robust plane per pair, with the run's resolved settings handed down."""
     cands = candidate_planes(
         scene,
-        pair_list,
-        matcher=mt,
+        pairs,
+        matcher=run.matcher,
         features=features,
-        settings=st,
-        scale=scale,
-        executor=executor,
-        n_workers=n_workers,
-        seed=seed,
-        progress=progress,
+        settings=run.settings,
+        scale=run.scale,
+        executor=run.executor,
+        n_workers=run.n_workers,
+        seed=run.seed,
+        progress=run.progress,
     )
     for c in cands:
         for k in ("matching", "lifting", "fitting"):
             timings[k] += c.timings.get(k, 0.0)
-    t0 = time.perf_counter()
-    acc = [i for i, c in enumerate(cands) if c.plane is not None]
+    return cands
+
+
+def _cluster(
+    cands: Sequence[PairCandidate], ch: _Choices
+) -> tuple[IntArray, list[PlaneAnnotation]]:
+    """Step 4: cluster the accepted planes; clusters of fewer than ``min_pairs`` are dropped."""
     labels = np.full(len(cands), -1, np.int64)
     annotations: list[PlaneAnnotation] = []
-    if acc:
-        eq = np.stack([np.asarray(cands[i].plane.equation) for i in acc])  # type: ignore[union-attr]
-        w = np.array([cands[i].support for i in acc])
-        core = float(min_support) if min_support is not None else 2.0 * st.min_inliers
-        res = cluster_planes(
-            Plane(eq[:, :3], eq[:, 3]),
-            angle_eps_deg=angle_eps_deg,
-            offset_eps=offset_eps,
-            min_samples=max(1, math.ceil(core)),
-            scale=scale,
-            weights=w,
+    acc = [(i, c.plane) for i, c in enumerate(cands) if c.plane is not None]
+    if not acc:
+        return labels, annotations
+    stacked = Plane.stack([p for _, p in acc])
+    res = cluster_planes(
+        # Plane() normalises the (already unit) normals once more, which moves them by an ulp
+        # or so; kept so that the planes found stay bit-identical to earlier versions.
+        Plane(stacked.normal, stacked.offset),
+        angle_eps_deg=ch.angle_eps_deg,
+        offset_eps=ch.offset_eps,
+        min_samples=max(1, math.ceil(ch.core_weight)),
+        scale=ch.run.scale,
+        weights=np.array([cands[i].support for i, _ in acc]),
+    )
+    for cl in res:
+        members = np.array([acc[int(i)][0] for i in cl.members], dtype=np.int64)
+        if len(members) < ch.min_pairs:
+            continue
+        ang, off = _spread(cl.plane, [cands[i] for i in members], ch.run.scale)
+        labels[members] = len(annotations)
+        annotations.append(
+            PlaneAnnotation(cl.plane, float(cl.support), len(members), members, False, ang, off)
         )
-        for cl in res:
-            members = np.array([acc[int(i)] for i in cl.members], dtype=np.int64)
-            if len(members) < min_pairs:
-                continue
-            ang, off = _spread(cl.plane, [cands[i] for i in members], scale)
-            labels[members] = len(annotations)
-            annotations.append(
-                PlaneAnnotation(cl.plane, float(cl.support), len(members), members, False, ang, off)
-            )
-    if dihedral and len(annotations) >= 2:
-        observed = Plane.from_unit(
-            np.stack([np.asarray(a.plane.normal) for a in annotations]),
-            np.array([float(a.plane.offset) for a in annotations]),
-            validate=False,
-        )
-        comp = complete_dihedral(
-            observed, angle_tol_deg=angle_eps_deg, distance_tol=offset_eps * scale
-        )
-        for j in range(comp.added.shape[0]):
-            annotations.append(
-                PlaneAnnotation(
-                    comp.added[j].canonical(), 0.0, 0, np.zeros(0, np.int64), completed=True
-                )
-            )
-    timings["clustering"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_start
-    settings_record: dict[str, Any] = {
-        "matcher": type(mt).__name__,
-        "n_neighbors": n_neighbors,
-        "within_view": within_view,
-        "ransac_threshold": st.threshold,
-        "min_inliers": st.min_inliers,
-        "min_inlier_ratio": st.min_inlier_ratio,
-        "sparse_radius": st.sparse_radius,
-        "angle_eps_deg": angle_eps_deg,
-        "offset_eps": offset_eps,
-        "min_pairs": min_pairs,
-        "dihedral": dihedral,
-        "seed": seed,
-    }
-    return SceneAnnotation(annotations, cands, labels, scale, scene.names, timings, settings_record)
+    return labels, annotations
+
+
+def _complete_groups(annotations: Sequence[PlaneAnnotation], ch: _Choices) -> list[PlaneAnnotation]:
+    """Step 5 (``dihedral``): the planes that complete k-fold groups, with no support."""
+    if not ch.dihedral or len(annotations) < 2:
+        return []
+    comp = complete_dihedral(
+        Plane.stack([a.plane for a in annotations]),
+        angle_tol_deg=ch.angle_eps_deg,
+        distance_tol=ch.offset_eps * ch.run.scale,
+    )
+    return [
+        PlaneAnnotation(comp.added[j].canonical(), 0.0, 0, np.zeros(0, np.int64), completed=True)
+        for j in range(comp.added.shape[0])
+    ]

@@ -26,7 +26,7 @@ import numpy as np
 
 from .._optional import require
 from .._types import BoolArray, FloatArray, ImageArray, IntArray
-from ..camera import camera_center, unproject_depth
+from ..camera import Camera, camera_center, unproject_depth
 from ..errors import AnnotationInputError
 from ..plane import Plane
 
@@ -115,6 +115,8 @@ class Frame:
     >>> f = Frame("a", np.eye(3), np.eye(4), 4, 3, image=np.zeros((3, 4, 3), np.uint8))
     >>> f.load_image().shape, f.has_depth, f.center
     ((3, 4, 3), False, array([0., 0., 0.]))
+    >>> f.camera.height, f.camera.width
+    (3, 4)
     """
 
     name: str
@@ -132,6 +134,17 @@ class Frame:
     def has_depth(self) -> bool:
         """Whether a dense depth map is attached."""
         return self.depth is not None
+
+    @property
+    def camera(self) -> Camera:
+        """The frame's :class:`~symplane.camera.Camera` (``K``, pose and image size), validated.
+
+        Raises
+        ------
+        ShapeError, NonFiniteInputError, DegenerateInputError, InvalidArgumentError
+            If the fields do not make a valid pinhole camera (see :class:`~symplane.camera.Camera`).
+        """
+        return Camera(self.K, self.cam_from_world, self.height, self.width)
 
     @property
     def center(self) -> FloatArray:
@@ -278,12 +291,10 @@ def read_image(path: str | Path) -> ImageArray:
     >>> read_image(p).shape
     (2, 3, 3)
     """
-    p = Path(path)
-    if not p.is_file():
-        raise AnnotationInputError(f"read_image: {str(p)!r} does not exist or is not a file")
-    if p.suffix.lower() == ".png":
-        from ..synthetic.io import read_png
+    from .._io import read_png, require_file
 
+    p = require_file(path, "read_image", AnnotationInputError)
+    if p.suffix.lower() == ".png":
         try:
             img = read_png(p)
         except (ValueError, OSError, zlib.error, struct.error):

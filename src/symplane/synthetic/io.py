@@ -22,8 +22,6 @@ PNG files are written and read with the standard library (zlib) only.
 from __future__ import annotations
 
 import json
-import struct
-import zlib
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +30,7 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 import numpy.typing as npt
 
+from .._io import atomic_open, read_png, write_png, write_text_atomic
 from ..errors import InvalidArgumentError
 from ..plane import Plane
 from .render import View
@@ -54,178 +53,10 @@ FORMAT = "symplane-synthetic-scene"
 #: The layout version written by :func:`save_scene`.
 FORMAT_VERSION = 1
 
-_PNG_SIG = b"\x89PNG\r\n\x1a\n"
-
-
-def _chunk(tag: bytes, data: bytes) -> bytes:
-    crc = zlib.crc32(tag + data) & 0xFFFFFFFF
-    return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", crc)
-
-
-def write_png(path: str | Path, image: npt.ArrayLike) -> None:
-    """Write an 8-bit grayscale or RGB image as a PNG file (no filtering, zlib level 6).
-
-    Parameters
-    ----------
-    path : str or Path
-        Output file.
-    image : array_like of uint8
-        Grayscale ``(H, W)`` or RGB ``(H, W, 3)``.
-
-    Returns
-    -------
-    None
-
-    Shapes
-    ------
-    - ``image``: ``(H, W)`` or ``(H, W, 3)``
-
-    Raises
-    ------
-    ShapeError
-        If ``image`` has another shape.
-    TypeError
-        If ``image`` is not uint8.
-
-    Examples
-    --------
-    >>> import numpy as np, tempfile, os
-    >>> from symplane.synthetic import read_png, write_png
-    >>> img = np.arange(24, dtype=np.uint8).reshape(2, 4, 3)
-    >>> path = os.path.join(tempfile.mkdtemp(), "a.png")
-    >>> write_png(path, img)
-    >>> bool((read_png(path) == img).all())
-    True
-    """
-    from ..errors import ShapeError
-
-    a = np.asarray(image)
-    if a.dtype != np.uint8:
-        raise TypeError(f"write_png: `image` must be uint8; got {a.dtype}")
-    if a.ndim == 2:
-        colour = 0
-        a3 = a[:, :, None]
-    elif a.ndim == 3 and a.shape[2] == 3:
-        colour = 2
-        a3 = a
-    else:
-        raise ShapeError(f"write_png: `image` must be (H, W) or (H, W, 3); got {a.shape}")
-    h, w, c = a3.shape
-    if h == 0 or w == 0:
-        raise ShapeError(f"write_png: `image` must be non-empty; got {a.shape}")
-    rows = np.concatenate([np.zeros((h, 1), np.uint8), a3.reshape(h, w * c)], axis=1)
-    header = struct.pack(">IIBBBBB", w, h, 8, colour, 0, 0, 0)
-    data = _PNG_SIG + _chunk(b"IHDR", header)
-    data += _chunk(b"IDAT", zlib.compress(np.ascontiguousarray(rows).tobytes(), 6))
-    data += _chunk(b"IEND", b"")
-    Path(path).write_bytes(data)
-
-
-def _paeth(a: int, b: int, c: int) -> int:
-    p = a + b - c
-    pa, pb, pc = abs(p - a), abs(p - b), abs(p - c)
-    if pa <= pb and pa <= pc:
-        return a
-    return b if pb <= pc else c
-
-
-def read_png(path: str | Path) -> npt.NDArray[np.uint8]:
-    """Read an 8-bit, non-interlaced grayscale, RGB or RGBA PNG (alpha is dropped).
-
-    All five PNG row filters are supported, so files re-saved by other tools load too.
-
-    Parameters
-    ----------
-    path : str or Path
-        The file.
-
-    Returns
-    -------
-    ndarray of uint8
-        ``(H, W)`` for grayscale, ``(H, W, 3)`` for RGB or RGBA.
-
-    Shapes
-    ------
-    - return: ``(H, W)`` or ``(H, W, 3)``
-
-    Raises
-    ------
-    ValueError
-        If the file is not a PNG of a supported kind (bit depth 8, colour type 0, 2 or 6,
-        no interlacing).
-
-    Examples
-    --------
-    >>> import numpy as np, tempfile, os
-    >>> from symplane.synthetic import read_png, write_png
-    >>> path = os.path.join(tempfile.mkdtemp(), "m.png")
-    >>> write_png(path, np.array([[0, 255]], dtype=np.uint8))
-    >>> read_png(path)
-    array([[  0, 255]], dtype=uint8)
-    """
-    raw = Path(path).read_bytes()
-    if raw[:8] != _PNG_SIG:
-        raise InvalidArgumentError(f"read_png: {str(path)!r} is not a PNG file (bad signature)")
-    pos = 8
-    idat = bytearray()
-    width = height = colour = -1
-    while pos < len(raw):
-        (length,) = struct.unpack(">I", raw[pos : pos + 4])
-        tag = raw[pos + 4 : pos + 8]
-        body = raw[pos + 8 : pos + 8 + length]
-        pos += 12 + length
-        if tag == b"IHDR":
-            width, height, depth, colour, _, _, interlace = struct.unpack(">IIBBBBB", body)
-            if depth != 8 or colour not in (0, 2, 6) or interlace != 0:
-                raise InvalidArgumentError(
-                    f"read_png: {str(path)!r} must be an 8-bit, non-interlaced gray/RGB/RGBA "
-                    f"PNG; got bit depth {depth}, colour type {colour}, interlace {interlace}"
-                )
-        elif tag == b"IDAT":
-            idat += body
-        elif tag == b"IEND":
-            break
-    if width < 0:
-        raise InvalidArgumentError(f"read_png: {str(path)!r} has no IHDR chunk")
-    channels = {0: 1, 2: 3, 6: 4}[colour]
-    stride = width * channels
-    buf = np.frombuffer(zlib.decompress(bytes(idat)), dtype=np.uint8)
-    if buf.size != height * (stride + 1):
-        raise InvalidArgumentError(
-            f"read_png: {str(path)!r} has {buf.size} image bytes; expected {height * (stride + 1)}"
-        )
-    buf = buf.reshape(height, stride + 1)
-    out = np.zeros((height, stride), dtype=np.uint8)
-    prev = np.zeros(stride, dtype=np.uint8)
-    for r in range(height):
-        kind, line = int(buf[r, 0]), buf[r, 1:]
-        if kind == 0:
-            cur = line.copy()
-        elif kind == 1:  # Sub: cumulative sum per channel, modulo 256
-            cur = (np.cumsum(line.reshape(width, channels), axis=0) % 256).astype(np.uint8)
-            cur = cur.reshape(stride)
-        elif kind == 2:  # Up
-            cur = (line.astype(np.uint16) + prev).astype(np.uint8)
-        elif kind in (3, 4):  # Average, Paeth: sequential
-            vals = line.tolist()
-            up = prev.tolist()
-            res = [0] * stride
-            for i in range(stride):
-                left = res[i - channels] if i >= channels else 0
-                if kind == 3:
-                    pred = (left + up[i]) // 2
-                else:
-                    pred = _paeth(left, up[i], up[i - channels] if i >= channels else 0)
-                res[i] = (vals[i] + pred) & 255
-            cur = np.array(res, dtype=np.uint8)
-        else:
-            raise InvalidArgumentError(f"read_png: {str(path)!r} uses unknown row filter {kind}")
-        out[r] = cur
-        prev = cur
-    img = out.reshape(height, width, channels)
-    if channels == 1:
-        return img[:, :, 0].copy()
-    return img[:, :, :3].copy()
+# The PNG codec lives in the library-wide I/O module (the annotation side reads PNGs too);
+# this module is its documented home.
+read_png.__module__ = __name__
+write_png.__module__ = __name__
 
 
 # --------------------------------------------------------------------------- scenes
@@ -354,9 +185,9 @@ def save_scene(
         (root / sub).mkdir(parents=True, exist_ok=True)
     for v in views:
         write_png(root / "rgb" / f"{v.name}.png", v.rgb)
-        np.save(root / "depth" / f"{v.name}.npy", np.asarray(v.depth, dtype=np.float32))
+        _save_npy(root / "depth" / f"{v.name}.npy", np.asarray(v.depth, dtype=np.float32))
         write_png(root / "valid" / f"{v.name}.png", np.where(v.valid, 255, 0).astype(np.uint8))
-        np.save(root / "faces" / f"{v.name}.npy", np.asarray(v.face_index, dtype=np.int32))
+        _save_npy(root / "faces" / f"{v.name}.npy", np.asarray(v.face_index, dtype=np.int32))
     vis = visibility or {"crop": 0.8, "min_pixels": "ceil(1000*H*W/1e6)", "min_side_fraction": 0.05}
     meta = {
         "format": FORMAT,
@@ -372,8 +203,14 @@ def save_scene(
         "params": scene.params,
         "views": [_view_record(v) for v in views],
     }
-    (root / "scene.json").write_text(json.dumps(meta, indent=1, default=_jsonable))
+    # Written last, and atomically: a folder with a scene.json holds a complete scene.
+    write_text_atomic(root / "scene.json", json.dumps(meta, indent=1, default=_jsonable))
     return root
+
+
+def _save_npy(path: Path, array: npt.NDArray[Any]) -> None:
+    with atomic_open(path, "wb") as fh:
+        np.save(fh, array)
 
 
 def _jsonable(value: Any) -> Any:

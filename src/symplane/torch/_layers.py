@@ -21,17 +21,24 @@ from ..errors import InvalidArgumentError, ShapeError
 __all__ = [
     "DPTBase",
     "FusionBlock",
+    "MemoryQueries",
     "QueryDecoder",
     "ResidualConvUnit",
     "channel_layer_norm",
+    "check_token_shape",
     "conv1x1",
     "grid_tokens",
     "image_hw",
     "inv_log",
+    "memory_layer",
+    "mlp",
     "resize",
     "sincos_grid",
+    "value_activation",
+    "vggt_memory",
 ]
 
+# Embeddings by (h, w, channels, dtype, device): every forward pass asks for the same few sizes.
 _POS_CACHE: dict[tuple[int, int, int, torch.dtype, str], Tensor] = {}
 
 
@@ -57,13 +64,14 @@ def sincos_grid(
     xs = torch.linspace(-w / diag, w / diag, w, dtype=torch.float64)
     ys = torch.linspace(-h / diag, h / diag, h, dtype=torch.float64)
     q = channels // 4
+    # a geometric ladder from 1 down to about 1/100, the base VGGT's DPT embedding uses
     freq = 100.0 ** (-torch.arange(q, dtype=torch.float64) / max(q, 1))
     ex = xs[:, None] * freq[None, :]  # [w, q]
     ey = ys[:, None] * freq[None, :]  # [h, q]
     emb_x = torch.cat([ex.sin(), ex.cos()], dim=1).T[:, None, :].expand(2 * q, h, w)
     emb_y = torch.cat([ey.sin(), ey.cos()], dim=1).T[:, :, None].expand(2 * q, h, w)
     out = torch.cat([emb_x, emb_y], dim=0)[None].to(device=device, dtype=dtype).contiguous()
-    if len(_POS_CACHE) > 64:
+    if len(_POS_CACHE) > 64:  # a bound on memory for callers that sweep many sizes
         _POS_CACHE.clear()
     _POS_CACHE[key] = out
     return out
@@ -77,6 +85,7 @@ def channel_layer_norm(x: Tensor, eps: float = 1e-6) -> Tensor:
     is about 1.8× faster than strided reductions over ``dim=1`` (measured at 8 × 256 × 148²,
     the finest fusion level of 8 instances at VGGT's size), and it is the one per-instance
     operation of ``film_target="path"`` that the multiply-accumulate count does not include.
+    ``eps = 1e-6`` is the LayerNorm epsilon of DiT's adaLN, which this normalisation follows.
     """
     n, c, h, w = x.shape
     flat = x.reshape(n, c, h * w)
@@ -147,6 +156,42 @@ def image_hw(
     return h, w
 
 
+def check_token_shape(
+    t: Tensor, start: int, ph: int, pw: int, dim: int, func: str, where: str
+) -> None:
+    """Raise :class:`ShapeError` unless ``t`` is ``[B, S, start + ph·pw, dim]``."""
+    want = start + ph * pw
+    if t.ndim != 4 or int(t.shape[2]) != want or int(t.shape[3]) != dim:
+        raise ShapeError(
+            f"{func}: `aggregated_tokens_list{where}` must have shape [B, S, {want}, {dim}] "
+            f"(patch_start_idx = {start} plus {ph}×{pw} patches); got {tuple(t.shape)}"
+        )
+
+
+def memory_layer(tokens: Sequence[Tensor], layer: int, func: str) -> Tensor:
+    """The token tensor of layer ``layer`` (a head's ``memory_layer_idx``), range-checked."""
+    n = len(tokens)
+    if not -n <= layer < n:
+        raise ShapeError(
+            f"{func}: memory_layer_idx = {layer} is out of range for a list of {n} tensors"
+        )
+    return tokens[layer]
+
+
+def value_activation(x: Tensor, kind: str) -> Tensor:
+    """``"inv_log"``: :func:`inv_log`; ``"exp"``: ``exp``; anything else: the identity."""
+    if kind == "inv_log":
+        return inv_log(x)
+    if kind == "exp":
+        return torch.exp(x)
+    return x
+
+
+def mlp(dim: int, hidden: int, out: int) -> nn.Sequential:
+    """Linear → ReLU → Linear (parameters ``0.*`` and ``2.*``)."""
+    return nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, out))
+
+
 class ResidualConvUnit(nn.Module):
     """ReLU → 3×3 conv → ReLU → 3×3 conv, plus the rectified input (computed out of place).
 
@@ -215,6 +260,7 @@ class _Scratch(nn.Module):
         self.refinenet2 = FusionBlock(features, has_residual=True)
         self.refinenet3 = FusionBlock(features, has_residual=True)
         self.refinenet4 = FusionBlock(features, has_residual=False)
+        # VGGT's output stage: F/2 channels, then a 32-channel 3×3 before the 1×1 output
         half = features // 2
         self.output_conv1 = nn.Conv2d(features, half, 3, padding=1)
         self.output_conv2 = nn.Sequential(
@@ -269,6 +315,7 @@ class DPTBase(nn.Module):
         self.down_ratio = int(down_ratio)
         self.norm = nn.LayerNorm(dim_in)
         self.projects = nn.ModuleList([nn.Conv2d(dim_in, c, 1) for c in oc])
+        # patch tokens sit at 1/p of the image; the levels go to 4×, 2×, 1× and 1/2× that
         self.resize_layers = nn.ModuleList(
             [
                 nn.ConvTranspose2d(oc[0], oc[0], kernel_size=4, stride=4),
@@ -280,17 +327,12 @@ class DPTBase(nn.Module):
         self.scratch = _Scratch(oc, features, output_dim)
 
     # -- input checks -------------------------------------------------------------------------
-    def _image_hw(
-        self, images: Tensor | None, image_size: tuple[int, int] | None, func: str
-    ) -> tuple[int, int]:
-        return image_hw(images, image_size, self.patch_size, func)
-
-    def _layer_tokens(
+    def layer_grids(
         self, tokens: Sequence[Tensor], patch_start_idx: int, hw: tuple[int, int], func: str
     ) -> tuple[list[Tensor], int, int, int, int]:
         """Check the token list and return the 4 grid feature maps, B, S, ph, pw."""
         if not isinstance(tokens, (list, tuple)):
-            raise TypeError(
+            raise InvalidArgumentError(
                 f"{func}: `aggregated_tokens_list` must be a list of tensors; got "
                 f"{type(tokens).__name__}"
             )
@@ -319,16 +361,9 @@ class DPTBase(nn.Module):
         where: str,
         b: int | None = None,
         s: int | None = None,
-        dim: int | None = None,
     ) -> Tensor:
-        """Validate one token tensor ``[B, S, start + ph·pw, dim]`` and cast it to the weights."""
-        dim = self.dim_in if dim is None else dim
-        want = start + ph * pw
-        if t.ndim != 4 or int(t.shape[2]) != want or int(t.shape[3]) != dim:
-            raise ShapeError(
-                f"{func}: `aggregated_tokens_list{where}` must have shape [B, S, {want}, {dim}] "
-                f"(patch_start_idx = {start} plus {ph}×{pw} patches); got {tuple(t.shape)}"
-            )
+        """Validate one token tensor ``[B, S, start + ph·pw, dim_in]``; cast it to the weights."""
+        check_token_shape(t, start, ph, pw, self.dim_in, func, where)
         if b is not None and s is not None and (int(t.shape[0]), int(t.shape[1])) != (b, s):
             raise ShapeError(
                 f"{func}: all token tensors must share [B, S] = [{b}, {s}]; "
@@ -336,7 +371,8 @@ class DPTBase(nn.Module):
             )
         return t.to(self.norm.weight.dtype)
 
-    def _check_grids(self, grids: Sequence[Tensor], func: str) -> None:
+    def check_grids(self, grids: Sequence[Tensor], func: str) -> None:
+        """Raise :class:`ShapeError` unless ``grids`` are 4 maps ``[B·S, dim_in, ph, pw]``."""
         if len(grids) != 4:
             raise ShapeError(f"{func}: `grid_features` must hold 4 tensors; got {len(grids)}")
         shape0 = tuple(grids[0].shape)
@@ -347,7 +383,8 @@ class DPTBase(nn.Module):
                     f"like `grid_features[0]` {shape0}; got {tuple(g.shape)}"
                 )
 
-    def _check_pyramid(self, pyramid: Sequence[Tensor], func: str) -> None:
+    def check_pyramid(self, pyramid: Sequence[Tensor], func: str) -> None:
+        """Raise :class:`ShapeError` unless ``pyramid[k]`` is ``[B·S, out_channels[k], h, w]``."""
         if len(pyramid) != 4:
             raise ShapeError(f"{func}: `pyramid` must hold 4 tensors; got {len(pyramid)}")
         n0 = int(pyramid[0].shape[0]) if pyramid[0].ndim == 4 else -1
@@ -360,6 +397,7 @@ class DPTBase(nn.Module):
 
     # -- stages ------------------------------------------------------------------------------
     def _pos(self, x: Tensor, ratio: float = 0.1) -> Tensor:
+        # VGGT's DPT head adds its image-plane embedding at a tenth of its unit amplitude
         if not self.pos_embed:
             return x
         h, w = int(x.shape[-2]), int(x.shape[-1])
@@ -470,7 +508,6 @@ class MemoryQueries(nn.Module):
 
     def __init__(
         self,
-        *,
         memory_dim: int,
         num_queries: int,
         embed_dim: int,

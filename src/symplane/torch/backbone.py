@@ -22,6 +22,7 @@ from .head import DPTHead
 
 __all__ = ["TinyAggregator", "TinyVGGT"]
 
+# ImageNet channel statistics: VGGT's aggregator normalises its [0, 1] input with these
 _MEAN = (0.485, 0.456, 0.406)
 _STD = (0.229, 0.224, 0.225)
 
@@ -90,8 +91,10 @@ class TinyAggregator(nn.Module):
         self.embed_dim = int(embed_dim)
         self.depth = int(depth)
         self.patch_size = int(patch_size)
-        self.patch_start_idx = 5
+        self.patch_start_idx = 5  # one camera and 4 register tokens precede the patches
         self.patch_embed = nn.Conv2d(3, embed_dim, patch_size, stride=patch_size)
+        # two sets of special tokens, for frame 0 and for the others; std 0.02 is the usual
+        # ViT initialisation of learned tokens (small next to the patch embeddings)
         self.camera_token = nn.Parameter(torch.randn(1, 2, 1, embed_dim) * 0.02)
         self.register_token = nn.Parameter(torch.randn(1, 2, 4, embed_dim) * 0.02)
         self.frame_blocks = nn.ModuleList(
@@ -227,7 +230,7 @@ class TinyVGGT(nn.Module):
         Parameters
         ----------
         images : Tensor
-            Images in ``[0, 1]``.
+            Images in ``[0, 1]``, ``[B, S, 3, H, W]`` or a single sequence ``[S, 3, H, W]``.
 
         Returns
         -------

@@ -16,21 +16,15 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
 import torch
-import torch.nn.functional as F
-from scipy.optimize import linear_sum_assignment
 from torch import Tensor, nn
 
 from ..errors import InvalidArgumentError, ShapeError
 from ..plane import Plane
-from ._layers import MemoryQueries, image_hw, vggt_memory
+from ._layers import MemoryQueries, check_token_shape, image_hw, memory_layer, mlp, vggt_memory
+from ._matching import assign, attached_zero, matched, matched_bce, require_keys
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
-
-
-def _mlp(dim: int, hidden: int, out: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(dim, hidden), nn.ReLU(), nn.Linear(hidden, out))
 
 
 class DirectPlaneHead(nn.Module):
@@ -88,28 +82,21 @@ class DirectPlaneHead(nn.Module):
         mlp_hidden: int = 256,
     ) -> None:
         super().__init__()
+        owner = "DirectPlaneHead"
         if patch_size < 1:
-            raise InvalidArgumentError(
-                f"DirectPlaneHead: `patch_size` must be positive; got {patch_size}"
-            )
+            raise InvalidArgumentError(f"{owner}: `patch_size` must be positive; got {patch_size}")
         self.dim_in = int(dim_in)
         self.patch_size = int(patch_size)
         self.embed_dim = int(embed_dim)
         self.memory_layer_idx = int(memory_layer_idx)
         self.memory_include_special_tokens = bool(memory_include_special_tokens)
+        mem_dim = dim_in if memory_dim is None else memory_dim
         self.queries = MemoryQueries(
-            memory_dim=dim_in if memory_dim is None else memory_dim,
-            num_queries=num_queries,
-            embed_dim=embed_dim,
-            decoder_layers=decoder_layers,
-            num_heads=num_heads,
-            ffn_dim=ffn_dim,
-            dropout=dropout,
-            owner="DirectPlaneHead",
+            mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
         )
-        self.normal_head = _mlp(embed_dim, mlp_hidden, 3)
-        self.point_head = _mlp(embed_dim, mlp_hidden, 3)
-        self.cls = _mlp(embed_dim, mlp_hidden, 1)
+        self.normal_head = mlp(embed_dim, mlp_hidden, 3)
+        self.point_head = mlp(embed_dim, mlp_hidden, 3)
+        self.cls = mlp(embed_dim, mlp_hidden, 1)
 
     def forward(
         self,
@@ -123,14 +110,9 @@ class DirectPlaneHead(nn.Module):
 
         Parameters
         ----------
-        aggregated_tokens_list : list of Tensor
-            Per-layer tokens ``[B, S, P, dim_in]``.
-        images : Tensor, optional
-            Images, for their shape only (exactly one of ``images``, ``image_size``).
-        patch_start_idx : int
-            First patch token.
-        image_size : (int, int), optional
-            ``(H, W)``.
+        aggregated_tokens_list, images, patch_start_idx, image_size
+            As in :meth:`~symplane.torch.SymmetryHead.forward`; only the
+            tensor at ``memory_layer_idx`` is read.
 
         Returns
         -------
@@ -145,24 +127,15 @@ class DirectPlaneHead(nn.Module):
         ------
         ShapeError
             On a wrong image size or token shape.
+        InvalidArgumentError
+            If both or neither of ``images`` and ``image_size`` are given.
         """
         func = "DirectPlaneHead.forward"
         hw = image_hw(images, image_size, self.patch_size, func)
         ph, pw = hw[0] // self.patch_size, hw[1] // self.patch_size
-        n = len(aggregated_tokens_list)
         mi = self.memory_layer_idx
-        if not -n <= mi < n:
-            raise ShapeError(
-                f"{func}: memory_layer_idx = {mi} is out of range for a list of {n} tensors"
-            )
-        t = aggregated_tokens_list[mi]
-        want = patch_start_idx + ph * pw
-        if t.ndim != 4 or int(t.shape[2]) != want or int(t.shape[3]) != self.queries.memory_dim:
-            raise ShapeError(
-                f"{func}: `aggregated_tokens_list[{mi}]` must have shape "
-                f"[B, S, {want}, {self.queries.memory_dim}] (patch_start_idx = {patch_start_idx} "
-                f"plus {ph}×{pw} patches); got {tuple(t.shape)}"
-            )
+        t = memory_layer(aggregated_tokens_list, mi, func)
+        check_token_shape(t, patch_start_idx, ph, pw, self.queries.memory_dim, func, f"[{mi}]")
         memory, pos = vggt_memory(
             t, patch_start_idx, ph, pw, self.memory_include_special_tokens, self.embed_dim
         )
@@ -190,6 +163,7 @@ class DirectPlaneHead(nn.Module):
         self.queries.check_memory(memory, memory_pos, "DirectPlaneHead.forward_memory")
         q = self.queries(memory, memory_pos)
         raw = self.normal_head(q)
+        # the floor only keeps a zero raw normal finite; trained heads are far above it
         normal = raw / raw.norm(dim=-1, keepdim=True).clamp_min(1e-6)
         point = self.point_head(q)
         offset = -(normal * point).sum(dim=-1)
@@ -200,9 +174,7 @@ class DirectPlaneHead(nn.Module):
 def _check_targets(
     outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]], func: str
 ) -> tuple[int, int]:
-    for key in ("normal", "point", "logits"):
-        if key not in outputs:
-            raise KeyError(f"{func}: `outputs` must contain {key!r}")
+    require_keys(outputs, ("normal", "point", "logits"), func)
     normal = outputs["normal"]
     if (
         normal.ndim != 3
@@ -285,26 +257,21 @@ class DirectMatcher(nn.Module):
         - see the class docstring
         """
         _check_targets(outputs, targets, "DirectMatcher")
-        out: list[tuple[Tensor, Tensor]] = []
-        empty = torch.zeros(0, dtype=torch.int64)
-        for i, t in enumerate(targets):
-            if t.shape[0] == 0:
-                out.append((empty, empty.clone()))
-                continue
-            n = outputs["normal"][i].float()
-            gt_n = t.normal.to(n.device, torch.float32)
-            gt_d = t.offset.to(n.device, torch.float32)
-            cost = _pair_cost(
-                n, outputs["point"][i].float(), gt_n, gt_d, self.cost_normal, self.cost_point
-            )
-            if self.cost_class:
-                cost = cost - self.cost_class * torch.sigmoid(outputs["logits"][i].float())[:, None]
-            cost = torch.nan_to_num(cost, nan=1e6, posinf=1e6, neginf=-1e6)
-            rows, cols = linear_sum_assignment(cost.cpu().numpy().astype(np.float64))
-            out.append(
-                (torch.as_tensor(rows, dtype=torch.int64), torch.as_tensor(cols, dtype=torch.int64))
-            )
-        return out
+        return [assign(self._cost(outputs, i, t)) for i, t in enumerate(targets)]
+
+    def _cost(self, outputs: Mapping[str, Tensor], i: int, t: Plane[Tensor]) -> Tensor | None:
+        """The ``[M, N]`` cost of image ``i`` (None without GT planes)."""
+        if t.shape[0] == 0:
+            return None
+        n = outputs["normal"][i].float()
+        gt_n = t.normal.to(n.device, torch.float32)
+        gt_d = t.offset.to(n.device, torch.float32)
+        cost = _pair_cost(
+            n, outputs["point"][i].float(), gt_n, gt_d, self.cost_normal, self.cost_point
+        )
+        if self.cost_class:
+            cost = cost - self.cost_class * torch.sigmoid(outputs["logits"][i].float())[:, None]
+        return cost
 
 
 class DirectCriterion(nn.Module):
@@ -326,16 +293,16 @@ class DirectCriterion(nn.Module):
 
     Shapes
     ------
-    - inputs as :class:`DirectMatcher`; every returned value is a scalar tensor
+    - ``outputs``, ``targets``: as :class:`DirectMatcher`'s; each returned value is a scalar
 
     Examples
     --------
     >>> import torch
     >>> from symplane import Plane
     >>> from symplane.torch import DirectCriterion
+    >>> gt = Plane(torch.tensor([[-1.0, 0.0, 0.0]]), torch.tensor([0.5]))
     >>> out = {"normal": torch.eye(3)[None, :1], "point": torch.zeros(1, 1, 3),
     ...        "logits": torch.zeros(1, 1)}
-    >>> gt = Plane(torch.tensor([[-1.0, 0.0, 0.0]]), torch.tensor([0.5]))
     >>> losses = DirectCriterion()(out, [gt])
     >>> float(losses["loss_normal"]), float(losses["loss_point"])
     (0.0, 0.5)
@@ -359,14 +326,12 @@ class DirectCriterion(nn.Module):
     def forward(
         self, outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]]
     ) -> dict[str, Tensor]:
-        """Compute the losses.
+        """Match with ``self.matcher``, then compute the losses.
 
         Parameters
         ----------
-        outputs : mapping
-            :class:`DirectPlaneHead` outputs.
-        targets : sequence of Plane
-            GT planes per image (may be empty).
+        outputs, targets
+            As in :meth:`DirectMatcher.forward` (an image may have no GT plane).
 
         Returns
         -------
@@ -380,27 +345,17 @@ class DirectCriterion(nn.Module):
         b, m = _check_targets(outputs, targets, "DirectCriterion")
         indices = self.matcher(outputs, targets)
         normal, point, logits = outputs["normal"], outputs["point"], outputs["logits"]
-        zero = normal.sum() * 0.0 + point.sum() * 0.0
-        l_n, l_p = zero, zero
-        labels = torch.zeros(b, m, dtype=logits.dtype, device=logits.device)
-        count = 0
-        for i, (src, tgt) in enumerate(indices):
-            if src.numel() == 0:
-                continue
-            src = src.to(normal.device)
-            labels[i, src] = 1.0
-            gt_n = targets[i].normal.to(normal.device, normal.dtype)[tgt.to(normal.device)]
-            gt_d = targets[i].offset.to(normal.device, normal.dtype)[tgt.to(normal.device)]
+        l_n = l_p = attached_zero(normal, point)
+        for i, src, tgt in matched(indices, normal.device):
+            gt_n = targets[i].normal.to(normal.device, normal.dtype)[tgt]
+            gt_d = targets[i].offset.to(normal.device, normal.dtype)[tgt]
             n = normal[i, src]
             diff = torch.minimum((n - gt_n).abs().sum(-1), (n + gt_n).abs().sum(-1))
             l_n = l_n + diff.sum()
             l_p = l_p + ((point[i, src] * gt_n).sum(-1) + gt_d).abs().sum()
-            count += int(src.numel())
+        count = sum(int(src.numel()) for src, _ in indices)
         denom = max(count, 1)
-        weight = torch.where(
-            labels > 0, torch.ones_like(labels), labels.new_full((), self.neg_weight)
-        )
-        loss_cls = F.binary_cross_entropy_with_logits(logits, labels, weight=weight)
+        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
         loss_normal, loss_point = l_n / denom, l_p / denom
         loss = (
             self.weight_normal * loss_normal

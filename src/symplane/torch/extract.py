@@ -58,6 +58,31 @@ def _empty(like: Tensor) -> PlaneDetections:
     return PlaneDetections(plane, like.new_zeros((0,)), z, z.clone())
 
 
+def _fit_queries(
+    pts: Tensor, sdf: Tensor, weights: Tensor, chosen: Tensor
+) -> tuple[Plane[Tensor], Tensor] | None:
+    """Fit the chosen queries of one image together, or one by one if the batch is degenerate.
+
+    Returns the planes of the queries whose fit is defined and their indices (a subset of
+    ``chosen``), or None when no fit is. ``pts [P, 3]`` is shared; ``sdf``, ``weights``:
+    ``[K, P]``.
+    """
+    try:
+        return fit_plane_to_sdf(pts, sdf, weights=weights), chosen
+    except DegenerateInputError:
+        pass  # at least one query's pixels are collinear: find which
+    fitted, kept = [], []
+    for j in range(int(chosen.numel())):
+        try:
+            fitted.append(fit_plane_to_sdf(pts, sdf[j], weights=weights[j]))
+            kept.append(j)
+        except DegenerateInputError:
+            continue
+    if not kept:
+        return None
+    return Plane.stack(fitted), chosen[torch.tensor(kept, device=chosen.device)]
+
+
 def extract_detections(
     outputs: Mapping[str, Tensor],
     point_map: Tensor,
@@ -70,22 +95,12 @@ def extract_detections(
 ) -> list[PlaneDetections]:
     """Like :func:`extract_planes`, also returning scores, query indices and pixel counts.
 
+    Same selection, fit and errors as :func:`extract_planes`.
+
     Parameters
     ----------
-    outputs : mapping
-        ``"sdf"``, ``"conf"`` ``[B, M, H, W]`` and ``"logits"`` ``[B, M]``.
-    point_map : Tensor
-        The point map the signed distances refer to (for example the backbone's own).
-    logit_threshold : float
-        Keep queries with ``logit > logit_threshold`` (0 ↔ probability 0.5).
-    conf_threshold : float
-        Keep pixels with ``conf >= conf_threshold`` (1 keeps all with ``expp1``).
-    valid : Tensor, optional
-        Pixels with a usable point.
-    min_pixels : int
-        A query needs at least this many kept pixels (and 3 non-collinear points).
-    weighting : {"uniform", "confidence"}
-        The paper's unweighted fit (Eq. 9), or weights ``conf`` on the kept pixels.
+    outputs, point_map, logit_threshold, conf_threshold, valid, min_pixels, weighting
+        As in :func:`extract_planes`.
 
     Returns
     -------
@@ -94,14 +109,7 @@ def extract_detections(
 
     Shapes
     ------
-    - ``point_map``: ``[B, H, W, 3]``; ``valid``: ``[B, H, W]``; outputs as above
-
-    Raises
-    ------
-    ShapeError
-        On inconsistent shapes.
-    KeyError
-        If an output is missing.
+    - inputs as in :func:`extract_planes`; image b gives ``K_b ≤ M`` detections
 
     Examples
     --------
@@ -159,24 +167,14 @@ def extract_detections(
             wgt = torch.where(kept_px, conf[i].reshape(m, -1)[chosen].to(dtype), 0.0)
         else:
             wgt = kept_px.to(dtype)
+        # dropped pixels get weight 0; zeroing their values too keeps NaN/inf out of the sums
         s = torch.where(keep[chosen], s, 0.0)
         safe_pts = torch.where(ok[:, None], pts, 0.0)
-        try:
-            planes = fit_plane_to_sdf(safe_pts, s, weights=wgt)
-            good = chosen
-        except DegenerateInputError:
-            fitted, kept = [], []
-            for j in range(int(chosen.numel())):
-                try:
-                    fitted.append(fit_plane_to_sdf(safe_pts, s[j], weights=wgt[j]))
-                    kept.append(j)
-                except DegenerateInputError:
-                    continue
-            if not kept:
-                result.append(_empty(pts))
-                continue
-            planes = Plane.stack(fitted)
-            good = chosen[torch.tensor(kept, device=chosen.device)]
+        fit = _fit_queries(safe_pts, s, wgt, chosen)
+        if fit is None:
+            result.append(_empty(pts))
+            continue
+        planes, good = fit
         result.append(
             PlaneDetections(
                 planes, torch.sigmoid(logits[i, good]), good, counts[good].to(torch.int64)
@@ -212,15 +210,17 @@ def extract_planes(
     outputs : mapping
         A :class:`SymmetryHead` output: ``"sdf"``, ``"conf"``, ``"logits"``.
     point_map : Tensor
-        The point map the signed distances refer to.
+        The point map the signed distances refer to (for example the backbone's own).
     logit_threshold : float
         Keep queries with ``logit > logit_threshold`` (0 ↔ probability 0.5).
     conf_threshold : float
-        Keep pixels with ``conf >= conf_threshold``.
+        Keep pixels with ``conf >= conf_threshold`` (1 keeps all: the head's ``conf`` is ≥ 1).
     valid : Tensor, optional
         Pixels with a usable point (non-finite points are always dropped).
     min_pixels : int
-        Minimum kept pixels per query.
+        A query needs at least this many kept pixels (and 3 non-collinear points).
+    weighting : {"uniform", "confidence"}
+        The paper's unweighted fit (Eq. 9), or weights ``conf`` on the kept pixels.
 
     Returns
     -------
@@ -238,6 +238,9 @@ def extract_planes(
     ------
     ShapeError
         On inconsistent shapes.
+    InvalidArgumentError
+        If ``weighting`` is unknown, a threshold is not a number or ``min_pixels`` is not a
+        positive integer.
     KeyError
         If an output is missing.
 

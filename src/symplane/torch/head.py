@@ -21,29 +21,42 @@ from torch import Tensor, nn
 from torch.utils.checkpoint import checkpoint
 
 from ..errors import InvalidArgumentError, ShapeError
+from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
 from ._layers import (
     DPTBase,
-    FusionBlock,
     MemoryQueries,
-    channel_layer_norm,
-    inv_log,
+    image_hw,
+    memory_layer,
+    value_activation,
     vggt_memory,
 )
 
 __all__ = ["DPTHead", "SymmetryHead"]
 
 SDFActivation = Literal["linear", "inv_log"]
-FiLMTarget = Literal["path", "skip", "lateral", "none"]
 _FILM_TARGETS = ("path", "skip", "lateral", "none")
 ValueActivation = Literal["linear", "inv_log", "exp"]
 
 
-def _value_act(x: Tensor, kind: str) -> Tensor:
-    if kind == "inv_log":
-        return inv_log(x)
-    if kind == "exp":
-        return torch.exp(x)
-    return x
+def _check_options(
+    sdf_activation: str, film_init: str, instance_chunk_size: int | None, cls_prior: float | None
+) -> None:
+    """Validate the options of :class:`SymmetryHead` that the DPT base does not check."""
+    owner = "SymmetryHead"
+    if sdf_activation not in ("linear", "inv_log"):
+        raise InvalidArgumentError(
+            f"{owner}: `sdf_activation` must be 'linear' or 'inv_log'; got {sdf_activation!r}"
+        )
+    if film_init not in ("zero", "small"):
+        raise InvalidArgumentError(
+            f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}"
+        )
+    if instance_chunk_size is not None and instance_chunk_size < 1:
+        raise InvalidArgumentError(
+            f"{owner}: `instance_chunk_size` must be None or positive; got {instance_chunk_size}"
+        )
+    if cls_prior is not None and not 0.0 < cls_prior < 1.0:
+        raise InvalidArgumentError(f"{owner}: `cls_prior` must lie in (0, 1); got {cls_prior}")
 
 
 class DPTHead(DPTBase):
@@ -155,8 +168,8 @@ class DPTHead(DPTBase):
         - returns ``[B, S, H', W', output_dim - 1]`` and ``[B, S, H', W']``
         """
         func = "DPTHead.forward"
-        hw = self._image_hw(images, image_size, func)
-        grids, b, s, _, _ = self._layer_tokens(aggregated_tokens_list, patch_start_idx, hw, func)
+        hw = image_hw(images, image_size, self.patch_size, func)
+        grids, b, s, _, _ = self.layer_grids(aggregated_tokens_list, patch_start_idx, hw, func)
         vals, conf = self.forward_features(grids, hw)
         return vals.reshape(b, s, *vals.shape[1:]), conf.reshape(b, s, *conf.shape[1:])
 
@@ -182,7 +195,7 @@ class DPTHead(DPTBase):
         - ``grid_features[k]``: ``[N, dim_in, ph, pw]``
         - returns ``[N, H', W', output_dim - 1]`` and ``[N, H', W']``
         """
-        self._check_grids(grid_features, "DPTHead.forward_features")
+        self.check_grids(grid_features, "DPTHead.forward_features")
         return self.forward_pyramid(self.reassemble(grid_features), image_size)
 
     def forward_pyramid(
@@ -207,10 +220,10 @@ class DPTHead(DPTBase):
         - ``pyramid[k]``: ``[N, out_channels[k], h_k, w_k]``
         - returns ``[N, H', W', output_dim - 1]`` and ``[N, H', W']``
         """
-        self._check_pyramid(pyramid, "DPTHead.forward_pyramid")
+        self.check_pyramid(pyramid, "DPTHead.forward_pyramid")
         z = self.fuse(self.laterals(pyramid), self.out_hw(image_size))
         o = self.output_maps(z).permute(0, 2, 3, 1)
-        vals = _value_act(o[..., :-1], self.activation)
+        vals = value_activation(o[..., :-1], self.activation)
         conf = 1.0 + torch.exp(o[..., -1])
         return vals, conf
 
@@ -368,6 +381,8 @@ class SymmetryHead(DPTBase):
                 f"{owner}: `film_target` must be 'path', 'skip', 'lateral' or 'none'; got "
                 f"{film_target!r}"
             )
+        # "none" has one (sdf, conf) channel pair per query; the others one pair per instance
+        # pass. max(·, 1) keeps the layer buildable so that MemoryQueries reports M < 1.
         super().__init__(
             dim_in=dim_in,
             features=features,
@@ -379,21 +394,7 @@ class SymmetryHead(DPTBase):
             output_dim=2 * max(int(num_queries), 1) if film_target == "none" else 2,
             owner=owner,
         )
-        if sdf_activation not in ("linear", "inv_log"):
-            raise InvalidArgumentError(
-                f"{owner}: `sdf_activation` must be 'linear' or 'inv_log'; got {sdf_activation!r}"
-            )
-        if film_init not in ("zero", "small"):
-            raise InvalidArgumentError(
-                f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}"
-            )
-        if instance_chunk_size is not None and instance_chunk_size < 1:
-            raise InvalidArgumentError(
-                f"{owner}: `instance_chunk_size` must be None or positive; got "
-                f"{instance_chunk_size}"
-            )
-        if cls_prior is not None and not 0.0 < cls_prior < 1.0:
-            raise InvalidArgumentError(f"{owner}: `cls_prior` must lie in (0, 1); got {cls_prior}")
+        _check_options(sdf_activation, film_init, instance_chunk_size, cls_prior)
         self.num_queries = int(num_queries)
         self.embed_dim = int(embed_dim)
         self.memory_layer_idx = int(memory_layer_idx)
@@ -402,30 +403,18 @@ class SymmetryHead(DPTBase):
         self.film_target: FiLMTarget = film_target
         self.checkpoint_fusion = bool(checkpoint_fusion)
         self.instance_chunk_size = instance_chunk_size
+        mem_dim = dim_in if memory_dim is None else memory_dim
         self.queries = MemoryQueries(
-            memory_dim=dim_in if memory_dim is None else memory_dim,
-            num_queries=num_queries,
-            embed_dim=embed_dim,
-            decoder_layers=decoder_layers,
-            num_heads=num_heads,
-            ffn_dim=ffn_dim,
-            dropout=dropout,
-            owner=owner,
+            mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
         )
         self.film: nn.Sequential | None = None
         if film_target != "none":
-            last = nn.Linear(film_mlp_hidden, 8 * features)
-            self.film = nn.Sequential(nn.Linear(embed_dim, film_mlp_hidden), nn.GELU(), last)
-            if film_init == "zero":
-                nn.init.zeros_(last.weight)
-            else:
-                nn.init.normal_(last.weight, std=1e-3)
-            nn.init.zeros_(last.bias)
+            self.film = film_mlp(embed_dim, film_mlp_hidden, features, film_init)
         # the logit reads the pooled map Z (F/2 channels), or the query itself without FiLM
         cls_in = embed_dim if film_target == "none" else features // 2
-        cls_out = nn.Linear(cls_hidden, 1)
+        cls_out = nn.Linear(cls_hidden, 1)  # created first: see film_mlp on the draw order
         self.cls = nn.Sequential(nn.Linear(cls_in, cls_hidden), nn.ReLU(), cls_out)
-        if cls_prior is not None:
+        if cls_prior is not None:  # a prior p of positives: sigmoid(bias) = p at the start
             nn.init.constant_(cls_out.bias, float(torch.logit(torch.tensor(cls_prior))))
 
     # -- entry points ------------------------------------------------------------------------
@@ -469,31 +458,20 @@ class SymmetryHead(DPTBase):
         ShapeError
             If the image size is not a multiple of ``patch_size``, a token tensor has the wrong
             shape (the message gives the expected token count), or the list is too short.
-        ValueError
-            If both or neither of ``images`` and ``image_size`` are given.
         InvalidArgumentError
-            If ``return_film=True`` with ``film_target="none"``, which has no FiLM parameters.
+            If both or neither of ``images`` and ``image_size`` are given, if
+            ``aggregated_tokens_list`` is not a list or tuple, or if ``return_film=True`` with
+            ``film_target="none"``, which has no FiLM parameters.
         """
         func = "SymmetryHead.forward"
         self._check_return_film(return_film, func)
-        hw = self._image_hw(images, image_size, func)
-        grids, b, s, ph, pw = self._layer_tokens(aggregated_tokens_list, patch_start_idx, hw, func)
-        n_layers = len(aggregated_tokens_list)
+        hw = image_hw(images, image_size, self.patch_size, func)
+        grids, b, s, ph, pw = self.layer_grids(aggregated_tokens_list, patch_start_idx, hw, func)
         mi = self.memory_layer_idx
-        if not -n_layers <= mi < n_layers:
-            raise ShapeError(
-                f"{func}: memory_layer_idx = {mi} is out of range for a list of {n_layers} tensors"
-            )
-        mem_tokens = self.check_tokens(
-            aggregated_tokens_list[mi], patch_start_idx, ph, pw, func, f"[{mi}]", b, s
-        )
+        mem = memory_layer(aggregated_tokens_list, mi, func)
+        mem = self.check_tokens(mem, patch_start_idx, ph, pw, func, f"[{mi}]", b, s)
         memory, memory_pos = vggt_memory(
-            mem_tokens,
-            patch_start_idx,
-            ph,
-            pw,
-            self.memory_include_special_tokens,
-            self.embed_dim,
+            mem, patch_start_idx, ph, pw, self.memory_include_special_tokens, self.embed_dim
         )
         return self.forward_features(
             grids, memory, hw, num_frames=s, memory_pos=memory_pos, return_film=return_film
@@ -514,17 +492,9 @@ class SymmetryHead(DPTBase):
         Parameters
         ----------
         grid_features : sequence of 4 Tensor
-            Patch tokens of the 4 intermediate layers, as grids.
-        memory : Tensor
-            Decoder memory tokens.
-        image_size : (int, int)
-            ``(H, W)`` of the input image.
-        num_frames : int
-            Frames S per batch element (the grids hold ``B·S`` maps).
-        memory_pos : Tensor, optional
-            Positions added to the memory keys (default none).
-        return_film : bool
-            Also return the FiLM parameters.
+            Patch tokens of the 4 intermediate layers, as grids (``B·S`` maps).
+        memory, image_size, num_frames, memory_pos, return_film
+            As in :meth:`forward_pyramid`.
 
         Returns
         -------
@@ -533,11 +503,11 @@ class SymmetryHead(DPTBase):
 
         Shapes
         ------
-        - ``grid_features[k]``: ``[B·S, dim_in, ph, pw]``; ``memory``: ``[B, N, memory_dim]``;
-          ``memory_pos``: ``[B or 1, N, E]``
+        - ``grid_features[k]``: ``[B·S, dim_in, ph, pw]``; the others as in
+          :meth:`forward_pyramid`
         """
         self._check_return_film(return_film, "SymmetryHead.forward_features")
-        self._check_grids(grid_features, "SymmetryHead.forward_features")
+        self.check_grids(grid_features, "SymmetryHead.forward_features")
         return self.forward_pyramid(
             self.reassemble(grid_features),
             memory,
@@ -568,9 +538,9 @@ class SymmetryHead(DPTBase):
         image_size : (int, int)
             ``(H, W)`` of the output before ``down_ratio``.
         num_frames : int
-            Frames S per batch element.
+            Frames S per batch element (the pyramid holds ``B·S`` maps).
         memory_pos : Tensor, optional
-            Positions added to the memory keys.
+            Positions added to the memory keys (default none).
         return_film : bool
             Also return the FiLM parameters.
 
@@ -581,7 +551,8 @@ class SymmetryHead(DPTBase):
 
         Shapes
         ------
-        - ``pyramid[k]``: ``[B·S, out_channels[k], h_k, w_k]``; ``memory``: ``[B, N, memory_dim]``
+        - ``pyramid[k]``: ``[B·S, out_channels[k], h_k, w_k]``; ``memory``: ``[B, N, memory_dim]``;
+          ``memory_pos``: ``[B or 1, N, E]``
 
         Raises
         ------
@@ -604,7 +575,7 @@ class SymmetryHead(DPTBase):
         """
         func = "SymmetryHead.forward_pyramid"
         self._check_return_film(return_film, func)
-        self._check_pyramid(pyramid, func)
+        self.check_pyramid(pyramid, func)
         self.queries.check_memory(memory, memory_pos, func)
         b = int(memory.shape[0])
         s = int(num_frames)
@@ -628,10 +599,12 @@ class SymmetryHead(DPTBase):
                 )
             else:
                 o = self._plain_maps(l1, l2, l3, l4, out_hw)  # [B·S, 2M, H', W']
-            sdf = self._sdf_act(o[:, :m])
+            sdf = value_activation(o[:, :m], self.sdf_activation)
             conf = 1.0 + torch.exp(o[:, m:])
             return self._outputs(sdf, conf, self.cls(queries)[..., 0], queries, b, s, out_hw)
-        shared = self._shared_skips(self.laterals(pyramid))
+        sc = self.scratch
+        blocks = (sc.refinenet1, sc.refinenet2, sc.refinenet3)
+        shared = shared_skips(blocks, self.laterals(pyramid), self.film_target)
         queries = self.queries(memory, memory_pos)  # [B, M, E]
         film = self.film(queries).reshape(b, m, 4, 2, self.features)
         film_frames = film[:, None].expand(b, s, m, 4, 2, self.features).reshape(b * s, m, 4, 2, -1)
@@ -648,6 +621,7 @@ class SymmetryHead(DPTBase):
             logits.append(res[2])
         sdf = torch.cat(sdfs, dim=1)  # [B·S, M, H', W']
         conf = torch.cat(confs, dim=1)
+        # one logit per query and image: the mean of its frames' logits
         logit = torch.cat(logits, dim=1).reshape(b, s, m).mean(dim=1)
         out = self._outputs(sdf, conf, logit, queries, b, s, out_hw)
         if return_film:
@@ -677,70 +651,28 @@ class SymmetryHead(DPTBase):
                 f"with film_target='none' (no FiLM); pass return_film=False"
             )
 
-    def _sdf_act(self, x: Tensor) -> Tensor:
-        return inv_log(x) if self.sdf_activation == "inv_log" else x
-
     def _plain_maps(
         self, l1: Tensor, l2: Tensor, l3: Tensor, l4: Tensor, out_hw: tuple[int, int]
     ) -> Tensor:
         """``film_target="none"``: DPT fusion of the laterals and ``output_conv2`` (2·M maps)."""
         return self.output_maps(self.fuse((l1, l2, l3, l4), out_hw))
 
-    # -- shared and per-instance stages -----------------------------------------------------
-    def _shared_skips(self, lat: Sequence[Tensor]) -> tuple[Tensor, Tensor, Tensor, Tensor]:
-        """What the instances share, per fusion block (finest first), for ``film_target``.
-
-        ``"lateral"``: ``LN(L_k)``. ``"skip"``: ``LN(RCU1_k(L_k))`` (``LN(L_4)`` for the
-        coarsest block, which has no skip). ``"path"``: ``RCU1_k(L_k)`` unmodulated, and
-        ``LN(L_4)``, the coarsest block's path.
-        """
-        sc = self.scratch
-        blocks = (sc.refinenet1, sc.refinenet2, sc.refinenet3)
-        if self.film_target == "lateral":
-            n1, n2, n3 = (channel_layer_norm(x) for x in lat[:3])
-        elif self.film_target == "skip":
-            refined = (blk.refine_skip(x) for blk, x in zip(blocks, lat[:3], strict=True))
-            n1, n2, n3 = (channel_layer_norm(r) for r in refined)
-        else:
-            n1, n2, n3 = (blk.refine_skip(x) for blk, x in zip(blocks, lat[:3], strict=True))
-        return n1, n2, n3, channel_layer_norm(lat[3])
-
+    # -- per-instance stages -----------------------------------------------------------------
     def _instances(
         self, film: Tensor, s1: Tensor, s2: Tensor, s3: Tensor, s4: Tensor, out_hw: tuple[int, int]
     ) -> tuple[Tensor, Tensor, Tensor]:
         """FiLM, fusion and output for ``Mc`` instances: film ``[N, Mc, 4, 2, F]``."""
         n, mc = int(film.shape[0]), int(film.shape[1])
-
-        def modulate(x: Tensor, k: int, add: Tensor | None = None) -> Tensor:
-            """``(1 + γ_k)·x + β_k (+ add)``; x and add ``[N, F, h, w]`` or ``[N, Mc, F, h, w]``."""
-            gamma = film[:, :, k, 0, :, None, None]
-            beta = film[:, :, k, 1, :, None, None]
-            x5 = x[:, None] if x.ndim == 4 else x
-            if add is None:
-                y = torch.addcmul(beta, x5, 1.0 + gamma)  # one pass over the folded maps
-            else:
-                a5 = add[:, None] if add.ndim == 4 else add
-                y = torch.addcmul(a5 + beta, x5, 1.0 + gamma)
-            return y.reshape(n * mc, *x.shape[-3:])
-
         shared = (s1, s2, s3, s4)
-
-        def block_input(x: Tensor, k: int, block: FusionBlock) -> Tensor:
-            if self.film_target == "lateral":
-                return x + block.refine_skip(modulate(shared[k], k))
-            if self.film_target == "skip":
-                return modulate(shared[k], k, add=x.reshape(n, mc, *x.shape[1:]))
-            x5 = channel_layer_norm(x).reshape(n, mc, *x.shape[1:])
-            if torch.is_grad_enabled() and x5.requires_grad:
-                return modulate(x5, k, add=shared[k])
-            # inference: modulate the fresh normalised map in place (no full-size temporaries)
-            x5.mul_(1.0 + film[:, :, k, 0, :, None, None]).add_(film[:, :, k, 1, :, None, None])
-            return x5.add_(shared[k][:, None]).reshape(n * mc, *x.shape[1:])
-
-        x = self.fuse_blocks(modulate(s4, 3), [t.shape[2:] for t in shared], block_input)
+        target = self.film_target
+        x = self.fuse_blocks(
+            modulate(film, 3, s4),
+            [t.shape[2:] for t in shared],
+            lambda x, k, block: film_block_input(target, film, shared, x, k, block),
+        )
         z = self.output_features(x, out_hw)  # [N·Mc, F/2, H', W']
         logit = self.cls(z.mean(dim=(2, 3)))[:, 0].reshape(n, mc)
         o = self.output_maps(z)
-        sdf = self._sdf_act(o[:, 0]).reshape(n, mc, *out_hw)
+        sdf = value_activation(o[:, 0], self.sdf_activation).reshape(n, mc, *out_hw)
         conf = (1.0 + torch.exp(o[:, 1])).reshape(n, mc, *out_hw)
         return sdf, conf, logit

@@ -21,13 +21,11 @@ import warnings
 from collections.abc import Mapping, Sequence
 from typing import TypedDict
 
-import numpy as np
 import torch
-import torch.nn.functional as F
-from scipy.optimize import linear_sum_assignment
 from torch import Tensor, nn
 
 from ..errors import InvalidArgumentError, ShapeError
+from ._matching import assign, attached_zero, finite_cost, matched, matched_bce, require_keys
 
 __all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
 
@@ -46,9 +44,7 @@ class SymmetryTarget(TypedDict):
 
 def check_head_outputs(outputs: Mapping[str, Tensor], func: str) -> tuple[int, int, int, int]:
     """Validate a :class:`SymmetryHead` output dict; return ``(B, M, H, W)``."""
-    for key in ("sdf", "conf", "logits"):
-        if key not in outputs:
-            raise KeyError(f"{func}: `outputs` must contain {key!r}")
+    require_keys(outputs, ("sdf", "conf", "logits"), func)
     sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
     if sdf.ndim != 4 or tuple(conf.shape) != tuple(sdf.shape):
         raise ShapeError(
@@ -86,6 +82,16 @@ def _check(
                 f"{func}: targets[{i}]['valid'] must have shape [{h}, {w}]; got {tuple(tv.shape)}"
             )
     return b, m, h, w
+
+
+def _seeded(seed: int | None) -> torch.Generator | None:
+    """A CPU generator seeded with ``seed`` (None: use torch's global generator)."""
+    return None if seed is None else torch.Generator().manual_seed(int(seed))
+
+
+def _check_points(value: int | None, name: str, owner: str) -> None:
+    if value is not None and value < 1:
+        raise InvalidArgumentError(f"{owner}: `{name}` must be positive; got {value}")
 
 
 def _pixels(valid: Tensor, num: int | None, generator: torch.Generator | None) -> Tensor:
@@ -144,24 +150,19 @@ class SymmetryMatcher(nn.Module):
         alpha: float = 0.2,
         cost_sdf: float = 1.0,
         cost_class: float = 0.0,
-        num_points: int | None = 112 * 112,
+        num_points: int | None = 112 * 112,  # Mask2Former's points per image
         seed: int | None = None,
         sign_invariant: bool = False,
     ) -> None:
         super().__init__()
         self.sign_invariant = bool(sign_invariant)
-        if num_points is not None and num_points < 1:
-            raise InvalidArgumentError(
-                f"SymmetryMatcher: `num_points` must be positive; got {num_points}"
-            )
+        _check_points(num_points, "num_points", "SymmetryMatcher")
         self.alpha = float(alpha)
         self.cost_sdf = float(cost_sdf)
         self.cost_class = float(cost_class)
         self.num_points = num_points
-        self._gen: torch.Generator | None = None
-        if seed is not None:
-            self._gen = torch.Generator().manual_seed(int(seed))
-        self._warned = False
+        self._gen = _seeded(seed)
+        self._warned = False  # the "more planes than queries" warning is given once
 
     @torch.no_grad()
     def cost_matrix(
@@ -205,7 +206,7 @@ class SymmetryMatcher(nn.Module):
         cost = self.cost_sdf * (data + reg[:, None])
         if self.cost_class:
             cost = cost - self.cost_class * torch.sigmoid(logits.float())[:, None]
-        return torch.nan_to_num(cost, nan=1e6, posinf=1e6, neginf=-1e6)
+        return finite_cost(cost)
 
     @torch.no_grad()
     def forward(
@@ -231,11 +232,10 @@ class SymmetryMatcher(nn.Module):
         """
         _, m, _, _ = _check(outputs, targets, "SymmetryMatcher")
         out: list[tuple[Tensor, Tensor]] = []
-        empty = torch.zeros(0, dtype=torch.int64)
         for i, t in enumerate(targets):
             n = int(t["sdf"].shape[0])
             if n == 0 or not bool(t["valid"].any()):
-                out.append((empty, empty.clone()))
+                out.append(assign(None))
                 continue
             if n > m and not self._warned:
                 warnings.warn(
@@ -247,10 +247,7 @@ class SymmetryMatcher(nn.Module):
             cost = self.cost_matrix(
                 outputs["sdf"][i], outputs["conf"][i], outputs["logits"][i], t["sdf"], t["valid"]
             )
-            rows, cols = linear_sum_assignment(cost.cpu().numpy().astype(np.float64))
-            out.append(
-                (torch.as_tensor(rows, dtype=torch.int64), torch.as_tensor(cols, dtype=torch.int64))
-            )
+            out.append(assign(cost))
         return out
 
 
@@ -312,31 +309,24 @@ class SymmetryCriterion(nn.Module):
         seed: int | None = None,
     ) -> None:
         super().__init__()
-        if loss_points is not None and loss_points < 1:
-            raise InvalidArgumentError(
-                f"SymmetryCriterion: `loss_points` must be positive; got {loss_points}"
-            )
+        _check_points(loss_points, "loss_points", "SymmetryCriterion")
         self.matcher = SymmetryMatcher(alpha=alpha) if matcher is None else matcher
         self.alpha = float(alpha)
         self.weight_sdf = float(weight_sdf)
         self.weight_cls = float(weight_cls)
         self.neg_weight = float(neg_weight)
         self.loss_points = loss_points
-        self._gen: torch.Generator | None = None
-        if seed is not None:
-            self._gen = torch.Generator().manual_seed(int(seed))
+        self._gen = _seeded(seed)
 
     def forward(
         self, outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget]
     ) -> dict[str, Tensor]:
-        """Compute the losses.
+        """Match with ``self.matcher``, then compute the losses.
 
         Parameters
         ----------
-        outputs : mapping
-            Head outputs (``"sdf"``, ``"conf"``, ``"logits"``).
-        targets : sequence of SymmetryTarget
-            One per image.
+        outputs, targets
+            As in :meth:`SymmetryMatcher.forward`.
 
         Returns
         -------
@@ -350,19 +340,13 @@ class SymmetryCriterion(nn.Module):
         b, m, _, _ = _check(outputs, targets, "SymmetryCriterion")
         indices = self.matcher(outputs, targets)
         sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
-        total = sdf.sum() * 0.0 + conf.sum() * 0.0
+        total = attached_zero(sdf, conf)
         l1 = total.detach().clone()
-        labels = torch.zeros(b, m, dtype=logits.dtype, device=logits.device)
-        count = 0
-        for i, (src, tgt) in enumerate(indices):
-            if src.numel() == 0:
-                continue
-            src = src.to(sdf.device)
-            labels[i, src] = 1.0
+        for i, src, tgt in matched(indices, sdf.device):
             idx = _pixels(targets[i]["valid"].to(sdf.device), self.loss_points, self._gen)
             s = sdf[i, src].reshape(src.numel(), -1)[:, idx]
             c = conf[i, src].reshape(src.numel(), -1)[:, idx]
-            g = targets[i]["sdf"].to(sdf.device, sdf.dtype)[tgt.to(sdf.device)]
+            g = targets[i]["sdf"].to(sdf.device, sdf.dtype)[tgt]
             g = g.reshape(tgt.numel(), -1)[:, idx]
             if self.matcher.sign_invariant:
                 with torch.no_grad():
@@ -371,13 +355,10 @@ class SymmetryCriterion(nn.Module):
             err = (s - g).abs()
             total = total + (c * err - self.alpha * torch.log(c)).mean(dim=1).sum()
             l1 = l1 + err.detach().mean(dim=1).sum()
-            count += int(src.numel())
+        count = sum(int(src.numel()) for src, _ in indices)
         denom = max(count, 1)
         loss_sdf = total / denom
-        weight = torch.where(
-            labels > 0, torch.ones_like(labels), labels.new_full((), self.neg_weight)
-        )
-        loss_cls = F.binary_cross_entropy_with_logits(logits, labels, weight=weight)
+        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
         loss = self.weight_sdf * loss_sdf + self.weight_cls * loss_cls
         return {
             "loss": loss,

@@ -207,7 +207,7 @@ class FrozenBackboneDetector(nn.Module):
         Parameters
         ----------
         images : Tensor
-            Images in ``[0, 1]``.
+            Images in ``[0, 1]``, which the backbone normalises itself.
 
         Returns
         -------
@@ -238,7 +238,7 @@ class FrozenBackboneDetector(nn.Module):
         Parameters
         ----------
         images : Tensor
-            Images in ``[0, 1]``.
+            As in :meth:`backbone_outputs`.
 
         Returns
         -------

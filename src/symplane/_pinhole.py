@@ -1,0 +1,106 @@
+"""The pinhole maths behind :mod:`symplane.camera`, written once (host numpy, float64).
+
+Argument checks with typed errors, and the unchecked kernels that every camera model in the
+package uses: pose inversion, rigid transforms, projection of camera-frame points and pixel rays.
+:mod:`symplane.camera` (the functions and :class:`~symplane.camera.Camera`), the image-flip
+helpers, the plane drawing helpers, :mod:`symplane.visibility` and the synthetic renderer all call
+these, so a convention is fixed in exactly one place. Conventions are those of
+:mod:`symplane.camera` (OpenCV camera frame and pixel centres, column vectors).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ._backend import is_torch
+from ._types import FloatArray
+from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
+
+
+def as_f64(x: Any, func: str, name: str) -> FloatArray:
+    """``x`` as a finite float64 numpy array (tensors are detached and moved to the host)."""
+    a = np.asarray(x.detach().cpu().numpy() if is_torch(x) else x, dtype=np.float64)
+    if not np.isfinite(a).all():
+        raise NonFiniteInputError(f"{func}: `{name}` must be finite")
+    return a
+
+
+def check_k(k: Any, func: str) -> FloatArray:
+    """A finite ``(3, 3)`` intrinsic matrix with non-zero focal lengths and last row [0, 0, 1]."""
+    a = as_f64(k, func, "K")
+    if a.shape != (3, 3):
+        raise ShapeError(f"{func}: `K` must have shape (3, 3); got {a.shape}")
+    if a[0, 0] == 0 or a[1, 1] == 0 or not np.allclose(a[2], [0.0, 0.0, 1.0]):
+        raise DegenerateInputError(
+            f"{func}: `K` must have non-zero focal lengths and last row [0, 0, 1]; got {a.tolist()}"
+        )
+    return a
+
+
+def check_pose(pose: Any, func: str, name: str = "cam_from_world") -> FloatArray:
+    """A finite ``(4, 4)`` or ``(3, 4)`` pose as ``(4, 4)`` (last row set to [0, 0, 0, 1])."""
+    a = as_f64(pose, func, name)
+    if a.shape not in ((4, 4), (3, 4)):
+        raise ShapeError(f"{func}: `{name}` must have shape (4, 4) or (3, 4); got {a.shape}")
+    out = np.eye(4)
+    out[:3] = a[:3]
+    return out
+
+
+def check_points(x: Any, func: str, name: str, width: int) -> FloatArray:
+    """A finite float64 array whose last axis has size ``width``."""
+    a = as_f64(x, func, name)
+    if a.ndim < 1 or a.shape[-1] != width:
+        raise ShapeError(f"{func}: `{name}` must have shape (..., {width}); got {a.shape}")
+    return a
+
+
+def invert_rigid(pose: FloatArray) -> FloatArray:
+    """``(R^T, -R^T t)`` of a ``(4, 4)`` (or ``(3, 4)``) pose, as ``(4, 4)``; no checks."""
+    r, t = pose[:3, :3], pose[:3, 3]
+    out = np.eye(4)
+    out[:3, :3] = r.T
+    out[:3, 3] = -r.T @ t
+    return out
+
+
+def transform_points(points: FloatArray, m: FloatArray) -> FloatArray:
+    """``A x + b`` for every point ``(..., 3)``, with ``m = [A | b]`` ``(3, 4)`` or ``(4, 4)``."""
+    out: FloatArray = points @ m[:3, :3].T + m[:3, 3]
+    return out
+
+
+def cam_to_pixels(points_cam: FloatArray, k: FloatArray) -> FloatArray:
+    """Pixels ``(..., 2)`` of camera-frame points: ``K x`` divided by its last coordinate.
+
+    Points with ``z = 0`` give non-finite pixels; the caller decides what is meaningful.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hom = points_cam @ k.T
+        out: FloatArray = hom[..., :2] / hom[..., 2:3]
+    return out
+
+
+def pixel_grid(height: int, width: int) -> tuple[FloatArray, FloatArray]:
+    """Column ``u`` and row ``v`` of every pixel centre, each ``(height, width)``."""
+    u, v = np.meshgrid(np.arange(width, dtype=np.float64), np.arange(height, dtype=np.float64))
+    return u, v
+
+
+def pixel_rays(u: FloatArray, v: FloatArray, k: FloatArray) -> FloatArray:
+    """``K^-1 [u, v, 1]``: the camera-frame ray with ``z = 1`` through each pixel ``(..., 3)``.
+
+    A pinhole ``K`` (upper triangular, last row exactly [0, 0, 1]) is inverted in closed form,
+    which is exact to rounding and keeps the renders' bits; any other invertible ``K`` goes
+    through a linear solve.
+    """
+    if k[1, 0] == 0 and k[2, 0] == 0 and k[2, 1] == 0 and k[2, 2] == 1 and k[0, 0] and k[1, 1]:
+        x = (u - k[0, 2] - k[0, 1] * (v - k[1, 2]) / k[1, 1]) / k[0, 0]
+        y = (v - k[1, 2]) / k[1, 1]
+        out: FloatArray = np.stack([x, y, np.ones_like(x)], axis=-1)
+        return out
+    hom = np.stack([u, v, np.ones_like(u)], axis=-1)
+    rays = np.linalg.solve(k, hom.reshape(-1, 3).T).T.reshape(hom.shape)
+    return np.asarray(rays, dtype=np.float64)

@@ -1,0 +1,331 @@
+"""Scoring whole images: :class:`ImageRecord`, :func:`evaluate` and :func:`evaluate_batch`.
+
+Private module of :mod:`symplane.metrics` (import from there).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .._backend import to_numpy64
+from .._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from .._types import BoolArray, FloatArray, IntArray
+from ..errors import NonFiniteInputError, ShapeError
+from ._scores import (
+    ARCHSYM_THRESHOLDS_DEG,
+    REFLECT3D_THRESHOLDS_DEG,
+    DistanceRecord,
+    Matching,
+    Mode,
+    check_matching,
+    check_mode,
+    check_thresholds,
+    check_visible,
+    distance_record,
+    reflect3d_angles,
+    threshold_counts,
+)
+
+__all__ = ["ImageRecord", "evaluate", "evaluate_batch"]
+
+
+@dataclass(frozen=True, eq=False, slots=True)
+class ImageRecord:
+    """Scores of one image.
+
+    Attributes
+    ----------
+    scene, image : str
+        Identifiers (``summarize`` groups by ``scene``).
+    mode : {"archsym", "reflect3d"}
+        The definition used.
+    n_pred, n_gt, n_visible : int
+        Set sizes.
+    geodesic : DistanceRecord
+        Angular exactness/completeness in degrees.
+    dense : DistanceRecord or None
+        Dense error (None when no points were given).
+    thresholds_deg : tuple of float
+        The F-score thresholds.
+    fscore : ndarray
+        F at each threshold.
+    tp, fp, fn, ignored : ndarray of int64
+        Counts at each threshold.
+
+    Shapes
+    ------
+    - ``fscore``, ``tp``, ``fp``, ``fn``, ``ignored``: ``(T,)``
+
+    Examples
+    --------
+    >>> rec = evaluate([[1.0, 0, 0]], [[1.0, 0, 0]], scene="s", image="a")
+    >>> rec.fscore, rec.geodesic.value
+    (array([1., 1., 1.]), 0.0)
+    """
+
+    scene: str
+    image: str
+    mode: Mode
+    n_pred: int
+    n_gt: int
+    n_visible: int
+    geodesic: DistanceRecord
+    dense: DistanceRecord | None
+    thresholds_deg: tuple[float, ...]
+    fscore: FloatArray
+    tp: IntArray
+    fp: IntArray
+    fn: IntArray
+    ignored: IntArray
+
+
+def _default_thresholds(mode: Mode) -> tuple[float, ...]:
+    return REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
+
+
+def _image_record(
+    ang: FloatArray,
+    vis: BoolArray,
+    thr: FloatArray,
+    thr_t: tuple[float, ...],
+    mode: Mode,
+    strict: bool,
+    empty_fscore: float,
+    scene: str,
+    image: str,
+    dense: DistanceRecord | None,
+    matching: Matching = "hungarian",
+) -> ImageRecord:
+    f, tp, fp, fn, ign = threshold_counts(ang, vis, thr, mode, strict, empty_fscore, matching)
+    n_p, n_g = ang.shape
+    geo = distance_record(ang, vis, mode)
+    return ImageRecord(
+        scene, image, mode, n_p, n_g, int(vis.sum()), geo, dense, thr_t, f, tp, fp, fn, ign
+    )
+
+
+def evaluate(
+    pred: Any,
+    gt: Any,
+    *,
+    visible: Any = None,
+    points: Any = None,
+    scene: str = "",
+    image: str = "",
+    thresholds_deg: Sequence[float] | None = None,
+    mode: Mode = "archsym",
+    strict: bool = True,
+    rho: Rho = "max_distance",
+    empty_fscore: float = 1.0,
+    matching: Matching = "hungarian",
+) -> ImageRecord:
+    """Score one image: geodesic distance, F-scores at several thresholds and dense error.
+
+    Parameters
+    ----------
+    pred, gt : Plane or array_like or Tensor
+        Predicted and GT planes ``(N,)``, equations ``(N, 4)`` or normals ``(N, 3)`` (normals
+        only without ``points``).
+    visible : array_like of bool, optional
+        GT visibility (default all visible; ignored in ``"reflect3d"`` mode).
+    points : array_like, optional
+        Points for the dense error (skipped when None).
+    scene, image : str
+        Identifiers stored in the record.
+    thresholds_deg : sequence of float, optional
+        F-score thresholds; default :data:`ARCHSYM_THRESHOLDS_DEG` or
+        :data:`REFLECT3D_THRESHOLDS_DEG` by mode.
+    mode : {"archsym", "reflect3d"}
+        Which definitions.
+    strict : bool
+        ``<`` (default) or ``<=`` for the thresholds.
+    rho : {"max_distance", "max_displacement"}
+        Dense-error normaliser.
+    empty_fscore : float
+        F when there is nothing to count (see :func:`f_score_counts`).
+    matching : {"hungarian", "max_under_threshold"}
+        ``"archsym"`` assignment (see :func:`f_score_counts`).
+
+    Returns
+    -------
+    ImageRecord
+        The image's scores.
+
+    Raises
+    ------
+    ShapeError
+        On wrong shapes.
+    ValueError
+        On negative thresholds or unknown options.
+
+    Shapes
+    ------
+    - ``pred``: ``(Np,)``; ``gt``: ``(Ng,)``; ``visible``: ``(Ng,)``; ``points``: ``(N, 3)``
+
+    Examples
+    --------
+    >>> rec = evaluate(np.zeros((0, 3)), [[1.0, 0, 0]], thresholds_deg=[5.0])
+    >>> rec.fscore, rec.fn, rec.geodesic.value
+    (array([0.]), array([1]), nan)
+    """
+    func = "evaluate"
+    mode = check_mode(mode, func)
+    thr_t = tuple(float(t) for t in (thresholds_deg or _default_thresholds(mode)))
+    thr = check_thresholds(thr_t, func, "thresholds_deg")
+    dense_mode = points is not None
+    pn, pd = planes_np(pred, func, "pred", need_offset=dense_mode)
+    gn, gd = planes_np(gt, func, "gt", need_offset=dense_mode)
+    vis = check_visible(visible, len(gn), func)
+    ang = reflect3d_angles(pn, gn) if mode == "reflect3d" else angles_deg(pn, gn)
+    dense = None
+    if dense_mode:
+        pts = points_np(points, func)
+        rho = check_rho(rho, func)
+        if len(pts) == 0:
+            dense = DistanceRecord(math.nan, math.nan, math.nan)
+        else:
+            dense = distance_record(dense_matrix(pn, pd, gn, gd, pts, rho)[0], vis, mode)
+    matching = check_matching(matching, func)
+    return _image_record(
+        ang,
+        vis,
+        thr,
+        thr_t,
+        mode,
+        bool(strict),
+        float(empty_fscore),
+        scene,
+        image,
+        dense,
+        matching,
+    )
+
+
+def evaluate_batch(
+    pred: Any,
+    gt: Any,
+    *,
+    visible: Any = None,
+    pred_mask: Any = None,
+    gt_mask: Any = None,
+    scenes: Sequence[str] | None = None,
+    images: Sequence[str] | None = None,
+    thresholds_deg: Sequence[float] | None = None,
+    mode: Mode = "archsym",
+    strict: bool = True,
+    empty_fscore: float = 1.0,
+    matching: Matching = "hungarian",
+) -> list[ImageRecord]:
+    """Score many images at once from padded normal arrays (angles only, vectorised).
+
+    Equivalent to calling :func:`evaluate` on each image with the unmasked rows; the angle
+    matrices are computed in one vectorised pass, the matching per image.
+
+    Parameters
+    ----------
+    pred, gt : array_like or Tensor
+        Predicted and GT normals (or equations; offsets unused), padded.
+    visible : array_like of bool, optional
+        GT visibility per image.
+    pred_mask, gt_mask : array_like of bool, optional
+        Which padded rows are real (default all).
+    scenes, images : sequence of str, optional
+        Identifiers per image (default ``""`` and the image's index).
+    thresholds_deg, mode, strict, empty_fscore, matching
+        As in :func:`evaluate`.
+
+    Returns
+    -------
+    list of ImageRecord
+        One record per image.
+
+    Raises
+    ------
+    ShapeError
+        On inconsistent shapes.
+    NonFiniteInputError
+        On NaN in unmasked rows.
+    ValueError
+        On negative thresholds or unknown options.
+
+    Shapes
+    ------
+    - ``pred``: ``(B, P, 3)``; ``gt``: ``(B, G, 3)``; ``visible``, ``gt_mask``: ``(B, G)``;
+      ``pred_mask``: ``(B, P)``; ``scenes``, ``images``: ``(B,)``
+
+    Examples
+    --------
+    >>> pred = np.array([[[1.0, 0, 0], [0, 0, 1.0]], [[0, 1.0, 0], [0, 0, 1.0]]])
+    >>> gt = np.array([[[1.0, 0, 0]], [[0, 1.0, 0]]])
+    >>> recs = evaluate_batch(pred, gt, pred_mask=[[True, False], [True, True]],
+    ...                       thresholds_deg=[5.0])
+    >>> [float(r.fscore[0]) for r in recs]
+    [1.0, 0.6666666666666666]
+    """
+    func = "evaluate_batch"
+    mode = check_mode(mode, func)
+    matching = check_matching(matching, func)
+    thr_t = tuple(float(t) for t in (thresholds_deg or _default_thresholds(mode)))
+    thr = check_thresholds(thr_t, func, "thresholds_deg")
+    p = to_numpy64(pred)
+    g = to_numpy64(gt)
+    if p.ndim != 3 or p.shape[2] not in (3, 4) or g.ndim != 3 or g.shape[2] not in (3, 4):
+        raise ShapeError(
+            f"{func}: `pred` and `gt` must have shapes (B, P, 3) and (B, G, 3); "
+            f"got {p.shape} and {g.shape}"
+        )
+    if p.shape[0] != g.shape[0]:
+        raise ShapeError(
+            f"{func}: `pred` and `gt` must have the same B; got {p.shape[0]}, {g.shape[0]}"
+        )
+    b, n_p, n_g = p.shape[0], p.shape[1], g.shape[1]
+
+    def mask(m: Any, shape: tuple[int, int], name: str) -> BoolArray:
+        if m is None:
+            return np.ones(shape, bool)
+        arr = np.asarray(to_numpy64(m) != 0)
+        if arr.shape != shape:
+            raise ShapeError(f"{func}: `{name}` must have shape {shape}; got {arr.shape}")
+        return arr
+
+    pm = mask(pred_mask, (b, n_p), "pred_mask")
+    gm = mask(gt_mask, (b, n_g), "gt_mask")
+    vis = mask(visible, (b, n_g), "visible")
+    pn, gn = p[..., :3], g[..., :3]
+    for arr, m, name in ((pn, pm, "pred"), (gn, gm, "gt")):
+        if not np.isfinite(arr[m]).all():
+            raise NonFiniteInputError(f"{func}: `{name}` must be finite in unmasked rows")
+    with np.errstate(invalid="ignore", divide="ignore"):
+        pn = pn / np.linalg.norm(pn, axis=-1, keepdims=True)
+        gn = gn / np.linalg.norm(gn, axis=-1, keepdims=True)
+    pn = np.where(pm[..., None], pn, 1.0)
+    gn = np.where(gm[..., None], gn, 1.0)
+    if not (np.isfinite(pn).all() and np.isfinite(gn).all()):
+        raise NonFiniteInputError(f"{func}: a normal in an unmasked row has zero length")
+    dots = np.einsum("bpk,bgk->bpg", pn, gn)
+    if mode == "reflect3d":
+        ang = np.degrees(np.arccos(np.clip(np.abs(dots), 0.0, 1.0)))
+    else:
+        cross = np.cross(pn[:, :, None, :], gn[:, None, :, :])
+        ang = np.degrees(np.arctan2(np.sqrt((cross * cross).sum(-1)), np.abs(dots)))
+    scene_ids = list(scenes) if scenes is not None else [""] * b
+    image_ids = list(images) if images is not None else [str(k) for k in range(b)]
+    if len(scene_ids) != b or len(image_ids) != b:
+        raise ShapeError(f"{func}: `scenes` and `images` must have length B = {b}")
+    full = bool(pm.all() and gm.all())
+    strict_b, empty = bool(strict), float(empty_fscore)
+    out: list[ImageRecord] = []
+    for k in range(b):
+        a = ang[k] if full else ang[k][pm[k]][:, gm[k]]
+        v = vis[k] if full else vis[k][gm[k]]
+        out.append(
+            _image_record(
+                a, v, thr, thr_t, mode, strict_b, empty, scene_ids[k], image_ids[k], None, matching
+            )
+        )
+    return out
