@@ -1,8 +1,12 @@
-"""A small numpy/torch shim: dispatch, dtype policy and input validation.
+"""A small numpy/torch shim: dispatch, the dtype policy and the operations the two spell apart.
 
 symplane's geometric core is written once against the operations that numpy and torch share
-(arithmetic, ``@``, ``sum(axis=...)``, ``einsum``, ``where``, ``sqrt``) and uses this module for the
-few that differ. torch is imported only when a tensor is actually passed in.
+(arithmetic, ``@``, ``sum(axis=...)``, ``einsum``, ``where``, ``sqrt``, ``broadcast_to``,
+``moveaxis``) and calls the named operations here for the few that differ. The forks on the
+backend live in this module (and, for converting input, in :mod:`symplane._checks`), except the
+few that are about meaning rather than spelling (torch-only autograd handling, numpy-only
+chunking, devices), which their modules comment. torch is imported only when a tensor is
+actually passed in.
 """
 
 from __future__ import annotations
@@ -14,30 +18,71 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
-from .errors import NonFiniteInputError, ShapeError
-
 if TYPE_CHECKING:
     import torch
 
 __all__ = [
     "ArrayT",
-    "as_float",
+    "all_finite",
+    "amax",
+    "argmax",
+    "as_backend",
+    "as_bool",
+    "as_float64",
+    "asarray",
     "astype",
-    "check_finite",
-    "check_shape",
+    "cat",
+    "clamp_min",
+    "copy",
+    "count_nonfinite",
+    "cross",
     "eigh64",
+    "eps",
+    "expand_batch",
+    "eye_like",
+    "flip",
+    "follow",
+    "freeze",
+    "full",
+    "is_bool",
+    "is_float32",
+    "is_floating",
     "is_torch",
+    "is_uint8",
     "namespace",
+    "promote",
+    "result_dtype",
+    "scalar_like",
+    "stack",
+    "take_along",
+    "to_host",
+    "to_like",
+    "to_numpy64",
+    "xp_of",
+    "zeros",
 ]
 
 #: An array of either backend; functions return the kind they were given.
 ArrayT = TypeVar("ArrayT", npt.NDArray[Any], "torch.Tensor")
 
 
+# ------------------------------------------------------------------------------------ dispatch
 def is_torch(x: object) -> bool:
     """Return True if ``x`` is a torch tensor (without importing torch)."""
     torch = sys.modules.get("torch")
     return torch is not None and isinstance(x, torch.Tensor)
+
+
+def _torch() -> Any:
+    # Only reached once a tensor has been seen, so torch is already imported.
+    import torch
+
+    return torch
+
+
+def xp_of(*arrays: object) -> Any:
+    """``torch`` if one of ``arrays`` is a tensor, else ``numpy`` (no mixing check)."""
+    return _torch() if any(is_torch(a) for a in arrays) else np
 
 
 def namespace(func: str, *arrays: object) -> Any:
@@ -52,61 +97,14 @@ def namespace(func: str, *arrays: object) -> Any:
             f"{func}: arguments mix numpy arrays and torch tensors; convert them to one kind "
             "(e.g. torch.as_tensor(x) or tensor.numpy())"
         )
-    if kinds == {True}:
-        import torch
-
-        return torch
-    return np
+    return _torch() if kinds == {True} else np
 
 
 def _is_plain(a: object) -> bool:
     return isinstance(a, (int, float, bool, list, tuple, np.generic))
 
 
-def _float_dtype_np(dtype: np.dtype[Any], func: str, name: str) -> np.dtype[Any]:
-    if np.issubdtype(dtype, np.complexfloating):
-        raise TypeError(f"{func}: `{name}` must be real; got dtype {dtype}")
-    if dtype in (np.float32, np.float64):
-        return dtype
-    if np.issubdtype(dtype, np.floating):  # float16, longdouble: compute in float64
-        return np.dtype(np.float64) if dtype.itemsize > 8 else np.dtype(np.float32)
-    if np.issubdtype(dtype, np.integer) or dtype == np.bool_:
-        return np.dtype(np.float64)
-    raise TypeError(f"{func}: `{name}` must be a real numeric array; got dtype {dtype}")
-
-
-def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> Any:
-    """Convert ``x`` to a floating array of backend ``xp``.
-
-    Floating dtypes are kept (float16/bfloat16 computed in float32), integers and booleans become
-    float64 (numpy) or torch's default dtype, complex input raises :class:`TypeError`. ``like``
-    gives the device and the dtype to use for plain Python input when the backend is torch.
-    """
-    if xp is None:
-        xp = namespace(func, x)
-    if xp is np:
-        if is_torch(x):
-            raise TypeError(f"{func}: `{name}` is a torch tensor but other arguments are numpy")
-        arr = np.asarray(x)
-        return arr.astype(_float_dtype_np(arr.dtype, func, name), copy=False)
-    import torch
-
-    if not isinstance(x, torch.Tensor):
-        device = like.device if isinstance(like, torch.Tensor) else None
-        dtype = like.dtype if isinstance(like, torch.Tensor) and like.is_floating_point() else None
-        arr_np = np.asarray(x)
-        if np.issubdtype(arr_np.dtype, np.complexfloating):
-            raise TypeError(f"{func}: `{name}` must be real; got dtype {arr_np.dtype}")
-        return torch.as_tensor(arr_np, dtype=dtype or torch.get_default_dtype(), device=device)
-    if x.is_complex():
-        raise TypeError(f"{func}: `{name}` must be real; got dtype {x.dtype}")
-    if x.dtype in (torch.float16, torch.bfloat16):
-        return x.to(torch.float32)
-    if not x.is_floating_point():
-        return x.to(torch.get_default_dtype())
-    return x
-
-
+# ------------------------------------------------------------------------------ dtypes, casts
 def astype(x: Any, dtype: Any) -> Any:
     """Cast ``x`` to ``dtype`` (numpy dtype or torch dtype), without copying when possible."""
     if is_torch(x):
@@ -117,75 +115,241 @@ def astype(x: Any, dtype: Any) -> Any:
 def result_dtype(*arrays: Any) -> Any:
     """The floating dtype of a result computed from ``arrays`` (numpy/torch promotion)."""
     if is_torch(arrays[0]):
-        import torch
-
         dt = arrays[0].dtype
         for a in arrays[1:]:
-            dt = torch.promote_types(dt, a.dtype)
+            dt = _torch().promote_types(dt, a.dtype)
         return dt
     return np.result_type(*arrays)
 
 
+def promote(*arrays: Any) -> tuple[Any, ...]:
+    """``arrays`` cast to their common dtype (tensors also onto the first one's device)."""
+    dtype = result_dtype(*arrays)
+    if is_torch(arrays[0]):
+        device = arrays[0].device
+        return tuple(a.to(device=device, dtype=dtype) for a in arrays)
+    return tuple(a.astype(dtype, copy=False) for a in arrays)
+
+
+def follow(data: Any, *arrays: Any) -> tuple[Any, ...]:
+    """``arrays`` cast for arithmetic with ``data``.
+
+    torch follows ``data`` (its dtype and device: a tensor in gives the same dtype out); numpy
+    promotes, to the common dtype of ``data`` and the first array.
+    """
+    if is_torch(data):
+        return tuple(a.to(device=data.device, dtype=data.dtype) for a in arrays)
+    dtype = np.result_type(data.dtype, arrays[0].dtype)
+    return tuple(a.astype(dtype, copy=False) for a in arrays)
+
+
+def to_like(x: Any, like: Any) -> Any:
+    """``x`` (numpy, or a tensor when ``like`` is one) as the kind, dtype and device of ``like``."""
+    if is_torch(like):
+        if not is_torch(x):
+            x = _torch().as_tensor(np.ascontiguousarray(x))
+        return x.to(device=like.device, dtype=like.dtype)
+    return np.asarray(x).astype(like.dtype, copy=False)
+
+
+def as_backend(x: npt.NDArray[Any], like: Any) -> Any:
+    """A numpy array as the kind (and device) of ``like``, its dtype kept."""
+    if is_torch(like):
+        return _torch().as_tensor(x, device=like.device)
+    return x
+
+
+def as_float64(x: Any) -> Any:
+    """``x`` in float64, backend kept (no copy when it already is)."""
+    if is_torch(x):
+        return x.to(_torch().float64)
+    return np.asarray(x, dtype=np.float64)
+
+
+def as_bool(x: Any, like: Any) -> Any:
+    """``x`` as a boolean array of the kind (and device) of ``like``."""
+    if not is_torch(like):
+        return np.asarray(x, dtype=bool)
+    torch = _torch()
+    if is_torch(x):
+        return x.to(device=like.device, dtype=torch.bool)
+    return torch.as_tensor(np.asarray(x, dtype=bool), device=like.device)
+
+
+def asarray(x: Any) -> Any:
+    """Tensors unchanged, anything else through :func:`numpy.asarray`."""
+    return x if is_torch(x) else np.asarray(x)
+
+
+def scalar_like(value: float, like: Any) -> Any:
+    """A 0-d array holding ``value``, of the kind, dtype and device of ``like``."""
+    if is_torch(like):
+        return _torch().as_tensor(value, dtype=like.dtype, device=like.device)
+    return np.asarray(value, dtype=like.dtype)
+
+
+def is_float32(x: Any) -> bool:
+    """Whether ``x`` holds single-precision floats (either backend)."""
+    return bool(x.dtype == (_torch().float32 if is_torch(x) else np.float32))
+
+
+def is_floating(x: Any) -> bool:
+    """Whether ``x`` has a floating dtype (either backend)."""
+    if is_torch(x):
+        return bool(x.is_floating_point())
+    return bool(np.issubdtype(x.dtype, np.floating))
+
+
+def is_bool(x: Any) -> bool:
+    """Whether ``x`` has a boolean dtype (either backend)."""
+    return bool(x.dtype == (_torch().bool if is_torch(x) else np.bool_))
+
+
+def is_uint8(x: Any) -> bool:
+    """Whether ``x`` has dtype ``uint8`` (either backend)."""
+    return bool(x.dtype == (_torch().uint8 if is_torch(x) else np.uint8))
+
+
+def eps(dtype: Any) -> float:
+    """Machine epsilon of a numpy or torch floating dtype."""
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(dtype, torch.dtype):
+        return float(torch.finfo(dtype).eps)
+    return float(np.finfo(dtype).eps)
+
+
+# ---------------------------------------------------------------------------- construction
+def zeros(shape: tuple[int, ...], like: Any) -> Any:
+    """Zeros of ``shape`` with the kind, dtype and device of ``like``."""
+    if is_torch(like):
+        return _torch().zeros(shape, dtype=like.dtype, device=like.device)
+    return np.zeros(shape, dtype=like.dtype)
+
+
+def full(shape: tuple[int, ...], value: float, like: Any) -> Any:
+    """``value`` repeated to ``shape``, with the kind, dtype and device of ``like``."""
+    if is_torch(like):
+        return like.new_full(shape, value)
+    return np.full(shape, value, dtype=like.dtype)
+
+
+def eye_like(n: int, like: Any) -> Any:
+    """The ``n × n`` identity with the kind, dtype and device of ``like``."""
+    if is_torch(like):
+        return _torch().eye(n, dtype=like.dtype, device=like.device)
+    return np.eye(n, dtype=like.dtype)
+
+
+def cat(arrays: Sequence[Any], axis: int) -> Any:
+    """Concatenate along an existing axis (``np.concatenate`` / ``torch.cat``)."""
+    if is_torch(arrays[0]):
+        return _torch().cat(list(arrays), dim=axis)
+    return np.concatenate(arrays, axis=axis)
+
+
+def stack(arrays: Sequence[Any], axis: int) -> Any:
+    """Stack along a new axis (``np.stack`` / ``torch.stack``)."""
+    if is_torch(arrays[0]):
+        return _torch().stack(list(arrays), dim=axis)
+    return np.stack(arrays, axis=axis)
+
+
+def copy(x: Any) -> Any:
+    """A copy of ``x`` that owns its memory (``np.array`` / ``Tensor.clone``)."""
+    return x.clone() if is_torch(x) else np.array(x)
+
+
+def freeze(x: Any) -> Any:
+    """A read-only numpy copy, or a contiguous tensor (tensors cannot be made read-only)."""
+    if is_torch(x):
+        return x.contiguous()
+    out = np.array(x)
+    out.flags.writeable = False
+    return out
+
+
+def flip(x: Any, axis: int) -> Any:
+    """``x`` reversed along ``axis``, as a new contiguous array."""
+    if is_torch(x):
+        return _torch().flip(x, dims=(axis,))
+    return np.ascontiguousarray(np.flip(x, axis))
+
+
+# ------------------------------------------------------------------------------ operations
+def amax(x: Any, axis: int, keepdims: bool = False) -> Any:
+    """The maximum along ``axis`` (values only)."""
+    if is_torch(x):
+        return x.amax(dim=axis, keepdim=keepdims)
+    return np.max(x, axis=axis, keepdims=keepdims)
+
+
+def argmax(x: Any, axis: int) -> Any:
+    """The index of the maximum along ``axis`` (the first one on ties)."""
+    return x.argmax(dim=axis) if is_torch(x) else x.argmax(axis=axis)
+
+
+def take_along(x: Any, idx: Any, axis: int) -> Any:
+    """``np.take_along_axis`` / ``torch.take_along_dim``."""
+    if is_torch(x):
+        return _torch().take_along_dim(x, idx, dim=axis)
+    return np.take_along_axis(x, idx, axis=axis)
+
+
+def clamp_min(x: Any, low: float) -> Any:
+    """``max(x, low)`` element-wise (differentiable on torch)."""
+    return x.clamp(min=low) if is_torch(x) else np.maximum(x, low)
+
+
+def cross(a: Any, b: Any) -> Any:
+    """Cross products along the last axis, batch dims broadcast."""
+    if is_torch(a):
+        torch = _torch()
+        a, b = torch.broadcast_tensors(a, b)
+        return torch.linalg.cross(a, b)
+    return np.cross(a, b)
+
+
+def expand_batch(x: Any, extra: int, *, vector: bool) -> Any:
+    """Insert ``extra`` singleton axes before the component axis (vector) or at the end.
+
+    Lets a batch of planes ``(...)`` broadcast against data with ``extra`` more axes, such as the
+    points ``(..., N, 3)`` or the pixels ``(..., H, W, 3)``.
+    """
+    if vector:
+        return x.reshape(*x.shape[:-1], *([1] * extra), x.shape[-1])
+    return x.reshape(*x.shape, *([1] * extra))
+
+
 def eigh64(mat: Any) -> tuple[Any, Any]:
     """Symmetric eigendecomposition in float64, eigenvalues ascending (backend kept)."""
-    if is_torch(mat):
-        import torch
-
-        m = mat.to(torch.float64)
-        w, v = torch.linalg.eigh(0.5 * (m + m.mT))
-        return w, v
-    m = np.asarray(mat, dtype=np.float64)
-    w, v = np.linalg.eigh(0.5 * (m + np.swapaxes(m, -1, -2)))
+    m = as_float64(mat)
+    w, v = xp_of(m).linalg.eigh(0.5 * (m + m.swapaxes(-1, -2)))
     return w, v
-
-
-def check_shape(x: Any, func: str, name: str, spec: str, *, trailing: Sequence[int | None]) -> None:
-    """Check that ``x`` has at least ``len(trailing)`` axes with the given trailing sizes.
-
-    ``None`` in ``trailing`` accepts any size. ``spec`` is the human-readable expected shape, e.g.
-    ``"(..., N, 3)"``.
-    """
-    shape = tuple(x.shape)
-    if len(shape) < len(trailing):
-        raise ShapeError(f"{func}: `{name}` must have shape {spec}; got shape {shape}")
-    for got, want in zip(shape[len(shape) - len(trailing) :], trailing, strict=True):
-        if want is not None and got != want:
-            raise ShapeError(f"{func}: `{name}` must have shape {spec}; got shape {shape}")
 
 
 def all_finite(x: Any) -> bool:
     """Return True if every entry of ``x`` is finite (synchronises torch tensors)."""
-    if is_torch(x):
-        import torch
-
-        return bool(torch.isfinite(x).all())
-    return bool(np.isfinite(x).all())
+    return bool(xp_of(x).isfinite(x).all())
 
 
-def check_finite(x: Any, func: str, name: str) -> None:
-    """Raise :class:`NonFiniteInputError` if ``x`` contains NaN or inf."""
-    if not all_finite(x):
-        n_bad = _count_nonfinite(x)
-        raise NonFiniteInputError(
-            f"{func}: `{name}` must be finite; got {n_bad} NaN or infinite value(s)"
-        )
+def count_nonfinite(x: Any) -> int:
+    """The number of NaN or infinite entries of ``x``."""
+    return int((~xp_of(x).isfinite(x)).sum())
 
 
-def _count_nonfinite(x: Any) -> int:
-    if is_torch(x):
-        import torch
+# ------------------------------------------------------------------------------------ host
+def to_host(x: Any, *, widen_half: bool = False) -> npt.NDArray[Any]:
+    """A numpy view/copy of ``x``: tensors are detached and moved to the CPU.
 
-        return int((~torch.isfinite(x)).sum())
-    return int((~np.isfinite(x)).sum())
-
-
-def from_numpy(x: npt.NDArray[Any], like: Any) -> Any:
-    """A numpy result as the kind (numpy or torch), dtype and device of ``like``."""
-    if is_torch(like):
-        import torch
-
-        return torch.as_tensor(np.ascontiguousarray(x)).to(device=like.device, dtype=like.dtype)
-    return x.astype(like.dtype, copy=False)
+    With ``widen_half``, 16-bit float tensors (which numpy cannot hold as bfloat16) come back as
+    float32.
+    """
+    if not is_torch(x):
+        return np.asarray(x)
+    t = x.detach().cpu()
+    if widen_half and t.is_floating_point() and t.dtype.itemsize < 4:
+        t = t.float()
+    return np.asarray(t.numpy())
 
 
 def to_numpy64(x: Any) -> npt.NDArray[np.float64]:

@@ -20,11 +20,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import is_torch
-from .errors import DegenerateInputError
+from ._backend import as_float64, cat, full, is_torch, xp_of
+from .errors import DegenerateInputError, ShapeError
 
 __all__ = ["CrossMoments", "Moments", "cross_moments", "moments"]
 
+# Rows per chunk: with k float64 columns a chunk stays cache-sized (1 MiB at most for k <= 8),
+# and below 2 chunks the dense two-pass path is as fast.
 _CHUNK = 16384
 _F64 = npt.NDArray[np.float64]
 
@@ -54,8 +56,6 @@ class CrossMoments:
 
 
 def _batch_shape(arrays: Sequence[Any], weights: Any, func: str) -> tuple[int, ...]:
-    from .errors import ShapeError
-
     shapes = [tuple(a.shape[:-2]) for a in arrays]
     if weights is not None:
         shapes.append(tuple(weights.shape[:-1]))
@@ -69,8 +69,7 @@ def _batch_shape(arrays: Sequence[Any], weights: Any, func: str) -> tuple[int, .
 
 
 def _check_weight(weight: Any, func: str) -> None:
-    ok = bool((weight > 0).all()) if is_torch(weight) else bool(np.all(np.asarray(weight) > 0))
-    if not ok:
+    if not bool((weight > 0).all()):
         raise DegenerateInputError(
             f"{func}: `weights` must have a positive sum over the points; got a total weight of 0"
         )
@@ -92,6 +91,7 @@ def moments(blocks: Sequence[Any], weights: Any, func: str) -> Moments:
     n = int(blocks[0].shape[-2])
     # Non-finite input propagates into the moments, which the callers check (one pass, no scan).
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
+        # Chunking saves memory traffic on the host; tensors take the dense path on their device.
         if not is_torch(blocks[0]) and n >= 2 * _CHUNK:
             return _moments_chunked(blocks, weights, batch, n, func)
         return _moments_dense(blocks, weights, batch, func)
@@ -99,11 +99,7 @@ def moments(blocks: Sequence[Any], weights: Any, func: str) -> Moments:
 
 def _f64_broadcast(x: Any, shape: tuple[int, ...]) -> Any:
     """``x`` in float64, broadcast to ``shape`` (a view where possible)."""
-    if is_torch(x):
-        import torch
-
-        return torch.broadcast_to(x.to(torch.float64), shape)
-    return np.broadcast_to(np.asarray(x, dtype=np.float64), shape)
+    return xp_of(x).broadcast_to(as_float64(x), shape)
 
 
 def _dense_weights(
@@ -111,8 +107,7 @@ def _dense_weights(
 ) -> tuple[Any, Any]:
     """Weights as ``(..., N, 1)`` float64 (None for unit weights) and their totals ``(...)``."""
     if weights is None:
-        total = like.new_full(batch, float(n)) if is_torch(like) else np.full(batch, float(n))
-        return None, total
+        return None, full(batch, float(n), like)
     w = _f64_broadcast(weights, (*batch, n))[..., :, None]
     total = w.sum(axis=-2)[..., 0]
     _check_weight(total, func)
@@ -126,13 +121,7 @@ def _weighted_mean(x: Any, w: Any, total: Any) -> Any:
 def _moments_dense(
     blocks: Sequence[Any], weights: Any, batch: tuple[int, ...], func: str
 ) -> Moments:
-    xs = [_f64_broadcast(b, (*batch, *b.shape[-2:])) for b in blocks]
-    if is_torch(blocks[0]):
-        import torch
-
-        x: Any = torch.cat(xs, dim=-1)
-    else:
-        x = np.concatenate(xs, axis=-1)
+    x = cat([_f64_broadcast(b, (*batch, *b.shape[-2:])) for b in blocks], -1)
     w, weight = _dense_weights(weights, x, batch, int(x.shape[-2]), func)
     mean = _weighted_mean(x, w, weight)
     xc = x - mean[..., None, :]
@@ -141,8 +130,28 @@ def _moments_dense(
 
 
 def _shift_of(a: npt.NDArray[Any], n: int) -> _F64:
+    # The mean of ~64 strided rows lands inside the data: enough to remove a far-away origin.
     step = max(1, n // 64)
     return np.asarray(a[::step].mean(axis=0, dtype=np.float64), dtype=np.float64)
+
+
+def _chunk_sums(
+    a: _F64, b: _F64, wc: _F64 | None, wbuf: _F64, ones: _F64
+) -> tuple[_F64, _F64, _F64, float]:
+    """``Σ w a bᵀ``, ``Σ w a``, ``Σ w b`` and ``Σ w`` over one chunk (unit weights: ``wc`` None).
+
+    ``wbuf`` is scratch of at least the chunk's shape; it holds ``w a`` on return.
+    """
+    m = a.shape[0]
+    if wc is None:
+        return a.T @ b, ones[:m] @ a, ones[:m] @ b, m
+    wa = wbuf[:m]
+    np.multiply(a, wc[:, None], out=wa)
+    return wa.T @ b, wc @ a, wc @ b, float(wc.sum())
+
+
+def _chunk_weights(wi: Any, start: int, stop: int) -> _F64 | None:
+    return None if wi is None else np.asarray(wi[start:stop], dtype=np.float64)
 
 
 def _moments_chunked(
@@ -168,21 +177,13 @@ def _moments_chunked(
         wi = None if wview is None else wview[idx]
         for start in range(0, n, _CHUNK):
             stop = min(start + _CHUNK, n)
-            m = stop - start
-            z = buf[:m]
+            z = buf[: stop - start]
             for a, lo, hi in zip(arrs, bounds[:-1], bounds[1:], strict=True):
                 np.subtract(a[start:stop], shift[lo:hi], out=z[:, lo:hi])
-            if wi is None:
-                gram += z.T @ z
-                total += ones[:m] @ z
-                weight += m
-            else:
-                wc = np.asarray(wi[start:stop], dtype=np.float64)
-                wz = wbuf[:m]
-                np.multiply(z, wc[:, None], out=wz)
-                gram += wz.T @ z
-                total += wc @ z
-                weight += float(wc.sum())
+            g, sz, _, wsum = _chunk_sums(z, z, _chunk_weights(wi, start, stop), wbuf, ones)
+            gram += g
+            total += sz
+            weight += wsum
         out_w[idx] = weight
         if not weight > 0:
             _check_weight(np.asarray(weight), func)
@@ -197,7 +198,7 @@ def cross_moments(src: Any, dst: Any, weights: Any, func: str) -> CrossMoments:
     batch = _batch_shape([src, dst], weights, func)
     n = int(src.shape[-2])
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
-        if not is_torch(src) and n >= 2 * _CHUNK:
+        if not is_torch(src) and n >= 2 * _CHUNK:  # as in `moments`
             return _cross_chunked(src, dst, weights, batch, n, func)
         return _cross_dense(src, dst, weights, batch, n, func)
 
@@ -254,24 +255,15 @@ def _cross_chunked(
             a, b = abuf[:m], bbuf[:m]
             np.subtract(s[start:stop], shift, out=a)
             np.subtract(t[start:stop], shift, out=b)
-            if wi is None:
-                gram += a.T @ b
-                sum_a += ones[:m] @ a
-                sum_b += ones[:m] @ b
-                weight += m
-                np.subtract(a, b, out=a)
-                sq += float(np.vdot(a, a))
-            else:
-                wc = np.asarray(wi[start:stop], dtype=np.float64)
-                wa = wbuf[:m]
-                np.multiply(a, wc[:, None], out=wa)
-                gram += wa.T @ b
-                sum_a += wc @ a
-                sum_b += wc @ b
-                weight += float(wc.sum())
-                np.subtract(a, b, out=a)
-                np.multiply(a, wc[:, None], out=wa)
-                sq += float(np.vdot(wa, a))
+            wc = _chunk_weights(wi, start, stop)
+            g, sa, sb, wsum = _chunk_sums(a, b, wc, wbuf, ones)
+            gram += g
+            sum_a += sa
+            sum_b += sb
+            weight += wsum
+            np.subtract(a, b, out=a)  # a = s - t from here on: Σ w |s - t|² without cancellation
+            wa = a if wc is None else np.multiply(a, wc[:, None], out=wbuf[:m])
+            sq += float(np.vdot(wa, a))
         if not weight > 0:
             _check_weight(np.asarray(weight), func)
         da, db = sum_a / weight, sum_b / weight

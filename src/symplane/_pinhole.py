@@ -14,14 +14,33 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import is_torch
+from ._backend import to_host
 from ._types import FloatArray
-from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from .errors import ArgumentTypeError, DegenerateInputError, NonFiniteInputError, ShapeError
+
+
+def host_f64(x: Any, func: str, name: str) -> FloatArray:
+    """``x`` as a float64 numpy array (tensors are detached and moved to the host).
+
+    Complex, non-numeric (strings, objects) and ragged input are typed errors: a complex array
+    would otherwise lose its imaginary part without a word. NaN and inf are kept.
+    """
+    try:
+        a = to_host(x, widen_half=True)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ShapeError(f"{func}: `{name}` must be a rectangular numeric array") from None
+    if a.dtype.kind == "c":
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {a.dtype}")
+    if a.dtype.kind not in "biuf":
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a real numeric array; got dtype {a.dtype}"
+        )
+    return a.astype(np.float64, copy=False)
 
 
 def as_f64(x: Any, func: str, name: str) -> FloatArray:
-    """``x`` as a finite float64 numpy array (tensors are detached and moved to the host)."""
-    a = np.asarray(x.detach().cpu().numpy() if is_torch(x) else x, dtype=np.float64)
+    """:func:`host_f64`, which must be finite."""
+    a = host_f64(x, func, name)
     if not np.isfinite(a).all():
         raise NonFiniteInputError(f"{func}: `{name}` must be finite")
     return a

@@ -17,8 +17,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._backend import is_torch, to_numpy64
-from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, transform_points
+from ._backend import to_numpy64
+from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, host_f64, transform_points
 from ._types import FloatArray
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
@@ -38,7 +38,7 @@ def planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tup
         n = to_numpy64(x.normal).reshape(-1, 3)
         d = to_numpy64(x.offset).reshape(-1)
         return n, d
-    arr = to_numpy64(x) if is_torch(x) else np.asarray(x, dtype=np.float64)
+    arr = host_f64(x, func, name)
     if arr.size == 0:
         return np.zeros((0, 3)), np.zeros((0,))
     if arr.ndim == 1:
@@ -124,7 +124,7 @@ def check_rho(rho: Any, func: str) -> Rho:
 
 
 def points_np(points: Any, func: str) -> FloatArray:
-    p = to_numpy64(points)
+    p = host_f64(points, func, "points")
     if p.ndim != 2 or p.shape[1] != 3:
         if p.size == 0:
             return np.zeros((0, 3))

@@ -63,16 +63,18 @@ be: these are data-loading transforms.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from typing import Any, Generic, cast
+from dataclasses import replace
+from typing import Any, cast
 
 import numpy as np
-import numpy.typing as npt
 
-from ._backend import ArrayT, as_float, from_numpy, is_torch, namespace
+from ._backend import ArrayT, copy, flip, to_host, to_like
+from ._checks import as_generator, check_amount, check_fraction, check_size
+from ._photometric import apply_jitter, color_jitter, jitter_factors, normalize_scale
+from ._sample import DetectionSample, check_sample, image_size
 from ._types import BoolArray, FloatArray
-from .camera import _check_k, flip_image, flip_intrinsics, scale_intrinsics
-from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from .camera import flip_intrinsics, scale_intrinsics
+from .errors import InvalidArgumentError
 from .plane import Plane
 from .visibility import visible_planes
 
@@ -87,216 +89,12 @@ __all__ = [
     "resize",
 ]
 
-_MIRROR = (-1.0, 1.0, 1.0)
-# ITU-R 601 luma, as in torchvision's rgb_to_grayscale.
-_LUMA = np.array([0.299, 0.587, 0.114])
+# Implemented in private modules (the sample type; the photometric transforms), documented here.
+DetectionSample.__module__ = __name__
+color_jitter.__module__ = __name__
+normalize_scale.__module__ = __name__
 
-
-@dataclass(frozen=True, eq=False, slots=True)
-class DetectionSample(Generic[ArrayT]):
-    """One training sample of a symmetry detector: an image and its camera-frame geometry.
-
-    Fields are validated on construction. Arrays are not copied: treat them as immutable (the
-    transforms in this module never write into their input).
-
-    Parameters
-    ----------
-    image : ndarray or Tensor
-        The image, channels last, ``uint8`` or floating with values in ``[0, 1]``.
-    points : ndarray or Tensor
-        Camera-frame (OpenCV) 3D point of every pixel; integer input becomes float64.
-    valid : ndarray or Tensor of bool
-        Pixels whose point is valid.
-    planes : Plane
-        Symmetry planes in the camera frame (torch planes are converted to numpy).
-    visible : ndarray of bool, optional
-        Visibility of each plane (:func:`symplane.visible_planes`).
-    K : ndarray, optional
-        Pinhole intrinsics (OpenCV pixel centres), stored as float64.
-
-    The fields are the parameters, as given (``visible`` as a bool array, ``K`` as float64).
-
-    Raises
-    ------
-    ShapeError
-        If a field has the wrong shape; the message names the field.
-    TypeError
-        If ``image``, ``points`` and ``valid`` mix numpy and torch, ``image`` is neither
-        ``uint8`` nor floating, ``valid`` or ``visible`` is not boolean, or ``planes`` is not a
-        :class:`~symplane.Plane`.
-    DegenerateInputError
-        If ``K`` has a zero focal length or a last row other than ``[0, 0, 1]``.
-    NonFiniteInputError
-        If ``K`` is not finite.
-
-    Shapes
-    ------
-    - ``image``: ``(H, W, C)``; ``points``: ``(H, W, 3)``; ``valid``: ``(H, W)``
-    - ``planes``: ``(P,)``; ``visible``: ``(P,)``; ``K``: ``(3, 3)``
-
-    Examples
-    --------
-    >>> s = DetectionSample(np.zeros((2, 3, 3)), np.ones((2, 3, 3)), np.ones((2, 3), bool),
-    ...                     Plane([[1.0, 0, 0]], [0.5]))
-    >>> s.image.shape, s.planes.shape, s.visible, s.K
-    ((2, 3, 3), (1,), None, None)
-    """
-
-    image: ArrayT
-    points: ArrayT
-    valid: ArrayT
-    planes: Plane[Any]
-    visible: BoolArray | None = None
-    K: FloatArray | None = None
-
-    def __post_init__(self) -> None:
-        func = "DetectionSample"
-        image, points, valid = (
-            a if is_torch(a) else np.asarray(a) for a in (self.image, self.points, self.valid)
-        )
-        xp = namespace(func, image, points, valid)
-        if not _is_image_dtype(image):
-            raise TypeError(f"{func}: `image` must be uint8 or floating; got dtype {image.dtype}")
-        if image.ndim != 3:
-            raise ShapeError(f"{func}: `image` must have shape (H, W, C); got {tuple(image.shape)}")
-        h, w = int(image.shape[0]), int(image.shape[1])
-        points = as_float(points, func, "points", xp)
-        if tuple(points.shape) != (h, w, 3):
-            raise ShapeError(
-                f"{func}: `points` must have shape (H, W, 3) = ({h}, {w}, 3) like `image`; got "
-                f"{tuple(points.shape)}"
-            )
-        if not _is_bool(valid):
-            raise TypeError(f"{func}: `valid` must have dtype bool; got dtype {valid.dtype}")
-        if tuple(valid.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: `valid` must have shape (H, W) = ({h}, {w}) like `image`; got "
-                f"{tuple(valid.shape)}"
-            )
-        if not isinstance(self.planes, Plane):
-            raise TypeError(f"{func}: `planes` must be a Plane; got {type(self.planes).__name__}")
-        planes = self.planes.as_numpy()
-        if planes.ndim != 1:
-            raise ShapeError(f"{func}: `planes` must have shape (P,); got {planes.shape}")
-        visible = self.visible
-        if visible is not None:
-            vis = np.asarray(_host(visible))
-            if vis.dtype != np.bool_:
-                raise TypeError(f"{func}: `visible` must have dtype bool; got dtype {vis.dtype}")
-            if vis.shape != planes.shape:
-                raise ShapeError(
-                    f"{func}: `visible` must have shape (P,) = {planes.shape} like `planes`; got "
-                    f"{vis.shape}"
-                )
-            visible = vis
-        k = None if self.K is None else _check_k(self.K, func)
-        for name, value in (
-            ("image", image),
-            ("points", points),
-            ("valid", valid),
-            ("planes", planes),
-            ("visible", visible),
-            ("K", k),
-        ):
-            object.__setattr__(self, name, value)
-
-
-# --------------------------------------------------------------------------- backend helpers
-def _is_bool(x: Any) -> bool:
-    if is_torch(x):
-        import torch
-
-        return bool(x.dtype == torch.bool)
-    return bool(x.dtype == np.bool_)
-
-
-def _is_image_dtype(x: Any) -> bool:
-    if is_torch(x):
-        import torch
-
-        return bool(x.dtype == torch.uint8 or x.is_floating_point())
-    return bool(x.dtype == np.uint8 or np.issubdtype(x.dtype, np.floating))
-
-
-def _host(x: Any) -> npt.NDArray[Any]:
-    """A numpy view/copy of ``x`` (tensors detached, moved to the CPU; half floats as float32)."""
-    if is_torch(x):
-        t = x.detach().cpu()
-        if t.is_floating_point() and t.dtype.itemsize < 4:
-            t = t.float()
-        return np.asarray(t.numpy())
-    return np.asarray(x)
-
-
-def _flip_lr(x: Any) -> Any:
-    if is_torch(x):
-        import torch
-
-        return torch.flip(x, dims=(1,))
-    return flip_image(x)
-
-
-def _copy(x: Any) -> Any:
-    return x.clone() if is_torch(x) else np.array(x)
-
-
-def _hw(sample: DetectionSample[Any]) -> tuple[int, int]:
-    return int(sample.image.shape[0]), int(sample.image.shape[1])
-
-
-def _generator(rng: int | np.random.Generator, func: str) -> np.random.Generator:
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
-    raise TypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
-
-
-def _check_sample(sample: Any, func: str) -> None:
-    if not isinstance(sample, DetectionSample):
-        raise TypeError(f"{func}: `sample` must be a DetectionSample; got {type(sample).__name__}")
-
-
-def _fraction(value: Any, func: str, name: str) -> float:
-    if isinstance(value, bool):
-        raise InvalidArgumentError(f"{func}: `{name}` must be a number in (0, 1]; got {value!r}")
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(
-            f"{func}: `{name}` must be a number in (0, 1]; got {value!r}"
-        ) from None
-    if not (0.0 < f <= 1.0):
-        raise InvalidArgumentError(f"{func}: `{name}` must be in (0, 1]; got {value!r}")
-    return f
-
-
-def _size(size: Any, func: str) -> tuple[int, int]:
-    pair = size if isinstance(size, (tuple, list)) else (size, size)
-    if len(pair) != 2:
-        raise InvalidArgumentError(
-            f"{func}: `size` must be an int or a pair (height, width); got {size!r}"
-        )
-    out = []
-    for s in pair:
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 1:
-            raise InvalidArgumentError(
-                f"{func}: `size` must be a positive int or a pair of them; got {size!r}"
-            )
-        out.append(int(s))
-    return out[0], out[1]
-
-
-def _jitter_amount(value: Any, func: str, name: str) -> float:
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(
-            f"{func}: `{name}` must be a non-negative number; got {value!r}"
-        ) from None
-    if not (math.isfinite(x) and x >= 0.0):
-        raise InvalidArgumentError(f"{func}: `{name}` must be finite and >= 0; got {value!r}")
-    return x
+_MIRROR = (-1.0, 1.0, 1.0)  # D = diag(-1, 1, 1), the mirror through the camera's yz plane
 
 
 # --------------------------------------------------------------------------- transforms
@@ -327,7 +125,7 @@ def hflip(sample: DetectionSample[ArrayT]) -> DetectionSample[ArrayT]:
 
     Shapes
     ------
-    - every field keeps its shape
+    - every field keeps its shape (``image``, ``points`` and ``valid`` are mirrored along ``W``)
 
     Examples
     --------
@@ -338,25 +136,17 @@ def hflip(sample: DetectionSample[ArrayT]) -> DetectionSample[ArrayT]:
     >>> f.points[0].tolist(), f.planes.normal.tolist(), f.planes.offset.tolist()
     ([[-2.0, 0.0, 2.0], [-1.0, 0.0, 2.0]], [[-1.0, 0.0, 0.0]], [-1.0])
     """
-    func = "hflip"
-    _check_sample(sample, func)
-    _, w = _hw(sample)
-    pts = _flip_lr(sample.points)
-    sign: Any
-    if is_torch(pts):
-        import torch
-
-        sign = torch.tensor(_MIRROR, dtype=pts.dtype, device=pts.device)
-    else:
-        sign = np.array(_MIRROR, dtype=pts.dtype)
+    check_sample(sample, "hflip")
+    _, w = image_size(sample)
+    pts = flip(sample.points, 1)
     planes = sample.planes
     mirrored = Plane.from_unit(
-        planes.normal * np.array(_MIRROR, dtype=planes.normal.dtype), planes.offset, validate=False
+        planes.normal * to_like(np.array(_MIRROR), planes.normal), planes.offset, validate=False
     )
     return DetectionSample(
-        _flip_lr(sample.image),
-        pts * sign,
-        _flip_lr(sample.valid),
+        flip(sample.image, 1),
+        pts * to_like(np.array(_MIRROR), pts),
+        flip(sample.valid, 1),
         mirrored,
         None if sample.visible is None else sample.visible.copy(),
         None if sample.K is None else flip_intrinsics(sample.K, w),
@@ -374,15 +164,15 @@ def _recompute_visibility(sample: DetectionSample[Any]) -> BoolArray | None:
     """Alg. 1 on the sample as if it were a photo of its size (camera-frame point map)."""
     if sample.visible is None:
         return None
-    pts = _host(sample.points)
-    ok = _host(sample.valid) & (pts[..., 2] > 0)
+    pts = to_host(sample.points, widen_half=True)
+    ok = to_host(sample.valid) & (pts[..., 2] > 0)
     return visible_planes(sample.planes, point_map=pts, valid=ok)
 
 
 def _crop(
     sample: DetectionSample[ArrayT], fh: float, fw: float, *, update_visibility: bool
 ) -> DetectionSample[ArrayT]:
-    h, w = _hw(sample)
+    h, w = image_size(sample)
     r0, c0, ch, cw = _crop_window(h, w, fh, fw)
     if (ch, cw) == (h, w):
         return sample
@@ -393,9 +183,9 @@ def _crop(
         k[0, 2] -= c0
         k[1, 2] -= r0
     out = DetectionSample(
-        _copy(sample.image[rows, cols]),
-        _copy(sample.points[rows, cols]),
-        _copy(sample.valid[rows, cols]),
+        copy(sample.image[rows, cols]),
+        copy(sample.points[rows, cols]),
+        copy(sample.valid[rows, cols]),
         sample.planes,
         sample.visible,
         k,
@@ -458,15 +248,15 @@ def center_crop(
     ((8, 8, 3), [3.5, 3.5])
     """
     func = "center_crop"
-    _check_sample(sample, func)
+    check_sample(sample, func)
     if isinstance(fraction, (tuple, list)):
         if len(fraction) != 2:
             raise InvalidArgumentError(
                 f"{func}: `fraction` must be a number or a pair (fh, fw); got {fraction!r}"
             )
-        fh, fw = (_fraction(f, func, "fraction") for f in fraction)
+        fh, fw = (check_fraction(f, func, "fraction") for f in fraction)
     else:
-        fh = fw = _fraction(fraction, func, "fraction")
+        fh = fw = check_fraction(fraction, func, "fraction")
     return _crop(sample, fh, fw, update_visibility=True)
 
 
@@ -511,9 +301,9 @@ def random_center_crop(
     (8, 8, 3)
     """
     func = "random_center_crop"
-    _check_sample(sample, func)
-    lo = _fraction(min_fraction, func, "min_fraction")
-    f = float(_generator(rng, func).uniform(lo, 1.0))
+    check_sample(sample, func)
+    lo = check_fraction(min_fraction, func, "min_fraction")
+    f = float(as_generator(rng, func).uniform(lo, 1.0))
     return _crop(sample, f, f, update_visibility=True)
 
 
@@ -580,12 +370,12 @@ def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> Dete
     ((3, 3, 3), [5.0, 0.0, 1.0])
     """
     func = "resize"
-    _check_sample(sample, func)
-    ho, wo = _size(size, func)
-    h, w = _hw(sample)
+    check_sample(sample, func)
+    ho, wo = check_size(size, func)
+    h, w = image_size(sample)
     if (ho, wo) == (h, w):
         return sample
-    img = _host(sample.image)
+    img = to_host(sample.image, widen_half=True)
     y0, y1, wy = _linear_taps(h, ho)
     x0, x1, wx = _linear_taps(w, wo)
     f = img.astype(np.float64)
@@ -594,176 +384,17 @@ def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> Dete
     if img.dtype == np.uint8:
         f = np.clip(np.rint(f), 0.0, 255.0)
     rows, cols = _nearest_taps(h, ho), _nearest_taps(w, wo)
-    pts = _host(sample.points)[rows][:, cols]
-    val = _host(sample.valid)[rows][:, cols]
+    pts = to_host(sample.points, widen_half=True)[rows][:, cols]
+    val = to_host(sample.valid)[rows][:, cols]
     k = None if sample.K is None else scale_intrinsics(sample.K, (wo / w, ho / h))
     return DetectionSample(
-        from_numpy(f, sample.image),
-        from_numpy(pts, sample.points),
-        from_numpy(val, sample.valid),
+        to_like(f, sample.image),
+        to_like(pts, sample.points),
+        to_like(val, sample.valid),
         sample.planes,
         sample.visible,
         k,
     )
-
-
-def _jitter_factors(
-    gen: np.random.Generator, amounts: tuple[float, float, float]
-) -> tuple[float, float, float]:
-    """Brightness, contrast and saturation factors ``~ U[max(0, 1 - x), 1 + x]``."""
-    b, c, s = (float(gen.uniform(max(0.0, 1.0 - x), 1.0 + x)) for x in amounts)
-    return b, c, s
-
-
-def _apply_jitter(
-    sample: DetectionSample[ArrayT], factors: tuple[float, float, float]
-) -> DetectionSample[ArrayT]:
-    if all(f == 1.0 for f in factors):
-        return sample
-    b, c, s = factors
-    img = _host(sample.image)
-    top = 255.0 if img.dtype == np.uint8 else 1.0
-    x = img.astype(np.float64)
-    channels = x.shape[-1]
-
-    def gray(a: FloatArray) -> FloatArray:
-        g = a @ _LUMA if channels == 3 else a.mean(axis=-1)
-        return np.asarray(g)[..., None]
-
-    if b != 1.0:
-        x = np.clip(x * b, 0.0, top)
-    if c != 1.0:
-        m = float(gray(x).mean()) if x.size else 0.0
-        x = np.clip((x - m) * c + m, 0.0, top)
-    if s != 1.0:
-        g = gray(x)
-        x = np.clip((x - g) * s + g, 0.0, top)
-    if img.dtype == np.uint8:
-        x = np.rint(x)
-    return replace(sample, image=from_numpy(x, sample.image))
-
-
-def color_jitter(
-    sample: DetectionSample[ArrayT],
-    rng: int | np.random.Generator,
-    *,
-    brightness: float = 0.2,
-    contrast: float = 0.2,
-    saturation: float = 0.2,
-) -> DetectionSample[ArrayT]:
-    """Random brightness, contrast and saturation changes of the image (geometry untouched).
-
-    Factors are drawn from ``U[max(0, 1 - x), 1 + x]`` in that order and applied in that
-    order, each followed by clipping to the valid range (``[0, 1]`` for floating images,
-    ``[0, 255]`` for ``uint8``, rounded back): brightness scales the image; contrast blends it
-    with its mean grey level; saturation blends each pixel with its grey value (ITU-R 601 luma
-    for 3 channels, the channel mean otherwise). A factor of exactly 1 is skipped, so zero
-    amounts return the sample unchanged. The dtype is kept. Computed on the host; torch in,
-    torch out.
-
-    Parameters
-    ----------
-    sample : DetectionSample
-        The sample.
-    rng : int or numpy.random.Generator
-        Seed or generator (three uniform numbers are drawn).
-    brightness, contrast, saturation : float
-        Jitter amounts, ``>= 0`` (ArchSym-style default 0.2).
-
-    Returns
-    -------
-    DetectionSample
-        The sample with a new image.
-
-    Raises
-    ------
-    InvalidArgumentError
-        If an amount is negative or not finite.
-    TypeError
-        If ``rng`` is neither an int nor a Generator.
-
-    Shapes
-    ------
-    - ``image``: ``(H, W, C)``, unchanged
-
-    Examples
-    --------
-    >>> s = DetectionSample(np.full((2, 2, 3), 0.5), np.ones((2, 2, 3)), np.ones((2, 2), bool),
-    ...                     Plane([[1.0, 0, 0]], [0.0]))
-    >>> j = color_jitter(s, 0, brightness=0.5, contrast=0.0, saturation=0.0)
-    >>> j.image.dtype, bool((j.image != 0.5).all()), j.points is s.points
-    (dtype('float64'), True, True)
-    """
-    func = "color_jitter"
-    _check_sample(sample, func)
-    amounts = (
-        _jitter_amount(brightness, func, "brightness"),
-        _jitter_amount(contrast, func, "contrast"),
-        _jitter_amount(saturation, func, "saturation"),
-    )
-    return _apply_jitter(sample, _jitter_factors(_generator(rng, func), amounts))
-
-
-def normalize_scale(sample: DetectionSample[ArrayT]) -> tuple[DetectionSample[ArrayT], float]:
-    """VGGT's scale normalisation: divide points and plane offsets by the mean point norm.
-
-    ``s`` is the mean of ``||p||`` over the valid pixels (computed in float64 on the host).
-    Points (valid or not) are divided by ``s``, plane offsets too (normals are unchanged), so
-    every signed distance is divided by ``s``; image, mask, visibility and ``K`` are unchanged.
-
-    Parameters
-    ----------
-    sample : DetectionSample
-        The sample.
-
-    Returns
-    -------
-    (DetectionSample, float)
-        The normalised sample and ``s``.
-
-    Raises
-    ------
-    DegenerateInputError
-        If no pixel is valid or the valid points all sit at the origin (``s = 0``).
-    NonFiniteInputError
-        If a valid point is not finite.
-    TypeError
-        If ``sample`` is not a :class:`DetectionSample`.
-
-    Shapes
-    ------
-    - every field keeps its shape
-
-    Examples
-    --------
-    >>> pts = np.zeros((1, 2, 3)); pts[..., 2] = [2.0, 6.0]
-    >>> s = DetectionSample(np.zeros((1, 2, 3)), pts, np.ones((1, 2), bool),
-    ...                     Plane([[0.0, 0, 1]], [-4.0]))
-    >>> out, scale = normalize_scale(s)
-    >>> scale, out.points[0, :, 2].tolist(), out.planes.offset.tolist()
-    (4.0, [0.5, 1.5], [-1.0])
-    """
-    func = "normalize_scale"
-    _check_sample(sample, func)
-    pts = _host(sample.points).astype(np.float64)[_host(sample.valid)]
-    if len(pts) == 0:
-        raise DegenerateInputError(
-            f"{func}: `sample.valid` selects no pixel; the scale is undefined"
-        )
-    if not np.isfinite(pts).all():
-        raise NonFiniteInputError(f"{func}: the valid points of `sample.points` must be finite")
-    scale = float(np.linalg.norm(pts, axis=-1).mean())
-    if not scale > 0.0:
-        raise DegenerateInputError(
-            f"{func}: the valid points all lie at the origin; got mean norm {scale!r}"
-        )
-    planes = sample.planes
-    out = replace(
-        sample,
-        points=cast(Any, sample.points) / scale,
-        planes=Plane.from_unit(planes.normal, planes.offset / scale, validate=False),
-    )
-    return out, scale
 
 
 def augment(
@@ -826,27 +457,27 @@ def augment(
     ((10, 10, 3), True)
     """
     func = "augment"
-    _check_sample(sample, func)
+    check_sample(sample, func)
     p = float(flip_probability)
     if not (0.0 <= p <= 1.0):
         raise InvalidArgumentError(
             f"{func}: `flip_probability` must be in [0, 1]; got {flip_probability!r}"
         )
-    lo = _fraction(crop_min_fraction, func, "crop_min_fraction")
+    lo = check_fraction(crop_min_fraction, func, "crop_min_fraction")
     if isinstance(jitter, (tuple, list)):
         if len(jitter) != 3:
             raise InvalidArgumentError(
                 f"{func}: `jitter` must be a number or a triple (brightness, contrast, "
                 f"saturation); got {jitter!r}"
             )
-        amounts = tuple(_jitter_amount(x, func, "jitter") for x in jitter)
+        amounts = tuple(check_amount(x, func, "jitter") for x in jitter)
     else:
-        amounts = (_jitter_amount(jitter, func, "jitter"),) * 3
-    target = _hw(sample) if size is None else _size(size, func)
-    gen = _generator(rng, func)
+        amounts = (check_amount(jitter, func, "jitter"),) * 3
+    target = image_size(sample) if size is None else check_size(size, func)
+    gen = as_generator(rng, func)
     fraction = float(gen.uniform(lo, 1.0))
     flip = bool(gen.random() < p)
-    factors = _jitter_factors(gen, cast(tuple[float, float, float], amounts))
+    factors = jitter_factors(gen, cast(tuple[float, float, float], amounts))
 
     out = _crop(sample, fraction, fraction, update_visibility=False)
     cropped = out is not sample
@@ -855,4 +486,4 @@ def augment(
         out = replace(out, visible=_recompute_visibility(out))
     if flip:
         out = hflip(out)
-    return _apply_jitter(out, factors)
+    return apply_jitter(out, factors)

@@ -34,7 +34,6 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ._backend import is_torch
 from ._flips import (
     PixelConvention,
     colmap_to_opencv_pixels,
@@ -50,6 +49,7 @@ from ._pinhole import (
     check_k,
     check_points,
     check_pose,
+    host_f64,
     invert_rigid,
     pixel_grid,
     pixel_rays,
@@ -80,10 +80,6 @@ __all__ = [
     "unproject_depth",
     "unproject_pixels",
 ]
-
-
-# symplane.augment imports this name; its home is symplane._pinhole.check_k.
-_check_k = check_k
 
 
 def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float, skew: float = 0.0) -> FloatArray:
@@ -415,7 +411,7 @@ def unproject_depth(depth: Any, K: Any, cam_from_world: Any, *, valid: Any = Non
     (array([0., 0., 2.]), array([ 0.2, -0.2,  2. ]), True)
     """
     func = "unproject_depth"
-    z = np.asarray(depth.detach().cpu().numpy() if is_torch(depth) else depth, dtype=np.float64)
+    z = host_f64(depth, func, "depth")
     if z.ndim != 2:
         raise ShapeError(f"{func}: `depth` must have shape (H, W); got {z.shape}")
     ok = np.isfinite(z) & (z > 0)
@@ -564,7 +560,7 @@ class Camera:
         return project_points(points, self.K, self.cam_from_world)
 
     def _depth(self, depth: Any, func: str) -> FloatArray:
-        z = np.asarray(depth.detach().cpu().numpy() if is_torch(depth) else depth, np.float64)
+        z = host_f64(depth, func, "depth")
         if z.shape != (hw := (self.height, self.width)):
             raise ShapeError(f"{func}: `depth` must have the image's shape {hw}; got {z.shape}")
         return z

@@ -12,15 +12,17 @@ import numpy.typing as npt
 from ._backend import (
     ArrayT,
     all_finite,
+    as_backend,
     astype,
+    clamp_min,
     eigh64,
-    is_torch,
+    eps,
     namespace,
     result_dtype,
     to_numpy64,
 )
+from ._checks import check_pairs, check_points, check_weights, raise_nonfinite
 from ._moments import cross_moments, moments
-from ._validate import check_pairs, check_points, check_weights, raise_nonfinite
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 
@@ -32,14 +34,6 @@ __all__ = [
     "fit_reflection_ransac",
     "reflection_objective",
 ]
-
-
-def _eps(dtype: Any) -> float:
-    if is_torch(dtype) or "torch" in str(type(dtype)):
-        import torch
-
-        return float(torch.finfo(dtype).eps)
-    return float(np.finfo(dtype).eps)
 
 
 def _cast_plane(normal: Any, offset: Any, dtype: Any) -> Plane[Any]:
@@ -86,7 +80,7 @@ def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-6) -> Pla
         If fewer than 3 points carry weight, the points are collinear (σ₂/σ₁ below ``rtol``), the
         best-fit normal is not unique, or the total weight is zero.
     NonFiniteInputError
-        If an input has NaN or infinite values.
+        If ``points`` or ``weights`` has NaN or infinite values.
 
     Examples
     --------
@@ -249,7 +243,7 @@ def fit_reflection(
         (no displacement determines no plane), or the optimum is not unique (eigen-gap below
         ``rtol``, e.g. two pairs displaced along orthogonal directions from one midpoint).
     NonFiniteInputError
-        If an input has NaN or infinite values.
+        If ``src``, ``dst`` or ``weights`` has NaN or infinite values.
 
     Examples
     --------
@@ -268,13 +262,12 @@ def fit_reflection(
     if not (all_finite(a) and all_finite(mom.sq_diff) and all_finite(mid)):
         raise_nonfinite(func, src=s, dst=t, weights=w)
     dtype = result_dtype(s, t)
-    _check_coincide(mom, func, _eps(dtype))
+    _check_coincide(mom, func, eps(dtype))
     evals, evecs = eigh64(a)
     _check_gap(evals, mom.sq_diff, func, rtol)
     normal = evecs[..., :, 0]
     offset = -(normal * mid).sum(axis=-1)
-    objective = mom.sq_diff + evals[..., 0]
-    objective = objective.clamp(min=0.0) if is_torch(objective) else np.maximum(objective, 0.0)
+    objective = clamp_min(mom.sq_diff + evals[..., 0], 0.0)  # rounding can push it below 0
     rms = (objective / mom.weight) ** 0.5
     return ReflectionFit(_cast_plane(normal, offset, dtype), astype(rms, dtype))
 
@@ -343,6 +336,50 @@ def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any 
 
 
 # ----------------------------------------------------------------------- fit_reflection_ransac
+# Hypotheses drawn and scored per round: scoring is vectorised over a round, and the adaptive
+# stop is tested once per round, so it overshoots the needed trials by fewer than 64.
+_BATCH = 64
+
+
+@dataclass(frozen=True, slots=True)
+class _Pairs:
+    """Correspondences on the host in float64, with what every hypothesis is scored on.
+
+    ``u = s - t`` are the displacements, ``mid`` the midpoints relative to ``centre``, ``u_sq``
+    their ``|u|²`` and ``displaced`` the indices of the pairs with a usable displacement.
+    """
+
+    s64: npt.NDArray[np.float64]
+    t64: npt.NDArray[np.float64]
+    centre: npt.NDArray[np.float64]
+    u: npt.NDArray[np.float64]
+    mid: npt.NDArray[np.float64]
+    u_sq: npt.NDArray[np.float64]
+    displaced: npt.NDArray[np.intp]
+
+
+def _host_pairs(s: Any, t: Any, func: str) -> _Pairs:
+    s64, t64 = to_numpy64(s), to_numpy64(t)
+    if not (np.isfinite(s64).all() and np.isfinite(t64).all()):
+        raise_nonfinite(func, src=s64, dst=t64)
+    # Midpoints relative to the centre of the data keep the offsets well conditioned for data
+    # far from the origin.
+    centre = 0.5 * (s64.mean(axis=0) + t64.mean(axis=0))
+    u = s64 - t64
+    mid = 0.5 * (s64 + t64) - centre
+    u_sq = (u * u).sum(axis=1)
+    # 1e-300: a positive scale even for all-zero data.
+    scale2 = max(float(u_sq.max()), float((mid * mid).sum(axis=1).max()), 1e-300)
+    # A displacement below 1e-12 of the data's extent is rounding noise; its direction, which
+    # would be the hypothesis' normal, means nothing.
+    displaced = np.flatnonzero(u_sq > (1e-12) ** 2 * scale2)
+    if displaced.size == 0:
+        raise DegenerateInputError(
+            f"{func}: `src` and `dst` coincide for every pair; a reflection needs displaced pairs"
+        )
+    return _Pairs(s64, t64, centre, u, mid, u_sq, displaced)
+
+
 def _residual_sq(
     normals: npt.NDArray[np.float64],
     offsets: npt.NDArray[np.float64],
@@ -431,6 +468,44 @@ def fit_reflection_ransac(
     (True, 80)
     """
     func = "fit_reflection_ransac"
+    s, t = _check_ransac_args(
+        src, dst, threshold, confidence, max_trials, sample_size, min_inliers, refine_iterations
+    )
+    pairs = _host_pairs(s, t, func)
+    if pairs.u.shape[0] < sample_size:
+        raise DegenerateInputError(
+            f"{func}: needs at least `sample_size` = {sample_size} correspondences; "
+            f"got N = {pairs.u.shape[0]}"
+        )
+    gen = np.random.default_rng(rng)
+    th2 = float(threshold) ** 2
+    best, best_cost, trials = _search(gen, pairs, th2, sample_size, max_trials, confidence)
+    if best is None:
+        raise DegenerateInputError(f"{func}: no valid hypothesis in {trials} trials")
+    inliers = _refine(best, best_cost, pairs, th2, min_inliers, refine_iterations)
+    count = int(inliers.sum())
+    if count < min_inliers:
+        raise DegenerateInputError(
+            f"{func}: the best hypothesis has {count} inlier(s) within threshold {threshold:g}, "
+            f"fewer than `min_inliers` = {min_inliers}"
+        )
+    mask = as_backend(inliers, like=s)
+    final = fit_reflection(s[mask], t[mask])
+    return RansacReflectionFit(final.plane, final.rms, mask, trials)
+
+
+def _check_ransac_args(
+    src: Any,
+    dst: Any,
+    threshold: float,
+    confidence: float,
+    max_trials: int,
+    sample_size: int,
+    min_inliers: int,
+    refine_iterations: int,
+) -> tuple[Any, Any]:
+    """The float ``(N, 3)`` points of :func:`fit_reflection_ransac`, its options checked."""
+    func = "fit_reflection_ransac"
     xp = namespace(func, src, dst)
     s = check_points(src, func, "src", xp)
     t = check_points(dst, func, "dst", xp, like=s)
@@ -451,108 +526,111 @@ def fit_reflection_ransac(
             f"`refine_iterations` >= 0; got {max_trials}, {sample_size}, {min_inliers}, "
             f"{refine_iterations}"
         )
-    s64, t64 = to_numpy64(s), to_numpy64(t)
-    if not (np.isfinite(s64).all() and np.isfinite(t64).all()):
-        raise_nonfinite(func, src=s64, dst=t64)
-    n = s64.shape[0]
-    centre = 0.25 * (s64.mean(axis=0) + t64.mean(axis=0)) * 2.0
-    u = s64 - t64
-    mid = 0.5 * (s64 + t64) - centre
-    u_sq = (u * u).sum(axis=1)
-    scale2 = max(float(u_sq.max()), float((mid * mid).sum(axis=1).max()), 1e-300)
-    displaced = np.flatnonzero(u_sq > (1e-12) ** 2 * scale2)
-    if displaced.size == 0:
-        raise DegenerateInputError(
-            f"{func}: `src` and `dst` coincide for every pair; a reflection needs displaced pairs"
-        )
-    if n < sample_size:
-        raise DegenerateInputError(
-            f"{func}: needs at least `sample_size` = {sample_size} correspondences; got N = {n}"
-        )
-    gen = np.random.default_rng(rng)
-    th2 = float(threshold) ** 2
+    return s, t
+
+
+def _search(
+    gen: np.random.Generator,
+    pairs: _Pairs,
+    th2: float,
+    sample_size: int,
+    max_trials: int,
+    confidence: float,
+) -> tuple[tuple[npt.NDArray[np.float64], float] | None, float, int]:
+    """The lowest-cost hypothesis ``(normal, offset)`` (or None), its cost, and the trials run.
+
+    Rounds of :data:`_BATCH` hypotheses until ``max_trials``, or until enough trials were run
+    for the best inlier ratio so far (:func:`_trials_needed`).
+    """
     best_cost = np.inf
     best: tuple[npt.NDArray[np.float64], float] | None = None
-    best_count = 0
     trials = 0
     needed = float(max_trials)
-    batch = 64
     while trials < min(needed, max_trials):
-        k = int(min(batch, max_trials - trials))
-        normals, offsets = _hypotheses(gen, k, sample_size, displaced, s64, t64, u, mid)
+        k = int(min(_BATCH, max_trials - trials))
+        normals, offsets = _hypotheses(gen, k, sample_size, pairs)
         trials += k
         if normals.shape[0] == 0:
             continue
-        costs, counts = _score(normals, offsets, u, mid, u_sq, th2)
+        costs, counts = _score(normals, offsets, pairs, th2)
         i = int(np.argmin(costs))
         if costs[i] < best_cost:
             best_cost = float(costs[i])
             best = (normals[i], float(offsets[i]))
-            best_count = int(counts[i])
-            ratio = best_count / n
-            if ratio >= 1.0:
-                needed = 0
-            elif ratio > 0:
-                needed = math.log(1.0 - confidence) / math.log1p(-(ratio**sample_size))
-    if best is None:
-        raise DegenerateInputError(f"{func}: no valid hypothesis in {trials} trials")
-    normal, offset = best
-    inliers = _inliers(normal, offset, u, mid, u_sq, th2)
+            ratio = int(counts[i]) / pairs.u.shape[0]
+            needed = _trials_needed(ratio, confidence, sample_size, needed)
+    return best, best_cost, trials
+
+
+def _trials_needed(ratio: float, confidence: float, sample_size: int, needed: float) -> float:
+    """Trials needed to draw one all-inlier sample with probability ``confidence``.
+
+    ``log(1 - confidence) / log(1 - ratio^sample_size)`` at inlier ratio ``ratio``; 0 when every
+    pair is an inlier, and the previous estimate ``needed`` when none is.
+    """
+    if ratio >= 1.0:
+        return 0.0
+    if ratio > 0:
+        return math.log(1.0 - confidence) / math.log1p(-(ratio**sample_size))
+    return needed
+
+
+def _refine(
+    best: tuple[npt.NDArray[np.float64], float],
+    best_cost: float,
+    pairs: _Pairs,
+    th2: float,
+    min_inliers: int,
+    refine_iterations: int,
+) -> npt.NDArray[np.bool_]:
+    """The inliers of ``best`` after rounds of closed-form refit and re-selection.
+
+    A round stops the refinement when the inliers are too few or degenerate, the refit's cost
+    is higher than the best so far, or the inliers no longer change.
+    """
+    inliers = _inliers(*best, pairs, th2)
     for _ in range(refine_iterations):
-        if inliers.sum() < max(min_inliers, 1):
+        if inliers.sum() < min_inliers:
             break
         try:
-            refit = fit_reflection(s64[inliers], t64[inliers])
+            refit = fit_reflection(pairs.s64[inliers], pairs.t64[inliers])
         except DegenerateInputError:
             break
         rn = np.asarray(refit.plane.normal)
-        ro = float(refit.plane.offset) + float(rn @ centre)
-        cost, _ = _score(rn[None], np.array([ro]), u, mid, u_sq, th2)
+        # The refit's offset is for the original frame; the residuals use midpoints relative
+        # to the centre, for which the same plane has offset d + n·centre.
+        ro = float(refit.plane.offset) + float(rn @ pairs.centre)
+        cost, _ = _score(rn[None], np.array([ro]), pairs, th2)
         if cost[0] > best_cost:
             break
         best_cost = float(cost[0])
-        new_inliers = _inliers(rn, ro, u, mid, u_sq, th2)
+        new_inliers = _inliers(rn, ro, pairs, th2)
         if np.array_equal(new_inliers, inliers):
             break
         inliers = new_inliers
-    count = int(inliers.sum())
-    if count < min_inliers:
-        raise DegenerateInputError(
-            f"{func}: the best hypothesis has {count} inlier(s) within threshold {threshold:g}, "
-            f"fewer than `min_inliers` = {min_inliers}"
-        )
-    if is_torch(s):
-        import torch
-
-        mask: Any = torch.as_tensor(inliers, device=s.device)
-    else:
-        mask = inliers
-    final = fit_reflection(s[mask], t[mask])
-    return RansacReflectionFit(final.plane, final.rms, mask, trials)
+    return inliers
 
 
 def _hypotheses(
-    gen: np.random.Generator,
-    k: int,
-    sample_size: int,
-    displaced: npt.NDArray[np.intp],
-    s64: npt.NDArray[np.float64],
-    t64: npt.NDArray[np.float64],
-    u: npt.NDArray[np.float64],
-    mid: npt.NDArray[np.float64],
+    gen: np.random.Generator, k: int, sample_size: int, pairs: _Pairs
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """``k`` hypotheses (fewer when samples are degenerate): unit normals and offsets."""
+    u, mid = pairs.u, pairs.mid
     if sample_size == 1:
-        idx = displaced[gen.integers(0, displaced.size, size=k)]
+        # One displaced pair determines its perpendicular bisector.
+        idx = pairs.displaced[gen.integers(0, pairs.displaced.size, size=k)]
         uu = u[idx]
         normals = uu / np.linalg.norm(uu, axis=1, keepdims=True)
         offsets = -(normals * mid[idx]).sum(axis=1)
         return normals, offsets
-    n = s64.shape[0]
+    n = u.shape[0]
     idx = np.stack([gen.choice(n, size=sample_size, replace=False) for _ in range(k)])
-    mom = cross_moments(s64[idx], t64[idx], None, "fit_reflection_ransac")
+    mom = cross_moments(pairs.s64[idx], pairs.t64[idx], None, "fit_reflection_ransac")
     a, _ = _reflection_system(mom)
     evals, evecs = np.linalg.eigh(a)
     scale = np.maximum(np.abs(evals).max(axis=-1), mom.sq_diff)
+    # Keep samples whose plane is unique: fit_reflection's default eigen-gap test (rtol 1e-10),
+    # with 1e-300 keeping the scale positive for all-zero samples.
     ok = (evals[:, 1] - evals[:, 0]) > 1e-10 * np.maximum(scale, 1e-300)
     normals = evecs[ok, :, 0]
     mids = mid[idx].mean(axis=1)[ok]
@@ -563,31 +641,25 @@ def _hypotheses(
 def _score(
     normals: npt.NDArray[np.float64],
     offsets: npt.NDArray[np.float64],
-    u: npt.NDArray[np.float64],
-    mid: npt.NDArray[np.float64],
-    u_sq: npt.NDArray[np.float64],
+    pairs: _Pairs,
     th2: float,
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
     """MSAC cost and inlier count of each hypothesis, over chunks of the data."""
     k = normals.shape[0]
     costs = np.zeros(k)
     counts = np.zeros(k, dtype=np.int64)
+    # Residual blocks of at most 2**22 entries (32 MiB of float64), whatever K and N.
     step = max(1, 2**22 // max(k, 1))
-    for start in range(0, u.shape[0], step):
+    for start in range(0, pairs.u.shape[0], step):
         sl = slice(start, start + step)
-        r2 = _residual_sq(normals, offsets, u[sl], mid[sl], u_sq[sl])
+        r2 = _residual_sq(normals, offsets, pairs.u[sl], pairs.mid[sl], pairs.u_sq[sl])
         costs += np.minimum(r2, th2).sum(axis=1)
         counts += (r2 < th2).sum(axis=1)
     return costs, counts
 
 
 def _inliers(
-    normal: npt.NDArray[np.float64],
-    offset: float,
-    u: npt.NDArray[np.float64],
-    mid: npt.NDArray[np.float64],
-    u_sq: npt.NDArray[np.float64],
-    th2: float,
+    normal: npt.NDArray[np.float64], offset: float, pairs: _Pairs, th2: float
 ) -> npt.NDArray[np.bool_]:
-    r2 = _residual_sq(normal[None], np.array([offset]), u, mid, u_sq)[0]
+    r2 = _residual_sq(normal[None], np.array([offset]), pairs.u, pairs.mid, pairs.u_sq)[0]
     return np.asarray(r2 < th2)

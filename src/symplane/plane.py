@@ -9,8 +9,34 @@ from typing import TYPE_CHECKING, Any, Generic, cast
 
 import numpy as np
 
-from ._backend import ArrayT, as_float, astype, check_finite, check_shape, is_torch, namespace
-from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
+from ._backend import (
+    ArrayT,
+    amax,
+    argmax,
+    astype,
+    cat,
+    cross,
+    expand_batch,
+    follow,
+    freeze,
+    is_torch,
+    namespace,
+    promote,
+    result_dtype,
+    stack,
+    take_along,
+    to_host,
+    xp_of,
+)
+from ._checks import (
+    as_float,
+    check_normal_offset,
+    check_point_normal,
+    check_shape,
+    check_transform,
+    check_unit_length,
+)
+from .errors import DegenerateInputError, InvalidArgumentError
 
 if TYPE_CHECKING:
     import torch
@@ -25,10 +51,7 @@ def _dot(a: Any, b: Any) -> Any:
 def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
     """Divide by the norm; (near-)zero vectors raise :class:`DegenerateInputError`."""
     xp = namespace(func, normal)
-    if xp is np:
-        scale = np.abs(normal).max(axis=-1, keepdims=True, initial=0.0)
-    else:
-        scale = xp.abs(normal).amax(dim=-1, keepdim=True)
+    scale = amax(xp.abs(normal), -1, keepdims=True)
     bad = ~(scale > 0)
     if bool(bad.any()):
         raise DegenerateInputError(
@@ -40,44 +63,13 @@ def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
     return unit / norm, norm[..., 0] * scale[..., 0]
 
 
-def _checked(normal: Any, offset: Any, func: str) -> tuple[Any, Any, tuple[int, ...]]:
-    """Convert, promote, and check shape and finiteness of a normal/offset pair."""
-    xp = namespace(func, normal, offset)
-    n = as_float(normal, func, "normal", xp)
-    d = as_float(offset, func, "offset", xp, like=n)
-    if xp is np:
-        dtype = np.result_type(n, d)
-        n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
-    else:
-        dtype = xp.promote_types(n.dtype, d.dtype)
-        n, d = n.to(dtype), d.to(device=n.device, dtype=dtype)
-    check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
-    try:
-        batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
-    except (ValueError, RuntimeError):
-        raise ShapeError(
-            f"{func}: `offset` of shape {tuple(d.shape)} does not broadcast against the batch "
-            f"shape {tuple(n.shape[:-1])} of `normal` (shape {tuple(n.shape)})"
-        ) from None
-    check_finite(n, func, "normal")
-    check_finite(d, func, "offset")
-    return n, d, batch
-
-
 def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
     """Store normals and offsets: broadcast to ``batch``, read-only numpy or contiguous torch."""
-    if is_torch(unit):
-        if batch is not None:
-            unit = unit.broadcast_to((*batch, 3)).contiguous()
-            off = off.broadcast_to(batch).contiguous()
-    else:
-        if batch is not None:
-            unit, off = np.broadcast_to(unit, (*batch, 3)), np.broadcast_to(off, batch)
-        unit, off = np.array(unit), np.array(off)
-        unit.flags.writeable = False
-        off.flags.writeable = False
-    object.__setattr__(obj, "normal", unit)
-    object.__setattr__(obj, "offset", off)
+    if batch is not None:
+        xp = xp_of(unit)
+        unit, off = xp.broadcast_to(unit, (*batch, 3)), xp.broadcast_to(off, batch)
+    object.__setattr__(obj, "normal", freeze(unit))
+    object.__setattr__(obj, "offset", freeze(off))
 
 
 @dataclass(frozen=True, eq=False, slots=True, init=False)
@@ -140,7 +132,7 @@ class Plane(Generic[ArrayT]):
     offset: ArrayT
 
     def __init__(self, normal: Any, offset: Any) -> None:
-        n, d, batch = _checked(normal, offset, "Plane")
+        n, d, batch = check_normal_offset(normal, offset, "Plane")
         unit, norm = _normalize(n, "Plane")
         _set(self, unit, d / norm, batch)
 
@@ -196,27 +188,10 @@ class Plane(Generic[ArrayT]):
         if not validate:
             _set(obj, normal + 0.0, offset + 0.0, None)  # + 0.0: no negative zeros
             return obj
-        func = "Plane.from_unit"
-        n, d, batch = _checked(normal, offset, func)
-        xp = namespace(func, n)
-        norm = xp.sqrt((n * n).sum(-1))
-        tol = 1e-3 if n.dtype in (np.float32, getattr(xp, "float32", None)) else 1e-6
-        worst = float(xp.abs(norm - 1.0).max()) if math.prod(norm.shape) else 0.0
-        if worst > tol:
-            raise DegenerateInputError(
-                f"{func}: `normal` must have unit length (| |n| - 1 | <= {tol:g}); the largest "
-                f"deviation is {worst:.3g}. Use Plane(normal, offset) to normalise n and scale d"
-            )
+        n, d, batch = check_normal_offset(normal, offset, "Plane.from_unit")
+        norm = check_unit_length(n, "Plane.from_unit")
         _set(obj, n / norm[..., None], d + 0.0, batch)
         return obj
-
-    @property
-    def _n(self) -> Any:
-        return self.normal
-
-    @property
-    def _d(self) -> Any:
-        return self.offset
 
     # ----------------------------------------------------------------- constructors
     @classmethod
@@ -238,13 +213,7 @@ class Plane(Generic[ArrayT]):
         Plane(normal=[0. 0. 1.], offset=-3.0)
         """
         func = "Plane.from_point_normal"
-        xp = namespace(func, point, normal)
-        n = as_float(normal, func, "normal", xp)
-        p = as_float(point, func, "point", xp, like=n)
-        check_shape(p, func, "point", "(..., 3)", trailing=(3,))
-        check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
-        check_finite(p, func, "point")
-        check_finite(n, func, "normal")
+        p, n = check_point_normal(point, normal, func)
         unit, _ = _normalize(n, func)
         return cls(unit, -_dot(unit, p))
 
@@ -270,7 +239,7 @@ class Plane(Generic[ArrayT]):
     @property
     def shape(self) -> tuple[int, ...]:
         """The batch shape ``(...)``."""
-        return tuple(self._d.shape)
+        return tuple(self.offset.shape)
 
     @property
     def ndim(self) -> int:
@@ -280,7 +249,7 @@ class Plane(Generic[ArrayT]):
     @property
     def dtype(self) -> Any:
         """The floating dtype of the normals and offsets."""
-        return self._n.dtype
+        return self.normal.dtype
 
     @property
     def equation(self) -> ArrayT:
@@ -291,13 +260,7 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).equation
         array([0., 0., 1., 2.])
         """
-        if is_torch(self._n):
-            import torch
-
-            out: Any = torch.cat([self._n, self._d[..., None]], dim=-1)
-        else:
-            out = np.concatenate([self._n, self._d[..., None]], axis=-1)
-        return cast(ArrayT, out)
+        return cast(ArrayT, cat([self.normal, self.offset[..., None]], -1))
 
     @property
     def origin_point(self) -> ArrayT:
@@ -308,27 +271,22 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).origin_point
         array([-0., -0., -2.])
         """
-        return cast(ArrayT, -self._d[..., None] * self._n)
+        out: Any = -self.offset[..., None] * self.normal
+        return cast(ArrayT, out)
 
     # ----------------------------------------------------------------- geometry
     def _coerce_points(self, points: Any, func: str, name: str = "points") -> Any:
-        xp = namespace(func, self._n, points)
-        p = as_float(points, func, name, xp, like=self._n)
+        xp = namespace(func, self.normal, points)
+        p = as_float(points, func, name, xp, like=self.normal)
         check_shape(p, func, name, "(..., 3)", trailing=(3,))
         return p
 
     def _batch_nd(self, points: Any, extra: int) -> tuple[Any, Any]:
         """Normals/offsets reshaped to broadcast against points with ``extra`` point axes."""
-        n, d = self._n, self._d
-        if is_torch(points):
-            n = n.to(device=points.device, dtype=points.dtype)
-            d = d.to(device=points.device, dtype=points.dtype)
-        else:
-            dtype = np.result_type(points.dtype, n.dtype)
-            n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
+        n, d = follow(points, self.normal, self.offset)
         if self.ndim:
-            n = _expand(n, extra, vector=True)
-            d = _expand(d, extra, vector=False)
+            n = expand_batch(n, extra, vector=True)
+            d = expand_batch(d, extra, vector=False)
         return n, d
 
     def signed_distance(self, points: Any) -> Any:
@@ -401,7 +359,7 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 2.0).flipped()
         Plane(normal=[ 0.  0. -1.], offset=-2.0)
         """
-        return self.from_unit(-self._n, -self._d, validate=False)
+        return self.from_unit(-self.normal, -self.offset, validate=False)
 
     def canonical(self, *, reference: Any = None) -> Plane[ArrayT]:
         """The same planes, oriented by a deterministic sign rule.
@@ -418,24 +376,16 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, -1.0, 0.5], 3.0).canonical(reference=[0, 0, 1])
         Plane(normal=[ 0.         -0.89442719  0.4472136 ], offset=2.6832815729997477)
         """
-        n = self._n
+        n = self.normal
         xp = namespace("Plane.canonical", n, reference)
-        idx = xp.abs(n).argmax(axis=-1) if xp is np else xp.abs(n).argmax(dim=-1)
-        if xp is np:
-            comp = np.take_along_axis(n, idx[..., None], axis=-1)[..., 0]
-            sign = np.where(comp < 0, -1.0, 1.0).astype(n.dtype)
-        else:
-            comp = xp.take_along_dim(n, idx[..., None], dim=-1)[..., 0]
-            sign = xp.where(comp < 0, -1.0, 1.0).to(n.dtype)
+        comp = take_along(n, argmax(xp.abs(n), -1)[..., None], -1)[..., 0]
+        sign = astype(xp.where(comp < 0, -1.0, 1.0), n.dtype)
         if reference is not None:
             ref = self._coerce_points(reference, "Plane.canonical", "reference")
-            proj = _dot(n, ref.to(n.dtype) if xp is not np else ref.astype(n.dtype, copy=False))
-            if xp is np:
-                sign = np.where(proj > 0, 1.0, np.where(proj < 0, -1.0, sign)).astype(n.dtype)
-            else:
-                sign = xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)).to(n.dtype)
+            proj = _dot(n, astype(ref, n.dtype))
+            sign = astype(xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)), n.dtype)
             sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
-        return self.from_unit(n * sign[..., None], self._d * sign, validate=False)
+        return self.from_unit(n * sign[..., None], self.offset * sign, validate=False)
 
     def oriented_toward(
         self, point: Any, *, atol: float = 0.0, tie_direction: Any = (1.0, 0.0, 0.0)
@@ -489,17 +439,17 @@ class Plane(Generic[ArrayT]):
         atol = float(atol)
         if not math.isfinite(atol) or atol < 0.0:
             raise InvalidArgumentError(f"{func}: `atol` must be finite and >= 0; got {atol}")
-        n = self._n
+        n = self.normal
         xp = namespace(func, n, point)
         p = self._coerce_points(point, func, "point")
-        sd = _dot(n, astype(p, n.dtype)) + self._d
+        sd = _dot(n, astype(p, n.dtype)) + self.offset
         tie = self.canonical(reference=tie_direction)
         on_plane = xp.abs(sd) <= atol
-        tie_sign = (tie._n * n).sum(-1)  # ±1: the tie rule's sign relative to n
+        tie_sign = (tie.normal * n).sum(-1)  # ±1: the tie rule's sign relative to n
         side = 1.0 - 2.0 * astype(sd < 0, n.dtype)
         sign = xp.where(on_plane, tie_sign, side)
         sign = xp.broadcast_to(sign, self.shape)
-        return self.from_unit(n * sign[..., None], self._d * sign, validate=False)
+        return self.from_unit(n * sign[..., None], self.offset * sign, validate=False)
 
     # ----------------------------------------------------------------- transforms
     def transform(self, rotation: Any, translation: Any, scale: Any = 1.0) -> Plane[ArrayT]:
@@ -537,34 +487,13 @@ class Plane(Generic[ArrayT]):
         Plane(normal=[0. 1. 0.], offset=-2.0)
         """
         func = "Plane.transform"
-        xp = namespace(func, self._n, rotation, translation, scale)
-        r = as_float(rotation, func, "rotation", xp, like=self._n)
-        t = as_float(translation, func, "translation", xp, like=self._n)
-        s = as_float(scale, func, "scale", xp, like=self._n)
-        check_shape(r, func, "rotation", "(..., 3, 3)", trailing=(3, 3))
-        check_shape(t, func, "translation", "(..., 3)", trailing=(3,))
-        for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
-            check_finite(arr, func, name)
-        if bool((s <= 0).any()):
-            raise DegenerateInputError(f"{func}: `scale` must be positive; got {s}")
-        rtr = (r.mT if xp is not np else np.swapaxes(r, -1, -2)) @ r
-        eye = xp.eye(3, dtype=r.dtype) if xp is np else xp.eye(3, dtype=r.dtype, device=r.device)
-        err = float(xp.abs(rtr - eye).max())
-        tol = 1e-6 if r.dtype in (np.float32, getattr(xp, "float32", None)) else 1e-9
-        if err > tol:
-            raise DegenerateInputError(
-                f"{func}: `rotation` must be orthogonal; got max |R^T R - I| = {err:.3g} > {tol:g}"
-            )
-        n = self._n
-        dtype = n.dtype
-        if xp is np:
-            dtype = np.result_type(n, r, t, s)
-            r, t, s, n = (a.astype(dtype, copy=False) for a in (r, t, s, n))
-            d = self._d.astype(dtype, copy=False)
-        else:
-            dtype = xp.promote_types(xp.promote_types(n.dtype, r.dtype), t.dtype)
-            r, t, s, n = (a.to(dtype) for a in (r, t, s, n))
-            d = self._d.to(dtype)
+        r, t, s = check_transform(rotation, translation, scale, func, like=self.normal)
+        xp = namespace(func, r)
+        # numpy promotes the scale too (a Python scale is a float64 array there); torch casts it
+        # to the common dtype of the others (a Python scale already has the planes' dtype there).
+        operands = (self.normal, r, t, s) if xp is np else (self.normal, r, t)
+        dtype = result_dtype(*operands)
+        r, t, s, n, d = (astype(a, dtype) for a in (r, t, s, self.normal, self.offset))
         n_new = (r @ n[..., None])[..., 0]
         d_new = s * d - _dot(n_new, t)
         # Renormalise to remove the rounding of R (keeps |n| = 1 to the last bit).
@@ -595,17 +524,10 @@ class Plane(Generic[ArrayT]):
         >>> float(a.angle_to(a.flipped()))
         0.0
         """
-        xp = namespace("Plane.angle_to", self._n, other.normal)
-        n1, n2 = self._n, other.normal
-        if xp is np:
-            dtype = np.result_type(n1, n2)
-            n1, n2 = n1.astype(dtype, copy=False), n2.astype(dtype, copy=False)
-            cross = np.cross(n1, n2)
-        else:
-            dtype = xp.promote_types(n1.dtype, n2.dtype)
-            n1, n2 = xp.broadcast_tensors(n1.to(dtype), n2.to(dtype))
-            cross = xp.linalg.cross(n1, n2)
-        sin = xp.sqrt(_dot(cross, cross))
+        xp = namespace("Plane.angle_to", self.normal, other.normal)
+        n1, n2 = promote(self.normal, other.normal)
+        n1xn2 = cross(n1, n2)
+        sin = xp.sqrt(_dot(n1xn2, n1xn2))
         cos = xp.abs(_dot(n1, n2))
         deg = xp.arctan2(sin, cos) * (180.0 / np.pi)
         return deg
@@ -622,9 +544,9 @@ class Plane(Generic[ArrayT]):
         >>> float(Plane([0, 0, 1.0], 1.0).offset_difference(Plane([0, 0, -1.0], -1.5)))
         0.5
         """
-        sign_dot = _dot(self._n, other.normal)
+        sign_dot = _dot(self.normal, other.normal)
         sign = (sign_dot >= 0) * 2.0 - 1.0
-        return abs(self._d - sign * other.offset)
+        return abs(self.offset - sign * other.offset)
 
     def isclose(
         self, other: Plane[Any], *, angle_tol_deg: float = 1e-6, offset_tol: float = 1e-9
@@ -659,11 +581,10 @@ class Plane(Generic[ArrayT]):
     def __getitem__(self, index: Any) -> Plane[ArrayT]:
         if not self.ndim:
             raise IndexError("Plane: a single (unbatched) plane cannot be indexed")
-        d = self._d[index]
-        if is_torch(self._n):
-            n = self._n.movedim(-1, 0)[(slice(None), *_as_tuple(index))].movedim(0, -1)
-        else:
-            n = np.moveaxis(np.moveaxis(self._n, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
+        d = self.offset[index]
+        xp = xp_of(self.normal)
+        # Index the batch axes only: move the component axis out of the way and back.
+        n = xp.moveaxis(xp.moveaxis(self.normal, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
         return self.from_unit(n, d, validate=False)
 
     def __len__(self) -> int:
@@ -688,7 +609,7 @@ class Plane(Generic[ArrayT]):
             sh = tuple(shape[0])
         else:
             sh = tuple(int(s) for s in shape)  # type: ignore[arg-type]
-        return self.from_unit(self._n.reshape(*sh, 3), self._d.reshape(sh), validate=False)
+        return self.from_unit(self.normal.reshape(*sh, 3), self.offset.reshape(sh), validate=False)
 
     @classmethod
     def stack(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
@@ -703,15 +624,11 @@ class Plane(Generic[ArrayT]):
         """
         if not planes:
             return cls.from_unit(np.zeros((0, 3)), np.zeros((0,)), validate=False)
-        xp = namespace("Plane.stack", *(p.normal for p in planes))
+        namespace("Plane.stack", *(p.normal for p in planes))  # mixed kinds: TypeError
         if axis < 0:
             axis += planes[0].ndim + 1
-        if xp is np:
-            n = np.stack([p.normal for p in planes], axis=axis)
-            d = np.stack([p.offset for p in planes], axis=axis)
-        else:
-            n = xp.stack([p.normal for p in planes], dim=axis)
-            d = xp.stack([p.offset for p in planes], dim=axis)
+        n = stack([p.normal for p in planes], axis)
+        d = stack([p.offset for p in planes], axis)
         return cls.from_unit(n, d, validate=False)
 
     def to(self, device: Any = None, dtype: Any = None) -> Plane[Any]:
@@ -722,17 +639,17 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 1.0).to(dtype=np.float32).dtype
         dtype('float32')
         """
-        if is_torch(self._n):
+        n: Any = self.normal
+        d: Any = self.offset
+        if is_torch(n):  # only tensors have a device
             return self.from_unit(
-                self._n.to(device=device, dtype=dtype),
-                self._d.to(device=device, dtype=dtype),
-                validate=False,
+                n.to(device=device, dtype=dtype), d.to(device=device, dtype=dtype), validate=False
             )
         if device not in (None, "cpu"):
             raise TypeError("Plane.to: numpy planes have no device; use Plane.as_torch(device)")
         if dtype is None:
             return self
-        return self.from_unit(self._n.astype(dtype), self._d.astype(dtype), validate=False)
+        return self.from_unit(n.astype(dtype), d.astype(dtype), validate=False)
 
     def as_numpy(self) -> Plane[Any]:
         """The planes as numpy arrays (torch tensors are detached and moved to the CPU).
@@ -742,11 +659,9 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 1.0], 1.0).as_numpy().offset
         array(1.)
         """
-        if not is_torch(self._n):
+        if not is_torch(self.normal):  # numpy planes are returned as they are, not copied
             return self
-        return self.from_unit(
-            self._n.detach().cpu().numpy(), self._d.detach().cpu().numpy(), validate=False
-        )
+        return self.from_unit(to_host(self.normal), to_host(self.offset), validate=False)
 
     def as_torch(self, device: Any = None, dtype: Any = None) -> Plane[torch.Tensor]:
         """The planes as torch tensors on ``device`` (torch must be installed).
@@ -759,20 +674,18 @@ class Plane(Generic[ArrayT]):
         from ._optional import require_torch
 
         torch = require_torch("Plane.as_torch")
-        if is_torch(self._n):
+        if is_torch(self.normal):  # a move; numpy arrays are copied into new tensors below
             return self.to(device=device, dtype=dtype)
         return self.from_unit(
-            torch.tensor(self._n, device=device, dtype=dtype),
-            torch.tensor(self._d, device=device, dtype=dtype),
+            torch.tensor(self.normal, device=device, dtype=dtype),
+            torch.tensor(self.offset, device=device, dtype=dtype),
             validate=False,
         )
 
     def __repr__(self) -> str:
         if self.ndim == 0:
-            n = self._n.detach().cpu().numpy() if is_torch(self._n) else self._n
-            d = self._d.detach().cpu() if is_torch(self._d) else self._d
-            return f"Plane(normal={n}, offset={float(d)!r})"
-        kind = "torch" if is_torch(self._n) else "numpy"
+            return f"Plane(normal={to_host(self.normal)}, offset={float(to_host(self.offset))!r})"
+        kind = xp_of(self.normal).__name__
         return f"Plane(shape={self.shape}, dtype={self.dtype}, backend={kind})"
 
 
@@ -780,66 +693,7 @@ def _as_tuple(index: Any) -> tuple[Any, ...]:
     return index if isinstance(index, tuple) else (index,)
 
 
-def _expand(x: Any, extra: int, *, vector: bool) -> Any:
-    """Insert ``extra`` singleton axes before the component axis (vector) or at the end."""
-    if vector:
-        return x.reshape(*x.shape[:-1], *([1] * extra), x.shape[-1])
-    return x.reshape(*x.shape, *([1] * extra))
+# Implemented in a private module (it needs Plane), documented as part of this one.
+from ._random_planes import random_planes  # noqa: E402
 
-
-def random_planes(
-    size: int | Sequence[int] = (),
-    *,
-    offset_scale: float = 1.0,
-    rng: np.random.Generator | int | None = None,
-    dtype: Any = None,
-    device: Any = None,
-) -> Plane[Any]:
-    """Random planes: normals uniform on the sphere, offsets uniform in ``±offset_scale``.
-
-    Parameters
-    ----------
-    size : int or tuple of int
-        Batch shape.
-    offset_scale : float
-        Half-width of the offset range.
-    rng : numpy.random.Generator or int, optional
-        Random generator or seed.
-    dtype : numpy or torch dtype, optional
-        Floating dtype (default float64).
-    device : str or torch.device, optional
-        If given, the planes are torch tensors on that device.
-
-    Shapes
-    ------
-    - return: ``Plane`` of shape ``size``
-
-    Examples
-    --------
-    >>> planes = random_planes(5, rng=0)
-    >>> planes.shape
-    (5,)
-    >>> bool(np.allclose(np.linalg.norm(planes.normal, axis=-1), 1.0))
-    True
-    """
-    gen = np.random.default_rng(rng)
-    shape = (size,) if isinstance(size, int) else tuple(size)
-    n = gen.normal(size=(*shape, 3))
-    norm = np.linalg.norm(n, axis=-1, keepdims=True)
-    while bool((norm < 1e-6).any()):  # astronomically rare; redraw to keep exact uniformity
-        n = np.where(norm < 1e-6, gen.normal(size=n.shape), n)
-        norm = np.linalg.norm(n, axis=-1, keepdims=True)
-    n = n / norm
-    d = gen.uniform(-offset_scale, offset_scale, size=shape)
-    if device is not None or (dtype is not None and not isinstance(dtype, (type, np.dtype, str))):
-        from ._optional import require_torch
-
-        torch = require_torch("random_planes")
-        tdtype = dtype if dtype is not None else torch.float64
-        return Plane.from_unit(
-            torch.as_tensor(n, dtype=tdtype, device=device),
-            torch.as_tensor(d, dtype=tdtype, device=device),
-            validate=False,
-        )
-    npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
-    return Plane.from_unit(n.astype(npdtype), d.astype(npdtype), validate=False)
+random_planes.__module__ = __name__

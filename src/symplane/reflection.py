@@ -5,9 +5,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import numpy as np
-
-from ._backend import as_float, check_finite, check_shape, eigh64, namespace
+from ._backend import as_float64, astype, cat, eigh64, eye_like, is_float32, namespace, zeros
+from ._checks import as_float, check_finite, check_shape
 from .errors import DegenerateInputError, InvalidArgumentError
 from .plane import Plane
 
@@ -82,25 +81,12 @@ def reflection_matrix(plane: Plane[Any]) -> Any:
            [ 0.,  0.,  0.,  1.]])
     """
     n, d = plane.normal, plane.offset
-    xp = namespace("reflection_matrix", n)
-    batch = plane.shape
-    if xp is np:
-        out = np.zeros((*batch, 4, 4), dtype=n.dtype)
-        eye = np.eye(3, dtype=n.dtype)
-    else:
-        out = xp.zeros((*batch, 4, 4), dtype=n.dtype, device=n.device)
-        eye = xp.eye(3, dtype=n.dtype, device=n.device)
-    lin = eye - 2.0 * n[..., :, None] * n[..., None, :]
+    lin = eye_like(3, n) - 2.0 * n[..., :, None] * n[..., None, :]
     trans = -2.0 * d[..., None] * n
-    if xp is np:
-        out[..., :3, :3] = lin
-        out[..., :3, 3] = trans
-        out[..., 3, 3] = 1.0
-        return out
-    row = xp.zeros((*batch, 1, 4), dtype=n.dtype, device=n.device)
+    row = zeros((*plane.shape, 1, 4), like=n)
     row[..., 0, 3] = 1.0
-    top = xp.cat([lin, trans[..., None]], dim=-1)
-    return xp.cat([top, row], dim=-2)
+    # Assembled by concatenation, not by writing into zeros, so that torch gradients flow.
+    return cat([cat([lin, trans[..., None]], -1), row], -2)
 
 
 def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[Any]:
@@ -152,11 +138,10 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
     check_shape(m, func, "matrix", "(..., 4, 4)", trailing=(4, 4))
     check_finite(m, func, "matrix")
     xp = namespace(func, m)
-    single = m.dtype == (np.float32 if xp is np else xp.float32)
     if atol is not None and not (isinstance(atol, (int, float)) and 0.0 <= float(atol) < math.inf):
         raise InvalidArgumentError(f"{func}: `atol` must be a finite number >= 0; got {atol!r}")
-    tol = float(atol) if atol is not None else (1e-4 if single else 1e-8)
-    m64 = m.astype(np.float64) if xp is np else m.to(xp.float64)
+    tol = float(atol) if atol is not None else (1e-4 if is_float32(m) else 1e-8)
+    m64 = as_float64(m)
     lin = m64[..., :3, :3]
     trans = m64[..., :3, 3]
     last = m64[..., 3, :]
@@ -175,7 +160,7 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
     err = float(xp.abs(lin - lin_t).max())
     if err > tol:
         raise _fail("max |A - A^T|", err, f"tolerance {tol:g}; a reflection is symmetric")
-    eye = xp.eye(3, dtype=lin.dtype) if xp is np else xp.eye(3, dtype=lin.dtype, device=lin.device)
+    eye = eye_like(3, lin)
     err = float(xp.abs(lin_t @ lin - eye).max())
     if err > tol:
         raise _fail("max |A^T A - I|", err, f"tolerance {tol:g}; a reflection is orthogonal")
@@ -204,6 +189,4 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
             float(rel.max()),
             f"tolerance {tol:g}; the translation of a reflection is along its normal",
         )
-    n_out = n.astype(m.dtype) if xp is np else n.to(m.dtype)
-    d_out = (-0.5 * along).astype(m.dtype) if xp is np else (-0.5 * along).to(m.dtype)
-    return Plane(n_out, d_out).canonical()
+    return Plane(astype(n, m.dtype), astype(-0.5 * along, m.dtype)).canonical()

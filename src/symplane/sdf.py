@@ -10,18 +10,22 @@ import numpy.typing as npt
 from ._backend import (
     ArrayT,
     all_finite,
-    as_float,
+    as_bool,
     astype,
-    check_shape,
     eigh64,
-    is_torch,
+    expand_batch,
+    follow,
+    is_float32,
     namespace,
+    result_dtype,
+    scalar_like,
+    to_like,
     to_numpy64,
 )
+from ._checks import as_float, check_points, check_shape, check_weights, raise_nonfinite
 from ._moments import moments
-from ._validate import check_points, check_weights, raise_nonfinite
 from .errors import DegenerateInputError, ShapeError
-from .plane import Plane, _expand
+from .plane import Plane
 
 __all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
 
@@ -193,7 +197,7 @@ def fit_plane_to_sdf(
     DegenerateInputError
         If fewer than 3 points, zero total weight, or collinear points (a continuum of minimisers).
     NonFiniteInputError
-        If an input has NaN or infinite values.
+        If ``points``, ``sdf`` or ``weights`` has NaN or infinite values.
 
     Examples
     --------
@@ -227,13 +231,11 @@ def fit_plane_to_sdf(
     c = scatter[..., :3, :3]
     b = scatter[..., :3, 3]
     _check_spread(c, func, rtol)
-    normal64, lam, hard = solve_sphere_quadratic(to_numpy64(c), to_numpy64(b))
-    if xp is np:
-        dtype = np.result_type(p.dtype, s.dtype)
-        normal = normal64
-    else:
-        dtype = xp.promote_types(p.dtype, s.dtype)
-        normal = _torch_normal(c, b, normal64, lam, hard)
+    normal: Any
+    normal, lam, hard = solve_sphere_quadratic(to_numpy64(c), to_numpy64(b))
+    if xp is not np:  # torch only: put the host solution back on the autograd graph
+        normal = _torch_normal(c, b, normal, lam, hard)
+    dtype = result_dtype(p, s)
     offset = mom.mean[..., 3] - (normal * mom.mean[..., :3]).sum(axis=-1)
     return Plane.from_unit(astype(normal, dtype), astype(offset, dtype), validate=False)
 
@@ -350,37 +352,24 @@ def sdf_map(
     xp = namespace(func, point_map, plane.normal, valid)
     pm = as_float(point_map, func, "point_map", xp, like=plane.normal)
     check_shape(pm, func, "point_map", "(..., H, W, 3)", trailing=(None, None, 3))
-    n, d = plane.normal, plane.offset
-    if xp is np:
-        dtype = np.result_type(pm.dtype, n.dtype) if pm.dtype != np.float32 else np.float32
-        n, d = n.astype(dtype, copy=False), d.astype(dtype, copy=False)
-    else:
-        n, d = n.to(device=pm.device, dtype=pm.dtype), d.to(device=pm.device, dtype=pm.dtype)
+    # torch follows the point map; numpy promotes it with the planes, except that a float32
+    # point map gives float32 maps.
+    planes = (plane.normal, plane.offset)
+    n, d = (to_like(a, pm) for a in planes) if is_float32(pm) else follow(pm, *planes)
     if plane.ndim:
-        n = _expand(n, 2, vector=True)
-        d = _expand(d, 2, vector=False)
+        n = expand_batch(n, 2, vector=True)
+        d = expand_batch(d, 2, vector=False)
     out = (pm * n).sum(axis=-1) + d
     if valid is None:
         return cast(ArrayT, out)
-    if xp is np:
-        mask = np.asarray(valid, dtype=bool)
-    else:
-        mask = (
-            valid.to(device=pm.device, dtype=xp.bool)
-            if is_torch(valid)
-            else xp.as_tensor(np.asarray(valid, dtype=bool), device=pm.device)
-        )
+    mask = as_bool(valid, like=pm)
     if mask.ndim < 2:
         raise ShapeError(
             f"{func}: `valid` must have shape (..., H, W); got shape {tuple(mask.shape)}"
         )
     filled: Any
     try:
-        if xp is np:
-            filled = np.where(mask, out, np.asarray(fill_value, dtype=out.dtype))
-        else:
-            fill = xp.as_tensor(fill_value, dtype=out.dtype, device=out.device)
-            filled = xp.where(mask, out, fill)
+        filled = xp.where(mask, out, scalar_like(fill_value, out))
     except (ValueError, RuntimeError):
         raise ShapeError(
             f"{func}: `valid` of shape {tuple(mask.shape)} does not broadcast against the "

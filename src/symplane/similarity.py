@@ -7,18 +7,9 @@ from typing import Any, Generic, Literal, cast
 
 import numpy as np
 
-from ._backend import (
-    ArrayT,
-    all_finite,
-    as_float,
-    astype,
-    check_shape,
-    is_torch,
-    namespace,
-    to_numpy64,
-)
+from ._backend import ArrayT, all_finite, astype, cat, namespace, to_numpy64, zeros
+from ._checks import as_float, check_pairs, check_shape, raise_nonfinite
 from ._moments import moments
-from ._validate import check_pairs, raise_nonfinite
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 from .sdf import sdf_map
@@ -58,21 +49,9 @@ class Similarity(Generic[ArrayT]):
     translation: ArrayT
 
     @property
-    def _s(self) -> Any:
-        return self.scale
-
-    @property
-    def _r(self) -> Any:
-        return self.rotation
-
-    @property
-    def _t(self) -> Any:
-        return self.translation
-
-    @property
     def shape(self) -> tuple[int, ...]:
         """The batch shape."""
-        return tuple(self._s.shape)
+        return tuple(self.scale.shape)
 
     def apply(self, points: Any) -> Any:
         """Transform points: ``s R x + t``.
@@ -83,39 +62,33 @@ class Similarity(Generic[ArrayT]):
           return: ``(..., N, 3)``
         """
         func = "Similarity.apply"
-        xp = namespace(func, self._r, points)
-        p = as_float(points, func, "points", xp, like=self._r)
+        xp = namespace(func, self.rotation, points)
+        p = as_float(points, func, "points", xp, like=self.rotation)
         check_shape(p, func, "points", "(..., N, 3)", trailing=(None, 3))
-        r = astype(self._r, p.dtype)
-        s = astype(self._s, p.dtype)
-        t = astype(self._t, p.dtype)
+        r = astype(self.rotation, p.dtype)
+        s = astype(self.scale, p.dtype)
+        t = astype(self.translation, p.dtype)
         return s[..., None, None] * (p @ r.swapaxes(-1, -2)) + t[..., None, :]
 
     def apply_to_plane(self, plane: Plane[Any]) -> Plane[Any]:
         """Move planes with the transform (see :meth:`Plane.transform`)."""
-        return plane.transform(self._r, self._t, self._s)
+        return plane.transform(self.rotation, self.translation, self.scale)
 
     def inverse(self) -> Similarity[ArrayT]:
         """The inverse transform ``x = R^T (x' - t) / s``."""
-        rt = self._r.swapaxes(-1, -2)
-        inv_s = 1.0 / self._s
-        t = -(rt @ self._t[..., None])[..., 0] * inv_s[..., None]
+        rt = self.rotation.swapaxes(-1, -2)
+        inv_s = 1.0 / self.scale
+        t = -(rt @ self.translation[..., None])[..., 0] * inv_s[..., None]
         return Similarity(inv_s, rt, t)
 
     @property
     def matrix(self) -> ArrayT:
         """The homogeneous 4×4 matrices (column vectors), shape ``(..., 4, 4)``."""
-        xp = namespace("Similarity.matrix", self._r)
-        top_left = self._s[..., None, None] * self._r
-        top = (
-            np.concatenate([top_left, self._t[..., None]], axis=-1)
-            if xp is np
-            else xp.cat([top_left, self._t[..., None]], dim=-1)
-        )
+        xp = namespace("Similarity.matrix", self.rotation)
+        top = cat([self.scale[..., None, None] * self.rotation, self.translation[..., None]], -1)
         bottom = xp.zeros_like(top[..., :1, :])
         bottom[..., 0, 3] = 1.0
-        out = np.concatenate([top, bottom], axis=-2) if xp is np else xp.cat([top, bottom], dim=-2)
-        return cast(ArrayT, out)
+        return cast(ArrayT, cat([top, bottom], -2))
 
 
 def align_similarity(
@@ -180,13 +153,10 @@ def align_similarity(
     weight = mom.weight
     cov = mom.scatter[..., 3:, :3] / weight[..., None, None]  # Σ_dst,src
     var_src = (mom.scatter[..., 0, 0] + mom.scatter[..., 1, 1] + mom.scatter[..., 2, 2]) / weight
-    u, sing, vt = xp.linalg.svd(cov) if xp is not np else np.linalg.svd(cov)
-    det = xp.linalg.det(u @ vt)
-    sign = xp.where(det < 0, -1.0, 1.0) if xp is np else xp.where(det < 0, -1.0, 1.0).to(cov.dtype)
-    fix = xp.ones_like(sing)
-    fix[..., 2] = sign
-    if is_torch(fix):
-        fix = fix.clone()
+    u, sing, vt = xp.linalg.svd(cov)
+    # diag(1, 1, det(U Vᵀ)) keeps the rotation proper; built without writing into an array.
+    sign = astype(xp.where(xp.linalg.det(u @ vt) < 0, -1.0, 1.0), cov.dtype)
+    fix = cat([xp.ones_like(sing[..., :2]), sign[..., None]], -1)
     var_h = to_numpy64(var_src)
     sing_h = to_numpy64(sing)
     if bool((var_h <= 0).any()):
@@ -335,7 +305,7 @@ def sdf_targets(
     )
     planes = batched.apply_to_plane(gt_planes)
     if orientation == "camera":
-        centre = astype(np.zeros(3), pred.dtype) if xp is np else pred.new_zeros(3)
+        centre = zeros((3,), like=pred)
         if camera_center is not None:
             centre = as_float(camera_center, func, "camera_center", xp, like=pred)
             check_shape(centre, func, "camera_center", "(..., 3)", trailing=(3,))

@@ -1,0 +1,300 @@
+"""Input checks and conversions shared by the public functions, in one place.
+
+Every check raises a class from :mod:`symplane.errors` whose message starts with the public
+function's name and names the argument. Checks call the backend shim (:mod:`symplane._backend`)
+and nothing else in symplane, so a call goes public function -> checks -> backend, one way.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from ._backend import (
+    all_finite,
+    count_nonfinite,
+    eye_like,
+    is_float32,
+    is_torch,
+    namespace,
+    promote,
+)
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+
+__all__ = [
+    "as_float",
+    "as_generator",
+    "check_amount",
+    "check_finite",
+    "check_fraction",
+    "check_normal_offset",
+    "check_pairs",
+    "check_point_normal",
+    "check_points",
+    "check_shape",
+    "check_size",
+    "check_transform",
+    "check_unit_length",
+    "check_weights",
+    "raise_nonfinite",
+]
+
+
+# ------------------------------------------------------------------------ arrays: conversion
+def _float_dtype_np(dtype: np.dtype[Any], func: str, name: str) -> np.dtype[Any]:
+    if np.issubdtype(dtype, np.complexfloating):
+        raise TypeError(f"{func}: `{name}` must be real; got dtype {dtype}")
+    if dtype in (np.float32, np.float64):
+        return dtype
+    if np.issubdtype(dtype, np.floating):  # float16, longdouble: compute in float64
+        return np.dtype(np.float64) if dtype.itemsize > 8 else np.dtype(np.float32)
+    if np.issubdtype(dtype, np.integer) or dtype == np.bool_:
+        return np.dtype(np.float64)
+    raise TypeError(f"{func}: `{name}` must be a real numeric array; got dtype {dtype}")
+
+
+def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> Any:
+    """Convert ``x`` to a floating array of backend ``xp``.
+
+    Floating dtypes are kept (float16/bfloat16 computed in float32), integers and booleans become
+    float64 (numpy) or torch's default dtype, complex input raises :class:`TypeError`. ``like``
+    gives the device and the dtype to use for plain Python input when the backend is torch.
+    """
+    if xp is None:
+        xp = namespace(func, x)
+    if xp is np:
+        if is_torch(x):
+            raise TypeError(f"{func}: `{name}` is a torch tensor but other arguments are numpy")
+        arr = np.asarray(x)
+        return arr.astype(_float_dtype_np(arr.dtype, func, name), copy=False)
+    torch = xp
+    if not isinstance(x, torch.Tensor):
+        device = like.device if isinstance(like, torch.Tensor) else None
+        dtype = like.dtype if isinstance(like, torch.Tensor) and like.is_floating_point() else None
+        arr_np = np.asarray(x)
+        if np.issubdtype(arr_np.dtype, np.complexfloating):
+            raise TypeError(f"{func}: `{name}` must be real; got dtype {arr_np.dtype}")
+        return torch.as_tensor(arr_np, dtype=dtype or torch.get_default_dtype(), device=device)
+    if x.is_complex():
+        raise TypeError(f"{func}: `{name}` must be real; got dtype {x.dtype}")
+    if x.dtype in (torch.float16, torch.bfloat16):
+        return x.to(torch.float32)
+    if not x.is_floating_point():
+        return x.to(torch.get_default_dtype())
+    return x
+
+
+# ---------------------------------------------------------------------------- arrays: checks
+def check_shape(x: Any, func: str, name: str, spec: str, *, trailing: Sequence[int | None]) -> None:
+    """Check that ``x`` has at least ``len(trailing)`` axes with the given trailing sizes.
+
+    ``None`` in ``trailing`` accepts any size. ``spec`` is the human-readable expected shape, e.g.
+    ``"(..., N, 3)"``.
+    """
+    shape = tuple(x.shape)
+    if len(shape) < len(trailing):
+        raise ShapeError(f"{func}: `{name}` must have shape {spec}; got shape {shape}")
+    for got, want in zip(shape[len(shape) - len(trailing) :], trailing, strict=True):
+        if want is not None and got != want:
+            raise ShapeError(f"{func}: `{name}` must have shape {spec}; got shape {shape}")
+
+
+def check_finite(x: Any, func: str, name: str) -> None:
+    """Raise :class:`NonFiniteInputError` if ``x`` contains NaN or inf."""
+    if not all_finite(x):
+        raise NonFiniteInputError(
+            f"{func}: `{name}` must be finite; got {count_nonfinite(x)} NaN or infinite value(s)"
+        )
+
+
+def raise_nonfinite(func: str, **arrays: Any) -> None:
+    """Raise a :class:`NonFiniteInputError` naming the first argument with NaN/inf values.
+
+    Called after a reduction came out non-finite; scanning the inputs only on that path keeps the
+    common path at one pass over the data.
+    """
+    for name, arr in arrays.items():
+        if arr is not None:
+            check_finite(arr, func, name)
+    raise NonFiniteInputError(f"{func}: the data overflowed float64 (values too large)")
+
+
+def check_points(x: Any, func: str, name: str, xp: Any, like: Any = None) -> Any:
+    """Float array ``(..., N, 3)`` with at least one point."""
+    arr = as_float(x, func, name, xp, like=like)
+    check_shape(arr, func, name, "(..., N, 3)", trailing=(None, 3))
+    if arr.shape[-2] == 0:
+        raise DegenerateInputError(
+            f"{func}: `{name}` is empty (N = 0); at least one point is needed"
+        )
+    return arr
+
+
+def check_pairs(src: Any, dst: Any, weights: Any, func: str) -> tuple[Any, Any, Any, Any]:
+    """Validate corresponding points ``(..., N, 3)`` and their weights ``(..., N)``.
+
+    Returns the backend and the float ``src``, ``dst`` and ``weights`` (None stays None).
+    """
+    xp = namespace(func, src, dst, weights)
+    s = check_points(src, func, "src", xp)
+    t = check_points(dst, func, "dst", xp, like=s)
+    if s.shape[-2] != t.shape[-2]:
+        raise ShapeError(
+            f"{func}: `src` and `dst` must hold the same number of points N; got shapes "
+            f"{tuple(s.shape)} and {tuple(t.shape)}"
+        )
+    w = check_weights(weights, int(s.shape[-2]), func, xp, like=s)
+    return xp, s, t, w
+
+
+def check_weights(weights: Any, n: int, func: str, xp: Any, like: Any) -> Any:
+    """Validate ``(..., N)`` weights: finite and non-negative (the sum is checked later)."""
+    if weights is None:
+        return None
+    w = as_float(weights, func, "weights", xp, like=like)
+    if w.ndim == 0 or w.shape[-1] != n:
+        raise ShapeError(
+            f"{func}: `weights` must have shape (..., N) with N = {n}; got shape {tuple(w.shape)}"
+        )
+    if not all_finite(w):
+        raise NonFiniteInputError(f"{func}: `weights` must be finite; got NaN or infinite values")
+    if bool((w < 0).any()):
+        raise DegenerateInputError(
+            f"{func}: `weights` must be non-negative; got a minimum of {float(w.min()):g}"
+        )
+    return w
+
+
+# ------------------------------------------------------------------------------------ planes
+def check_normal_offset(normal: Any, offset: Any, func: str) -> tuple[Any, Any, tuple[int, ...]]:
+    """Convert, promote, and check shape and finiteness of a normal/offset pair.
+
+    Returns the float normals ``(..., 3)`` and offsets of one dtype, and their broadcast batch
+    shape.
+    """
+    xp = namespace(func, normal, offset)
+    n = as_float(normal, func, "normal", xp)
+    d = as_float(offset, func, "offset", xp, like=n)
+    n, d = promote(n, d)
+    check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+    try:
+        batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
+    except (ValueError, RuntimeError):
+        raise ShapeError(
+            f"{func}: `offset` of shape {tuple(d.shape)} does not broadcast against the batch "
+            f"shape {tuple(n.shape[:-1])} of `normal` (shape {tuple(n.shape)})"
+        ) from None
+    check_finite(n, func, "normal")
+    check_finite(d, func, "offset")
+    return n, d, batch
+
+
+def check_point_normal(point: Any, normal: Any, func: str) -> tuple[Any, Any]:
+    """Float, finite ``point`` and ``normal``, both ``(..., 3)``."""
+    xp = namespace(func, point, normal)
+    n = as_float(normal, func, "normal", xp)
+    p = as_float(point, func, "point", xp, like=n)
+    check_shape(p, func, "point", "(..., 3)", trailing=(3,))
+    check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+    check_finite(p, func, "point")
+    check_finite(n, func, "normal")
+    return p, n
+
+
+def check_unit_length(n: Any, func: str) -> Any:
+    """The norms of normals that must already be unit vectors (``| |n| - 1 |`` small)."""
+    xp = namespace(func, n)
+    norm = xp.sqrt((n * n).sum(-1))
+    # Tolerate the rounding of normals computed or stored in the dtype's precision (float32 far
+    # coarser); a normal that was never normalised is off by much more.
+    tol = 1e-3 if is_float32(n) else 1e-6
+    worst = float(xp.abs(norm - 1.0).max()) if math.prod(norm.shape) else 0.0
+    if worst > tol:
+        raise DegenerateInputError(
+            f"{func}: `normal` must have unit length (| |n| - 1 | <= {tol:g}); the largest "
+            f"deviation is {worst:.3g}. Use Plane(normal, offset) to normalise n and scale d"
+        )
+    return norm
+
+
+def check_transform(
+    rotation: Any, translation: Any, scale: Any, func: str, like: Any
+) -> tuple[Any, Any, Any]:
+    """Float ``R (..., 3, 3)`` orthogonal, ``t (..., 3)`` and ``s > 0``, all finite."""
+    xp = namespace(func, like, rotation, translation, scale)
+    r = as_float(rotation, func, "rotation", xp, like=like)
+    t = as_float(translation, func, "translation", xp, like=like)
+    s = as_float(scale, func, "scale", xp, like=like)
+    check_shape(r, func, "rotation", "(..., 3, 3)", trailing=(3, 3))
+    check_shape(t, func, "translation", "(..., 3)", trailing=(3,))
+    for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
+        check_finite(arr, func, name)
+    if bool((s <= 0).any()):
+        raise DegenerateInputError(f"{func}: `scale` must be positive; got {s}")
+    err = float(xp.abs(r.swapaxes(-1, -2) @ r - eye_like(3, r)).max())
+    # Loose enough for rotations composed or read back in the dtype's precision, tight enough to
+    # reject scaled or sheared matrices.
+    tol = 1e-6 if is_float32(r) else 1e-9
+    if err > tol:
+        raise DegenerateInputError(
+            f"{func}: `rotation` must be orthogonal; got max |R^T R - I| = {err:.3g} > {tol:g}"
+        )
+    return r, t, s
+
+
+# ------------------------------------------------------------------------------- options
+def as_generator(rng: int | np.random.Generator, func: str) -> np.random.Generator:
+    """``rng`` itself, or a new generator seeded with the int ``rng``."""
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
+        return np.random.default_rng(int(rng))
+    raise TypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
+
+
+def check_fraction(value: Any, func: str, name: str) -> float:
+    """A number in ``(0, 1]`` (booleans refused)."""
+    if isinstance(value, bool):
+        raise InvalidArgumentError(f"{func}: `{name}` must be a number in (0, 1]; got {value!r}")
+    try:
+        f = float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"{func}: `{name}` must be a number in (0, 1]; got {value!r}"
+        ) from None
+    if not (0.0 < f <= 1.0):
+        raise InvalidArgumentError(f"{func}: `{name}` must be in (0, 1]; got {value!r}")
+    return f
+
+
+def check_size(size: Any, func: str) -> tuple[int, int]:
+    """An image size ``(height, width)`` from one positive int or a pair of them."""
+    pair = size if isinstance(size, (tuple, list)) else (size, size)
+    if len(pair) != 2:
+        raise InvalidArgumentError(
+            f"{func}: `size` must be an int or a pair (height, width); got {size!r}"
+        )
+    out = []
+    for s in pair:
+        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 1:
+            raise InvalidArgumentError(
+                f"{func}: `size` must be a positive int or a pair of them; got {size!r}"
+            )
+        out.append(int(s))
+    return out[0], out[1]
+
+
+def check_amount(value: Any, func: str, name: str) -> float:
+    """A finite number ``>= 0``."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        raise InvalidArgumentError(
+            f"{func}: `{name}` must be a non-negative number; got {value!r}"
+        ) from None
+    if not (math.isfinite(x) and x >= 0.0):
+        raise InvalidArgumentError(f"{func}: `{name}` must be finite and >= 0; got {value!r}")
+    return x
