@@ -1,17 +1,31 @@
 """Benchmarks for the scene-level code: clustering, batched evaluation, dense error.
 
 Run: ``python benchmarks/bench_scene.py``. Prints median wall times over repeats and ratios.
+
+Clustering cases: the sparse scene (20,000 candidates of 40 planes, 0.5° and 0.005 noise, 20 %
+outliers), the dense scene (3 clusters of 6,000 candidates, 0.5° and 0.02 noise, plus 2,000
+outliers) and 200,000 candidates with 90 % in two clusters (run in a child process, which reports
+its peak memory). Each beside a naive baseline: scikit-learn's DBSCAN on a sign-folded Euclidean
+embedding, which is *not* the exact neighbourhood (it misses neighbours across the fold and uses
+a ball instead of the angle-and-offset cylinder).
 """
 
 from __future__ import annotations
 
+import json
 import math
+import resource
 import statistics
+import subprocess
+import sys
 import time
+import tracemalloc
 from collections.abc import Callable
 
 import numpy as np
+from _timing import machine
 from sklearn.cluster import DBSCAN
+from sklearn.metrics import adjusted_rand_score
 
 from symplane import Plane
 from symplane.cluster import cluster_planes
@@ -52,6 +66,107 @@ def candidates(n: int, n_true: int = 40, outliers: float = 0.2, seed: int = 0) -
     return Plane(normals * signs[:, None], offsets * signs)
 
 
+def dense_candidates(
+    n_clusters: int, per: int, n_out: int, seed: int = 0, spread_deg: float = 0.5
+) -> Plane:
+    """Tight clusters (``spread_deg``, offset noise 0.02, random signs) plus uniform outliers."""
+    rng = np.random.default_rng(seed)
+    true_n = rng.normal(size=(n_clusters, 3))
+    true_n /= np.linalg.norm(true_n, axis=1, keepdims=True)
+    k = np.repeat(np.arange(n_clusters), per)
+    normals = np.vstack([true_n[k] + math.radians(spread_deg) * rng.normal(size=(len(k), 3)),
+                         rng.normal(size=(n_out, 3))])  # fmt: skip
+    offsets = np.concatenate([rng.uniform(-3, 3, n_clusters)[k] + 0.02 * rng.normal(size=len(k)),
+                              rng.uniform(-3, 3, n_out)])  # fmt: skip
+    signs = rng.choice([-1.0, 1.0], len(offsets))
+    return Plane(normals * signs[:, None], offsets * signs)
+
+
+#: The dense scenes' settings (offset radius 0.05 * 3 = 0.15).
+DENSE_KW = {"angle_eps_deg": 2.0, "offset_eps": 0.05, "min_samples": 10, "scale": 3.0}
+
+
+def naive_dbscan(planes: Plane, kw: dict[str, float]) -> np.ndarray:
+    """scikit-learn DBSCAN on ``(s n, s d c / tau)``, ``s`` folding ``n`` into one hemisphere.
+
+    ``c = 2 sin(eps/2)`` is the chord of the angular radius and ``tau = offset_eps * scale``:
+    close to the exact neighbourhood but not equal to it (a Euclidean ball, and no neighbours
+    across the fold), and it holds every neighbourhood in memory at once.
+    """
+    n, d = np.asarray(planes.normal), np.asarray(planes.offset)
+    fold = np.where(n @ np.array([0.53, 0.62, 0.58]) >= 0, 1.0, -1.0)
+    c = 2 * math.sin(math.radians(kw["angle_eps_deg"]) / 2)
+    lam = c / (kw["offset_eps"] * kw["scale"])
+    x = np.column_stack([n * fold[:, None], lam * d * fold])
+    return DBSCAN(eps=c, min_samples=int(kw["min_samples"])).fit(x).labels_
+
+
+def compare_with_naive(name: str, planes: Plane, kw: dict[str, float], repeats: int) -> float:
+    """Print the median times of ``cluster_planes`` and of the naive baseline, and their ratio."""
+    t_ours = median_time(lambda: cluster_planes(planes, **kw), repeats)  # type: ignore[arg-type]
+    res = cluster_planes(planes, **kw)  # type: ignore[arg-type]
+    t_naive = median_time(lambda: naive_dbscan(planes, kw), max(1, repeats // 2))
+    naive = naive_dbscan(planes, kw)
+    ari = adjusted_rand_score(res.labels, naive)
+    print(f"{name} ({len(res)} clusters, {len(res.noise)} noise):")
+    print(f"  cluster_planes (exact)           median {t_ours * 1e3:9.1f} ms")
+    noise = int((naive < 0).sum())
+    print(f"  naive sklearn DBSCAN (not exact) median {t_naive * 1e3:9.1f} ms   "
+          f"ratio naive/ours {t_naive / t_ours:6.1f}x   "
+          f"(ARI vs exact {ari:.4f}, noise {noise} vs {len(res.noise)})")  # fmt: skip
+    return t_ours
+
+
+def peak_rss_kib() -> int:
+    """Peak resident memory of the current process in KiB.
+
+    Linux's ``VmHWM`` is reset by ``exec``; ``ru_maxrss`` is not (a child started from a big
+    parent reports the parent's peak), so it is only the fallback.
+    """
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+
+
+def big_child() -> None:
+    """The 200,000-candidate case, run in a child process: times and peak memory as JSON."""
+    planes = dense_candidates(2, 90_000, 20_000)
+    base_rss = peak_rss_kib()
+    t = median_time(lambda: cluster_planes(planes, **DENSE_KW), 3)  # type: ignore[arg-type]
+    rss = peak_rss_kib()
+    tracemalloc.start()
+    res = cluster_planes(planes, **DENSE_KW)  # type: ignore[arg-type]
+    traced = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    sizes = [c.support for c in res]
+    print(json.dumps({"t": t, "rss_kb": rss, "base_rss_kb": base_rss, "traced": traced,
+                      "sizes": sizes, "noise": len(res.noise)}))  # fmt: skip
+
+
+def big_case() -> None:
+    out = subprocess.run([sys.executable, __file__, "--big-child"], check=True,
+                         capture_output=True, text=True).stdout  # fmt: skip
+    r = json.loads(out.strip().splitlines()[-1])
+    pairs = sum(s * s for s in r["sizes"])  # about every pair of a 0.5° cluster is within 2°
+    print(
+        f"cluster_planes, 200,000 candidates, 90 % in two clusters ({len(r['sizes'])} clusters "
+        f"of {', '.join(f'{s:,.0f}' for s in r['sizes'])}; {r['noise']:,} noise), child process:"
+    )
+    print(f"  cluster_planes (exact)           median {r['t'] * 1e3:9.1f} ms   (target < 15 s)")
+    print(
+        f"  peak RSS {r['rss_kb'] / 1024:7.1f} MiB (input and imports alone "
+        f"{r['base_rss_kb'] / 1024:.1f} MiB; target < 2 GB); numpy peak in one call "
+        f"(tracemalloc) {r['traced'] / 2**20:.1f} MiB"
+    )
+    print(f"  naive sklearn DBSCAN (not exact) not run: it would hold ~{pairs:.1e} neighbour "
+          f"indices at once (~{pairs * 8 / 2**30:,.0f} GiB)")  # fmt: skip
+
+
 def callable_baseline(planes: Plane) -> np.ndarray:
     """scikit-learn DBSCAN with a Python callable sign-invariant metric (the slow baseline)."""
 
@@ -66,6 +181,7 @@ def callable_baseline(planes: Plane) -> np.ndarray:
 
 
 def main() -> None:
+    print(machine())
     big = candidates(20_000)
     t_ours = median_time(
         lambda: cluster_planes(big, angle_eps_deg=ANGLE_EPS, offset_eps=OFFSET_EPS,
@@ -76,6 +192,15 @@ def main() -> None:
     print(f"cluster_planes, 20,000 candidates ({len(res)} clusters, {len(res.noise)} noise):")
     print(f"  algorithm='graph'   median {t_ours * 1e3:8.1f} ms")
     print(f"  algorithm='sklearn' median {t_skl * 1e3:8.1f} ms")
+    compare_with_naive("the same sparse scene, 20,000 candidates", big, KW, 5)
+    t_dense = compare_with_naive(
+        "dense scene, 20,000 candidates (3 x 6,000 + 2,000 outliers)",
+        dense_candidates(3, 6_000, 2_000),
+        DENSE_KW,
+        5,
+    )
+    print(f"  target < 1 s: {'met' if t_dense < 1.0 else 'MISSED'}")
+    big_case()
 
     sub_n = 1_000
     sub = candidates(sub_n, seed=1)
@@ -119,4 +244,7 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    if "--big-child" in sys.argv:
+        big_child()
+    else:
+        main()

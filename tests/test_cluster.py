@@ -1,19 +1,27 @@
-"""Tests for symplane.cluster: exact neighbourhoods, DBSCAN, centres, symmetry groups."""
+"""Tests for symplane.cluster: exact neighbourhoods, DBSCAN, centres, symmetry groups.
+
+The grid DBSCAN is checked label for label against the pair-list algorithm it replaced
+(``_reference_cluster``).
+"""
 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
+from _reference_cluster import reference_dbscan
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.cluster import DBSCAN
 
+import symplane._dbscan as grid_dbscan
+import symplane.cluster as cluster_module
 from symplane import Plane
+from symplane._dbscan import SPLIT as _SPLIT
+from symplane._dbscan import neighbour_pairs as _neighbour_pairs
 from symplane.cluster import (
-    _SPLIT,
-    _neighbour_pairs,
     cluster_planes,
     complete_dihedral,
     default_scale,
@@ -250,6 +258,220 @@ def test_default_scale():
     assert default_scale([0.0]) == 1.0
     res = cluster_planes(Plane(np.tile([0.0, 0, 1], (3, 1)), [2.0, -2.0, 2.0]), min_samples=2)
     assert res.scale == 2.0
+
+
+# ------------------------------------------------------------------ grid DBSCAN vs the reference
+def _rotate(n, axis, deg):
+    """Rodrigues rotation of the unit vector ``n`` about the unit ``axis`` by ``deg`` degrees."""
+    a = math.radians(deg)
+    return n * math.cos(a) + np.cross(axis, n) * math.sin(a) + axis * (axis @ n) * (1 - math.cos(a))
+
+
+@st.composite
+def clustering_inputs(draw, min_eps=0.2, max_eps=59.0, at_radii=True):
+    """Well-conditioned DBSCAN inputs: clumps, outliers, exact duplicates, random signs, planes
+    at exactly the angular/offset radius of others, normals near the hemisphere boundary of the
+    embedding and offsets on a dyadic lattice (the offset cells' boundaries)."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    eps = draw(st.floats(min_eps, max_eps))
+    tol = draw(st.one_of(st.floats(0.005, 2.0), st.just(math.inf)))
+    sizes = draw(st.lists(st.integers(1, 40), max_size=5))
+    n_out = draw(st.integers(0 if sizes else 1, 20))  # at least one plane
+    spread = draw(st.floats(0.05, 1.5))  # clump spread relative to the radii
+    off_unit = 1.0 if math.isinf(tol) else tol
+    centres = _unit(rng.normal(size=(len(sizes), 3)))
+    if draw(st.booleans()):  # clumps across the hemisphere boundary n . u = 0
+        centres = _unit(centres - (centres @ _SPLIT)[:, None] * _SPLIT)
+    k = np.repeat(np.arange(len(sizes)), sizes).astype(int)
+    n = centres[k] + math.radians(eps) * spread * rng.normal(size=(len(k), 3))
+    d = rng.uniform(-2, 2, len(sizes))[k] + off_unit * spread * rng.normal(size=len(k))
+    n = _unit(np.vstack([n, rng.normal(size=(n_out, 3))]))
+    d = np.concatenate([d, rng.uniform(-3, 3, n_out)])
+    for _ in range(draw(st.integers(0, 10)) if at_radii else 0):  # at the radii, up to rounding
+        i = int(rng.integers(len(d)))
+        axis = _unit(np.cross(n[i], rng.normal(size=3)))
+        step = eps * float(rng.choice([1.0, 1.0 - 1e-12, 1.0 + 1e-12]))
+        gap = off_unit * float(rng.choice([-1.0, 1.0, 0.0, 1.0 + 1e-12]))
+        n = np.vstack([n, _rotate(n[i], axis, step)])
+        d = np.append(d, d[i] + gap)
+    dup = rng.integers(len(d), size=draw(st.integers(0, 15)))
+    n, d = np.vstack([n, n[dup]]), np.concatenate([d, d[dup]])
+    if draw(st.booleans()):
+        d = np.round(d * 64.0) / 64.0
+    s = rng.choice([-1.0, 1.0], len(d))
+    planes = Plane(n * s[:, None], d * s)
+    kind = draw(st.sampled_from(["none", "integer", "quarter"]))
+    w = {
+        "none": np.ones(len(d)),
+        "integer": rng.integers(0, 4, len(d)).astype(float),
+        "quarter": rng.integers(0, 9, len(d)) / 4.0,  # dyadic: sums are exact in any order
+    }[kind]
+    ms = draw(st.integers(1, 12))
+    return np.asarray(planes.normal), np.asarray(planes.offset), w, eps, tol, ms
+
+
+def _assert_same_as_reference(n, d, w, eps, tol, ms):
+    raw, core = grid_dbscan.dbscan(n, d, w, eps, tol, ms)
+    ref_raw, ref_core = reference_dbscan(n, d, w, eps, tol, ms)
+    assert np.array_equal(core, ref_core)
+    # Both number clusters by their smallest core index: equal labels, not just the partition.
+    assert np.array_equal(raw, ref_raw)
+
+
+@settings(max_examples=60, deadline=None)
+@given(clustering_inputs())
+def test_grid_dbscan_equals_the_reference(args):
+    _assert_same_as_reference(*args)
+
+
+@settings(max_examples=30, deadline=None)
+@given(clustering_inputs(), st.integers(1, 3), st.sampled_from([1, 2, 24]))
+def test_grid_dbscan_equals_the_reference_in_tiny_chunks(args, size, levels):
+    # Tiny chunks, witness tries and node pairs exercise the chunk boundaries, every witness
+    # round and every level of the refined witness search (down to its last level).
+    names = ("CHUNK", "WITNESS_TRIES", "SMALL_PAIR", "MAX_LEVEL")
+    saved = [getattr(grid_dbscan, k) for k in names]
+    for k, value in zip(names, (4 * size + 3, (1, size + 1), size, levels), strict=True):
+        setattr(grid_dbscan, k, value)
+    try:
+        _assert_same_as_reference(*args)
+    finally:
+        for k, value in zip(names, saved, strict=True):
+            setattr(grid_dbscan, k, value)
+
+
+@settings(max_examples=15, deadline=None)
+@given(clustering_inputs(min_eps=59.0, max_eps=89.0, at_radii=False))
+def test_grid_dbscan_equals_the_reference_at_wide_angles(args):
+    # From 60° on (chord c >= 1) the reference can meet a pair through both hemisphere copies
+    # and keeps the one it meets first, whose squared chord (4 - |x_i + x_j|^2 instead of
+    # |x_i - x_j|^2) may in principle differ in the last bit (never seen in 1,500 examples with
+    # planes at the radii): so no planes placed exactly at the radii here.
+    _assert_same_as_reference(*args)
+
+
+def test_grid_dbscan_tiny_radius_huge_offsets_and_overflow():
+    rng = np.random.default_rng(5)
+    base = _unit(rng.normal(size=(40, 3)))
+    # Below c ~ 1e-14 the normal cells are powers of two; near-duplicates straddle the radius.
+    n = _unit(np.repeat(base, 4, axis=0) + 1e-15 * rng.normal(size=(160, 3)))
+    d = np.repeat(rng.uniform(-1, 1, 40), 4) + 1e-15 * rng.normal(size=160)
+    planes = Plane(n, d)
+    n, d = np.asarray(planes.normal), np.asarray(planes.offset)
+    for eps, tol in ((1e-13, 2e-15), (1e-13, math.inf), (3e-6, 1e-12)):
+        _assert_same_as_reference(n, d, np.ones(160), eps, tol, 2)
+    # Offsets 1e9 times the radius: power-of-two offset cells stay exact.
+    n = _unit(np.repeat(base[:8], 25, axis=0) + 0.01 * rng.normal(size=(200, 3)))
+    d = 1e8 + 0.3 * rng.normal(size=200)
+    got = _neighbour_pairs(n, d, 2.0, 0.1)
+    assert set(zip(got[0].tolist(), got[1].tolist(), strict=True)) == _brute_pairs(n, d, 2.0, 0.1)
+    with pytest.raises(ValueError, match="overflow"):
+        cluster_planes(Plane(np.eye(3), [1e300, 0.0, 1.0]), offset_eps=1e-10, scale=1e-10)
+
+
+def test_dense_clusters_just_beyond_the_radius():
+    # Two tight clusters (caps of 0.07°) whose normals are 2.15° apart (2° radius), oblique to
+    # the grid: their cells face each other without a witness, which the refined search settles
+    # without testing the ~size^2 pairs.
+    rng = np.random.default_rng(2)
+    n0 = _unit(np.array([1.0, 1.0, 1.0]))
+    axis = _unit(np.cross(n0, [0.0, 0.0, 1.0]))
+
+    def clump(centre, size):
+        tangent = _unit(np.cross(centre, rng.normal(size=(size, 3))))
+        radius = math.radians(0.07) * np.sqrt(rng.uniform(size=size))
+        return _unit(centre + radius[:, None] * tangent)
+
+    for size in (600, 20_000):
+        n = np.vstack([clump(n0, size), clump(_rotate(n0, axis, 2.15), size)])
+        d = 0.001 * rng.uniform(-1, 1, 2 * size)
+        t0 = time.perf_counter()
+        raw, core = grid_dbscan.dbscan(n, d, np.ones(2 * size), 2.0, 0.05, 5)
+        assert time.perf_counter() - t0 < 3.0
+        assert raw.max() == 1
+        assert core.all()
+        if size < 1000:
+            _assert_same_as_reference(n, d, np.ones(2 * size), 2.0, 0.05, 5)
+
+
+def test_grid_dbscan_empty_and_single():
+    for num in (0, 1):
+        n, d = np.tile([0.0, 0.6, 0.8], (num, 1)), np.zeros(num)
+        for ms in (1, 2):
+            _assert_same_as_reference(n, d, np.ones(num), 2.0, 0.05, ms)
+    assert cluster_planes(Plane([0.0, 0.6, 0.8], 1.0), min_samples=1).labels.tolist() == [0]
+
+
+def _dense(rng, n_clusters, per, n_out, spread_deg=0.5, off_noise=0.02):
+    """The dense benchmark scene: tight clusters of candidates plus uniform outliers."""
+    true_n = _unit(rng.normal(size=(n_clusters, 3)))
+    k = np.repeat(np.arange(n_clusters), per)
+    n = _unit(np.vstack([true_n[k] + math.radians(spread_deg) * rng.normal(size=(len(k), 3)),
+                         rng.normal(size=(n_out, 3))]))  # fmt: skip
+    d = np.concatenate([rng.uniform(-3, 3, n_clusters)[k] + off_noise * rng.normal(size=len(k)),
+                        rng.uniform(-3, 3, n_out)])  # fmt: skip
+    s = rng.choice([-1.0, 1.0], len(d))
+    planes = Plane(n * s[:, None], d * s)
+    return np.asarray(planes.normal), np.asarray(planes.offset)
+
+
+@pytest.mark.parametrize("min_samples", [3, 10, 60])
+def test_dense_scene_scaled_down_equals_the_reference(min_samples):
+    # 3 x 1,000 + 300: the reference lists ~1.5 million pairs; the 20,000 case is below.
+    n, d = _dense(np.random.default_rng(min_samples), 3, 1000, 300)
+    _assert_same_as_reference(n, d, np.ones(len(d)), 2.0, 0.15, min_samples)
+
+
+def test_dense_20k_scene_is_fast_deterministic_and_exact_on_a_sample():
+    n, d = _dense(np.random.default_rng(0), 3, 6000, 2000)
+    kw = {"angle_eps_deg": 2.0, "offset_eps": 0.05, "min_samples": 10, "scale": 3.0}
+    t0 = time.perf_counter()
+    res = cluster_planes(Plane(n, d), **kw)
+    assert time.perf_counter() - t0 < 8.0  # the pair-list algorithm took ~30 s here
+    assert len(res) == 3
+    assert all(6000.0 <= c.support <= 6010.0 for c in res)  # a few outliers may join
+    again = cluster_planes(Plane(n, d), **kw)
+    assert res.labels.tobytes() == again.labels.tobytes()
+    assert res.planes.equation.tobytes() == again.planes.equation.tobytes()
+    # Brute force on a sample: neighbourhood sizes decide the core points, and each non-core
+    # point has the label of its nearest core neighbour (or none).
+    raw, core = grid_dbscan.dbscan(n, d, np.ones(len(d)), 2.0, 0.15, 10)
+    sample = np.random.default_rng(1).choice(len(d), 150, replace=False)
+    sample = np.union1d(sample, np.nonzero(~core)[0][:150])
+    ang = np.asarray(Plane(n[sample], d[sample])[:, None].angle_to(Plane(n, d)[None, :]))
+    al = np.where(n[sample] @ n.T >= 0, 1.0, -1.0)
+    off = np.abs(d[sample][:, None] - al * d[None, :])
+    # Away from the radii the exact chord test and the angle agree; skip rows that touch them.
+    clear = ~((np.abs(ang - 2.0) < 1e-9) | (np.abs(off - 0.15) < 1e-12)).any(axis=1)
+    nb = (ang <= 2.0) & (off <= 0.15)
+    assert np.array_equal((nb.sum(axis=1) >= 10)[clear], core[sample][clear])
+    ratio = np.where(nb & core[None, :], np.maximum(ang / 2.0, off / 0.15), np.inf)
+    best = np.argmin(ratio, axis=1)
+    want = np.where(np.isfinite(ratio.min(axis=1)), raw[best], -1)
+    nc = clear & ~core[sample]
+    assert np.array_equal(want[nc], raw[sample][nc])
+
+
+@settings(max_examples=15, deadline=None)
+@given(clustering_inputs())
+def test_cluster_planes_outputs_equal_those_on_reference_labels(args):
+    # The whole result (centres, members, order) follows from the raw labels: with the
+    # reference's labels patched in, it is identical byte for byte.
+    n, d, w, eps, tol, ms = args
+    kw = {"angle_eps_deg": eps, "offset_eps": tol, "min_samples": ms, "scale": 1.0, "weights": w}
+    got = cluster_planes(Plane(n, d), **kw)
+    saved = cluster_module.dbscan
+    cluster_module.dbscan = lambda n, d, w, e, t, m, alg: reference_dbscan(n, d, w, e, t, m)
+    try:
+        ref = cluster_planes(Plane(n, d), **kw)
+    finally:
+        cluster_module.dbscan = saved
+    assert got.labels.tobytes() == ref.labels.tobytes()
+    assert got.noise.tobytes() == ref.noise.tobytes()
+    assert got.planes.equation.tobytes() == ref.planes.equation.tobytes()
+    for a, b in zip(got, ref, strict=True):
+        assert a.members.tobytes() == b.members.tobytes()
+        assert a.support == b.support
 
 
 # ------------------------------------------------------------------ symmetry groups

@@ -1,22 +1,92 @@
-r"""Scene annotations: clustering candidate planes, dihedral completion and rotation axes.
+r"""Scene annotations: clustering candidate planes (exact DBSCAN), dihedral completion, rotations.
 
 Set-level code: numpy or torch input is accepted, computed on the host in float64 and returned as
-numpy (not differentiable; tensors are synchronised to the CPU).
+numpy (not differentiable; tensors are synchronised to the CPU). The symmetry groups
+(:func:`complete_dihedral`, :func:`rotation_axes` and their result types) are implemented in a
+module of their own and documented here.
 
-The neighbourhood used by :func:`cluster_planes` is exact: planes :math:`(n_i, d_i)` and
+**The neighbourhood** of :func:`cluster_planes` is exact: planes :math:`(n_i, d_i)` and
 :math:`(n_j, d_j)` are neighbours iff, after aligning their signs so that
 :math:`n_i\cdot n_j \ge 0`,
 
 .. math:: \angle(n_i, n_j) \le \varepsilon_\theta \quad\text{and}\quad
-          |d_i - d_j| \le \varepsilon_d\, s .
+          |d_i - d_j| \le \tau = \varepsilon_d\, s .
 
-Candidate pairs are found with a KD-tree over the embedding
-:math:`e(n, d) = (n, \lambda d)` with :math:`\lambda = c / (\varepsilon_d s)`,
-:math:`c = 2\sin(\varepsilon_\theta/2)`, each plane stored with the sign that makes
-:math:`n\cdot u \ge 0` for a fixed generic direction :math:`u`, plus a flipped copy when
-:math:`|n\cdot u| \le c`. Every neighbour pair is then within Chebyshev distance :math:`c` of
-each other in the embedding (the aligned chord is :math:`2\sin(\theta/2) \le c`), so the tree
-returns a superset, which is filtered with the exact angle and offset tests.
+Each plane is stored as :math:`(x, t) = \pm(n, d)` with the sign that makes :math:`x\cdot u \ge 0`
+for a fixed generic direction :math:`u`. With the chord :math:`c = 2\sin(\varepsilon_\theta/2)`
+(:math:`2\sin(\theta/2)` increases on :math:`[0°, 180°]`), the test reads: for
+:math:`\sigma = +1` or :math:`\sigma = -1`,
+
+.. math:: \lVert x_i - \sigma x_j\rVert^2 \le c^2 \quad\text{and}\quad |t_i - \sigma t_j| \le \tau .
+
+At most one :math:`\sigma` passes, since :math:`\lVert x_i - x_j\rVert^2 + \lVert x_i + x_j\rVert^2
+= 4 > 2c^2` for :math:`\varepsilon_\theta < 90°`; and :math:`\sigma = -1` needs
+:math:`(x_i + x_j)\cdot u \le c`, so :math:`x_i\cdot u \le c` and :math:`x_j\cdot u \le c`. So every
+plane with :math:`x\cdot u \le c` also gets a mirrored copy :math:`(-x, -t)`, and among these
+points (planes and copies) neighbours are exactly the pairs with
+:math:`\lVert\Delta x\rVert \le c` and :math:`|\Delta t| \le \tau` (a cylinder, not a ball), at
+most one point of each plane passing. The test is evaluated with the same float operations
+everywhere, so every decision is the same as that of the pair-list algorithm used before.
+
+**The grid** (after Gan & Tao, "DBSCAN Revisited", SIGMOD 2015). The points are sorted into
+cells :math:`\lfloor x_k / h_x\rfloor` (:math:`k = 1, 2, 3`) and :math:`\lfloor t / h_t\rfloor` with
+
+.. math:: h_x = (1 - 2^{-20})\,\frac{c}{\sqrt 3} - 2^{-48}, \qquad
+          h_t = 2^{\lfloor \log_2 \tau\rfloor} \in (\tau/2, \tau] .
+
+Any two points of one cell are neighbours, also in floating point.
+
+- Offsets: :math:`t / h_t` is exact for a power of two, so both lie in one
+  :math:`[m h_t, (m+1) h_t)` and :math:`|\Delta t| < h_t \le \tau`; rounding is monotone, so the
+  computed difference is :math:`\le h_t` too, whatever the size of the offsets.
+- Normals: :math:`|x_k| \le 1`, so :math:`\mathrm{fl}(x_k/h_x)` is within :math:`2^{-53}/h_x`
+  cells of :math:`x_k/h_x`, and one cell gives :math:`|\Delta x_k| < h_x + 2^{-52} < h_x'` with
+  :math:`h_x' = (1 - 2^{-20})\, c/\sqrt 3` (the :math:`2^{-48}` term). The rounding of the
+  differences, squares and sums is a factor below :math:`1 + 8\cdot 2^{-53}`, which the relative
+  margin :math:`2^{-20}` absorbs: the computed
+  :math:`\lVert\Delta x\rVert^2 < 3 h_x'^2 (1 + 8\cdot 2^{-53}) \le \mathrm{fl}(c^2)`.
+- For :math:`c \lesssim 10^{-14}`, where that :math:`h_x` would be below :math:`c/4`, :math:`h_x`
+  is a power of two :math:`\le c/\sqrt 3` with :math:`3 h_x^2 \le \mathrm{fl}(c^2)`, which makes
+  :math:`x_k/h_x` exact.
+
+Conversely, neighbours lie at most :math:`\lceil c/h_x\rceil = 2` cells apart in each normal
+coordinate (up to 4 for tiny :math:`c`) and 2 in offset (:math:`\tau/h_t < 2`).
+
+**The algorithm.** Weights :math:`w`, threshold :math:`m` (``min_samples``).
+
+1. Cells are the distinct keys; candidate cell pairs are those at most 2 cells apart in every
+   coordinate (a KD-tree over the integer keys) whose points' bounding boxes come within
+   :math:`c` and :math:`\tau` of each other.
+2. Core points. A cell of total weight :math:`\ge m` is all core: each of its points has the
+   whole cell in its neighbourhood (a copy speaks for its plane). For the other planes, the
+   weight of the own cell and of each candidate cell whose box lies wholly within the plane's
+   cylinder is added without tests; only if that is still short of :math:`m` are the points of
+   the partially covered cells tested, in chunks, and their weights summed.
+3. Clusters. The core points of one cell are connected (and a plane to its copy). Two
+   candidate cells with core points are joined iff some core point of one neighbours some core
+   point of the other. A witness is looked for among the first 4, then 32 core points of each
+   cell, then among all of them by a dual-tree search (both cells' core points halved along
+   every coordinate of their box, level by level: node pairs out of reach are dropped, a node
+   pair wholly in reach is a witness, small ones are tested point by point), each round only for
+   the cell pairs still in different components
+   (:func:`scipy.sparse.csgraph.connected_components`). Clusters are numbered by their smallest
+   core index.
+4. Border points. A non-core plane with core neighbours joins the cluster of the nearest one
+   in :math:`\max(\theta/\varepsilon_\theta, |\Delta d|/\tau)`, ties to the smallest index; the
+   rest is noise.
+
+No list of neighbour pairs is built: pairs are tested in chunks of at most :math:`2^{20}` and
+reduced at once. A dense cluster costs time about linear in its size (heavy cells need no tests,
+adjacent heavy cells a witness among few pairs, and two dense cells just out of reach of each
+other their facing layers); the tests concentrate on light cells at the edges of clusters and
+among outliers. Memory is linear in the number of planes plus the candidate cell pairs.
+
+**Determinism.** The result is a function of the input values and their order only (no randomness,
+no threads). Core points, noise and the clusters as sets of core points do not depend on the input
+order (weighted sums up to rounding); a border point equidistant to two clusters goes to the cluster
+of the smaller core index, and centres are sums in input order, so a permutation can change those
+only in ties and in the last bits. The clusters are sorted by decreasing support, then by the
+canonical centre's :math:`(n_x, n_y, n_z, d)`, then by their smallest core index.
 """
 
 from __future__ import annotations
@@ -26,13 +96,19 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-import numpy.typing as npt
-from scipy import sparse
-from scipy.sparse.csgraph import connected_components
-from scipy.spatial import cKDTree
 
 from ._backend import to_numpy64
-from ._planes import angles_deg, planes_np
+from ._dbscan import dbscan
+from ._groups import (
+    DihedralCompletion,
+    DihedralGroup,
+    RotationAxes,
+    check_positive,
+    complete_dihedral,
+    readonly,
+    rotation_axes,
+)
+from ._planes import planes_np
 from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, ShapeError
 from .plane import Plane
@@ -50,16 +126,8 @@ __all__ = [
 ]
 
 
-#: Fixed generic direction that splits the sphere into the two hemispheres of the embedding.
-_SPLIT = np.array([0.5257311121, 0.6180339887, 0.5847102846])
-_SPLIT = _SPLIT / np.linalg.norm(_SPLIT)
+#: Reweighting steps of the geodesic median of a cluster's normals.
 _IRLS_STEPS = 8
-
-
-def _readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    a = np.array(a)
-    a.flags.writeable = False
-    return a
 
 
 def default_scale(offsets: Any) -> float:
@@ -104,16 +172,6 @@ def default_scale(offsets: Any) -> float:
     return 1.0
 
 
-def _check_positive(value: float, func: str, name: str, *, allow_inf: bool = False) -> float:
-    v = float(value)
-    if math.isnan(v) or v <= 0 or (math.isinf(v) and not allow_inf):
-        extra = " (or inf)" if allow_inf else ""
-        raise InvalidArgumentError(
-            f"{func}: `{name}` must be a positive finite number{extra}; got {value!r}"
-        )
-    return v
-
-
 @dataclass(frozen=True, eq=False, slots=True)
 class PlaneCluster:
     """One cluster of candidate planes.
@@ -146,8 +204,9 @@ class PlaneCluster:
 class PlaneClustering(list[PlaneCluster]):
     """The result of :func:`cluster_planes`: a list of clusters that also reports the noise.
 
-    It is a ``list[PlaneCluster]`` sorted by decreasing support (ties by the centre's
-    coordinates), with extra attributes.
+    It is a ``list[PlaneCluster]`` sorted by decreasing support (ties by the canonical centre's
+    ``(n_x, n_y, n_z, d)``, then by the smallest index of a core member), with extra attributes.
+    The same input always gives the same result, byte for byte.
 
     Attributes
     ----------
@@ -177,8 +236,8 @@ class PlaneClustering(list[PlaneCluster]):
         self, clusters: list[PlaneCluster], labels: IntArray, noise: IntArray, scale: float
     ) -> None:
         super().__init__(clusters)
-        self.labels = _readonly(labels)
-        self.noise = _readonly(noise)
+        self.labels = readonly(labels)
+        self.noise = readonly(noise)
         self.scale = scale
 
     @property
@@ -191,130 +250,6 @@ class PlaneClustering(list[PlaneCluster]):
             np.stack([c.plane.offset for c in self]),
             validate=False,
         )
-
-
-def _neighbour_pairs(
-    n: FloatArray, d: FloatArray, angle_eps: float, off_tol: float
-) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
-    """Exact neighbour pairs ``i < j`` with their squared aligned chords and offset gaps."""
-    num = len(n)
-    c = 2.0 * math.sin(math.radians(angle_eps) / 2.0)
-    radius = c * (1.0 + 1e-9) + 1e-15
-    lam = 0.0 if math.isinf(off_tol) else c / off_tol
-    sign = np.where(n @ _SPLIT >= 0, 1.0, -1.0)
-    tn = n * sign[:, None]
-    td = d * sign
-    near = np.nonzero(np.abs(tn @ _SPLIT) <= radius)[0]
-    if len(near):
-        tn = np.concatenate([tn, -tn[near]])
-        td = np.concatenate([td, -td[near]])
-    owner = np.concatenate([np.arange(num), near])
-    tree = cKDTree(np.concatenate([tn, (lam * td)[:, None]], axis=1))
-    pairs = tree.query_pairs(radius, p=np.inf, output_type="ndarray")
-    a, b = pairs[:, 0], pairs[:, 1]
-    if len(near):
-        oa, ob = owner[a], owner[b]
-        if c < 1.0:
-            # A copy-copy pair repeats an original-original one (negation keeps distances), and
-            # (i, copy of j) repeats (j, copy of i); with c < 1 nothing else can repeat.
-            keep = (b < num) | ((a < num) & (oa < ob))
-        else:
-            key = np.minimum(oa, ob) * num + np.maximum(oa, ob)
-            _, first = np.unique(key, return_index=True)
-            keep = np.zeros(len(a), bool)
-            keep[first] = True
-            keep &= oa != ob
-        a, b = a[keep], b[keep]
-    a, b = np.ascontiguousarray(a), np.ascontiguousarray(b)
-    cols = np.ascontiguousarray(tn.T)
-    sq = np.zeros(len(a))
-    for k in range(3):  # column-wise keeps the temporaries small
-        dk = cols[k][a] - cols[k][b]
-        sq += dk * dk
-    aligned = sq <= 2.0  # n_a . n_b >= 0 for the stored representatives
-    chord_sq = sq if bool(aligned.all()) else np.where(aligned, sq, np.maximum(4.0 - sq, 0.0))
-    # chord = 2 sin(theta / 2) is increasing on [0, 180°]: chord <= c  <=>  theta <= eps.
-    ok = chord_sq <= c * c
-    if not math.isinf(off_tol):
-        tdb = td[b]
-        off = np.abs(td[a] - (tdb if bool(aligned.all()) else np.where(aligned, tdb, -tdb)))
-        ok &= off <= off_tol
-    else:
-        off = np.zeros(len(a))
-    if bool(ok.all()):
-        i, j, csq = a, b, chord_sq
-    else:
-        i, j, csq, off = a[ok], b[ok], chord_sq[ok], off[ok]
-    if len(near):
-        i, j = owner[i], owner[j]
-        i, j = np.minimum(i, j), np.maximum(i, j)
-    return i.astype(np.int64, copy=False), j.astype(np.int64, copy=False), csq, off
-
-
-def _ratio(chord_sq: FloatArray, off: FloatArray, angle_eps: float, off_tol: float) -> FloatArray:
-    """The normalised distance ``max(theta / eps_theta, |dd| / eps_d)`` of neighbour pairs."""
-    ang = np.degrees(2.0 * np.arcsin(np.minimum(np.sqrt(chord_sq) * 0.5, 1.0)))
-    ratio = ang / angle_eps
-    if not math.isinf(off_tol):
-        ratio = np.maximum(ratio, off / off_tol)
-    return np.asarray(ratio)
-
-
-def _dbscan_labels(
-    num: int,
-    i: IntArray,
-    j: IntArray,
-    dist: tuple[FloatArray, FloatArray, float, float],
-    w: FloatArray,
-    min_samples: int,
-    algorithm: str,
-) -> IntArray:
-    """DBSCAN labels on the exact neighbour graph; border points go to the nearest core."""
-    if algorithm == "sklearn":
-        ratio = _ratio(*dist)
-        diag = np.arange(num)
-        rows = np.concatenate([i, j, diag])
-        cols = np.concatenate([j, i, diag])
-        # Stored distances live in [0.5, 1]: explicit entries are neighbours, absent ones not.
-        vals = np.concatenate([0.5 + 0.5 * ratio, 0.5 + 0.5 * ratio, np.full(num, 0.5)])
-        graph = sparse.csr_matrix((vals, (rows, cols)), shape=(num, num))
-        from sklearn.cluster import DBSCAN  # imported on use: `import symplane` stays light
-
-        db = DBSCAN(eps=1.0, min_samples=int(min_samples), metric="precomputed")
-        db.fit(graph, sample_weight=w)
-        core = np.zeros(num, bool)
-        core[db.core_sample_indices_] = True
-        raw = np.asarray(db.labels_, dtype=np.int64).copy()
-        raw[~core] = -1
-    else:
-        if bool((w == 1.0).all()):
-            weight = 1.0 + np.bincount(i, minlength=num) + np.bincount(j, minlength=num)
-        else:
-            weight = w + np.bincount(i, weights=w[j], minlength=num)
-            weight += np.bincount(j, weights=w[i], minlength=num)
-        core = weight >= min_samples * (1.0 - 1e-12)
-        cc = core[i] & core[j]
-        graph = sparse.coo_matrix(
-            (np.ones(int(cc.sum()), np.int8), (i[cc], j[cc])), shape=(num, num)
-        ).tocsr()
-        _, comp = connected_components(graph, directed=True, connection="weak")
-        raw = np.full(num, -1, np.int64)
-        _, raw[core] = np.unique(comp[core], return_inverse=True)
-    src, dst = np.concatenate([i, j]), np.concatenate([j, i])
-    sel = (~core[src]) & core[dst]
-    if sel.any():
-        bs, bd = src[sel], dst[sel]
-        half = sel[: len(i)] | sel[len(i) :]
-        edge = _ratio(dist[0][half], dist[1][half], dist[2], dist[3])
-        full = np.zeros(len(i))
-        full[half] = edge
-        bdist = np.concatenate([full, full])[sel]
-        order = np.lexsort((bd, bdist, bs))
-        bs, bd = bs[order], bd[order]
-        first = np.ones(len(bs), bool)
-        first[1:] = bs[1:] != bs[:-1]
-        raw[bs[first]] = raw[bd[first]]
-    return raw
 
 
 def _principal(scatter: FloatArray) -> FloatArray:
@@ -380,10 +315,12 @@ def cluster_planes(
     sign) **and**, with the signs aligned, their offsets differ by at most ``offset_eps * scale``
     (both non-strict, like DBSCAN's ``eps``). A candidate is a core point when the total weight
     of its neighbourhood (itself included) is at least ``min_samples``. Clusters are the connected
-    components of core points (scikit-learn's DBSCAN on the exact sparse neighbourhood graph);
-    each border point joins the cluster of its nearest core neighbour in the normalised distance
-    :math:`\max(\theta/\varepsilon_\theta, |\Delta d|/(\varepsilon_d s))`, which makes the result
-    independent of the input order. The remaining points are noise (``.noise``, label ``-1``).
+    components of core points (DBSCAN's definition, computed exactly on a grid without listing
+    the neighbour pairs: see :mod:`symplane.cluster`); each border point joins the cluster of its
+    nearest core neighbour in the normalised distance
+    :math:`\max(\theta/\varepsilon_\theta, |\Delta d|/(\varepsilon_d s))`, ties to the smaller
+    index, which makes the result independent of the input order up to such ties. The remaining
+    points are noise (``.noise``, label ``-1``). The same input always gives the same result.
 
     The centre of a cluster is robust: its normal is a geodesic median on the projective plane
     (iteratively reweighted principal eigenvector of :math:`\sum w\, n n^\top`), its offset the
@@ -404,17 +341,18 @@ def cluster_planes(
     weights : array_like, optional
         Non-negative weight per candidate (default 1).
     algorithm : {"graph", "sklearn"}
-        ``"graph"`` (default, fast): core points from the summed neighbour weights and clusters
-        as connected components (:func:`scipy.sparse.csgraph.connected_components`) of the
-        core-core graph, which is DBSCAN's definition. ``"sklearn"``:
-        :class:`sklearn.cluster.DBSCAN` on the same sparse graph (``metric="precomputed"``).
-        Both give identical labels.
+        ``"graph"`` (default, fast): the grid algorithm of :mod:`symplane.cluster`, in time and
+        memory about linear in ``N`` for dense clusters. ``"sklearn"`` (a cross-check):
+        :class:`sklearn.cluster.DBSCAN` (``metric="precomputed"``) on the exact neighbour graph,
+        which it materialises, so its memory grows with the number of neighbour pairs
+        (quadratic in the size of a dense cluster). Both give identical labels.
 
     Returns
     -------
     PlaneClustering
-        A ``list[PlaneCluster]`` sorted by decreasing support, with ``.labels``, ``.noise`` and
-        ``.scale``. Empty input gives an empty result.
+        A ``list[PlaneCluster]`` sorted by decreasing support (ties by the centre's
+        ``(n_x, n_y, n_z, d)``, then by the smallest core index), with ``.labels``, ``.noise``
+        and ``.scale``. Empty input gives an empty result.
 
     Raises
     ------
@@ -422,8 +360,9 @@ def cluster_planes(
         If ``planes`` or ``weights`` has the wrong shape.
     NonFiniteInputError
         On NaN or infinite planes.
-    ValueError
-        If a radius, ``scale`` or ``min_samples`` is not positive, or a weight is negative.
+    InvalidArgumentError
+        If a radius, ``scale`` or ``min_samples`` is not positive, a weight is negative, or an
+        offset over ``offset_eps * scale`` overflows float64 (beyond about ``1e308``).
 
     Shapes
     ------
@@ -442,16 +381,16 @@ def cluster_planes(
     """
     func = "cluster_planes"
     n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
-    angle_eps = _check_positive(angle_eps_deg, func, "angle_eps_deg")
+    angle_eps = check_positive(angle_eps_deg, func, "angle_eps_deg")
     if angle_eps >= 90.0:
         raise InvalidArgumentError(f"{func}: `angle_eps_deg` must be < 90; got {angle_eps_deg!r}")
-    off_eps = _check_positive(offset_eps, func, "offset_eps", allow_inf=True)
+    off_eps = check_positive(offset_eps, func, "offset_eps", allow_inf=True)
     if isinstance(min_samples, bool) or int(min_samples) != min_samples or min_samples < 1:
         raise InvalidArgumentError(
             f"{func}: `min_samples` must be a positive integer; got {min_samples!r}"
         )
     num = len(n)
-    s = default_scale(d) if scale is None else _check_positive(scale, func, "scale")
+    s = default_scale(d) if scale is None else check_positive(scale, func, "scale")
     if weights is None:
         w = np.ones(num)
     else:
@@ -469,9 +408,7 @@ def cluster_planes(
         )
     if num == 0:
         return PlaneClustering([], np.zeros(0, np.int64), np.zeros(0, np.int64), s)
-    i, j, chord_sq, off = _neighbour_pairs(n, d, angle_eps, off_eps * s)
-    dist = (chord_sq, off, angle_eps, off_eps * s)
-    raw = _dbscan_labels(num, i, j, dist, w, int(min_samples), algorithm)
+    raw, _ = dbscan(n, d, w, angle_eps, off_eps * s, int(min_samples), algorithm)
     k = int(raw.max()) + 1 if (raw >= 0).any() else 0
     if k == 0:
         return PlaneClustering([], raw, np.arange(num, dtype=np.int64), s)
@@ -489,377 +426,10 @@ def cluster_planes(
     clusters = [
         PlaneCluster(
             Plane.from_unit(cn[o], cd[o], validate=False),
-            _readonly(members_sorted[starts[r] : starts[r + 1]].astype(np.int64)),
+            readonly(members_sorted[starts[r] : starts[r + 1]].astype(np.int64)),
             float(support[o]),
         )
         for r, o in enumerate(order)
     ]
     noise = np.nonzero(labels < 0)[0].astype(np.int64)
     return PlaneClustering(clusters, labels.astype(np.int64), noise, s)
-
-
-# --------------------------------------------------------------------------- symmetry groups
-def _axis_basis(a: FloatArray) -> tuple[FloatArray, FloatArray]:
-    helper = np.eye(3)[int(np.argmin(np.abs(a)))]
-    e1 = np.cross(a, helper)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(a, e1)
-
-
-def _line_point(n: FloatArray, d: FloatArray, a: FloatArray) -> FloatArray:
-    """Least-squares point on the planes ``n x + d = 0`` closest to the origin along ``a``."""
-    lhs = np.vstack([n, a[None, :]])
-    rhs = np.concatenate([-d, [0.0]])
-    sol, *_ = np.linalg.lstsq(lhs, rhs, rcond=None)
-    return np.asarray(sol)
-
-
-def _canon_dir(a: FloatArray) -> FloatArray:
-    return a if a[int(np.argmax(np.abs(a)))] >= 0 else -a
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class DihedralGroup:
-    r"""A k-fold dihedral group of mirror planes sharing one axis.
-
-    Attributes
-    ----------
-    axis_point, axis_direction : ndarray
-        The common line (point nearest the origin, canonical unit direction).
-    order : int
-        ``k``: the group has ``k`` mirror planes at multiples of :math:`180°/k`.
-    planes : Plane
-        The ``k`` ideal planes through the axis, ``planes[m]`` at angle
-        :math:`\varphi_0 + m\,180°/k` in the plane orthogonal to the axis.
-    members : ndarray of int64
-        Indices of the input planes that belong to the group.
-    missing : ndarray of int64
-        Slots ``m`` of ``planes`` that no input plane occupies.
-
-    Shapes
-    ------
-    - ``axis_point``, ``axis_direction``: ``(3,)``; ``planes``: ``(k,)``
-
-    Examples
-    --------
-    >>> ang = np.radians([0.0, 45.0, 90.0])
-    >>> planes = Plane(np.stack([np.cos(ang), np.sin(ang), 0 * ang], 1), 0.0)
-    >>> g = complete_dihedral(planes).groups[0]
-    >>> g.order, len(g.missing)
-    (4, 1)
-    """
-
-    axis_point: FloatArray
-    axis_direction: FloatArray
-    order: int
-    planes: Plane[Any]
-    members: IntArray
-    missing: IntArray
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class DihedralCompletion:
-    """The result of :func:`complete_dihedral`.
-
-    Attributes
-    ----------
-    planes : Plane
-        The input planes, unchanged, followed by the added ones.
-    added : Plane
-        The planes added to complete the groups (deduplicated across groups).
-    groups : list of DihedralGroup
-        The groups found, by decreasing number of members.
-
-    Shapes
-    ------
-    - ``planes``: ``(M + A,)``; ``added``: ``(A,)``
-
-    Examples
-    --------
-    >>> complete_dihedral(Plane.stack([])).planes.shape
-    (0,)
-    """
-
-    planes: Plane[Any]
-    added: Plane[Any]
-    groups: list[DihedralGroup]
-
-
-def _fit_order(phi: FloatArray, tol: float, max_order: int) -> tuple[int, float] | None:
-    """Smallest k whose 180°/k lattice contains every angle (degrees, mod 180) within ``tol``."""
-    for k in range(1, max_order + 1):
-        period = 180.0 / k
-        z = np.exp(1j * np.radians(phi) * (360.0 / period))
-        base = math.degrees(float(np.angle(z.mean()))) * period / 360.0
-        res = (phi - base + period / 2) % period - period / 2
-        if np.abs(res).max() <= tol:
-            return k, base % period
-    return None
-
-
-def complete_dihedral(
-    planes: Any,
-    *,
-    angle_tol_deg: float = 1.0,
-    distance_tol: float | None = None,
-    max_order: int = 24,
-    min_members: int = 3,
-) -> DihedralCompletion:
-    r"""Complete partial k-fold (dihedral) symmetry groups of mirror planes.
-
-    Planes that share an intersection line (each normal within ``angle_tol_deg`` of orthogonal
-    to the line's direction, and the line's point within ``distance_tol`` of each plane) form a
-    candidate group. With :math:`\varphi_i` the angle of member :math:`i` about the axis (mod
-    180°), the group's order is the smallest :math:`k \le` ``max_order`` such that every
-    :math:`\varphi_i` is within ``angle_tol_deg`` of the lattice :math:`\varphi_0 + m\,180°/k`;
-    the mirror planes of the dihedral group :math:`D_k` are exactly that lattice, because two
-    reflections at angle :math:`\theta` compose to a rotation by :math:`2\theta` about the axis.
-    Empty lattice slots are added (an octagonal tomb with 5 of 8 planes found gets the other 3).
-    :math:`\varphi_0` is the circular mean of the members' residues.
-
-    Parameters
-    ----------
-    planes : Plane or array_like or Tensor
-        Mirror planes (for example cluster centres), shape ``(M,)`` or equations ``(M, 4)``.
-    angle_tol_deg : float
-        Angular tolerance in degrees for axis membership and the lattice test.
-    distance_tol : float, optional
-        Distance tolerance for axis membership; default ``0.02 * default_scale(offsets)``.
-    max_order : int
-        Largest ``k`` considered.
-    min_members : int
-        Minimum number of distinct input planes in a group (default 3, since two planes at any
-        angle fit some lattice within the tolerance).
-
-    Returns
-    -------
-    DihedralCompletion
-        The input plus added planes, the added planes alone and the groups.
-
-    Raises
-    ------
-    ShapeError
-        On wrong shapes.
-    ValueError
-        If a tolerance is not positive or ``max_order``/``min_members`` is below 1/2.
-
-    Shapes
-    ------
-    - ``planes``: ``(M,)``; ``DihedralCompletion.planes``: ``(M + A,)``
-
-    Examples
-    --------
-    >>> ang = np.radians([0.0, 22.5, 45.0, 90.0, 112.5])    # 5 of the 8 planes of an octagon
-    >>> res = complete_dihedral(Plane(np.stack([np.cos(ang), np.sin(ang), 0 * ang], 1), 0.0))
-    >>> res.groups[0].order, len(res.added)
-    (8, 3)
-    """
-    func = "complete_dihedral"
-    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
-    tol = _check_positive(angle_tol_deg, func, "angle_tol_deg")
-    dtol = (
-        0.02 * default_scale(d)
-        if distance_tol is None
-        else _check_positive(distance_tol, func, "distance_tol")
-    )
-    if max_order < 1 or min_members < 2:
-        raise InvalidArgumentError(
-            f"{func}: need max_order >= 1 and min_members >= 2; got {max_order}, {min_members}"
-        )
-    m = len(n)
-    sin_tol = math.sin(math.radians(tol))
-    seen: set[frozenset[int]] = set()
-    candidates: list[tuple[frozenset[int], FloatArray, FloatArray]] = []
-    for a_i in range(m):
-        for b_i in range(a_i + 1, m):
-            axis = np.cross(n[a_i], n[b_i])
-            norm = float(np.linalg.norm(axis))
-            if norm < math.sin(math.radians(2 * tol)):
-                continue
-            axis = _canon_dir(axis / norm)
-            point = _line_point(n[[a_i, b_i]], d[[a_i, b_i]], axis)
-            on = (np.abs(n @ axis) <= sin_tol) & (np.abs(n @ point + d) <= dtol)
-            key = frozenset(np.nonzero(on)[0].tolist())
-            if len(key) >= min_members and key not in seen:
-                seen.add(key)
-                candidates.append((key, axis, point))
-    # Keep maximal member sets only.
-    maximal = [c for c in candidates if not any(c[0] < o[0] for o in candidates)]
-    maximal.sort(key=lambda c: (-len(c[0]), sorted(c[0])))
-    groups: list[DihedralGroup] = []
-    added_n: list[FloatArray] = []
-    added_d: list[float] = []
-    for key, axis0, _ in maximal:
-        idx = np.array(sorted(key), dtype=np.int64)
-        # Refine the axis: the direction most orthogonal to all member normals.
-        _, vec = np.linalg.eigh(n[idx].T @ n[idx])
-        axis = _canon_dir(vec[:, 0] if vec[:, 0] @ axis0 >= 0 else -vec[:, 0])
-        point = _line_point(n[idx], d[idx], axis)
-        e1, e2 = _axis_basis(axis)
-        phi = np.degrees(np.arctan2(n[idx] @ e2, n[idx] @ e1)) % 180.0
-        fit = _fit_order(phi, tol, max_order)
-        if fit is None:
-            continue
-        k, base = fit
-        slots = (base + 180.0 / k * np.arange(k)) % 180.0
-        rad = np.radians(slots)
-        normals = np.cos(rad)[:, None] * e1 + np.sin(rad)[:, None] * e2
-        offsets = -(normals @ point)
-        gap = np.abs((phi[None, :] - slots[:, None] + 90.0) % 180.0 - 90.0)
-        missing = np.nonzero(gap.min(axis=1) > tol)[0].astype(np.int64)
-        ideal = Plane.from_unit(normals, offsets, validate=False).canonical()
-        groups.append(
-            DihedralGroup(
-                _readonly(point), _readonly(axis), k, ideal, _readonly(idx), _readonly(missing)
-            )
-        )
-        for slot in missing:
-            cand_n = np.asarray(ideal.normal)[slot]
-            cand_d = float(np.asarray(ideal.offset)[slot])
-            dup = any(
-                float(angles_deg(cand_n[None], an[None])[0, 0]) <= tol
-                and abs(cand_d - math.copysign(1.0, float(cand_n @ an)) * ad) <= dtol
-                for an, ad in zip(added_n, added_d, strict=True)
-            )
-            if not dup:
-                added_n.append(cand_n)
-                added_d.append(cand_d)
-    add_n = np.array(added_n).reshape(-1, 3)
-    add_d = np.array(added_d, dtype=np.float64)
-    added = Plane.from_unit(add_n, add_d, validate=False)
-    full = Plane.from_unit(np.concatenate([n, add_n]), np.concatenate([d, add_d]), validate=False)
-    return DihedralCompletion(full, added, groups)
-
-
-@dataclass(frozen=True, eq=False, slots=True)
-class RotationAxes:
-    r"""Rotational symmetries composed from pairs of mirror planes.
-
-    Reflecting in plane ``i`` and then in plane ``j`` is the rotation about their intersection
-    line by :math:`2\theta`, :math:`\theta \in (0°, 90°]` the angle between the planes (its
-    inverse, reflecting in ``j`` first, is the rotation by :math:`-2\theta`).
-
-    Attributes
-    ----------
-    point : ndarray
-        Point of each axis closest to the origin.
-    direction : ndarray
-        Unit direction of each axis, oriented so that ``reflect_j ∘ reflect_i`` is the
-        right-handed rotation by ``angle_deg`` about it.
-    angle_deg : ndarray
-        ``2θ`` in degrees, in ``(0, 180]``.
-    pairs : ndarray of int64
-        The plane indices ``(i, j)``, ``i < j``.
-
-    Shapes
-    ------
-    - ``point``, ``direction``: ``(P, 3)``; ``angle_deg``: ``(P,)``; ``pairs``: ``(P, 2)``
-
-    Examples
-    --------
-    >>> ax = rotation_axes(Plane([[1.0, 0, 0], [1.0, 1.0, 0]], 0.0))
-    >>> ax.angle_deg, ax.pairs
-    (array([90.]), array([[0, 1]]))
-    """
-
-    point: FloatArray
-    direction: FloatArray
-    angle_deg: FloatArray
-    pairs: IntArray
-
-    def matrices(self) -> FloatArray:
-        """The rotations as 4×4 matrices (column vectors), shape ``(P, 4, 4)``.
-
-        Examples
-        --------
-        >>> rotation_axes(Plane([[1.0, 0, 0], [0, 1.0, 0]], 0.0)).matrices()[0, :3, :3].round(6)
-        array([[-1., -0.,  0.],
-               [ 0., -1.,  0.],
-               [ 0.,  0.,  1.]])
-        """
-        a = self.direction
-        th = np.radians(self.angle_deg)[:, None, None]
-        kx = np.zeros((len(a), 3, 3))
-        kx[:, 0, 1], kx[:, 0, 2], kx[:, 1, 2] = -a[:, 2], a[:, 1], -a[:, 0]
-        kx = kx - np.swapaxes(kx, 1, 2)
-        rot = np.eye(3) + np.sin(th) * kx + (1 - np.cos(th)) * (kx @ kx)
-        out = np.zeros((len(a), 4, 4))
-        out[:, :3, :3] = rot
-        out[:, :3, 3] = self.point - (rot @ self.point[:, :, None])[:, :, 0]
-        out[:, 3, 3] = 1.0
-        return out
-
-
-def rotation_axes(planes: Any, *, parallel_tol_deg: float = 1e-6) -> RotationAxes:
-    r"""The rotations that pairs of mirror planes compose to (axis = intersection line, 2θ).
-
-    For planes with normals :math:`n_i, n_j` (signs aligned so :math:`n_i \cdot n_j \ge 0` is not
-    required: the result is sign-invariant), the axis direction is
-    :math:`a = n_i \times n_j / \lVert n_i \times n_j\rVert` and
-    :math:`R_j R_i = \mathrm{Rot}(a, 2\angle(n_i, n_j))` with the oriented angle
-    :math:`\angle(n_i, n_j) = \operatorname{atan2}(\lVert n_i\times n_j\rVert, n_i\cdot n_j)`. The
-    result reports :math:`\theta \in (0, 90°]` and flips :math:`a` when the oriented angle is
-    obtuse, so the rotation is unchanged. Parallel pairs (angle below ``parallel_tol_deg``)
-    compose to translations and are skipped.
-
-    Parameters
-    ----------
-    planes : Plane or array_like or Tensor
-        Mirror planes ``(M,)`` or equations ``(M, 4)``.
-    parallel_tol_deg : float
-        Pairs closer to parallel than this are skipped.
-
-    Returns
-    -------
-    RotationAxes
-        One entry per non-parallel pair ``i < j``.
-
-    Raises
-    ------
-    ShapeError
-        On wrong shapes.
-    ValueError
-        If ``parallel_tol_deg`` is not positive.
-
-    Shapes
-    ------
-    - ``planes``: ``(M,)``; result arrays have ``P <= M (M - 1) / 2`` rows.
-
-    Examples
-    --------
-    >>> ax = rotation_axes(Plane([[1.0, 0, 0], [0, 1.0, 0]], [-1.0, 0.0]))
-    >>> ax.point, ax.direction, ax.angle_deg
-    (array([[1., 0., 0.]]), array([[0., 0., 1.]]), array([180.]))
-    """
-    func = "rotation_axes"
-    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
-    tol = _check_positive(parallel_tol_deg, func, "parallel_tol_deg")
-    ii, jj = np.triu_indices(len(n), k=1)
-    ni, nj = n[ii], n[jj]
-    cross = np.cross(ni, nj)
-    sin = np.linalg.norm(cross, axis=1)
-    dot = (ni * nj).sum(1)
-    theta = np.degrees(np.arctan2(sin, np.abs(dot)))
-    keep = theta >= tol
-    ii, jj, cross, sin, dot, theta = (
-        ii[keep],
-        jj[keep],
-        cross[keep],
-        sin[keep],
-        dot[keep],
-        theta[keep],
-    )
-    a = cross / sin[:, None] if len(sin) else np.zeros((0, 3))
-    a = a * np.where(dot >= 0, 1.0, -1.0)[:, None]
-    if len(a):
-        lhs = np.stack([n[ii], n[jj], a], axis=1)
-        rhs = np.stack([-d[ii], -d[jj], np.zeros(len(a))], axis=1)
-        point = np.linalg.solve(lhs, rhs[:, :, None])[:, :, 0]
-    else:
-        point = np.zeros((0, 3))
-    return RotationAxes(
-        _readonly(point + 0.0),
-        _readonly(a + 0.0),
-        _readonly(2.0 * theta),
-        _readonly(np.stack([ii, jj], axis=1).astype(np.int64).reshape(-1, 2)),
-    )
