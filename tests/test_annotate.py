@@ -2,6 +2,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -197,6 +200,23 @@ def test_lift_sparse_radius_and_provenance() -> None:
     assert r.frame == "s"
 
 
+def test_lift_depth_window_is_bounded() -> None:
+    from symplane.annotate.lifting import MAX_DEPTH_WINDOW
+    from symplane.errors import InvalidArgumentError
+
+    f = Frame("a", intrinsics_matrix(10, 10, 2, 2), np.eye(4), 5, 5, depth=np.full((5, 5), 2.0))
+    none = np.zeros((0, 2))
+    for bad in (10**6, MAX_DEPTH_WINDOW + 1, -1):  # 10**6 used to loop (2e6 + 1)**2 times
+        with pytest.raises(InvalidArgumentError, match="`window`"):
+            lift_depth(f, none, window=bad)
+    with pytest.raises(TypeError, match="`window` must be an integer"):
+        lift_depth(f, none, window=1.5)  # type: ignore[arg-type]
+    assert lift_depth(f, none, window=MAX_DEPTH_WINDOW).points.shape == (0, 3)
+    r = lift_depth(f, [[2.0, 2.0]], window=0)  # the pixel alone
+    assert r.ok.tolist() == [True]
+    assert not lift_depth(f, [[2.0, 2.0]], window=3).ok[0]  # larger than the image
+
+
 def test_select_pairs_within_and_cross_view() -> None:
     sim = np.arange(16.0).reshape(4, 4)
     pairs = select_pairs(4, sim, n_neighbors=2)
@@ -259,6 +279,106 @@ def test_executors_agree(facade_scene: Any) -> None:
         assert [c.status for c in other.candidates] == [c.status for c in serial.candidates]
     with pytest.raises(ValueError, match="executor"):
         annotate_scene(s, executor="cluster", n_neighbors=1)  # type: ignore[arg-type]
+
+
+class _SlowMatcher:
+    """Sleeps per pair; raises on the frame whose image is all ones (picklable for the pool)."""
+
+    def __init__(self, seconds: float) -> None:
+        self.seconds = seconds
+
+    def match(self, image_a: np.ndarray, image_b: np.ndarray) -> Matches:
+        if int(image_a[0, 0, 0]) == 1:
+            raise AnnotationInputError("a failing pair")
+        time.sleep(self.seconds)
+        return Matches.empty()
+
+
+def _tiny_scene(m: int, failing: int | None = None) -> SceneImages:
+    frames = []
+    for i in range(m):
+        img = np.full((8, 8, 3), 1 if i == failing else 0, np.uint8)
+        frames.append(Frame(f"f{i}", np.eye(3), np.eye(4), 8, 8, image=img, depth=np.ones((8, 8))))
+    return SceneImages(frames, np.zeros((0, 3)))
+
+
+def test_pool_stops_at_the_first_failed_job() -> None:
+    import multiprocessing
+
+    s = _tiny_scene(40, failing=0)
+    pairs = [ImagePair(i, i) for i in range(40)]
+    t0 = time.monotonic()
+    with pytest.raises(AnnotationInputError, match="a failing pair"):
+        candidate_planes(
+            s, pairs, matcher=_SlowMatcher(0.25), scale=1.0, executor="process", n_workers=2
+        )
+    # The 39 queued pairs (about 5 s on two workers) are cancelled, the workers killed.
+    assert time.monotonic() - t0 < 3.0
+    assert multiprocessing.active_children() == []
+
+
+_ORPHAN_SCRIPT = """
+import sys, time
+import numpy as np
+import symplane.annotate.candidates as c
+from symplane.annotate import Frame, ImagePair, Matches, SceneImages, candidate_planes
+
+c._kill_me_with_parent = lambda: False  # as on a POSIX system without prctl
+
+
+class Slow:
+    def match(self, a, b):
+        time.sleep(60)
+        return Matches.empty()
+
+
+img = np.zeros((8, 8, 3), np.uint8)
+frames = [Frame(f"f{i}", np.eye(3), np.eye(4), 8, 8, image=img, depth=np.ones((8, 8)))
+          for i in range(4)]
+pairs = [ImagePair(i, i) for i in range(4)]
+candidate_planes(SceneImages(frames, np.zeros((0, 3))), pairs, matcher=Slow(), scale=1.0,
+                 executor="process", n_workers=2)
+"""
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="process-tree inspection uses /proc")
+def test_pool_workers_without_prctl_still_die_with_their_parent() -> None:
+    import signal
+    import subprocess
+
+    proc = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT], stderr=subprocess.PIPE)
+    assert proc.stderr is not None
+    try:
+        kids: list[int] = []
+        t0 = time.monotonic()
+        while len(kids) < 2 and time.monotonic() - t0 < 60 and proc.poll() is None:
+            try:
+                out = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True)
+            except FileNotFoundError:
+                pytest.skip("pgrep is not available")
+            kids = [int(x) for x in out.stdout.split()]
+            time.sleep(0.05)
+        assert len(kids) >= 2, proc.stderr.read() if proc.poll() is not None else "no pool"
+        time.sleep(0.5)  # the initializers have run: each worker polls its parent
+    finally:
+        proc.kill()
+        proc.wait()
+        proc.stderr.close()
+
+    def alive(pid: int) -> bool:
+        stat = Path(f"/proc/{pid}/stat")
+        try:
+            return stat.read_text().split()[2] != "Z"
+        except (FileNotFoundError, ProcessLookupError):
+            return False
+
+    t0 = time.monotonic()
+    while any(alive(k) for k in kids) and time.monotonic() - t0 < 5.0:
+        time.sleep(0.05)
+    left = [k for k in kids if alive(k)]
+    for k in left:
+        os.kill(k, signal.SIGKILL)
+    assert left == [], "pool workers outlived their killed parent"
 
 
 def test_dihedral_completion_adds_missing_planes() -> None:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from ._angles import angle_deg
 from ._planes import angles_deg, planes_np
 from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError
@@ -403,7 +404,7 @@ def rotation_axes(planes: Any, *, parallel_tol_deg: float = 1e-6) -> RotationAxe
     cross = np.cross(ni, nj)
     sin = np.linalg.norm(cross, axis=1)
     dot = (ni * nj).sum(1)
-    theta = np.degrees(np.arctan2(sin, np.abs(dot)))
+    theta = angle_deg(ni, nj)
     keep = theta >= tol
     ii, jj, cross, sin, dot, theta = (
         ii[keep],

@@ -17,6 +17,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ._angles import angle_deg
 from ._backend import to_numpy64
 from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, host_f64, transform_points
 from ._types import FloatArray
@@ -73,10 +74,7 @@ def planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tup
 
 def angles_deg(n1: FloatArray, n2: FloatArray) -> FloatArray:
     """Sign-invariant angles ``(N1, N2)`` in degrees via ``atan2(|n1 × n2|, |n1 · n2|)``."""
-    cos = np.abs(n1 @ n2.T)
-    cross = np.cross(n1[:, None, :], n2[None, :, :])
-    sin = np.sqrt((cross * cross).sum(-1))
-    out: FloatArray = np.degrees(np.arctan2(sin, cos))
+    out: FloatArray = angle_deg(n1[:, None, :], n2[None, :, :])
     return out
 
 

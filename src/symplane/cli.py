@@ -5,33 +5,102 @@
 ``IMAGES_DIR`` is either a folder of photos (structure from motion runs with pycolmap on the CPU
 unless ``--reconstruction`` points at an existing COLMAP model) or a saved synthetic scene
 folder (it has a ``scene.json``; its depth maps and cameras are used, no SfM). The planes go to
-``--out`` as versioned JSON (schema in :mod:`symplane.annotate.export`), written atomically;
-``--viz`` adds one PNG per image with the planes drawn over it and ``scene.glb``/``scene.ply``.
-Bad input gives a one-line message on stderr and exit status 2 (1 for a failed
-reconstruction), never a traceback.
+``--out`` as versioned JSON (schema in :mod:`symplane.annotate.export`); ``--viz`` adds one PNG
+per image with the planes drawn over it and ``scene.glb``/``scene.ply``.
+
+Every option is checked before anything slow starts: the numbers (``--max-size`` at least 16,
+``--features``, ``--min-pairs`` and ``--workers`` at least 1, ``--neighbors`` and ``--seed`` at
+least 0, ``--min-registered`` at least 2), that files can be created where ``--out``,
+``--viz`` and ``--work-dir`` point (nothing is left behind by the check), and that the optional
+dependencies the run needs are installed (all missing ones are named in one message).
+
+Outputs are committed only when the whole run succeeds: they are written into hidden staging
+folders next to their destinations, then moved into place, the ``--viz`` files first and
+``planes.json`` last. A failed or interrupted run leaves the previous outputs and no temporary
+files.
+
+Exit status: 0 on success; 2 for bad input (a bad option or folder, an empty folder, an
+unreadable image, a missing dependency), with one ``symplane: error: ...`` line on stderr; 1 when
+the reconstruction registers too few images or another step fails; 130 (128 + SIGINT) after
+Ctrl-C and 143 (128 + SIGTERM) after SIGTERM, which is handled like Ctrl-C: the process pool is
+stopped, temporary folders are removed and ``symplane: interrupted`` is printed. Never a
+traceback.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import os
+import secrets
+import shutil
+import signal
 import sys
+import tempfile
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
-from typing import TYPE_CHECKING
+from types import FrameType
+from typing import TYPE_CHECKING, NoReturn
 
 if TYPE_CHECKING:
-    from .annotate import SceneAnnotation, SceneImages
+    from .annotate import SceneAnnotation, SceneImages, SiftMatcher
 
 __all__ = ["build_parser", "main"]
 
 EXIT_OK = 0
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
+#: A run ended by a signal exits with 128 + the signal number, as a shell reports it.
+EXIT_INTERRUPTED = 128 + signal.SIGINT
+EXIT_TERMINATED = 128 + signal.SIGTERM
+
+# The least value of each numeric option, and why: SiftMatcher needs a 16-pixel working image;
+# a reconstruction has at least two registered images (COLMAP's initial pair); a negative seed
+# is rejected by numpy; 0 neighbours leaves the within-view pairs.
+_AT_LEAST = {
+    "max_size": 16,
+    "features": 1,
+    "neighbors": 0,
+    "min_pairs": 1,
+    "min_registered": 2,
+    "workers": 1,
+    "seed": 0,
+}
+# The extra of ``pip install 'symplane[...]'`` that provides each optional module (pyproject.toml).
+_EXTRA_OF = {"cv2": "opencv", "pycolmap": "colmap", "trimesh": "synthetic", "tqdm": "annotate"}
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line, like the program's other errors."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_BAD_INPUT, f"symplane: error: {message} (see '{self.prog} --help')\n")
+
+
+def _int_at_least(low: int) -> Callable[[str], int]:
+    """An argparse ``type``: an integer ``>= low``, else a usage error naming the option."""
+
+    def parse(text: str) -> int:
+        try:
+            value: int | None = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < low:
+            # argparse's protocol (caught by the parser, never seen by callers): it becomes
+            # the usage error "argument --flag: <message>".
+            raise argparse.ArgumentTypeError(f"must be an integer >= {low}; got {text!r}")
+        return value
+
+    return parse
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``symplane``.
+
+    Numeric options are parsed by ``type`` callables that reject values below their minimum
+    (shown in ``--help``); a usage error is one line on stderr and ``SystemExit(2)``.
 
     Returns
     -------
@@ -41,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     Raises
     ------
     SystemExit
-        Only when parsing (``--help`` or bad arguments).
+        Only when parsing (``--help``, or bad arguments: status 2).
 
     Shapes
     ------
@@ -52,10 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
     >>> args = build_parser().parse_args(["annotate", "photos", "--out", "p.json"])
     >>> args.command, args.images_dir, args.out, args.reconstruction
     ('annotate', 'photos', 'p.json', None)
+    >>> args.max_size, args.features, args.workers
+    (1024, 8000, None)
     """
-    parser = argparse.ArgumentParser(
-        prog="symplane", description="3D reflective-symmetry tools (symplane)."
-    )
+    parser = _Parser(prog="symplane", description="3D reflective-symmetry tools (symplane).")
     sub = parser.add_subparsers(dest="command", required=True)
     ann = sub.add_parser(
         "annotate",
@@ -76,17 +145,26 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument(
         "--work-dir", metavar="DIR", help="keep the SfM database and model here (default: temp)"
     )
-    ann.add_argument("--max-size", type=int, default=1024, help="longest side for SIFT (1024)")
-    ann.add_argument("--features", type=int, default=8000, help="SIFT features per image (8000)")
-    ann.add_argument("--neighbors", type=int, default=10, help="cross-view pairs per image (10)")
-    ann.add_argument("--min-pairs", type=int, default=2, help="pairs needed per plane (2)")
-    ann.add_argument(
-        "--min-registered", type=int, default=2, help="fewest registered images accepted (2)"
-    )
+
+    def number(flag: str, default: int | None, text: str, shown: object = None) -> None:
+        low = _AT_LEAST[flag[2:].replace("-", "_")]
+        ann.add_argument(
+            flag,
+            type=_int_at_least(low),
+            default=default,
+            metavar="N",
+            help=f"{text} (>= {low}, default {default if shown is None else shown})",
+        )
+
+    number("--max-size", 1024, "longest side for SIFT")
+    number("--features", 8000, "SIFT features per image")
+    number("--neighbors", 10, "cross-view pairs per image")
+    number("--min-pairs", 2, "pairs needed per plane")
+    number("--min-registered", 2, "fewest registered images accepted")
     ann.add_argument("--dihedral", action="store_true", help="complete k-fold plane groups")
-    ann.add_argument("--workers", type=int, default=None, help="process-pool size")
+    number("--workers", None, "process-pool size", "min(4, CPUs)")
     ann.add_argument("--serial", action="store_true", help="run in this process (no pool)")
-    ann.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    number("--seed", 0, "random seed")
     ann.add_argument("--quiet", action="store_true", help="no progress bars or summary")
     return parser
 
@@ -100,17 +178,100 @@ def _say(quiet: bool, msg: str) -> None:
         _stderr(msg)
 
 
-def _annotate(args: argparse.Namespace) -> int:
-    from .annotate import AnnotationInputError, SiftMatcher, annotate_scene, load_scene_images
+# --------------------------------------------------------------------------- checks
+def _existing_ancestor(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (what a ``mkdir -p`` would create in)."""
+    while not (path.exists() or path.is_symlink()) and path.parent != path:
+        path = path.parent
+    return path
+
+
+def _check_folder(folder: Path, flag: str) -> None:
+    """Raise unless files can be created in ``folder``, or in the folder it would be made in.
+
+    The check creates a nameless temporary file (an unlinked one where the system cannot) and
+    so leaves nothing behind.
+    """
+    from .errors import InvalidArgumentError
+
+    base = _existing_ancestor(folder)
+    if not base.is_dir():
+        raise InvalidArgumentError(f"argument {flag}: {str(base)!r} is not a folder")
+    try:
+        with tempfile.TemporaryFile(dir=base):
+            pass
+    except OSError as err:
+        why = err.strerror or type(err).__name__
+        raise InvalidArgumentError(
+            f"argument {flag}: cannot create files in {str(base)!r} ({why})"
+        ) from None
+
+
+def _check_paths(args: argparse.Namespace, photos: bool) -> None:
+    """``IMAGES_DIR`` is a folder; ``--out``, ``--viz`` and ``--work-dir`` are writable."""
+    from .errors import AnnotationInputError, InvalidArgumentError
 
     images_dir = Path(args.images_dir)
     if not images_dir.is_dir():
         raise AnnotationInputError(f"{str(images_dir)!r} is not a directory")
-    if args.workers is not None and args.workers < 1:
-        raise AnnotationInputError(f"--workers must be >= 1; got {args.workers}")
+    out = Path(args.out)
+    if out.is_dir():
+        raise InvalidArgumentError(f"argument --out: {str(out)!r} is a folder, not a file")
+    _check_folder(out.parent, "--out")
+    if args.viz is not None:
+        _check_folder(Path(args.viz), "--viz")
+    if args.work_dir is not None and photos and args.reconstruction is None:
+        _check_folder(Path(args.work_dir), "--work-dir")
+
+
+def _check_dependencies(args: argparse.Namespace, photos: bool) -> None:
+    """Import the optional modules this run needs; name every missing one in one message."""
+    needs = {"cv2": "SIFT matching"}
+    if photos:
+        needs["pycolmap"] = "photos: cameras and points"
+    if args.viz is not None:
+        needs["trimesh"] = "--viz: scene.glb/.ply"
+    if not args.quiet:
+        needs["tqdm"] = "progress bars; or pass --quiet"
+    missing = []
+    for module in needs:
+        try:
+            importlib.import_module(module)
+        except ImportError:
+            missing.append(module)
+    if missing:
+        extras = {_EXTRA_OF[m] for m in missing}
+        if "annotate" in extras:  # it includes these two
+            extras -= {"opencv", "synthetic"}
+        listed = ", ".join(f"{m} ({needs[m]})" for m in missing)
+        what, verb, it = (
+            ("an optional dependency", "is", "it")
+            if len(missing) == 1
+            else ("optional dependencies", "are", "them")
+        )
+        raise ImportError(
+            f"symplane annotate needs {what} that {verb} not installed: {listed}; install {it} "
+            f"with: pip install 'symplane[{','.join(sorted(extras))}]'"
+        )
+
+
+def _prepare(args: argparse.Namespace) -> SiftMatcher:
+    """Every check that can fail before the slow steps; returns the matcher to use."""
+    from .annotate import SiftMatcher, is_synthetic_folder
+
+    photos = not is_synthetic_folder(args.images_dir)
+    _check_paths(args, photos)
+    _check_dependencies(args, photos)
+    return SiftMatcher(max_size=args.max_size, n_features=args.features)
+
+
+# --------------------------------------------------------------------------- the run
+def _annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
+    from .annotate import annotate_scene, load_scene_images
+
     t0 = time.perf_counter()
     scene = load_scene_images(
-        images_dir,
+        args.images_dir,
         reconstruction=args.reconstruction,
         work_dir=args.work_dir,
         max_image_size=max(args.max_size, 1024),  # SfM needs enough resolution to register
@@ -119,7 +280,7 @@ def _annotate(args: argparse.Namespace) -> int:
     )
     ann = annotate_scene(
         scene,
-        matcher=SiftMatcher(max_size=args.max_size, n_features=args.features),
+        matcher=matcher,
         n_neighbors=args.neighbors,
         min_pairs=args.min_pairs,
         dihedral=args.dihedral,
@@ -133,19 +294,57 @@ def _annotate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _staging_folder(folder: Path, label: str) -> Path:
+    """A new hidden folder for files bound for ``folder``, on the same file system.
+
+    Moving the files into place is then a rename. Inside ``folder`` when it exists, else in
+    the nearest existing folder above it. Made with :func:`os.mkdir`'s default mode, so a
+    folder renamed into place gets the permissions an ordinary ``mkdir`` would have given it.
+    """
+    base = folder if folder.is_dir() else _existing_ancestor(folder.parent)
+    while True:
+        staging = base / f".symplane-{label}-{secrets.token_hex(4)}.tmp"
+        try:
+            staging.mkdir()
+        except FileExistsError:
+            continue
+        return staging
+
+
+def _commit_folder(staging: Path, dest: Path) -> None:
+    """Move the staged files into ``dest`` (replacing same-named ones), or make it ``dest``."""
+    if dest.is_dir():
+        for p in sorted(staging.iterdir()):
+            os.replace(p, dest / p.name)
+        staging.rmdir()
+    else:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging, dest)
+
+
 def _write_outputs(args: argparse.Namespace, scene: SceneImages, ann: SceneAnnotation) -> Path:
-    """``--out`` (JSON), then with ``--viz`` the overlays and the 3D scene."""
+    """Stage ``--out`` (JSON) and ``--viz``, then move them into place, ``planes.json`` last."""
     from .annotate import export
 
-    out = export.write_annotation_json(args.out, ann, scene)
-    if args.viz is not None:
-        viz = Path(args.viz)
-        export.save_plane_overlays(scene, ann, viz)
-        try:
-            export.export_scene_3d(scene, ann, viz / "scene.glb")
-            export.export_scene_3d(scene, ann, viz / "scene.ply")
-        except ImportError as err:
-            _say(args.quiet, f"skipping the 3D scene export: {err}")
+    out = Path(args.out)
+    staged: list[Path] = []
+    try:
+        json_dir = _staging_folder(out.parent, out.name)
+        staged.append(json_dir)
+        export.write_annotation_json(json_dir / out.name, ann, scene)
+        if args.viz is not None:
+            viz = Path(args.viz)
+            viz_dir = _staging_folder(viz, viz.name)
+            staged.append(viz_dir)
+            export.save_plane_overlays(scene, ann, viz_dir)
+            export.export_scene_3d(scene, ann, viz_dir / "scene.glb")
+            export.export_scene_3d(scene, ann, viz_dir / "scene.ply")
+            _commit_folder(viz_dir, viz)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(json_dir / out.name, out)
+    finally:
+        for folder in staged:  # gone already where committed
+            shutil.rmtree(folder, ignore_errors=True)
     return out
 
 
@@ -165,6 +364,60 @@ def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> No
         )
 
 
+# --------------------------------------------------------------------------- entry point
+@contextmanager
+def _sigterm_as_interrupt(received: list[int]) -> Iterator[None]:
+    """While active, SIGTERM raises KeyboardInterrupt, as SIGINT does.
+
+    The signal is noted in ``received[0]``; the previous handler is restored afterwards.
+    """
+
+    def handler(signum: int, frame: FrameType | None) -> None:
+        received[0] = signum
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread: SIGTERM keeps its meaning
+        yield
+        return
+    try:
+        yield
+    finally:
+        # None: the handler was not set from Python (e.g. glog's); the default is what is left.
+        signal.signal(signal.SIGTERM, previous if previous is not None else signal.SIG_DFL)
+
+
+def _error(err: BaseException, with_type: bool = False) -> None:
+    kind = f"{type(err).__name__}: " if with_type else ""
+    _stderr(f"symplane: error: {kind}{err}")
+
+
+def _run(args: argparse.Namespace, received: list[int]) -> int:
+    """Check, then run; every error becomes one line on stderr and an exit status."""
+    from .errors import AnnotationInputError, InvalidArgumentError, SymplaneError
+
+    try:
+        try:
+            matcher = _prepare(args)
+        except (AnnotationInputError, InvalidArgumentError, ImportError) as err:
+            _error(err)  # nothing slow has started: always bad input
+            return EXIT_BAD_INPUT
+        # Installed after _prepare imported pycolmap: its glog installs a SIGTERM handler
+        # that prints a stack trace and kills the process, replacing one installed earlier.
+        with _sigterm_as_interrupt(received):
+            return _annotate(args, matcher)
+    except AnnotationInputError as err:
+        _error(err)
+        return EXIT_FAILED if "registered" in str(err) else EXIT_BAD_INPUT
+    except ImportError as err:
+        _error(err)
+        return EXIT_BAD_INPUT
+    except (SymplaneError, OSError, ValueError) as err:
+        _error(err, with_type=True)
+        return EXIT_FAILED
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status.
 
@@ -176,13 +429,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 for bad input (empty folder, unreadable image, bad arguments), 1 when
-        the reconstruction registers too few images or another step fails.
+        0 on success; 2 for bad input (a bad option, an unwritable ``--out``/``--viz``, an empty
+        folder, an unreadable image, a missing dependency), checked before any slow step; 1
+        when the reconstruction registers too few images or another step fails; 130 after
+        Ctrl-C (``KeyboardInterrupt``) and 143 after SIGTERM. Each failure prints one line on
+        stderr (``symplane: error: ...`` or ``symplane: interrupted``).
 
     Raises
     ------
     SystemExit
-        From argparse on ``--help`` or unknown options.
+        From argparse on ``--help`` (status 0); a bad command line returns 2 instead.
 
     Shapes
     ------
@@ -193,27 +449,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     >>> import tempfile
     >>> main(["annotate", tempfile.mkdtemp(), "--out", "x.json", "--quiet"])
     2
+    >>> main(["annotate", tempfile.mkdtemp(), "--out", "x.json", "--workers", "0"])
+    2
     """
-    args = build_parser().parse_args(argv)
-    from .annotate.scene import AnnotationInputError
-    from .errors import SymplaneError
-
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as exc:
+        if exc.code in (0, None):  # --help
+            raise
+        return EXIT_BAD_INPUT  # argparse printed the one-line message
+    received = [int(signal.SIGINT)]  # what a KeyboardInterrupt means unless SIGTERM raised it
     try:
         if args.command == "annotate":
-            return _annotate(args)
-    except AnnotationInputError as err:
-        msg = str(err)
-        print(f"symplane: error: {msg}", file=sys.stderr)
-        return EXIT_FAILED if "registered" in msg else EXIT_BAD_INPUT
-    except ImportError as err:
-        print(f"symplane: error: {err}", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    except (SymplaneError, OSError, ValueError) as err:
-        print(f"symplane: error: {type(err).__name__}: {err}", file=sys.stderr)
-        return EXIT_FAILED
+            return _run(args, received)
     except KeyboardInterrupt:
-        print("symplane: interrupted", file=sys.stderr)
-        return 130
+        _stderr("symplane: interrupted")
+        return EXIT_TERMINATED if received[0] == signal.SIGTERM else EXIT_INTERRUPTED
     return EXIT_BAD_INPUT
 
 

@@ -97,6 +97,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from ._angles import angle_rad
 from ._backend import to_numpy64
 from ._dbscan import dbscan
 from ._groups import (
@@ -290,9 +291,7 @@ def _centres(
         for col in range(9):
             scatter[:, col] = np.bincount(lm, weights=flat[:, col], minlength=k)
         centre = _principal(scatter.reshape(k, 3, 3))
-        dot = np.abs((nm * centre[lm]).sum(1))
-        cross = np.cross(nm, centre[lm])
-        theta = np.arctan2(np.sqrt((cross * cross).sum(1)), dot)
+        theta = angle_rad(nm, centre[lm])
         coef = wm / np.maximum(theta, floor)
     sign = np.where((nm * centre[lm]).sum(1) >= 0, 1.0, -1.0)
     offset = _weighted_median(dm * sign, wm, lm, k)

@@ -9,13 +9,13 @@ from typing import TYPE_CHECKING, Any, Generic, cast
 
 import numpy as np
 
+from ._angles import angle_deg
 from ._backend import (
     ArrayT,
     amax,
     argmax,
     astype,
     cat,
-    cross,
     expand_batch,
     follow,
     freeze,
@@ -524,13 +524,8 @@ class Plane(Generic[ArrayT]):
         >>> float(a.angle_to(a.flipped()))
         0.0
         """
-        xp = namespace("Plane.angle_to", self.normal, other.normal)
-        n1, n2 = promote(self.normal, other.normal)
-        n1xn2 = cross(n1, n2)
-        sin = xp.sqrt(_dot(n1xn2, n1xn2))
-        cos = xp.abs(_dot(n1, n2))
-        deg = xp.arctan2(sin, cos) * (180.0 / np.pi)
-        return deg
+        namespace("Plane.angle_to", self.normal, other.normal)
+        return angle_deg(*promote(self.normal, other.normal))
 
     def offset_difference(self, other: Plane[Any]) -> Any:
         """Absolute difference of offsets after aligning the normals' signs.

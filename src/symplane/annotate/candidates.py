@@ -10,9 +10,13 @@ provenance of every decision survives.
 
 from __future__ import annotations
 
+import ctypes
 import math
 import multiprocessing
 import os
+import signal
+import sys
+import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
@@ -123,6 +127,92 @@ class PairCandidate:
 
 
 # --------------------------------------------------------------------------- executors
+# prctl(2) option that asks the kernel to send a signal to this process when its parent dies.
+_PR_SET_PDEATHSIG = 1
+# How often a worker without prctl checks that its parent is still there: a dead parent's
+# workers (hundreds of MB each) should go within a second, and the check costs nothing.
+_PARENT_POLL_S = 0.5
+# How long to wait for a killed worker to be reaped (SIGKILL takes effect at once).
+_REAP_TIMEOUT_S = 5.0
+
+
+def _kill_me_with_parent() -> bool:
+    """Linux: have the kernel SIGKILL this process when its parent dies; False elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        done = libc.prctl(
+            ctypes.c_int(_PR_SET_PDEATHSIG),
+            ctypes.c_ulong(signal.SIGKILL),
+            ctypes.c_ulong(0),
+            ctypes.c_ulong(0),
+            ctypes.c_ulong(0),
+        )
+    except (OSError, AttributeError):  # no C library to load, or no prctl in it
+        return False
+    return int(done) == 0
+
+
+def _watch_parent(parent: int) -> None:
+    """Portable fallback: a daemon thread that ends the process once ``parent`` is gone."""
+
+    def watch() -> None:
+        # An orphan is re-parented (to init or a subreaper), so its parent id changes.
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="symplane-parent-watch", daemon=True).start()
+
+
+def _init_worker(parent: int) -> None:
+    """Initializer of the pool's workers: die with the parent, leave the signals to it."""
+    # Ctrl-C reaches the whole process group; the parent stops the pool itself, and workers
+    # that raised KeyboardInterrupt too would each print a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A fork inherits the parent's Python handlers (the CLI turns SIGTERM into
+    # KeyboardInterrupt); a worker asked to terminate should just terminate.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if _kill_me_with_parent():
+        if os.getppid() != parent:  # the parent died before prctl: no signal will come
+            os._exit(1)
+    elif os.name == "posix":  # Windows does not re-parent orphans; getppid cannot tell there
+        _watch_parent(parent)
+
+
+def _stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and kill the workers (their work is no longer wanted)."""
+    # Python has no public handle on the workers before 3.14 (``kill_workers``); ``_processes``
+    # (pid -> Process) has been there since 3.2. Taken before shutdown(), which drops it.
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    kill = getattr(pool, "kill_workers", None)
+    if not workers and callable(kill):
+        kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for w in workers:
+        w.kill()
+    for w in workers:
+        w.join(_REAP_TIMEOUT_S)
+
+
+def _in_pool(fn: Callable[[_T], _R], items: Sequence[_T], workers: int, tick: Any) -> list[_R]:
+    """``fn`` over ``items`` in a new process pool whose workers do not outlive this process."""
+    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    pool = ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
+    )
+    try:
+        results: list[_R] = list(tick(pool.map(fn, items)))
+    except BaseException:
+        # Interrupted (KeyboardInterrupt, or SIGTERM turned into one) or a job failed: a plain
+        # shutdown() would first wait for every queued job to finish.
+        _stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+    return results
+
+
 def _iterate(
     fn: Callable[[_T], _R],
     items: Sequence[_T],
@@ -148,12 +238,11 @@ def _iterate(
         if executor == "serial" or len(items) <= 1:
             return list(tick(map(fn, items)))
         if executor == "process":
-            workers = n_workers or min(4, os.cpu_count() or 1)
+            # No more workers than jobs: a fork pool starts all of its workers at once.
+            workers = min(n_workers or min(4, os.cpu_count() or 1), len(items))
             if workers <= 1:
                 return list(tick(map(fn, items)))
-            ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-                return list(tick(pool.map(fn, items)))
+            return _in_pool(fn, items, workers, tick)
         if isinstance(executor, Executor):
             return list(tick(executor.map(fn, items)))
         raise InvalidArgumentError(
@@ -191,9 +280,10 @@ def extract_features(
     matcher : FeatureMatcher
         The feature extractor.
     executor : {"process", "serial"} or Executor
-        How to run the ``2 M`` extractions.
+        How to run the ``2 M`` extractions; ``"process"``: a new process pool whose workers
+        never outlive this process (see the Notes of :func:`candidate_planes`).
     n_workers : int, optional
-        Worker count for ``"process"``.
+        Worker count for ``"process"`` (at most one per extraction).
     progress : bool
         Show a progress bar.
 
@@ -360,9 +450,10 @@ def candidate_planes(
     scale : float, optional
         Scene scale; default :meth:`SceneImages.scale`.
     executor : {"process", "serial"} or Executor
-        How to run the pairs.
+        How to run the pairs: ``"process"``, a new process pool (see Notes); ``"serial"``, in
+        this process; or any :class:`concurrent.futures.Executor`, used as it is.
     n_workers : int, optional
-        Workers for ``"process"``.
+        Workers for ``"process"`` (default ``min(4, cpu_count)``, at most one per pair).
     seed : int
         Base seed; pair ``(i, j)`` uses RANSAC seed ``[seed, i, j]``.
     progress : bool
@@ -383,6 +474,22 @@ def candidate_planes(
     Shapes
     ------
     - ``len(pairs)`` candidates
+
+    Notes
+    -----
+    The ``"process"`` pool forks (spawns on Windows) workers that never outlive the calling
+    process, so that a killed run does not leave them (hundreds of MB each) behind:
+
+    - On Linux each worker asks the kernel to ``SIGKILL`` it when its parent dies
+      (``prctl(PR_SET_PDEATHSIG)``), even by ``kill -9``, and then checks that the parent has
+      not already gone. The kernel ties this to the thread that started the pool: the thread
+      calling this function, which waits in it until the pool is done.
+    - On other POSIX systems a daemon thread in each worker polls ``os.getppid()`` every 0.5 s
+      and ends the worker once the parent has changed (the orphan was re-parented).
+    - Workers ignore ``SIGINT`` (Ctrl-C reaches the whole process group; the parent stops the
+      pool) and end on ``SIGTERM``.
+    - If the caller is interrupted (``KeyboardInterrupt``) or a job raises, the jobs not yet
+      started are cancelled and the workers killed before the exception propagates.
 
     Examples
     --------

@@ -27,7 +27,9 @@ from typing import Any
 
 import numpy as np
 
+from .._io import inside
 from .._optional import require
+from ..camera import colmap_to_opencv_pixels
 from .scene import AnnotationInputError, Frame, SceneImages, SparseGeometry, list_images, read_image
 
 __all__ = ["load_scene_images", "read_colmap", "run_sfm"]
@@ -124,9 +126,9 @@ def read_colmap(
     frames = []
     for img in regs:
         cam = rec.cameras[img.camera_id]
+        # COLMAP pixel centres sit at +0.5: shift the principal point to OpenCV's convention.
         k = np.asarray(cam.calibration_matrix(), dtype=np.float64).copy()
-        k[0, 2] -= 0.5  # COLMAP pixel centres at +0.5 -> OpenCV integer centres
-        k[1, 2] -= 0.5
+        k[:2, 2] = colmap_to_opencv_pixels(k[:2, 2])
         uv, ids = [], []
         for p2 in img.points2D:
             if p2.has_point3D():
@@ -145,7 +147,7 @@ def read_colmap(
                 cam_from_world=_pose_matrix(img),
                 width=int(cam.width),
                 height=int(cam.height),
-                path=root / str(img.name),
+                path=inside(root, str(img.name), func, f"COLMAP image {int(img.image_id)}"),
                 sparse=sparse,
             )
         )
@@ -200,7 +202,8 @@ def run_sfm(
     Returns
     -------
     SceneImages
-        As :func:`read_colmap`, with ``metadata["work_dir"]`` when kept.
+        As :func:`read_colmap`, with ``metadata["work_dir"]`` when kept. The temporary folder
+        (no ``work_dir``) is removed however the call ends, on ``KeyboardInterrupt`` too.
 
     Raises
     ------
@@ -231,15 +234,18 @@ def run_sfm(
     tmp: str | None = None
     log = getattr(pycolmap, "logging", None)
     old_level = getattr(log, "minloglevel", None)
-    if log is not None and old_level is not None and not verbose:
-        log.minloglevel = 1  # glog: 0 info, 1 warning; COLMAP's progress lines are info
-    if work_dir is None:
-        tmp = tempfile.mkdtemp(prefix="symplane-sfm-")
-        work = Path(tmp)
-    else:
-        work = Path(work_dir)
-        work.mkdir(parents=True, exist_ok=True)
+    # Everything from here on is undone in ``finally``, on an interrupt too (KeyboardInterrupt,
+    # or SIGTERM turned into one by the command line): our temporary folder is removed, a
+    # ``work_dir`` the caller named is kept.
     try:
+        if log is not None and old_level is not None and not verbose:
+            log.minloglevel = 1  # glog: 0 info, 1 warning; COLMAP's progress lines are info
+        if work_dir is None:
+            tmp = tempfile.mkdtemp(prefix="symplane-sfm-")
+            work = Path(tmp)
+        else:
+            work = Path(work_dir)
+            work.mkdir(parents=True, exist_ok=True)
         db = work / "database.db"
         if db.exists():
             db.unlink()

@@ -44,8 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from .._io import atomic_open, require_file
-from ..errors import SymplaneError
+from .._io import Fields, atomic_open, read_json
 from ._pictures import PLANE_COLORS, draw_planes, export_scene_3d, save_plane_overlays
 from .pipeline import SceneAnnotation
 from .scene import SceneImages
@@ -265,9 +264,12 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     ------
     FileNotFoundError
         If ``path`` is not an existing file.
-    SymplaneError
-        If the format is not ``"symplane-annotation"`` or the version is newer than this
-        library's, or a plane entry lacks ``normal``/``offset``/``support``.
+    FileFormatError
+        If the file is not UTF-8 JSON, the format is not ``"symplane-annotation"``, the
+        version is newer than this library's, or a field has the wrong type or value (a plane
+        without a finite, non-zero ``normal`` of 3 numbers, a finite ``offset`` and a
+        ``support`` >= 0; an image without its name, size and finite ``K`` and pose). The
+        message names the file and the field, e.g. ``planes[2].offset``.
 
     Shapes
     ------
@@ -281,21 +283,34 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     >>> read_annotation_json(p)
     Traceback (most recent call last):
     ...
-    symplane.errors.SymplaneError: read_annotation_json: ... has format 'other', ...
+    symplane.errors.FileFormatError: read_annotation_json: ... has format 'other', ...
     """
     func = "read_annotation_json"
-    doc: dict[str, Any] = json.loads(require_file(path, func).read_text(encoding="utf-8"))
-    if doc.get("format") != ANNOTATION_FORMAT:
-        raise SymplaneError(
-            f"{func}: {str(path)!r} has format {doc.get('format')!r}, expected "
-            f"{ANNOTATION_FORMAT!r}"
-        )
-    if int(doc.get("version", -1)) > ANNOTATION_VERSION:
-        raise SymplaneError(
-            f"{func}: {str(path)!r} has version {doc.get('version')}; this symplane reads "
-            f"versions <= {ANNOTATION_VERSION}"
-        )
-    for i, p in enumerate(doc.get("planes", [])):
-        if not {"normal", "offset", "support"} <= set(p):
-            raise SymplaneError(f"{func}: plane {i} lacks normal, offset or support")
-    return doc
+    top = Fields(read_json(path, func), path, func)
+    if top.doc.get("format") != ANNOTATION_FORMAT:
+        top.fail(f"has format {top.doc.get('format')!r}, expected {ANNOTATION_FORMAT!r}")
+    version = top.int_("version", minimum=1)
+    if version > ANNOTATION_VERSION:
+        top.fail(f"has version {version}; this symplane reads versions <= {ANNOTATION_VERSION}")
+    for i in range(len(top.list_("planes"))):
+        _check_plane_record(top.item("planes", i))
+    if top.has("images"):
+        for i in range(len(top.list_("images"))):
+            rec = top.item("images", i)
+            rec.str_("name")
+            rec.int_("width", minimum=1)
+            rec.int_("height", minimum=1)
+            rec.array("K", (3, 3))
+            rec.array("cam_from_world", (4, 4))
+    return top.doc
+
+
+def _check_plane_record(rec: Fields) -> None:
+    normal = rec.array("normal", (3,))
+    if not np.linalg.norm(normal) > 0:
+        rec.fail(f"field `{rec.where}normal` must be non-zero; got {normal.tolist()}")
+    rec.number("offset")
+    if rec.number("support") < 0:
+        rec.fail(f"field `{rec.where}support` must be >= 0")
+    if rec.has("n_pairs"):
+        rec.int_("n_pairs", minimum=0)

@@ -15,10 +15,15 @@ from scipy.spatial import cKDTree
 
 from .._types import BoolArray, FloatArray, IntArray
 from ..camera import unproject_pixels
-from ..errors import ShapeError
+from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from .scene import AnnotationInputError, Frame
 
-__all__ = ["Lifted", "lift", "lift_depth", "lift_sparse"]
+__all__ = ["MAX_DEPTH_WINDOW", "Lifted", "lift", "lift_depth", "lift_sparse"]
+
+#: Largest ``window`` of :func:`lift_depth`: the check visits ``(2 window + 1)**2`` offsets, so an
+#: unbounded window is an unbounded loop; 64 (a 129-pixel square) is far beyond any useful
+#: consistency check around a keypoint.
+MAX_DEPTH_WINDOW = 64
 
 
 @dataclass(frozen=True, eq=False)
@@ -59,6 +64,18 @@ def _check_uv(uv: npt.ArrayLike, func: str) -> FloatArray:
     return a
 
 
+def _check_window(window: object, func: str) -> int:
+    if isinstance(window, bool) or not isinstance(window, (int, np.integer)):
+        raise ArgumentTypeError(
+            f"{func}: `window` must be an integer; got {type(window).__name__} {window!r}"
+        )
+    if not 0 <= window <= MAX_DEPTH_WINDOW:
+        raise InvalidArgumentError(
+            f"{func}: `window` must be in [0, {MAX_DEPTH_WINDOW}]; got {window}"
+        )
+    return int(window)
+
+
 def lift_depth(
     frame: Frame, uv: npt.ArrayLike, *, max_relative_step: float = 0.02, window: int = 1
 ) -> Lifted:
@@ -78,7 +95,9 @@ def lift_depth(
     max_relative_step : float
         Largest relative depth spread accepted in the window.
     window : int
-        Half-size of the consistency window.
+        Half-size of the consistency window, from 0 (the pixel alone) to
+        :data:`MAX_DEPTH_WINDOW` (64). No pixel is lifted when the window is larger than the
+        image.
 
     Returns
     -------
@@ -92,6 +111,9 @@ def lift_depth(
         If the frame has no depth map.
     ShapeError
         If ``uv`` is not ``(N, 2)``.
+    InvalidArgumentError
+        If ``window`` is not in ``[0, MAX_DEPTH_WINDOW]`` (:class:`ArgumentTypeError`, also a
+        :class:`TypeError`, if it is not an integer).
 
     Shapes
     ------
@@ -106,10 +128,15 @@ def lift_depth(
     >>> r = lift_depth(f, [[2.0, 2.0], [3.5, 2.0]])
     >>> r.points[0], r.ok
     (array([0., 0., 2.]), array([ True, False]))
+    >>> lift_depth(f, np.zeros((0, 2)), window=10**6)
+    Traceback (most recent call last):
+    ...
+    symplane.errors.InvalidArgumentError: lift_depth: `window` must be in [0, 64]; got 1000000
     """
     func = "lift_depth"
     if frame.depth is None:
         raise AnnotationInputError(f"{func}: frame {frame.name!r} has no depth map")
+    window = _check_window(window, func)
     pix = _check_uv(uv, func)
     depth = np.asarray(frame.depth, dtype=np.float64)
     h, w = depth.shape
@@ -118,6 +145,8 @@ def lift_depth(
         good &= frame.valid
     z = np.where(good, depth, np.nan)
     n = len(pix)
+    if 2 * window + 1 > min(h, w):  # no window fits in the image: nothing can be checked
+        return Lifted(np.zeros((n, 3)), np.zeros(n, bool), np.full(n, -1, np.int64), frame.name)
     ok: BoolArray = np.asarray(np.isfinite(pix).all(axis=1))
     r = np.rint(np.where(ok[:, None], pix, 0.0)).astype(np.int64)
     ok &= (

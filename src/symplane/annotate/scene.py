@@ -15,8 +15,6 @@ for the scene scale and for drawing. Sources:
 
 from __future__ import annotations
 
-import struct
-import zlib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +25,7 @@ import numpy as np
 from .._optional import require
 from .._types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import Camera, camera_center, unproject_depth
-from ..errors import AnnotationInputError
+from ..errors import AnnotationInputError, FileFormatError
 from ..plane import Plane
 
 __all__ = [
@@ -277,6 +275,10 @@ def read_image(path: str | Path) -> ImageArray:
     ------
     AnnotationInputError
         If the file does not exist or cannot be decoded.
+    FileFormatError
+        If a PNG or JPEG file is truncated or corrupt, or declares more than
+        :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels (checked from its header before
+        decoding).
 
     Shapes
     ------
@@ -291,21 +293,27 @@ def read_image(path: str | Path) -> ImageArray:
     >>> read_image(p).shape
     (2, 3, 3)
     """
-    from .._io import read_png, require_file
+    from .._io import check_image_size, jpeg_size, png_size, read_png, require_file
 
     p = require_file(path, "read_image", AnnotationInputError)
-    if p.suffix.lower() == ".png":
-        try:
+    where = f"read_image: {str(p)!r}"
+    raw = p.read_bytes()
+    # The header is read (and the file checked for completeness) before any decoder runs, so
+    # a damaged photo is an error naming it, and a decompression bomb allocates nothing.
+    if raw[:8] == b"\x89PNG\r\n\x1a\n":
+        size, supported = png_size(raw, where)
+        check_image_size(*size, where)
+        if supported:
             img = read_png(p)
-        except (ValueError, OSError, zlib.error, struct.error):
-            img = None
-        if img is not None:
             return np.ascontiguousarray(np.stack([img] * 3, -1) if img.ndim == 2 else img)
+    elif raw[:2] == b"\xff\xd8":
+        check_image_size(*jpeg_size(raw, where), where)
     cv2 = require("cv2", "read_image")
     flags = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
-    bgr = cv2.imread(str(p), flags)
+    bgr = cv2.imdecode(np.frombuffer(raw, np.uint8), flags)
     if bgr is None:
         raise AnnotationInputError(f"read_image: cannot decode {str(p)!r} as an image")
+    check_image_size(bgr.shape[0], bgr.shape[1], where)
     return np.ascontiguousarray(bgr[:, :, ::-1])
 
 
@@ -503,6 +511,8 @@ def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
 
     try:
         saved = load_scene(path)
+    except FileFormatError:
+        raise  # names the file and the field already
     except (FileNotFoundError, ValueError, KeyError, OSError) as err:
         raise AnnotationInputError(f"load_synthetic: cannot load {str(path)!r}: {err}") from err
     meta = {

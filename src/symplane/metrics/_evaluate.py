@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._angles import angle_deg, reflect3d_angle_deg
 from .._backend import to_numpy64
 from .._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
 from .._types import BoolArray, FloatArray, IntArray
@@ -307,12 +308,8 @@ def evaluate_batch(
     gn = np.where(gm[..., None], gn, 1.0)
     if not (np.isfinite(pn).all() and np.isfinite(gn).all()):
         raise NonFiniteInputError(f"{func}: a normal in an unmasked row has zero length")
-    dots = np.einsum("bpk,bgk->bpg", pn, gn)
-    if mode == "reflect3d":
-        ang = np.degrees(np.arccos(np.clip(np.abs(dots), 0.0, 1.0)))
-    else:
-        cross = np.cross(pn[:, :, None, :], gn[:, None, :, :])
-        ang = np.degrees(np.arctan2(np.sqrt((cross * cross).sum(-1)), np.abs(dots)))
+    angle = reflect3d_angle_deg if mode == "reflect3d" else angle_deg
+    ang = angle(pn[:, :, None, :], gn[:, None, :, :])
     scene_ids = list(scenes) if scenes is not None else [""] * b
     image_ids = list(images) if images is not None else [str(k) for k in range(b)]
     if len(scene_ids) != b or len(image_ids) != b:

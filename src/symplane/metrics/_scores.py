@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from .._angles import reflect3d_angle_deg
 from .._backend import to_numpy64
 from .._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
 from .._types import BoolArray, FloatArray, IntArray
@@ -163,7 +164,7 @@ def _record(ex: float, co: float) -> DistanceRecord:
 # --------------------------------------------------------------------------- core
 def reflect3d_angles(pn: FloatArray, gn: FloatArray) -> FloatArray:
     """Reflect3D's angles ``arccos(clip(|a · b|, 0, 1))`` in degrees, ``(Np, Ng)``."""
-    out: FloatArray = np.degrees(np.arccos(np.clip(np.abs(pn @ gn.T), 0.0, 1.0)))
+    out: FloatArray = reflect3d_angle_deg(pn[:, None, :], gn[None, :, :])
     return out
 
 

@@ -30,8 +30,18 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 import numpy.typing as npt
 
-from .._io import atomic_open, read_png, write_png, write_text_atomic
-from ..errors import InvalidArgumentError
+from .._io import (
+    Fields,
+    atomic_open,
+    check_image_size,
+    load_npy,
+    read_json,
+    read_png,
+    write_png,
+    write_text_atomic,
+)
+from .._types import FloatArray
+from ..errors import InvalidArgumentError, SymplaneError
 from ..plane import Plane
 from .render import View
 from .scenes import Scene
@@ -222,43 +232,81 @@ def _jsonable(value: Any) -> Any:
     raise TypeError(f"save_scene: cannot store a {type(value).__name__} in scene.json")
 
 
-def _read_meta(root: Path) -> dict[str, Any]:
+def _read_meta(root: Path, func: str = "load_scene") -> Fields:
+    """``scene.json`` of ``root``, with its top-level fields and view records checked."""
     path = root / "scene.json"
     if not path.is_file():
-        raise FileNotFoundError(f"load_scene: no scene.json in {str(root)!r}")
-    meta: dict[str, Any] = json.loads(path.read_text())
-    if meta.get("format") != FORMAT:
-        raise InvalidArgumentError(
-            f"load_scene: {str(path)!r} has format {meta.get('format')!r}; expected {FORMAT!r}"
-        )
-    if int(meta.get("version", -1)) > FORMAT_VERSION:
-        raise InvalidArgumentError(
-            f"load_scene: {str(path)!r} has layout version {meta.get('version')}; this symplane "
-            f"reads versions <= {FORMAT_VERSION}"
-        )
+        raise FileNotFoundError(f"{func}: no scene.json in {str(root)!r}")
+    meta = Fields(read_json(path, func), path, func)
+    if not meta.has("format") or meta.doc["format"] != FORMAT:
+        meta.fail(f"has format {meta.doc.get('format')!r}; expected {FORMAT!r}")
+    version = meta.int_("version", minimum=1)
+    if version > FORMAT_VERSION:
+        meta.fail(f"has layout version {version}; this symplane reads versions <= {FORMAT_VERSION}")
+    meta.str_("kind")
+    meta.int_("seed")
+    meta.int_("n_building_faces", minimum=0)
+    _planes(meta, "planes_world")
+    for i in range(len(meta.list_("views"))):
+        _view_meta(meta.item("views", i))
     return meta
 
 
-def _load_view(root: Path, rec: dict[str, Any], n_building_faces: int) -> View:
-    name = rec["name"]
-    rgb = read_png(root / "rgb" / f"{name}.png")
-    depth = np.load(root / "depth" / f"{name}.npy").astype(np.float64)
-    valid = read_png(root / "valid" / f"{name}.png") > 127
-    faces = np.load(root / "faces" / f"{name}.npy").astype(np.int64)
-    planes_eq = np.asarray(rec["planes_cam"], dtype=np.float64).reshape(-1, 4)
-    planes = Plane(planes_eq[:, :3], planes_eq[:, 3])
-    return View(
-        rgb=rgb,
-        depth=depth,
-        valid=valid,
-        K=np.asarray(rec["K"], dtype=np.float64),
-        cam_from_world=np.asarray(rec["cam_from_world"], dtype=np.float64),
-        planes_cam=planes,
-        visible=np.asarray(rec["visible"], dtype=bool),
-        face_index=faces,
-        building=valid & (faces >= 0) & (faces < n_building_faces),
-        name=name,
+def _planes(fields: Fields, key: str) -> Plane[npt.NDArray[Any]]:
+    eq = fields.array(key, (None, 4))
+    norms = np.linalg.norm(eq[:, :3], axis=1)
+    if not (norms > 0).all():  # Plane would reject it, without naming the file
+        fields.fail(f"field `{fields.where}{key}` has a plane with a zero normal")
+    return Plane(eq[:, :3], eq[:, 3])
+
+
+class _ViewMeta(NamedTuple):
+    name: str
+    size: tuple[int, int]
+    K: FloatArray
+    cam_from_world: FloatArray
+    planes: Plane[npt.NDArray[Any]]
+    visible: npt.NDArray[np.bool_]
+
+
+def _view_meta(rec: Fields) -> _ViewMeta:
+    """One view record, checked: its name stays inside the folder, its size bounds the files."""
+    name = rec.file_name("name")
+    size = (rec.int_("height", minimum=1), rec.int_("width", minimum=1))
+    check_image_size(*size, f"{rec.func}: {rec.path!r}: view {name!r}")
+    planes = _planes(rec, "planes_cam")
+    visible = rec.array("visible", (len(planes),), kind="bool")
+    return _ViewMeta(
+        name, size, rec.array("K", (3, 3)), rec.array("cam_from_world", (4, 4)), planes, visible
     )
+
+
+def _load_view(root: Path, rec: Fields, n_building_faces: int) -> View:
+    m = _view_meta(rec)
+    func = rec.func
+    rgb = read_png(root / "rgb" / f"{m.name}.png", size=m.size)
+    depth = load_npy(root / "depth" / f"{m.name}.npy", func, shape=m.size, kinds="f")
+    valid_png = read_png(root / "valid" / f"{m.name}.png", size=m.size)
+    faces = load_npy(root / "faces" / f"{m.name}.npy", func, shape=m.size, kinds="iu")
+    if rgb.ndim != 3 or valid_png.ndim != 2:
+        rec.fail(f"view {m.name!r}: rgb/ must hold an RGB PNG and valid/ a grayscale PNG")
+    valid = valid_png > 127
+    faces = faces.astype(np.int64)
+    try:
+        return View(
+            rgb=rgb,
+            depth=depth.astype(np.float64),
+            valid=valid,
+            K=m.K,
+            cam_from_world=m.cam_from_world,
+            planes_cam=m.planes,
+            visible=m.visible,
+            face_index=faces,
+            building=valid & (faces >= 0) & (faces < n_building_faces),
+            name=m.name,
+        )
+    except SymplaneError as err:  # e.g. a pose that is not rigid
+        rec.fail(f"view {m.name!r}: {err}")
 
 
 def load_scene(path: str | Path) -> SavedScene:
@@ -282,9 +330,12 @@ def load_scene(path: str | Path) -> SavedScene:
     Raises
     ------
     FileNotFoundError
-        If there is no ``scene.json``.
-    ValueError
-        If the format or version is not one this version reads.
+        If there is no ``scene.json`` or a view's file is missing.
+    FileFormatError
+        If the format or version is not one this version reads, a field of ``scene.json`` has
+        the wrong type or value, a view name would leave the folder, or a view's PNG or NPY
+        file is truncated, corrupt or of another size than its record declares (checked from
+        the file header, before anything is allocated).
 
     Examples
     --------
@@ -298,15 +349,14 @@ def load_scene(path: str | Path) -> SavedScene:
     """
     root = Path(path)
     meta = _read_meta(root)
-    planes_eq = np.asarray(meta["planes_world"], dtype=np.float64).reshape(-1, 4)
-    nb = int(meta["n_building_faces"])
+    nb = meta.int_("n_building_faces")
     return SavedScene(
         root=root,
-        kind=str(meta["kind"]),
-        seed=int(meta["seed"]),
-        planes=Plane(planes_eq[:, :3], planes_eq[:, 3]),
-        views=[_load_view(root, rec, nb) for rec in meta["views"]],
-        metadata=meta,
+        kind=meta.str_("kind"),
+        seed=meta.int_("seed"),
+        planes=_planes(meta, "planes_world"),
+        views=[_load_view(root, meta.item("views", i), nb) for i in range(len(meta.doc["views"]))],
+        metadata=meta.doc,
     )
 
 
@@ -382,12 +432,12 @@ class ViewDataset(Sequence[ViewSample]):
         files = sorted(base.rglob("scene.json"))
         if not files:
             raise FileNotFoundError(f"ViewDataset: no scene.json under {str(base)!r}")
-        self._index: list[tuple[Path, dict[str, Any], int]] = []
-        self._meta: dict[Path, dict[str, Any]] = {}
+        self._index: list[tuple[Path, Fields, int]] = []
+        self._meta: dict[Path, Fields] = {}
         for f in files:
-            meta = _read_meta(f.parent)
+            meta = _read_meta(f.parent, "ViewDataset")
             self._meta[f.parent] = meta
-            for i in range(len(meta["views"])):
+            for i in range(len(meta.doc["views"])):
                 self._index.append((f.parent, meta, i))
 
     def __len__(self) -> int:
@@ -405,9 +455,8 @@ class ViewDataset(Sequence[ViewSample]):
         if not -len(self) <= index < len(self):
             raise IndexError(f"ViewDataset: index {index} out of range for {len(self)} views")
         scene_dir, meta, i = self._index[index]
-        eq = np.asarray(meta["planes_world"], dtype=np.float64).reshape(-1, 4)
-        view = _load_view(scene_dir, meta["views"][i], int(meta["n_building_faces"]))
-        return ViewSample(view, Plane(eq[:, :3], eq[:, 3]), str(meta["kind"]), scene_dir)
+        view = _load_view(scene_dir, meta.item("views", i), meta.int_("n_building_faces"))
+        return ViewSample(view, _planes(meta, "planes_world"), meta.str_("kind"), scene_dir)
 
     def __iter__(self) -> Iterator[ViewSample]:
         for i in range(len(self)):
