@@ -356,3 +356,29 @@ def test_frame_camera_is_the_camera_model() -> None:
     np.testing.assert_array_equal(f.center, cam.center)
     with pytest.raises(DegenerateInputError, match="rigid"):
         _ = Frame("b", k, 3.0 * pose, 20, 12).camera
+
+
+def test_hardened_camera_and_plane_geometry_options():
+    from symplane import camera as cam
+    from symplane.errors import ArgumentTypeError, DegenerateInputError, InvalidArgumentError
+
+    K = np.diag([100.0, 100.0, 1.0])
+    with pytest.raises(DegenerateInputError, match="camera_center: `cam_from_world` must be rigid"):
+        cam.camera_center(np.full((4, 4), 1e300))
+    with pytest.raises(DegenerateInputError, match="rigid"):
+        cam.invert_pose(np.diag([2.0, 2.0, 2.0, 1.0]))
+    poly = np.array([[0, 0, 1.0], [1, 0, 1], [1, 1, 0.5]])
+    for near in (0.0, -1.0, float("nan"), None):
+        with pytest.raises(InvalidArgumentError, match="near"):
+            cam.project_plane(poly, K, np.eye(4), near=near)
+    pts = np.random.default_rng(0).random((10, 3))
+    flat = Plane([0.0, 0.0, 1.0], 0.0)
+    for q in ((0.9, 0.1), (0.5, 0.5), (-0.1, 1.0), (0.1,), "ab"):
+        with pytest.raises(InvalidArgumentError, match="quantiles"):
+            cam.plane_extent(flat, pts, band=0.1, quantiles=q)
+    with pytest.raises(InvalidArgumentError, match="band"):
+        cam.plane_extent(flat, pts, band=-1.0)
+    with pytest.raises(ArgumentTypeError, match="must be real"):
+        cam.project_points(np.ones((2, 3)) + 1j, K, np.eye(4))
+    with pytest.raises(ArgumentTypeError, match="numeric"):
+        cam.unproject_depth(np.array([["a"]]), K, np.eye(4))

@@ -228,3 +228,26 @@ def test_from_unit_torch_without_validation_keeps_the_graph():
     p.signed_distance(torch.ones(1, 3)).sum().backward()
     assert d.grad is not None
     assert float(d.grad) == 1.0
+
+
+def test_subnormal_normal_with_an_offset_and_random_planes_options():
+    from symplane.errors import ArgumentTypeError, InvalidArgumentError
+
+    with pytest.raises(NonFiniteInputError, match="offset"):
+        Plane(np.full(3, 1e-320), 1.0)
+    np.testing.assert_allclose(Plane(np.full(3, 1e-320), 0.0).normal, np.full(3, 3**-0.5))
+    with pytest.raises(InvalidArgumentError, match="floating dtype"):
+        random_planes(3, dtype=np.int64)
+    for bad, err in (
+        (-1, InvalidArgumentError),
+        (2.5, ArgumentTypeError),
+        ((2, -1), InvalidArgumentError),
+    ):
+        with pytest.raises(err, match="size"):
+            random_planes(bad)
+    with pytest.raises(ArgumentTypeError, match="rng"):
+        random_planes(3, rng="seed")
+    with pytest.raises(InvalidArgumentError, match="offset_scale"):
+        random_planes(3, offset_scale=float("inf"))
+    assert random_planes(0).shape == (0,)
+    assert random_planes((2, 3), rng=1).shape == (2, 3)

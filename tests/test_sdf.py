@@ -5,6 +5,7 @@ import pytest
 from brute import minimise_over_sphere
 from brute import sdf_objective as brute_sdf_objective
 from hypothesis import given, settings
+from hypothesis import strategies as st
 from strategies import planes, point_clouds, seeds, similarities
 
 from symplane import Plane, fit_plane_to_sdf, random_planes, sdf_map, sdf_objective
@@ -196,3 +197,64 @@ def test_sdf_map_shapes_valid_and_fill():
     with pytest.raises(ShapeError, match="`valid`"):
         sdf_map(pm, planes_, valid=np.ones((3, 3), bool))
     assert sdf_map(np.zeros((0, 0, 3)), planes_[0]).shape == (0, 0)
+
+
+_P = np.random.default_rng(0).normal(size=(200, 3)) * [3.0, 2.0, 1.0]
+_S = _P @ np.array([1 / 3, -2 / 3, 2 / 3]) + 0.05 * np.random.default_rng(1).normal(size=200)
+
+
+@settings(max_examples=40, deadline=None)
+@given(exponent=st.floats(-150.0, 150.0))
+def test_sdf_fit_is_scale_equivariant_over_the_float_range(exponent):
+    s = 10.0**exponent
+    ref = fit_plane_to_sdf(_P, _S)
+    got = fit_plane_to_sdf(_P * s, _S * s)
+    np.testing.assert_allclose(got.normal, ref.normal, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got.offset / s, ref.offset, rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("w", [1e-200, 1e200])
+def test_sdf_fit_ignores_a_common_weight_scale(w):
+    ref = fit_plane_to_sdf(_P, _S)
+    got = fit_plane_to_sdf(_P, _S, weights=np.full(len(_P), w))
+    np.testing.assert_allclose(got.normal, ref.normal, atol=1e-12)
+    np.testing.assert_allclose(got.offset, ref.offset, atol=1e-12)
+
+
+def test_sdf_fit_gradient_is_defined_for_a_constant_prediction():
+    torch = pytest.importorskip("torch")
+    pts = torch.as_tensor(_P[None].repeat(2, 0))
+    const = torch.zeros(2, 200, dtype=torch.float64, requires_grad=True)
+    fit = fit_plane_to_sdf(pts, const)  # what a zero-initialised output layer predicts
+    (fit.normal.sum() + fit.offset.sum()).backward()
+    assert torch.isfinite(const.grad).all()
+    # a batch with one constant instance: the other instance's gradient is the usual one
+    mixed = torch.stack([torch.zeros(200), torch.as_tensor(_S)]).double().requires_grad_(True)
+    fit = fit_plane_to_sdf(pts, mixed)
+    (fit.normal.sum() + fit.offset.sum()).backward()
+    alone = torch.as_tensor(_S).double().requires_grad_(True)
+    single = fit_plane_to_sdf(pts[1], alone)
+    (single.normal.sum() + single.offset.sum()).backward()
+    assert torch.isfinite(mixed.grad).all()
+    torch.testing.assert_close(mixed.grad[1], alone.grad)
+    # the constant instance: zero gradient through the normal, the mean through the offset
+    torch.testing.assert_close(mixed.grad[0], torch.full((200,), 1 / 200, dtype=torch.float64))
+
+
+def test_sdf_map_and_objective_reject_bad_options_and_overflow():
+    from symplane.errors import ArgumentTypeError, InvalidArgumentError
+
+    pm = np.zeros((2, 2, 3))
+    plane = Plane([0.0, 0.0, 1.0], 1e300)
+    valid = np.ones((2, 2), bool)
+    for bad in (None, "0", float("nan"), True):
+        with pytest.raises(InvalidArgumentError, match="fill_value"):
+            sdf_map(pm, plane, valid=valid, fill_value=bad)
+    with pytest.raises(ArgumentTypeError, match="plane"):
+        sdf_map(pm, np.eye(4))
+    with pytest.raises(NonFiniteInputError, match="float32"):
+        sdf_map(pm.astype(np.float32), plane)
+    with pytest.raises(NonFiniteInputError, match="overflow"):
+        sdf_objective(np.full((3, 3), 1e300), np.zeros(3), Plane([1.0, 0, 0], 0.0))
+    with pytest.raises(ShapeError, match="sdf"):
+        sdf_objective(np.zeros((3, 3)), np.zeros(4), Plane([1.0, 0, 0], 0.0))

@@ -22,7 +22,13 @@ from ._backend import (
     namespace,
     promote,
 )
-from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from .errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+    ShapeError,
+)
 
 __all__ = [
     "as_float",
@@ -30,10 +36,12 @@ __all__ = [
     "check_amount",
     "check_finite",
     "check_fraction",
+    "check_int",
     "check_normal_offset",
     "check_pairs",
     "check_point_normal",
     "check_points",
+    "check_real",
     "check_shape",
     "check_size",
     "check_transform",
@@ -46,14 +54,14 @@ __all__ = [
 # ------------------------------------------------------------------------ arrays: conversion
 def _float_dtype_np(dtype: np.dtype[Any], func: str, name: str) -> np.dtype[Any]:
     if np.issubdtype(dtype, np.complexfloating):
-        raise TypeError(f"{func}: `{name}` must be real; got dtype {dtype}")
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {dtype}")
     if dtype in (np.float32, np.float64):
         return dtype
     if np.issubdtype(dtype, np.floating):  # float16, longdouble: compute in float64
         return np.dtype(np.float64) if dtype.itemsize > 8 else np.dtype(np.float32)
     if np.issubdtype(dtype, np.integer) or dtype == np.bool_:
         return np.dtype(np.float64)
-    raise TypeError(f"{func}: `{name}` must be a real numeric array; got dtype {dtype}")
+    raise ArgumentTypeError(f"{func}: `{name}` must be a real numeric array; got dtype {dtype}")
 
 
 def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> Any:
@@ -67,7 +75,9 @@ def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> 
         xp = namespace(func, x)
     if xp is np:
         if is_torch(x):
-            raise TypeError(f"{func}: `{name}` is a torch tensor but other arguments are numpy")
+            raise ArgumentTypeError(
+                f"{func}: `{name}` is a torch tensor but other arguments are numpy"
+            )
         arr = np.asarray(x)
         return arr.astype(_float_dtype_np(arr.dtype, func, name), copy=False)
     torch = xp
@@ -76,10 +86,10 @@ def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> 
         dtype = like.dtype if isinstance(like, torch.Tensor) and like.is_floating_point() else None
         arr_np = np.asarray(x)
         if np.issubdtype(arr_np.dtype, np.complexfloating):
-            raise TypeError(f"{func}: `{name}` must be real; got dtype {arr_np.dtype}")
+            raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {arr_np.dtype}")
         return torch.as_tensor(arr_np, dtype=dtype or torch.get_default_dtype(), device=device)
     if x.is_complex():
-        raise TypeError(f"{func}: `{name}` must be real; got dtype {x.dtype}")
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {x.dtype}")
     if x.dtype in (torch.float16, torch.bfloat16):
         return x.to(torch.float32)
     if not x.is_floating_point():
@@ -252,22 +262,72 @@ def as_generator(rng: int | np.random.Generator, func: str) -> np.random.Generat
         return rng
     if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
         return np.random.default_rng(int(rng))
-    raise TypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
+    raise ArgumentTypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
+
+
+def check_real(
+    value: Any,
+    func: str,
+    name: str,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    allow_inf: bool = False,
+) -> float:
+    """A real number (Python or numpy scalar, not a bool) within the given bounds.
+
+    A non-number is an :class:`ArgumentTypeError`; NaN, an infinity (unless ``allow_inf``) or a
+    value out of bounds is an :class:`InvalidArgumentError` whose message gives the interval.
+    """
+    lo_b = "(" if low_open or low is None else "["
+    hi_b = ")" if high_open or high is None else "]"
+    interval = f"{lo_b}{'-inf' if low is None else f'{low:g}'}, "
+    interval += f"{'inf' if high is None else f'{high:g}'}{hi_b}"
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a real number in {interval}; got {type(value).__name__} "
+            f"{value!r}"
+        )
+    x = float(value)
+    ok = not math.isnan(x) and (allow_inf or math.isfinite(x))
+    if low is not None:
+        ok = ok and (x > low if low_open else x >= low)
+    if high is not None:
+        ok = ok and (x < high if high_open else x <= high)
+    if not ok:
+        finite = "" if allow_inf else "finite and "
+        raise InvalidArgumentError(f"{func}: `{name}` must be {finite}in {interval}; got {value!r}")
+    return x
+
+
+def check_int(
+    value: Any, func: str, name: str, *, low: int | None = None, high: int | None = None
+) -> int:
+    """An integer (Python or numpy, not a bool, not ``2.0``) within ``[low, high]``."""
+    if isinstance(value, bool | np.bool_) or not isinstance(value, int | np.integer):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be an integer; got {type(value).__name__} {value!r}"
+        )
+    n = int(value)
+    if (low is not None and n < low) or (high is not None and n > high):
+        bounds = (
+            f">= {low}"
+            if high is None
+            else f"in [{low}, {high}]"
+            if low is not None
+            else f"<= {high}"
+        )
+        raise InvalidArgumentError(f"{func}: `{name}` must be an integer {bounds}; got {n}")
+    return n
 
 
 def check_fraction(value: Any, func: str, name: str) -> float:
-    """A number in ``(0, 1]`` (booleans refused)."""
-    if isinstance(value, bool):
-        raise InvalidArgumentError(f"{func}: `{name}` must be a number in (0, 1]; got {value!r}")
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(
-            f"{func}: `{name}` must be a number in (0, 1]; got {value!r}"
-        ) from None
-    if not (0.0 < f <= 1.0):
-        raise InvalidArgumentError(f"{func}: `{name}` must be in (0, 1]; got {value!r}")
-    return f
+    """A number in ``(0, 1]``."""
+    return check_real(value, func, name, low=0.0, high=1.0, low_open=True)
 
 
 def check_size(size: Any, func: str) -> tuple[int, int]:
@@ -289,12 +349,4 @@ def check_size(size: Any, func: str) -> tuple[int, int]:
 
 def check_amount(value: Any, func: str, name: str) -> float:
     """A finite number ``>= 0``."""
-    try:
-        x = float(value)
-    except (TypeError, ValueError):
-        raise InvalidArgumentError(
-            f"{func}: `{name}` must be a non-negative number; got {value!r}"
-        ) from None
-    if not (math.isfinite(x) and x >= 0.0):
-        raise InvalidArgumentError(f"{func}: `{name}` must be finite and >= 0; got {value!r}")
-    return x
+    return check_real(value, func, name, low=0.0)

@@ -92,35 +92,35 @@ def reach(
     cells: IntArray,
     c2: float,
     tau: float,
+    *,
+    wholly: bool = False,
 ) -> BoolArray:
-    """Whether boxes ``[lo, hi]`` (four coordinate rows) and those of ``cells`` can be in reach."""
-    g2 = np.zeros(len(cells))
-    for k in range(3):
-        gap = np.maximum(np.maximum(box[k][cells] - hi[k], lo[k] - box[4 + k][cells]), 0.0)
-        g2 += gap * gap
-    ok: BoolArray = g2 <= c2 * (1.0 + 1e-9)  # slack: never prune a pair the test would keep
-    if not math.isinf(tau):
-        ok &= np.maximum(box[3][cells] - hi[3], lo[3] - box[7][cells]) <= tau * (1.0 + 1e-9)
-    return ok
+    """Whether boxes ``[lo, hi]`` (four coordinate rows) and those of ``cells`` can be in reach.
 
+    With ``wholly``: whether every point in ``[lo, hi]`` passes the exact test with every point
+    in ``cells``. Each coordinate is bounded by the gap between the boxes, or with ``wholly`` by
+    their farthest sides; the normal part is compared with ``c2``, the offset with ``tau``.
+    """
 
-def covered(
-    lo: list[FloatArray],
-    hi: list[FloatArray],
-    box: FloatArray,
-    cells: IntArray,
-    c2: float,
-    tau: float,
-) -> BoolArray:
-    """Whether every point in ``[lo, hi]`` passes the exact test with every point in ``cells``."""
-    f2 = np.zeros(len(cells))
+    def bound(k: int) -> FloatArray:
+        if wholly:
+            far: FloatArray = np.maximum(
+                np.abs(box[4 + k][cells] - lo[k]), np.abs(hi[k] - box[k][cells])
+            )
+            return far
+        gap: FloatArray = np.maximum(box[k][cells] - hi[k], lo[k] - box[4 + k][cells])
+        return gap  # negative where the boxes overlap
+
+    # reach: slack, never prune a pair the test would keep; wholly: a margin that covers the
+    # rounding (module doc)
+    slack = 1.0 - 1e-9 if wholly else 1.0 + 1e-9
+    d2 = np.zeros(len(cells))
     for k in range(3):
-        far = np.maximum(np.abs(box[4 + k][cells] - lo[k]), np.abs(hi[k] - box[k][cells]))
-        f2 += far * far
-    ok: BoolArray = f2 <= c2 * (1.0 - 1e-9)  # margin: covers the rounding (module doc)
+        d = bound(k) if wholly else np.maximum(bound(k), 0.0)
+        d2 += d * d
+    ok: BoolArray = d2 <= c2 * slack
     if not math.isinf(tau):
-        far = np.maximum(np.abs(box[7][cells] - lo[3]), np.abs(hi[3] - box[3][cells]))
-        ok &= far <= tau * (1.0 - 1e-9)
+        ok &= bound(3) <= tau * slack
     return ok
 
 
@@ -241,7 +241,11 @@ def point_rows(
         at = [row[p] for row in g.x]
         keep = reach(at, at, box, cells, g.c2, g.tau)
         p, cells, at = p[keep], cells[keep], [v[keep] for v in at]
-        cov = covered(at, at, box, cells, g.c2, g.tau) if covers else np.zeros(len(p), bool)
+        cov = (
+            reach(at, at, box, cells, g.c2, g.tau, wholly=True)
+            if covers
+            else np.zeros(len(p), bool)
+        )
         yield p, cells, cov
 
 
@@ -356,7 +360,7 @@ def refined_witnesses(
                 pe, pu = e[r[r2]], cu[r2]
                 ulo, uhi = [nbox[k][pu] for k in range(4)], [nbox[k][pu] for k in range(4, 8)]
                 ok = reach(ulo, uhi, nbox, cv, g.c2, g.tau) & ~found[pe]
-                found[pe[ok & covered(ulo, uhi, nbox, cv, g.c2, g.tau)]] = True
+                found[pe[ok & reach(ulo, uhi, nbox, cv, g.c2, g.tau, wholly=True)]] = True
                 ok &= ~found[pe]
                 small = ok & ((size[pu] * size[cv] <= SMALL_PAIR) | (level == MAX_LEVEL))
                 found[pe[small][witnesses(g, pu[small], cv[small], nstart, nmembers)]] = True

@@ -159,12 +159,12 @@ def colmap_to_opencv_pixels(uv: Any) -> FloatArray:
 
 
 def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
-    """Convert OpenCV pixel coordinates to COLMAP's (the inverse of the function above).
+    """Convert OpenCV pixel coordinates to COLMAP's, the inverse of :func:`colmap_to_opencv_pixels`.
 
     Parameters
     ----------
     uv : array_like
-        OpenCV coordinates.
+        OpenCV coordinates (top-left pixel centre at 0).
 
     Returns
     -------
@@ -174,16 +174,18 @@ def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
     Raises
     ------
     ShapeError
-        If ``uv`` does not end in an axis of size 2.
+        As :func:`colmap_to_opencv_pixels`.
 
     Shapes
     ------
-    - ``uv``, return: ``(..., 2)``
+    - as :func:`colmap_to_opencv_pixels`
 
     Examples
     --------
     >>> opencv_to_colmap_pixels([[0.0, 0.0]])
     array([[0.5, 0.5]])
+    >>> opencv_to_colmap_pixels(colmap_to_opencv_pixels([[3.5, 0.5]]))
+    array([[3.5, 0.5]])
     """
     return check_points(uv, "opencv_to_colmap_pixels", "uv", 2) + 0.5
 
@@ -259,7 +261,9 @@ def flip_camera(K: Any, cam_from_world: Any, width: int) -> tuple[FloatArray, Fl
     Raises
     ------
     ShapeError
-        On wrong shapes.
+        If ``K`` is not ``(3, 3)`` or the pose not ``(4, 4)`` or ``(3, 4)``.
+    InvalidArgumentError
+        If ``width`` is not a positive integer (as :func:`flip_intrinsics`).
 
     Shapes
     ------

@@ -80,9 +80,9 @@ def color_jitter(
     Parameters
     ----------
     sample : DetectionSample
-        The sample.
+        The sample; only its image changes.
     rng : int or numpy.random.Generator
-        Seed or generator (three uniform numbers are drawn).
+        Seed or generator; it draws the brightness, contrast and saturation factors in turn.
     brightness, contrast, saturation : float
         Jitter amounts, ``>= 0`` (ArchSym-style default 0.2).
 
@@ -130,7 +130,7 @@ def normalize_scale(sample: DetectionSample[ArrayT]) -> tuple[DetectionSample[Ar
     Parameters
     ----------
     sample : DetectionSample
-        The sample.
+        The sample; its valid points give the scale.
 
     Returns
     -------

@@ -68,6 +68,29 @@ def check_pose(pose: Any, func: str, name: str = "cam_from_world") -> FloatArray
     return out
 
 
+# Orthogonality tolerance of a pose's rotation: loose enough for poses stored in float32 or
+# composed from several float64 transforms, tight enough to refuse a scaled or sheared matrix.
+RIGID_TOL = 1e-5
+
+
+def check_rigid_pose(pose: Any, func: str, name: str = "cam_from_world") -> FloatArray:
+    """:func:`check_pose`, with ``R`` orthogonal and last row ``[0, 0, 0, 1]``.
+
+    ``R`` may be a rotation or a mirrored one; the inverse ``(R^T, -R^T t)`` is then exact.
+    """
+    raw = as_f64(pose, func, name)
+    out = check_pose(raw, func, name)
+    r = out[:3, :3]
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge matrix: reported as not rigid
+        off = float(np.abs(r @ r.T - np.eye(3)).max())
+    if not off <= RIGID_TOL or (raw.shape == (4, 4) and not np.allclose(raw[3], [0, 0, 0, 1])):
+        raise DegenerateInputError(
+            f"{func}: `{name}` must be rigid (orthogonal R, last row [0, 0, 0, 1]); "
+            f"|R R^T - I| = {off:.3g}"
+        )
+    return out
+
+
 def check_points(x: Any, func: str, name: str, width: int) -> FloatArray:
     """A finite float64 array whose last axis has size ``width``."""
     a = as_f64(x, func, name)

@@ -19,6 +19,7 @@ import numpy as np
 
 from ._angles import angle_deg
 from ._backend import to_numpy64
+from ._checks import check_real
 from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, host_f64, transform_points
 from ._types import FloatArray
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
@@ -242,6 +243,18 @@ def plane_extent(
     pl = plane.as_numpy().to(dtype=np.float64)
     if pl.shape != ():
         raise ShapeError(f"{func}: `plane` must be a single plane; got batch shape {pl.shape}")
+    band = check_real(band, func, "band", low=0.0)
+    q = quantiles if isinstance(quantiles, tuple | list) and len(quantiles) == 2 else None
+    if q is None:
+        raise InvalidArgumentError(
+            f"{func}: `quantiles` must be a pair (low, high); got {quantiles!r}"
+        )
+    lo_q = check_real(q[0], func, "quantiles", low=0.0, high=1.0)
+    hi_q = check_real(q[1], func, "quantiles", low=0.0, high=1.0)
+    if not lo_q < hi_q:
+        raise InvalidArgumentError(
+            f"{func}: `quantiles` must satisfy low < high; got {quantiles!r}"
+        )
     x = check_points(points, func, "points", 3).reshape(-1, 3)
     if len(x) == 0:
         raise DegenerateInputError(f"{func}: `points` is empty")
@@ -252,9 +265,8 @@ def plane_extent(
     proj = sel - (sel @ n + d)[:, None] * n
     e1, e2 = plane_basis(pl)
     a, b = proj @ e1, proj @ e2
-    lo, hi = quantiles
-    a0, a1 = np.quantile(a, [lo, hi])
-    b0, b1 = np.quantile(b, [lo, hi])
+    a0, a1 = np.quantile(a, [lo_q, hi_q])
+    b0, b1 = np.quantile(b, [lo_q, hi_q])
     base = -d * n
     corners = [base + ca * e1 + cb * e2 for ca, cb in ((a0, b0), (a1, b0), (a1, b1), (a0, b1))]
     return np.asarray(np.stack(corners) + 0.0)
@@ -307,6 +319,7 @@ def project_plane(polygon: Any, K: Any, cam_from_world: Any, *, near: float = 1e
     (0, 2)
     """
     func = "project_plane"
+    near = check_real(near, func, "near", low=0.0, low_open=True)
     poly = check_points(polygon, func, "polygon", 3)
     if poly.ndim != 2:
         raise ShapeError(f"{func}: `polygon` must have shape (M, 3); got {poly.shape}")

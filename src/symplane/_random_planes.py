@@ -7,6 +7,9 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ._checks import check_int, check_real
+from .errors import ArgumentTypeError, InvalidArgumentError
+
 if TYPE_CHECKING:
     from .plane import Plane
 
@@ -50,15 +53,26 @@ def random_planes(
     """
     from .plane import Plane  # here, not at the top: symplane.plane re-exports this function
 
+    func = "random_planes"
+    if isinstance(size, int | np.integer):
+        shape: tuple[int, ...] = (check_int(size, func, "size", low=0),)
+    elif isinstance(size, tuple | list):
+        shape = tuple(check_int(k, func, "size", low=0) for k in size)
+    else:
+        raise ArgumentTypeError(
+            f"{func}: `size` must be an int or a tuple of ints; got {type(size).__name__}"
+        )
+    scale = check_real(offset_scale, func, "offset_scale", low=0.0)
+    if not (rng is None or isinstance(rng, np.random.Generator)):
+        rng = check_int(rng, func, "rng", low=0)
     gen = np.random.default_rng(rng)
-    shape = (size,) if isinstance(size, int) else tuple(size)
     n = gen.normal(size=(*shape, 3))
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     while bool((norm < 1e-6).any()):  # astronomically rare; redraw to keep exact uniformity
         n = np.where(norm < 1e-6, gen.normal(size=n.shape), n)
         norm = np.linalg.norm(n, axis=-1, keepdims=True)
     n = n / norm
-    d = gen.uniform(-offset_scale, offset_scale, size=shape)
+    d = gen.uniform(-scale, scale, size=shape)
     if device is not None or (dtype is not None and not isinstance(dtype, (type, np.dtype, str))):
         from ._optional import require_torch
 
@@ -69,5 +83,10 @@ def random_planes(
             torch.as_tensor(d, dtype=tdtype, device=device),
             validate=False,
         )
-    npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
+    try:
+        npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
+    except TypeError:
+        raise ArgumentTypeError(f"{func}: `dtype` {dtype!r} is not a dtype") from None
+    if npdtype.kind != "f":  # an integer dtype would round the unit normals to 0 or ±1
+        raise InvalidArgumentError(f"{func}: `dtype` must be a floating dtype; got {npdtype}")
     return Plane.from_unit(n.astype(npdtype), d.astype(npdtype), validate=False)

@@ -365,9 +365,11 @@ def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> Dete
     >>> K = np.array([[10.0, 0, 2.5], [0, 10.0, 2.5], [0, 0, 1]])
     >>> s = DetectionSample(np.zeros((6, 6, 3)), np.ones((6, 6, 3)), np.ones((6, 6), bool),
     ...                     Plane([[1.0, 0, 0]], [0.0]), K=K)
-    >>> r = resize(s, 3)
-    >>> r.points.shape, r.K[0].tolist()
-    ((3, 3, 3), [5.0, 0.0, 1.0])
+    >>> r = resize(s, (3, 6))  # rows halved, columns kept: only fy and cy change
+    >>> r.points.shape, r.K[:2].tolist()
+    ((3, 6, 3), [[10.0, 0.0, 2.5], [0.0, 5.0, 1.0]])
+    >>> resize(s, 3).K[0].tolist()
+    [5.0, 0.0, 1.0]
     """
     func = "resize"
     check_sample(sample, func)
@@ -439,7 +441,9 @@ def augment(
     Raises
     ------
     InvalidArgumentError
-        If an option is out of its domain.
+        If ``flip_probability`` is outside ``[0, 1]``, ``crop_min_fraction`` outside ``(0, 1]``,
+        ``jitter`` not one or three finite amounts ``>= 0``, or ``size`` not a positive int or a
+        pair of them.
     TypeError
         If ``rng`` is neither an int nor a Generator.
 

@@ -49,6 +49,7 @@ from ._pinhole import (
     check_k,
     check_points,
     check_pose,
+    check_rigid_pose,
     host_f64,
     invert_rigid,
     pixel_grid,
@@ -188,6 +189,9 @@ def invert_pose(cam_from_world: Any) -> FloatArray:
     ------
     ShapeError
         If the pose is not ``(4, 4)`` or ``(3, 4)``.
+    DegenerateInputError
+        If ``R`` is not orthogonal (to 1e-5) or the last row is not ``[0, 0, 0, 1]``: the
+        inverse of a scaled or sheared matrix is not ``(R^T, -R^T t)``.
 
     Shapes
     ------
@@ -199,30 +203,30 @@ def invert_pose(cam_from_world: Any) -> FloatArray:
     >>> invert_pose(pose)[:3, 3]
     array([-1., -2., -3.])
     """
-    return invert_rigid(check_pose(cam_from_world, "invert_pose"))
+    return invert_rigid(check_rigid_pose(cam_from_world, "invert_pose"))
 
 
 def camera_center(cam_from_world: Any) -> FloatArray:
-    """The camera centre in world coordinates, ``-R^T t``.
+    """The camera centre in world coordinates, ``-R^T t``: the translation of :func:`invert_pose`.
 
     Parameters
     ----------
     cam_from_world : array_like
-        The pose.
+        The pose, as for :func:`invert_pose`.
 
     Returns
     -------
     ndarray
-        The centre.
+        The world point at the origin of the camera frame.
 
     Raises
     ------
-    ShapeError
-        If the pose is not ``(4, 4)`` or ``(3, 4)``.
+    ShapeError, DegenerateInputError
+        As :func:`invert_pose`: a pose of another shape, or one that is not rigid.
 
     Shapes
     ------
-    - ``cam_from_world``: ``(4, 4)`` or ``(3, 4)``; return: ``(3,)``
+    - ``cam_from_world`` as for :func:`invert_pose`; return: ``(3,)``
 
     Examples
     --------
@@ -230,7 +234,7 @@ def camera_center(cam_from_world: Any) -> FloatArray:
     >>> camera_center(pose)
     array([ 0.,  0., -5.])
     """
-    return invert_pose(cam_from_world)[:3, 3].copy()
+    return invert_rigid(check_rigid_pose(cam_from_world, "camera_center"))[:3, 3].copy()
 
 
 class Projection(NamedTuple):
@@ -312,10 +316,8 @@ def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatA
         Pixel coordinates (OpenCV centres).
     depth : array_like
         z-depth of each pixel in the camera frame.
-    K : array_like
-        Intrinsics.
-    cam_from_world : array_like
-        Pose.
+    K, cam_from_world : array_like
+        Intrinsics and pose, as for :func:`project_points`.
 
     Returns
     -------
@@ -426,11 +428,6 @@ def unproject_depth(depth: Any, K: Any, cam_from_world: Any, *, valid: Any = Non
     return PointMap(pts, ok)
 
 
-# A rotation read from float32 files is orthonormal to about 1e-7; a scaled or sheared matrix is
-# off by far more.
-_RIGID_TOL = 1e-5
-
-
 def _check_size(value: Any, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise InvalidArgumentError(f"Camera: `{name}` must be a positive integer; got {value!r}")
@@ -502,15 +499,7 @@ class Camera:
             raise DegenerateInputError(
                 f"{func}: `K` must have positive focal lengths; got fx={k[0, 0]!r}, fy={k[1, 1]!r}"
             )
-        raw = as_f64(self.cam_from_world, func, "cam_from_world")
-        pose = check_pose(raw, func)
-        r = pose[:3, :3]
-        off = float(np.abs(r @ r.T - np.eye(3)).max())
-        if off > _RIGID_TOL or (raw.shape == (4, 4) and not np.allclose(raw[3], [0, 0, 0, 1])):
-            raise DegenerateInputError(
-                f"{func}: `cam_from_world` must be rigid (orthogonal R, last row [0, 0, 0, 1]); "
-                f"|R R^T - I| = {off:.3g}"
-            )
+        pose = check_rigid_pose(self.cam_from_world, func)
         k = k.copy()  # check_k may hand back the caller's array; check_pose makes a new one
         k.setflags(write=False)
         pose.setflags(write=False)
@@ -645,7 +634,7 @@ class Camera:
 
         Shapes
         ------
-        - as the fields
+        - ``K``: ``(3, 3)``; ``cam_from_world``: ``(4, 4)``; ``height`` and ``width`` unchanged
 
         Examples
         --------
@@ -676,7 +665,7 @@ class Camera:
 
         Shapes
         ------
-        - as the fields
+        - ``K``: ``(3, 3)``; the image size becomes ``(height, width)``
 
         Examples
         --------

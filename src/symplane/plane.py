@@ -12,6 +12,7 @@ import numpy as np
 from ._angles import angle_deg
 from ._backend import (
     ArrayT,
+    all_finite,
     amax,
     argmax,
     astype,
@@ -36,7 +37,7 @@ from ._checks import (
     check_transform,
     check_unit_length,
 )
-from .errors import DegenerateInputError, InvalidArgumentError
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError
 
 if TYPE_CHECKING:
     import torch
@@ -134,7 +135,12 @@ class Plane(Generic[ArrayT]):
     def __init__(self, normal: Any, offset: Any) -> None:
         n, d, batch = check_normal_offset(normal, offset, "Plane")
         unit, norm = _normalize(n, "Plane")
-        _set(self, unit, d / norm, batch)
+        with np.errstate(over="ignore"):  # a subnormal normal: d / |n| overflows
+            off = d / norm
+        if not all_finite(off):
+            msg = "`offset` overflows once the tiny `normal` is scaled to unit length"
+            raise NonFiniteInputError(f"Plane: {msg}; scale both, or use Plane.from_unit")
+        _set(self, unit, off, batch)
 
     @classmethod
     def from_unit(cls, normal: Any, offset: Any, *, validate: bool = True) -> Plane[Any]:
@@ -688,7 +694,6 @@ def _as_tuple(index: Any) -> tuple[Any, ...]:
     return index if isinstance(index, tuple) else (index,)
 
 
-# Implemented in a private module (it needs Plane), documented as part of this one.
-from ._random_planes import random_planes  # noqa: E402
+from ._random_planes import random_planes  # noqa: E402  (needs Plane; documented here)
 
 random_planes.__module__ = __name__

@@ -22,9 +22,17 @@ from ._backend import (
     to_like,
     to_numpy64,
 )
-from ._checks import as_float, check_points, check_shape, check_weights, raise_nonfinite
+from ._checks import (
+    as_float,
+    check_finite,
+    check_points,
+    check_real,
+    check_shape,
+    check_weights,
+    raise_nonfinite,
+)
 from ._moments import moments
-from .errors import DegenerateInputError, ShapeError
+from .errors import ArgumentTypeError, DegenerateInputError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
@@ -86,6 +94,15 @@ def solve_sphere_quadratic(
     batch = np.broadcast_shapes(cm.shape[:-2], bv.shape[:-1])
     cm = np.broadcast_to(cm, (*batch, 3, 3))
     bv = np.broadcast_to(bv, (*batch, 3))
+    # The minimiser does not change when C and b are scaled together, so solve the problem
+    # scaled to O(1): every tolerance below then compares like with like, and neither β² nor
+    # the eigen-solver overflows or underflows at any data scale (λ is scaled back at the end).
+    scale = np.maximum(
+        np.maximum(np.abs(cm).max(axis=(-2, -1)), np.abs(bv).max(axis=-1)),
+        np.finfo(np.float64).tiny,
+    )
+    cm = cm / scale[..., None, None]
+    bv = bv / scale[..., None]
     evals, q = np.linalg.eigh(0.5 * (cm + np.swapaxes(cm, -1, -2)))
     beta = np.einsum("...ji,...j->...i", q, bv)
     delta = np.maximum(evals - evals[..., :1], 0.0)
@@ -94,7 +111,7 @@ def solve_sphere_quadratic(
     eig_tol = 64 * np.finfo(np.float64).eps * lam_scale
     in_first = delta <= eig_tol[..., None]  # the eigenspace of λ1 (may be 2- or 3-dimensional)
     beta_first = np.sqrt(np.where(in_first, beta * beta, 0.0).sum(axis=-1))
-    b_tol = 64 * np.finfo(np.float64).eps * (b_norm + np.sqrt(lam_scale))
+    b_tol = 64 * np.finfo(np.float64).eps * (b_norm + lam_scale)
     safe_delta = np.where(in_first, 1.0, delta)
     phi0 = np.where(in_first, 0.0, beta * beta / (safe_delta * safe_delta)).sum(axis=-1)
     hard = (beta_first <= b_tol) & (phi0 <= 1.0)
@@ -112,7 +129,7 @@ def solve_sphere_quadratic(
         normal = np.where(hard[..., None], hard_normal, normal)
         mu = np.where(hard, 0.0, mu)
     normal = normal / np.sqrt((normal * normal).sum(axis=-1, keepdims=True))
-    return normal, evals[..., 0] - mu, hard
+    return normal, (evals[..., 0] - mu) * scale, hard
 
 
 def _secular_root(beta: _F64, delta: _F64, lo: _F64, hi: _F64) -> _F64:
@@ -214,13 +231,8 @@ def fit_plane_to_sdf(
     func = "fit_plane_to_sdf"
     xp = namespace(func, points, sdf, weights)
     p = check_points(points, func, "points", xp)
-    s = as_float(sdf, func, "sdf", xp, like=p)
+    s = _check_sdf(sdf, p, func, xp)
     n_pts = int(p.shape[-2])
-    if s.ndim == 0 or s.shape[-1] != n_pts:
-        raise ShapeError(
-            f"{func}: `sdf` must have shape (..., N) with N = {n_pts} (from `points` of shape "
-            f"{tuple(p.shape)}); got shape {tuple(s.shape)}"
-        )
     w = check_weights(weights, n_pts, func, xp, like=p)
     if n_pts < 3:
         raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
@@ -240,6 +252,18 @@ def fit_plane_to_sdf(
     return Plane.from_unit(astype(normal, dtype), astype(offset, dtype), validate=False)
 
 
+def _check_sdf(sdf: Any, p: Any, func: str, xp: Any) -> Any:
+    """``sdf`` as floats of shape ``(..., N)`` matching the points ``(..., N, 3)``."""
+    s = as_float(sdf, func, "sdf", xp, like=p)
+    n_pts = int(p.shape[-2])
+    if s.ndim == 0 or s.shape[-1] != n_pts:
+        raise ShapeError(
+            f"{func}: `sdf` must have shape (..., N) with N = {n_pts} (from `points` of shape "
+            f"{tuple(p.shape)}); got shape {tuple(s.shape)}"
+        )
+    return s
+
+
 def _check_spread(c: Any, func: str, rtol: float) -> None:
     ev = to_numpy64(eigh64(c)[0])
     top = ev[..., 2]
@@ -254,26 +278,35 @@ def _check_spread(c: Any, func: str, rtol: float) -> None:
 
 
 def _torch_normal(c: Any, b: Any, normal64: _F64, lam: _F64, hard: npt.NDArray[np.bool_]) -> Any:
-    """Re-attach the exact minimiser to the autograd graph by one Newton step on λ."""
+    """Re-attach the exact minimiser to the autograd graph by one Newton step on λ.
+
+    In the hard case (for example a constant predicted distance, so ``b = 0``) the minimiser is
+    not a differentiable function of ``C`` and ``b``; those instances get the host solution
+    with a zero gradient, and their matrices are swapped for a harmless system so that no NaN
+    reaches the other instances of the batch through the backward pass.
+    """
     import torch
 
-    n0 = torch.as_tensor(normal64, device=c.device)
-    if not (c.requires_grad or b.requires_grad) or bool(hard.all()):
+    n0 = torch.as_tensor(normal64, device=c.device, dtype=c.dtype)
+    if not (c.requires_grad or b.requires_grad):
         return n0
-    lam0 = torch.as_tensor(lam, device=c.device)
-    eye = torch.eye(3, dtype=c.dtype, device=c.device)
-    # In the hard case C - λI is singular: shift it so that the solve stays finite there (those
-    # entries are replaced by the host solution below).
     hard_t = torch.as_tensor(hard, device=c.device)
-    lam_safe = torch.where(hard_t, lam0 - 1.0, lam0)
-    m = c - lam_safe[..., None, None] * eye
-    x = torch.linalg.solve(m, b)
+    anchor = 0.0 * (c.sum(dim=(-2, -1)) + b.sum(-1))  # keeps every output on the graph
+    if bool(hard.all()):
+        return n0 + anchor[..., None]
+    eye = torch.eye(3, dtype=c.dtype, device=c.device)
+    lam0 = torch.as_tensor(lam, device=c.device, dtype=c.dtype)
+    c_s = torch.where(hard_t[..., None, None], 2.0 * eye, c)
+    b_s = torch.where(hard_t[..., None], torch.ones_like(b), b)
+    lam_s = torch.where(hard_t, torch.zeros_like(lam0), lam0)
+    m = c_s - lam_s[..., None, None] * eye
+    x = torch.linalg.solve(m, b_s)
     f = (x * x).sum(-1) - 1.0
     y = torch.linalg.solve(m, x)
     fprime = 2.0 * (x * y).sum(-1)
-    lam1 = lam_safe - f / fprime
-    n = torch.linalg.solve(c - lam1[..., None, None] * eye, b)
-    return torch.where(hard_t[..., None], n0, n)
+    lam1 = lam_s - f / fprime
+    n = torch.linalg.solve(c_s - lam1[..., None, None] * eye, b_s)
+    return torch.where(hard_t[..., None], n0 + anchor[..., None], n)
 
 
 def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
@@ -294,12 +327,22 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     func = "sdf_objective"
     xp = namespace(func, points, sdf, weights, plane.normal)
     p = check_points(points, func, "points", xp)
-    s = as_float(sdf, func, "sdf", xp, like=p)
-    r = plane.signed_distance(p) - s
-    sq = r * r
-    if weights is not None:
-        sq = sq * check_weights(weights, int(p.shape[-2]), func, xp, like=p)
-    return sq.sum(axis=-1)
+    s = _check_sdf(sdf, p, func, xp)
+    check_finite(s, func, "sdf")
+    w = None if weights is None else check_weights(weights, int(p.shape[-2]), func, xp, like=p)
+    try:
+        r = plane.signed_distance(p) - s
+    except (ValueError, RuntimeError):
+        raise ShapeError(
+            f"{func}: the plane batch {plane.shape} does not broadcast against `points` of "
+            f"shape {tuple(p.shape)}"
+        ) from None
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported just below
+        sq = r * r if w is None else r * r * w
+        out = sq.sum(axis=-1)
+    if not all_finite(out):  # finite inputs: the squares overflowed
+        raise_nonfinite(func, points=p, sdf=s, weights=w)
+    return out
 
 
 def sdf_map(
@@ -317,7 +360,7 @@ def sdf_map(
     valid : array_like or Tensor of bool, optional
         Pixels with a valid point; the others are set to ``fill_value`` (never NaN).
     fill_value : float
-        Value of invalid pixels.
+        Value of invalid pixels, a finite number.
 
     Returns
     -------
@@ -349,16 +392,28 @@ def sdf_map(
     (3, 2, 2)
     """
     func = "sdf_map"
+    if not isinstance(plane, Plane):
+        raise ArgumentTypeError(f"{func}: `plane` must be a Plane; got {type(plane).__name__}")
+    fill = check_real(fill_value, func, "fill_value")
     xp = namespace(func, point_map, plane.normal, valid)
     pm = as_float(point_map, func, "point_map", xp, like=plane.normal)
     check_shape(pm, func, "point_map", "(..., H, W, 3)", trailing=(None, None, 3))
     # torch follows the point map; numpy promotes it with the planes, except that a float32
     # point map gives float32 maps.
     planes = (plane.normal, plane.offset)
-    n, d = (to_like(a, pm) for a in planes) if is_float32(pm) else follow(pm, *planes)
+    if is_float32(pm):
+        with np.errstate(over="ignore"):  # reported just below, with its reason
+            n, d = (to_like(a, pm) for a in planes)
+    else:
+        n, d = follow(pm, *planes)
     if plane.ndim:
         n = expand_batch(n, 2, vector=True)
         d = expand_batch(d, 2, vector=False)
+    if is_float32(pm) and not all_finite(d):  # offsets beyond float32's range
+        raise NonFiniteInputError(
+            f"{func}: a plane offset overflows the float32 of `point_map`; pass a float64 "
+            "point map for planes this far from the origin"
+        )
     out = (pm * n).sum(axis=-1) + d
     if valid is None:
         return cast(ArrayT, out)
@@ -369,7 +424,7 @@ def sdf_map(
         )
     filled: Any
     try:
-        filled = xp.where(mask, out, scalar_like(fill_value, out))
+        filled = xp.where(mask, out, scalar_like(fill, out))
     except (ValueError, RuntimeError):
         raise ShapeError(
             f"{func}: `valid` of shape {tuple(mask.shape)} does not broadcast against the "

@@ -177,7 +177,7 @@ class SceneImages:
     Attributes
     ----------
     frames : list of Frame
-        The calibrated images.
+        The calibrated images; image pairs and candidates refer to them by index.
     points : ndarray
         Scene points (sparse SfM points, or a subsample of the depth maps), world frame.
     colors : ndarray of uint8
@@ -264,7 +264,7 @@ def read_image(path: str | Path) -> ImageArray:
     Parameters
     ----------
     path : str or Path
-        The file.
+        The image file: PNG or JPEG, or any other format OpenCV decodes.
 
     Returns
     -------
@@ -323,7 +323,7 @@ def list_images(folder: str | Path) -> list[Path]:
     Parameters
     ----------
     folder : str or Path
-        The folder.
+        The folder to list (not recursively).
 
     Returns
     -------
@@ -365,7 +365,7 @@ def is_synthetic_folder(folder: str | Path) -> bool:
     Parameters
     ----------
     folder : str or Path
-        The folder.
+        The folder to test.
 
     Returns
     -------
@@ -490,7 +490,10 @@ def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
     Raises
     ------
     AnnotationInputError
-        If the folder is missing, or its ``scene.json`` is of another format or version.
+        If the folder, its ``scene.json`` or a view's file is missing.
+    FileFormatError
+        If ``scene.json`` is of another format or version, or a file is truncated or corrupt
+        (as :func:`symplane.synthetic.load_scene`).
 
     Shapes
     ------
@@ -498,8 +501,12 @@ def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
 
     Examples
     --------
-    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
     >>> import tempfile
+    >>> load_synthetic(tempfile.mkdtemp())
+    Traceback (most recent call last):
+    ...
+    symplane.errors.AnnotationInputError: load_synthetic: cannot load ...: ... no scene.json ...
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
     >>> from symplane.synthetic import make_scene, render_views, save_scene
     >>> scene = make_scene("hall", seed=0)
     >>> root = save_scene(tempfile.mkdtemp() + "/h", scene, render_views(scene, 2, size=32, seed=0))

@@ -149,7 +149,8 @@ class Summary:
         Returns
         -------
         str
-            A Markdown table.
+            The table: the columns of :meth:`to_markdown` after a scene name and an image
+            count, one row per scene, then the overall row in bold.
 
         Examples
         --------

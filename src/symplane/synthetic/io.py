@@ -172,12 +172,11 @@ def save_scene(
     --------
     >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
     >>> import tempfile
-    >>> from symplane.synthetic import load_scene, make_scene, render_views, save_scene
+    >>> from symplane.synthetic import make_scene, render_views, save_scene
     >>> scene = make_scene("facade", seed=0)
     >>> root = save_scene(tempfile.mkdtemp() + "/s", scene, render_views(scene, 1, size=16, seed=0))
-    >>> loaded = load_scene(root)
-    >>> loaded.kind, len(loaded.views), loaded.views[0].rgb.shape
-    ('facade', 1, (16, 16, 3))
+    >>> sorted(p.name for p in root.iterdir()), [p.name for p in (root / "rgb").iterdir()]
+    (['depth', 'faces', 'rgb', 'scene.json', 'valid'], ['view_0000.png'])
     """
     func = "save_scene"
     root = Path(path)
@@ -339,13 +338,19 @@ def load_scene(path: str | Path) -> SavedScene:
 
     Examples
     --------
-    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
     >>> import tempfile
-    >>> from symplane.synthetic import load_scene, make_scene, render_views, save_scene
+    >>> from symplane.synthetic import load_scene
+    >>> load_scene(tempfile.mkdtemp())
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: load_scene: no scene.json in '...'
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("trimesh")
+    >>> from symplane.synthetic import make_scene, render_views, save_scene
     >>> scene = make_scene("tower", seed=1)
     >>> root = save_scene(tempfile.mkdtemp() + "/t", scene, render_views(scene, 1, size=16, seed=0))
-    >>> load_scene(root).planes.shape
-    (4,)
+    >>> loaded = load_scene(root)
+    >>> loaded.kind, len(loaded.views), loaded.views[0].rgb.shape, loaded.planes.shape
+    ('tower', 1, (16, 16, 3), (4,))
     """
     root = Path(path)
     meta = _read_meta(root)
