@@ -308,3 +308,72 @@ def test_good_files_still_load(saved_scene: Path, annotation_file: Path) -> None
     assert len(load_synthetic(saved_scene).frames) == 2
     assert len(read_annotation_json(annotation_file)["planes"]) == 2
     assert isinstance(FileFormatError("x"), SymplaneError)
+
+
+# ---------------------------------------------------------------- per-image labels
+@pytest.fixture
+def labelled_annotation_file(tmp_path: Path) -> Path:
+    """An annotation with two planes and one image carrying its labels (from a depth map)."""
+    from symplane import Plane
+    from symplane.annotate import Frame, PlaneAnnotation, SceneAnnotation, SceneImages
+
+    planes = Plane(np.eye(3)[:2], [0.0, -1.5])  # x = 0 is visible, y = 1.5 is not
+    none = np.zeros(0, np.int64)
+    ann = SceneAnnotation(
+        annotations=[PlaneAnnotation(planes[i], 10.0 - i, 3, none) for i in range(2)],
+        candidates=[],
+        labels=none,
+        scale=2.0,
+        names=["a"],
+    )
+    k = np.array([[50.0, 0, 49.5], [0, 50.0, 49.5], [0, 0, 1]])
+    frame = Frame("a", k, np.eye(4), 100, 100, depth=np.full((100, 100), 2.0))
+    path = tmp_path / "planes.json"
+    write_annotation_json(path, ann, SceneImages([frame], np.zeros((0, 3))))
+    return path
+
+
+def _image(doc: dict[str, Any]) -> dict[str, Any]:
+    rec: dict[str, Any] = doc["images"][0]
+    return rec
+
+
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda d: _image(d).__setitem__("planes_cam", [[1, 0, 0, 0]]), "images[0].planes_cam"),
+        (lambda d: _image(d).__setitem__("planes_cam", [[1, 0, 0]] * 2), "images[0].planes_cam"),
+        (lambda d: _image(d)["planes_cam"][1].__setitem__(3, float("nan")), "planes_cam"),
+        (lambda d: _image(d)["planes_cam"][1].__setitem__(3, True), "planes_cam"),
+        (lambda d: _image(d).__setitem__("planes_cam", [[0, 0, 0, 1]] * 2), "planes_cam[0]"),
+        (lambda d: _image(d).__setitem__("planes_cam", "up"), "images[0].planes_cam"),
+        (lambda d: _image(d).pop("planes_cam"), "images[0].planes_cam"),
+        (lambda d: _image(d).__setitem__("visible", [True]), "images[0].visible"),
+        (lambda d: _image(d).__setitem__("visible", [1, 0]), "images[0].visible"),
+        (lambda d: _image(d).__setitem__("visible", "yes"), "images[0].visible"),
+        (lambda d: _image(d).pop("visible"), "images[0].visible"),
+        (lambda d: _image(d).__setitem__("visibility_source", "lidar"), "visibility_source"),
+        (lambda d: _image(d).__setitem__("visibility_source", 1), "visibility_source"),
+        (lambda d: _image(d).pop("visibility_source"), "images[0].visibility_source"),
+        (lambda d: _image(d).__setitem__("visibility_source", "none"), "images[0].visible"),
+        (lambda d: d["planes"].pop(), "images[0].planes_cam"),
+    ],
+)
+def test_malformed_image_labels(labelled_annotation_file: Path, edit: Any, field: str) -> None:
+    doc = _planes_doc(labelled_annotation_file)
+    assert _image(doc)["visible"] == [True, False]  # the fixture has something to corrupt
+    edit(doc)
+    labelled_annotation_file.write_text(json.dumps(doc))
+    with pytest.raises(FileFormatError) as info:
+        read_annotation_json(labelled_annotation_file)
+    assert "planes.json" in str(info.value)
+    assert field in str(info.value)
+
+
+def test_image_labels_are_optional(labelled_annotation_file: Path) -> None:
+    """A version-1 file from before the labels (images without them) still loads."""
+    doc = _planes_doc(labelled_annotation_file)
+    for key in ("planes_cam", "visible", "visibility_source"):
+        _image(doc).pop(key)
+    labelled_annotation_file.write_text(json.dumps(doc))
+    assert len(read_annotation_json(labelled_annotation_file)["images"]) == 1

@@ -102,3 +102,36 @@ def test_errors_are_symplane_errors_defined_in_one_place():
             ]
     assert not plain, plain
     assert not classes, classes
+
+
+# Exceptions that are not about a bad argument: the operating system's (a missing or existing
+# file, a failed write), a missing optional dependency, Python's sequence protocol (iteration
+# stops at IndexError) and the command line's own signal and exit handling.
+_NOT_ARGUMENT_ERRORS = {
+    "FileNotFoundError",
+    "FileExistsError",
+    "OSError",
+    "ImportError",
+    "IndexError",
+    "KeyboardInterrupt",
+    "SystemExit",
+}
+
+
+def test_every_raise_in_the_package_uses_a_symplane_error():
+    import ast
+
+    import symplane.errors as errors
+
+    allowed = set(errors.__all__) | _NOT_ARGUMENT_ERRORS
+    src = Path(symplane.__file__).parent
+    bad = []
+    for path in sorted(src.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.Raise) or not isinstance(node.exc, ast.Call):
+                continue  # bare re-raise, or raising a prepared exception object
+            func = node.exc.func
+            name = func.id if isinstance(func, ast.Name) else getattr(func, "attr", "")
+            if name[:1].isupper() and name not in allowed:
+                bad.append(f"{path.relative_to(src)}:{node.lineno} raises {name}")
+    assert bad == [], "\n".join(bad)

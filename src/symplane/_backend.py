@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING, Any, TypeVar
 import numpy as np
 import numpy.typing as npt
 
+from .errors import ArgumentTypeError
+
 if TYPE_CHECKING:
     import torch
 
@@ -93,7 +95,7 @@ def namespace(func: str, *arrays: object) -> Any:
     """
     kinds = {is_torch(a) for a in arrays if a is not None and not _is_plain(a)}
     if len(kinds) > 1:
-        raise TypeError(
+        raise ArgumentTypeError(
             f"{func}: arguments mix numpy arrays and torch tensors; convert them to one kind "
             "(e.g. torch.as_tensor(x) or tensor.numpy())"
         )

@@ -28,7 +28,7 @@ import numpy as np
 import numpy.typing as npt
 
 from . import errors
-from .errors import FileFormatError, InvalidArgumentError, ShapeError
+from .errors import ArgumentTypeError, FileFormatError, InvalidArgumentError, ShapeError
 
 __all__ = [
     "Fields",
@@ -202,7 +202,7 @@ def write_png(path: str | Path, image: npt.ArrayLike) -> None:
     """
     a = np.asarray(image)
     if a.dtype != np.uint8:
-        raise TypeError(f"write_png: `image` must be uint8; got {a.dtype}")
+        raise ArgumentTypeError(f"write_png: `image` must be uint8; got {a.dtype}")
     if a.ndim == 2:
         colour = 0
         a3 = a[:, :, None]

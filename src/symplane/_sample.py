@@ -11,7 +11,7 @@ from ._backend import ArrayT, asarray, is_bool, is_floating, is_uint8, namespace
 from ._checks import as_float
 from ._pinhole import check_k
 from ._types import BoolArray, FloatArray
-from .errors import ShapeError
+from .errors import ArgumentTypeError, ShapeError
 from .plane import Plane
 
 __all__ = ["DetectionSample", "check_sample", "image_size"]
@@ -79,7 +79,9 @@ class DetectionSample(Generic[ArrayT]):
         image, points, valid = (asarray(a) for a in (self.image, self.points, self.valid))
         xp = namespace(func, image, points, valid)
         if not (is_uint8(image) or is_floating(image)):
-            raise TypeError(f"{func}: `image` must be uint8 or floating; got dtype {image.dtype}")
+            raise ArgumentTypeError(
+                f"{func}: `image` must be uint8 or floating; got dtype {image.dtype}"
+            )
         if image.ndim != 3:
             raise ShapeError(f"{func}: `image` must have shape (H, W, C); got {tuple(image.shape)}")
         h, w = int(image.shape[0]), int(image.shape[1])
@@ -90,14 +92,18 @@ class DetectionSample(Generic[ArrayT]):
                 f"{tuple(points.shape)}"
             )
         if not is_bool(valid):
-            raise TypeError(f"{func}: `valid` must have dtype bool; got dtype {valid.dtype}")
+            raise ArgumentTypeError(
+                f"{func}: `valid` must have dtype bool; got dtype {valid.dtype}"
+            )
         if tuple(valid.shape) != (h, w):
             raise ShapeError(
                 f"{func}: `valid` must have shape (H, W) = ({h}, {w}) like `image`; got "
                 f"{tuple(valid.shape)}"
             )
         if not isinstance(self.planes, Plane):
-            raise TypeError(f"{func}: `planes` must be a Plane; got {type(self.planes).__name__}")
+            raise ArgumentTypeError(
+                f"{func}: `planes` must be a Plane; got {type(self.planes).__name__}"
+            )
         planes = self.planes.as_numpy()
         if planes.ndim != 1:
             raise ShapeError(f"{func}: `planes` must have shape (P,); got {planes.shape}")
@@ -105,7 +111,9 @@ class DetectionSample(Generic[ArrayT]):
         if visible is not None:
             vis = to_host(visible, widen_half=True)
             if vis.dtype != np.bool_:
-                raise TypeError(f"{func}: `visible` must have dtype bool; got dtype {vis.dtype}")
+                raise ArgumentTypeError(
+                    f"{func}: `visible` must have dtype bool; got dtype {vis.dtype}"
+                )
             if vis.shape != planes.shape:
                 raise ShapeError(
                     f"{func}: `visible` must have shape (P,) = {planes.shape} like `planes`; got "
@@ -127,7 +135,9 @@ class DetectionSample(Generic[ArrayT]):
 def check_sample(sample: Any, func: str) -> None:
     """Raise :class:`TypeError` unless ``sample`` is a :class:`DetectionSample`."""
     if not isinstance(sample, DetectionSample):
-        raise TypeError(f"{func}: `sample` must be a DetectionSample; got {type(sample).__name__}")
+        raise ArgumentTypeError(
+            f"{func}: `sample` must be a DetectionSample; got {type(sample).__name__}"
+        )
 
 
 def image_size(sample: DetectionSample[Any]) -> tuple[int, int]:

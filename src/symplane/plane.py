@@ -37,7 +37,12 @@ from ._checks import (
     check_transform,
     check_unit_length,
 )
-from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError
+from .errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+)
 
 if TYPE_CHECKING:
     import torch
@@ -590,7 +595,7 @@ class Plane(Generic[ArrayT]):
 
     def __len__(self) -> int:
         if not self.ndim:
-            raise TypeError("Plane: len() of a single (unbatched) plane")
+            raise ArgumentTypeError("Plane: len() of a single (unbatched) plane")
         return int(self.shape[0])
 
     def __iter__(self) -> Any:
@@ -647,7 +652,9 @@ class Plane(Generic[ArrayT]):
                 n.to(device=device, dtype=dtype), d.to(device=device, dtype=dtype), validate=False
             )
         if device not in (None, "cpu"):
-            raise TypeError("Plane.to: numpy planes have no device; use Plane.as_torch(device)")
+            raise ArgumentTypeError(
+                "Plane.to: numpy planes have no device; use Plane.as_torch(device)"
+            )
         if dtype is None:
             return self
         return self.from_unit(n.astype(dtype), d.astype(dtype), validate=False)

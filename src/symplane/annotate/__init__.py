@@ -23,6 +23,7 @@ from .candidates import (
     extract_features,
 )
 from .colmap import load_scene_images
+from .labels import ImageLabels, frame_labels, image_labels
 from .lifting import Lifted, lift, lift_depth, lift_sparse
 from .matchers import FeatureMatcher, Features, Matcher, Matches, SiftMatcher
 from .pairs import (
@@ -54,6 +55,7 @@ __all__ = [
     "FeatureMatcher",
     "Features",
     "Frame",
+    "ImageLabels",
     "ImagePair",
     "Lifted",
     "Matcher",
@@ -70,6 +72,8 @@ __all__ = [
     "covisibility_similarity",
     "descriptor_similarity",
     "extract_features",
+    "frame_labels",
+    "image_labels",
     "is_synthetic_folder",
     "lift",
     "lift_depth",

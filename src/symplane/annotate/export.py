@@ -20,12 +20,26 @@ JSON schema (``format = "symplane-annotation"``, ``version = 1``)
          "pairs": [["img_3", "img_5"], ...]},   # [query, flipped] of each member pair
         ...
       ],
-      "images": [{"name", "width", "height", "K", "cam_from_world"}, ...],   # OpenCV
+      "images": [                        # only with a scene; cameras are OpenCV
+        {"name": "img_3", "width": w, "height": h, "K": [[...]] (3x3),
+         "cam_from_world": [[...]] (4x4),
+         "planes_cam": [[nx, ny, nz, d], ...],   # every plane in this camera, "planes" order,
+                                                 # the world sign moved by the pose
+         "visible": [true, false, ...],          # Alg. 1 visibility of each plane
+         "visibility_source": "depth"},          # "depth" | "sparse" | "none"
+        ...
+      ],
       "pairs": [{"query", "flipped", "status", "n_candidates", "n_matches", "n_lifted",
                  "n_inliers", "rms", "plane": [nx, ny, nz, d] | null, "cluster": i | -1}, ...],
       "settings": {...},
       "timings": {"features": s, "matching": s, ...}
     }
+
+The per-image labels (``planes_cam``, ``visible``, ``visibility_source``) are those of
+:func:`symplane.annotate.labels.image_labels`: visibility from the frame's depth map, else from
+the SfM points it observes with the pixel threshold scaled to the image's point density, else
+none (all false). Files written before they existed lack the three keys; a reader finds all three
+or none.
 
 Readers must check ``format`` and ``version``; a later version only adds fields. The file is
 written atomically (a temporary file in the same folder, flushed, then :func:`os.replace`), so
@@ -39,13 +53,16 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .._io import Fields, atomic_open, read_json
+from ..errors import InvalidArgumentError
 from ._pictures import PLANE_COLORS, draw_planes, export_scene_3d, save_plane_overlays
+from .labels import ImageLabels, image_labels
 from .pipeline import SceneAnnotation
 from .scene import SceneImages
 
@@ -77,8 +94,46 @@ def _num(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+def _image_records(
+    annotation: SceneAnnotation, scene: SceneImages, labels: Sequence[ImageLabels] | None
+) -> list[dict[str, Any]]:
+    """The ``images`` section: each frame's camera, then its labels (planes in document order)."""
+    func = "annotation_to_dict"
+    n_planes = len(annotation.annotations)
+    labs = list(image_labels(annotation, scene) if labels is None else labels)
+    if len(labs) != len(scene.frames):
+        raise InvalidArgumentError(
+            f"{func}: `labels` must hold one entry per frame ({len(scene.frames)}); got {len(labs)}"
+        )
+    records = []
+    for i, (f, lab) in enumerate(zip(scene.frames, labs, strict=True)):
+        eq = np.asarray(lab.planes_cam.as_numpy().equation, dtype=np.float64).reshape(-1, 4)
+        vis = np.asarray(lab.visible, dtype=bool).reshape(-1)
+        if lab.name != f.name or len(eq) != n_planes or len(vis) != n_planes:
+            raise InvalidArgumentError(
+                f"{func}: `labels[{i}]` must be frame {f.name!r}'s with {n_planes} planes; "
+                f"got {lab.name!r} with {len(eq)} planes and {len(vis)} flags"
+            )
+        records.append(
+            {
+                "name": f.name,
+                "width": int(f.width),
+                "height": int(f.height),
+                "K": np.asarray(f.K).tolist(),
+                "cam_from_world": np.asarray(f.cam_from_world).tolist(),
+                "planes_cam": eq.tolist(),
+                "visible": [bool(v) for v in vis],
+                "visibility_source": str(lab.source),
+            }
+        )
+    return records
+
+
 def annotation_to_dict(
-    annotation: SceneAnnotation, scene: SceneImages | None = None
+    annotation: SceneAnnotation,
+    scene: SceneImages | None = None,
+    *,
+    labels: Sequence[ImageLabels] | None = None,
 ) -> dict[str, Any]:
     """The JSON document of an annotation (schema in the module docstring).
 
@@ -87,7 +142,12 @@ def annotation_to_dict(
     annotation : SceneAnnotation
         The result of :func:`~symplane.annotate.annotate_scene`.
     scene : SceneImages, optional
-        Adds the ``images`` (cameras) section.
+        Adds the ``images`` section: each frame's camera and its labels (the planes in its
+        camera frame and their visibility).
+    labels : sequence of ImageLabels, optional
+        The labels to write, one per frame of ``scene`` (in frame order), e.g. from
+        :func:`~symplane.annotate.labels.image_labels` with other thresholds; by default
+        ``image_labels(annotation, scene)``. Ignored without ``scene``.
 
     Returns
     -------
@@ -96,12 +156,16 @@ def annotation_to_dict(
 
     Raises
     ------
-    SymplaneError
-        Never for a well-formed annotation.
+    InvalidArgumentError
+        If ``labels`` does not hold one entry per frame, each with the annotation's planes.
+    DegenerateInputError
+        If a frame's pose is not rigid.
 
     Shapes
     ------
     - ``len(result["planes"]) == len(annotation.annotations)``
+    - with ``scene``: ``len(result["images"]) == len(scene.frames)``; each image's
+      ``planes_cam`` ``(P, 4)`` and ``visible`` ``(P,)``, ``P = len(result["planes"])``
 
     Examples
     --------
@@ -156,16 +220,7 @@ def annotation_to_dict(
         "timings": {k: float(v) for k, v in annotation.timings.items()},
     }
     if scene is not None:
-        doc["images"] = [
-            {
-                "name": f.name,
-                "width": int(f.width),
-                "height": int(f.height),
-                "K": np.asarray(f.K).tolist(),
-                "cam_from_world": np.asarray(f.cam_from_world).tolist(),
-            }
-            for f in scene.frames
-        ]
+        doc["images"] = _image_records(annotation, scene, labels)
     return doc
 
 
@@ -209,7 +264,11 @@ def write_json_atomic(path: str | Path, document: Any) -> Path:
 
 
 def write_annotation_json(
-    path: str | Path, annotation: SceneAnnotation, scene: SceneImages | None = None
+    path: str | Path,
+    annotation: SceneAnnotation,
+    scene: SceneImages | None = None,
+    *,
+    labels: Sequence[ImageLabels] | None = None,
 ) -> Path:
     """Write :func:`annotation_to_dict` atomically to ``path``.
 
@@ -220,7 +279,9 @@ def write_annotation_json(
     annotation : SceneAnnotation
         The annotation.
     scene : SceneImages, optional
-        Adds the cameras.
+        Adds the cameras and the per-image labels.
+    labels : sequence of ImageLabels, optional
+        See :func:`annotation_to_dict`.
 
     Returns
     -------
@@ -231,6 +292,9 @@ def write_annotation_json(
     ------
     OSError
         If the folder is not writable.
+    InvalidArgumentError
+        If ``labels`` does not match ``scene`` and ``annotation`` (see
+        :func:`annotation_to_dict`).
 
     Shapes
     ------
@@ -244,7 +308,7 @@ def write_annotation_json(
     >>> read_annotation_json(write_annotation_json(tempfile.mkdtemp() + "/p.json", ann))["planes"]
     []
     """
-    return write_json_atomic(path, annotation_to_dict(annotation, scene))
+    return write_json_atomic(path, annotation_to_dict(annotation, scene, labels=labels))
 
 
 def read_annotation_json(path: str | Path) -> dict[str, Any]:
@@ -268,8 +332,12 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
         If the file is not UTF-8 JSON, the format is not ``"symplane-annotation"``, the
         version is newer than this library's, or a field has the wrong type or value (a plane
         without a finite, non-zero ``normal`` of 3 numbers, a finite ``offset`` and a
-        ``support`` >= 0; an image without its name, size and finite ``K`` and pose). The
-        message names the file and the field, e.g. ``planes[2].offset``.
+        ``support`` >= 0; an image without its name, size and finite ``K`` and pose; an
+        image's labels without all three of ``planes_cam`` (one finite row ``[nx, ny, nz, d]``
+        with a non-zero normal per plane), ``visible`` (one boolean per plane) and
+        ``visibility_source`` (``"depth"``, ``"sparse"`` or ``"none"``, the last with no plane
+        visible)). The message names the file and the field, e.g. ``planes[2].offset`` or
+        ``images[0].visible``.
 
     Shapes
     ------
@@ -292,7 +360,8 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     version = top.int_("version", minimum=1)
     if version > ANNOTATION_VERSION:
         top.fail(f"has version {version}; this symplane reads versions <= {ANNOTATION_VERSION}")
-    for i in range(len(top.list_("planes"))):
+    n_planes = len(top.list_("planes"))
+    for i in range(n_planes):
         _check_plane_record(top.item("planes", i))
     if top.has("images"):
         for i in range(len(top.list_("images"))):
@@ -302,7 +371,35 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
             rec.int_("height", minimum=1)
             rec.array("K", (3, 3))
             rec.array("cam_from_world", (4, 4))
+            if any(rec.has(k) for k in _LABEL_KEYS):
+                _check_image_labels(rec, n_planes)
     return top.doc
+
+
+#: The per-image label fields, written together (files from before them have none).
+_LABEL_KEYS = ("planes_cam", "visible", "visibility_source")
+_SOURCES = ("depth", "sparse", "none")
+
+
+def _check_image_labels(rec: Fields, n_planes: int) -> None:
+    eq = rec.array("planes_cam", (None, 4))
+    vis = rec.array("visible", (None,), kind="bool")
+    for key, rows in (("planes_cam", len(eq)), ("visible", len(vis))):
+        if rows != n_planes:
+            rec.fail(
+                f"field `{rec.where}{key}` must hold one entry per plane ({n_planes}); got {rows}"
+            )
+    bad = np.flatnonzero(~(np.linalg.norm(eq[:, :3], axis=1) > 0))
+    if len(bad):
+        rec.fail(f"field `{rec.where}planes_cam[{int(bad[0])}]` has a zero normal")
+    source = rec.str_("visibility_source")
+    if source not in _SOURCES:
+        rec.fail(
+            f"field `{rec.where}visibility_source` must be one of {', '.join(_SOURCES)}; "
+            f"got {source!r}"
+        )
+    if source == "none" and vis.any():
+        rec.fail(f"field `{rec.where}visible` must be all false when the source is 'none'")
 
 
 def _check_plane_record(rec: Fields) -> None:

@@ -41,7 +41,7 @@ from .._io import (
     write_text_atomic,
 )
 from .._types import FloatArray
-from ..errors import InvalidArgumentError, SymplaneError
+from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ..plane import Plane
 from .render import View
 from .scenes import Scene
@@ -228,7 +228,7 @@ def _jsonable(value: Any) -> Any:
         return value.item()
     if isinstance(value, np.ndarray):
         return value.tolist()
-    raise TypeError(f"save_scene: cannot store a {type(value).__name__} in scene.json")
+    raise ArgumentTypeError(f"save_scene: cannot store a {type(value).__name__} in scene.json")
 
 
 def _read_meta(root: Path, func: str = "load_scene") -> Fields:

@@ -22,7 +22,7 @@ import numpy.typing as npt
 from .._optional import require
 from .._pinhole import invert_rigid
 from .._types import FloatArray, IntArray
-from ..errors import InvalidArgumentError
+from ..errors import ArgumentTypeError, InvalidArgumentError
 from ..plane import Plane
 from . import texture as tx
 from ._buildings import BUILDERS, Parts, add_clutter, rotz
@@ -271,7 +271,7 @@ def make_scene(kind: str, *, seed: int) -> Scene:
             f"make_scene: `kind` must be one of {sorted(SCENE_KINDS)}; got {kind!r}"
         )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise TypeError(f"make_scene: `seed` must be an int; got {type(seed).__name__}")
+        raise ArgumentTypeError(f"make_scene: `seed` must be an int; got {type(seed).__name__}")
     trimesh = require("trimesh", "make_scene")
     seed = int(seed)
     rng = np.random.default_rng([seed, list(SCENE_KINDS).index(kind)])
