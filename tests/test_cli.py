@@ -233,3 +233,19 @@ def test_cli_on_berlin(data_dir: Path, tmp_path: Path) -> None:
     assert doc["planes"]
     assert doc["planes"][0]["n_pairs"] >= 6
     shutil.rmtree(folder)
+
+
+def test_annotate_batch_help_lists_its_options(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        main(["annotate-batch", "--help"])
+    assert exc.value.code == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for flag in (
+        "--out OUTDIR",
+        "--viz",
+        "--resume",
+        "--engine {processes,dask}",
+        "--dask-address",
+    ):
+        assert flag in text
+    assert "--workers N scenes at a time (>= 1," in text

@@ -2,6 +2,8 @@
 
 ``symplane annotate IMAGES_DIR [--reconstruction DIR] --out planes.json [--viz DIR]``
 
+``symplane annotate-batch ROOT --out OUTDIR [--viz] [--resume] [--engine processes|dask]``
+
 ``IMAGES_DIR`` is either a folder of photos (structure from motion runs with pycolmap on the CPU
 unless ``--reconstruction`` points at an existing COLMAP model) or a saved synthetic scene
 folder (it has a ``scene.json``; its depth maps and cameras are used, no SfM). The planes go to
@@ -14,6 +16,18 @@ least 0, ``--min-registered`` at least 2), that files can be created where ``--o
 ``--viz`` and ``--work-dir`` point (nothing is left behind by the check), and that the optional
 dependencies the run needs are installed (all missing ones are named in one message).
 
+For the same inputs and ``--seed`` the output is the same, byte for byte except its
+``timings``, whatever ``--workers`` or ``--serial`` (structure from motion runs seeded and
+single-threaded).
+
+``annotate-batch`` annotates every scene folder under ``ROOT`` (a saved synthetic scene, or a
+folder of photos with an optional COLMAP model in ``sparse/0`` or ``sparse/``) into
+``OUTDIR/<scene>/planes.json`` (and ``OUTDIR/<scene>/viz/`` with ``--viz``) and writes
+``OUTDIR/index.json`` (:mod:`symplane.annotate.batch`). One failing scene does not stop the
+batch; the exit status is then 1 and the failed scenes are named on stderr. ``--resume`` keeps
+the scenes whose outputs are complete. ``--engine dask`` runs the scenes on a Dask cluster
+(``--dask-address``, or a local one started for the run).
+
 Outputs are committed only when the whole run succeeds: they are written into hidden staging
 folders next to their destinations, then moved into place, the ``--viz`` files first and
 ``planes.json`` last. A failed or interrupted run leaves the previous outputs and no temporary
@@ -21,7 +35,8 @@ files.
 
 Exit status: 0 on success; 2 for bad input (a bad option or folder, an empty folder, an
 unreadable image, a missing dependency), with one ``symplane: error: ...`` line on stderr; 1 when
-the reconstruction registers too few images or another step fails; 130 (128 + SIGINT) after
+the reconstruction registers too few images or another step fails, or when a scene of a batch
+failed (one ``symplane: failed: <scene>: <reason>`` line each); 130 (128 + SIGINT) after
 Ctrl-C and 143 (128 + SIGTERM) after SIGTERM, which is handled like Ctrl-C: the process pool is
 stopped, temporary folders are removed and ``symplane: interrupted`` is printed. Never a
 traceback.
@@ -31,9 +46,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import os
-import secrets
-import shutil
 import signal
 import sys
 import tempfile
@@ -42,10 +54,10 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
-from typing import TYPE_CHECKING, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 if TYPE_CHECKING:
-    from .annotate import SceneAnnotation, SceneImages, SiftMatcher
+    from .annotate import BatchRecord, SceneAnnotation, SceneFolder, SiftMatcher
 
 __all__ = ["build_parser", "main"]
 
@@ -69,7 +81,13 @@ _AT_LEAST = {
     "seed": 0,
 }
 # The extra of ``pip install 'symplane[...]'`` that provides each optional module (pyproject.toml).
-_EXTRA_OF = {"cv2": "opencv", "pycolmap": "colmap", "trimesh": "synthetic", "tqdm": "annotate"}
+_EXTRA_OF = {
+    "cv2": "opencv",
+    "pycolmap": "colmap",
+    "trimesh": "synthetic",
+    "tqdm": "annotate",
+    "distributed": "dask",
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,36 +114,32 @@ def _int_at_least(low: int) -> Callable[[str], int]:
     return parse
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``symplane``.
+def _number(
+    parser: argparse.ArgumentParser, flag: str, default: int | None, text: str, shown: object = None
+) -> None:
+    """An integer option with its least value (``_AT_LEAST``) checked and shown in ``--help``."""
+    low = _AT_LEAST[flag[2:].replace("-", "_")]
+    parser.add_argument(
+        flag,
+        type=_int_at_least(low),
+        default=default,
+        metavar="N",
+        help=f"{text} (>= {low}, default {default if shown is None else shown})",
+    )
 
-    Numeric options are parsed by ``type`` callables that reject values below their minimum
-    (shown in ``--help``); a usage error is one line on stderr and ``SystemExit(2)``.
 
-    Returns
-    -------
-    argparse.ArgumentParser
-        With the ``annotate`` sub-command.
+def _add_settings(parser: argparse.ArgumentParser, workers: str) -> None:
+    """The options ``annotate`` and ``annotate-batch`` share (SIFT, pairs, planes, run)."""
+    _number(parser, "--max-size", 1024, "longest side for SIFT")
+    _number(parser, "--features", 8000, "SIFT features per image")
+    _number(parser, "--neighbors", 10, "cross-view pairs per image")
+    _number(parser, "--min-pairs", 2, "pairs needed per plane")
+    _number(parser, "--min-registered", 2, "fewest registered images accepted")
+    parser.add_argument("--dihedral", action="store_true", help="complete k-fold plane groups")
+    _number(parser, "--workers", None, workers, "min(4, CPUs)")
 
-    Raises
-    ------
-    SystemExit
-        Only when parsing (``--help``, or bad arguments: status 2).
 
-    Shapes
-    ------
-    - not applicable
-
-    Examples
-    --------
-    >>> args = build_parser().parse_args(["annotate", "photos", "--out", "p.json"])
-    >>> args.command, args.images_dir, args.out, args.reconstruction
-    ('annotate', 'photos', 'p.json', None)
-    >>> args.max_size, args.features, args.workers
-    (1024, 8000, None)
-    """
-    parser = _Parser(prog="symplane", description="3D reflective-symmetry tools (symplane).")
-    sub = parser.add_subparsers(dest="command", required=True)
+def _add_annotate(sub: Any) -> None:
     ann = sub.add_parser(
         "annotate",
         help="find the symmetry planes of a building from its photos",
@@ -145,27 +159,79 @@ def build_parser() -> argparse.ArgumentParser:
     ann.add_argument(
         "--work-dir", metavar="DIR", help="keep the SfM database and model here (default: temp)"
     )
-
-    def number(flag: str, default: int | None, text: str, shown: object = None) -> None:
-        low = _AT_LEAST[flag[2:].replace("-", "_")]
-        ann.add_argument(
-            flag,
-            type=_int_at_least(low),
-            default=default,
-            metavar="N",
-            help=f"{text} (>= {low}, default {default if shown is None else shown})",
-        )
-
-    number("--max-size", 1024, "longest side for SIFT")
-    number("--features", 8000, "SIFT features per image")
-    number("--neighbors", 10, "cross-view pairs per image")
-    number("--min-pairs", 2, "pairs needed per plane")
-    number("--min-registered", 2, "fewest registered images accepted")
-    ann.add_argument("--dihedral", action="store_true", help="complete k-fold plane groups")
-    number("--workers", None, "process-pool size", "min(4, CPUs)")
+    _add_settings(ann, "process-pool size")
     ann.add_argument("--serial", action="store_true", help="run in this process (no pool)")
-    number("--seed", 0, "random seed")
+    _number(ann, "--seed", 0, "random seed (SfM, matching, RANSAC)")
     ann.add_argument("--quiet", action="store_true", help="no progress bars or summary")
+
+
+def _add_batch(sub: Any) -> None:
+    bat = sub.add_parser(
+        "annotate-batch",
+        help="annotate every scene folder under a root folder",
+        description=(
+            "Annotate every scene folder under ROOT (a saved synthetic scene, or photos with "
+            "an optional COLMAP model in sparse/0 or sparse/) into OUTDIR/<scene>/planes.json, "
+            "with one record per scene in OUTDIR/index.json."
+        ),
+    )
+    bat.add_argument("root", metavar="ROOT", help="folder of scene folders")
+    bat.add_argument("--out", required=True, metavar="OUTDIR", help="output folder")
+    bat.add_argument("--viz", action="store_true", help="also write OUTDIR/<scene>/viz/")
+    bat.add_argument(
+        "--resume", action="store_true", help="keep the scenes whose outputs are complete"
+    )
+    bat.add_argument(
+        "--engine",
+        choices=("processes", "dask"),
+        default="processes",
+        help="run the scenes in a process pool (default) or on a Dask cluster",
+    )
+    bat.add_argument(
+        "--dask-address",
+        metavar="ADDR",
+        help="scheduler of an existing Dask cluster (default: a local one for the run)",
+    )
+    _add_settings(bat, "scenes at a time")
+    _number(bat, "--seed", 0, "random seed (SfM, matching, RANSAC)")
+    bat.add_argument("--quiet", action="store_true", help="no progress bar or summary")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``symplane``.
+
+    Numeric options are parsed by ``type`` callables that reject values below their minimum
+    (shown in ``--help``); a usage error is one line on stderr and ``SystemExit(2)``.
+
+    Returns
+    -------
+    argparse.ArgumentParser
+        With the ``annotate`` and ``annotate-batch`` sub-commands.
+
+    Raises
+    ------
+    SystemExit
+        Only when parsing (``--help``, or bad arguments: status 2).
+
+    Shapes
+    ------
+    - not applicable
+
+    Examples
+    --------
+    >>> args = build_parser().parse_args(["annotate", "photos", "--out", "p.json"])
+    >>> args.command, args.images_dir, args.out, args.reconstruction
+    ('annotate', 'photos', 'p.json', None)
+    >>> args.max_size, args.features, args.workers
+    (1024, 8000, None)
+    >>> args = build_parser().parse_args(["annotate-batch", "scenes", "--out", "out"])
+    >>> args.root, args.engine, args.resume, args.viz
+    ('scenes', 'processes', False, False)
+    """
+    parser = _Parser(prog="symplane", description="3D reflective-symmetry tools (symplane).")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_annotate(sub)
+    _add_batch(sub)
     return parser
 
 
@@ -179,22 +245,16 @@ def _say(quiet: bool, msg: str) -> None:
 
 
 # --------------------------------------------------------------------------- checks
-def _existing_ancestor(path: Path) -> Path:
-    """``path`` or its nearest ancestor that exists (what a ``mkdir -p`` would create in)."""
-    while not (path.exists() or path.is_symlink()) and path.parent != path:
-        path = path.parent
-    return path
-
-
 def _check_folder(folder: Path, flag: str) -> None:
     """Raise unless files can be created in ``folder``, or in the folder it would be made in.
 
     The check creates a nameless temporary file (an unlinked one where the system cannot) and
     so leaves nothing behind.
     """
+    from .annotate._staging import existing_ancestor
     from .errors import InvalidArgumentError
 
-    base = _existing_ancestor(folder)
+    base = existing_ancestor(folder)
     if not base.is_dir():
         raise InvalidArgumentError(f"argument {flag}: {str(base)!r} is not a folder")
     try:
@@ -224,15 +284,8 @@ def _check_paths(args: argparse.Namespace, photos: bool) -> None:
         _check_folder(Path(args.work_dir), "--work-dir")
 
 
-def _check_dependencies(args: argparse.Namespace, photos: bool) -> None:
+def _check_dependencies(needs: dict[str, str], command: str) -> None:
     """Import the optional modules this run needs; name every missing one in one message."""
-    needs = {"cv2": "SIFT matching"}
-    if photos:
-        needs["pycolmap"] = "photos: cameras and points"
-    if args.viz is not None:
-        needs["trimesh"] = "--viz: scene.glb/.ply"
-    if not args.quiet:
-        needs["tqdm"] = "progress bars; or pass --quiet"
     missing = []
     for module in needs:
         try:
@@ -250,24 +303,67 @@ def _check_dependencies(args: argparse.Namespace, photos: bool) -> None:
             else ("optional dependencies", "are", "them")
         )
         raise ImportError(
-            f"symplane annotate needs {what} that {verb} not installed: {listed}; install {it} "
-            f"with: pip install 'symplane[{','.join(sorted(extras))}]'"
+            f"symplane {command} needs {what} that {verb} not installed: {listed}; install "
+            f"{it} with: pip install 'symplane[{','.join(sorted(extras))}]'"
         )
+
+
+def _needs(photos: bool, viz: bool, quiet: bool) -> dict[str, str]:
+    """The optional modules of a run, with what each one is for."""
+    needs = {"cv2": "SIFT matching"}
+    if photos:
+        needs["pycolmap"] = "photos: cameras and points"
+    if viz:
+        needs["trimesh"] = "--viz: scene.glb/.ply"
+    if not quiet:
+        needs["tqdm"] = "progress bars; or pass --quiet"
+    return needs
+
+
+def _matcher(args: argparse.Namespace) -> SiftMatcher:
+    from .annotate import SiftMatcher
+
+    return SiftMatcher(max_size=args.max_size, n_features=args.features, seed=args.seed)
 
 
 def _prepare(args: argparse.Namespace) -> SiftMatcher:
     """Every check that can fail before the slow steps; returns the matcher to use."""
-    from .annotate import SiftMatcher, is_synthetic_folder
+    from .annotate import is_synthetic_folder
 
     photos = not is_synthetic_folder(args.images_dir)
     _check_paths(args, photos)
-    _check_dependencies(args, photos)
-    return SiftMatcher(max_size=args.max_size, n_features=args.features)
+    _check_dependencies(_needs(photos, args.viz is not None, args.quiet), "annotate")
+    return _matcher(args)
+
+
+def _prepare_batch(args: argparse.Namespace) -> list[SceneFolder]:
+    """The checks of ``annotate-batch``: ROOT holds scenes, OUTDIR is writable, dependencies."""
+    from .annotate import AnnotationInputError, find_scenes
+    from .errors import InvalidArgumentError
+
+    if args.dask_address is not None and args.engine != "dask":
+        raise InvalidArgumentError("argument --dask-address: needs --engine dask")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InvalidArgumentError(f"argument --out: {str(out)!r} is a file, not a folder")
+    _check_folder(out, "--out")
+    out_real = out.resolve()
+    scenes = [s for s in find_scenes(args.root) if not s.path.resolve().is_relative_to(out_real)]
+    if not scenes:
+        raise AnnotationInputError(
+            f"{args.root!r} holds no scene folder (a scene.json, or images directly)"
+        )
+    needs = _needs(any(s.kind == "photos" for s in scenes), args.viz, args.quiet)
+    if args.engine == "dask":
+        needs["distributed"] = "--engine dask"
+    _check_dependencies(needs, "annotate-batch")
+    return scenes
 
 
 # --------------------------------------------------------------------------- the run
 def _annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
     from .annotate import annotate_scene, load_scene_images
+    from .annotate._staging import write_outputs
 
     t0 = time.perf_counter()
     scene = load_scene_images(
@@ -277,6 +373,7 @@ def _annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
         max_image_size=max(args.max_size, 1024),  # SfM needs enough resolution to register
         min_registered=args.min_registered,
         log=None if args.quiet else _stderr,
+        seed=args.seed,
     )
     ann = annotate_scene(
         scene,
@@ -289,63 +386,34 @@ def _annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
         seed=args.seed,
         progress=not args.quiet,
     )
-    out = _write_outputs(args, scene, ann)
+    viz = Path(args.viz) if args.viz is not None else None
+    out = write_outputs(Path(args.out), viz, scene, ann)
     _summary(args.quiet, ann, out, time.perf_counter() - t0)
     return EXIT_OK
 
 
-def _staging_folder(folder: Path, label: str) -> Path:
-    """A new hidden folder for files bound for ``folder``, on the same file system.
+def _annotate_batch(args: argparse.Namespace, scenes: Sequence[SceneFolder]) -> int:
+    from .annotate import annotate_many
 
-    Moving the files into place is then a rename. Inside ``folder`` when it exists, else in
-    the nearest existing folder above it. Made with :func:`os.mkdir`'s default mode, so a
-    folder renamed into place gets the permissions an ordinary ``mkdir`` would have given it.
-    """
-    base = folder if folder.is_dir() else _existing_ancestor(folder.parent)
-    while True:
-        staging = base / f".symplane-{label}-{secrets.token_hex(4)}.tmp"
-        try:
-            staging.mkdir()
-        except FileExistsError:
-            continue
-        return staging
-
-
-def _commit_folder(staging: Path, dest: Path) -> None:
-    """Move the staged files into ``dest`` (replacing same-named ones), or make it ``dest``."""
-    if dest.is_dir():
-        for p in sorted(staging.iterdir()):
-            os.replace(p, dest / p.name)
-        staging.rmdir()
-    else:
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(staging, dest)
-
-
-def _write_outputs(args: argparse.Namespace, scene: SceneImages, ann: SceneAnnotation) -> Path:
-    """Stage ``--out`` (JSON) and ``--viz``, then move them into place, ``planes.json`` last."""
-    from .annotate import export
-
-    out = Path(args.out)
-    staged: list[Path] = []
-    try:
-        json_dir = _staging_folder(out.parent, out.name)
-        staged.append(json_dir)
-        export.write_annotation_json(json_dir / out.name, ann, scene)
-        if args.viz is not None:
-            viz = Path(args.viz)
-            viz_dir = _staging_folder(viz, viz.name)
-            staged.append(viz_dir)
-            export.save_plane_overlays(scene, ann, viz_dir)
-            export.export_scene_3d(scene, ann, viz_dir / "scene.glb")
-            export.export_scene_3d(scene, ann, viz_dir / "scene.ply")
-            _commit_folder(viz_dir, viz)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        os.replace(json_dir / out.name, out)
-    finally:
-        for folder in staged:  # gone already where committed
-            shutil.rmtree(folder, ignore_errors=True)
-    return out
+    t0 = time.perf_counter()
+    records = annotate_many(
+        args.root,  # the scenes found by the checks, found again
+        args.out,
+        engine=args.engine,
+        dask_address=args.dask_address,
+        resume=args.resume,
+        viz=args.viz,
+        workers=args.workers,
+        seed=args.seed,
+        progress=not args.quiet,
+        max_image_size=max(args.max_size, 1024),  # as ``annotate``
+        min_registered=args.min_registered,
+        matcher=_matcher(args),
+        n_neighbors=args.neighbors,
+        min_pairs=args.min_pairs,
+        dihedral=args.dihedral,
+    )
+    return _batch_summary(args.quiet, records, Path(args.out), time.perf_counter() - t0)
 
 
 def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> None:
@@ -362,6 +430,21 @@ def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> No
             f"  plane {i}: normal {n} offset {float(a.plane.offset):.4f} support {a.support:.0f} "
             f"({a.n_pairs} pairs)",
         )
+
+
+def _batch_summary(quiet: bool, records: Sequence[BatchRecord], out: Path, seconds: float) -> int:
+    """The counts (unless quiet) and every failed scene (always); the exit status."""
+    ok = [r for r in records if r.status == "ok"]
+    failed = [r for r in records if r.status == "failed"]
+    resumed = sum(r.resumed for r in ok)
+    _say(
+        quiet,
+        f"{len(records)} scene(s) in {seconds:.1f} s: {len(ok)} ok ({resumed} kept from an "
+        f"earlier run), {len(failed)} failed -> {out / 'index.json'}",
+    )
+    for r in failed:
+        _stderr(f"symplane: failed: {r.name}: {r.reason}")
+    return EXIT_FAILED if failed else EXIT_OK
 
 
 # --------------------------------------------------------------------------- entry point
@@ -398,15 +481,21 @@ def _run(args: argparse.Namespace, received: list[int]) -> int:
     from .errors import AnnotationInputError, InvalidArgumentError, SymplaneError
 
     try:
+        work: Callable[[], int]
         try:
-            matcher = _prepare(args)
+            if args.command == "annotate":
+                matcher = _prepare(args)
+                work = lambda: _annotate(args, matcher)  # noqa: E731
+            else:
+                scenes = _prepare_batch(args)
+                work = lambda: _annotate_batch(args, scenes)  # noqa: E731
         except (AnnotationInputError, InvalidArgumentError, ImportError) as err:
             _error(err)  # nothing slow has started: always bad input
             return EXIT_BAD_INPUT
-        # Installed after _prepare imported pycolmap: its glog installs a SIGTERM handler
+        # Installed after the checks imported pycolmap: its glog installs a SIGTERM handler
         # that prints a stack trace and kills the process, replacing one installed earlier.
         with _sigterm_as_interrupt(received):
-            return _annotate(args, matcher)
+            return work()
     except AnnotationInputError as err:
         _error(err)
         return EXIT_FAILED if "registered" in str(err) else EXIT_BAD_INPUT
@@ -431,7 +520,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     int
         0 on success; 2 for bad input (a bad option, an unwritable ``--out``/``--viz``, an empty
         folder, an unreadable image, a missing dependency), checked before any slow step; 1
-        when the reconstruction registers too few images or another step fails; 130 after
+        when the reconstruction registers too few images or another step fails, or when a
+        scene of ``annotate-batch`` failed (the others are annotated all the same); 130 after
         Ctrl-C (``KeyboardInterrupt``) and 143 after SIGTERM. Each failure prints one line on
         stderr (``symplane: error: ...`` or ``symplane: interrupted``).
 
@@ -460,7 +550,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT  # argparse printed the one-line message
     received = [int(signal.SIGINT)]  # what a KeyboardInterrupt means unless SIGTERM raised it
     try:
-        if args.command == "annotate":
+        if args.command in ("annotate", "annotate-batch"):
             return _run(args, received)
     except KeyboardInterrupt:
         _stderr("symplane: interrupted")

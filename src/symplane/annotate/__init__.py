@@ -7,7 +7,8 @@ The paper's dataset-curation pipeline as reusable parts: pair selection
 (:mod:`~symplane.annotate.candidates`), clustering into the scene's planes
 (:func:`annotate_scene`), COLMAP input (:mod:`~symplane.annotate.colmap`) and exports
 (:mod:`~symplane.annotate.export`). :func:`load_scene_images` turns a folder (a saved synthetic
-scene, or photos with or without a COLMAP model) into the :class:`SceneImages` to annotate.
+scene, or photos with or without a COLMAP model) into the :class:`SceneImages` to annotate;
+:func:`annotate_many` (:mod:`~symplane.annotate.batch`) annotates a folder of such scenes.
 
 Importing this package imports neither OpenCV, pycolmap nor trimesh; they are loaded when used
 (``pip install 'symplane[annotate,colmap]'``).
@@ -15,6 +16,7 @@ Importing this package imports neither OpenCV, pycolmap nor trimesh; they are lo
 
 from __future__ import annotations
 
+from .batch import BatchRecord, SceneFolder, annotate_many, find_scenes, read_index
 from .candidates import (
     CandidateSettings,
     ExecutorLike,
@@ -50,6 +52,7 @@ from .scene import (
 __all__ = [
     "IMAGE_SUFFIXES",
     "AnnotationInputError",
+    "BatchRecord",
     "CandidateSettings",
     "ExecutorLike",
     "FeatureMatcher",
@@ -63,15 +66,18 @@ __all__ = [
     "PairCandidate",
     "PlaneAnnotation",
     "SceneAnnotation",
+    "SceneFolder",
     "SceneImages",
     "SiftMatcher",
     "SimilarityFn",
     "SparseGeometry",
+    "annotate_many",
     "annotate_scene",
     "candidate_planes",
     "covisibility_similarity",
     "descriptor_similarity",
     "extract_features",
+    "find_scenes",
     "frame_labels",
     "image_labels",
     "is_synthetic_folder",
@@ -82,6 +88,7 @@ __all__ = [
     "load_scene_images",
     "load_synthetic",
     "read_image",
+    "read_index",
     "scene_from_views",
     "select_pairs",
 ]

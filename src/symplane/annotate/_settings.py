@@ -12,6 +12,7 @@ from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Literal
 
+from .._checks import check_int
 from ..errors import InvalidArgumentError
 from .matchers import FeatureMatcher, Matcher, SiftMatcher
 from .scene import SceneImages
@@ -107,6 +108,7 @@ def resolve_run(
 
     The arguments are those of :func:`~symplane.annotate.candidate_planes`, in its order.
     Values that are given are kept as they are, so resolving a resolved run changes nothing.
+    The default matcher takes the run's ``seed`` (that of its approximate search).
 
     Examples
     --------
@@ -117,8 +119,9 @@ def resolve_run(
     2.0
     """
     check_workers(n_workers)
+    check_int(seed, "annotate", "seed", low=0)  # numpy's generators refuse negative seeds
     return RunSettings(
-        matcher=matcher if matcher is not None else SiftMatcher(),
+        matcher=matcher if matcher is not None else SiftMatcher(seed=seed),
         settings=settings if settings is not None else CandidateSettings(),
         scale=float(scale) if scale is not None else scene.scale(),
         executor=executor,

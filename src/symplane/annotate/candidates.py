@@ -10,16 +10,11 @@ provenance of every decision survives.
 
 from __future__ import annotations
 
-import ctypes
 import math
-import multiprocessing
 import os
-import signal
-import sys
-import threading
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor
+from concurrent.futures import Executor
 from dataclasses import dataclass, field, replace
 from typing import Any, TypeVar
 
@@ -30,6 +25,7 @@ from ..camera import flip_image, flip_pixels
 from ..errors import DegenerateInputError, InvalidArgumentError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
+from ._pool import kill_me_with_parent, map_in_pool
 from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_workers, resolve_run
 from .lifting import lift
 from .matchers import FeatureMatcher, Features, Matcher, Matches
@@ -127,89 +123,18 @@ class PairCandidate:
 
 
 # --------------------------------------------------------------------------- executors
-# prctl(2) option that asks the kernel to send a signal to this process when its parent dies.
-_PR_SET_PDEATHSIG = 1
-# How often a worker without prctl checks that its parent is still there: a dead parent's
-# workers (hundreds of MB each) should go within a second, and the check costs nothing.
-_PARENT_POLL_S = 0.5
-# How long to wait for a killed worker to be reaped (SIGKILL takes effect at once).
-_REAP_TIMEOUT_S = 5.0
-
-
-def _kill_me_with_parent() -> bool:
-    """Linux: have the kernel SIGKILL this process when its parent dies; False elsewhere."""
-    if not sys.platform.startswith("linux"):
-        return False
-    try:
-        libc = ctypes.CDLL(None, use_errno=True)
-        done = libc.prctl(
-            ctypes.c_int(_PR_SET_PDEATHSIG),
-            ctypes.c_ulong(signal.SIGKILL),
-            ctypes.c_ulong(0),
-            ctypes.c_ulong(0),
-            ctypes.c_ulong(0),
-        )
-    except (OSError, AttributeError):  # no C library to load, or no prctl in it
-        return False
-    return int(done) == 0
-
-
-def _watch_parent(parent: int) -> None:
-    """Portable fallback: a daemon thread that ends the process once ``parent`` is gone."""
-
-    def watch() -> None:
-        # An orphan is re-parented (to init or a subreaper), so its parent id changes.
-        while os.getppid() == parent:
-            time.sleep(_PARENT_POLL_S)
-        os._exit(1)
-
-    threading.Thread(target=watch, name="symplane-parent-watch", daemon=True).start()
-
-
-def _init_worker(parent: int) -> None:
-    """Initializer of the pool's workers: die with the parent, leave the signals to it."""
-    # Ctrl-C reaches the whole process group; the parent stops the pool itself, and workers
-    # that raised KeyboardInterrupt too would each print a traceback.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    # A fork inherits the parent's Python handlers (the CLI turns SIGTERM into
-    # KeyboardInterrupt); a worker asked to terminate should just terminate.
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    if _kill_me_with_parent():
-        if os.getppid() != parent:  # the parent died before prctl: no signal will come
-            os._exit(1)
-    elif os.name == "posix":  # Windows does not re-parent orphans; getppid cannot tell there
-        _watch_parent(parent)
-
-
-def _stop_pool(pool: ProcessPoolExecutor) -> None:
-    """Cancel what has not started and kill the workers (their work is no longer wanted)."""
-    # Python has no public handle on the workers before 3.14 (``kill_workers``); ``_processes``
-    # (pid -> Process) has been there since 3.2. Taken before shutdown(), which drops it.
-    workers = list((getattr(pool, "_processes", None) or {}).values())
-    kill = getattr(pool, "kill_workers", None)
-    if not workers and callable(kill):
-        kill()
-    pool.shutdown(wait=False, cancel_futures=True)
-    for w in workers:
-        w.kill()
-    for w in workers:
-        w.join(_REAP_TIMEOUT_S)
+# Arms the kernel's death signal in each pool worker; a module attribute, looked up when a pool
+# starts, so that a test can stand in for a platform without prctl.
+_kill_me_with_parent = kill_me_with_parent
 
 
 def _in_pool(fn: Callable[[_T], _R], items: Sequence[_T], workers: int, tick: Any) -> list[_R]:
     """``fn`` over ``items`` in a new process pool whose workers do not outlive this process."""
-    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
-    pool = ProcessPoolExecutor(
-        max_workers=workers, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),)
-    )
+    jobs = map_in_pool(fn, items, workers, _kill_me_with_parent)
     try:
-        results: list[_R] = list(tick(pool.map(fn, items)))
-    except BaseException:
-        # Interrupted (KeyboardInterrupt, or SIGTERM turned into one) or a job failed: a plain
-        # shutdown() would first wait for every queued job to finish.
-        _stop_pool(pool)
-        raise
-    pool.shutdown(wait=True)
+        results: list[_R] = list(tick(jobs))
+    finally:
+        jobs.close()  # an interrupt outside the generator still stops the pool now
     return results
 
 
@@ -455,7 +380,9 @@ def candidate_planes(
     n_workers : int, optional
         Workers for ``"process"`` (default ``min(4, cpu_count)``, at most one per pair).
     seed : int
-        Base seed; pair ``(i, j)`` uses RANSAC seed ``[seed, i, j]``.
+        Base seed; pair ``(i, j)`` uses RANSAC seed ``[seed, i, j]`` (never a generator
+        shared across pairs, so the results do not depend on the executor); also the seed of
+        the default matcher.
     progress : bool
         Show progress bars.
 
@@ -490,6 +417,8 @@ def candidate_planes(
       pool) and end on ``SIGTERM``.
     - If the caller is interrupted (``KeyboardInterrupt``) or a job raises, the jobs not yet
       started are cancelled and the workers killed before the exception propagates.
+    - While the workers are forked, ``SIGINT`` and ``SIGTERM`` are held back and delivered
+      right after (Python ignores a ``KeyboardInterrupt`` raised inside its fork hooks).
 
     Examples
     --------

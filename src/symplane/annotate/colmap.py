@@ -27,6 +27,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import check_int
 from .._io import inside
 from .._optional import require
 from ..camera import colmap_to_opencv_pixels
@@ -171,6 +172,8 @@ def run_sfm(
     single_camera: bool = False,
     min_registered: int = 2,
     verbose: bool = False,
+    deterministic: bool = True,
+    seed: int = 0,
 ) -> SceneImages:
     """Structure from motion on a folder of images with pycolmap on the CPU.
 
@@ -178,6 +181,15 @@ def run_sfm(
     incremental mapping; the largest model is converted with :func:`read_colmap`. Every image
     is checked to be readable first, so a corrupt file gets a clear error instead of being
     silently skipped by COLMAP.
+
+    **Deterministic mode** (the default): every random generator of COLMAP is seeded with
+    ``seed`` (:func:`pycolmap.set_random_seed`, the two-view RANSAC and the mapper) and every
+    step runs on one thread, so the same images give the same model, bit for bit, on every
+    run. Both are needed: unseeded, COLMAP draws new seeds on every run; seeded but with two
+    threads, two runs on the same photos still gave different models (its thread pools hand
+    work, and per-thread random generators, to whichever thread is free first).
+    ``deterministic=False`` uses ``num_threads`` threads and COLMAP's own seeding instead:
+    faster on many cores, but the model (and so the planes) may vary from run to run.
 
     Parameters
     ----------
@@ -191,13 +203,17 @@ def run_sfm(
     max_num_features : int
         SIFT features per image.
     num_threads : int
-        Threads of extraction and mapping.
+        Threads of extraction, matching and mapping when ``deterministic`` is False.
     single_camera : bool
         Assume one camera for all images.
     min_registered : int
         Fewest registered images accepted (default 2).
     verbose : bool
         Keep COLMAP's informational log lines (off by default: warnings and errors only).
+    deterministic : bool
+        Seeded, single-threaded COLMAP (see above).
+    seed : int
+        The seed of deterministic mode (``>= 0``).
 
     Returns
     -------
@@ -227,6 +243,8 @@ def run_sfm(
     symplane.errors.AnnotationInputError: list_images: ... holds no image files ...
     """
     func = "run_sfm"
+    check_int(seed, func, "seed", low=0)
+    threads = 1 if deterministic else check_int(num_threads, func, "num_threads", low=1)
     images = list_images(image_dir)
     pycolmap = require("pycolmap", func)
     for p in images:
@@ -251,10 +269,9 @@ def run_sfm(
             db.unlink()
         out = work / "sparse"
         out.mkdir(exist_ok=True)
-        ext = pycolmap.FeatureExtractionOptions()
-        ext.max_image_size = int(max_image_size)
-        ext.num_threads = int(num_threads)
-        ext.sift.max_num_features = int(max_num_features)
+        ext, match, verify, opts = _sfm_options(
+            pycolmap, max_image_size, max_num_features, threads, seed if deterministic else None
+        )
         mode = pycolmap.CameraMode.SINGLE if single_camera else pycolmap.CameraMode.AUTO
         pycolmap.extract_features(
             str(db),
@@ -264,9 +281,12 @@ def run_sfm(
             extraction_options=ext,
             device=pycolmap.Device.cpu,
         )
-        pycolmap.match_exhaustive(str(db), device=pycolmap.Device.cpu)
-        opts = pycolmap.IncrementalPipelineOptions()
-        opts.num_threads = int(num_threads)
+        pycolmap.match_exhaustive(
+            str(db),
+            matching_options=match,
+            verification_options=verify,
+            device=pycolmap.Device.cpu,
+        )
         recs = pycolmap.incremental_mapping(str(db), str(image_dir), str(out), options=opts)
         if not recs:
             raise AnnotationInputError(
@@ -285,6 +305,30 @@ def run_sfm(
             shutil.rmtree(tmp, ignore_errors=True)
 
 
+def _sfm_options(
+    pycolmap: Any, max_image_size: int, max_num_features: int, threads: int, seed: int | None
+) -> tuple[Any, Any, Any, Any]:
+    """The options of extraction, matching, verification and mapping; ``seed`` None: COLMAP's."""
+    ext = pycolmap.FeatureExtractionOptions()
+    ext.max_image_size = int(max_image_size)
+    ext.num_threads = threads
+    ext.sift.max_num_features = int(max_num_features)
+    match = pycolmap.FeatureMatchingOptions()
+    match.num_threads = threads
+    verify = pycolmap.TwoViewGeometryOptions()
+    opts = pycolmap.IncrementalPipelineOptions()
+    opts.num_threads = threads
+    opts.mapper.num_threads = threads
+    if seed is not None:
+        # The global generator (used where no option reaches), then each stochastic step's.
+        pycolmap.set_random_seed(seed)
+        verify.ransac.random_seed = seed
+        opts.random_seed = seed
+        opts.mapper.random_seed = seed
+        opts.triangulation.random_seed = seed
+    return ext, match, verify, opts
+
+
 def load_scene_images(
     folder: str | Path,
     *,
@@ -293,6 +337,8 @@ def load_scene_images(
     max_image_size: int = 1600,
     min_registered: int = 2,
     log: Callable[[str], None] | None = None,
+    deterministic: bool = True,
+    seed: int = 0,
 ) -> SceneImages:
     """A folder as a scene to annotate: a saved synthetic scene, or photos and their cameras.
 
@@ -321,6 +367,9 @@ def load_scene_images(
     log : callable, optional
         Called with a one-line progress message before each slow step and with the
         registration summary.
+    deterministic, seed : bool, int
+        Structure from motion in :func:`run_sfm`'s deterministic mode (the default), seeded
+        with ``seed``.
 
     Returns
     -------
@@ -375,7 +424,12 @@ def load_scene_images(
     else:
         say(f"structure from motion on {len(names)} images (pycolmap, CPU)")
         scene = run_sfm(
-            root, work_dir, max_image_size=max_image_size, min_registered=min_registered
+            root,
+            work_dir,
+            max_image_size=max_image_size,
+            min_registered=min_registered,
+            deterministic=deterministic,
+            seed=seed,
         )
     for f in scene.frames:
         f.load_image()  # every registered image must be readable and of its camera's size

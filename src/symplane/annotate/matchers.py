@@ -39,11 +39,15 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
+from .._checks import check_int
 from .._optional import require
 from .._types import FloatArray
 from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = ["FeatureMatcher", "Features", "Matcher", "Matches", "SiftMatcher"]
+
+# cv2.setRNGSeed takes a C int: larger seeds are folded into its non-negative range.
+_CV_SEED_MODULUS = 2**31
 
 
 @dataclass(frozen=True, eq=False)
@@ -205,6 +209,8 @@ class SiftMatcher:
     flann_above : int
         Use approximate (FLANN kd-tree) instead of brute-force nearest neighbours when both
         images have more keypoints than this.
+    seed : int
+        Seed of the randomised kd-trees of the approximate search (``>= 0``).
 
     Raises
     ------
@@ -216,6 +222,22 @@ class SiftMatcher:
     Shapes
     ------
     - images: ``(H, W, 3)`` uint8; matches ``(N, 2)``
+
+    Notes
+    -----
+    **Determinism.** The matches of two images depend on the two images (or feature sets) and
+    the settings only, not on what the process matched before, nor on the thread or the
+    number of threads:
+
+    - SIFT detection and description, the brute-force search and OpenCV's MAGSAC++ (which
+      seeds its own generator on each call) are deterministic.
+    - FLANN's randomised kd-trees draw from OpenCV's random generator of the calling thread
+      (``cv::theRNG``), which nothing seeds: its state is whatever the earlier calls in that
+      thread left, so the same pair matched in another order, process or pool worker got
+      other trees and other matches. :meth:`match_features` therefore reseeds that generator
+      (:func:`cv2.setRNGSeed`) with ``seed`` right before every approximate search. The
+      generator is thread-local, so threads matching at the same time do not disturb each
+      other; code that relies on OpenCV's generator in the same thread sees it reseeded.
 
     Examples
     --------
@@ -234,6 +256,7 @@ class SiftMatcher:
     min_matches: int = 12
     contrast_threshold: float = 0.02
     flann_above: int = 3000
+    seed: int = 0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.ratio <= 1.0:
@@ -245,6 +268,7 @@ class SiftMatcher:
                 "SiftMatcher: need n_features >= 1, max_size >= 16 and min_matches >= 8; got "
                 f"{self.n_features}, {self.max_size}, {self.min_matches}"
             )
+        check_int(self.seed, "SiftMatcher", "seed", low=0)
         if not (math.isfinite(self.ransac_px) and self.ransac_px > 0):
             raise InvalidArgumentError(
                 f"SiftMatcher: `ransac_px` must be positive; got {self.ransac_px!r}"
@@ -327,6 +351,9 @@ class SiftMatcher:
             # Approximate nearest neighbours (randomised kd-trees) for large feature sets.
             index = {"algorithm": 1, "trees": 4}
             nn = cv2.FlannBasedMatcher(index, {"checks": 64})
+            # The trees are drawn from this thread's OpenCV generator when the index is built
+            # (in knnMatch): reseeded, they no longer depend on the earlier calls (Notes).
+            cv2.setRNGSeed(self.seed % _CV_SEED_MODULUS)
         else:
             nn = cv2.BFMatcher(cv2.NORM_L2)
         knn = nn.knnMatch(a.descriptors, b.descriptors, k=2)

@@ -249,7 +249,10 @@ def annotate_scene(
     n_workers : int, optional
         Pool size for ``"process"`` (default ``min(4, cpu_count)``).
     seed : int
-        Seed of RANSAC and of the vocabulary.
+        Seed of RANSAC (pair ``(i, j)`` draws from ``[seed, i, j]``), of the vocabulary and
+        of the default matcher's approximate search. For the same scene and seed the result
+        is the same whatever the executor, the worker count or the order in which the pairs
+        finish (see the Determinism section of the annotation guide).
     progress : bool
         Show progress bars (tqdm).
 

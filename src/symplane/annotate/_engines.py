@@ -1,0 +1,81 @@
+"""Where the scenes of a batch run: a process pool, or a Dask cluster.
+
+Both map a function over jobs and yield ``(index, result)`` as the jobs finish, or
+``(index, exception)`` for a job whose worker died (the function itself is expected to turn
+its own errors into results). Used by :func:`~symplane.annotate.annotate_many`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import secrets
+from collections.abc import Callable, Generator, Sequence
+from typing import Any, TypeVar
+
+from ._pool import imap_in_pool
+
+__all__ = ["import_distributed", "run_dask", "run_processes"]
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
+
+# The extra that provides the Dask engine (pyproject.toml).
+_DASK_HINT = "install them with: pip install 'symplane[dask]'"
+
+
+def run_processes(
+    fn: Callable[[_T], _R], jobs: Sequence[_T], workers: int
+) -> Generator[tuple[int, _R | BaseException], None, None]:
+    """Each job in a worker of a process pool tied to this process (see ``_pool``)."""
+    results = imap_in_pool(fn, jobs, workers)
+    try:
+        yield from results
+    finally:
+        results.close()  # interrupted: the pool is stopped, its workers killed
+
+
+def import_distributed(func: str) -> Any:
+    """The ``distributed`` module, or an ImportError naming the ``dask`` extra."""
+    try:
+        importlib.import_module("dask")
+        return importlib.import_module("distributed")
+    except ImportError as err:
+        raise ImportError(
+            f"{func}(engine='dask') needs the optional dependencies `dask` and `distributed`, "
+            f"which are not installed; {_DASK_HINT}"
+        ) from err
+
+
+def run_dask(
+    fn: Callable[[_T], _R], jobs: Sequence[_T], workers: int, address: str | None
+) -> Generator[tuple[int, _R | BaseException], None, None]:
+    """Each job a task of a Dask cluster: the one at ``address``, or a new local one."""
+    distributed = import_distributed("annotate_many")
+    cluster = None
+    if address is None:
+        # One thread per worker process: a scene is annotated serially, like a pool worker.
+        # The scheduler's HTTP server on any free port (the default 8787 may be taken).
+        cluster = distributed.LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+        )
+    client = distributed.Client(address if address is not None else cluster)
+    futures: list[Any] = []
+    try:
+        run = secrets.token_hex(4)  # task keys unique to this run on a shared scheduler
+        futures = [
+            client.submit(fn, job, key=f"symplane-{run}-{i}", pure=False)
+            for i, job in enumerate(jobs)
+        ]
+        index = {f.key: i for i, f in enumerate(futures)}
+        for fut in distributed.as_completed(futures):
+            try:
+                res: _R | BaseException = fut.result()
+            except Exception as err:  # the worker died (KilledWorker) or the task was lost
+                res = err
+            yield index[fut.key], res
+    finally:
+        if futures:
+            client.cancel(futures)  # what is still queued or running (after an interrupt)
+        client.close()
+        if cluster is not None:
+            cluster.close()

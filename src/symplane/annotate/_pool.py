@@ -1,0 +1,215 @@
+"""Process pools whose workers never outlive the process that started them.
+
+Shared by the pairs of one scene (:func:`~symplane.annotate.candidate_planes`, documented in
+its Notes) and the scenes of a batch (:func:`~symplane.annotate.annotate_many`):
+
+- On Linux each worker asks the kernel to ``SIGKILL`` it when its parent dies
+  (``prctl(PR_SET_PDEATHSIG)``), even by ``kill -9``, and then checks that the parent has not
+  already gone. On other POSIX systems a daemon thread polls ``os.getppid()``.
+- Workers ignore ``SIGINT`` (Ctrl-C reaches the whole process group; the parent stops the
+  pool) and end on ``SIGTERM``. While the workers are forked, the parent holds both signals
+  back, so that one arriving then is not lost.
+- :func:`stop_pool` cancels what has not started and kills the workers, for an interrupted
+  or failed run.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import multiprocessing
+import os
+import signal
+import sys
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Generator, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from contextlib import contextmanager
+from typing import TypeVar
+
+__all__ = ["imap_in_pool", "kill_me_with_parent", "map_in_pool", "open_pool", "stop_pool"]
+
+_T = TypeVar("_T")
+_R = TypeVar("_R")
+
+# prctl(2) option that asks the kernel to send a signal to this process when its parent dies.
+_PR_SET_PDEATHSIG = 1
+# How often a worker without prctl checks that its parent is still there: a dead parent's
+# workers (hundreds of MB each) should go within a second, and the check costs nothing.
+_PARENT_POLL_S = 0.5
+# How long to wait for a killed worker to be reaped (SIGKILL takes effect at once).
+_REAP_TIMEOUT_S = 5.0
+# The signals that stop a run (Ctrl-C, and SIGTERM, which the command line treats alike).
+_HELD = {signal.SIGINT, signal.SIGTERM}
+
+
+def kill_me_with_parent() -> bool:
+    """Linux: have the kernel SIGKILL this process when its parent dies; False elsewhere."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        done = libc.prctl(
+            ctypes.c_int(_PR_SET_PDEATHSIG),
+            ctypes.c_ulong(signal.SIGKILL),
+            ctypes.c_ulong(0),
+            ctypes.c_ulong(0),
+            ctypes.c_ulong(0),
+        )
+    except (OSError, AttributeError):  # no C library to load, or no prctl in it
+        return False
+    return int(done) == 0
+
+
+def _watch_parent(parent: int) -> None:
+    """Portable fallback: a daemon thread that ends the process once ``parent`` is gone."""
+
+    def watch() -> None:
+        # An orphan is re-parented (to init or a subreaper), so its parent id changes.
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL_S)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="symplane-parent-watch", daemon=True).start()
+
+
+@contextmanager
+def _signals_held() -> Iterator[None]:
+    """Hold SIGINT and SIGTERM back while this block runs (it starts the workers).
+
+    Python runs fork hooks (logging's, for one) in the parent after each fork, and a
+    ``KeyboardInterrupt`` raised by a signal handler inside such a hook is printed and ignored,
+    so a Ctrl-C or SIGTERM that arrived during a fork was lost. Held back, it is delivered when
+    the block ends, in this code. The forked workers inherit the mask; ``_init_worker`` lifts
+    it.
+    """
+    if not hasattr(signal, "pthread_sigmask") or threading.current_thread() is not (
+        threading.main_thread()
+    ):
+        yield  # no masks (Windows), or not the thread Python delivers signals to
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+def _init_worker(parent: int, die_with_parent: Callable[[], bool]) -> None:
+    """Initializer of the pool's workers: die with the parent, leave the signals to it."""
+    if hasattr(signal, "pthread_sigmask"):
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)  # inherited from _signals_held
+    # Ctrl-C reaches the whole process group; the parent stops the pool itself, and workers
+    # that raised KeyboardInterrupt too would each print a traceback.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # A fork inherits the parent's Python handlers (the CLI turns SIGTERM into
+    # KeyboardInterrupt); a worker asked to terminate should just terminate.
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if die_with_parent():
+        if os.getppid() != parent:  # the parent died before prctl: no signal will come
+            os._exit(1)
+    elif os.name == "posix":  # Windows does not re-parent orphans; getppid cannot tell there
+        _watch_parent(parent)
+
+
+def open_pool(
+    workers: int, die_with_parent: Callable[[], bool] = kill_me_with_parent
+) -> ProcessPoolExecutor:
+    """A new pool of ``workers`` forked (spawned on Windows) processes tied to this one.
+
+    ``die_with_parent`` arms the kernel's death signal in a worker (False: not available, the
+    worker then watches its parent itself).
+    """
+    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    return ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=ctx,
+        initializer=_init_worker,
+        initargs=(os.getpid(), die_with_parent),
+    )
+
+
+def stop_pool(pool: ProcessPoolExecutor) -> None:
+    """Cancel what has not started and kill the workers (their work is no longer wanted)."""
+    # Python has no public handle on the workers before 3.14 (``kill_workers``); ``_processes``
+    # (pid -> Process) has been there since 3.2. Taken before shutdown(), which drops it.
+    workers = list((getattr(pool, "_processes", None) or {}).values())
+    kill = getattr(pool, "kill_workers", None)
+    if not workers and callable(kill):
+        kill()
+    pool.shutdown(wait=False, cancel_futures=True)
+    for w in workers:
+        w.kill()
+    for w in workers:
+        w.join(_REAP_TIMEOUT_S)
+
+
+def map_in_pool(
+    fn: Callable[[_T], _R],
+    items: Sequence[_T],
+    workers: int,
+    die_with_parent: Callable[[], bool] = kill_me_with_parent,
+) -> Generator[_R, None, None]:
+    """``fn`` over ``items`` in a new pool, results in the order of ``items``.
+
+    The pool is stopped (:func:`stop_pool`) if a job raises or the caller is interrupted, and
+    shut down normally once every result has been taken.
+    """
+    pool = open_pool(workers, die_with_parent)
+    try:
+        with _signals_held():  # map() submits every job, and the first submit forks
+            results = pool.map(fn, items)
+        yield from results
+    except BaseException:
+        # Interrupted (KeyboardInterrupt, or SIGTERM turned into one) or a job failed: a plain
+        # shutdown() would first wait for every queued job to finish.
+        stop_pool(pool)
+        raise
+    pool.shutdown(wait=True)
+
+
+def imap_in_pool(
+    fn: Callable[[_T], _R],
+    items: Sequence[_T],
+    workers: int,
+    die_with_parent: Callable[[], bool] = kill_me_with_parent,
+) -> Generator[tuple[int, _R | BaseException], None, None]:
+    """``(index, result or the exception it raised)`` of ``fn`` over ``items``, as jobs finish.
+
+    At most ``workers`` jobs are submitted at a time, so that a worker that dies (killed, or
+    crashed in native code) takes down only the jobs that were running: they come back as
+    :class:`~concurrent.futures.process.BrokenProcessPool`, and the jobs not yet started go to
+    a new pool. The pool is stopped if the caller is interrupted or stops iterating.
+    """
+    todo = deque(range(len(items)))
+    while todo:
+        pool = open_pool(min(workers, len(todo)), die_with_parent)
+        running: dict[Future[_R], int] = {}
+        broken = False
+        try:
+            while running or (todo and not broken):
+                while todo and not broken and len(running) < workers:
+                    i = todo.popleft()
+                    try:
+                        with _signals_held():  # the first submit forks the workers
+                            running[pool.submit(fn, items[i])] = i
+                    except BrokenProcessPool:  # a worker died since the last check
+                        todo.appendleft(i)
+                        broken = True
+                if not running:
+                    break
+                done, _ = wait(running, return_when=FIRST_COMPLETED)
+                for fut in sorted(done, key=running.__getitem__):
+                    i = running.pop(fut)
+                    err = fut.exception()
+                    broken |= isinstance(err, BrokenProcessPool)
+                    yield i, (err if err is not None else fut.result())
+        except BaseException:  # KeyboardInterrupt, or the caller closed the generator
+            stop_pool(pool)
+            raise
+        if broken:
+            stop_pool(pool)
+        else:
+            pool.shutdown(wait=True)

@@ -1,0 +1,119 @@
+"""Outputs committed only when they are complete: staging folders, then renames.
+
+The files of one annotation (``planes.json`` and the ``--viz`` pictures) are written into
+hidden staging folders next to their destinations and moved into place at the end, the
+pictures first and ``planes.json`` last, so that a complete ``planes.json`` means complete
+outputs. Used by ``symplane annotate`` and by :func:`~symplane.annotate.annotate_many`.
+
+A run killed outright (``kill -9``) cannot remove its staging folders and temporary files;
+:func:`remove_leftovers` removes them (by their names, which nothing else uses) before a batch
+writes into the same folders again.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import secrets
+import shutil
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from .pipeline import SceneAnnotation
+    from .scene import SceneImages
+
+__all__ = [
+    "commit_folder",
+    "existing_ancestor",
+    "is_leftover",
+    "remove_leftovers",
+    "staging_folder",
+    "write_outputs",
+]
+
+# The names of staging folders (``.symplane-<label>-<8 hex>.tmp``) and of the temporary files
+# of the atomic writes (``.<name>.<8 hex>.tmp``, symplane._io): nothing else is named so.
+_LEFTOVER = re.compile(r"^\.(symplane-.+-|.+\.)[0-9a-f]{8}\.tmp$")
+
+
+def existing_ancestor(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (what a ``mkdir -p`` would create in)."""
+    while not (path.exists() or path.is_symlink()) and path.parent != path:
+        path = path.parent
+    return path
+
+
+def staging_folder(folder: Path, label: str) -> Path:
+    """A new hidden folder for files bound for ``folder``, on the same file system.
+
+    Moving the files into place is then a rename. Inside ``folder`` when it exists, else in
+    the nearest existing folder above it. Made with :func:`os.mkdir`'s default mode, so a
+    folder renamed into place gets the permissions an ordinary ``mkdir`` would have given it.
+    """
+    base = folder if folder.is_dir() else existing_ancestor(folder.parent)
+    while True:
+        staging = base / f".symplane-{label}-{secrets.token_hex(4)}.tmp"
+        try:
+            staging.mkdir()
+        except FileExistsError:
+            continue
+        return staging
+
+
+def commit_folder(staging: Path, dest: Path) -> None:
+    """Move the staged files into ``dest`` (replacing same-named ones), or make it ``dest``."""
+    if dest.is_dir():
+        for p in sorted(staging.iterdir()):
+            os.replace(p, dest / p.name)
+        staging.rmdir()
+    else:
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(staging, dest)
+
+
+def write_outputs(
+    out: Path, viz: Path | None, scene: SceneImages, annotation: SceneAnnotation
+) -> Path:
+    """Stage ``out`` (JSON) and ``viz`` (pictures), then move them into place, ``out`` last."""
+    from . import export
+
+    staged: list[Path] = []
+    try:
+        json_dir = staging_folder(out.parent, out.name)
+        staged.append(json_dir)
+        export.write_annotation_json(json_dir / out.name, annotation, scene)
+        if viz is not None:
+            viz_dir = staging_folder(viz, viz.name)
+            staged.append(viz_dir)
+            export.save_plane_overlays(scene, annotation, viz_dir)
+            export.export_scene_3d(scene, annotation, viz_dir / "scene.glb")
+            export.export_scene_3d(scene, annotation, viz_dir / "scene.ply")
+            commit_folder(viz_dir, viz)
+        out.parent.mkdir(parents=True, exist_ok=True)
+        os.replace(json_dir / out.name, out)
+    finally:
+        for folder in staged:  # gone already where committed
+            shutil.rmtree(folder, ignore_errors=True)
+    return out
+
+
+def is_leftover(name: str) -> bool:
+    """Whether ``name`` is that of a staging folder or a temporary file of an atomic write."""
+    return _LEFTOVER.match(name) is not None
+
+
+def remove_leftovers(folder: Path) -> list[Path]:
+    """Remove the staging folders and temporary files directly in ``folder``; return them."""
+    removed: list[Path] = []
+    if not folder.is_dir():
+        return removed
+    for p in sorted(folder.iterdir()):
+        if not is_leftover(p.name):
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p, ignore_errors=True)
+        else:
+            p.unlink(missing_ok=True)
+        removed.append(p)
+    return removed

@@ -1,0 +1,681 @@
+"""Many scenes: every scene folder under a root annotated, one ``planes.json`` each, an index.
+
+:func:`annotate_many` (``symplane annotate-batch ROOT --out OUTDIR``) finds the scene folders
+under ``ROOT`` (:func:`find_scenes`), annotates each one in a worker (a process pool, or a Dask
+cluster) and writes::
+
+    OUTDIR/
+        index.json                  one record per scene (below), rewritten after every scene
+        <scene>/planes.json         as ``symplane annotate --out`` (schema in ``export``)
+        <scene>/viz/                with ``viz=True``: overlays, scene.glb, scene.ply
+
+``<scene>`` is the scene folder's path relative to ``ROOT``. Index schema
+(``format = "symplane-batch-index"``, ``version = 1``)::
+
+    {"format": "symplane-batch-index", "version": 1,
+     "root": "/abs/ROOT" | null,             # null when the scene folders were listed
+     "settings": {"seed": 0, "viz": false, ...},
+     "counts": {"ok": 2, "failed": 1, "skipped": 0},
+     "scenes": [{"name": "a", "status": "ok" | "failed" | "skipped",
+                 "reason": null | "one line",  # why it failed / was skipped
+                 "n_planes": 2 | null, "source": "synthetic" | "colmap" | "sfm" | null,
+                 "resumed": false,             # true: complete output kept from an earlier run
+                 "planes_json": "a/planes.json" | null,
+                 "timings": {"load": s, "annotate": s, "write": s, "total": s}}, ...]}
+
+Scenes are listed by name. ``ok``: the scene's outputs are complete; ``failed``: the
+annotation raised (the reason is the error, on one line); ``skipped``: not annotated in this
+run, because the batch was interrupted (or killed) before the scene finished.
+
+Every output is committed only when complete (staging folders, then renames, ``planes.json``
+last, as ``symplane annotate`` does), and ``index.json`` is written atomically. A batch killed
+outright (``kill -9``) can leave staging folders and temporary files behind; the next batch
+into the same ``OUTDIR`` removes them (by their names, ``.symplane-*-<hex>.tmp`` and
+``.<file>.<hex>.tmp``, which nothing else uses) before it starts. Two batches must not write
+into the same ``OUTDIR`` at the same time.
+
+Determinism: each scene is annotated with ``executor="serial"`` and the batch's ``seed``
+(photos without a model go through deterministic structure from motion), so its
+``planes.json`` is the same whatever the engine, the worker count or the order in which the
+scenes finish; only the ``timings`` differ.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from collections.abc import Callable, Generator, Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from .._checks import check_int
+from .._io import Fields, read_json, write_text_atomic
+from ..errors import InvalidArgumentError, SymplaneError
+from ._engines import import_distributed, run_dask, run_processes
+from ._settings import check_workers
+from ._staging import remove_leftovers, write_outputs
+from .colmap import load_scene_images
+from .pipeline import annotate_scene
+from .scene import IMAGE_SUFFIXES, AnnotationInputError, is_synthetic_folder
+
+__all__ = [
+    "INDEX_FORMAT",
+    "INDEX_VERSION",
+    "BatchRecord",
+    "Engine",
+    "SceneFolder",
+    "annotate_many",
+    "find_scenes",
+    "read_index",
+]
+
+#: The ``format`` field of ``index.json``.
+INDEX_FORMAT = "symplane-batch-index"
+#: The index schema version written.
+INDEX_VERSION = 1
+#: Where the scenes of a batch run: a process pool, or a Dask cluster.
+Engine = Literal["processes", "dask"]
+
+_INDEX = "index.json"
+_PLANES = "planes.json"
+_STATUSES = ("ok", "failed", "skipped")
+# A reason is one line; an error message can be a page (a COLMAP log, a traceback's text).
+_REASON_CHARS = 400
+# annotate_scene options the batch decides itself (one scene per worker, seeded, no bars).
+_BATCH_OWNED = ("executor", "n_workers", "seed", "progress", "pairs")
+# The reason of a scene not (yet) annotated: the index is rewritten as the scenes finish.
+_NOT_YET = "not annotated: the batch is running, or stopped before this scene finished"
+
+
+@dataclass(frozen=True)
+class SceneFolder:
+    """One scene of a batch: a saved synthetic scene, or a folder of photos.
+
+    Attributes
+    ----------
+    name : str
+        The folder's path relative to the batch root (``/``-separated); the output folder.
+    path : Path
+        The folder.
+    kind : {"synthetic", "photos"}
+        A saved synthetic scene (``scene.json``) or photos.
+    reconstruction : Path or None
+        For photos: the COLMAP model in ``sparse/0`` or ``sparse/``, if there is one
+        (otherwise structure from motion runs).
+
+    Examples
+    --------
+    >>> SceneFolder("a", Path("root/a"), "photos", None).name
+    'a'
+    """
+
+    name: str
+    path: Path
+    kind: Literal["synthetic", "photos"]
+    reconstruction: Path | None = None
+
+
+@dataclass(frozen=True)
+class BatchRecord:
+    """The outcome of one scene of a batch (one entry of ``index.json``'s ``scenes``).
+
+    Attributes
+    ----------
+    name : str
+        The scene's name (:attr:`SceneFolder.name`).
+    status : {"ok", "failed", "skipped"}
+        Complete outputs; the annotation raised; not annotated in this run (interrupted).
+    reason : str or None
+        Why it failed or was skipped, one line.
+    n_planes : int or None
+        Planes found (None unless ``ok``).
+    source : str or None
+        ``"synthetic"``, ``"colmap"`` (a model was found) or ``"sfm"``.
+    resumed : bool
+        The outputs were complete already and kept (``resume=True``).
+    timings : dict
+        Seconds: ``"load"`` (with SfM), ``"annotate"``, ``"write"``, ``"total"``.
+
+    Examples
+    --------
+    >>> r = BatchRecord("a", "ok", n_planes=2, source="synthetic")
+    >>> r.to_dict()["planes_json"], BatchRecord.from_dict(r.to_dict()) == r
+    ('a/planes.json', True)
+    """
+
+    name: str
+    status: str
+    reason: str | None = None
+    n_planes: int | None = None
+    source: str | None = None
+    resumed: bool = False
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The record as stored in ``index.json``."""
+        return {
+            "name": self.name,
+            "status": self.status,
+            "reason": self.reason,
+            "n_planes": self.n_planes,
+            "source": self.source,
+            "resumed": self.resumed,
+            "planes_json": f"{self.name}/{_PLANES}" if self.status == "ok" else None,
+            "timings": {k: float(v) for k, v in self.timings.items()},
+        }
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> BatchRecord:
+        """A record read back from ``index.json`` (see :func:`read_index`)."""
+        n = d.get("n_planes")
+        return cls(
+            name=str(d["name"]),
+            status=str(d["status"]),
+            reason=None if d.get("reason") is None else str(d["reason"]),
+            n_planes=None if n is None else int(n),
+            source=None if d.get("source") is None else str(d["source"]),
+            resumed=bool(d.get("resumed", False)),
+            timings={str(k): float(v) for k, v in dict(d.get("timings") or {}).items()},
+        )
+
+
+# --------------------------------------------------------------------------- discovery
+def _reconstruction(folder: Path) -> Path | None:
+    for model in (folder / "sparse" / "0", folder / "sparse"):
+        if any((model / f"images.{ext}").is_file() for ext in ("bin", "txt")):
+            return model
+    return None
+
+
+def _as_scene(folder: Path, name: str) -> SceneFolder | None:
+    """``folder`` as a scene, or None when it is neither a synthetic scene nor holds photos."""
+    if is_synthetic_folder(folder):
+        return SceneFolder(name, folder, "synthetic")
+    try:
+        photos = any(p.suffix.lower() in IMAGE_SUFFIXES and p.is_file() for p in folder.iterdir())
+    except OSError:  # unreadable: not a scene we can annotate; its folder is skipped too
+        return None
+    return SceneFolder(name, folder, "photos", _reconstruction(folder)) if photos else None
+
+
+def find_scenes(root: str | Path) -> list[SceneFolder]:
+    """The scene folders under ``root``, sorted by name.
+
+    A folder is a scene if it is a saved synthetic scene (it has a ``scene.json``) or holds
+    images directly (:data:`~symplane.annotate.IMAGE_SUFFIXES`); the folders inside a scene
+    (``rgb/``, ``sparse/``, ...) are not searched. Hidden folders (``.name``) are skipped.
+    ``root`` that is itself a scene is the only scene, named after its folder.
+
+    Parameters
+    ----------
+    root : str or Path
+        The folder to search (recursively).
+
+    Returns
+    -------
+    list of SceneFolder
+        By name (the path relative to ``root``), empty when there is none.
+
+    Raises
+    ------
+    AnnotationInputError
+        If ``root`` is not a directory.
+
+    Shapes
+    ------
+    - not applicable (a list of folders)
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> root = Path(tempfile.mkdtemp())
+    >>> for name in ("b/x.jpg", "a/y.png", "a/sparse/0/images.txt", "notes/readme.txt"):
+    ...     (root / name).parent.mkdir(parents=True, exist_ok=True)
+    ...     (root / name).touch()
+    >>> [(s.name, s.kind, s.reconstruction is not None) for s in find_scenes(root)]
+    [('a', 'photos', True), ('b', 'photos', False)]
+    """
+    base = Path(root)
+    if not base.is_dir():
+        raise AnnotationInputError(f"find_scenes: {str(base)!r} is not a directory")
+    itself = _as_scene(base, base.resolve().name)
+    if itself is not None:
+        return [itself]
+    found: list[SceneFolder] = []
+    seen: set[Path] = set()
+    stack = [base]
+    while stack:
+        folder = stack.pop()
+        real = folder.resolve()
+        if real in seen:  # a symbolic link back up the tree
+            continue
+        seen.add(real)
+        try:
+            children = sorted(p for p in folder.iterdir() if p.is_dir())
+        except OSError:
+            continue
+        for child in reversed(children):
+            if child.name.startswith("."):
+                continue
+            scene = _as_scene(child, child.relative_to(base).as_posix())
+            if scene is not None:
+                found.append(scene)
+            else:
+                stack.append(child)
+    return sorted(found, key=lambda s: s.name.split("/"))
+
+
+def _scene_list(scenes: str | Path | Sequence[str | Path]) -> tuple[list[SceneFolder], Path | None]:
+    """The scenes of a root folder (discovered), or of a list of scene folders (checked)."""
+    if isinstance(scenes, (str, Path)):
+        return find_scenes(scenes), Path(scenes).resolve()
+    out: list[SceneFolder] = []
+    for item in scenes:
+        folder = Path(item)
+        scene = _as_scene(folder, folder.resolve().name) if folder.is_dir() else None
+        if scene is None:
+            raise AnnotationInputError(
+                f"annotate_many: {str(folder)!r} is not a scene folder (no scene.json, no images)"
+            )
+        out.append(scene)
+    names = [s.name for s in out]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InvalidArgumentError(f"annotate_many: two scene folders are named {twice[0]!r}")
+    return sorted(out, key=lambda s: s.name), None
+
+
+# --------------------------------------------------------------------------- one scene
+@dataclass(frozen=True)
+class _SceneJob:
+    """Everything a worker needs to annotate one scene and write its outputs."""
+
+    scene: SceneFolder
+    out: Path
+    viz: bool
+    seed: int
+    max_image_size: int
+    min_registered: int
+    options: dict[str, Any]
+
+
+_Iter = Generator[tuple[int, BatchRecord], None, None]
+_Run = Callable[[Sequence[_SceneJob]], _Iter]
+
+
+def _one_line(err: BaseException) -> str:
+    text = " ".join(f"{type(err).__name__}: {err}".split())
+    return text if len(text) <= _REASON_CHARS else text[: _REASON_CHARS - 3] + "..."
+
+
+def _annotate_one(job: _SceneJob) -> BatchRecord:
+    """Load, annotate and write one scene; any error becomes a ``failed`` record."""
+    sc = job.scene
+    source = (
+        "synthetic" if sc.kind == "synthetic" else "sfm" if sc.reconstruction is None else "colmap"
+    )
+    t0 = time.perf_counter()
+    timings: dict[str, float] = {}
+    try:
+        scene = load_scene_images(
+            sc.path,
+            reconstruction=sc.reconstruction,
+            max_image_size=job.max_image_size,
+            min_registered=job.min_registered,
+            seed=job.seed,
+        )
+        t1 = time.perf_counter()
+        ann = annotate_scene(scene, executor="serial", seed=job.seed, **job.options)
+        t2 = time.perf_counter()
+        job.out.mkdir(parents=True, exist_ok=True)
+        write_outputs(job.out / _PLANES, job.out / "viz" if job.viz else None, scene, ann)
+        t3 = time.perf_counter()
+    except Exception as err:  # one failing scene never stops the batch
+        timings["total"] = time.perf_counter() - t0
+        return BatchRecord(sc.name, "failed", _one_line(err), source=source, timings=timings)
+    timings = {"load": t1 - t0, "annotate": t2 - t1, "write": t3 - t2, "total": t3 - t0}
+    return BatchRecord(sc.name, "ok", None, len(ann.annotations), source, False, timings)
+
+
+def _died(err: BaseException) -> BatchRecord:
+    """The record of a scene whose worker died (its name is filled in by the caller)."""
+    why = f"the worker stopped while annotating ({_one_line(err)}); run again with --resume"
+    return BatchRecord("", "failed", why[:_REASON_CHARS])
+
+
+# --------------------------------------------------------------------------- the index
+def read_index(path: str | Path) -> list[BatchRecord]:
+    """The records of an ``index.json`` written by :func:`annotate_many`.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``index.json`` file, or the batch's output folder.
+
+    Returns
+    -------
+    list of BatchRecord
+        By scene name.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    FileFormatError
+        If it is not a batch index (format, version) or a record is malformed.
+
+    Shapes
+    ------
+    - not applicable (one record per scene)
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> out = Path(tempfile.mkdtemp())
+    >>> rec = BatchRecord("a", "failed", "FileNotFoundError: x")
+    >>> doc = {"format": INDEX_FORMAT, "version": 1, "scenes": [rec.to_dict()]}
+    >>> _ = (out / "index.json").write_text(json.dumps(doc))
+    >>> read_index(out) == [rec]
+    True
+    """
+    func = "read_index"
+    file = Path(path)
+    file = file / _INDEX if file.is_dir() else file
+    top = Fields(read_json(file, func), file, func)
+    if top.doc.get("format") != INDEX_FORMAT:
+        top.fail(f"has format {top.doc.get('format')!r}, expected {INDEX_FORMAT!r}")
+    version = top.int_("version", minimum=1)
+    if version > INDEX_VERSION:
+        top.fail(f"has version {version}; this symplane reads versions <= {INDEX_VERSION}")
+    records = []
+    for i in range(len(top.list_("scenes"))):
+        rec = top.item("scenes", i)
+        rec.str_("name")
+        if rec.str_("status") not in _STATUSES:
+            rec.fail(f"field `{rec.where}status` must be one of {list(_STATUSES)}")
+        try:
+            records.append(BatchRecord.from_dict(rec.doc))
+        except (TypeError, ValueError, KeyError, AttributeError) as err:
+            rec.fail(f"is not a scene record ({_one_line(err)})")
+    return records
+
+
+def _write_index(
+    out: Path, root: Path | None, settings: Mapping[str, Any], records: Sequence[BatchRecord]
+) -> Path:
+    counts = {s: sum(r.status == s for r in records) for s in _STATUSES}
+    doc = {
+        "format": INDEX_FORMAT,
+        "version": INDEX_VERSION,
+        "root": None if root is None else str(root),
+        "settings": dict(settings),
+        "counts": counts,
+        "scenes": [r.to_dict() for r in records],
+    }
+    return write_text_atomic(out / _INDEX, json.dumps(doc, indent=1, allow_nan=False) + "\n")
+
+
+def _previous(out: Path) -> dict[str, BatchRecord]:
+    """The records of an earlier batch into ``out``; none when its index is missing or bad."""
+    try:
+        return {r.name: r for r in read_index(out / _INDEX)}
+    except (OSError, SymplaneError):
+        return {}
+
+
+def _kept(job: _SceneJob, previous: BatchRecord | None) -> BatchRecord | None:
+    """The ``ok`` record of a scene whose outputs are complete and valid, else None."""
+    from .export import read_annotation_json
+
+    if previous is not None and previous.status == "failed":
+        return None  # its planes.json, if any, is older than its last attempt
+    try:
+        doc = read_annotation_json(job.out / _PLANES)
+    except (OSError, SymplaneError):
+        return None
+    if job.viz and not (job.out / "viz" / "scene.ply").is_file():
+        return None  # written by a batch without viz
+    source = previous.source if previous is not None else None
+    timings = dict(previous.timings) if previous is not None else {}
+    return BatchRecord(job.scene.name, "ok", None, len(doc["planes"]), source, True, timings)
+
+
+# --------------------------------------------------------------------------- the batch
+def _check_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """The ``annotate_scene`` keywords a batch passes on (it decides the others itself)."""
+    import inspect
+
+    allowed = set(inspect.signature(annotate_scene).parameters) - {"scene", *_BATCH_OWNED}
+    bad = sorted(set(options) - allowed)
+    if bad:
+        owned = [k for k in bad if k in _BATCH_OWNED]
+        why = (
+            f"{owned[0]!r} is decided by the batch (one scene per worker, serially)"
+            if owned
+            else f"unknown option {bad[0]!r}"
+        )
+        raise InvalidArgumentError(
+            f"annotate_many: {why}; annotate_scene options are {sorted(allowed)}"
+        )
+    return dict(options)
+
+
+def _json_value(value: Any) -> Any:
+    """``value`` if JSON can hold it as it is, else its ``repr`` (a matcher, settings)."""
+    try:
+        json.dumps(value, allow_nan=False)
+    except (TypeError, ValueError):
+        return repr(value)
+    return value
+
+
+def _progress_bar(show: bool, total: int, done: int) -> Any:
+    if not show:
+        return None
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, initial=done, desc="scenes", unit="scene")
+
+
+def _check_run(
+    engine: str, dask_address: str | None, workers: int | None, seed: int, sfm: tuple[int, int]
+) -> int:
+    """Check the batch's own arguments; returns the worker count."""
+    func = "annotate_many"
+    check_int(sfm[0], func, "max_image_size", low=16)  # as SiftMatcher's working image
+    check_int(sfm[1], func, "min_registered", low=1)
+    if engine not in ("processes", "dask"):
+        raise InvalidArgumentError(
+            f"{func}: `engine` must be 'processes' or 'dask'; got {engine!r}"
+        )
+    if dask_address is not None and engine != "dask":
+        raise InvalidArgumentError(f"{func}: `dask_address` needs engine='dask'")
+    check_workers(workers)
+    check_int(seed, func, "seed", low=0)
+    return workers if workers is not None else min(4, os.cpu_count() or 1)
+
+
+def annotate_many(
+    scenes: str | Path | Sequence[str | Path],
+    out_dir: str | Path,
+    *,
+    engine: Engine = "processes",
+    dask_address: str | None = None,
+    resume: bool = False,
+    viz: bool = False,
+    workers: int | None = None,
+    seed: int = 0,
+    progress: bool = True,
+    max_image_size: int = 1600,
+    min_registered: int = 2,
+    **options: Any,
+) -> list[BatchRecord]:
+    """Annotate many scenes: one ``planes.json`` per scene and an ``index.json``.
+
+    Each scene is loaded (:func:`~symplane.annotate.load_scene_images`: a saved synthetic
+    scene, photos with their COLMAP model in ``sparse/0`` or ``sparse/``, or photos alone,
+    which go through deterministic structure from motion), annotated serially
+    (:func:`~symplane.annotate.annotate_scene`) and written by a worker; the scenes run in
+    parallel. The layout, the index schema and the guarantees are in the module docstring.
+
+    Parameters
+    ----------
+    scenes : str, Path or sequence of them
+        A root folder whose scene folders are annotated (:func:`find_scenes`; a scene's name
+        is its path relative to the root), or the scene folders themselves (named after
+        their folders, which must differ). Scenes inside ``out_dir`` are left out.
+    out_dir : str or Path
+        The output folder (created).
+    engine : {"processes", "dask"}
+        A process pool of ``workers`` processes tied to this one (default), or Dask
+        (``pip install 'symplane[dask]'``).
+    dask_address : str, optional
+        The scheduler of an existing Dask cluster (e.g. ``"tcp://host:8786"``); its workers
+        must see ``scenes`` and ``out_dir`` at the same paths (they write the outputs).
+        Default: a ``distributed.LocalCluster`` of ``workers`` single-threaded processes,
+        started for the run and closed after it.
+    resume : bool
+        Keep the scenes whose outputs are complete and valid (``planes.json`` reads back,
+        ``viz/`` is there when asked for, and the earlier index does not say the scene
+        failed); they are ``ok`` with ``resumed`` set. The others are annotated again.
+    viz : bool
+        Also write ``<scene>/viz/`` (overlays, ``scene.glb``, ``scene.ply``).
+    workers : int, optional
+        Scenes at a time (default ``min(4, cpu_count)``); ignored with ``dask_address``.
+    seed : int
+        Seed of every scene (SfM, matching, RANSAC, vocabulary).
+    progress : bool
+        A progress bar over the scenes (tqdm).
+    max_image_size : int
+        Longest image side of structure from motion.
+    min_registered : int
+        Fewest registered photos accepted.
+    **options
+        Passed to :func:`~symplane.annotate.annotate_scene` (``matcher``, ``n_neighbors``,
+        ``min_pairs``, ``dihedral``, ...); ``executor``, ``n_workers``, ``seed``,
+        ``progress`` and ``pairs`` are the batch's. They travel to the workers, so they
+        must pickle (a custom matcher too).
+
+    Returns
+    -------
+    list of BatchRecord
+        One per scene, by name: the ``scenes`` of ``index.json``.
+
+    Raises
+    ------
+    AnnotationInputError
+        If ``scenes`` is not a folder, or a listed folder is not a scene.
+    InvalidArgumentError
+        On a bad argument or option (nothing is written then).
+    ImportError
+        If the engine or the progress bar needs a missing dependency.
+    KeyboardInterrupt
+        After an interrupt: the workers are stopped and the index says which scenes were
+        ``skipped``.
+
+    Shapes
+    ------
+    - not applicable (one record per scene)
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest")
+    >>> _ = pytest.importorskip("trimesh"), pytest.importorskip("cv2")
+    >>> import tempfile
+    >>> from symplane.synthetic import make_scene, render_views, save_scene
+    >>> root = Path(tempfile.mkdtemp())
+    >>> for kind in ("facade", "tower"):
+    ...     sc = make_scene(kind, seed=0)
+    ...     _ = save_scene(root / kind, sc, render_views(sc, 4, size=(180, 240), seed=0))
+    >>> records = annotate_many(root, root / "out", workers=2, progress=False)
+    >>> [(r.name, r.status, r.n_planes) for r in records]
+    [('facade', 'ok', 1), ('tower', 'ok', 2)]
+    >>> sorted(p.name for p in (root / "out").iterdir())
+    ['facade', 'index.json', 'tower']
+    """
+    n_workers = _check_run(engine, dask_address, workers, seed, (max_image_size, min_registered))
+    opts = _check_options(options)
+    run = _engine(engine, n_workers, dask_address)
+    found, root = _scene_list(scenes)
+    out = Path(out_dir)
+    out_real = out.resolve()
+    found = [s for s in found if not s.path.resolve().is_relative_to(out_real)]
+    jobs = [
+        _SceneJob(s, out / s.name, viz, seed, max_image_size, min_registered, opts) for s in found
+    ]
+    settings = {
+        "seed": seed,
+        "viz": viz,
+        "max_image_size": max_image_size,
+        "min_registered": min_registered,
+        "options": {k: _json_value(v) for k, v in sorted(opts.items())},
+    }
+    out.mkdir(parents=True, exist_ok=True)
+    return _run_batch(jobs, out, root, settings, resume, progress, run)
+
+
+def _engine(engine: str, workers: int, address: str | None) -> _Run:
+    """The engine's runner: scenes in, ``(index, record)`` out as they finish."""
+
+    def records(results: Generator[tuple[int, BatchRecord | BaseException], None, None]) -> _Iter:
+        try:
+            for i, res in results:
+                yield i, res if isinstance(res, BatchRecord) else _died(res)
+        finally:
+            results.close()
+
+    if engine == "dask":
+        import_distributed("annotate_many")  # before anything is written
+        return lambda jobs: records(run_dask(_annotate_one, jobs, workers, address))
+    return lambda jobs: records(run_processes(_annotate_one, jobs, workers))
+
+
+def _run_batch(
+    jobs: Sequence[_SceneJob],
+    out: Path,
+    root: Path | None,
+    settings: Mapping[str, Any],
+    resume: bool,
+    progress: bool,
+    run: _Run,
+) -> list[BatchRecord]:
+    """Clean up, keep what is complete (``resume``), run the rest, keep the index current."""
+    previous = _previous(out) if resume else {}
+    remove_leftovers(out)
+    for job in jobs:  # a killed batch's staging folders and temporary files
+        remove_leftovers(job.out)
+        remove_leftovers(job.out / "viz")
+    pending = BatchRecord("", "skipped", _NOT_YET)
+    records = [replace(pending, name=j.scene.name) for j in jobs]
+    todo: list[int] = []
+    for i, job in enumerate(jobs):
+        kept = _kept(job, previous.get(job.scene.name)) if resume else None
+        if kept is not None:
+            records[i] = kept
+        else:
+            todo.append(i)
+    _write_index(out, root, settings, records)
+    if not todo:
+        return records
+    bar = _progress_bar(progress, len(jobs), len(jobs) - len(todo))
+    results = run([jobs[i] for i in todo])
+    finished: set[int] = set()
+    try:
+        for k, rec in results:
+            finished.add(k)
+            records[todo[k]] = replace(rec, name=jobs[todo[k]].scene.name)
+            _write_index(out, root, settings, records)
+            if bar is not None:
+                bar.update(1)
+    except BaseException:
+        results.close()  # stops the workers (a pool's are killed; see the module docstring)
+        for k in set(range(len(todo))) - finished:  # what the killed workers were writing
+            remove_leftovers(jobs[todo[k]].out)
+            remove_leftovers(jobs[todo[k]].out / "viz")
+        raise
+    finally:
+        if bar is not None:
+            bar.close()
+    return records
