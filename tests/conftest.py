@@ -52,3 +52,14 @@ def one_torch_thread() -> Iterator[None]:
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+def pytest_addoption(parser: pytest.Parser) -> None:
+    # Registered here too so that `pytest tests --fuzz-examples N` works (pytest reads options
+    # only from the conftest files of the initial paths); tests/fuzz/conftest.py tolerates it.
+    parser.addoption(
+        "--fuzz-examples",
+        type=int,
+        default=None,
+        help="Hypothesis examples per fuzz case (tests/fuzz; also SYMPLANE_FUZZ_EXAMPLES)",
+    )

@@ -1,0 +1,1 @@
+"""Fuzz suite: every public callable against faulted arguments (see test_fuzz_api.py)."""
