@@ -36,6 +36,7 @@ __all__ = [
     "check_amount",
     "check_finite",
     "check_fraction",
+    "check_instance",
     "check_int",
     "check_normal_offset",
     "check_pairs",
@@ -323,6 +324,15 @@ def check_int(
         )
         raise InvalidArgumentError(f"{func}: `{name}` must be an integer {bounds}; got {n}")
     return n
+
+
+def check_instance(value: Any, cls: type, func: str, name: str) -> Any:
+    """``value`` itself if it is a ``cls``, else an :class:`ArgumentTypeError` naming it."""
+    if not isinstance(value, cls):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a {cls.__name__}; got {type(value).__name__}"
+        )
+    return value
 
 
 def check_fraction(value: Any, func: str, name: str) -> float:

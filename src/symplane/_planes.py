@@ -22,10 +22,26 @@ from ._backend import to_numpy64
 from ._checks import check_real
 from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, host_f64, transform_points
 from ._types import FloatArray
-from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from .errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+    ShapeError,
+)
 from .plane import Plane
 
 Rho = Literal["max_distance", "max_displacement"]
+
+
+def check_plane(x: Any, func: str, name: str = "plane") -> Plane[Any]:
+    """``x`` itself if it is a :class:`Plane`, else an :class:`ArgumentTypeError` naming it."""
+    if not isinstance(x, Plane):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a Plane; got {type(x).__name__} (build one with "
+            "Plane(normal, offset) or Plane.from_equation(equation))"
+        )
+    return x
 
 
 def planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tuple[Any, Any]:
@@ -165,7 +181,7 @@ def plane_basis(plane: Plane[Any]) -> tuple[FloatArray, FloatArray]:
     >>> e1, e2
     (array([1., 0., 0.]), array([0., 1., 0.]))
     """
-    n = to_numpy64(plane.normal)
+    n = to_numpy64(check_plane(plane, "plane_basis").normal)
     axis = np.eye(3)[np.abs(n).argmin(axis=-1)]
     e1 = axis - (axis * n).sum(-1, keepdims=True) * n
     e1 /= np.linalg.norm(e1, axis=-1, keepdims=True)
@@ -240,7 +256,7 @@ def plane_extent(
            [ 0., -1.,  2.]])
     """
     func = "plane_extent"
-    pl = plane.as_numpy().to(dtype=np.float64)
+    pl = check_plane(plane, func).as_numpy().to(dtype=np.float64)
     if pl.shape != ():
         raise ShapeError(f"{func}: `plane` must be a single plane; got batch shape {pl.shape}")
     band = check_real(band, func, "band", low=0.0)

@@ -23,6 +23,7 @@ from ._backend import (
 )
 from ._checks import check_pairs, check_points, check_weights, raise_nonfinite
 from ._moments import cross_moments, moments
+from ._planes import check_plane
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 
@@ -328,7 +329,8 @@ def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any 
     0.0
     """
     func = "reflection_objective"
-    namespace(func, src, plane.normal)  # mixing backends with the plane is a TypeError
+    # Mixing numpy points with a torch plane (or the reverse) is an ArgumentTypeError.
+    namespace(func, src, check_plane(plane, func).normal)
     _, s, t, w = check_pairs(src, dst, weights, func)
     r = s - plane.reflect(t)
     sq = (r * r).sum(axis=-1)

@@ -7,6 +7,7 @@ from typing import Any
 
 from ._backend import as_float64, astype, cat, eigh64, eye_like, is_float32, namespace, zeros
 from ._checks import as_float, check_finite, check_shape
+from ._planes import check_plane
 from .errors import DegenerateInputError, InvalidArgumentError
 from .plane import Plane
 
@@ -44,7 +45,7 @@ def reflect(points: Any, plane: Plane[Any]) -> Any:
     >>> reflect([[1.0, 2.0, 3.0]], Plane([0.0, 0.0, 1.0], -1.0))   # mirror z = 1
     array([[ 1.,  2., -1.]])
     """
-    return plane.reflect(points)
+    return check_plane(plane, "reflect").reflect(points)
 
 
 def reflection_matrix(plane: Plane[Any]) -> Any:
@@ -80,7 +81,7 @@ def reflection_matrix(plane: Plane[Any]) -> Any:
            [ 0.,  0.,  1.,  0.],
            [ 0.,  0.,  0.,  1.]])
     """
-    n, d = plane.normal, plane.offset
+    n, d = check_plane(plane, "reflection_matrix").normal, plane.offset
     lin = eye_like(3, n) - 2.0 * n[..., :, None] * n[..., None, :]
     trans = -2.0 * d[..., None] * n
     row = zeros((*plane.shape, 1, 4), like=n)

@@ -32,7 +32,8 @@ from ._checks import (
     raise_nonfinite,
 )
 from ._moments import moments
-from .errors import ArgumentTypeError, DegenerateInputError, NonFiniteInputError, ShapeError
+from ._planes import check_plane
+from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
@@ -325,7 +326,7 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     0.0
     """
     func = "sdf_objective"
-    xp = namespace(func, points, sdf, weights, plane.normal)
+    xp = namespace(func, points, sdf, weights, check_plane(plane, func).normal)
     p = check_points(points, func, "points", xp)
     s = _check_sdf(sdf, p, func, xp)
     check_finite(s, func, "sdf")
@@ -392,8 +393,7 @@ def sdf_map(
     (3, 2, 2)
     """
     func = "sdf_map"
-    if not isinstance(plane, Plane):
-        raise ArgumentTypeError(f"{func}: `plane` must be a Plane; got {type(plane).__name__}")
+    check_plane(plane, func)
     fill = check_real(fill_value, func, "fill_value")
     xp = namespace(func, point_map, plane.normal, valid)
     pm = as_float(point_map, func, "point_map", xp, like=plane.normal)

@@ -10,6 +10,7 @@ import numpy as np
 from ._backend import ArrayT, all_finite, astype, cat, namespace, to_numpy64, zeros
 from ._checks import as_float, check_pairs, check_shape, raise_nonfinite
 from ._moments import moments
+from ._planes import check_plane
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 from .sdf import sdf_map
@@ -72,6 +73,7 @@ class Similarity(Generic[ArrayT]):
 
     def apply_to_plane(self, plane: Plane[Any]) -> Plane[Any]:
         """Move planes with the transform (see :meth:`Plane.transform`)."""
+        plane = check_plane(plane, "Similarity.apply_to_plane")
         return plane.transform(self.rotation, self.translation, self.scale)
 
     def inverse(self) -> Similarity[ArrayT]:

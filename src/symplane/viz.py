@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._planes import plane_basis
+from ._planes import check_plane, plane_basis
 from .plane import Plane
 
 __all__ = ["plane_basis", "plane_quad", "plot_planes_3d"]
@@ -51,7 +51,7 @@ def plane_quad(
            [ 1.,  1.,  1.],
            [-1.,  1.,  1.]])
     """
-    numpy_plane = plane.as_numpy().to(dtype=np.float64)
+    numpy_plane = check_plane(plane, "plane_quad").as_numpy().to(dtype=np.float64)
     c = np.asarray(center, dtype=np.float64)
     base = numpy_plane.project(c[..., None, :])[..., 0, :]
     e1, e2 = plane_basis(numpy_plane)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from .._checks import check_instance
 from .._io import write_bytes_atomic
 from .._optional import require
 from ..camera import plane_extent, project_plane, scale_intrinsics
@@ -184,6 +185,8 @@ def save_plane_overlays(
     >>> [p.name for p in save_plane_overlays(s, ann, tempfile.mkdtemp())]
     ['a.png']
     """
+    check_instance(scene, SceneImages, "save_plane_overlays", "scene")
+    check_instance(annotation, SceneAnnotation, "save_plane_overlays", "annotation")
     cv2 = require("cv2", "save_plane_overlays")
     root = Path(out_dir)
     root.mkdir(parents=True, exist_ok=True)
@@ -269,6 +272,8 @@ def export_scene_3d(
     ...                 tempfile.mkdtemp() + "/s.ply").suffix
     '.ply'
     """
+    check_instance(scene, SceneImages, "export_scene_3d", "scene")
+    check_instance(annotation, SceneAnnotation, "export_scene_3d", "annotation")
     trimesh = require("trimesh", "export_scene_3d")
     dest = Path(path)
     suffix = dest.suffix.lower()

@@ -20,6 +20,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
+from .._checks import check_instance
 from .._types import FloatArray, IntArray
 from ..camera import flip_image, flip_pixels
 from ..errors import DegenerateInputError, InvalidArgumentError
@@ -236,6 +237,7 @@ def extract_features(
     >>> len(f), len(ff)
     (1, 1)
     """
+    check_instance(scene, SceneImages, "extract_features", "scene")
     check_workers(n_workers)
     jobs = [(matcher, f, flipped) for flipped in (False, True) for f in scene.frames]
     out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features")
@@ -432,6 +434,7 @@ def candidate_planes(
     >>> len(cands), sum(c.accepted for c in cands) >= 1
     (4, True)
     """
+    check_instance(scene, SceneImages, "candidate_planes", "scene")
     _check_pairs(pairs, len(scene.frames))
     run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress)
     if features is None and isinstance(run.matcher, FeatureMatcher):

@@ -59,6 +59,7 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import check_instance
 from .._io import Fields, atomic_open, read_json
 from ..errors import InvalidArgumentError
 from ._pictures import PLANE_COLORS, draw_planes, export_scene_3d, save_plane_overlays
@@ -174,6 +175,7 @@ def annotation_to_dict(
     >>> d["format"], d["version"], d["planes"]
     ('symplane-annotation', 1, [])
     """
+    check_instance(annotation, SceneAnnotation, "annotation_to_dict", "annotation")
     planes = []
     for a in annotation.annotations:
         members = [annotation.candidates[int(i)] for i in a.members]
@@ -308,6 +310,7 @@ def write_annotation_json(
     >>> read_annotation_json(write_annotation_json(tempfile.mkdtemp() + "/p.json", ann))["planes"]
     []
     """
+    check_instance(annotation, SceneAnnotation, "write_annotation_json", "annotation")
     return write_json_atomic(path, annotation_to_dict(annotation, scene, labels=labels))
 
 

@@ -51,7 +51,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_fraction, check_int, check_real
+from .._checks import check_fraction, check_instance, check_int, check_real
 from .._pinhole import check_rigid_pose
 from .._types import BoolArray, FloatArray, IntArray
 from ..errors import ShapeError
@@ -319,6 +319,7 @@ def image_labels(
     ...  image_labels(Plane([1.0, 0, 0], 0.0), scene)]
     [('a', 'none', [False])]
     """
+    check_instance(scene, SceneImages, "image_labels", "scene")
     planes = annotation.planes if isinstance(annotation, SceneAnnotation) else annotation
     _check_thresholds("image_labels", crop, min_pixels, min_fraction)
     return [

@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
+from .._checks import check_instance
 from .._types import FloatArray
 from ..errors import InvalidArgumentError, ShapeError
 from .matchers import Features
@@ -185,6 +186,7 @@ def descriptor_similarity(
     >>> s.shape, bool(np.allclose(np.diag(s), 1.0))
     ((2, 2), True)
     """
+    check_instance(scene, SceneImages, "descriptor_similarity", "scene")
     m = len(scene.frames)
     if len(features) != m or len(flipped_features) != m:
         raise ShapeError(
@@ -284,6 +286,7 @@ def covisibility_similarity(
            [2., 2., 0.],
            [0., 0., 1.]])
     """
+    check_instance(scene, SceneImages, "covisibility_similarity", "scene")
     sets = [
         set(f.sparse.point_ids.tolist()) if f.sparse is not None else set() for f in scene.frames
     ]

@@ -10,6 +10,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._checks import check_instance
 from .._planes import angles_deg
 from .._types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
@@ -285,6 +286,7 @@ def annotate_scene(
     >>> bool(ann.planes[0].isclose(scene.planes[0], angle_tol_deg=1.0, offset_tol=tol))
     True
     """
+    check_instance(scene, SceneImages, "annotate_scene", "scene")
     if min_pairs < 1 or angle_eps_deg <= 0 or offset_eps <= 0:
         raise InvalidArgumentError(
             "annotate_scene: need min_pairs >= 1 and positive angle_eps_deg, offset_eps; got "

@@ -10,6 +10,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from .._checks import check_instance
 from .._types import FloatArray
 from ..camera import Camera
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
@@ -135,6 +136,7 @@ def sample_cameras(
     >>> len(cams), float(cams[0].K[0, 2])
     (2, 31.5)
     """
+    check_instance(scene, Scene, "sample_cameras", "scene")
     func = "sample_cameras"
     check_count(n_views, func)
     check_seed(seed, func)

@@ -30,6 +30,7 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 import numpy.typing as npt
 
+from .._checks import check_instance
 from .._io import (
     Fields,
     atomic_open,
@@ -178,6 +179,7 @@ def save_scene(
     >>> sorted(p.name for p in root.iterdir()), [p.name for p in (root / "rgb").iterdir()]
     (['depth', 'faces', 'rgb', 'scene.json', 'valid'], ['view_0000.png'])
     """
+    check_instance(scene, Scene, "save_scene", "scene")
     func = "save_scene"
     root = Path(path)
     if not views:

@@ -18,6 +18,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from .._checks import check_instance
 from .._pinhole import cam_to_pixels, invert_rigid, transform_points
 from .._planes import clip_polygon_near
 from .._types import BoolArray, FloatArray
@@ -382,6 +383,7 @@ def render_view(
     >>> render_view(scene, cam).depth.shape
     (24, 32)
     """
+    check_instance(scene, Scene, "render_view", "scene")
     func = "render_view"
     if lighting not in ("symmetric", "sun"):
         raise InvalidArgumentError(
@@ -507,6 +509,7 @@ def render_views(
     >>> [v.name for v in views], views[0].rgb.dtype
     (['view_0000', 'view_0001'], dtype('uint8'))
     """
+    check_instance(scene, Scene, "render_views", "scene")
     cams = sample_cameras(scene, n_views, size=size, seed=seed, backend=backend, variety=variety)
     return [
         render_view(
@@ -588,6 +591,8 @@ def plane_polygons(view: View, scene: Scene, *, near: float = 1e-3) -> list[Floa
     >>> [p.shape[1] for p in plane_polygons(view, scene)]
     [2]
     """
+    check_instance(scene, Scene, "plane_polygons", "scene")
+    check_instance(view, View, "plane_polygons", "view")
     lo, hi = scene.local_bounds
     bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
     local = lo + bits * (hi - lo)
