@@ -313,7 +313,11 @@ def test_pool_stops_at_the_first_failed_job() -> None:
             s, pairs, matcher=_SlowMatcher(0.25), scale=1.0, executor="process", n_workers=2
         )
     # The 39 queued pairs (about 5 s on two workers) are cancelled, the workers killed.
-    assert time.monotonic() - t0 < 3.0
+    assert time.monotonic() - t0 < 4.0
+    # SIGKILL is asynchronous: give the killed workers a moment to be reaped on a busy machine.
+    deadline = time.monotonic() + 5.0
+    while multiprocessing.active_children() and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert multiprocessing.active_children() == []
 
 

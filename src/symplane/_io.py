@@ -426,6 +426,15 @@ class Fields:
     def _bad(self, key: str, expected: str, value: Any) -> NoReturn:
         self.fail(f"field `{self.where}{key}` must be {expected}; got {_describe(value)}")
 
+    def format_version(self, fmt: str, latest: int) -> int:
+        """Check the ``format`` field and return the ``version`` (at most ``latest``)."""
+        if self.doc.get("format") != fmt:
+            self.fail(f"has format {self.doc.get('format')!r}; expected {fmt!r}")
+        version = self.int_("version", minimum=1)
+        if version > latest:
+            self.fail(f"has version {version}; this symplane reads versions <= {latest}")
+        return version
+
     def has(self, key: str) -> bool:
         """Whether the field is present."""
         return key in self.doc

@@ -500,8 +500,7 @@ class Plane(Generic[ArrayT]):
         func = "Plane.transform"
         r, t, s = check_transform(rotation, translation, scale, func, like=self.normal)
         xp = namespace(func, r)
-        # numpy promotes the scale too (a Python scale is a float64 array there); torch casts it
-        # to the common dtype of the others (a Python scale already has the planes' dtype there).
+        # numpy promotes the scale too (a Python scale is float64); torch casts it to the others'.
         operands = (self.normal, r, t, s) if xp is np else (self.normal, r, t)
         dtype = result_dtype(*operands)
         r, t, s, n, d = (astype(a, dtype) for a in (r, t, s, self.normal, self.offset))
@@ -590,7 +589,8 @@ class Plane(Generic[ArrayT]):
         d = self.offset[index]
         xp = xp_of(self.normal)
         # Index the batch axes only: move the component axis out of the way and back.
-        n = xp.moveaxis(xp.moveaxis(self.normal, -1, 0)[(slice(None), *_as_tuple(index))], 0, -1)
+        idx: tuple[Any, ...] = index if isinstance(index, tuple) else (index,)
+        n = xp.moveaxis(xp.moveaxis(self.normal, -1, 0)[(slice(None), *idx)], 0, -1)
         return self.from_unit(n, d, validate=False)
 
     def __len__(self) -> int:
@@ -652,9 +652,7 @@ class Plane(Generic[ArrayT]):
                 n.to(device=device, dtype=dtype), d.to(device=device, dtype=dtype), validate=False
             )
         if device not in (None, "cpu"):
-            raise ArgumentTypeError(
-                "Plane.to: numpy planes have no device; use Plane.as_torch(device)"
-            )
+            raise ArgumentTypeError("Plane.to: numpy planes have no device; use as_torch(device)")
         if dtype is None:
             return self
         return self.from_unit(n.astype(dtype), d.astype(dtype), validate=False)
@@ -695,10 +693,6 @@ class Plane(Generic[ArrayT]):
             return f"Plane(normal={to_host(self.normal)}, offset={float(to_host(self.offset))!r})"
         kind = xp_of(self.normal).__name__
         return f"Plane(shape={self.shape}, dtype={self.dtype}, backend={kind})"
-
-
-def _as_tuple(index: Any) -> tuple[Any, ...]:
-    return index if isinstance(index, tuple) else (index,)
 
 
 from ._random_planes import random_planes  # noqa: E402  (needs Plane; documented here)

@@ -384,11 +384,7 @@ def read_index(path: str | Path) -> list[BatchRecord]:
     file = Path(path)
     file = file / _INDEX if file.is_dir() else file
     top = Fields(read_json(file, func), file, func)
-    if top.doc.get("format") != INDEX_FORMAT:
-        top.fail(f"has format {top.doc.get('format')!r}, expected {INDEX_FORMAT!r}")
-    version = top.int_("version", minimum=1)
-    if version > INDEX_VERSION:
-        top.fail(f"has version {version}; this symplane reads versions <= {INDEX_VERSION}")
+    top.format_version(INDEX_FORMAT, INDEX_VERSION)
     records = []
     for i in range(len(top.list_("scenes"))):
         rec = top.item("scenes", i)

@@ -354,15 +354,11 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     >>> read_annotation_json(p)
     Traceback (most recent call last):
     ...
-    symplane.errors.FileFormatError: read_annotation_json: ... has format 'other', ...
+    symplane.errors.FileFormatError: read_annotation_json: ... has format 'other'; ...
     """
     func = "read_annotation_json"
     top = Fields(read_json(path, func), path, func)
-    if top.doc.get("format") != ANNOTATION_FORMAT:
-        top.fail(f"has format {top.doc.get('format')!r}, expected {ANNOTATION_FORMAT!r}")
-    version = top.int_("version", minimum=1)
-    if version > ANNOTATION_VERSION:
-        top.fail(f"has version {version}; this symplane reads versions <= {ANNOTATION_VERSION}")
+    top.format_version(ANNOTATION_FORMAT, ANNOTATION_VERSION)
     n_planes = len(top.list_("planes"))
     for i in range(n_planes):
         _check_plane_record(top.item("planes", i))

@@ -301,10 +301,8 @@ def image_labels(
 
     Raises
     ------
-    InvalidArgumentError
-        If a threshold is out of range.
-    DegenerateInputError
-        If a frame's pose is not rigid.
+    InvalidArgumentError, DegenerateInputError, ShapeError
+        As :func:`frame_labels`, for any frame.
 
     Shapes
     ------

@@ -239,11 +239,7 @@ def _read_meta(root: Path, func: str = "load_scene") -> Fields:
     if not path.is_file():
         raise FileNotFoundError(f"{func}: no scene.json in {str(root)!r}")
     meta = Fields(read_json(path, func), path, func)
-    if not meta.has("format") or meta.doc["format"] != FORMAT:
-        meta.fail(f"has format {meta.doc.get('format')!r}; expected {FORMAT!r}")
-    version = meta.int_("version", minimum=1)
-    if version > FORMAT_VERSION:
-        meta.fail(f"has layout version {version}; this symplane reads versions <= {FORMAT_VERSION}")
+    meta.format_version(FORMAT, FORMAT_VERSION)
     meta.str_("kind")
     meta.int_("seed")
     meta.int_("n_building_faces", minimum=0)
