@@ -139,15 +139,22 @@ def _add_settings(parser: argparse.ArgumentParser, workers: str) -> None:
     _number(parser, "--workers", None, workers, "min(4, CPUs)")
 
 
+# (one-line help, description) of the sub-commands.
+_ANNOTATE = (
+    "find the symmetry planes of a building from its photos",
+    "Annotate the 3D symmetry planes of a scene: match every image against flipped images, "
+    "lift the matches to 3D, fit one plane per pair, cluster.",
+)
+_BATCH = (
+    "annotate every scene folder under a root folder",
+    "Annotate every scene folder under ROOT (a saved synthetic scene, or photos with an "
+    "optional COLMAP model in sparse/0 or sparse/) into OUTDIR/<scene>/planes.json, with one "
+    "record per scene in OUTDIR/index.json.",
+)
+
+
 def _add_annotate(sub: Any) -> None:
-    ann = sub.add_parser(
-        "annotate",
-        help="find the symmetry planes of a building from its photos",
-        description=(
-            "Annotate the 3D symmetry planes of a scene: match every image against flipped "
-            "images, lift the matches to 3D, fit one plane per pair, cluster."
-        ),
-    )
+    ann = sub.add_parser("annotate", help=_ANNOTATE[0], description=_ANNOTATE[1])
     ann.add_argument("images_dir", help="folder of photos, or a saved synthetic scene folder")
     ann.add_argument(
         "--reconstruction",
@@ -166,15 +173,7 @@ def _add_annotate(sub: Any) -> None:
 
 
 def _add_batch(sub: Any) -> None:
-    bat = sub.add_parser(
-        "annotate-batch",
-        help="annotate every scene folder under a root folder",
-        description=(
-            "Annotate every scene folder under ROOT (a saved synthetic scene, or photos with "
-            "an optional COLMAP model in sparse/0 or sparse/) into OUTDIR/<scene>/planes.json, "
-            "with one record per scene in OUTDIR/index.json."
-        ),
-    )
+    bat = sub.add_parser("annotate-batch", help=_BATCH[0], description=_BATCH[1])
     bat.add_argument("root", metavar="ROOT", help="folder of scene folders")
     bat.add_argument("--out", required=True, metavar="OUTDIR", help="output folder")
     bat.add_argument("--viz", action="store_true", help="also write OUTDIR/<scene>/viz/")

@@ -368,13 +368,12 @@ def read_index(path: str | Path) -> list[BatchRecord]:
 
     Shapes
     ------
-    - not applicable (one record per scene)
+    - ``len(result)``: the number of scenes the index lists
 
     Examples
     --------
-    >>> import tempfile
-    >>> out = Path(tempfile.mkdtemp())
     >>> rec = BatchRecord("a", "failed", "FileNotFoundError: x")
+    >>> out = Path(__import__("tempfile").mkdtemp())
     >>> doc = {"format": INDEX_FORMAT, "version": 1, "scenes": [rec.to_dict()]}
     >>> _ = (out / "index.json").write_text(json.dumps(doc))
     >>> read_index(out) == [rec]
