@@ -139,6 +139,12 @@ def stop_pool(pool: ProcessPoolExecutor) -> None:
     kill = getattr(pool, "kill_workers", None)
     if not workers and callable(kill):
         kill()
+    # A queue's feeder thread may be blocked writing to a killed worker's pipe; without this,
+    # the interpreter would wait for it at exit and an interrupted run could hang there.
+    for queue in (getattr(pool, "_call_queue", None), getattr(pool, "_result_queue", None)):
+        cancel = getattr(queue, "cancel_join_thread", None)
+        if callable(cancel):
+            cancel()
     pool.shutdown(wait=False, cancel_futures=True)
     for w in workers:
         w.kill()
