@@ -46,6 +46,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import tempfile
@@ -553,7 +554,14 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _run(args, received)
     except KeyboardInterrupt:
         _stderr("symplane: interrupted")
-        return EXIT_TERMINATED if received[0] == signal.SIGTERM else EXIT_INTERRUPTED
+        if received[0] == signal.SIGTERM:
+            # Terminated on request, with the outputs and temporary folders already cleaned up
+            # by the unwinding: exit now. Interpreter shutdown could otherwise wait on the queue
+            # threads of killed pool workers.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(EXIT_TERMINATED)
+        return EXIT_INTERRUPTED
     return EXIT_BAD_INPUT
 
 
