@@ -45,6 +45,20 @@ def data_dir() -> Path:
 
 
 @pytest.fixture
+def berlin_photos(data_dir: Path, tmp_path: Path) -> Path:
+    """The Berlin photos as links in a temporary folder (SfM writes beside them, never in data)."""
+    pytest.importorskip("pycolmap")
+    src = data_dir / "berlin"
+    if not src.is_dir():
+        pytest.skip(f"{src} is absent")
+    folder = tmp_path / "berlin"
+    folder.mkdir()
+    for p in sorted(src.glob("*.jpg")):
+        (folder / p.name).symlink_to(p.resolve())
+    return folder
+
+
+@pytest.fixture
 def one_torch_thread() -> Iterator[None]:
     """Run a test with one torch thread: faster on tiny tensors, immune to CPU contention."""
     torch = pytest.importorskip("torch")

@@ -217,15 +217,8 @@ def test_load_scene_images_photo_folder_errors(tmp_path: Path) -> None:
 
 
 @pytest.mark.realdata
-def test_cli_on_berlin(data_dir: Path, tmp_path: Path) -> None:
-    pytest.importorskip("pycolmap")
-    src = data_dir / "berlin"
-    if not src.is_dir():
-        pytest.skip(f"{src} is absent")
-    folder = tmp_path / "berlin"
-    folder.mkdir()
-    for p in sorted(src.glob("*.jpg")):  # links, not copies, in a temporary folder
-        (folder / p.name).symlink_to(p.resolve())
+def test_cli_on_berlin(berlin_photos: Path, tmp_path: Path) -> None:
+    folder = berlin_photos
     out = tmp_path / "planes.json"
     code = main(["annotate", str(folder), "--out", str(out), "--quiet", "--serial"])
     assert code == 0

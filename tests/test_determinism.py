@@ -133,16 +133,9 @@ def test_cli_is_the_same_with_and_without_a_pool(scene_root: Path, tmp_path: Pat
 
 
 @pytest.mark.realdata
-def test_berlin_photos_give_the_same_planes_json_twice(data_dir: Path, tmp_path: Path) -> None:
+def test_berlin_photos_give_the_same_planes_json_twice(berlin_photos: Path, tmp_path: Path) -> None:
     """Structure from motion and annotation of the real photos, twice: pool, then serial."""
-    pytest.importorskip("pycolmap")
-    src = data_dir / "berlin"
-    if not src.is_dir():
-        pytest.skip(f"{src} is absent")
-    folder = tmp_path / "berlin"
-    folder.mkdir()
-    for p in sorted(src.glob("*.jpg")):
-        (folder / p.name).symlink_to(p.resolve())
+    folder = berlin_photos
     outs = []
     for flags in (["--workers", "2"], ["--serial"]):
         out = tmp_path / f"{len(outs)}.json"
