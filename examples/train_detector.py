@@ -13,9 +13,10 @@ The pipeline is ArchSym's, at toy scale, on a CPU:
    validation and held-out test scenes are different buildings. Training images get the
    paper's augmentation (:func:`symplane.augment.augment`: random centre crop, horizontal
    flip with the planes mirrored, colour jitter) as extra copies.
-2. **Backbone.** :class:`~symplane.torch.TinyVGGT` stands in for VGGT (whose weights cannot be
-   downloaded here): trained first (stage A) to predict camera-frame point maps in VGGT's
-   normalisation, then frozen. One backbone per seed, shared by every head of that seed.
+2. **Backbone.** :class:`~symplane.torch.TinyVGGT` stands in for VGGT (so that the example runs
+   on a CPU with nothing to download): trained first (stage A) to predict camera-frame point
+   maps in VGGT's normalisation, then frozen. One backbone per seed, shared by every head of
+   that seed.
 3. **Targets.** Each image's GT planes are moved into the frame of the backbone's *own* point
    map and evaluated on it (:func:`symplane.sdf_targets`, the paper's Eq. 2), with the sign
    rule of the variant (``orientation="camera"``: the camera on each plane's positive side).
@@ -42,7 +43,9 @@ The pipeline is ArchSym's, at toy scale, on a CPU:
    standard deviation over seeds.
 
 Run ``python examples/train_detector.py --quick`` (CI: one seed, all variants, a few minutes on
-2 cores) or without ``--quick`` for the full study (3 seeds × 6 variants, heads in parallel
+2 cores), ``--gallery`` (what the docs gallery runs: a tiny setting, SymmetryHead only, about a
+minute, with the training curves as a figure; its numbers are far from the full study's) or
+without either for the full study (3 seeds × 6 variants, heads in parallel
 processes). ``--seeds 0 1`` and ``--variants symmetryhead direct`` select parts of it. The full
 run writes ``results.md``, ``results.json``, ``curves.png`` and ``detector.pt`` (used by
 ``examples/detect_and_complete.py``) to ``--out``.
@@ -132,6 +135,9 @@ class Config:
 
 
 QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2)
+# The docs gallery's run: the smallest setting whose curves still fall visibly, within about a
+# minute on 2 cores in one process (one scene per kind, a 56-pixel image, one variant).
+GALLERY = Config(56, 1, 1, 1, 3, 1, 200, 200, 8, 32, 2, 16, 2)
 FULL = Config(112, 12, 2, 4, 6, 1, 1200, 2400, 8, 64, 4, 16, 2)
 HEAD_KW: dict[str, Any] = {
     "num_queries": 8,
@@ -277,12 +283,12 @@ def cache(detector: FrozenBackboneDetector, data: list[dict[str, Any]], dr: int)
                 "points_lo": pred[::dr, ::dr].float().contiguous(),
                 "valid": s["valid"][::dr, ::dr].contiguous(),
                 "sdf": {"camera": lo(cam.sdf), "as_given": lo(given.sdf), "gt": lo(gt_sdf)},
-                "direct_planes": Plane(cam.planes.normal[vis], cam.planes.offset[vis]),
+                "direct_planes": cam.planes[vis],  # indexing validates nothing: no device sync
                 "eval_planes": cam.planes.as_numpy(),
                 "eval_points": gt_moved.numpy(),
                 # the oracle: ground-truth point map, planes and frame
                 "gt_points_lo": gt_pts[::dr, ::dr].float().contiguous(),
-                "gt_direct_planes": Plane(gt_planes.normal[vis], gt_planes.offset[vis]),
+                "gt_direct_planes": gt_planes[vis],
                 "gt_eval_planes": gt_planes.as_numpy(),
                 "gt_eval_points": gt_pts[s["valid"]].numpy(),
                 "visible": s["visible"],
@@ -309,7 +315,10 @@ def backbone_task(work: str, seed: int, cfg_d: dict[str, Any]) -> dict[str, Any]
     backbone = make_backbone(cfg)
     errors = train_backbone(backbone, train, cfg, seed)
     backbone.eval()
-    detector = FrozenBackboneDetector(backbone.aggregator, None, point_head=backbone.point_head)
+    # only its backbone_outputs are used here: the head is a placeholder module
+    detector = FrozenBackboneDetector(
+        backbone.aggregator, torch.nn.Identity(), point_head=backbone.point_head
+    )
     splits = {"train": train, "val": data["val"], "test": data["test"]}
     caches = {k: cache(detector, v, cfg.down_ratio) for k, v in splits.items()}
     torch.save(
@@ -531,14 +540,15 @@ def sweep_table(results: list[dict], split: str) -> str:
     return "\n".join(lines)
 
 
-def plot_curves(curves: dict, path: Path) -> None:
-    """Training curves of the default run (moving averages)."""
+def plot_curves(curves: dict, path: Path, close: bool = True) -> None:
+    """Training curves of the default run (moving averages); ``close=False`` keeps the figure."""
     import matplotlib
 
-    matplotlib.use("Agg")
+    if close:
+        matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    def smooth(x: list[float], k: int = 25) -> np.ndarray:
+    def smooth(x: list[float], k: int = 25 if close else 9) -> np.ndarray:
         a = np.asarray(x, float)
         return a if len(a) < k else np.convolve(a, np.ones(k) / k, mode="valid")
 
@@ -552,7 +562,8 @@ def plot_curves(curves: dict, path: Path) -> None:
     axes[1].legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
+    if close:
+        plt.close(fig)
 
 
 def report(doc: dict[str, Any], conf: float) -> str:
@@ -593,10 +604,16 @@ def report(doc: dict[str, Any], conf: float) -> str:
     return text
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     """Render, train backbones, train every head variant, evaluate, print the table."""
     ap = argparse.ArgumentParser(description="Train SymmetryHead, Direct and the ablations.")
     ap.add_argument("--quick", action="store_true", help="CI mode: one seed, short training")
+    ap.add_argument(
+        "--gallery",
+        action="store_true",
+        help="the docs gallery's run: tiny setting, seed 0, SymmetryHead only, in this process, "
+        "output in a temporary folder, training curves as a figure",
+    )
     ap.add_argument("--out", type=Path, default=Path("train_detector_out"))
     ap.add_argument("--seeds", type=int, nargs="+", default=None, help="default: 0 (quick), 0 1 2")
     ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
@@ -611,14 +628,17 @@ def main() -> None:
     ap.add_argument(
         "--report", type=Path, help="only rewrite results.md from this results.json, no training"
     )
-    args = ap.parse_args()
+    args = ap.parse_args(argv)
+    if args.gallery:
+        args.seeds, args.variants, args.workers = [0], ["symmetryhead"], 1
+        args.out = Path(tempfile.mkdtemp(prefix="train_detector_"))
     if args.report is not None:
         doc = json.loads(args.report.read_text())
         text = report(doc, args.conf_threshold)
         print(text)
         (args.report.parent / "results.md").write_text(text)
         return
-    cfg = QUICK if args.quick else FULL
+    cfg = GALLERY if args.gallery else QUICK if args.quick else FULL
     seeds = args.seeds if args.seeds is not None else ([0] if args.quick else [0, 1, 2])
     if args.workers < 1:
         ap.error(f"--workers must be >= 1; got {args.workers}")
@@ -642,8 +662,9 @@ def main() -> None:
     stats = sign_statistics(data["test"])
     work = Path(tempfile.mkdtemp(prefix=".work-", dir=args.out))
     torch.save(data, work / "data.pt")
+    mode = "gallery" if args.gallery else "quick" if args.quick else "full"
     print(
-        f"{'quick' if args.quick else 'full'} run, seeds {seeds}, variants {args.variants}: "
+        f"{mode} run, seeds {seeds}, variants {args.variants}: "
         f"{len(data['train'])} training images (+{cfg.augment_copies} augmented copies each) "
         f"from {cfg.train_scenes * len(kinds)} scenes, {len(data['val'])} validation and "
         f"{len(data['test'])} held-out images from other scenes, {cfg.size}×{cfg.size} "
@@ -668,7 +689,7 @@ def main() -> None:
         # outputs are written only now that the whole run has succeeded
         curves = work / "curves.json"
         if not args.quick and curves.exists():
-            plot_curves(json.loads(curves.read_text()), args.out / "curves.png")
+            plot_curves(json.loads(curves.read_text()), args.out / "curves.png", not args.gallery)
         (args.out / "results.json").write_text(json.dumps(doc, indent=1))
         (args.out / "results.md").write_text(text)
         if (work / "detector.pt").exists():
@@ -682,6 +703,10 @@ def run_all(
     work: Path, seeds: list[int], variants: list[str], cfg_d: dict, workers: int, t0: float
 ) -> list[dict[str, Any]]:
     """Backbones (one per seed) then every (seed, variant) head, in parallel processes."""
+    if workers == 1:  # in this process: also where spawned workers cannot import __main__
+        results = [r for s in seeds for r in _run_seed(work, s, variants, cfg_d, t0)]
+        results.sort(key=lambda r: (VARIANTS.index(r["variant"]), r["seed"]))
+        return results
     ctx = mp.get_context("spawn")
     results = []
     # the slow SDF heads first, so that the pool stays busy to the end
@@ -698,19 +723,37 @@ def run_all(
             )
             heads += [pool.submit(head_task, str(work), r["seed"], v, cfg_d) for v in order]
         for f in as_completed(heads):
-            r = f.result()
-            r.pop("log", None)
-            results.append(r)
-            t = _at(r, "test", DEFAULT_CONF_THRESHOLD) or {}
-            print(
-                f"  seed {r['seed']} {r['variant']:>15}: geo {t.get('geo', math.nan):6.2f}  "
-                f"F@5 {t.get('f5', math.nan):.3f}  E_dense {t.get('dense', math.nan):.4f}  "
-                f"({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
-                flush=True,
-            )
+            results.append(_head_done(f.result(), t0))
     results.sort(key=lambda r: (VARIANTS.index(r["variant"]), r["seed"]))
     return results
 
 
+def _head_done(r: dict[str, Any], t0: float) -> dict[str, Any]:
+    """Print one finished head's held-out scores; drop its training log."""
+    r.pop("log", None)
+    t = _at(r, "test", DEFAULT_CONF_THRESHOLD) or {}
+    print(
+        f"  seed {r['seed']} {r['variant']:>15}: geo {t.get('geo', math.nan):6.2f}  "
+        f"F@5 {t.get('f5', math.nan):.3f}  E_dense {t.get('dense', math.nan):.4f}  "
+        f"({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
+        flush=True,
+    )
+    return r
+
+
+def _run_seed(
+    work: Path, seed: int, variants: list[str], cfg_d: dict, t0: float
+) -> list[dict[str, Any]]:
+    """One seed's backbone and heads, one after the other in this process."""
+    threads = torch.get_num_threads()  # the tasks set 1 thread (for a pool); restore it after
+    try:
+        r = backbone_task(str(work), seed, cfg_d)
+        print(f"stage A seed {seed}: point error {r['point_error']:.3f} ({r['time']:.0f} s)")
+        return [_head_done(head_task(str(work), seed, v, cfg_d), t0) for v in variants]
+    finally:
+        torch.set_num_threads(threads)
+
+
 if __name__ == "__main__":
-    main()
+    # The docs gallery (docs/conf.py sets SYMPLANE_GALLERY) runs the tiny setting.
+    main(["--gallery"] if os.environ.get("SYMPLANE_GALLERY") else None)

@@ -28,6 +28,22 @@ settings.load_profile(
 )
 
 ROOT = Path(__file__).resolve().parents[1]
+# tools/test_wheel.sh runs these tests outside the checkout, against the installed wheel. The
+# tests that read the source tree itself (pyproject.toml, src/) are skipped there.
+_SOURCE_TREE = (ROOT / "src" / "symplane").is_dir()
+_NEEDS_SOURCE_TREE = {
+    "test_packaging.py::test_version_is_single_sourced",
+    "test_packaging.py::test_errors_are_symplane_errors_defined_in_one_place",
+}
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    if _SOURCE_TREE:
+        return
+    skip = pytest.mark.skip(reason="reads the source tree, absent (testing an installed wheel)")
+    for item in items:
+        if f"{item.path.name}::{item.name}" in _NEEDS_SOURCE_TREE:
+            item.add_marker(skip)
 
 
 def _data_dir() -> Path:

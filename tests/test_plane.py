@@ -7,7 +7,12 @@ from hypothesis import strategies as st
 from strategies import planes, point_clouds, similarities
 
 from symplane import Plane, random_planes
-from symplane.errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from symplane.errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    NonFiniteInputError,
+    ShapeError,
+)
 
 
 def test_normalises_normal_and_offset_together():
@@ -195,10 +200,18 @@ def test_repr():
     assert repr(Plane([0.0, 0.0, 1.0], 2.0)) == "Plane(normal=[0. 0. 1.], offset=2.0)"
 
 
-def test_plane_has_no_hash_or_array_equality():
+def test_plane_has_no_hash_and_equality_says_to_use_isclose():
     p = Plane([0.0, 0.0, 1.0], 2.0)
-    assert p == p  # identity
-    assert p != Plane([0.0, 0.0, 1.0], 2.0)  # eq=False: compare with isclose
+    for other in (p, Plane([0.0, 0.0, 1.0], 2.0)):
+        with pytest.raises(ArgumentTypeError, match=r"isclose"):
+            _ = p == other
+        with pytest.raises(TypeError, match=r"isclose"):  # ArgumentTypeError is a TypeError
+            _ = p != other
+    assert (p == None) is False  # noqa: E711 - not a Plane: plain Python comparison
+    assert p != "plane"
+    assert p in [p]  # containment finds the same object (identity first)
+    with pytest.raises(TypeError):
+        hash(p)
 
 
 def test_from_unit_keeps_offsets_and_checks_unit_length():

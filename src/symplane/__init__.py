@@ -7,7 +7,7 @@ kind it was given.
 
 from __future__ import annotations
 
-from . import augment, camera, cluster, errors, matching, metrics, visibility, viz
+from . import augment, camera, cluster, errors, matching, metrics, options, visibility, viz
 from .cluster import PlaneCluster, PlaneClustering, cluster_planes, complete_dihedral, rotation_axes
 from .fitting import (
     RansacReflectionFit,
@@ -18,6 +18,7 @@ from .fitting import (
     reflection_objective,
 )
 from .matching import PlaneMatching, match_planes
+from .options import value_checks, value_checks_enabled
 from .plane import Plane, random_planes
 from .reflection import plane_from_reflection, reflect, reflection_matrix
 from .sdf import fit_plane_to_sdf, sdf_map, sdf_objective
@@ -50,6 +51,7 @@ __all__ = [
     "match_planes",
     "matching",
     "metrics",
+    "options",
     "plane_from_reflection",
     "random_planes",
     "reflect",
@@ -59,6 +61,8 @@ __all__ = [
     "sdf_map",
     "sdf_objective",
     "sdf_targets",
+    "value_checks",
+    "value_checks_enabled",
     "visibility",
     "visible_planes",
     "viz",

@@ -87,17 +87,28 @@ def xp_of(*arrays: object) -> Any:
     return _torch() if any(is_torch(a) for a in arrays) else np
 
 
-def namespace(func: str, *arrays: object) -> Any:
+def namespace(func: str, *arrays: object, names: Sequence[str] | None = None) -> Any:
     """Return ``numpy`` or ``torch`` for the given arguments.
 
-    ``None`` entries are ignored. Mixing tensors with numpy arrays raises :class:`TypeError`;
-    plain Python sequences and scalars follow the other arguments.
+    ``None`` entries are ignored. Mixing tensors with numpy arrays raises
+    :class:`~symplane.errors.ArgumentTypeError` (a :class:`TypeError`); plain Python sequences
+    and scalars follow the other arguments. ``names`` (one per array) lets the message say which
+    arguments are tensors and which are numpy arrays.
     """
     kinds = {is_torch(a) for a in arrays if a is not None and not _is_plain(a)}
     if len(kinds) > 1:
+        which = ""
+        if names is not None:
+            tensors = [f"`{n}`" for n, a in zip(names, arrays, strict=False) if is_torch(a)]
+            arrs = [
+                f"`{n}`"
+                for n, a in zip(names, arrays, strict=False)
+                if a is not None and not _is_plain(a) and not is_torch(a)
+            ]
+            which = f" ({', '.join(tensors)}: torch; {', '.join(arrs)}: numpy)"
         raise ArgumentTypeError(
-            f"{func}: arguments mix numpy arrays and torch tensors; convert them to one kind "
-            "(e.g. torch.as_tensor(x) or tensor.numpy())"
+            f"{func}: arguments mix numpy arrays and torch tensors{which}; convert them to one "
+            "kind (e.g. torch.as_tensor(x) or tensor.numpy())"
         )
     return _torch() if kinds == {True} else np
 

@@ -2,7 +2,12 @@
 
 Every check raises a class from :mod:`symplane.errors` whose message starts with the public
 function's name and names the argument. Checks call the backend shim (:mod:`symplane._backend`)
-and nothing else in symplane, so a call goes public function -> checks -> backend, one way.
+and the switch of :mod:`symplane.options`, and nothing else in symplane, so a call goes public
+function -> checks -> backend, one way.
+
+Checks that read array *values* (finiteness, signs, unit length, orthogonality) synchronise a
+CUDA device; they are skipped while :func:`symplane.options.value_checks` is off. Checks of
+types, shapes and dtypes read metadata only and always run.
 """
 
 from __future__ import annotations
@@ -29,11 +34,13 @@ from .errors import (
     NonFiniteInputError,
     ShapeError,
 )
+from .options import value_checks_enabled
 
 __all__ = [
     "as_float",
     "as_generator",
     "check_amount",
+    "check_broadcast",
     "check_finite",
     "check_fraction",
     "check_instance",
@@ -49,6 +56,7 @@ __all__ = [
     "check_unit_length",
     "check_weights",
     "raise_nonfinite",
+    "values_finite",
 ]
 
 
@@ -65,6 +73,16 @@ def _float_dtype_np(dtype: np.dtype[Any], func: str, name: str) -> np.dtype[Any]
     raise ArgumentTypeError(f"{func}: `{name}` must be a real numeric array; got dtype {dtype}")
 
 
+def _host_array(x: Any, func: str, name: str) -> np.ndarray[Any, Any]:
+    """``np.asarray(x)``; ragged nested sequences are a :class:`ShapeError` naming ``name``."""
+    try:
+        return np.asarray(x)
+    except (ValueError, TypeError):  # "inhomogeneous shape", or an object numpy cannot hold
+        raise ShapeError(
+            f"{func}: `{name}` must be a rectangular numeric array; got a ragged {type(x).__name__}"
+        ) from None
+
+
 def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> Any:
     """Convert ``x`` to a floating array of backend ``xp``.
 
@@ -79,15 +97,14 @@ def as_float(x: Any, func: str, name: str, xp: Any = None, like: Any = None) -> 
             raise ArgumentTypeError(
                 f"{func}: `{name}` is a torch tensor but other arguments are numpy"
             )
-        arr = np.asarray(x)
+        arr = _host_array(x, func, name)
         return arr.astype(_float_dtype_np(arr.dtype, func, name), copy=False)
     torch = xp
     if not isinstance(x, torch.Tensor):
         device = like.device if isinstance(like, torch.Tensor) else None
         dtype = like.dtype if isinstance(like, torch.Tensor) and like.is_floating_point() else None
-        arr_np = np.asarray(x)
-        if np.issubdtype(arr_np.dtype, np.complexfloating):
-            raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {arr_np.dtype}")
+        arr_np = _host_array(x, func, name)
+        _float_dtype_np(arr_np.dtype, func, name)  # complex, strings, objects: typed errors
         return torch.as_tensor(arr_np, dtype=dtype or torch.get_default_dtype(), device=device)
     if x.is_complex():
         raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {x.dtype}")
@@ -113,23 +130,59 @@ def check_shape(x: Any, func: str, name: str, spec: str, *, trailing: Sequence[i
             raise ShapeError(f"{func}: `{name}` must have shape {spec}; got shape {shape}")
 
 
-def check_finite(x: Any, func: str, name: str) -> None:
-    """Raise :class:`NonFiniteInputError` if ``x`` contains NaN or inf."""
+def check_broadcast(func: str, base: tuple[int, ...], **shapes: tuple[int, ...]) -> tuple[int, ...]:
+    """The broadcast of ``base`` and ``shapes`` (argument name -> batch shape), in order.
+
+    The first argument whose shape does not broadcast against the ones before it is named in
+    the :class:`ShapeError`. Metadata only.
+    """
+    out = tuple(base)
+    for name, shape in shapes.items():
+        try:
+            out = tuple(np.broadcast_shapes(out, tuple(shape)))
+        except ValueError:
+            raise ShapeError(
+                f"{func}: `{name}` has batch shape {tuple(shape)}, which does not broadcast "
+                f"against {out}"
+            ) from None
+    return out
+
+
+def check_finite(x: Any, func: str, name: str, *, always: bool = False) -> None:
+    """Raise :class:`NonFiniteInputError` if ``x`` contains NaN or inf.
+
+    Skipped (nothing read, no device synchronisation) while value checks are off
+    (:func:`symplane.options.value_checks`), unless ``always``.
+    """
+    if not (always or value_checks_enabled()):
+        return
     if not all_finite(x):
         raise NonFiniteInputError(
             f"{func}: `{name}` must be finite; got {count_nonfinite(x)} NaN or infinite value(s)"
         )
 
 
+def values_finite(*arrays: Any) -> bool:
+    """True if every array is finite, or if value checks are off (then nothing is read).
+
+    For the post-hoc checks of reductions (``if not values_finite(mom.scatter): raise ...``),
+    so that :func:`symplane.options.value_checks` also skips them.
+    """
+    if not value_checks_enabled():
+        return True
+    return all(all_finite(a) for a in arrays)
+
+
 def raise_nonfinite(func: str, **arrays: Any) -> None:
     """Raise a :class:`NonFiniteInputError` naming the first argument with NaN/inf values.
 
     Called after a reduction came out non-finite; scanning the inputs only on that path keeps the
-    common path at one pass over the data.
+    common path at one pass over the data. The scans run whatever the value-check switch says:
+    this path is only reached once a check has already failed.
     """
     for name, arr in arrays.items():
         if arr is not None:
-            check_finite(arr, func, name)
+            check_finite(arr, func, name, always=True)
     raise NonFiniteInputError(f"{func}: the data overflowed float64 (values too large)")
 
 
@@ -170,6 +223,8 @@ def check_weights(weights: Any, n: int, func: str, xp: Any, like: Any) -> Any:
         raise ShapeError(
             f"{func}: `weights` must have shape (..., N) with N = {n}; got shape {tuple(w.shape)}"
         )
+    if not value_checks_enabled():  # the two checks below read the weights
+        return w
     if not all_finite(w):
         raise NonFiniteInputError(f"{func}: `weights` must be finite; got NaN or infinite values")
     if bool((w < 0).any()):
@@ -184,12 +239,12 @@ def check_normal_offset(normal: Any, offset: Any, func: str) -> tuple[Any, Any, 
     """Convert, promote, and check shape and finiteness of a normal/offset pair.
 
     Returns the float normals ``(..., 3)`` and offsets of one dtype, and their broadcast batch
-    shape.
+    shape. The finiteness checks are value checks (skipped while value checks are off).
     """
-    xp = namespace(func, normal, offset)
+    xp = namespace(func, normal, offset, names=("normal", "offset"))
     n = as_float(normal, func, "normal", xp)
     d = as_float(offset, func, "offset", xp, like=n)
-    n, d = promote(n, d)
+    n, d = promote(n, d)  # tensors: the offset follows the normal's device
     check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
     try:
         batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
@@ -203,27 +258,52 @@ def check_normal_offset(normal: Any, offset: Any, func: str) -> tuple[Any, Any, 
     return n, d, batch
 
 
+def _check_device(func: str, first: Any, other: Any, name: str) -> None:
+    """Tensors of one call must share a device (metadata only).
+
+    A 0-d tensor may stay on the CPU: torch combines CPU scalars with tensors on any device.
+    """
+    if is_torch(first) and is_torch(other) and other.ndim and first.device != other.device:
+        raise ArgumentTypeError(
+            f"{func}: `{name}` is on {other.device} but the other tensors are on {first.device}"
+        )
+
+
 def check_point_normal(point: Any, normal: Any, func: str) -> tuple[Any, Any]:
-    """Float, finite ``point`` and ``normal``, both ``(..., 3)``."""
-    xp = namespace(func, point, normal)
+    """Float, finite ``point`` and ``normal``, both ``(..., 3)``, batch shapes broadcasting."""
+    xp = namespace(func, point, normal, names=("point", "normal"))
     n = as_float(normal, func, "normal", xp)
     p = as_float(point, func, "point", xp, like=n)
+    _check_device(func, n, p, "point")
     check_shape(p, func, "point", "(..., 3)", trailing=(3,))
     check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+    try:
+        np.broadcast_shapes(tuple(p.shape), tuple(n.shape))
+    except ValueError:
+        raise ShapeError(
+            f"{func}: `point` of shape {tuple(p.shape)} and `normal` of shape "
+            f"{tuple(n.shape)} do not broadcast"
+        ) from None
     check_finite(p, func, "point")
     check_finite(n, func, "normal")
     return p, n
 
 
 def check_unit_length(n: Any, func: str) -> Any:
-    """The norms of normals that must already be unit vectors (``| |n| - 1 |`` small)."""
+    """The norms of normals that must already be unit vectors (``| |n| - 1 |`` small).
+
+    The length check reads the values: it is skipped while value checks are off.
+    """
     xp = namespace(func, n)
-    norm = xp.sqrt((n * n).sum(-1))
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge normal: reported just below
+        norm = xp.sqrt((n * n).sum(-1))
+    if not value_checks_enabled():
+        return norm
     # Tolerate the rounding of normals computed or stored in the dtype's precision (float32 far
     # coarser); a normal that was never normalised is off by much more.
     tol = 1e-3 if is_float32(n) else 1e-6
     worst = float(xp.abs(norm - 1.0).max()) if math.prod(norm.shape) else 0.0
-    if worst > tol:
+    if not worst <= tol:  # NaN (from an overflowed square) fails too
         raise DegenerateInputError(
             f"{func}: `normal` must have unit length (| |n| - 1 | <= {tol:g}); the largest "
             f"deviation is {worst:.3g}. Use Plane(normal, offset) to normalise n and scale d"
@@ -234,22 +314,40 @@ def check_unit_length(n: Any, func: str) -> Any:
 def check_transform(
     rotation: Any, translation: Any, scale: Any, func: str, like: Any
 ) -> tuple[Any, Any, Any]:
-    """Float ``R (..., 3, 3)`` orthogonal, ``t (..., 3)`` and ``s > 0``, all finite."""
-    xp = namespace(func, like, rotation, translation, scale)
+    """Float ``R (..., 3, 3)`` orthogonal, ``t (..., 3)`` and ``s > 0``, all finite.
+
+    The batch shapes must broadcast against ``like.shape[:-1]`` (the planes' batch). Finiteness,
+    the sign of ``s`` and the orthogonality of ``R`` are value checks (skipped while value checks
+    are off).
+    """
+    names = ("self", "rotation", "translation", "scale")
+    xp = namespace(func, like, rotation, translation, scale, names=names)
     r = as_float(rotation, func, "rotation", xp, like=like)
     t = as_float(translation, func, "translation", xp, like=like)
     s = as_float(scale, func, "scale", xp, like=like)
+    for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
+        _check_device(func, like, arr, name)
     check_shape(r, func, "rotation", "(..., 3, 3)", trailing=(3, 3))
     check_shape(t, func, "translation", "(..., 3)", trailing=(3,))
+    check_broadcast(
+        func,
+        tuple(like.shape[:-1]),
+        rotation=tuple(r.shape[:-2]),
+        translation=tuple(t.shape[:-1]),
+        scale=tuple(s.shape),
+    )
     for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
         check_finite(arr, func, name)
+    if not value_checks_enabled():
+        return r, t, s
     if bool((s <= 0).any()):
         raise DegenerateInputError(f"{func}: `scale` must be positive; got {s}")
-    err = float(xp.abs(r.swapaxes(-1, -2) @ r - eye_like(3, r)).max())
+    with np.errstate(over="ignore", invalid="ignore"):  # a huge matrix: reported as not orthogonal
+        err = float(xp.abs(r.swapaxes(-1, -2) @ r - eye_like(3, r)).max())
     # Loose enough for rotations composed or read back in the dtype's precision, tight enough to
     # reject scaled or sheared matrices.
     tol = 1e-6 if is_float32(r) else 1e-9
-    if err > tol:
+    if not err <= tol:  # NaN (an overflowed product) fails too
         raise DegenerateInputError(
             f"{func}: `rotation` must be orthogonal; got max |R^T R - I| = {err:.3g} > {tol:g}"
         )
@@ -262,7 +360,7 @@ def as_generator(rng: int | np.random.Generator, func: str) -> np.random.Generat
     if isinstance(rng, np.random.Generator):
         return rng
     if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(int(rng))
+        return np.random.default_rng(check_int(rng, func, "rng", low=0))
     raise ArgumentTypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
 
 

@@ -13,9 +13,10 @@ import numpy as np
 import numpy.typing as npt
 
 from ._backend import is_torch
+from ._checks import as_float
 from ._pinhole import check_k, check_points, check_pose
 from ._types import FloatArray
-from .errors import InvalidArgumentError, ShapeError
+from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 
 __all__ = [
     "PixelConvention",
@@ -31,6 +32,19 @@ PixelConvention = Literal["opencv", "colmap"]
 
 # The mirror of the camera frame's x axis (D in the module docstring).
 _FLIP = np.diag([-1.0, 1.0, 1.0])
+
+
+def _check_width(width: Any, func: str) -> int:
+    """A positive integral width (``10`` or ``10.0``), else a typed error naming `width`."""
+    if isinstance(width, bool | np.bool_) or not isinstance(
+        width, int | np.integer | float | np.floating
+    ):
+        raise ArgumentTypeError(
+            f"{func}: `width` must be a positive integer; got {type(width).__name__} {width!r}"
+        )
+    if not np.isfinite(width) or int(width) != width or width < 1:
+        raise InvalidArgumentError(f"{func}: `width` must be a positive integer; got {width!r}")
+    return int(width)
 
 
 def flip_pixels(uv: Any, width: int, *, convention: PixelConvention = "opencv") -> Any:
@@ -78,16 +92,18 @@ def flip_pixels(uv: Any, width: int, *, convention: PixelConvention = "opencv") 
         raise InvalidArgumentError(
             f"{func}: `convention` must be 'opencv' or 'colmap'; got {convention!r}"
         )
-    if int(width) != width or width < 1:
-        raise InvalidArgumentError(f"{func}: `width` must be a positive integer; got {width!r}")
+    width = _check_width(width, func)
     shift = float(width) - (1.0 if convention == "opencv" else 0.0)
     if is_torch(uv):
+        if uv.is_complex():
+            raise ArgumentTypeError(f"{func}: `uv` must be real; got dtype {uv.dtype}")
         out_t = uv.clone() if uv.is_floating_point() else uv.to(float)
         if out_t.ndim < 1 or out_t.shape[-1] != 2:
             raise ShapeError(f"{func}: `uv` must have shape (..., 2); got {tuple(uv.shape)}")
         out_t[..., 0] = shift - out_t[..., 0]
         return out_t
-    a = np.array(uv, dtype=np.result_type(np.asarray(uv).dtype, np.float64))
+    host = as_float(uv, func, "uv", xp=np)
+    a = np.array(host, dtype=np.result_type(host.dtype, np.float64))
     if a.ndim < 1 or a.shape[-1] != 2:
         raise ShapeError(f"{func}: `uv` must have shape (..., 2); got {a.shape}")
     a[..., 0] = shift - a[..., 0]
@@ -122,7 +138,10 @@ def flip_image(image: Any) -> npt.NDArray[Any]:
     >>> flip_image(np.array([[1, 2, 3]]))
     array([[3, 2, 1]])
     """
-    a = np.asarray(image)
+    try:
+        a = np.asarray(image)
+    except ValueError as err:  # ragged nested lists
+        raise ShapeError(f"flip_image: `image` must be a rectangular array; {err}") from None
     if a.ndim < 2:
         raise ShapeError(f"flip_image: `image` must be (H, W) or (H, W, C); got {a.shape}")
     return np.ascontiguousarray(a[:, ::-1])

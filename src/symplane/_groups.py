@@ -4,8 +4,10 @@ The public names here are re-exported by :mod:`symplane.cluster` (and :func:`com
 :func:`rotation_axes` by :mod:`symplane`), which is where they are documented: their
 ``__module__`` is set to ``"symplane.cluster"``. Host-side numpy code, like the clustering.
 
-Also home of two small helpers shared with :mod:`symplane.cluster`: :func:`check_positive`
-(argument validation) and :func:`readonly` (read-only array copies).
+Also home of small host-side helpers shared with :mod:`symplane.cluster`, the metrics,
+matching and visibility: :func:`check_positive` (argument validation), :func:`readonly`
+(read-only array copies), :func:`plane_set` (a checked plane set), :func:`bool_mask` (a checked
+boolean mask) and :func:`checked_dense` (the dense error matrix, overflow reported by name).
 """
 
 from __future__ import annotations
@@ -18,17 +20,27 @@ import numpy as np
 import numpy.typing as npt
 
 from ._angles import angle_deg
-from ._planes import angles_deg, planes_np
-from ._types import FloatArray, IntArray
-from .errors import InvalidArgumentError
+from ._backend import is_torch
+from ._checks import check_int, check_real
+from ._pinhole import host_f64
+from ._planes import Rho, angles_deg, dense_matrix, planes_np
+from ._types import BoolArray, FloatArray, IntArray
+from .errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    NonFiniteInputError,
+)
 from .plane import Plane
 
 __all__ = [
     "DihedralCompletion",
     "DihedralGroup",
     "RotationAxes",
+    "bool_mask",
     "check_positive",
+    "checked_dense",
     "complete_dihedral",
+    "plane_set",
     "readonly",
     "rotation_axes",
 ]
@@ -43,13 +55,74 @@ def readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
 
 def check_positive(value: float, func: str, name: str, *, allow_inf: bool = False) -> float:
     """``value`` as a float, or an :class:`InvalidArgumentError` unless it is positive."""
-    v = float(value)
-    if math.isnan(v) or v <= 0 or (math.isinf(v) and not allow_inf):
-        extra = " (or inf)" if allow_inf else ""
-        raise InvalidArgumentError(
-            f"{func}: `{name}` must be a positive finite number{extra}; got {value!r}"
+    return check_real(value, func, name, low=0.0, low_open=True, allow_inf=allow_inf)
+
+
+def _is_complex(a: Any) -> bool:
+    return bool(a.is_complex()) if is_torch(a) else bool(np.iscomplexobj(a))
+
+
+def plane_set(
+    x: Any, func: str, name: str, *, need_offset: bool = False
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`symplane._planes.planes_np` plus the checks its ``Plane`` branch lacks.
+
+    A :class:`Plane` built with ``validate=False`` may hold complex, NaN/inf or zero normals;
+    they are rejected here by name instead of warning or poisoning the results downstream.
+    """
+    if not isinstance(x, Plane):
+        return planes_np(x, func, name, need_offset=need_offset)
+    if _is_complex(x.normal) or _is_complex(x.offset):
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {x.normal.dtype}")
+    n, d = planes_np(x, func, name)
+    bad = int((~np.isfinite(n)).sum() + (~np.isfinite(d)).sum())
+    if bad:
+        raise NonFiniteInputError(
+            f"{func}: `{name}` must be finite; got {bad} NaN or infinite value(s)"
         )
-    return v
+    zero = np.abs(n).max(axis=1, initial=0.0) == 0
+    if zero.any():
+        raise DegenerateInputError(
+            f"{func}: `{name}` has a zero normal (row {int(np.argmax(zero))})"
+        )
+    return n, d
+
+
+def bool_mask(x: Any, func: str, name: str) -> BoolArray:
+    """A boolean mask from bool or numeric input (non-zero is True), checked for dtype and NaN."""
+    a = host_f64(x, func, name)  # ragged, complex, string and object input: typed errors
+    if not np.isfinite(a).all():
+        raise NonFiniteInputError(f"{func}: `{name}` must be finite booleans")
+    return np.asarray(a != 0)
+
+
+def checked_dense(
+    planes: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    points: FloatArray,
+    rho: Rho,
+    func: str,
+    names: tuple[str, str],
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`symplane._planes.dense_matrix` with its failures named for ``func``.
+
+    ``names`` are the arguments holding the predicted and the ground-truth planes. Huge (finite)
+    offsets or points overflow the squared distances; that is reported instead of warning.
+    """
+    pn, pd, gn, gd = planes
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            mat, rho_a = dense_matrix(pn, pd, gn, gd, points, rho)
+    except DegenerateInputError:
+        raise DegenerateInputError(
+            f"{func}: every point of `points` lies on a plane of `{names[1]}`, so the normaliser "
+            "rho is 0; pass points that are not all coplanar with it"
+        ) from None
+    if len(points) and not (np.isfinite(mat).all() and np.isfinite(rho_a).all()):
+        raise NonFiniteInputError(
+            f"{func}: the dense errors overflow float64; `points` or the offsets of "
+            f"`{names[0]}`/`{names[1]}` are too large"
+        )
+    return mat, rho_a
 
 
 def axis_basis(a: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -236,17 +309,15 @@ def complete_dihedral(
     from .cluster import default_scale
 
     func = "complete_dihedral"
-    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
+    n, d = plane_set(planes, func, "planes", need_offset=True)
     tol = check_positive(angle_tol_deg, func, "angle_tol_deg")
     dtol = (
         0.02 * default_scale(d)
         if distance_tol is None
         else check_positive(distance_tol, func, "distance_tol")
     )
-    if max_order < 1 or min_members < 2:
-        raise InvalidArgumentError(
-            f"{func}: need max_order >= 1 and min_members >= 2; got {max_order}, {min_members}"
-        )
+    max_order = check_int(max_order, func, "max_order", low=1)
+    min_members = check_int(min_members, func, "min_members", low=2)
     candidates = axis_candidates(n, d, tol, dtol, min_members)
     # Keep maximal member sets only.
     maximal = [c for c in candidates if not any(c[0] < o[0] for o in candidates)]
@@ -397,7 +468,7 @@ def rotation_axes(planes: Any, *, parallel_tol_deg: float = 1e-6) -> RotationAxe
     (array([[1., 0., 0.]]), array([[0., 0., 1.]]), array([180.]))
     """
     func = "rotation_axes"
-    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
+    n, d = plane_set(planes, func, "planes", need_offset=True)
     tol = check_positive(parallel_tol_deg, func, "parallel_tol_deg")
     ii, jj = np.triu_indices(len(n), k=1)
     ni, nj = n[ii], n[jj]

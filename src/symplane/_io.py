@@ -34,6 +34,7 @@ __all__ = [
     "Fields",
     "atomic_open",
     "check_image_size",
+    "check_path",
     "inside",
     "is_plain_name",
     "jpeg_size",
@@ -138,6 +139,34 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
+def check_path(path: Any, func: str, name: str = "path", *, file: bool = True) -> Path:
+    """``path`` as a Path if it is a ``str`` or ``os.PathLike``, else an ArgumentTypeError.
+
+    Numbers are refused rather than passed on: ``open(0)`` would silently use file descriptor 0
+    (stdin). With ``file`` (a file to write or read, not a folder) the empty path, which Path
+    turns into the current folder, is an :class:`InvalidArgumentError` naming the argument.
+
+    Examples
+    --------
+    >>> check_path("a/b.json", "writer")
+    PosixPath('a/b.json')
+    >>> check_path(3, "writer")
+    Traceback (most recent call last):
+    ...
+    symplane.errors.ArgumentTypeError: writer: `path` must be a str or os.PathLike; got int 3
+    """
+    if not isinstance(path, str | os.PathLike):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a str or os.PathLike; got {_describe(path)}"
+        )
+    fspath = os.fspath(path)
+    if not isinstance(fspath, str):  # a PathLike of bytes
+        raise ArgumentTypeError(f"{func}: `{name}` must be a text path; got {fspath!r}")
+    if file and fspath == "":
+        raise InvalidArgumentError(f"{func}: `{name}` must be a non-empty file path; got ''")
+    return Path(fspath)
+
+
 def require_file(path: str | Path, func: str, error: type[Exception] = FileNotFoundError) -> Path:
     """``path`` as a Path if it is an existing file, else raise ``error`` naming ``func``.
 
@@ -200,7 +229,11 @@ def write_png(path: str | Path, image: npt.ArrayLike) -> None:
     >>> bool((read_png(path) == img).all())
     True
     """
-    a = np.asarray(image)
+    dest = check_path(path, "write_png")
+    try:
+        a = np.asarray(image)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ShapeError("write_png: `image` must be a rectangular uint8 array") from None
     if a.dtype != np.uint8:
         raise ArgumentTypeError(f"write_png: `image` must be uint8; got {a.dtype}")
     if a.ndim == 2:
@@ -219,7 +252,7 @@ def write_png(path: str | Path, image: npt.ArrayLike) -> None:
     data = _PNG_SIG + _chunk(b"IHDR", header)
     data += _chunk(b"IDAT", zlib.compress(np.ascontiguousarray(rows).tobytes(), 6))
     data += _chunk(b"IEND", b"")
-    write_bytes_atomic(path, data)
+    write_bytes_atomic(dest, data)
 
 
 def _paeth(a: int, b: int, c: int) -> int:
@@ -306,7 +339,7 @@ def read_png(path: str | Path, *, size: tuple[int, int] | None = None) -> npt.ND
     >>> read_png(path)
     array([[  0, 255]], dtype=uint8)
     """
-    raw = require_file(path, "read_png").read_bytes()
+    raw = require_file(check_path(path, "read_png"), "read_png").read_bytes()
     where = f"read_png: {str(path)!r}"
     chunks, (width, height, depth, colour, interlace) = _png_header(raw, where)
     if depth != 8 or colour not in (0, 2, 6) or interlace != 0:
@@ -389,7 +422,7 @@ def check_image_size(
 # --------------------------------------------------------------------------- checked reads
 def read_json(path: str | Path, func: str, error: type[Exception] = FileNotFoundError) -> Any:
     """Parse a JSON file; undecodable or invalid JSON is a :class:`FileFormatError`."""
-    p = require_file(path, func, error)
+    p = require_file(check_path(path, func), func, error)
     try:
         return json.loads(p.read_bytes().decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as err:

@@ -22,6 +22,7 @@ import numpy.typing as npt
 
 from ._backend import as_float64, cat, full, is_torch, xp_of
 from .errors import DegenerateInputError, ShapeError
+from .options import value_checks_enabled
 
 __all__ = ["CrossMoments", "Moments", "cross_moments", "moments"]
 
@@ -69,7 +70,8 @@ def _batch_shape(arrays: Sequence[Any], weights: Any, func: str) -> tuple[int, .
 
 
 def _check_weight(weight: Any, func: str) -> None:
-    if not bool((weight > 0).all()):
+    # reads values (a device sync on CUDA), so it is one of the checks value_checks(False) skips
+    if value_checks_enabled() and not bool((weight > 0).all()):
         raise DegenerateInputError(
             f"{func}: `weights` must have a positive sum over the points; got a total weight of 0"
         )

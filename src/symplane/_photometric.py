@@ -11,7 +11,8 @@ from typing import Any, cast
 import numpy as np
 
 from ._backend import ArrayT, to_host, to_like
-from ._checks import as_generator, check_amount
+from ._checks import check_amount
+from ._random_planes import generator
 from ._sample import DetectionSample, check_sample
 from ._types import FloatArray
 from .errors import DegenerateInputError, NonFiniteInputError
@@ -117,7 +118,7 @@ def color_jitter(
         check_amount(contrast, func, "contrast"),
         check_amount(saturation, func, "saturation"),
     )
-    return apply_jitter(sample, jitter_factors(as_generator(rng, func), amounts))
+    return apply_jitter(sample, jitter_factors(generator(rng, func, allow_none=False), amounts))
 
 
 def normalize_scale(sample: DetectionSample[ArrayT]) -> tuple[DetectionSample[ArrayT], float]:

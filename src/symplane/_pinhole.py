@@ -15,8 +15,15 @@ from typing import Any
 import numpy as np
 
 from ._backend import to_host
-from ._types import FloatArray
-from .errors import ArgumentTypeError, DegenerateInputError, NonFiniteInputError, ShapeError
+from ._checks import check_real
+from ._types import BoolArray, FloatArray
+from .errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+    ShapeError,
+)
 
 
 def host_f64(x: Any, func: str, name: str) -> FloatArray:
@@ -46,6 +53,37 @@ def as_f64(x: Any, func: str, name: str) -> FloatArray:
     return a
 
 
+def intrinsics_args(func: str, **values: Any) -> dict[str, float]:
+    """The scalar arguments of ``K`` (``fx``, ``fy``, ...) as floats; ``fx``, ``fy`` non-zero.
+
+    0-d numeric arrays (``K[0, 0]`` of a matrix read back) count as numbers.
+    """
+    out = {}
+    for name, value in values.items():
+        if isinstance(value, np.ndarray) and value.ndim == 0 and value.dtype.kind in "iuf":
+            value = value.item()
+        out[name] = check_real(value, func, name)
+        if name in ("fx", "fy") and out[name] == 0.0:
+            raise DegenerateInputError(f"{func}: `{name}` (a focal length) must be non-zero")
+    return out
+
+
+def check_overflow(x: FloatArray, func: str) -> None:
+    """Finite inputs whose transform is not finite overflowed float64: say so by name."""
+    if not np.isfinite(x).all():
+        raise NonFiniteInputError(
+            f"{func}: the transformed points overflow float64; `cam_from_world`, `K` or the "
+            "points hold values too large"
+        )
+
+
+def check_image_size(value: Any, name: str, func: str = "Camera") -> int:
+    """A positive integer image height or width (not a bool, not ``2.0``)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise InvalidArgumentError(f"{func}: `{name}` must be a positive integer; got {value!r}")
+    return int(value)
+
+
 def check_k(k: Any, func: str) -> FloatArray:
     """A finite ``(3, 3)`` intrinsic matrix with non-zero focal lengths and last row [0, 0, 1]."""
     a = as_f64(k, func, "K")
@@ -58,14 +96,42 @@ def check_k(k: Any, func: str) -> FloatArray:
     return a
 
 
-def check_pose(pose: Any, func: str, name: str = "cam_from_world") -> FloatArray:
-    """A finite ``(4, 4)`` or ``(3, 4)`` pose as ``(4, 4)`` (last row set to [0, 0, 0, 1])."""
+def check_pose(
+    pose: Any, func: str, name: str = "cam_from_world", *, invertible: bool = False
+) -> FloatArray:
+    """A finite ``(4, 4)`` or ``(3, 4)`` pose as ``(4, 4)`` (last row set to [0, 0, 0, 1]).
+
+    With ``invertible``, a singular 3x3 part (a zero matrix, a projection) is a
+    :class:`DegenerateInputError` naming ``name``.
+    """
     a = as_f64(pose, func, name)
     if a.shape not in ((4, 4), (3, 4)):
         raise ShapeError(f"{func}: `{name}` must have shape (4, 4) or (3, 4); got {a.shape}")
     out = np.eye(4)
     out[:3] = a[:3]
+    if invertible:
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            det = float(np.linalg.det(out[:3, :3]))
+        if det == 0.0:
+            raise DegenerateInputError(
+                f"{func}: `{name}` must have an invertible 3x3 part R; got det(R) = 0"
+            )
     return out
+
+
+def check_mask(x: Any, func: str, name: str, shape: tuple[int, ...], *, like: str) -> BoolArray:
+    """A boolean array of ``shape`` (that of the argument ``like``); numbers are cast to bool."""
+    try:
+        a = to_host(x)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ShapeError(f"{func}: `{name}` must be a rectangular boolean array") from None
+    if a.dtype.kind not in "biuf":
+        raise ArgumentTypeError(f"{func}: `{name}` must be a boolean array; got dtype {a.dtype}")
+    if a.shape != shape:
+        raise ShapeError(
+            f"{func}: `{name}` must have the shape of `{like}`, {shape}; got {a.shape}"
+        )
+    return np.asarray(a, dtype=bool)
 
 
 # Orthogonality tolerance of a pose's rotation: loose enough for poses stored in float32 or

@@ -21,6 +21,7 @@ from ._angles import angle_deg
 from ._backend import to_numpy64
 from ._checks import check_real
 from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, host_f64, transform_points
+from ._plane_args import check_plane_dtype
 from ._types import FloatArray
 from .errors import (
     ArgumentTypeError,
@@ -41,6 +42,7 @@ def check_plane(x: Any, func: str, name: str = "plane") -> Plane[Any]:
             f"{func}: `{name}` must be a Plane; got {type(x).__name__} (build one with "
             "Plane(normal, offset) or Plane.from_equation(equation))"
         )
+    check_plane_dtype(x, func, name)  # complex planes exist only unchecked (from_unit)
     return x
 
 
@@ -51,6 +53,7 @@ def planes_np(x: Any, func: str, name: str, *, need_offset: bool = False) -> tup
     zero, only when ``need_offset`` is False) or plane equations ``(N, 4)``.
     """
     if isinstance(x, Plane):
+        check_plane_dtype(x, func, name)
         if x.ndim > 1:
             raise ShapeError(f"{func}: `{name}` must be a Plane of shape () or (N,); got {x.shape}")
         n = to_numpy64(x.normal).reshape(-1, 3)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any
 
@@ -13,7 +14,55 @@ from .errors import ArgumentTypeError, InvalidArgumentError
 if TYPE_CHECKING:
     from .plane import Plane
 
-__all__ = ["random_planes"]
+__all__ = ["generator", "random_planes"]
+
+
+def generator(rng: Any, func: str, *, allow_none: bool = True) -> np.random.Generator:
+    """A numpy Generator from ``rng``: a Generator, an int seed ``>= 0`` or None (fresh).
+
+    Anything else (a float, a bool, a string, a negative seed; None unless ``allow_none``) is
+    rejected by name.
+    """
+    if isinstance(rng, np.random.Generator):
+        return rng
+    if rng is None and allow_none:
+        return np.random.default_rng()
+    if isinstance(rng, bool | np.bool_) or not isinstance(rng, int | np.integer):
+        extra = ", a numpy Generator or None" if allow_none else " or a numpy Generator"
+        raise ArgumentTypeError(
+            f"{func}: `rng` must be an int seed{extra}; got {type(rng).__name__} {rng!r}"
+        )
+    return np.random.default_rng(check_int(rng, func, "rng", low=0))
+
+
+def _is_torch_dtype(dtype: Any) -> bool:
+    torch = sys.modules.get("torch")
+    return torch is not None and isinstance(dtype, torch.dtype)
+
+
+def _torch_planes(n: Any, d: Any, dtype: Any, device: Any, func: str) -> Plane[Any]:
+    from ._optional import require_torch
+    from .plane import Plane
+
+    torch = require_torch(func)
+    tdtype = dtype if dtype is not None else torch.float64
+    if not _is_torch_dtype(tdtype) or not tdtype.is_floating_point:
+        raise InvalidArgumentError(
+            f"{func}: `dtype` must be a torch floating dtype when `device` is given; got {dtype!r}"
+        )
+    if isinstance(device, bool) or not isinstance(device, str | int | torch.device | None):
+        raise ArgumentTypeError(
+            f"{func}: `device` must be a str, an int index or a torch.device; got "
+            f"{type(device).__name__} {device!r}"
+        )
+    try:
+        return Plane.from_unit(
+            torch.as_tensor(n, dtype=tdtype, device=device),
+            torch.as_tensor(d, dtype=tdtype, device=device),
+            validate=False,
+        )
+    except RuntimeError as err:  # an unknown device string or an unavailable accelerator
+        raise InvalidArgumentError(f"{func}: `device` {device!r} is not usable: {err}") from None
 
 
 def random_planes(
@@ -63,9 +112,13 @@ def random_planes(
             f"{func}: `size` must be an int or a tuple of ints; got {type(size).__name__}"
         )
     scale = check_real(offset_scale, func, "offset_scale", low=0.0)
-    if not (rng is None or isinstance(rng, np.random.Generator)):
-        rng = check_int(rng, func, "rng", low=0)
-    gen = np.random.default_rng(rng)
+    if dtype is not None and not (
+        isinstance(dtype, type | np.dtype | str) or _is_torch_dtype(dtype)
+    ):
+        raise ArgumentTypeError(
+            f"{func}: `dtype` must be a numpy or torch dtype; got {type(dtype).__name__} {dtype!r}"
+        )
+    gen = generator(rng, func)
     n = gen.normal(size=(*shape, 3))
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     while bool((norm < 1e-6).any()):  # astronomically rare; redraw to keep exact uniformity
@@ -73,16 +126,8 @@ def random_planes(
         norm = np.linalg.norm(n, axis=-1, keepdims=True)
     n = n / norm
     d = gen.uniform(-scale, scale, size=shape)
-    if device is not None or (dtype is not None and not isinstance(dtype, (type, np.dtype, str))):
-        from ._optional import require_torch
-
-        torch = require_torch("random_planes")
-        tdtype = dtype if dtype is not None else torch.float64
-        return Plane.from_unit(
-            torch.as_tensor(n, dtype=tdtype, device=device),
-            torch.as_tensor(d, dtype=tdtype, device=device),
-            validate=False,
-        )
+    if device is not None or _is_torch_dtype(dtype):
+        return _torch_planes(n, d, dtype, device, func)
     try:
         npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
     except TypeError:

@@ -7,7 +7,16 @@ from typing import Any, Generic
 
 import numpy as np
 
-from ._backend import ArrayT, asarray, is_bool, is_floating, is_uint8, namespace, to_host
+from ._backend import (
+    ArrayT,
+    asarray,
+    is_bool,
+    is_floating,
+    is_torch,
+    is_uint8,
+    namespace,
+    to_host,
+)
 from ._checks import as_float
 from ._pinhole import check_k
 from ._types import BoolArray, FloatArray
@@ -76,8 +85,11 @@ class DetectionSample(Generic[ArrayT]):
 
     def __post_init__(self) -> None:
         func = "DetectionSample"
-        image, points, valid = (asarray(a) for a in (self.image, self.points, self.valid))
-        xp = namespace(func, image, points, valid)
+        image, points, valid = (
+            _host(a, func, name)
+            for a, name in ((self.image, "image"), (self.points, "points"), (self.valid, "valid"))
+        )
+        xp = namespace(func, image, points, valid, names=("image", "points", "valid"))
         if not (is_uint8(image) or is_floating(image)):
             raise ArgumentTypeError(
                 f"{func}: `image` must be uint8 or floating; got dtype {image.dtype}"
@@ -104,12 +116,15 @@ class DetectionSample(Generic[ArrayT]):
             raise ArgumentTypeError(
                 f"{func}: `planes` must be a Plane; got {type(self.planes).__name__}"
             )
-        planes = self.planes.as_numpy()
+        planes = self.planes
+        if is_torch(planes.normal) and str(planes.normal.dtype) == "torch.bfloat16":
+            planes = planes.to(dtype=planes.normal.float().dtype)  # numpy has no bfloat16
+        planes = planes.as_numpy()
         if planes.ndim != 1:
             raise ShapeError(f"{func}: `planes` must have shape (P,); got {planes.shape}")
         visible = self.visible
         if visible is not None:
-            vis = to_host(visible, widen_half=True)
+            vis = to_host(_host(visible, func, "visible"), widen_half=True)
             if vis.dtype != np.bool_:
                 raise ArgumentTypeError(
                     f"{func}: `visible` must have dtype bool; got dtype {vis.dtype}"
@@ -130,6 +145,14 @@ class DetectionSample(Generic[ArrayT]):
             ("K", k),
         ):
             object.__setattr__(self, name, value)
+
+
+def _host(x: Any, func: str, name: str) -> Any:
+    """Tensors unchanged, anything else through :func:`numpy.asarray` (ragged: a ShapeError)."""
+    try:
+        return asarray(x)
+    except (ValueError, TypeError):  # "inhomogeneous shape"
+        raise ShapeError(f"{func}: `{name}` must be a rectangular array") from None
 
 
 def check_sample(sample: Any, func: str) -> None:

@@ -69,8 +69,9 @@ from typing import Any, cast
 import numpy as np
 
 from ._backend import ArrayT, copy, flip, to_host, to_like
-from ._checks import as_generator, check_amount, check_fraction, check_size
+from ._checks import check_amount, check_fraction, check_real, check_size
 from ._photometric import apply_jitter, color_jitter, jitter_factors, normalize_scale
+from ._random_planes import generator
 from ._sample import DetectionSample, check_sample, image_size
 from ._types import BoolArray, FloatArray
 from .camera import flip_intrinsics, scale_intrinsics
@@ -303,7 +304,7 @@ def random_center_crop(
     func = "random_center_crop"
     check_sample(sample, func)
     lo = check_fraction(min_fraction, func, "min_fraction")
-    f = float(as_generator(rng, func).uniform(lo, 1.0))
+    f = float(generator(rng, func, allow_none=False).uniform(lo, 1.0))
     return _crop(sample, f, f, update_visibility=True)
 
 
@@ -462,11 +463,7 @@ def augment(
     """
     func = "augment"
     check_sample(sample, func)
-    p = float(flip_probability)
-    if not (0.0 <= p <= 1.0):
-        raise InvalidArgumentError(
-            f"{func}: `flip_probability` must be in [0, 1]; got {flip_probability!r}"
-        )
+    p = check_real(flip_probability, func, "flip_probability", low=0.0, high=1.0)
     lo = check_fraction(crop_min_fraction, func, "crop_min_fraction")
     if isinstance(jitter, (tuple, list)):
         if len(jitter) != 3:
@@ -478,7 +475,7 @@ def augment(
     else:
         amounts = (check_amount(jitter, func, "jitter"),) * 3
     target = image_size(sample) if size is None else check_size(size, func)
-    gen = as_generator(rng, func)
+    gen = generator(rng, func, allow_none=False)
     fraction = float(gen.uniform(lo, 1.0))
     flip = bool(gen.random() < p)
     factors = jitter_factors(gen, cast(tuple[float, float, float], amounts))

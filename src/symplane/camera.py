@@ -46,11 +46,15 @@ from ._flips import (
 from ._pinhole import (
     as_f64,
     cam_to_pixels,
+    check_image_size,
     check_k,
+    check_mask,
+    check_overflow,
     check_points,
     check_pose,
     check_rigid_pose,
     host_f64,
+    intrinsics_args,
     invert_rigid,
     pixel_grid,
     pixel_rays,
@@ -102,6 +106,10 @@ def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float, skew: float = 
 
     Raises
     ------
+    ArgumentTypeError
+        If an argument is not a real number.
+    InvalidArgumentError
+        If an argument is NaN or infinite.
     DegenerateInputError
         If a focal length is zero.
 
@@ -116,8 +124,12 @@ def intrinsics_matrix(fx: float, fy: float, cx: float, cy: float, skew: float = 
            [  0. , 100. ,  23.5],
            [  0. ,   0. ,   1. ]])
     """
-    k = np.array([[fx, skew, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]], dtype=np.float64)
-    return check_k(k, "intrinsics_matrix")
+    func = "intrinsics_matrix"
+    v = intrinsics_args(func, fx=fx, fy=fy, cx=cx, cy=cy, skew=skew)
+    k = np.array(
+        [[v["fx"], v["skew"], v["cx"]], [0.0, v["fy"], v["cy"]], [0.0, 0.0, 1.0]], dtype=np.float64
+    )
+    return check_k(k, func)
 
 
 def scale_intrinsics(K: Any, factor: float | tuple[float, float]) -> FloatArray:
@@ -287,6 +299,10 @@ def project_points(points: Any, K: Any, cam_from_world: Any) -> Projection:
     ------
     ShapeError
         On wrong shapes.
+    DegenerateInputError
+        If the pose's 3x3 part is singular (every point would project to one line).
+    NonFiniteInputError
+        If the camera-frame points overflow float64 (huge inputs).
 
     Shapes
     ------
@@ -301,8 +317,10 @@ def project_points(points: Any, K: Any, cam_from_world: Any) -> Projection:
     func = "project_points"
     x = check_points(points, func, "points", 3)
     k = check_k(K, func)
-    p = check_pose(cam_from_world, func)
-    xc = transform_points(x, p)
+    p = check_pose(cam_from_world, func, invertible=True)
+    with np.errstate(over="ignore", invalid="ignore"):  # huge values: reported just below
+        xc = transform_points(x, p)
+    check_overflow(xc, func)
     z = xc[..., 2]
     return Projection(cam_to_pixels(xc, k), z.copy(), np.asarray(z > 0))
 
@@ -328,6 +346,8 @@ def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatA
     ------
     ShapeError
         On wrong or mismatched shapes.
+    NonFiniteInputError
+        If an input is not finite, or the result overflows float64 (huge inputs).
 
     Shapes
     ------
@@ -348,9 +368,13 @@ def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatA
             f"axis); got {z.shape}"
         )
     k = check_k(K, func)
-    wfc = invert_rigid(check_pose(cam_from_world, func))
-    xc = pixel_rays(pix[..., 0], pix[..., 1], k) * z[..., None]
-    return transform_points(xc, wfc)
+    pose = check_pose(cam_from_world, func)
+    with np.errstate(over="ignore", invalid="ignore"):  # huge values: reported just below
+        wfc = invert_rigid(pose)
+        xc = pixel_rays(pix[..., 0], pix[..., 1], k) * z[..., None]
+        out = transform_points(xc, wfc)
+    check_overflow(out, func)
+    return out
 
 
 class PointMap(NamedTuple):
@@ -418,20 +442,11 @@ def unproject_depth(depth: Any, K: Any, cam_from_world: Any, *, valid: Any = Non
         raise ShapeError(f"{func}: `depth` must have shape (H, W); got {z.shape}")
     ok = np.isfinite(z) & (z > 0)
     if valid is not None:
-        v = np.asarray(valid, dtype=bool)
-        if v.shape != z.shape:
-            raise ShapeError(f"{func}: `valid` must have shape {z.shape}; got {v.shape}")
-        ok &= v
+        ok &= check_mask(valid, func, "valid", z.shape, like="depth")
     u, v_ = pixel_grid(*z.shape)
     zz = np.where(ok, z, 0.0)
     pts = unproject_pixels(np.stack([u, v_], axis=-1), zz, K, cam_from_world)
     return PointMap(pts, ok)
-
-
-def _check_size(value: Any, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise InvalidArgumentError(f"Camera: `{name}` must be a positive integer; got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True, eq=False)
@@ -505,8 +520,8 @@ class Camera:
         pose.setflags(write=False)
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "cam_from_world", pose)
-        object.__setattr__(self, "height", _check_size(self.height, "height"))
-        object.__setattr__(self, "width", _check_size(self.width, "width"))
+        object.__setattr__(self, "height", check_image_size(self.height, "height"))
+        object.__setattr__(self, "width", check_image_size(self.width, "width"))
 
     @property
     def world_from_cam(self) -> FloatArray:
@@ -674,7 +689,7 @@ class Camera:
         array([[50. ,  0. , 15.5],
                [ 0. , 50. , 11.5]])
         """
-        h, w = _check_size(height, "height"), _check_size(width, "width")
+        h, w = check_image_size(height, "height"), check_image_size(width, "width")
         k = scale_intrinsics(self.K, (w / self.width, h / self.height))
         return Camera(k, self.cam_from_world, h, w)
 

@@ -98,7 +98,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ._angles import angle_rad
-from ._backend import to_numpy64
+from ._checks import check_int
 from ._dbscan import dbscan
 from ._groups import (
     DihedralCompletion,
@@ -106,12 +106,13 @@ from ._groups import (
     RotationAxes,
     check_positive,
     complete_dihedral,
+    plane_set,
     readonly,
     rotation_axes,
 )
-from ._planes import planes_np
+from ._pinhole import host_f64
 from ._types import FloatArray, IntArray
-from .errors import InvalidArgumentError, ShapeError
+from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 
 __all__ = [
@@ -164,7 +165,9 @@ def default_scale(offsets: Any) -> float:
     >>> default_scale([0.0, 0.0])
     1.0
     """
-    a = np.abs(to_numpy64(offsets)).ravel()
+    a = np.abs(host_f64(offsets, "default_scale", "offsets")).ravel()
+    if not np.isfinite(a).all():
+        raise NonFiniteInputError("default_scale: `offsets` must be finite")
     if a.size == 0:
         return 1.0
     for value in (float(np.median(a)), float(a.mean())):
@@ -379,25 +382,23 @@ def cluster_planes(
     ([1.0, 2.0, 3.0], array([], dtype=int64))
     """
     func = "cluster_planes"
-    n, d = planes_np(planes, func, "planes", need_offset=not isinstance(planes, Plane))
+    n, d = plane_set(planes, func, "planes", need_offset=True)
     angle_eps = check_positive(angle_eps_deg, func, "angle_eps_deg")
     if angle_eps >= 90.0:
         raise InvalidArgumentError(f"{func}: `angle_eps_deg` must be < 90; got {angle_eps_deg!r}")
     off_eps = check_positive(offset_eps, func, "offset_eps", allow_inf=True)
-    if isinstance(min_samples, bool) or int(min_samples) != min_samples or min_samples < 1:
-        raise InvalidArgumentError(
-            f"{func}: `min_samples` must be a positive integer; got {min_samples!r}"
-        )
+    min_samples = check_int(min_samples, func, "min_samples", low=1)
     num = len(n)
     s = default_scale(d) if scale is None else check_positive(scale, func, "scale")
     if weights is None:
         w = np.ones(num)
     else:
-        w = to_numpy64(weights).reshape(-1) if np.ndim(to_numpy64(weights)) else np.zeros(0)
+        w_in = host_f64(weights, func, "weights")
+        w = w_in.reshape(-1) if w_in.ndim else np.zeros(0)
         if w.shape != (num,):
             raise ShapeError(
-                f"{func}: `weights` must have shape (N,) = ({num},); "
-                f"got {np.shape(to_numpy64(weights))}"
+                f"{func}: `weights` must have shape (N,) with N = {num}, the number of `planes`; "
+                f"got {w_in.shape}"
             )
         if not np.isfinite(w).all() or (w < 0).any():
             raise InvalidArgumentError(f"{func}: `weights` must be finite and non-negative")

@@ -11,7 +11,6 @@ import numpy.typing as npt
 
 from ._backend import (
     ArrayT,
-    all_finite,
     as_backend,
     astype,
     clamp_min,
@@ -21,9 +20,19 @@ from ._backend import (
     result_dtype,
     to_numpy64,
 )
-from ._checks import check_pairs, check_points, check_weights, raise_nonfinite
+from ._checks import (
+    check_finite,
+    check_int,
+    check_pairs,
+    check_points,
+    check_real,
+    check_weights,
+    raise_nonfinite,
+    values_finite,
+)
 from ._moments import cross_moments, moments
 from ._planes import check_plane
+from ._random_planes import generator
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
 
@@ -96,14 +105,15 @@ def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-6) -> Pla
     symplane.errors.DegenerateInputError: fit_plane: `points` are collinear: ...
     """
     func = "fit_plane"
-    xp = namespace(func, points, weights)
+    rtol = check_real(rtol, func, "rtol", low=0.0)
+    xp = namespace(func, points, weights, names=("points", "weights"))
     p = check_points(points, func, "points", xp)
     n_pts = int(p.shape[-2])
     w = check_weights(weights, n_pts, func, xp, like=p)
     if n_pts < 3:
         raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
     mom = moments([p], w, func)
-    if not (all_finite(mom.scatter) and all_finite(mom.mean)):
+    if not values_finite(mom.scatter, mom.mean):
         raise_nonfinite(func, points=p, weights=w)
     evals, evecs = eigh64(mom.scatter)
     _check_plane_spectrum(evals, func, rtol)
@@ -257,10 +267,13 @@ def fit_reflection(
     (True, True)
     """
     func = "fit_reflection"
+    rtol = check_real(rtol, func, "rtol", low=0.0)
+    namespace(func, src, dst, weights, names=("src", "dst", "weights"))
     _, s, t, w = check_pairs(src, dst, weights, func)
-    mom = cross_moments(s, t, w, func)
-    a, mid = _reflection_system(mom)
-    if not (all_finite(a) and all_finite(mom.sq_diff) and all_finite(mid)):
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
+        mom = cross_moments(s, t, w, func)
+        a, mid = _reflection_system(mom)
+    if not values_finite(a, mom.sq_diff, mid):
         raise_nonfinite(func, src=s, dst=t, weights=w)
     dtype = result_dtype(s, t)
     _check_coincide(mom, func, eps(dtype))
@@ -330,11 +343,20 @@ def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any 
     """
     func = "reflection_objective"
     # Mixing numpy points with a torch plane (or the reverse) is an ArgumentTypeError.
-    namespace(func, src, check_plane(plane, func).normal)
+    normal = check_plane(plane, func).normal
+    namespace(func, src, dst, weights, normal, names=("src", "dst", "weights", "plane"))
     _, s, t, w = check_pairs(src, dst, weights, func)
-    r = s - plane.reflect(t)
-    sq = (r * r).sum(axis=-1)
-    return (sq if w is None else sq * w).sum(axis=-1)
+    check_finite(s, func, "src")
+    check_finite(t, func, "dst")
+    check_finite(plane.normal, func, "plane")
+    check_finite(plane.offset, func, "plane")
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
+        r = s - plane.reflect(t)
+        sq = (r * r).sum(axis=-1)
+        out = (sq if w is None else sq * w).sum(axis=-1)
+    if not values_finite(out):
+        raise_nonfinite(func, src=s, dst=t, weights=w)
+    return out
 
 
 # ----------------------------------------------------------------------- fit_reflection_ransac
@@ -366,12 +388,16 @@ def _host_pairs(s: Any, t: Any, func: str) -> _Pairs:
         raise_nonfinite(func, src=s64, dst=t64)
     # Midpoints relative to the centre of the data keep the offsets well conditioned for data
     # far from the origin.
-    centre = 0.5 * (s64.mean(axis=0) + t64.mean(axis=0))
-    u = s64 - t64
-    mid = 0.5 * (s64 + t64) - centre
-    u_sq = (u * u).sum(axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
+        centre = 0.5 * (s64.mean(axis=0) + t64.mean(axis=0))
+        u = s64 - t64
+        mid = 0.5 * (s64 + t64) - centre
+        u_sq = (u * u).sum(axis=1)
+        mid_sq = (mid * mid).sum(axis=1)
+    if not (np.isfinite(u_sq).all() and np.isfinite(mid_sq).all()):
+        raise_nonfinite(func, src=s64, dst=t64)
     # 1e-300: a positive scale even for all-zero data.
-    scale2 = max(float(u_sq.max()), float((mid * mid).sum(axis=1).max()), 1e-300)
+    scale2 = max(float(u_sq.max()), float(mid_sq.max()), 1e-300)
     # A displacement below 1e-12 of the data's extent is rounding noise; its direction, which
     # would be the hypothesis' normal, means nothing.
     displaced = np.flatnonzero(u_sq > (1e-12) ** 2 * scale2)
@@ -473,14 +499,15 @@ def fit_reflection_ransac(
     s, t = _check_ransac_args(
         src, dst, threshold, confidence, max_trials, sample_size, min_inliers, refine_iterations
     )
+    gen = generator(rng, func)
     pairs = _host_pairs(s, t, func)
     if pairs.u.shape[0] < sample_size:
         raise DegenerateInputError(
             f"{func}: needs at least `sample_size` = {sample_size} correspondences; "
             f"got N = {pairs.u.shape[0]}"
         )
-    gen = np.random.default_rng(rng)
-    th2 = float(threshold) ** 2
+    # a threshold beyond 1e154 squares past float64: every residual is then within it
+    th2 = threshold * threshold if threshold < 1e154 else math.inf
     best, best_cost, trials = _search(gen, pairs, th2, sample_size, max_trials, confidence)
     if best is None:
         raise DegenerateInputError(f"{func}: no valid hypothesis in {trials} trials")
@@ -508,7 +535,7 @@ def _check_ransac_args(
 ) -> tuple[Any, Any]:
     """The float ``(N, 3)`` points of :func:`fit_reflection_ransac`, its options checked."""
     func = "fit_reflection_ransac"
-    xp = namespace(func, src, dst)
+    xp = namespace(func, src, dst, names=("src", "dst"))
     s = check_points(src, func, "src", xp)
     t = check_points(dst, func, "dst", xp, like=s)
     if s.ndim != 2 or t.ndim != 2 or s.shape != t.shape:
@@ -516,18 +543,16 @@ def _check_ransac_args(
             f"{func}: `src` and `dst` must both have shape (N, 3); got {tuple(s.shape)} and "
             f"{tuple(t.shape)}"
         )
-    if not (math.isfinite(threshold) and threshold > 0):
+    thr = check_real(threshold, func, "threshold", allow_inf=True)  # a real number, not NaN
+    if not (math.isfinite(thr) and thr > 0):
         raise InvalidArgumentError(
             f"{func}: `threshold` must be positive and finite; got {threshold}"
         )
-    if not 0.0 < confidence < 1.0:
-        raise InvalidArgumentError(f"{func}: `confidence` must be in (0, 1); got {confidence}")
-    if max_trials < 1 or sample_size < 1 or min_inliers < 1 or refine_iterations < 0:
-        raise InvalidArgumentError(
-            f"{func}: `max_trials`, `sample_size` and `min_inliers` must be >= 1 and "
-            f"`refine_iterations` >= 0; got {max_trials}, {sample_size}, {min_inliers}, "
-            f"{refine_iterations}"
-        )
+    check_real(confidence, func, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
+    for value, name in ((max_trials, "max_trials"), (sample_size, "sample_size")):
+        check_int(value, func, name, low=1)
+    check_int(min_inliers, func, "min_inliers", low=1)
+    check_int(refine_iterations, func, "refine_iterations", low=0)
     return s, t
 
 

@@ -14,7 +14,8 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from ._backend import to_numpy64
-from ._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from ._groups import checked_dense, plane_set
+from ._planes import Rho, angles_deg, check_rho, points_np
 from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
@@ -54,8 +55,8 @@ def angle_matrix(pred: Any, gt: Any) -> FloatArray:
     >>> angle_matrix([[1.0, 0, 0]], [[-1.0, 0, 0], [1.0, 1.0, 0]]).round(6)
     array([[ 0., 45.]])
     """
-    n1, _ = planes_np(pred, "angle_matrix", "pred")
-    n2, _ = planes_np(gt, "angle_matrix", "gt")
+    n1, _ = plane_set(pred, "angle_matrix", "pred")
+    n2, _ = plane_set(gt, "angle_matrix", "gt")
     return angles_deg(n1, n2)
 
 
@@ -103,9 +104,9 @@ def dense_error_matrix(pred: Plane[Any], gt: Plane[Any], points: Any, *, rho: Rh
     """
     func = "dense_error_matrix"
     rho = check_rho(rho, func)
-    pn, pd = planes_np(pred, func, "pred", need_offset=True)
-    gn, gd = planes_np(gt, func, "gt", need_offset=True)
-    return dense_matrix(pn, pd, gn, gd, points_np(points, func), rho)[0]
+    pn, pd = plane_set(pred, func, "pred", need_offset=True)
+    gn, gd = plane_set(gt, func, "gt", need_offset=True)
+    return checked_dense((pn, pd, gn, gd), points_np(points, func), rho, func, ("pred", "gt"))[0]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -221,8 +222,8 @@ def match_planes(
             f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"
         )
     need_offset = cost == "dense"
-    pn, pd = planes_np(pred, func, "pred", need_offset=need_offset and not isinstance(pred, Plane))
-    gn, gd = planes_np(gt, func, "gt", need_offset=need_offset and not isinstance(gt, Plane))
+    pn, pd = plane_set(pred, func, "pred", need_offset=need_offset)
+    gn, gd = plane_set(gt, func, "gt", need_offset=need_offset)
     if callable(cost):
         mat = to_numpy64(
             cost(Plane.from_unit(pn, pd, validate=False), Plane.from_unit(gn, gd, validate=False))
@@ -242,9 +243,10 @@ def match_planes(
         pts = points_np(points, func)
         if len(pts) == 0 and len(pn) and len(gn):
             raise InvalidArgumentError(
-                f"{func}: cost='dense' needs at least one point; got shape (0, 3)"
+                f"{func}: cost='dense' needs at least one point in `points`; got shape (0, 3)"
             )
-        mat = dense_matrix(pn, pd, gn, gd, pts, check_rho(rho, func))[0]
+        rho = check_rho(rho, func)
+        mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
     else:
         raise InvalidArgumentError(
             f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, cast
 
 import numpy as np
 
+from . import _plane_batch as _batch
+from . import _plane_orient as _orient
 from ._angles import angle_deg
 from ._backend import (
     ArrayT,
     all_finite,
     amax,
-    argmax,
     astype,
     cat,
     expand_batch,
@@ -24,9 +23,6 @@ from ._backend import (
     namespace,
     promote,
     result_dtype,
-    stack,
-    take_along,
-    to_host,
     xp_of,
 )
 from ._checks import (
@@ -37,15 +33,18 @@ from ._checks import (
     check_transform,
     check_unit_length,
 )
+from ._plane_args import check_other, check_tolerance
+from ._plane_repr import plane_repr
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,
     InvalidArgumentError,
     NonFiniteInputError,
 )
+from .options import value_checks_enabled
 
 if TYPE_CHECKING:
-    import torch
+    pass
 
 __all__ = ["Plane", "random_planes"]
 
@@ -55,18 +54,22 @@ def _dot(a: Any, b: Any) -> Any:
 
 
 def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
-    """Divide by the norm; (near-)zero vectors raise :class:`DegenerateInputError`."""
+    """Divide by the norm; zero vectors raise :class:`DegenerateInputError`.
+
+    The zero test reads the values (skipped while value checks are off: a zero normal then
+    gives NaN).
+    """
     xp = namespace(func, normal)
     scale = amax(xp.abs(normal), -1, keepdims=True)
-    bad = ~(scale > 0)
-    if bool(bad.any()):
+    if value_checks_enabled() and bool((~(scale > 0)).any()):
         raise DegenerateInputError(
             f"{func}: `{name}` must be non-zero; got a vector whose largest component is 0"
         )
     # Scale first so that tiny or huge normals do not under/overflow in the squared norm.
-    unit = normal / scale
-    norm = xp.sqrt(_dot(unit, unit))[..., None]
-    return unit / norm, norm[..., 0] * scale[..., 0]
+    with np.errstate(divide="ignore", invalid="ignore"):  # only reached unchecked: NaN out
+        unit = normal / scale
+        norm = xp.sqrt(_dot(unit, unit))[..., None]
+        return unit / norm, norm[..., 0] * scale[..., 0]
 
 
 def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
@@ -82,17 +85,28 @@ def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
 class Plane(Generic[ArrayT]):
     r"""A batch of planes :math:`\{x : n \cdot x + d = 0\}` with unit normals.
 
-    The normal is normalised on construction (the offset is divided by the same norm, so the set
-    of points is unchanged). numpy arrays are copied and made read-only; torch tensors are kept as
-    given (treat them as immutable). ``(n, d)`` and ``(-n, -d)`` describe the same set of points:
-    every comparison in symplane is sign-invariant.
+    **The offset is divided by |normal|.** ``Plane(n, d)`` reads ``n·x + d = 0`` for any
+    non-zero ``n``: it stores ``n / |n|`` and ``d / |n|``, so the set of points is unchanged
+    but the stored offset is ``d`` only when ``|n| = 1``. ``Plane([0, 0, 2], -2)`` is the plane
+    ``z = 1`` with offset ``-1``. When ``n`` is already a unit vector and ``d`` a distance (for
+    example in metres) that must be kept exactly, use :meth:`Plane.from_unit`.
+
+    numpy arrays are copied and made read-only; torch tensors are kept as given (treat them as
+    immutable). ``(n, d)`` and ``(-n, -d)`` describe the same set of points: every comparison in
+    symplane is sign-invariant.
+
+    **Comparing planes**: ``a == b`` (and ``!=``) between planes raises
+    :class:`~symplane.errors.ArgumentTypeError` (a ``TypeError``), whose message points here: it
+    never silently compares identities or values. Compare values with
+    ``a.isclose(b, angle_tol_deg=..., offset_tol=...)`` (sign-invariant, element-wise) or
+    compare ``a.normal`` and ``a.offset`` as arrays. Planes are not hashable.
 
     Parameters
     ----------
     normal : array_like or torch.Tensor
-        Normal vectors, not necessarily unit length.
+        Normal vectors, not necessarily unit length (the offset is divided by their length).
     offset : array_like or torch.Tensor
-        Offsets ``d``; broadcast against ``normal.shape[:-1]``.
+        Offsets ``d`` of ``n·x + d = 0``; broadcast against ``normal.shape[:-1]``.
 
     Attributes
     ----------
@@ -115,8 +129,14 @@ class Plane(Generic[ArrayT]):
         If a normal is zero.
     NonFiniteInputError
         If an entry is NaN or infinite.
-    TypeError
-        If ``normal`` and ``offset`` mix numpy arrays and torch tensors.
+    ArgumentTypeError
+        If ``normal`` and ``offset`` mix numpy arrays and torch tensors, or are not real numbers
+        (also a :class:`TypeError`).
+
+    Notes
+    -----
+    The finiteness and zero-normal checks read the values (a device synchronisation on CUDA);
+    :func:`symplane.options.value_checks` turns them off.
 
     Examples
     --------
@@ -140,9 +160,9 @@ class Plane(Generic[ArrayT]):
     def __init__(self, normal: Any, offset: Any) -> None:
         n, d, batch = check_normal_offset(normal, offset, "Plane")
         unit, norm = _normalize(n, "Plane")
-        with np.errstate(over="ignore"):  # a subnormal normal: d / |n| overflows
+        with np.errstate(over="ignore", invalid="ignore"):  # a subnormal normal: d / |n| overflows
             off = d / norm
-        if not all_finite(off):
+        if value_checks_enabled() and not all_finite(off):
             msg = "`offset` overflows once the tiny `normal` is scaled to unit length"
             raise NonFiniteInputError(f"Plane: {msg}; scale both, or use Plane.from_unit")
         _set(self, unit, off, batch)
@@ -287,9 +307,13 @@ class Plane(Generic[ArrayT]):
 
     # ----------------------------------------------------------------- geometry
     def _coerce_points(self, points: Any, func: str, name: str = "points") -> Any:
-        xp = namespace(func, self.normal, points)
+        xp = namespace(func, self.normal, points, names=("self", name))
         p = as_float(points, func, name, xp, like=self.normal)
         check_shape(p, func, name, "(..., 3)", trailing=(3,))
+        if is_torch(p) and p.device != self.normal.device:
+            raise ArgumentTypeError(
+                f"{func}: `{name}` is on {p.device} but the planes are on {self.normal.device}"
+            )
         return p
 
     def _batch_nd(self, points: Any, extra: int) -> tuple[Any, Any]:
@@ -341,7 +365,8 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.project")
         n, d = self._batch_nd(p, 1)
-        return p - (_dot(p, n) + d)[..., None] * n
+        with np.errstate(invalid="ignore"):  # infinite points: inf - inf is NaN, not a warning
+            return p - (_dot(p, n) + d)[..., None] * n
 
     def reflect(self, points: Any) -> Any:
         """Mirror points across the planes, ``x - 2 (n·x + d) n``.
@@ -359,7 +384,8 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.reflect")
         n, d = self._batch_nd(p, 1)
-        return p - 2.0 * (_dot(p, n) + d)[..., None] * n
+        with np.errstate(invalid="ignore"):  # infinite points: inf - inf is NaN, not a warning
+            return p - 2.0 * (_dot(p, n) + d)[..., None] * n
 
     # ----------------------------------------------------------------- sign handling
     def flipped(self) -> Plane[ArrayT]:
@@ -372,95 +398,9 @@ class Plane(Generic[ArrayT]):
         """
         return self.from_unit(-self.normal, -self.offset, validate=False)
 
-    def canonical(self, *, reference: Any = None) -> Plane[ArrayT]:
-        """The same planes, oriented by a deterministic sign rule.
-
-        Without ``reference``, the largest-magnitude component of each normal is made positive
-        (ties broken by the lowest index). With ``reference`` (a direction, ``(..., 3)``), each
-        normal is oriented so that ``n·reference > 0``; normals orthogonal to the reference
-        fall back to the component rule.
-
-        Examples
-        --------
-        >>> Plane([0.0, -1.0, 0.5], 3.0).canonical()
-        Plane(normal=[ 0.         0.89442719 -0.4472136 ], offset=-2.6832815729997477)
-        >>> Plane([0.0, -1.0, 0.5], 3.0).canonical(reference=[0, 0, 1])
-        Plane(normal=[ 0.         -0.89442719  0.4472136 ], offset=2.6832815729997477)
-        """
-        n = self.normal
-        xp = namespace("Plane.canonical", n, reference)
-        comp = take_along(n, argmax(xp.abs(n), -1)[..., None], -1)[..., 0]
-        sign = astype(xp.where(comp < 0, -1.0, 1.0), n.dtype)
-        if reference is not None:
-            ref = self._coerce_points(reference, "Plane.canonical", "reference")
-            proj = _dot(n, astype(ref, n.dtype))
-            sign = astype(xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)), n.dtype)
-            sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
-        return self.from_unit(n * sign[..., None], self.offset * sign, validate=False)
-
-    def oriented_toward(
-        self, point: Any, *, atol: float = 0.0, tie_direction: Any = (1.0, 0.0, 0.0)
-    ) -> Plane[ArrayT]:
-        """The same planes, each oriented so that ``point`` lies on its positive side.
-
-        A plane and its flip ``(-n, -d)`` are the same set of points; a signed-distance map is
-        defined only once a sign is chosen. This rule picks the sign a *viewer at* ``point``
-        can determine: ``n·point + d > 0``. For SDF targets in a camera frame (``point`` the
-        camera centre, the origin), the signed distance of every pixel then measures how far it
-        is from the plane *towards the camera's side*, whatever sign the annotation stored.
-
-        A plane that passes within ``atol`` of ``point`` (for example a facade's symmetry plane
-        seen exactly head-on) has no viewer side; it is oriented by ``tie_direction`` instead:
-        ``n·tie_direction > 0`` (default the camera's x axis, so the normal points to the
-        image's right), with :meth:`canonical`'s largest-component rule when ``n`` is also
-        orthogonal to ``tie_direction``.
-
-        Parameters
-        ----------
-        point : array_like or Tensor
-            The viewpoint; broadcasts against the plane batch.
-        atol : float
-            Distance below which ``point`` counts as on the plane (in the points' unit).
-        tie_direction : array_like or Tensor
-            Direction used for planes through ``point``.
-
-        Returns
-        -------
-        Plane
-            The same planes, signs chosen; ``signed_distance(point) >= -atol`` everywhere.
-
-        Shapes
-        ------
-        - ``point``: ``(..., 3)`` broadcasting against the batch; ``tie_direction``: ``(3,)``
-          or ``(..., 3)``; return: the batch shape
-
-        Raises
-        ------
-        InvalidArgumentError
-            If ``atol`` is negative or not finite.
-
-        Examples
-        --------
-        >>> p = Plane([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]], [-2.0, 0.0])
-        >>> p = p.oriented_toward([0.0, 0.0, 0.0])
-        >>> p.normal.tolist(), p.offset.tolist()
-        ([[-0.0, -0.0, -1.0], [1.0, 0.0, 0.0]], [2.0, 0.0])
-        """
-        func = "Plane.oriented_toward"
-        atol = float(atol)
-        if not math.isfinite(atol) or atol < 0.0:
-            raise InvalidArgumentError(f"{func}: `atol` must be finite and >= 0; got {atol}")
-        n = self.normal
-        xp = namespace(func, n, point)
-        p = self._coerce_points(point, func, "point")
-        sd = _dot(n, astype(p, n.dtype)) + self.offset
-        tie = self.canonical(reference=tie_direction)
-        on_plane = xp.abs(sd) <= atol
-        tie_sign = (tie.normal * n).sum(-1)  # ±1: the tie rule's sign relative to n
-        side = 1.0 - 2.0 * astype(sd < 0, n.dtype)
-        sign = xp.where(on_plane, tie_sign, side)
-        sign = xp.broadcast_to(sign, self.shape)
-        return self.from_unit(n * sign[..., None], self.offset * sign, validate=False)
+    # canonical, oriented_toward: defined in _plane_orient (module size), documented here
+    canonical = _orient.canonical
+    oriented_toward = _orient.oriented_toward
 
     # ----------------------------------------------------------------- transforms
     def transform(self, rotation: Any, translation: Any, scale: Any = 1.0) -> Plane[ArrayT]:
@@ -522,6 +462,19 @@ class Plane(Generic[ArrayT]):
         Computed as ``atan2(|n1 × n2|, |n1·n2|)``, which keeps full precision for small angles
         (unlike ``arccos``).
 
+        Parameters
+        ----------
+        other : Plane
+            Planes of the same backend whose batch shape broadcasts against this one.
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``other`` is not a Plane (an array of normals or equations is refused: build a
+            Plane from it), or mixes numpy and torch with ``self``.
+        ShapeError
+            If the batch shapes do not broadcast.
+
         Shapes
         ------
         - return: the broadcast of both batch shapes.
@@ -534,11 +487,21 @@ class Plane(Generic[ArrayT]):
         >>> float(a.angle_to(a.flipped()))
         0.0
         """
-        namespace("Plane.angle_to", self.normal, other.normal)
+        check_other(self, other, "Plane.angle_to")
         return angle_deg(*promote(self.normal, other.normal))
 
     def offset_difference(self, other: Plane[Any]) -> Any:
         """Absolute difference of offsets after aligning the normals' signs.
+
+        Parameters
+        ----------
+        other : Plane
+            As for :meth:`angle_to`.
+
+        Raises
+        ------
+        ArgumentTypeError, ShapeError
+            As for :meth:`angle_to`.
 
         Shapes
         ------
@@ -549,17 +512,46 @@ class Plane(Generic[ArrayT]):
         >>> float(Plane([0, 0, 1.0], 1.0).offset_difference(Plane([0, 0, -1.0], -1.5)))
         0.5
         """
+        check_other(self, other, "Plane.offset_difference")
         sign_dot = _dot(self.normal, other.normal)
         sign = (sign_dot >= 0) * 2.0 - 1.0
         return abs(self.offset - sign * other.offset)
 
     def isclose(
-        self, other: Plane[Any], *, angle_tol_deg: float = 1e-6, offset_tol: float = 1e-9
+        self,
+        other: Plane[Any],
+        *,
+        angle_tol_deg: float = 1e-6,
+        offset_tol: float = 1e-9,
+        **unknown: Any,
     ) -> Any:
         """Element-wise, sign-invariant closeness test.
 
         Two planes are close if their normals are within ``angle_tol_deg`` degrees (up to sign)
-        and, after aligning the signs, their offsets differ by at most ``offset_tol``.
+        and, after aligning the signs, their offsets differ by at most ``offset_tol``. This is
+        the way to compare planes (``==`` between planes raises a ``TypeError`` pointing here).
+
+        Parameters
+        ----------
+        other : Plane
+            As for :meth:`angle_to`.
+        angle_tol_deg : float
+            Largest angle between the normals, in degrees, ``>= 0``.
+        offset_tol : float
+            Largest difference of the (sign-aligned) offsets, in the offsets' unit, ``>= 0``.
+        **unknown
+            Refused with an error that names the accepted keywords: numpy's ``atol`` and
+            ``rtol`` have no meaning for planes (an angle and a distance are compared).
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``other`` is not a Plane, a tolerance is not a number, or another keyword (such
+            as ``atol``) is given.
+        InvalidArgumentError
+            If a tolerance is negative or NaN.
+        ShapeError
+            If the batch shapes do not broadcast.
 
         Shapes
         ------
@@ -573,14 +565,42 @@ class Plane(Generic[ArrayT]):
         >>> bool(a.isclose(Plane([0.0, 0.01, 1.0], 1.0), angle_tol_deg=1.0, offset_tol=1e-3))
         True
         """
-        if angle_tol_deg < 0 or offset_tol < 0:
-            raise InvalidArgumentError(
-                "Plane.isclose: `angle_tol_deg` and `offset_tol` must be >= 0; "
-                f"got {angle_tol_deg} and {offset_tol}"
+        func = "Plane.isclose"
+        if unknown:
+            raise ArgumentTypeError(
+                f"{func}: isclose() takes angle_tol_deg= and offset_tol=; got "
+                f"{', '.join(sorted(unknown))}"
             )
+        angle_tol_deg = check_tolerance(angle_tol_deg, func, "angle_tol_deg")
+        offset_tol = check_tolerance(offset_tol, func, "offset_tol")
+        check_other(self, other, func)
         return (self.angle_to(other) <= angle_tol_deg) & (
             self.offset_difference(other) <= offset_tol
         )
+
+    def __eq__(self, other: object) -> bool:
+        """``plane == plane`` raises :class:`~symplane.errors.ArgumentTypeError` (a ``TypeError``).
+
+        Planes compare by tolerance, not bit for bit, and a batch has no single truth value, so
+        there is no meaningful ``==``: use :meth:`isclose` (sign-invariant, element-wise), or
+        compare ``normal`` and ``offset`` directly. Comparing with anything that is not a
+        ``Plane`` (``plane == None``) is ``False``; ``x in [plane]`` still finds the same object.
+        """
+        if isinstance(other, Plane):
+            raise ArgumentTypeError(
+                "Plane == Plane is not defined (planes compare by tolerance): use "
+                "a.isclose(b, angle_tol_deg=..., offset_tol=...), or compare .normal and .offset"
+            )
+        return NotImplemented
+
+    def __ne__(self, other: object) -> bool:
+        """``plane != plane`` raises like ``==`` (see :meth:`__eq__`)."""
+        if isinstance(other, Plane):
+            self.__eq__(other)
+        return NotImplemented
+
+    # No hash: ``set(planes)`` would look like a deduplication, which it is not.
+    __hash__ = None  # type: ignore[assignment]
 
     # ----------------------------------------------------------------- containers
     def __getitem__(self, index: Any) -> Plane[ArrayT]:
@@ -602,98 +622,36 @@ class Plane(Generic[ArrayT]):
         for i in range(len(self)):
             yield self[i]
 
-    def reshape(self, *shape: int | Sequence[int]) -> Plane[ArrayT]:
-        """The same planes with a new batch shape.
-
-        Examples
-        --------
-        >>> Plane(np.eye(3)[[0, 1, 2, 0]], np.zeros(4)).reshape(2, 2).shape
-        (2, 2)
-        """
-        sh: tuple[int, ...]
-        if len(shape) == 1 and not isinstance(shape[0], int):
-            sh = tuple(shape[0])
-        else:
-            sh = tuple(int(s) for s in shape)  # type: ignore[arg-type]
-        return self.from_unit(self.normal.reshape(*sh, 3), self.offset.reshape(sh), validate=False)
-
-    @classmethod
-    def stack(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
-        """Stack planes of equal batch shape along a new batch axis.
-
-        An empty sequence gives an empty numpy batch of shape ``(0,)``.
-
-        Examples
-        --------
-        >>> Plane.stack([Plane([1.0, 0, 0], 0.0), Plane([0, 1.0, 0], 2.0)]).shape
-        (2,)
-        """
-        if not planes:
-            return cls.from_unit(np.zeros((0, 3)), np.zeros((0,)), validate=False)
-        namespace("Plane.stack", *(p.normal for p in planes))  # mixed kinds: TypeError
-        if axis < 0:
-            axis += planes[0].ndim + 1
-        n = stack([p.normal for p in planes], axis)
-        d = stack([p.offset for p in planes], axis)
-        return cls.from_unit(n, d, validate=False)
-
-    def to(self, device: Any = None, dtype: Any = None) -> Plane[Any]:
-        """Move torch planes to a device and/or cast to a dtype (numpy: cast only).
-
-        Examples
-        --------
-        >>> Plane([0.0, 0.0, 1.0], 1.0).to(dtype=np.float32).dtype
-        dtype('float32')
-        """
-        n: Any = self.normal
-        d: Any = self.offset
-        if is_torch(n):  # only tensors have a device
-            return self.from_unit(
-                n.to(device=device, dtype=dtype), d.to(device=device, dtype=dtype), validate=False
-            )
-        if device not in (None, "cpu"):
-            raise ArgumentTypeError("Plane.to: numpy planes have no device; use as_torch(device)")
-        if dtype is None:
-            return self
-        return self.from_unit(n.astype(dtype), d.astype(dtype), validate=False)
-
-    def as_numpy(self) -> Plane[Any]:
-        """The planes as numpy arrays (torch tensors are detached and moved to the CPU).
-
-        Examples
-        --------
-        >>> Plane([0.0, 0.0, 1.0], 1.0).as_numpy().offset
-        array(1.)
-        """
-        if not is_torch(self.normal):  # numpy planes are returned as they are, not copied
-            return self
-        return self.from_unit(to_host(self.normal), to_host(self.offset), validate=False)
-
-    def as_torch(self, device: Any = None, dtype: Any = None) -> Plane[torch.Tensor]:
-        """The planes as torch tensors on ``device`` (torch must be installed).
-
-        Examples
-        --------
-        >>> Plane([0.0, 0.0, 1.0], 1.0).as_torch().offset  # doctest: +SKIP
-        tensor(1., dtype=torch.float64)
-        """
-        from ._optional import require_torch
-
-        torch = require_torch("Plane.as_torch")
-        if is_torch(self.normal):  # a move; numpy arrays are copied into new tensors below
-            return self.to(device=device, dtype=dtype)
-        return self.from_unit(
-            torch.tensor(self.normal, device=device, dtype=dtype),
-            torch.tensor(self.offset, device=device, dtype=dtype),
-            validate=False,
-        )
+    # reshape, stack, concatenate, to, as_numpy, as_torch: defined in _plane_batch
+    reshape = _batch.reshape
+    stack = classmethod(_batch.stack)
+    concatenate = classmethod(_batch.concatenate)
+    to = _batch.to
+    as_numpy = _batch.as_numpy
+    as_torch = _batch.as_torch
 
     def __repr__(self) -> str:
-        if self.ndim == 0:
-            return f"Plane(normal={to_host(self.normal)}, offset={float(to_host(self.offset))!r})"
-        kind = xp_of(self.normal).__name__
-        return f"Plane(shape={self.shape}, dtype={self.dtype}, backend={kind})"
+        """The values of a single plane or a small batch; big batches are summarised.
 
+        Examples
+        --------
+        >>> Plane(np.eye(3)[:2], [0.0, 1.0])
+        Plane(shape=(2,), dtype=float64, backend=numpy,
+              normal=[[1. 0. 0.]
+                      [0. 1. 0.]],
+              offset=[0. 1.])
+        """
+        return plane_repr(self.normal, self.offset)
+
+
+# The methods defined in the _plane_* modules are documented as Plane's own.
+for _name in ("canonical", "oriented_toward", "reshape", "stack", "concatenate", "to"):
+    _f = Plane.__dict__[_name]
+    _f = getattr(_f, "__func__", _f)  # a classmethod's function
+    _f.__module__, _f.__qualname__ = __name__, f"Plane.{_name}"
+for _name in ("as_numpy", "as_torch"):
+    Plane.__dict__[_name].__module__ = __name__
+    Plane.__dict__[_name].__qualname__ = f"Plane.{_name}"
 
 from ._random_planes import random_planes  # noqa: E402  (needs Plane; documented here)
 

@@ -5,10 +5,12 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import numpy as np
+
 from ._backend import as_float64, astype, cat, eigh64, eye_like, is_float32, namespace, zeros
-from ._checks import as_float, check_finite, check_shape
+from ._checks import as_float, check_finite, check_real, check_shape
 from ._planes import check_plane
-from .errors import DegenerateInputError, InvalidArgumentError
+from .errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from .plane import Plane
 
 __all__ = ["plane_from_reflection", "reflect", "reflection_matrix"]
@@ -45,7 +47,27 @@ def reflect(points: Any, plane: Plane[Any]) -> Any:
     >>> reflect([[1.0, 2.0, 3.0]], Plane([0.0, 0.0, 1.0], -1.0))   # mirror z = 1
     array([[ 1.,  2., -1.]])
     """
-    return check_plane(plane, "reflect").reflect(points)
+    func = "reflect"
+    if isinstance(points, Plane) and not isinstance(plane, Plane):
+        raise ArgumentTypeError(
+            f"{func}: the arguments are swapped: `points` got a Plane and `plane` got "
+            f"{type(plane).__name__}; the signature is reflect(points, plane)"
+        )
+    pl = check_plane(plane, func)
+    xp = namespace(func, pl.normal, points, names=("plane", "points"))
+    p = as_float(points, func, "points", xp, like=pl.normal)
+    check_shape(p, func, "points", "(..., N, 3)", trailing=(3,))
+    if pl.ndim and p.ndim >= 2:
+        try:
+            np.broadcast_shapes(tuple(p.shape[:-2]), tuple(pl.shape))
+        except ValueError:
+            raise ShapeError(
+                f"{func}: the batch shape {tuple(pl.shape)} of `plane` does not broadcast "
+                f"against the batch shape {tuple(p.shape[:-2])} of `points` (shape "
+                f"{tuple(p.shape)}, (..., N, 3))"
+            ) from None
+    check_finite(p, func, "points")
+    return pl.reflect(p)
 
 
 def reflection_matrix(plane: Plane[Any]) -> Any:
@@ -139,10 +161,14 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
     check_shape(m, func, "matrix", "(..., 4, 4)", trailing=(4, 4))
     check_finite(m, func, "matrix")
     xp = namespace(func, m)
-    if atol is not None and not (isinstance(atol, (int, float)) and 0.0 <= float(atol) < math.inf):
-        raise InvalidArgumentError(f"{func}: `atol` must be a finite number >= 0; got {atol!r}")
-    tol = float(atol) if atol is not None else (1e-4 if is_float32(m) else 1e-8)
+    tol = check_real(atol, func, "atol", low=0.0) if atol is not None else None
+    if tol is None:
+        tol = 1e-4 if is_float32(m) else 1e-8
     m64 = as_float64(m)
+    if math.prod(m.shape[:-2]) == 0:  # an empty batch of matrices: an empty batch of planes
+        return Plane.from_unit(
+            astype(m64[..., 0, :3], m.dtype), astype(m64[..., 0, 0], m.dtype), validate=False
+        )
     lin = m64[..., :3, :3]
     trans = m64[..., :3, 3]
     last = m64[..., 3, :]
@@ -156,15 +182,17 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
 
     err = float(xp.abs(last - expected_last).max())
     if err > tol:
-        raise _fail("max |last row - (0, 0, 0, 1)|", err, f"tolerance {tol:g}")
+        raise _fail("max |last row - (0, 0, 0, 1)|", err, f"tolerance `atol` = {tol:g}")
     lin_t = lin.swapaxes(-1, -2)
     err = float(xp.abs(lin - lin_t).max())
     if err > tol:
-        raise _fail("max |A - A^T|", err, f"tolerance {tol:g}; a reflection is symmetric")
+        raise _fail("max |A - A^T|", err, f"tolerance `atol` = {tol:g}; a reflection is symmetric")
     eye = eye_like(3, lin)
     err = float(xp.abs(lin_t @ lin - eye).max())
     if err > tol:
-        raise _fail("max |A^T A - I|", err, f"tolerance {tol:g}; a reflection is orthogonal")
+        raise _fail(
+            "max |A^T A - I|", err, f"tolerance `atol` = {tol:g}; a reflection is orthogonal"
+        )
     det = xp.linalg.det(lin)
     if bool((xp.abs(det + 1.0) > tol).any()):
         bad = det[xp.abs(det + 1.0) > tol].reshape(-1)[0]
@@ -188,6 +216,6 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
         raise _fail(
             "|t - (t·n) n| / (1 + |t|)",
             float(rel.max()),
-            f"tolerance {tol:g}; the translation of a reflection is along its normal",
+            f"tolerance `atol` = {tol:g}; the translation of a reflection is along its normal",
         )
     return Plane(astype(n, m.dtype), astype(-0.5 * along, m.dtype)).canonical()

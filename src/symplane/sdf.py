@@ -9,7 +9,6 @@ import numpy.typing as npt
 
 from ._backend import (
     ArrayT,
-    all_finite,
     as_bool,
     astype,
     eigh64,
@@ -30,6 +29,7 @@ from ._checks import (
     check_shape,
     check_weights,
     raise_nonfinite,
+    values_finite,
 )
 from ._moments import moments
 from ._planes import check_plane
@@ -230,7 +230,8 @@ def fit_plane_to_sdf(
     [True, True, True]
     """
     func = "fit_plane_to_sdf"
-    xp = namespace(func, points, sdf, weights)
+    rtol = check_real(rtol, func, "rtol", low=0.0)
+    xp = namespace(func, points, sdf, weights, names=("points", "sdf", "weights"))
     p = check_points(points, func, "points", xp)
     s = _check_sdf(sdf, p, func, xp)
     n_pts = int(p.shape[-2])
@@ -238,7 +239,7 @@ def fit_plane_to_sdf(
     if n_pts < 3:
         raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
     mom = moments([p, s[..., None]], w, func)
-    if not (all_finite(mom.scatter) and all_finite(mom.mean)):
+    if not values_finite(mom.scatter, mom.mean):
         raise_nonfinite(func, points=p, sdf=s, weights=w)
     scatter = mom.scatter
     c = scatter[..., :3, :3]
@@ -326,7 +327,8 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     0.0
     """
     func = "sdf_objective"
-    xp = namespace(func, points, sdf, weights, check_plane(plane, func).normal)
+    normal = check_plane(plane, func).normal
+    xp = namespace(func, points, sdf, weights, normal, names=("points", "sdf", "weights", "plane"))
     p = check_points(points, func, "points", xp)
     s = _check_sdf(sdf, p, func, xp)
     check_finite(s, func, "sdf")
@@ -341,7 +343,7 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported just below
         sq = r * r if w is None else r * r * w
         out = sq.sum(axis=-1)
-    if not all_finite(out):  # finite inputs: the squares overflowed
+    if not values_finite(out):  # finite inputs: the squares overflowed
         raise_nonfinite(func, points=p, sdf=s, weights=w)
     return out
 
@@ -395,7 +397,7 @@ def sdf_map(
     func = "sdf_map"
     check_plane(plane, func)
     fill = check_real(fill_value, func, "fill_value")
-    xp = namespace(func, point_map, plane.normal, valid)
+    xp = namespace(func, point_map, plane.normal, valid, names=("point_map", "plane", "valid"))
     pm = as_float(point_map, func, "point_map", xp, like=plane.normal)
     check_shape(pm, func, "point_map", "(..., H, W, 3)", trailing=(None, None, 3))
     # torch follows the point map; numpy promotes it with the planes, except that a float32
@@ -409,7 +411,7 @@ def sdf_map(
     if plane.ndim:
         n = expand_batch(n, 2, vector=True)
         d = expand_batch(d, 2, vector=False)
-    if is_float32(pm) and not all_finite(d):  # offsets beyond float32's range
+    if is_float32(pm) and not values_finite(d):  # offsets beyond float32's range
         raise NonFiniteInputError(
             f"{func}: a plane offset overflows the float32 of `point_map`; pass a float64 "
             "point map for planes this far from the origin"
@@ -417,7 +419,10 @@ def sdf_map(
     out = (pm * n).sum(axis=-1) + d
     if valid is None:
         return cast(ArrayT, out)
-    mask = as_bool(valid, like=pm)
+    try:
+        mask = as_bool(valid, like=pm)
+    except (ValueError, TypeError):  # ragged nested lists, strings, objects
+        raise ShapeError(f"{func}: `valid` must be a rectangular boolean array") from None
     if mask.ndim < 2:
         raise ShapeError(
             f"{func}: `valid` must have shape (..., H, W); got shape {tuple(mask.shape)}"
@@ -428,6 +433,7 @@ def sdf_map(
     except (ValueError, RuntimeError):
         raise ShapeError(
             f"{func}: `valid` of shape {tuple(mask.shape)} does not broadcast against the "
-            f"signed-distance maps of shape {tuple(out.shape)}"
+            f"signed-distance maps of shape {tuple(out.shape)} (from `point_map` of shape "
+            f"{tuple(pm.shape)} and `plane`)"
         ) from None
     return cast(ArrayT, filled)

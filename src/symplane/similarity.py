@@ -7,11 +7,25 @@ from typing import Any, Generic, Literal, cast
 
 import numpy as np
 
-from ._backend import ArrayT, all_finite, astype, cat, namespace, to_numpy64, zeros
-from ._checks import as_float, check_pairs, check_shape, raise_nonfinite
+from ._backend import ArrayT, astype, cat, is_torch, namespace, to_numpy64, zeros
+from ._checks import (
+    as_float,
+    check_finite,
+    check_pairs,
+    check_real,
+    check_shape,
+    raise_nonfinite,
+    values_finite,
+)
 from ._moments import moments
 from ._planes import check_plane
-from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
+from .errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+    ShapeError,
+)
 from .plane import Plane
 from .sdf import sdf_map
 
@@ -63,9 +77,11 @@ class Similarity(Generic[ArrayT]):
           return: ``(..., N, 3)``
         """
         func = "Similarity.apply"
-        xp = namespace(func, self.rotation, points)
+        xp = namespace(func, self.rotation, points, names=("self", "points"))
         p = as_float(points, func, "points", xp, like=self.rotation)
         check_shape(p, func, "points", "(..., N, 3)", trailing=(None, 3))
+        _check_batch(tuple(p.shape[:-2]), self.shape, func, "points")
+        check_finite(p, func, "points")
         r = astype(self.rotation, p.dtype)
         s = astype(self.scale, p.dtype)
         t = astype(self.translation, p.dtype)
@@ -73,8 +89,20 @@ class Similarity(Generic[ArrayT]):
 
     def apply_to_plane(self, plane: Plane[Any]) -> Plane[Any]:
         """Move planes with the transform (see :meth:`Plane.transform`)."""
-        plane = check_plane(plane, "Similarity.apply_to_plane")
-        return plane.transform(self.rotation, self.translation, self.scale)
+        func = "Similarity.apply_to_plane"
+        plane = check_plane(plane, func)
+        namespace(func, self.rotation, plane.normal, names=("self", "plane"))
+        _check_batch(plane.shape, self.shape, func, "plane")
+        check_finite(plane.normal, func, "plane")
+        check_finite(plane.offset, func, "plane")
+        with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked below
+            out = plane.transform(self.rotation, self.translation, self.scale)
+        if not values_finite(out.normal, out.offset):
+            raise DegenerateInputError(
+                f"{func}: `plane` has a zero normal, or an offset too large to move (the moved "
+                "planes are not finite)"
+            )
+        return out
 
     def inverse(self) -> Similarity[ArrayT]:
         """The inverse transform ``x = R^T (x' - t) / s``."""
@@ -91,6 +119,17 @@ class Similarity(Generic[ArrayT]):
         bottom = xp.zeros_like(top[..., :1, :])
         bottom[..., 0, 3] = 1.0
         return cast(ArrayT, cat([top, bottom], -2))
+
+
+def _check_batch(batch: tuple[int, ...], own: tuple[int, ...], func: str, name: str) -> None:
+    """The batch shape of ``name`` must broadcast against the transform's batch shape."""
+    try:
+        np.broadcast_shapes(batch, own)
+    except ValueError:
+        raise ShapeError(
+            f"{func}: the batch shape {batch} of `{name}` does not broadcast against the "
+            f"similarity's batch shape {own}"
+        ) from None
 
 
 def align_similarity(
@@ -148,9 +187,11 @@ def align_similarity(
     (3.0, True)
     """
     func = "align_similarity"
+    rtol = check_real(rtol, func, "rtol", low=0.0)
+    namespace(func, src, dst, weights, names=("src", "dst", "weights"))
     xp, x, y, w = check_pairs(src, dst, weights, func)
     mom = moments([x, y], w, func)
-    if not (all_finite(mom.scatter) and all_finite(mom.mean)):
+    if not values_finite(mom.scatter, mom.mean):
         raise_nonfinite(func, src=x, dst=y, weights=w)
     weight = mom.weight
     cov = mom.scatter[..., 3:, :3] / weight[..., None, None]  # Σ_dst,src
@@ -201,6 +242,45 @@ class SDFTargets(Generic[ArrayT]):
     sdf: ArrayT
     planes: Plane[ArrayT]
     similarity: Similarity[ArrayT]
+
+
+def _check_planes_values(planes: Plane[Any], func: str) -> None:
+    """The ground-truth planes: a real dtype and finite values (their zero normals show later)."""
+    for part in (planes.normal, planes.offset):
+        dtype = part.dtype
+        if part.is_complex() if is_torch(part) else np.iscomplexobj(part):
+            raise ArgumentTypeError(f"{func}: `gt_planes` must be real; got dtype {dtype}")
+    check_finite(planes.normal, func, "gt_planes")
+    check_finite(planes.offset, func, "gt_planes")
+
+
+# align_similarity's argument names as sdf_targets calls it: the GT points onto the predicted.
+_ALIGN_NAMES = (("`src`", "`gt_points`"), ("`dst`", "`pred_points`"), ("`weights`", "`valid`"))
+
+
+def _align(flat_gt: Any, flat_pred: Any, weights: Any, func: str) -> Similarity[Any]:
+    """:func:`align_similarity` of the GT points onto the predicted ones, errors renamed."""
+    try:
+        return align_similarity(flat_gt, flat_pred, weights=weights)
+    except (NonFiniteInputError, DegenerateInputError) as err:
+        msg = str(err).replace(
+            "align_similarity:", f"{func}: aligning `gt_points` to `pred_points`:"
+        )
+        for old, new in _ALIGN_NAMES:
+            msg = msg.replace(old, new)
+        raise type(err)(msg) from None
+
+
+def _check_centre_batch(centre: tuple[int, ...], batch: tuple[int, ...], func: str) -> None:
+    try:
+        ok = tuple(np.broadcast_shapes(centre, batch)) == batch
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ShapeError(
+            f"{func}: `camera_center` must have shape (..., 3) with a batch shape broadcasting to "
+            f"the image batch {batch} of `pred_points`; got batch shape {centre}"
+        )
 
 
 def sdf_targets(
@@ -280,7 +360,10 @@ def sdf_targets(
         raise InvalidArgumentError(
             f"{func}: `orientation` must be 'camera' or 'as_given'; got {orientation!r}"
         )
-    xp = namespace(func, pred_points, gt_points, valid, gt_planes.normal)
+    check_plane(gt_planes, func, "gt_planes")
+    names = ("pred_points", "gt_points", "valid", "gt_planes")
+    xp = namespace(func, pred_points, gt_points, valid, gt_planes.normal, names=names)
+    _check_planes_values(gt_planes, func)
     pred = as_float(pred_points, func, "pred_points", xp)
     gt = as_float(gt_points, func, "gt_points", xp, like=pred)
     check_shape(pred, func, "pred_points", "(..., H, W, 3)", trailing=(None, None, 3))
@@ -301,16 +384,23 @@ def sdf_targets(
                 f"{func}: `valid` must have shape (..., {h}, {w}); got {tuple(mask.shape)}"
             )
         weights = mask.reshape(*mask.shape[:-2], h * w)
-    sim = align_similarity(flat_gt, flat_pred, weights=weights)
+    sim = _align(flat_gt, flat_pred, weights, func)
     batched = Similarity(
         sim.scale[..., None], sim.rotation[..., None, :, :], sim.translation[..., None, :]
     )
-    planes = batched.apply_to_plane(gt_planes)
+    try:
+        planes = batched.apply_to_plane(gt_planes)
+    except DegenerateInputError:
+        raise DegenerateInputError(
+            f"{func}: `gt_planes` has a zero normal, or offsets too large to move (the moved "
+            "planes are not finite)"
+        ) from None
     if orientation == "camera":
         centre = zeros((3,), like=pred)
         if camera_center is not None:
             centre = as_float(camera_center, func, "camera_center", xp, like=pred)
             check_shape(centre, func, "camera_center", "(..., 3)", trailing=(3,))
+            _check_centre_batch(tuple(centre.shape[:-1]), tuple(pred.shape[:-3]), func)
             centre = centre[..., None, :]
         n_values = int(np.prod(flat_pred.shape))
         extent = float(xp.abs(flat_pred).max()) if n_values else 0.0

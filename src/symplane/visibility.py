@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import to_numpy64
-from ._pinhole import pixel_rays
-from ._planes import planes_np
-from ._types import FloatArray, IntArray
-from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
+from ._checks import check_int, check_real
+from ._groups import bool_mask, plane_set
+from ._pinhole import host_f64, pixel_rays
+from ._types import BoolArray, FloatArray, IntArray
+from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 
 __all__ = ["SideCounts", "plane_side_counts", "visible_planes"]
 
@@ -63,41 +63,55 @@ def _crop_slices(h: int, w: int, crop: float) -> tuple[slice, slice]:
     return slice(r0, h - r0), slice(c0, w - c0)
 
 
-def _camera_points(
-    depth: Any, intrinsics: Any, cam_from_world: Any, crop: float, valid: Any
-) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Camera-frame points of the valid crop pixels and the world→camera ``(R, t)``."""
-    func = "visible_planes"
-    z = to_numpy64(depth)
-    if z.ndim != 2:
-        raise ShapeError(f"{func}: `depth` must have shape (H, W); got {z.shape}")
-    k = to_numpy64(intrinsics)
+def _valid_mask(valid: Any, shape: tuple[int, ...], func: str, geometry: str) -> BoolArray:
+    v = bool_mask(valid, func, "valid")
+    if v.shape != shape:
+        raise ShapeError(
+            f"{func}: `valid` must have the shape of the map (`{geometry}`) {shape}; got {v.shape}"
+        )
+    return v
+
+
+def _check_intrinsics(intrinsics: Any, func: str) -> FloatArray:
+    k = host_f64(intrinsics, func, "intrinsics")
     if k.shape != (3, 3):
         raise ShapeError(f"{func}: `intrinsics` must have shape (3, 3); got {k.shape}")
-    pose = to_numpy64(cam_from_world)
+    if not np.isfinite(k).all():
+        raise NonFiniteInputError(f"{func}: `intrinsics` must be finite")
+    return k
+
+
+def _camera_points(
+    depth: Any, intrinsics: Any, cam_from_world: Any, crop: float, valid: Any, func: str
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Camera-frame points of the valid crop pixels and the world→camera ``(R, t)``."""
+    z = host_f64(depth, func, "depth")
+    if z.ndim != 2:
+        raise ShapeError(f"{func}: `depth` must have shape (H, W); got {z.shape}")
+    k = _check_intrinsics(intrinsics, func)
+    pose = host_f64(cam_from_world, func, "cam_from_world")
     if pose.shape not in ((4, 4), (3, 4)):
         raise ShapeError(
             f"{func}: `cam_from_world` must have shape (4, 4) or (3, 4); got {pose.shape}"
         )
-    for arr, name in ((k, "intrinsics"), (pose, "cam_from_world")):
-        if not np.isfinite(arr).all():
-            raise NonFiniteInputError(f"{func}: `{name}` must be finite")
+    if not np.isfinite(pose).all():
+        raise NonFiniteInputError(f"{func}: `cam_from_world` must be finite")
     rows, cols = _crop_slices(z.shape[0], z.shape[1], crop)
     zc = z[rows, cols]
     ok = np.isfinite(zc) & (zc > 0)
     if valid is not None:
-        v = np.asarray(to_numpy64(valid) != 0)
-        if v.shape != z.shape:
-            raise ShapeError(
-                f"{func}: `valid` must have the shape of the map {z.shape}; got {v.shape}"
-            )
-        ok &= v[rows, cols]
+        ok &= _valid_mask(valid, z.shape, func, "depth")[rows, cols]
     vv, uu = np.nonzero(ok)
     u = uu + cols.start
     v_ = vv + rows.start
     zz = zc[ok]
     # OpenCV pinhole: pixel (u, v) = column, row of the pixel centre; x_cam = z K^-1 [u, v, 1].
-    rays = pixel_rays(u.astype(np.float64), v_.astype(np.float64), k)
+    try:
+        rays = pixel_rays(u.astype(np.float64), v_.astype(np.float64), k)
+    except np.linalg.LinAlgError:  # a singular K (zero focal lengths, repeated rows) has no rays
+        raise DegenerateInputError(
+            f"{func}: `intrinsics` must be an invertible pinhole matrix; got {k.tolist()}"
+        ) from None
     return rays * zz[:, None], pose[:3, :3], pose[:3, 3]
 
 
@@ -161,40 +175,55 @@ def plane_side_counts(
     >>> c.n_valid, c.n_positive, c.n_negative
     (6400, array([3200]), array([3200]))
     """
-    func = "visible_planes"
-    crop = float(crop)
-    if not (0.0 < crop <= 1.0):
-        raise InvalidArgumentError(f"{func}: `crop` must be in (0, 1]; got {crop!r}")
-    n, d = planes_np(planes, func, "planes", need_offset=True)
+    return _side_counts(
+        planes, depth, intrinsics, cam_from_world, point_map, valid, crop, "plane_side_counts"
+    )
+
+
+def _side_counts(
+    planes: Any,
+    depth: Any,
+    intrinsics: Any,
+    cam_from_world: Any,
+    point_map: Any,
+    valid: Any,
+    crop: Any,
+    func: str,
+) -> SideCounts:
+    crop = check_real(crop, func, "crop", low=0.0, high=1.0, low_open=True)
+    n, d = plane_set(planes, func, "planes", need_offset=True)
     if (point_map is None) == (depth is None):
         raise InvalidArgumentError(
             f"{func}: give either `depth` (with `intrinsics` and `cam_from_world`) or "
             "`point_map`, not both or neither"
         )
     if point_map is not None:
-        pm = to_numpy64(point_map)
+        pm = host_f64(point_map, func, "point_map")
         if pm.ndim != 3 or pm.shape[2] != 3:
             raise ShapeError(f"{func}: `point_map` must have shape (H, W, 3); got {pm.shape}")
         rows, cols = _crop_slices(pm.shape[0], pm.shape[1], crop)
         pc = pm[rows, cols]
         ok = np.isfinite(pc).all(axis=2)
         if valid is not None:
-            v = np.asarray(to_numpy64(valid) != 0)
-            if v.shape != pm.shape[:2]:
-                raise ShapeError(
-                    f"{func}: `valid` must have the shape of the map {pm.shape[:2]}; got {v.shape}"
-                )
-            ok &= v[rows, cols]
+            ok &= _valid_mask(valid, pm.shape[:2], func, "point_map")[rows, cols]
         pts = pc[ok]
     else:
         if intrinsics is None or cam_from_world is None:
             raise InvalidArgumentError(f"{func}: `depth` needs `intrinsics` and `cam_from_world`")
-        pts, rot, trans = _camera_points(depth, intrinsics, cam_from_world, crop, valid)
+        pts, rot, trans = _camera_points(depth, intrinsics, cam_from_world, crop, valid, func)
         # Move the planes into the camera frame instead of the points into the world frame.
-        n_cam = n @ rot.T
-        d = d - n_cam @ trans
+        with np.errstate(over="ignore", invalid="ignore"):
+            n_cam = n @ rot.T
+            d = d - n_cam @ trans
         n = n_cam
-    s = pts @ n.T + d  # (P, M)
+    with np.errstate(over="ignore", invalid="ignore"):
+        s = pts @ n.T + d  # (P, M)
+    if not np.isfinite(s).all():
+        source = "`point_map`" if point_map is not None else "`depth` or `cam_from_world`"
+        raise NonFiniteInputError(
+            f"{func}: the signed distances overflow float64; {source} or the offsets of "
+            "`planes` are too large"
+        )
     return SideCounts(
         len(pts),
         (s > 0).sum(axis=0).astype(np.int64),
@@ -258,24 +287,9 @@ def visible_planes(
     array([ True, False])
     """
     func = "visible_planes"
-    if isinstance(min_pixels, bool) or int(min_pixels) != min_pixels or min_pixels < 0:
-        raise InvalidArgumentError(
-            f"{func}: `min_pixels` must be a non-negative integer; got {min_pixels!r}"
-        )
-    frac = float(min_fraction)
-    if not (0.0 <= frac <= 0.5):
-        raise InvalidArgumentError(
-            f"{func}: `min_fraction` must be in [0, 0.5]; got {min_fraction!r}"
-        )
-    c = plane_side_counts(
-        planes,
-        depth=depth,
-        intrinsics=intrinsics,
-        cam_from_world=cam_from_world,
-        point_map=point_map,
-        valid=valid,
-        crop=crop,
-    )
+    min_pixels = check_int(min_pixels, func, "min_pixels", low=0)
+    frac = check_real(min_fraction, func, "min_fraction", low=0.0, high=0.5)
+    c = _side_counts(planes, depth, intrinsics, cam_from_world, point_map, valid, crop, func)
     need = frac * c.n_valid
     enough = c.n_valid >= int(min_pixels) and c.n_valid > 0
     return np.asarray(enough & (c.n_positive >= need) & (c.n_negative >= need), dtype=bool)

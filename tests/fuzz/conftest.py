@@ -58,10 +58,6 @@ def _fuzz_report() -> Iterator[None]:
     path = os.environ.get("SYMPLANE_FUZZ_REPORT")
     if path and registry.OUTCOMES:
         Path(path).write_text(report(list(registry.OUTCOMES.values())))
-    known = os.environ.get("SYMPLANE_FUZZ_WRITE_KNOWN")
-    if known and registry.OUTCOMES:  # regenerate the ratchet list (run with CI=true)
-        failing = sorted(k for k, o in registry.OUTCOMES.items() if o.failure is not None)
-        Path(known).write_text("".join(f"{k}\n" for k in failing))
 
 
 def report(outcomes: list[registry.Outcome]) -> str:

@@ -299,6 +299,29 @@ def _() -> dict[str, Any]:
     return {"planes": [planes3(), planes3().flipped()], "axis": 0}
 
 
+@entry("Plane.concatenate", "symplane.Plane.concatenate", "planes:seq/plane axis:int", torch=True)
+def _() -> dict[str, Any]:
+    return {"planes": [planes3(), Plane(NORMALS3[:2], [0.1, 0.2])], "axis": 0}
+
+
+def _enter_value_checks(enabled: Any) -> bool:
+    """Enter and leave the block: the switch's effect, not just its construction, is fuzzed."""
+    from symplane.options import value_checks, value_checks_enabled
+
+    with value_checks(enabled):
+        return value_checks_enabled()
+
+
+@entry(
+    "options.value_checks",
+    "symplane.options.value_checks",
+    "enabled:bool",
+    call=_enter_value_checks,
+)
+def _() -> dict[str, Any]:
+    return {"enabled": False}
+
+
 @entry("Plane.to", "symplane.Plane.to", "device:device dtype:dtype")
 def _() -> dict[str, Any]:
     return {"self": planes3(), "device": None, "dtype": np.float32}

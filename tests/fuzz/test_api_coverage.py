@@ -29,6 +29,7 @@ PUBLIC_MODULES = (
     "symplane.errors",
     "symplane.matching",
     "symplane.metrics",
+    "symplane.options",
     "symplane.visibility",
     "symplane.viz",
     "symplane.synthetic",

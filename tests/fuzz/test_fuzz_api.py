@@ -68,7 +68,6 @@ import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -410,17 +409,6 @@ def test_valid_call(entry: Entry, torch_mode: bool) -> None:
     assert not bad, f"{entry.name}: the valid call gives NaN/inf at {bad}"
 
 
-# The ratchet: combinations that still fail on main (issue 12 is fixing them), one id per line.
-# Any other combination must pass; a listed one that passes is fine (delete its line). The list
-# is regenerated with ``CI=true SYMPLANE_FUZZ_WRITE_KNOWN=tests/fuzz/known_failures.txt pytest
-# tests/fuzz``.
-KNOWN_FAILURES = frozenset(
-    (Path(__file__).with_name("known_failures.txt")).read_text().split()
-    if Path(__file__).with_name("known_failures.txt").exists()
-    else ()
-)
-
-
 @pytest.mark.parametrize("case", CASES)
 def test_fault(case: Case) -> None:
     """One faulted argument: a result, or a SymplaneError naming it (see the module docstring)."""
@@ -439,13 +427,7 @@ def test_fault(case: Case) -> None:
                 pytrace=False,
             )
 
-    if os.environ.get("SYMPLANE_FUZZ_WRITE_KNOWN") or case.id not in KNOWN_FAILURES:
-        examples()
-        return
-    try:
-        examples()
-    except (pytest.fail.Exception, Exception):  # one failure, or a group of them
-        pytest.xfail(f"{case.id}: known failure, listed in tests/fuzz/known_failures.txt")
+    examples()
 
 
 def test_registry_names_are_unique() -> None:

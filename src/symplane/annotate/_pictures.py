@@ -13,11 +13,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance
-from .._io import write_bytes_atomic
+from .._checks import check_finite, check_instance, check_int, check_real
+from .._io import check_path, write_bytes_atomic
 from .._optional import require
+from .._pinhole import host_f64
 from ..camera import plane_extent, project_plane, scale_intrinsics
-from ..errors import InvalidArgumentError
+from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from .pipeline import SceneAnnotation
 from .scene import SceneImages
@@ -41,6 +42,58 @@ def _polygons(
     planes: Plane[Any], points: npt.NDArray[np.float64], band: float
 ) -> list[npt.NDArray[np.float64]]:
     return [plane_extent(planes[k], points, band=band) for k in range(planes.shape[0])]
+
+
+# OpenCV refuses line widths above its MAX_THICKNESS (32767) with an assertion.
+_MAX_THICKNESS = 32767
+
+
+def _check_image(image: Any, func: str) -> npt.NDArray[np.uint8]:
+    """A non-empty ``(H, W, 3)`` (or ``(H, W)``) real image, as a contiguous uint8 copy."""
+    a = host_f64(image, func, "image") if not isinstance(image, np.ndarray) else image
+    if a.dtype.kind not in "biuf":
+        raise ArgumentTypeError(f"{func}: `image` must be a real numeric array; got {a.dtype}")
+    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)) or 0 in a.shape:
+        raise ShapeError(f"{func}: `image` must be a non-empty (H, W, 3) array; got {a.shape}")
+    if a.dtype.kind == "f":
+        check_finite(a, func, "image")
+        # a float outside the uint8 range has no defined cast (numpy warns, the bits are noise)
+        if a.size and not (a.min() >= 0.0 and a.max() <= 255.0):
+            raise InvalidArgumentError(
+                f"{func}: `image` must hold values in [0, 255]; got [{a.min():g}, {a.max():g}]"
+            )
+    return np.ascontiguousarray(image, dtype=np.uint8).copy()
+
+
+def _check_polygons(polygons: Any, func: str) -> list[npt.NDArray[np.float64]]:
+    """A sequence of finite ``(M, 3)`` polygons, each named ``polygons[k]`` in errors."""
+    if isinstance(polygons, str | bytes) or not isinstance(polygons, Sequence | np.ndarray):
+        raise ArgumentTypeError(
+            f"{func}: `polygons` must be a sequence of (M, 3) arrays; got {type(polygons).__name__}"
+        )
+    out = []
+    for k, poly in enumerate(polygons):
+        a = host_f64(poly, func, f"polygons[{k}]")
+        if a.ndim != 2 or a.shape[1] != 3:
+            raise ShapeError(f"{func}: `polygons[{k}]` must have shape (M, 3); got {a.shape}")
+        check_finite(a, func, f"polygons[{k}]")
+        out.append(a)
+    return out
+
+
+def _check_labels(labels: Any, func: str) -> list[str] | None:
+    """None, or a sequence of str (a str itself is not a sequence of labels)."""
+    if labels is None:
+        return None
+    if isinstance(labels, str | bytes) or not isinstance(labels, Sequence | np.ndarray):
+        raise ArgumentTypeError(
+            f"{func}: `labels` must be a sequence of str; got {type(labels).__name__} {labels!r}"
+        )
+    out = list(labels)
+    for i, lab in enumerate(out):
+        if not isinstance(lab, str):
+            raise ArgumentTypeError(f"{func}: `labels[{i}]` must be a str; got {lab!r}")
+    return out
 
 
 def draw_planes(
@@ -80,6 +133,17 @@ def draw_planes(
     ------
     ImportError
         If OpenCV (``cv2``, the ``symplane[opencv]`` extra) is not installed.
+    ShapeError
+        If ``image`` is not a non-empty ``(H, W, 3)`` (or ``(H, W)``) array, or a polygon is
+        not ``(M, 3)`` (the message names ``polygons[k]``).
+    ArgumentTypeError
+        If an argument has the wrong type (e.g. a complex image, ``labels`` that are not
+        strings, a float ``thickness``).
+    InvalidArgumentError
+        If ``alpha`` is outside [0, 1], ``thickness`` outside [0, 32767] or a float image
+        outside [0, 255].
+    NonFiniteInputError
+        If ``image`` or a polygon holds NaN or inf.
 
     Shapes
     ------
@@ -95,14 +159,20 @@ def draw_planes(
     >>> bool(out[50, 50].any()), bool(out[2, 2].any())
     (True, False)
     """
-    cv2 = require("cv2", "draw_planes")
-    out = np.ascontiguousarray(image, dtype=np.uint8).copy()
+    func = "draw_planes"
+    cv2 = require("cv2", func)
+    out = _check_image(image, func)
+    polys = _check_polygons(polygons, func)
+    labels = _check_labels(labels, func)
+    check_real(alpha, func, "alpha", low=0.0, high=1.0)
+    if thickness is not None:
+        check_int(thickness, func, "thickness", low=0, high=_MAX_THICKNESS)  # 0: the default
     h, w = out.shape[:2]
     th = thickness or max(1, round(max(h, w) / 300))
     overlay = out.copy()
     projected = []
-    for k, poly in enumerate(polygons):
-        uv = project_plane(np.asarray(poly, dtype=np.float64), K, cam_from_world)
+    for k, poly in enumerate(polys):
+        uv = project_plane(poly, K, cam_from_world)
         projected.append(uv)
         if len(uv) < 3:
             continue
@@ -167,6 +237,9 @@ def save_plane_overlays(
     ------
     ImportError
         Without OpenCV, which draws and encodes the pictures.
+    InvalidArgumentError
+        If ``band`` is negative, ``max_planes`` below 0 or ``max_size`` below 1 (an
+        :class:`ArgumentTypeError` if one is not a number, ``out_dir`` not a path).
     OSError
         If a file cannot be written (the files already written stay).
 
@@ -185,10 +258,15 @@ def save_plane_overlays(
     >>> [p.name for p in save_plane_overlays(s, ann, tempfile.mkdtemp())]
     ['a.png']
     """
-    check_instance(scene, SceneImages, "save_plane_overlays", "scene")
-    check_instance(annotation, SceneAnnotation, "save_plane_overlays", "annotation")
-    cv2 = require("cv2", "save_plane_overlays")
-    root = Path(out_dir)
+    func = "save_plane_overlays"
+    check_instance(scene, SceneImages, func, "scene")
+    check_instance(annotation, SceneAnnotation, func, "annotation")
+    root = check_path(out_dir, func, "out_dir", file=False)
+    check_real(band, func, "band", low=0.0)
+    check_int(max_planes, func, "max_planes", low=0)
+    if max_size is not None:
+        check_int(max_size, func, "max_size", low=1)
+    cv2 = require("cv2", func)
     root.mkdir(parents=True, exist_ok=True)
     planes = annotation.planes
     k = min(planes.shape[0], max_planes)
@@ -253,8 +331,10 @@ def export_scene_3d(
 
     Raises
     ------
-    ValueError
-        If the suffix is neither ``.glb`` nor ``.ply``.
+    InvalidArgumentError
+        If the suffix of ``path`` is neither ``.glb`` nor ``.ply``, ``band`` is negative,
+        ``max_points`` below 1 or ``max_planes`` below 0 (an :class:`ArgumentTypeError` if one
+        is not a number or ``path`` not a path).
     ImportError
         Without trimesh.
 
@@ -272,15 +352,19 @@ def export_scene_3d(
     ...                 tempfile.mkdtemp() + "/s.ply").suffix
     '.ply'
     """
-    check_instance(scene, SceneImages, "export_scene_3d", "scene")
-    check_instance(annotation, SceneAnnotation, "export_scene_3d", "annotation")
-    trimesh = require("trimesh", "export_scene_3d")
-    dest = Path(path)
+    func = "export_scene_3d"
+    check_instance(scene, SceneImages, func, "scene")
+    check_instance(annotation, SceneAnnotation, func, "annotation")
+    dest = check_path(path, func)
     suffix = dest.suffix.lower()
     if suffix not in (".glb", ".ply"):
         raise InvalidArgumentError(
-            f"export_scene_3d: suffix must be .glb or .ply; got {dest.suffix!r}"
+            f"{func}: `path` must end in .glb or .ply; got {str(dest)!r} (suffix {dest.suffix!r})"
         )
+    check_real(band, func, "band", low=0.0)
+    check_int(max_points, func, "max_points", low=1)
+    check_int(max_planes, func, "max_planes", low=0)
+    trimesh = require("trimesh", func)
     pts = np.asarray(scene.points, dtype=np.float64)
     cols = np.asarray(scene.colors, dtype=np.uint8)
     if len(cols) != len(pts):

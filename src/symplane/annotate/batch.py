@@ -52,8 +52,9 @@ from typing import Any, Literal
 
 from .._checks import check_int
 from .._io import Fields, read_json, write_text_atomic
-from ..errors import InvalidArgumentError, SymplaneError
+from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ._engines import import_distributed, run_dask, run_processes
+from ._options import check_bool, check_items, check_path, require_keys
 from ._settings import check_workers
 from ._staging import remove_leftovers, write_outputs
 from .colmap import load_scene_images
@@ -168,7 +169,12 @@ class BatchRecord:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> BatchRecord:
-        """A record read back from ``index.json`` (see :func:`read_index`)."""
+        """A record read back from ``index.json`` (see :func:`read_index`).
+
+        Raises :class:`ArgumentTypeError` if ``d`` is not a mapping, :class:`MissingKeyError` if
+        it lacks ``name`` or ``status``.
+        """
+        require_keys(d, ("name", "status"), "BatchRecord.from_dict", "d")
         n = d.get("n_planes")
         return cls(
             name=str(d["name"]),
@@ -222,6 +228,8 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
     ------
     AnnotationInputError
         If ``root`` is not a directory.
+    InvalidArgumentError
+        If ``root`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
 
     Shapes
     ------
@@ -237,9 +245,9 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
     >>> [(s.name, s.kind, s.reconstruction is not None) for s in find_scenes(root)]
     [('a', 'photos', True), ('b', 'photos', False)]
     """
-    base = Path(root)
+    base = check_path(root, "find_scenes", "root")
     if not base.is_dir():
-        raise AnnotationInputError(f"find_scenes: {str(base)!r} is not a directory")
+        raise AnnotationInputError(f"find_scenes: {str(base)!r} is not a directory (`root`)")
     itself = _as_scene(base, base.resolve().name)
     if itself is not None:
         return [itself]
@@ -269,11 +277,12 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
 
 def _scene_list(scenes: str | Path | Sequence[str | Path]) -> tuple[list[SceneFolder], Path | None]:
     """The scenes of a root folder (discovered), or of a list of scene folders (checked)."""
-    if isinstance(scenes, (str, Path)):
-        return find_scenes(scenes), Path(scenes).resolve()
+    func = "annotate_many"
+    if isinstance(scenes, (str, os.PathLike)):
+        return find_scenes(check_path(scenes, func, "scenes")), Path(scenes).resolve()
     out: list[SceneFolder] = []
-    for item in scenes:
-        folder = Path(item)
+    for k, item in enumerate(check_items(scenes, func, "scenes")):
+        folder = check_path(item, func, f"scenes[{k}]")
         scene = _as_scene(folder, folder.resolve().name) if folder.is_dir() else None
         if scene is None:
             raise AnnotationInputError(
@@ -363,6 +372,8 @@ def read_index(path: str | Path) -> list[BatchRecord]:
     ------
     FileNotFoundError
         If there is no such file.
+    InvalidArgumentError
+        If ``path`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
     FileFormatError
         If it is not a batch index (format, version) or a record is malformed.
 
@@ -380,7 +391,7 @@ def read_index(path: str | Path) -> list[BatchRecord]:
     True
     """
     func = "read_index"
-    file = Path(path)
+    file = check_path(path, func, "path")
     file = file / _INDEX if file.is_dir() else file
     top = Fields(read_json(file, func), file, func)
     top.format_version(INDEX_FORMAT, INDEX_VERSION)
@@ -481,13 +492,18 @@ def _check_run(
     func = "annotate_many"
     check_int(sfm[0], func, "max_image_size", low=16)  # as SiftMatcher's working image
     check_int(sfm[1], func, "min_registered", low=1)
-    if engine not in ("processes", "dask"):
+    if not isinstance(engine, str) or engine not in ("processes", "dask"):
         raise InvalidArgumentError(
             f"{func}: `engine` must be 'processes' or 'dask'; got {engine!r}"
         )
+    if dask_address is not None and not isinstance(dask_address, str):
+        raise ArgumentTypeError(
+            f"{func}: `dask_address` must be a scheduler address (str) or None; got "
+            f"{type(dask_address).__name__}"
+        )
     if dask_address is not None and engine != "dask":
         raise InvalidArgumentError(f"{func}: `dask_address` needs engine='dask'")
-    check_workers(workers)
+    check_workers(workers, func, "workers")
     check_int(seed, func, "seed", low=0)
     return workers if workers is not None else min(4, os.cpu_count() or 1)
 
@@ -591,10 +607,12 @@ def annotate_many(
     ['facade', 'index.json', 'tower']
     """
     n_workers = _check_run(engine, dask_address, workers, seed, (max_image_size, min_registered))
+    for flag, value in (("resume", resume), ("viz", viz), ("progress", progress)):
+        check_bool(value, "annotate_many", flag)
     opts = _check_options(options)
+    out = check_path(out_dir, "annotate_many", "out_dir")
     run = _engine(engine, n_workers, dask_address)
     found, root = _scene_list(scenes)
-    out = Path(out_dir)
     out_real = out.resolve()
     found = [s for s in found if not s.path.resolve().is_relative_to(out_real)]
     jobs = [

@@ -23,11 +23,23 @@ import numpy as np
 from .._checks import check_instance
 from .._types import FloatArray, IntArray
 from ..camera import flip_image, flip_pixels
-from ..errors import DegenerateInputError, InvalidArgumentError
+from ..errors import ArgumentTypeError, DegenerateInputError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
+from ._features import check_feature_list
+from ._options import check_bool
 from ._pool import kill_me_with_parent, map_in_pool
-from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_workers, resolve_run
+from ._settings import (
+    CandidateSettings,
+    ExecutorLike,
+    RunSettings,
+    bad_executor,
+    check_executor,
+    check_matcher,
+    check_pairs,
+    check_workers,
+    resolve_run,
+)
 from .lifting import lift
 from .matchers import FeatureMatcher, Features, Matcher, Matches
 from .pairs import ImagePair
@@ -169,12 +181,9 @@ def _iterate(
             if workers <= 1:
                 return list(tick(map(fn, items)))
             return _in_pool(fn, items, workers, tick)
-        if isinstance(executor, Executor):
-            return list(tick(executor.map(fn, items)))
-        raise InvalidArgumentError(
-            f"executor must be 'process', 'serial' or a concurrent.futures.Executor; got "
-            f"{executor!r}"
-        )
+        if not isinstance(executor, Executor):
+            bad_executor(executor, desc)
+        return list(tick(executor.map(fn, items)))
     finally:
         if bar is not None:
             bar.close()
@@ -237,8 +246,12 @@ def extract_features(
     >>> len(f), len(ff)
     (1, 1)
     """
-    check_instance(scene, SceneImages, "extract_features", "scene")
-    check_workers(n_workers)
+    func = "extract_features"
+    check_instance(scene, SceneImages, func, "scene")
+    check_matcher(matcher, func, features=True)
+    check_executor(executor, func)
+    check_workers(n_workers, func)
+    check_bool(progress, func, "progress")
     jobs = [(matcher, f, flipped) for flipped in (False, True) for f in scene.frames]
     out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features")
     m = len(scene.frames)
@@ -434,9 +447,12 @@ def candidate_planes(
     >>> len(cands), sum(c.accepted for c in cands) >= 1
     (4, True)
     """
-    check_instance(scene, SceneImages, "candidate_planes", "scene")
-    _check_pairs(pairs, len(scene.frames))
-    run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress)
+    func = "candidate_planes"
+    check_instance(scene, SceneImages, func, "scene")
+    pairs = check_pairs(pairs, len(scene.frames), func)
+    run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress, func)
+    if features is not None:
+        features = _check_features(features, len(scene.frames), func)
     if features is None and isinstance(run.matcher, FeatureMatcher):
         fa, fb, _ = extract_features(
             scene, run.matcher, executor=executor, n_workers=n_workers, progress=progress
@@ -445,12 +461,15 @@ def candidate_planes(
     return _fit_pairs(scene, pairs, run, features)
 
 
-def _check_pairs(pairs: Sequence[ImagePair], m: int) -> None:
-    for p in pairs:
-        if not (0 <= p.query < m and 0 <= p.flipped < m):
-            raise InvalidArgumentError(
-                f"candidate_planes: pair {tuple(p)} is out of range for {m} frames"
-            )
+def _check_features(features: Any, m: int, func: str) -> tuple[list[Features], list[Features]]:
+    """``features`` as ``(features of the images, features of the flipped images)``."""
+    if not (isinstance(features, tuple | list) and len(features) == 2):
+        raise ArgumentTypeError(
+            f"{func}: `features` must be a pair (features, flipped_features); got "
+            f"{type(features).__name__}"
+        )
+    fa = check_feature_list(features[0], m, func, "features[0]")
+    return fa, check_feature_list(features[1], m, func, "features[1]")
 
 
 def _fit_pairs(

@@ -19,6 +19,7 @@ COLMAP model, or photos alone) the way ``symplane annotate`` does.
 
 from __future__ import annotations
 
+import os
 import shutil
 import tempfile
 from collections.abc import Callable
@@ -31,9 +32,19 @@ from .._checks import check_int
 from .._io import inside
 from .._optional import require
 from ..camera import colmap_to_opencv_pixels
-from .scene import AnnotationInputError, Frame, SceneImages, SparseGeometry, list_images, read_image
+from ..errors import ArgumentTypeError
+from ._options import check_bool, check_callable, check_path, optional_int, optional_path
+from .scene import AnnotationInputError, Frame, SceneImages, SparseGeometry, image_files, read_image
 
 __all__ = ["load_scene_images", "read_colmap", "run_sfm"]
+
+# COLMAP's options are C ints: a larger Python int does not convert.
+_C_INT_MAX = 2**31 - 1
+# The fewest pixels on the longer side COLMAP is asked to extract from (as SiftMatcher's
+# working image, and annotate_many's bound).
+_MIN_IMAGE_SIZE = 16
+# What read_colmap reads from a reconstruction object (pycolmap.Reconstruction has them all).
+_RECONSTRUCTION_FIELDS = ("images", "cameras", "points3D")
 
 
 def _pose_matrix(image: Any) -> np.ndarray:
@@ -77,6 +88,9 @@ def read_colmap(
     AnnotationInputError
         If the folder holds no reconstruction, or fewer than ``min_registered`` images are
         registered.
+    InvalidArgumentError
+        If a path is not a path, ``reconstruction`` neither a path nor a reconstruction
+        (:class:`ArgumentTypeError`), or ``min_registered`` / ``n_images`` not integers >= 1 / 0.
     ImportError
         Without pycolmap.
 
@@ -94,9 +108,12 @@ def read_colmap(
     symplane.errors.AnnotationInputError: read_colmap: ... holds no COLMAP ...
     """
     func = "read_colmap"
+    root = check_path(image_dir, func, "image_dir")
+    check_int(min_registered, func, "min_registered", low=1)
+    optional_int(n_images, func, "n_images", low=0)
     pycolmap = require("pycolmap", func)
-    if isinstance(reconstruction, (str, Path)):
-        folder = Path(reconstruction)
+    if isinstance(reconstruction, (str, os.PathLike)):
+        folder = check_path(reconstruction, func, "reconstruction")
         if not any((folder / f"images.{ext}").is_file() for ext in ("bin", "txt")):
             raise AnnotationInputError(
                 f"{func}: {str(folder)!r} holds no COLMAP reconstruction (images.bin/.txt)"
@@ -106,8 +123,7 @@ def read_colmap(
         except Exception as err:  # pycolmap raises its own runtime errors
             raise AnnotationInputError(f"{func}: cannot read {str(folder)!r}: {err}") from err
     else:
-        rec = reconstruction
-    root = Path(image_dir)
+        rec = _reconstruction_object(reconstruction, func)
     regs = [img for _, img in sorted(rec.images.items()) if img.has_pose]
     total = n_images if n_images is not None else len(rec.images)
     if len(regs) < min_registered:
@@ -160,6 +176,24 @@ def read_colmap(
         "mean_reprojection_error": float(np.mean(errors)) if errors else float("nan"),
     }
     return SceneImages(frames, points, colors, "colmap", None, meta)
+
+
+def _reconstruction_object(value: Any, func: str) -> Any:
+    """``value`` itself if it looks like a ``pycolmap.Reconstruction``."""
+    missing = [a for a in _RECONSTRUCTION_FIELDS if not hasattr(value, a)]
+    if missing:
+        raise ArgumentTypeError(
+            f"{func}: `reconstruction` must be a model folder (str or Path) or a "
+            f"pycolmap.Reconstruction; got {type(value).__name__} {value!r}"
+        )
+    return value
+
+
+def _check_sfm(func: str, max_image_size: Any, min_registered: Any, seed: Any) -> None:
+    """The options :func:`run_sfm` and :func:`load_scene_images` share."""
+    check_int(max_image_size, func, "max_image_size", low=_MIN_IMAGE_SIZE, high=_C_INT_MAX)
+    check_int(min_registered, func, "min_registered", low=1)
+    check_int(seed, func, "seed", low=0)
 
 
 def run_sfm(
@@ -226,6 +260,9 @@ def run_sfm(
     AnnotationInputError
         On an empty folder, an unreadable image, no reconstruction or too few registered
         images.
+    InvalidArgumentError
+        On a bad option (checked before COLMAP starts): a path that is not one, a non-integer
+        or out-of-range size, count or seed (``max_image_size >= 16``), a non-bool flag.
     ImportError
         Without pycolmap or OpenCV.
 
@@ -240,12 +277,19 @@ def run_sfm(
     >>> run_sfm(tempfile.mkdtemp())
     Traceback (most recent call last):
     ...
-    symplane.errors.AnnotationInputError: list_images: ... holds no image files ...
+    symplane.errors.AnnotationInputError: run_sfm: ... holds no image files ...
     """
     func = "run_sfm"
-    check_int(seed, func, "seed", low=0)
-    threads = 1 if deterministic else check_int(num_threads, func, "num_threads", low=1)
-    images = list_images(image_dir)
+    image_dir = check_path(image_dir, func, "image_dir")
+    work_dir = optional_path(work_dir, func, "work_dir")
+    _check_sfm(func, max_image_size, min_registered, seed)
+    check_int(seed, func, "seed", high=_C_INT_MAX)  # COLMAP's seeds are C ints too
+    check_int(max_num_features, func, "max_num_features", low=1, high=_C_INT_MAX)
+    check_int(num_threads, func, "num_threads", low=1, high=_C_INT_MAX)
+    for flag, value in (("single_camera", single_camera), ("verbose", verbose)):
+        check_bool(value, func, flag)
+    threads = 1 if check_bool(deterministic, func, "deterministic") else num_threads
+    images = image_files(image_dir, func, "image_dir")
     pycolmap = require("pycolmap", func)
     for p in images:
         read_image(p)  # raises AnnotationInputError on an unreadable file
@@ -382,6 +426,9 @@ def load_scene_images(
     AnnotationInputError
         If the folder is missing or holds no images, an image cannot be read, the model cannot
         be read, or fewer than ``min_registered`` photos are registered.
+    InvalidArgumentError
+        On a bad option, before anything slow: as :func:`run_sfm`, and a ``log`` that cannot
+        be called.
     ImportError
         For photos, without pycolmap or OpenCV.
 
@@ -394,7 +441,8 @@ def load_scene_images(
     >>> load_scene_images("no/such/folder")
     Traceback (most recent call last):
     ...
-    symplane.errors.AnnotationInputError: list_images: 'no/such/folder' is not a directory
+    symplane.errors.AnnotationInputError: load_scene_images: 'no/such/folder' is not a \
+directory (`folder`)
 
     A saved synthetic scene needs no reconstruction:
 
@@ -410,12 +458,17 @@ def load_scene_images(
     """
     from .scene import is_synthetic_folder, load_synthetic  # the one non-COLMAP source
 
-    say = log if log is not None else _quiet
-    root = Path(folder)
+    func = "load_scene_images"
+    root = check_path(folder, func, "folder")
+    reconstruction = optional_path(reconstruction, func, "reconstruction")
+    work_dir = optional_path(work_dir, func, "work_dir")
+    _check_sfm(func, max_image_size, min_registered, seed)
+    check_bool(deterministic, func, "deterministic")
+    say = _quiet if log is None else check_callable(log, func, "log")
     if is_synthetic_folder(root):
         say(f"reading synthetic scene {root}")
         return load_synthetic(root)
-    names = list_images(root)
+    names = image_files(root, func, "folder")
     if reconstruction is not None:
         say(f"reading COLMAP model {reconstruction}")
         scene = read_colmap(

@@ -60,8 +60,8 @@ from typing import Any
 import numpy as np
 
 from .._checks import check_instance
-from .._io import Fields, atomic_open, read_json
-from ..errors import InvalidArgumentError
+from .._io import Fields, atomic_open, check_path, read_json
+from ..errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError
 from ._pictures import PLANE_COLORS, draw_planes, export_scene_3d, save_plane_overlays
 from .labels import ImageLabels, image_labels
 from .pipeline import SceneAnnotation
@@ -243,8 +243,11 @@ def write_json_atomic(path: str | Path, document: Any) -> Path:
 
     Raises
     ------
-    TypeError
-        If ``document`` is not serialisable (``path`` is then left untouched).
+    ArgumentTypeError
+        If ``document`` is not serialisable (``path`` is then left untouched); also a
+        :class:`TypeError`.
+    NonFiniteInputError
+        If ``document`` holds NaN or inf, which JSON cannot represent.
 
     Shapes
     ------
@@ -257,11 +260,18 @@ def write_json_atomic(path: str | Path, document: Any) -> Path:
     >>> json.loads(p.read_text())
     {'x': 1}
     """
-    dest = Path(path)
+    func = "write_json_atomic"
+    dest = check_path(path, func)
     dest.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_open(dest) as fh:
-        json.dump(document, fh, indent=1, allow_nan=False)
-        fh.write("\n")
+    try:
+        with atomic_open(dest) as fh:  # on an error, the temporary file goes and dest stays
+            json.dump(document, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+    except TypeError as err:
+        raise ArgumentTypeError(f"{func}: `document` is not JSON-serialisable ({err})") from None
+    except ValueError as err:  # NaN or inf (allow_nan=False), or a circular reference
+        error = NonFiniteInputError if "Out of range float" in str(err) else InvalidArgumentError
+        raise error(f"{func}: `document` cannot be written as JSON ({err})") from None
     return dest
 
 
@@ -310,8 +320,10 @@ def write_annotation_json(
     >>> read_annotation_json(write_annotation_json(tempfile.mkdtemp() + "/p.json", ann))["planes"]
     []
     """
-    check_instance(annotation, SceneAnnotation, "write_annotation_json", "annotation")
-    return write_json_atomic(path, annotation_to_dict(annotation, scene, labels=labels))
+    func = "write_annotation_json"
+    dest = check_path(path, func)
+    check_instance(annotation, SceneAnnotation, func, "annotation")
+    return write_json_atomic(dest, annotation_to_dict(annotation, scene, labels=labels))
 
 
 def read_annotation_json(path: str | Path) -> dict[str, Any]:
@@ -357,6 +369,7 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     symplane.errors.FileFormatError: read_annotation_json: ... has format 'other'; ...
     """
     func = "read_annotation_json"
+    check_path(path, func)
     top = Fields(read_json(path, func), path, func)
     top.format_version(ANNOTATION_FORMAT, ANNOTATION_VERSION)
     n_planes = len(top.list_("planes"))

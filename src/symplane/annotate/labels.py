@@ -51,10 +51,11 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_fraction, check_instance, check_int, check_real
+from .._checks import check_finite, check_fraction, check_instance, check_int, check_real
 from .._pinhole import check_rigid_pose
+from .._planes import check_plane
 from .._types import BoolArray, FloatArray, IntArray
-from ..errors import ShapeError
+from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ..plane import Plane
 from ..visibility import plane_side_counts
 from .pipeline import SceneAnnotation
@@ -183,6 +184,26 @@ def _sparse_counts(
     return len(keep), len(in_crop), (s > 0).sum(axis=0), (s < 0).sum(axis=0)
 
 
+def _world_planes(value: Any, func: str, name: str) -> Plane[Any]:
+    """``value`` as a flat numpy Plane ``(P,)`` of finite, real, unit-normal planes."""
+    plane = check_plane(value, func, name)
+    for part in (plane.normal, plane.offset):
+        if np.iscomplexobj(part) or getattr(part, "is_complex", lambda: False)():
+            raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {part.dtype}")
+    flat = plane.as_numpy().reshape(-1)
+    check_finite(flat.normal, func, name)
+    check_finite(flat.offset, func, name)
+    norm = np.linalg.norm(np.asarray(flat.normal, dtype=np.float64), axis=-1)
+    # Plane keeps its normals unit; an unchecked one (Plane.from_unit(validate=False)) may not
+    # be, and a zero normal has no side at all. The bound tolerates float32/float16 storage.
+    if norm.size and float(np.abs(norm - 1.0).max()) > 1e-3:
+        raise DegenerateInputError(
+            f"{func}: `{name}` must have unit normals; got norms in "
+            f"[{float(norm.min()):.3g}, {float(norm.max()):.3g}]"
+        )
+    return flat
+
+
 def _check_thresholds(
     func: str, crop: Any, min_pixels: Any, min_fraction: Any
 ) -> tuple[float, int | None, float]:
@@ -226,8 +247,12 @@ def frame_labels(
     ------
     InvalidArgumentError
         If a threshold is out of range.
+    ArgumentTypeError
+        If ``planes`` is not a Plane (or is complex) or ``frame`` not a Frame.
     DegenerateInputError
-        If the frame's pose is not rigid.
+        If the frame's pose is not rigid, or a plane's normal is not unit (zero).
+    NonFiniteInputError
+        If a plane holds NaN or inf.
     ShapeError
         If the depth map is not 2D or its ``valid`` mask has another shape, or the sparse
         arrays disagree in length.
@@ -248,7 +273,8 @@ def frame_labels(
     """
     func = "frame_labels"
     crop_f, mp, frac = _check_thresholds(func, crop, min_pixels, min_fraction)
-    flat = planes.as_numpy().reshape(-1)
+    flat = _world_planes(planes, func, "planes")
+    check_instance(frame, Frame, func, "frame")
     n_planes = int(flat.shape[0])
     pose = check_rigid_pose(frame.cam_from_world, func, "frame.cam_from_world")
     planes_cam = _planes_to_camera(flat, pose)
@@ -317,9 +343,18 @@ def image_labels(
     ...  image_labels(Plane([1.0, 0, 0], 0.0), scene)]
     [('a', 'none', [False])]
     """
-    check_instance(scene, SceneImages, "image_labels", "scene")
-    planes = annotation.planes if isinstance(annotation, SceneAnnotation) else annotation
-    _check_thresholds("image_labels", crop, min_pixels, min_fraction)
+    func = "image_labels"
+    check_instance(scene, SceneImages, func, "scene")
+    if isinstance(annotation, SceneAnnotation):
+        planes = annotation.planes
+    elif isinstance(annotation, Plane):
+        planes = _world_planes(annotation, func, "annotation")
+    else:
+        raise ArgumentTypeError(
+            f"{func}: `annotation` must be a SceneAnnotation or a Plane; got "
+            f"{type(annotation).__name__}"
+        )
+    _check_thresholds(func, crop, min_pixels, min_fraction)
     return [
         frame_labels(planes, f, crop=crop, min_pixels=min_pixels, min_fraction=min_fraction)
         for f in scene.frames

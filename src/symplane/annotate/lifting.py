@@ -13,9 +13,11 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from .._checks import check_instance, check_real
 from .._types import BoolArray, FloatArray, IntArray
 from ..camera import unproject_pixels
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
+from ._options import real_array
 from .scene import AnnotationInputError, Frame
 
 __all__ = ["MAX_DEPTH_WINDOW", "Lifted", "lift", "lift_depth", "lift_sparse"]
@@ -58,7 +60,7 @@ class Lifted:
 
 
 def _check_uv(uv: npt.ArrayLike, func: str) -> FloatArray:
-    a = np.asarray(uv, dtype=np.float64)
+    a = real_array(uv, func, "uv")
     if a.ndim != 2 or a.shape[1] != 2:
         raise ShapeError(f"{func}: `uv` must have shape (N, 2); got {a.shape}")
     return a
@@ -113,7 +115,8 @@ def lift_depth(
         If ``uv`` is not ``(N, 2)``.
     InvalidArgumentError
         If ``window`` is not in ``[0, MAX_DEPTH_WINDOW]`` (:class:`ArgumentTypeError`, also a
-        :class:`TypeError`, if it is not an integer).
+        :class:`TypeError`, if it is not an integer), ``max_relative_step`` is negative or NaN,
+        ``frame`` is not a Frame or ``uv`` is complex or not numeric.
 
     Shapes
     ------
@@ -134,9 +137,12 @@ def lift_depth(
     symplane.errors.InvalidArgumentError: lift_depth: `window` must be in [0, 64]; got 1000000
     """
     func = "lift_depth"
+    check_instance(frame, Frame, func, "frame")
     if frame.depth is None:
         raise AnnotationInputError(f"{func}: frame {frame.name!r} has no depth map")
     window = _check_window(window, func)
+    # inf: no consistency check at all
+    step = check_real(max_relative_step, func, "max_relative_step", low=0.0, allow_inf=True)
     pix = _check_uv(uv, func)
     depth = np.asarray(frame.depth, dtype=np.float64)
     h, w = depth.shape
@@ -147,7 +153,11 @@ def lift_depth(
     n = len(pix)
     if 2 * window + 1 > min(h, w):  # no window fits in the image: nothing can be checked
         return Lifted(np.zeros((n, 3)), np.zeros(n, bool), np.full(n, -1, np.int64), frame.name)
+    # The window's pixels must lie in the image; compared in float before rounding, so that
+    # a far-off (or 1e300) pixel is rejected instead of overflowing the integer cast.
     ok: BoolArray = np.asarray(np.isfinite(pix).all(axis=1))
+    ok &= (pix[:, 0] > window - 1) & (pix[:, 0] < w - window) & (pix[:, 1] > window - 1)
+    ok &= pix[:, 1] < h - window
     r = np.rint(np.where(ok[:, None], pix, 0.0)).astype(np.int64)
     ok &= (
         (r[:, 0] >= window) & (r[:, 0] < w - window) & (r[:, 1] >= window) & (r[:, 1] < h - window)
@@ -163,7 +173,7 @@ def lift_depth(
             zmin = np.fmin(zmin, vals)
             zmax = np.fmax(zmax, vals)
     with np.errstate(invalid="ignore", divide="ignore"):
-        ok &= zmax <= zmin * (1.0 + max_relative_step)
+        ok &= zmax <= zmin * (1.0 + step)
     # Bilinear interpolation inside the (consistent, valid) window.
     p = np.where(ok[:, None], pix, rc.astype(np.float64))
     u0 = np.clip(np.floor(p[:, 0]).astype(np.int64), 0, w - 2)
@@ -208,6 +218,9 @@ def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lift
         If ``uv`` is not ``(N, 2)``.
     AnnotationInputError
         If the frame has no sparse geometry (``frame.sparse`` is None).
+    InvalidArgumentError
+        If ``radius`` is negative or NaN; :class:`ArgumentTypeError` if ``frame`` is not a
+        Frame or ``uv`` is complex or not numeric.
 
     Shapes
     ------
@@ -224,8 +237,11 @@ def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lift
     (array([1., 2., 3.]), array([ True, False]), array([ 7, -1]))
     """
     func = "lift_sparse"
+    check_instance(frame, Frame, func, "frame")
     if frame.sparse is None:
         raise AnnotationInputError(f"{func}: frame {frame.name!r} has no sparse geometry")
+    # inf: the nearest keypoint however far (the k-d tree's own default bound)
+    radius = check_real(radius, func, "radius", low=0.0, allow_inf=True)
     pix = _check_uv(uv, func)
     n = len(pix)
     g = frame.sparse
@@ -262,6 +278,8 @@ def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lift
     ------
     AnnotationInputError
         If the frame has neither depth nor sparse geometry.
+    ShapeError, InvalidArgumentError
+        As :func:`lift_depth` and :func:`lift_sparse` (``sparse_radius`` as their ``radius``).
 
     Shapes
     ------
@@ -275,6 +293,10 @@ def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lift
     ...
     symplane.errors.AnnotationInputError: lift: frame 'a' has neither a depth map nor ...
     """
+    func = "lift"
+    check_instance(frame, Frame, func, "frame")
+    check_real(sparse_radius, func, "sparse_radius", low=0.0, allow_inf=True)
+    _check_uv(uv, func)
     if frame.depth is not None:
         return lift_depth(frame, uv)
     if frame.sparse is not None:

@@ -32,17 +32,17 @@ Example (documentation only; ``mast3r`` is not a dependency)::
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_int
+from .._checks import check_instance, check_int, check_real
 from .._optional import require
 from .._types import FloatArray
-from ..errors import InvalidArgumentError, ShapeError
+from ..errors import ShapeError
+from ._options import check_image, real_array
 
 __all__ = ["FeatureMatcher", "Features", "Matcher", "Matches", "SiftMatcher"]
 
@@ -88,7 +88,10 @@ class Matches:
     n_candidates: int = 0
 
     def __post_init__(self) -> None:
-        a, b, s = np.asarray(self.uv_a), np.asarray(self.uv_b), np.asarray(self.scores)
+        func = "Matches"
+        a, b = real_array(self.uv_a, func, "uv_a"), real_array(self.uv_b, func, "uv_b")
+        s = real_array(self.scores, func, "scores")
+        check_int(self.n_candidates, func, "n_candidates", low=0)
         n = a.shape[0] if a.ndim == 2 else -1
         if a.shape != (n, 2) or b.shape != (n, 2) or s.shape != (n,):
             raise ShapeError(
@@ -259,20 +262,16 @@ class SiftMatcher:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.ratio <= 1.0:
-            raise InvalidArgumentError(
-                f"SiftMatcher: `ratio` must be in (0, 1]; got {self.ratio!r}"
-            )
-        if self.n_features < 1 or self.max_size < 16 or self.min_matches < 8:
-            raise InvalidArgumentError(
-                "SiftMatcher: need n_features >= 1, max_size >= 16 and min_matches >= 8; got "
-                f"{self.n_features}, {self.max_size}, {self.min_matches}"
-            )
-        check_int(self.seed, "SiftMatcher", "seed", low=0)
-        if not (math.isfinite(self.ransac_px) and self.ransac_px > 0):
-            raise InvalidArgumentError(
-                f"SiftMatcher: `ransac_px` must be positive; got {self.ransac_px!r}"
-            )
+        func = "SiftMatcher"
+        check_int(self.n_features, func, "n_features", low=1)
+        check_real(self.ratio, func, "ratio", low=0.0, high=1.0, low_open=True)
+        check_int(self.max_size, func, "max_size", low=16)
+        check_real(self.ransac_px, func, "ransac_px", low=0.0, low_open=True)
+        # 8 correspondences: the fewest the fundamental-matrix RANSAC can work with
+        check_int(self.min_matches, func, "min_matches", low=8)
+        check_real(self.contrast_threshold, func, "contrast_threshold", low=0.0)
+        check_int(self.flann_above, func, "flann_above", low=0)
+        check_int(self.seed, func, "seed", low=0)
 
     def _working_scale(self, h: int, w: int) -> float:
         return min(1.0, self.max_size / max(h, w))
@@ -293,20 +292,21 @@ class SiftMatcher:
         Raises
         ------
         ShapeError
-            If ``image`` is not ``(H, W)`` or ``(H, W, 3)``.
+            If ``image`` is not ``(H, W)`` or ``(H, W, 3)``, or is empty.
+        InvalidArgumentError
+            If it is not an array of 8-bit pixel values (:class:`ArgumentTypeError` for
+            complex, object or string arrays; :class:`NonFiniteInputError` for NaN or inf).
 
         Shapes
         ------
         - ``image``: ``(H, W, 3)`` or ``(H, W)``
         """
+        return self._extract(check_image(image, "SiftMatcher.extract", "image"))
+
+    def _extract(self, img: npt.NDArray[np.uint8]) -> Features:
+        """:meth:`extract` of an image already checked by ``check_image``."""
         cv2 = require("cv2", "SiftMatcher.extract")
-        img = np.asarray(image)
-        if img.ndim == 3 and img.shape[2] == 3:
-            gray = cv2.cvtColor(np.ascontiguousarray(img, dtype=np.uint8), cv2.COLOR_RGB2GRAY)
-        elif img.ndim == 2:
-            gray = np.ascontiguousarray(img, dtype=np.uint8)
-        else:
-            raise ShapeError(f"SiftMatcher.extract: `image` must be (H, W[, 3]); got {img.shape}")
+        gray = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if img.ndim == 3 else img
         h, w = gray.shape
         s = self._working_scale(h, w)
         if s < 1.0:
@@ -345,6 +345,8 @@ class SiftMatcher:
         - return: ``(N, 2)`` pixel arrays
         """
         cv2 = require("cv2", "SiftMatcher.match_features")
+        check_instance(a, Features, "SiftMatcher.match_features", "a")
+        check_instance(b, Features, "SiftMatcher.match_features", "b")
         if len(a) < 2 or len(b) < 2:
             return Matches.empty()
         if min(len(a), len(b)) > self.flann_above:
@@ -408,4 +410,6 @@ class SiftMatcher:
         ------
         - images: ``(H, W, 3)``; return arrays ``(N, 2)``
         """
-        return self.match_features(self.extract(image_a), self.extract(image_b))
+        img_a = check_image(image_a, "SiftMatcher.match", "image_a")
+        img_b = check_image(image_b, "SiftMatcher.match", "image_b")
+        return self.match_features(self._extract(img_a), self._extract(img_b))

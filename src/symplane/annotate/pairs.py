@@ -20,9 +20,11 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance
+from .._checks import check_instance, check_int
 from .._types import FloatArray
-from ..errors import InvalidArgumentError, ShapeError
+from ..errors import ShapeError
+from ._features import check_feature_list
+from ._options import check_bool, real_array
 from .matchers import Features
 from .scene import SceneImages
 
@@ -88,9 +90,10 @@ def select_pairs(
     Raises
     ------
     ShapeError
-        If ``similarity`` is not ``(M, M)``.
-    ValueError
-        If ``n_images < 1`` or ``n_neighbors < 0``.
+        If ``similarity`` is not ``(M, M)`` (or not a rectangular array).
+    InvalidArgumentError
+        If ``n_images < 1`` or ``n_neighbors < 0`` (:class:`ArgumentTypeError` for a
+        non-integer, a non-bool ``within_view`` or a complex ``similarity``).
 
     Shapes
     ------
@@ -106,14 +109,13 @@ ImagePair(query=1, flipped=1), ImagePair(query=2, flipped=0), ImagePair(query=2,
     [ImagePair(query=0, flipped=2), ImagePair(query=1, flipped=0), ImagePair(query=2, flipped=0)]
     """
     func = "select_pairs"
-    if n_images < 1 or n_neighbors < 0:
-        raise InvalidArgumentError(
-            f"{func}: need n_images >= 1 and n_neighbors >= 0; got {n_images}, {n_neighbors}"
-        )
+    n_images = check_int(n_images, func, "n_images", low=1)
+    n_neighbors = check_int(n_neighbors, func, "n_neighbors", low=0)
+    within_view = check_bool(within_view, func, "within_view")
     if similarity is None:
         sim = np.zeros((n_images, n_images))
     else:
-        sim = np.asarray(similarity, dtype=np.float64)
+        sim = real_array(similarity, func, "similarity")
         if sim.shape != (n_images, n_images):
             raise ShapeError(
                 f"{func}: `similarity` must have shape ({n_images}, {n_images}); got {sim.shape}"
@@ -169,6 +171,9 @@ def descriptor_similarity(
     ------
     ShapeError
         If the feature lists do not have one entry per frame.
+    InvalidArgumentError
+        If ``vocabulary_size`` or ``max_descriptors`` is below 1 or ``seed`` negative
+        (:class:`ArgumentTypeError` for a non-integer, or a list holding no Features).
 
     Shapes
     ------
@@ -186,13 +191,14 @@ def descriptor_similarity(
     >>> s.shape, bool(np.allclose(np.diag(s), 1.0))
     ((2, 2), True)
     """
-    check_instance(scene, SceneImages, "descriptor_similarity", "scene")
+    func = "descriptor_similarity"
+    check_instance(scene, SceneImages, func, "scene")
     m = len(scene.frames)
-    if len(features) != m or len(flipped_features) != m:
-        raise ShapeError(
-            f"descriptor_similarity: need one feature set per frame ({m}); got {len(features)} "
-            f"and {len(flipped_features)}"
-        )
+    features = check_feature_list(features, m, func, "features")
+    flipped_features = check_feature_list(flipped_features, m, func, "flipped_features")
+    check_int(vocabulary_size, func, "vocabulary_size", low=1)
+    check_int(max_descriptors, func, "max_descriptors", low=1)
+    check_int(seed, func, "seed", low=0)  # numpy's generators refuse negative seeds
     all_desc = [f.descriptors for f in (*features, *flipped_features) if len(f)]
     if not all_desc:
         return np.zeros((m, m))

@@ -10,13 +10,14 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_instance
+from .._checks import check_instance, check_int, check_real
 from .._planes import angles_deg
 from .._types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
-from ..errors import InvalidArgumentError
+from ..errors import ArgumentTypeError
 from ..plane import Plane
-from ._settings import CandidateSettings, ExecutorLike, RunSettings, resolve_run
+from ._options import check_bool, optional_real
+from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_pairs, resolve_run
 from .candidates import PairCandidate, candidate_planes, extract_features
 from .matchers import FeatureMatcher, Features, Matcher
 from .pairs import (
@@ -286,24 +287,24 @@ def annotate_scene(
     >>> bool(ann.planes[0].isclose(scene.planes[0], angle_tol_deg=1.0, offset_tol=tol))
     True
     """
-    check_instance(scene, SceneImages, "annotate_scene", "scene")
-    if min_pairs < 1 or angle_eps_deg <= 0 or offset_eps <= 0:
-        raise InvalidArgumentError(
-            "annotate_scene: need min_pairs >= 1 and positive angle_eps_deg, offset_eps; got "
-            f"{min_pairs}, {angle_eps_deg}, {offset_eps}"
-        )
+    func = "annotate_scene"
+    check_instance(scene, SceneImages, func, "scene")
+    _check_similarity(similarity)
+    if pairs is not None:
+        pairs = check_pairs(pairs, len(scene.frames), func)
     t_start = time.perf_counter()
     # The scale is the scene's own here; candidate_planes accepts another.
-    run = resolve_run(scene, matcher, settings, None, executor, n_workers, seed, progress)
+    run = resolve_run(scene, matcher, settings, None, executor, n_workers, seed, progress, func)
+    support = optional_real(min_support, func, "min_support", low=0.0)
     ch = _Choices(
         run,
-        n_neighbors,
-        within_view,
-        angle_eps_deg,
-        offset_eps,
-        min_pairs,
-        float(min_support) if min_support is not None else 2.0 * run.settings.min_inliers,
-        dihedral,
+        check_int(n_neighbors, func, "n_neighbors", low=0),
+        check_bool(within_view, func, "within_view"),
+        check_real(angle_eps_deg, func, "angle_eps_deg", low=0.0, low_open=True),
+        check_real(offset_eps, func, "offset_eps", low=0.0, low_open=True),
+        check_int(min_pairs, func, "min_pairs", low=1),
+        support if support is not None else 2.0 * run.settings.min_inliers,
+        check_bool(dihedral, func, "dihedral"),
     )
     timings = dict.fromkeys(_STAGES, 0.0)
     features = _features(scene, run, timings)
@@ -316,6 +317,17 @@ def annotate_scene(
     timings["clustering"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     return SceneAnnotation(annotations, cands, labels, run.scale, scene.names, timings, ch.record())
+
+
+def _check_similarity(similarity: Any) -> None:
+    """``similarity`` is ``"auto"``, None or a ranking function."""
+    if similarity is None or callable(similarity):
+        return
+    if not (isinstance(similarity, str) and similarity == "auto"):
+        raise ArgumentTypeError(
+            "annotate_scene: `similarity` must be 'auto', None or a function (scene, features, "
+            f"flipped_features) -> (M, M) array; got {type(similarity).__name__} {similarity!r}"
+        )
 
 
 def _features(

@@ -22,11 +22,14 @@ from typing import Any
 
 import numpy as np
 
+from .._checks import check_int
 from .._optional import require
+from .._planes import check_plane
 from .._types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import Camera, camera_center, unproject_depth
-from ..errors import AnnotationInputError, FileFormatError
+from ..errors import AnnotationInputError, ArgumentTypeError, FileFormatError
 from ..plane import Plane
+from ._options import check_items, check_mapping, check_path
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -275,6 +278,8 @@ def read_image(path: str | Path) -> ImageArray:
     ------
     AnnotationInputError
         If the file does not exist or cannot be decoded.
+    InvalidArgumentError
+        If ``path`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
     FileFormatError
         If a PNG or JPEG file is truncated or corrupt, or declares more than
         :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels (checked from its header before
@@ -295,7 +300,7 @@ def read_image(path: str | Path) -> ImageArray:
     """
     from .._io import check_image_size, jpeg_size, png_size, read_png, require_file
 
-    p = require_file(path, "read_image", AnnotationInputError)
+    p = require_file(check_path(path, "read_image", "path"), "read_image", AnnotationInputError)
     where = f"read_image: {str(p)!r}"
     raw = p.read_bytes()
     # The header is read (and the file checked for completeness) before any decoder runs, so
@@ -334,6 +339,8 @@ def list_images(folder: str | Path) -> list[Path]:
     ------
     AnnotationInputError
         If ``folder`` is not a directory or holds no image.
+    InvalidArgumentError
+        If ``folder`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
 
     Shapes
     ------
@@ -347,14 +354,19 @@ def list_images(folder: str | Path) -> list[Path]:
     ...
     symplane.errors.AnnotationInputError: list_images: ... holds no image files ...
     """
-    root = Path(folder)
+    return image_files(folder, "list_images", "folder")
+
+
+def image_files(folder: Any, func: str, name: str) -> list[Path]:
+    """:func:`list_images` for the argument ``name`` of the public function ``func``."""
+    root = check_path(folder, func, name)
     if not root.is_dir():
-        raise AnnotationInputError(f"list_images: {str(root)!r} is not a directory")
+        raise AnnotationInputError(f"{func}: {str(root)!r} is not a directory (`{name}`)")
     files = sorted(p for p in root.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
     if not files:
         raise AnnotationInputError(
-            f"list_images: {str(root)!r} holds no image files "
-            f"(suffixes {', '.join(IMAGE_SUFFIXES)})"
+            f"{func}: {str(root)!r} holds no image files "
+            f"(suffixes {', '.join(IMAGE_SUFFIXES)}; `{name}`)"
         )
     return files
 
@@ -372,6 +384,11 @@ def is_synthetic_folder(folder: str | Path) -> bool:
     bool
         True for the layout of :mod:`symplane.synthetic.io`.
 
+    Raises
+    ------
+    InvalidArgumentError
+        If ``folder`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
+
     Shapes
     ------
     - return: a Python bool
@@ -382,7 +399,7 @@ def is_synthetic_folder(folder: str | Path) -> bool:
     >>> is_synthetic_folder(tempfile.mkdtemp())
     False
     """
-    return (Path(folder) / "scene.json").is_file()
+    return (check_path(folder, "is_synthetic_folder", "folder") / "scene.json").is_file()
 
 
 def _depth_points(frames: Sequence[Frame], stride: int) -> tuple[FloatArray, ImageArray]:
@@ -399,6 +416,10 @@ def _depth_points(frames: Sequence[Frame], stride: int) -> tuple[FloatArray, Ima
     if not pts:
         return np.zeros((0, 3)), np.zeros((0, 3), np.uint8)
     return np.concatenate(pts), np.concatenate(cols)
+
+
+# What scene_from_views reads from each view.
+_VIEW_FIELDS = ("rgb", "depth", "valid", "K", "cam_from_world")
 
 
 def scene_from_views(
@@ -433,6 +454,9 @@ def scene_from_views(
     ------
     AnnotationInputError
         If ``views`` is empty.
+    InvalidArgumentError
+        If ``point_stride`` is not an integer >= 1; :class:`ArgumentTypeError` if ``views`` is
+        not a sequence of views, ``reference_planes`` not a Plane or ``metadata`` not a dict.
 
     Shapes
     ------
@@ -447,10 +471,23 @@ def scene_from_views(
     >>> len(s), s.frames[0].has_depth, s.points.shape[1]
     (2, True, 3)
     """
-    if not views:
-        raise AnnotationInputError("scene_from_views: `views` is empty")
+    func = "scene_from_views"
+    items = check_items(views, func, "views")
+    if not items:
+        raise AnnotationInputError(f"{func}: `views` is empty")
+    for i, v in enumerate(items):
+        missing = [a for a in _VIEW_FIELDS if not hasattr(v, a)]
+        if missing:
+            raise ArgumentTypeError(
+                f"{func}: `views[{i}]` must be a View (with {', '.join(_VIEW_FIELDS)}); got "
+                f"{type(v).__name__} without {missing[0]}"
+            )
+    if reference_planes is not None:
+        check_plane(reference_planes, func, "reference_planes")
+    stride = check_int(point_stride, func, "point_stride", low=1)
+    meta = {} if metadata is None else dict(check_mapping(metadata, func, "metadata"))
     frames = []
-    for i, v in enumerate(views):
+    for i, v in enumerate(items):
         rgb = np.asarray(v.rgb, dtype=np.uint8)
         frames.append(
             Frame(
@@ -464,8 +501,8 @@ def scene_from_views(
                 valid=np.asarray(v.valid, dtype=bool),
             )
         )
-    pts, cols = _depth_points(frames, max(1, int(point_stride)))
-    return SceneImages(frames, pts, cols, "synthetic", reference_planes, dict(metadata or {}))
+    pts, cols = _depth_points(frames, stride)
+    return SceneImages(frames, pts, cols, "synthetic", reference_planes, meta)
 
 
 def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
@@ -491,6 +528,8 @@ def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
     ------
     AnnotationInputError
         If the folder, its ``scene.json`` or a view's file is missing.
+    InvalidArgumentError
+        If ``path`` is not a path or ``point_stride`` not an integer >= 1.
     FileFormatError
         If ``scene.json`` is of another format or version, or a file is truncated or corrupt
         (as :func:`symplane.synthetic.load_scene`).
@@ -516,6 +555,9 @@ def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
     """
     from ..synthetic.io import load_scene
 
+    func = "load_synthetic"
+    path = check_path(path, func, "path")
+    check_int(point_stride, func, "point_stride", low=1)
     try:
         saved = load_scene(path)
     except FileFormatError:

@@ -6,30 +6,32 @@ Private module of :mod:`symplane.metrics` (import from there).
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .._angles import angle_deg, reflect3d_angle_deg
-from .._backend import to_numpy64
-from .._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from .._groups import bool_mask, checked_dense, plane_set
+from .._pinhole import host_f64
+from .._planes import Rho, angles_deg, check_rho, points_np
 from .._types import BoolArray, FloatArray, IntArray
-from ..errors import NonFiniteInputError, ShapeError
+from ..errors import ArgumentTypeError, NonFiniteInputError, ShapeError
 from ._scores import (
-    ARCHSYM_THRESHOLDS_DEG,
-    REFLECT3D_THRESHOLDS_DEG,
     DistanceRecord,
     Matching,
     Mode,
+    check_empty_fscore,
     check_matching,
     check_mode,
+    check_strict,
     check_thresholds,
     check_visible,
     distance_record,
     reflect3d_angles,
     threshold_counts,
+    threshold_tuple,
 )
 
 __all__ = ["ImageRecord", "evaluate", "evaluate_batch"]
@@ -85,8 +87,32 @@ class ImageRecord:
     ignored: IntArray
 
 
-def _default_thresholds(mode: Mode) -> tuple[float, ...]:
-    return REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
+def _unit_rows(a: FloatArray) -> FloatArray:
+    """Rows of ``a`` divided by their norms; NaN for zero rows (reported by the caller)."""
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        out = a / np.linalg.norm(a, axis=-1, keepdims=True)
+        # A huge (finite) row overflows its squared norm: divide by its largest entry first
+        # (only there, so ordinary rows keep their exact values).
+        over = np.isfinite(a).all(-1) & ~np.isfinite(out).all(-1)
+        if over.any():
+            big = a[over] / np.abs(a[over]).max(-1, keepdims=True)
+            out[over] = big / np.linalg.norm(big, axis=-1, keepdims=True)
+    return np.asarray(out)
+
+
+def _ids(values: Any, default: list[str], b: int, func: str, name: str) -> list[Any]:
+    """Scene or image identifiers, one per batch item."""
+    if values is None:
+        return default
+    if isinstance(values, str | bytes | Mapping) or not isinstance(values, Iterable):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a sequence of B = {b} identifiers; got "
+            f"{type(values).__name__} {values!r}"
+        )
+    ids = list(values)
+    if len(ids) != b:
+        raise ShapeError(f"{func}: `{name}` must have length B = {b}; got {len(ids)}")
+    return ids
 
 
 def _image_record(
@@ -176,11 +202,11 @@ def evaluate(
     """
     func = "evaluate"
     mode = check_mode(mode, func)
-    thr_t = tuple(float(t) for t in (thresholds_deg or _default_thresholds(mode)))
+    thr_t = threshold_tuple(thresholds_deg, mode, func)
     thr = check_thresholds(thr_t, func, "thresholds_deg")
     dense_mode = points is not None
-    pn, pd = planes_np(pred, func, "pred", need_offset=dense_mode)
-    gn, gd = planes_np(gt, func, "gt", need_offset=dense_mode)
+    pn, pd = plane_set(pred, func, "pred", need_offset=dense_mode)
+    gn, gd = plane_set(gt, func, "gt", need_offset=dense_mode)
     vis = check_visible(visible, len(gn), func)
     ang = reflect3d_angles(pn, gn) if mode == "reflect3d" else angles_deg(pn, gn)
     dense = None
@@ -190,7 +216,8 @@ def evaluate(
         if len(pts) == 0:
             dense = DistanceRecord(math.nan, math.nan, math.nan)
         else:
-            dense = distance_record(dense_matrix(pn, pd, gn, gd, pts, rho)[0], vis, mode)
+            mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
+            dense = distance_record(mat, vis, mode)
     matching = check_matching(matching, func)
     return _image_record(
         ang,
@@ -198,8 +225,8 @@ def evaluate(
         thr,
         thr_t,
         mode,
-        bool(strict),
-        float(empty_fscore),
+        check_strict(strict, func),
+        check_empty_fscore(empty_fscore, func),
         scene,
         image,
         dense,
@@ -271,10 +298,10 @@ def evaluate_batch(
     func = "evaluate_batch"
     mode = check_mode(mode, func)
     matching = check_matching(matching, func)
-    thr_t = tuple(float(t) for t in (thresholds_deg or _default_thresholds(mode)))
+    thr_t = threshold_tuple(thresholds_deg, mode, func)
     thr = check_thresholds(thr_t, func, "thresholds_deg")
-    p = to_numpy64(pred)
-    g = to_numpy64(gt)
+    p = host_f64(pred, func, "pred")
+    g = host_f64(gt, func, "gt")
     if p.ndim != 3 or p.shape[2] not in (3, 4) or g.ndim != 3 or g.shape[2] not in (3, 4):
         raise ShapeError(
             f"{func}: `pred` and `gt` must have shapes (B, P, 3) and (B, G, 3); "
@@ -289,7 +316,7 @@ def evaluate_batch(
     def mask(m: Any, shape: tuple[int, int], name: str) -> BoolArray:
         if m is None:
             return np.ones(shape, bool)
-        arr = np.asarray(to_numpy64(m) != 0)
+        arr = bool_mask(m, func, name)
         if arr.shape != shape:
             raise ShapeError(f"{func}: `{name}` must have shape {shape}; got {arr.shape}")
         return arr
@@ -301,21 +328,17 @@ def evaluate_batch(
     for arr, m, name in ((pn, pm, "pred"), (gn, gm, "gt")):
         if not np.isfinite(arr[m]).all():
             raise NonFiniteInputError(f"{func}: `{name}` must be finite in unmasked rows")
-    with np.errstate(invalid="ignore", divide="ignore"):
-        pn = pn / np.linalg.norm(pn, axis=-1, keepdims=True)
-        gn = gn / np.linalg.norm(gn, axis=-1, keepdims=True)
+    pn, gn = _unit_rows(pn), _unit_rows(gn)
     pn = np.where(pm[..., None], pn, 1.0)
     gn = np.where(gm[..., None], gn, 1.0)
     if not (np.isfinite(pn).all() and np.isfinite(gn).all()):
         raise NonFiniteInputError(f"{func}: a normal in an unmasked row has zero length")
     angle = reflect3d_angle_deg if mode == "reflect3d" else angle_deg
     ang = angle(pn[:, :, None, :], gn[:, None, :, :])
-    scene_ids = list(scenes) if scenes is not None else [""] * b
-    image_ids = list(images) if images is not None else [str(k) for k in range(b)]
-    if len(scene_ids) != b or len(image_ids) != b:
-        raise ShapeError(f"{func}: `scenes` and `images` must have length B = {b}")
+    scene_ids = _ids(scenes, [""] * b, b, func, "scenes")
+    image_ids = _ids(images, [str(k) for k in range(b)], b, func, "images")
     full = bool(pm.all() and gm.all())
-    strict_b, empty = bool(strict), float(empty_fscore)
+    strict_b, empty = check_strict(strict, func), check_empty_fscore(empty_fscore, func)
     out: list[ImageRecord] = []
     for k in range(b):
         a = ang[k] if full else ang[k][pm[k]][:, gm[k]]

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .._types import FloatArray
-from ..errors import InvalidArgumentError
+from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._evaluate import ImageRecord
 from ._scores import ARCHSYM_THRESHOLDS_DEG, DistanceRecord, Mode
 
@@ -141,6 +141,11 @@ class Summary:
         >>> print(s.to_markdown("ours").splitlines()[-1])
         | ours | 90.00 | 0.000 |
         """
+        if not isinstance(method, str):
+            raise ArgumentTypeError(
+                f"Summary.to_markdown: `method` must be a str; got {type(method).__name__} "
+                f"{method!r}"
+            )
         return table1_markdown({method: self})
 
     def per_scene_markdown(self) -> str:
@@ -255,9 +260,21 @@ def table1_markdown(summaries: Mapping[str, Summary]) -> str:
     >>> print(table1_markdown({"ours": a, "copy": a}).splitlines()[-1])
     | copy | 0.00 | 1.000 |
     """
+    func = "table1_markdown"
+    if not isinstance(summaries, Mapping):
+        raise ArgumentTypeError(
+            f"{func}: `summaries` must be a mapping of method name to Summary; got "
+            f"{type(summaries).__name__}"
+        )
     items = list(summaries.items())
     if not items:
         raise InvalidArgumentError("table1_markdown: `summaries` is empty")
+    for key, value in items:
+        if not isinstance(key, str) or not isinstance(value, Summary):
+            raise ArgumentTypeError(
+                f"{func}: `summaries` must map str to Summary; got {type(key).__name__} -> "
+                f"{type(value).__name__}"
+            )
     first = items[0][1]
     for _, s in items:
         if s.thresholds_deg != first.thresholds_deg or s.has_dense != first.has_dense:
@@ -354,7 +371,16 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     func = "summarize"
     if median not in ("numpy", "upper"):
         raise InvalidArgumentError(f"{func}: `median` must be 'numpy' or 'upper'; got {median!r}")
+    if isinstance(records, str | bytes | Mapping) or not isinstance(records, Iterable):
+        raise ArgumentTypeError(
+            f"{func}: `records` must be an iterable of ImageRecord; got {type(records).__name__}"
+        )
     recs = list(records)
+    for r in recs:
+        if not isinstance(r, ImageRecord):
+            raise ArgumentTypeError(
+                f"{func}: `records` must hold ImageRecord items; got {type(r).__name__}"
+            )
     if not recs:
         thr = ARCHSYM_THRESHOLDS_DEG
         empty = SceneSummary(

@@ -8,6 +8,7 @@ underscore because another module imports them.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -15,10 +16,12 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .._angles import reflect3d_angle_deg
-from .._backend import to_numpy64
-from .._planes import Rho, angles_deg, check_rho, dense_matrix, planes_np, points_np
+from .._checks import check_real
+from .._groups import bool_mask, checked_dense, plane_set
+from .._pinhole import host_f64
+from .._planes import Rho, angles_deg, check_rho, points_np
 from .._types import BoolArray, FloatArray, IntArray
-from ..errors import InvalidArgumentError, NonFiniteInputError, ShapeError
+from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 
 __all__ = [
     "ARCHSYM_THRESHOLDS_DEG",
@@ -132,29 +135,60 @@ def check_matching(matching: Any, func: str) -> Matching:
     return matching  # type: ignore[no-any-return]
 
 
-def check_visible(visible: Any, n_gt: int, func: str) -> BoolArray:
-    """The GT visibility mask ``(Ng,)`` (all True for None), checked for shape and NaN."""
+def check_visible(visible: Any, n_gt: int, func: str, gt_name: str = "gt") -> BoolArray:
+    """The GT visibility mask ``(Ng,)`` (all True for None), checked for dtype, shape and NaN."""
     if visible is None:
         return np.ones(n_gt, bool)
-    v = to_numpy64(visible).reshape(-1) if np.ndim(to_numpy64(visible)) else None
-    if v is None or v.shape != (n_gt,):
+    v = bool_mask(visible, func, "visible")
+    if v.ndim == 0 or v.reshape(-1).shape != (n_gt,):
         raise ShapeError(
-            f"{func}: `visible` must have shape (Ng,) = ({n_gt},); "
-            f"got {np.shape(to_numpy64(visible))}"
+            f"{func}: `visible` must have shape (Ng,) with Ng = {n_gt}, the number of planes in "
+            f"`{gt_name}`; got {v.shape}"
         )
-    if not np.isfinite(v).all():
-        raise NonFiniteInputError(f"{func}: `visible` must be finite booleans")
-    return np.asarray(v != 0)
+    return v.reshape(-1)
 
 
 def check_thresholds(values: Any, func: str, name: str = "threshold_deg") -> FloatArray:
     """Angle thresholds as a flat float64 array, checked finite and non-negative."""
-    t = np.atleast_1d(np.asarray(to_numpy64(values), dtype=np.float64)).reshape(-1)
+    if isinstance(values, str | bytes | dict | bool | np.bool_):
+        raise ArgumentTypeError(f"{func}: `{name}` must be numbers; got {type(values).__name__}")
+    t = np.atleast_1d(host_f64(values, func, name)).reshape(-1)
     if not np.isfinite(t).all() or (t < 0).any():
         raise InvalidArgumentError(
             f"{func}: `{name}` must be finite and non-negative; got {values!r}"
         )
     return t
+
+
+def threshold_tuple(values: Any, mode: Mode, func: str) -> tuple[float, ...]:
+    """``thresholds_deg``: a sequence of numbers ``>= 0``; None or empty gives the defaults."""
+    if values is not None and (
+        isinstance(values, str | bytes | Mapping) or not isinstance(values, Iterable)
+    ):
+        raise ArgumentTypeError(
+            f"{func}: `thresholds_deg` must be a sequence of numbers; got "
+            f"{type(values).__name__} {values!r}"
+        )
+    given = () if values is None else tuple(values)
+    if not given:
+        given = REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
+    return tuple(check_real(t, func, "thresholds_deg", low=0.0) for t in given)
+
+
+def check_empty_fscore(value: Any, func: str) -> float:
+    """``empty_fscore``: a number in ``[0, 1]``, or NaN (leave the image out of F means)."""
+    if isinstance(value, float | np.floating) and math.isnan(value):
+        return math.nan
+    return check_real(value, func, "empty_fscore", low=0.0, high=1.0)
+
+
+def check_strict(value: Any, func: str) -> bool:
+    """``strict``: a bool (numpy bools too)."""
+    if not isinstance(value, bool | np.bool_):
+        raise ArgumentTypeError(
+            f"{func}: `strict` must be a bool; got {type(value).__name__} {value!r}"
+        )
+    return bool(value)
 
 
 def _record(ex: float, co: float) -> DistanceRecord:
@@ -233,9 +267,11 @@ def threshold_counts(
     return f.astype(np.float64), tp, fp, fn, ign
 
 
-def _angle_matrix(pred: Any, gt: Any, func: str, mode: Mode) -> FloatArray:
-    pn, _ = planes_np(pred, func, "pred")
-    gn, _ = planes_np(gt, func, "gt")
+def _angle_matrix(
+    pred: Any, gt: Any, func: str, mode: Mode, names: tuple[str, str] = ("pred", "gt")
+) -> FloatArray:
+    pn, _ = plane_set(pred, func, names[0])
+    gn, _ = plane_set(gt, func, names[1])
     return reflect3d_angles(pn, gn) if mode == "reflect3d" else angles_deg(pn, gn)
 
 
@@ -287,8 +323,8 @@ def geodesic_distance(
     """
     func = "geodesic_distance"
     mode = check_mode(mode, func)
-    ang = _angle_matrix(pred_normals, gt_normals, func, mode)
-    return distance_record(ang, check_visible(visible, ang.shape[1], func), mode)
+    ang = _angle_matrix(pred_normals, gt_normals, func, mode, ("pred_normals", "gt_normals"))
+    return distance_record(ang, check_visible(visible, ang.shape[1], func, "gt_normals"), mode)
 
 
 def f_score_counts(
@@ -371,7 +407,13 @@ def f_score_counts(
     vis = check_visible(visible, ang.shape[1], func)
     matching = check_matching(matching, func)
     f, tp, fp, fn, ign = threshold_counts(
-        ang, vis, thr, mode, bool(strict), float(empty_fscore), matching
+        ang,
+        vis,
+        thr,
+        mode,
+        check_strict(strict, func),
+        check_empty_fscore(empty_fscore, func),
+        matching,
     )
     return FScoreCounts(int(tp[0]), int(fp[0]), int(fn[0]), int(ign[0]), float(f[0]))
 
@@ -505,11 +547,11 @@ def dense_symmetry_error(
     func = "dense_symmetry_error"
     mode = check_mode(mode, func)
     rho = check_rho(rho, func)
-    pn, pd = planes_np(pred_planes, func, "pred_planes", need_offset=True)
-    gn, gd = planes_np(gt_planes, func, "gt_planes", need_offset=True)
+    pn, pd = plane_set(pred_planes, func, "pred_planes", need_offset=True)
+    gn, gd = plane_set(gt_planes, func, "gt_planes", need_offset=True)
     pts = points_np(points, func)
-    vis = check_visible(visible, len(gn), func)
+    vis = check_visible(visible, len(gn), func, "gt_planes")
     if len(pts) == 0:
         return DistanceRecord(math.nan, math.nan, math.nan)
-    mat, _ = dense_matrix(pn, pd, gn, gd, pts, rho)
+    mat, _ = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred_planes", "gt_planes"))
     return distance_record(mat, vis, mode)

@@ -212,6 +212,8 @@ def check_count(n_views: Any, func: str) -> None:
 
 
 def check_seed(seed: Any, func: str) -> None:
-    """Raise ArgumentTypeError for a seed that is not an int."""
+    """Raise ArgumentTypeError for a seed that is not an int, InvalidArgumentError below 0."""
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ArgumentTypeError(f"{func}: `seed` must be an int; got {type(seed).__name__}")
+    if seed < 0:  # numpy's SeedSequence takes only non-negative entropy
+        raise InvalidArgumentError(f"{func}: `seed` must be a non-negative int; got {seed}")

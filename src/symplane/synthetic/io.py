@@ -22,7 +22,7 @@ PNG files are written and read with the standard library (zlib) only.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, NamedTuple, overload
@@ -35,6 +35,7 @@ from .._io import (
     Fields,
     atomic_open,
     check_image_size,
+    check_path,
     load_npy,
     read_json,
     read_png,
@@ -179,11 +180,16 @@ def save_scene(
     >>> sorted(p.name for p in root.iterdir()), [p.name for p in (root / "rgb").iterdir()]
     (['depth', 'faces', 'rgb', 'scene.json', 'valid'], ['view_0000.png'])
     """
-    check_instance(scene, Scene, "save_scene", "scene")
     func = "save_scene"
-    root = Path(path)
-    if not views:
-        raise InvalidArgumentError(f"{func}: `views` must hold at least one view; got 0")
+    root = check_path(path, func, file=False)
+    check_instance(scene, Scene, func, "scene")
+    _check_views(views, func)
+    if visibility is not None and not isinstance(visibility, Mapping):
+        raise ArgumentTypeError(
+            f"{func}: `visibility` must be a dict or None; got {type(visibility).__name__}"
+        )
+    if not isinstance(overwrite, bool | np.bool_):
+        raise ArgumentTypeError(f"{func}: `overwrite` must be a bool; got {overwrite!r}")
     names = [v.name for v in views]
     if len(set(names)) != len(names):
         raise InvalidArgumentError(f"{func}: view names must be unique; got {names}")
@@ -217,6 +223,18 @@ def save_scene(
     # Written last, and atomically: a folder with a scene.json holds a complete scene.
     write_text_atomic(root / "scene.json", json.dumps(meta, indent=1, default=_jsonable))
     return root
+
+
+def _check_views(views: Any, func: str) -> None:
+    """A non-empty sequence of :class:`View` (a str or a dict is not a sequence of views)."""
+    if not isinstance(views, Sequence) or isinstance(views, str):
+        raise ArgumentTypeError(
+            f"{func}: `views` must be a sequence of View; got {type(views).__name__}"
+        )
+    if not views:
+        raise InvalidArgumentError(f"{func}: `views` must hold at least one view; got 0")
+    for i, v in enumerate(views):
+        check_instance(v, View, func, f"views[{i}]")
 
 
 def _save_npy(path: Path, array: npt.NDArray[Any]) -> None:
@@ -350,7 +368,7 @@ def load_scene(path: str | Path) -> SavedScene:
     >>> loaded.kind, len(loaded.views), loaded.views[0].rgb.shape, loaded.planes.shape
     ('tower', 1, (16, 16, 3), (4,))
     """
-    root = Path(path)
+    root = check_path(path, "load_scene", file=False)
     meta = _read_meta(root)
     nb = meta.int_("n_building_faces")
     return SavedScene(
@@ -431,7 +449,7 @@ class ViewDataset(Sequence[ViewSample]):
     """
 
     def __init__(self, root: str | Path) -> None:
-        base = Path(root)
+        base = check_path(root, "ViewDataset", "root", file=False)
         files = sorted(base.rglob("scene.json"))
         if not files:
             raise FileNotFoundError(f"ViewDataset: no scene.json under {str(base)!r}")

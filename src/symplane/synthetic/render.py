@@ -18,12 +18,12 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance
+from .._checks import check_fraction, check_instance, check_int, check_real
 from .._pinhole import cam_to_pixels, invert_rigid, transform_points
 from .._planes import clip_polygon_near
 from .._types import BoolArray, FloatArray
 from ..camera import Camera
-from ..errors import InvalidArgumentError, ShapeError
+from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx
 from ._cameras import Variety, sample_cameras
@@ -316,6 +316,35 @@ def _shade(
     return rgb
 
 
+def _check_view_options(
+    func: str,
+    lighting: Any,
+    antialias: Any,
+    crop: Any,
+    min_pixels: Any,
+    min_side_fraction: Any,
+) -> None:
+    """The rendering and visibility options of :func:`render_view`, checked before any work."""
+    if lighting not in ("symmetric", "sun"):
+        raise InvalidArgumentError(
+            f"{func}: `lighting` must be 'symmetric' or 'sun'; got {lighting!r}"
+        )
+    if (
+        isinstance(antialias, bool)
+        or not isinstance(antialias, (int, np.integer))
+        or antialias < 1
+        or antialias % 2 == 0
+        or antialias > 9
+    ):
+        raise InvalidArgumentError(
+            f"{func}: `antialias` must be an odd int in [1, 9]; got {antialias!r}"
+        )
+    check_fraction(crop, func, "crop")
+    if min_pixels is not None:
+        check_int(min_pixels, func, "min_pixels", low=0)
+    check_real(min_side_fraction, func, "min_side_fraction", low=0.0, high=0.5)
+
+
 def render_view(
     scene: Scene,
     camera: Camera,
@@ -368,9 +397,13 @@ def render_view(
 
     Raises
     ------
-    ValueError
-        If ``lighting`` or ``backend`` is unknown, or ``antialias`` is not an odd int in
-        [1, 9].
+    InvalidArgumentError
+        If ``lighting`` or ``backend`` is unknown, ``antialias`` is not an odd int in [1, 9],
+        ``crop`` is outside (0, 1], ``min_pixels`` negative or ``min_side_fraction`` outside
+        [0, 0.5] (checked before anything is rendered).
+    ArgumentTypeError
+        If ``scene`` or ``camera`` is not a Scene / Camera, ``name`` not a str, or an option
+        not a number (``min_pixels`` an int).
     ImportError
         If trimesh, or embreex for ``backend="embree"``, is missing.
 
@@ -383,23 +416,13 @@ def render_view(
     >>> render_view(scene, cam).depth.shape
     (24, 32)
     """
-    check_instance(scene, Scene, "render_view", "scene")
     func = "render_view"
-    if lighting not in ("symmetric", "sun"):
-        raise InvalidArgumentError(
-            f"{func}: `lighting` must be 'symmetric' or 'sun'; got {lighting!r}"
-        )
+    check_instance(scene, Scene, func, "scene")
+    check_instance(camera, Camera, func, "camera")
+    if not isinstance(name, str):
+        raise ArgumentTypeError(f"{func}: `name` must be a str; got {type(name).__name__}")
+    _check_view_options(func, lighting, antialias, crop, min_pixels, min_side_fraction)
     kind = resolve_backend(backend, func, has_embree)  # this module's name, patchable in tests
-    if (
-        isinstance(antialias, bool)
-        or not isinstance(antialias, (int, np.integer))
-        or antialias < 1
-        or antialias % 2 == 0
-        or antialias > 9
-    ):
-        raise InvalidArgumentError(
-            f"{func}: `antialias` must be an odd int in [1, 9]; got {antialias!r}"
-        )
     h, w = camera.height, camera.width
     k = np.asarray(camera.K, dtype=np.float64)
     pose = np.asarray(camera.cam_from_world, dtype=np.float64)
@@ -509,7 +532,9 @@ def render_views(
     >>> [v.name for v in views], views[0].rgb.dtype
     (['view_0000', 'view_0001'], dtype('uint8'))
     """
-    check_instance(scene, Scene, "render_views", "scene")
+    func = "render_views"
+    check_instance(scene, Scene, func, "scene")
+    _check_view_options(func, lighting, antialias, crop, min_pixels, min_side_fraction)
     cams = sample_cameras(scene, n_views, size=size, seed=seed, backend=backend, variety=variety)
     return [
         render_view(
@@ -593,6 +618,7 @@ def plane_polygons(view: View, scene: Scene, *, near: float = 1e-3) -> list[Floa
     """
     check_instance(scene, Scene, "plane_polygons", "scene")
     check_instance(view, View, "plane_polygons", "view")
+    near = check_real(near, "plane_polygons", "near", low=0.0)
     lo, hi = scene.local_bounds
     bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)
     local = lo + bits * (hi - lo)

@@ -20,9 +20,9 @@ import numpy as np
 import numpy.typing as npt
 
 from .._optional import require
-from .._pinhole import invert_rigid
+from .._pinhole import as_f64, invert_rigid
 from .._types import FloatArray, IntArray
-from ..errors import ArgumentTypeError, InvalidArgumentError
+from ..errors import ArgumentTypeError, DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx
 from ._buildings import BUILDERS, Parts, add_clutter, rotz
@@ -78,9 +78,15 @@ def symmetry_group(normals: npt.ArrayLike) -> FloatArray:
 
     Raises
     ------
-    ValueError
+    InvalidArgumentError
         If the reflections generate more than 64 elements (not a finite symmetry group of a
         building).
+    ShapeError
+        If ``normals`` is not ``(P, 3)`` or ``(3,)``.
+    DegenerateInputError
+        If a normal is not a unit vector.
+    NonFiniteInputError
+        If ``normals`` holds NaN or inf.
 
     Examples
     --------
@@ -88,7 +94,7 @@ def symmetry_group(normals: npt.ArrayLike) -> FloatArray:
     >>> symmetry_group([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]]).shape
     (4, 3, 3)
     """
-    n = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+    n = check_normals(normals, "symmetry_group")
     mirrors = [np.eye(3) - 2.0 * np.outer(v, v) for v in n]
     group: list[FloatArray] = [np.eye(3)]
     frontier = list(group)
@@ -107,6 +113,25 @@ def symmetry_group(normals: npt.ArrayLike) -> FloatArray:
                 f"got {len(n)} normals that are not the mirrors of a finite dihedral group"
             )
     return np.stack(group)
+
+
+def check_normals(normals: Any, func: str) -> FloatArray:
+    """Finite unit normals ``(3,)`` or ``(P, 3)`` as float64 ``(P, 3)``, values unchanged."""
+    n = as_f64(normals, func, "normals")
+    if n.ndim not in (1, 2) or n.shape[-1] != 3:
+        raise ShapeError(f"{func}: `normals` must have shape (P, 3) or (3,); got {n.shape}")
+    n = n.reshape(-1, 3)
+    with np.errstate(over="ignore"):  # a huge normal: reported just below as not unit
+        norms = np.sqrt((n * n).sum(axis=1))
+    # Unit to rounding (normals written to a few digits pass); a mirror I - 2 n n^T of a
+    # longer or shorter vector is not orthogonal and never closes into a finite group.
+    bad = np.flatnonzero(~(np.abs(norms - 1.0) <= 1e-6))
+    if len(bad):
+        raise DegenerateInputError(
+            f"{func}: `normals` must be unit vectors; row {int(bad[0])} has length "
+            f"{norms[bad[0]]:.6g}"
+        )
+    return n
 
 
 # --------------------------------------------------------------------------- the scene
@@ -272,6 +297,8 @@ def make_scene(kind: str, *, seed: int) -> Scene:
         )
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
         raise ArgumentTypeError(f"make_scene: `seed` must be an int; got {type(seed).__name__}")
+    if seed < 0:  # numpy's SeedSequence takes only non-negative entropy
+        raise InvalidArgumentError(f"make_scene: `seed` must be a non-negative int; got {seed}")
     trimesh = require("trimesh", "make_scene")
     seed = int(seed)
     rng = np.random.default_rng([seed, list(SCENE_KINDS).index(kind)])

@@ -21,8 +21,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .._pinhole import as_f64
 from .._types import FloatArray, IntArray
-from ..errors import InvalidArgumentError
+from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = [
     "MATERIALS",
@@ -198,6 +199,14 @@ def fold_points(points: npt.ArrayLike, group: npt.ArrayLike) -> tuple[FloatArray
     index : ndarray
         Index of the group element that maps each point to its representative.
 
+    Raises
+    ------
+    ShapeError
+        If ``points`` is not ``(N, 3)`` (or one point ``(3,)``) or ``group`` not ``(G, 3, 3)``
+        with ``G >= 1``.
+    NonFiniteInputError
+        If either holds NaN or inf.
+
     Shapes
     ------
     - ``points``: ``(N, 3)``; ``group``: ``(G, 3, 3)``
@@ -212,8 +221,15 @@ def fold_points(points: npt.ArrayLike, group: npt.ArrayLike) -> tuple[FloatArray
     array([[2., 1., 3.],
            [2., 1., 3.]])
     """
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    g = np.asarray(group, dtype=np.float64).reshape(-1, 3, 3)
+    func = "fold_points"
+    p = as_f64(points, func, "points")
+    if p.ndim not in (1, 2) or p.shape[-1] != 3:
+        raise ShapeError(f"{func}: `points` must have shape (N, 3) or (3,); got {p.shape}")
+    p = p.reshape(-1, 3)
+    g = as_f64(group, func, "group")
+    if g.ndim not in (2, 3) or g.shape[-2:] != (3, 3) or g.size == 0:
+        raise ShapeError(f"{func}: `group` must have shape (G, 3, 3), G >= 1; got {g.shape}")
+    g = g.reshape(-1, 3, 3)
     images = np.einsum("gij,nj->gni", g, p)
     score = images @ _CHAMBER
     index = np.argmax(score, axis=0)

@@ -16,7 +16,16 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from .._checks import check_int
 from ..errors import InvalidArgumentError, ShapeError
+from ._inputs import (
+    check_bool,
+    check_dropout,
+    check_int_seq,
+    check_size_pair,
+    check_tensor,
+    check_tensor_list,
+)
 
 __all__ = [
     "DPTBase",
@@ -140,18 +149,19 @@ def image_hw(
     if (images is None) == (image_size is None):
         raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
     if image_size is not None:
-        h, w = int(image_size[0]), int(image_size[1])
-    elif images is not None:
-        if images.ndim not in (4, 5):
-            raise ShapeError(
-                f"{func}: `images` must have shape [B, S, 3, H, W] or [S, 3, H, W]; got "
-                f"{tuple(images.shape)}"
-            )
-        h, w = int(images.shape[-2]), int(images.shape[-1])
+        name = "image_size"
+        h, w = check_size_pair(image_size, func)
+    else:
+        name = "images"
+        # only the shape is read, so any dtype will do
+        x = check_tensor(
+            images, func, name, ndim=(4, 5), spec="[B, S, 3, H, W] or [S, 3, H, W]", real=False
+        )
+        h, w = int(x.shape[-2]), int(x.shape[-1])
     if h <= 0 or w <= 0 or h % patch_size or w % patch_size:
         raise ShapeError(
-            f"{func}: image height and width must be positive multiples of patch_size = "
-            f"{patch_size}; got {h}×{w}"
+            f"{func}: the height and width of `{name}` must be positive multiples of "
+            f"patch_size = {patch_size}; got {h}×{w}"
         )
     return h, w
 
@@ -159,7 +169,11 @@ def image_hw(
 def check_token_shape(
     t: Tensor, start: int, ph: int, pw: int, dim: int, func: str, where: str
 ) -> None:
-    """Raise :class:`ShapeError` unless ``t`` is ``[B, S, start + ph·pw, dim]``."""
+    """Raise unless ``t`` is a real tensor ``[B, S, start + ph·pw, dim]``.
+
+    A wrong shape is a :class:`ShapeError`, a wrong type an ``ArgumentTypeError``.
+    """
+    check_tensor(t, func, f"aggregated_tokens_list{where}")
     want = start + ph * pw
     if t.ndim != 4 or int(t.shape[2]) != want or int(t.shape[3]) != dim:
         raise ShapeError(
@@ -285,25 +299,20 @@ class DPTBase(nn.Module):
         owner: str,
     ) -> None:
         super().__init__()
-        oc = tuple(int(c) for c in out_channels)
-        idx = tuple(int(i) for i in intermediate_layer_idx)
-        if len(oc) != 4 or len(idx) != 4:
-            raise ShapeError(
-                f"{owner}: `out_channels` and `intermediate_layer_idx` must have 4 entries; got "
-                f"{len(oc)} and {len(idx)}"
-            )
-        if features < 2 or features % 4 != 0:
+        dim_in = check_int(dim_in, owner, "dim_in", low=1)
+        features = check_int(features, owner, "features", low=1)
+        oc = check_int_seq(out_channels, owner, "out_channels", 4, low=1)
+        idx = check_int_seq(intermediate_layer_idx, owner, "intermediate_layer_idx", 4)
+        patch_size = check_int(patch_size, owner, "patch_size", low=1)
+        down_ratio = check_int(down_ratio, owner, "down_ratio", low=1)
+        pos_embed = check_bool(pos_embed, owner, "pos_embed")
+        if features % 4 != 0:
             raise InvalidArgumentError(
                 f"{owner}: `features` must be a positive multiple of 4; got {features}"
             )
-        if patch_size < 1 or down_ratio < 1 or dim_in < 1 or min(oc) < 1:
-            raise InvalidArgumentError(
-                f"{owner}: `dim_in`, `out_channels`, `patch_size` and `down_ratio` must be "
-                f"positive; got {dim_in}, {oc}, {patch_size}, {down_ratio}"
-            )
         if pos_embed and any(c % 4 for c in oc):
             raise InvalidArgumentError(
-                f"{owner}: with `pos_embed`, `out_channels` must be multiples of 4"
+                f"{owner}: with `pos_embed`, `out_channels` must be multiples of 4; got {oc}"
             )
         self.owner = owner
         self.dim_in = int(dim_in)
@@ -330,7 +339,10 @@ class DPTBase(nn.Module):
     def layer_grids(
         self, tokens: Sequence[Tensor], patch_start_idx: int, hw: tuple[int, int], func: str
     ) -> tuple[list[Tensor], int, int, int, int]:
-        """Check the token list and return the 4 grid feature maps, B, S, ph, pw."""
+        """Check the token list and return the 4 grid feature maps, B, S, ph, pw.
+
+        Only the layers the head reads are checked (and may be anything but tensors elsewhere).
+        """
         if not isinstance(tokens, (list, tuple)):
             raise InvalidArgumentError(
                 f"{func}: `aggregated_tokens_list` must be a list of tensors; got "
@@ -342,10 +354,12 @@ class DPTBase(nn.Module):
                 f"{func}: `aggregated_tokens_list` must hold at least {need} tensors for "
                 f"intermediate_layer_idx = {self.intermediate_layer_idx}; got {len(tokens)}"
             )
+        patch_start_idx = check_int(patch_start_idx, func, "patch_start_idx", low=0)
         ph, pw = hw[0] // self.patch_size, hw[1] // self.patch_size
         grids = []
-        first = tokens[self.intermediate_layer_idx[0]]
-        b, s = int(first.shape[0]), int(first.shape[1]) if first.ndim == 4 else -1
+        i0 = self.intermediate_layer_idx[0]
+        first = self.check_tokens(tokens[i0], patch_start_idx, ph, pw, func, f"[{i0}]")
+        b, s = int(first.shape[0]), int(first.shape[1])
         for i in self.intermediate_layer_idx:
             t = self.check_tokens(tokens[i], patch_start_idx, ph, pw, func, f"[{i}]", b, s)
             grids.append(grid_tokens(t, patch_start_idx, ph, pw))
@@ -364,6 +378,10 @@ class DPTBase(nn.Module):
     ) -> Tensor:
         """Validate one token tensor ``[B, S, start + ph·pw, dim_in]``; cast it to the weights."""
         check_token_shape(t, start, ph, pw, self.dim_in, func, where)
+        if int(t.shape[0]) * int(t.shape[1]) == 0:
+            raise ShapeError(
+                f"{func}: `aggregated_tokens_list{where}` is empty (B·S = 0); got {tuple(t.shape)}"
+            )
         if b is not None and s is not None and (int(t.shape[0]), int(t.shape[1])) != (b, s):
             raise ShapeError(
                 f"{func}: all token tensors must share [B, S] = [{b}, {s}]; "
@@ -372,9 +390,8 @@ class DPTBase(nn.Module):
         return t.to(self.norm.weight.dtype)
 
     def check_grids(self, grids: Sequence[Tensor], func: str) -> None:
-        """Raise :class:`ShapeError` unless ``grids`` are 4 maps ``[B·S, dim_in, ph, pw]``."""
-        if len(grids) != 4:
-            raise ShapeError(f"{func}: `grid_features` must hold 4 tensors; got {len(grids)}")
+        """Raise unless ``grids`` are 4 real tensors ``[B·S, dim_in, ph, pw]`` of one shape."""
+        check_tensor_list(grids, func, "grid_features", length=4)
         shape0 = tuple(grids[0].shape)
         for k, g in enumerate(grids):
             if g.ndim != 4 or int(g.shape[1]) != self.dim_in or tuple(g.shape) != shape0:
@@ -382,17 +399,23 @@ class DPTBase(nn.Module):
                     f"{func}: `grid_features[{k}]` must have shape [B·S, {self.dim_in}, ph, pw] "
                     f"like `grid_features[0]` {shape0}; got {tuple(g.shape)}"
                 )
+        if min(shape0) < 1:
+            raise ShapeError(f"{func}: `grid_features` must not be empty; got shape {shape0}")
 
     def check_pyramid(self, pyramid: Sequence[Tensor], func: str) -> None:
-        """Raise :class:`ShapeError` unless ``pyramid[k]`` is ``[B·S, out_channels[k], h, w]``."""
-        if len(pyramid) != 4:
-            raise ShapeError(f"{func}: `pyramid` must hold 4 tensors; got {len(pyramid)}")
+        """Raise unless ``pyramid[k]`` is a real tensor ``[B·S, out_channels[k], h, w]``."""
+        check_tensor_list(pyramid, func, "pyramid", length=4)
         n0 = int(pyramid[0].shape[0]) if pyramid[0].ndim == 4 else -1
         for k, p in enumerate(pyramid):
-            if p.ndim != 4 or int(p.shape[1]) != self.out_channels[k] or int(p.shape[0]) != n0:
+            if (
+                p.ndim != 4
+                or int(p.shape[1]) != self.out_channels[k]
+                or int(p.shape[0]) != n0
+                or min(p.shape) < 1
+            ):
                 raise ShapeError(
                     f"{func}: `pyramid[{k}]` must have shape [B·S, {self.out_channels[k]}, h, w] "
-                    f"with the batch of `pyramid[0]`; got {tuple(p.shape)}"
+                    f"(all positive) with the batch of `pyramid[0]`; got {tuple(p.shape)}"
                 )
 
     # -- stages ------------------------------------------------------------------------------
@@ -408,6 +431,7 @@ class DPTBase(nn.Module):
         """``[B·S, dim_in, ph, pw]`` ×4 → the 4 pyramid levels (before ``layer*_rn``)."""
         out = []
         for k, g in enumerate(grids):
+            g = g.to(self.norm.weight.dtype)  # a no-op for tensors already of the weights' dtype
             x = self.norm(g.permute(0, 2, 3, 1)).permute(0, 3, 1, 2)
             x = self._pos(conv1x1(cast(nn.Conv2d, self.projects[k]), x))
             out.append(self.resize_layers[k](x))
@@ -518,11 +542,13 @@ class MemoryQueries(nn.Module):
         owner: str,
     ) -> None:
         super().__init__()
-        if num_queries < 1 or decoder_layers < 0 or memory_dim < 1:
-            raise InvalidArgumentError(
-                f"{owner}: `num_queries` and `memory_dim` must be positive and `decoder_layers` "
-                f"non-negative; got {num_queries}, {memory_dim}, {decoder_layers}"
-            )
+        memory_dim = check_int(memory_dim, owner, "memory_dim", low=1)
+        num_queries = check_int(num_queries, owner, "num_queries", low=1)
+        embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
+        decoder_layers = check_int(decoder_layers, owner, "decoder_layers", low=0)
+        num_heads = check_int(num_heads, owner, "num_heads", low=1)
+        ffn_dim = check_int(ffn_dim, owner, "ffn_dim", low=1)
+        dropout = check_dropout(dropout, owner)
         if embed_dim % num_heads != 0 or embed_dim % 4 != 0:
             raise InvalidArgumentError(
                 f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
@@ -547,14 +573,49 @@ class MemoryQueries(nn.Module):
         out: Tensor = self.decoder(q, q_pos, mem, pos)
         return out
 
-    def check_memory(self, memory: Tensor, memory_pos: Tensor | None, func: str) -> None:
-        """Raise :class:`ShapeError` unless ``memory`` is ``[B, N, memory_dim]``, N ≥ 1."""
-        if memory.ndim != 3 or int(memory.shape[2]) != self.memory_dim or memory.shape[1] < 1:
+    def check_inputs(
+        self,
+        n: int,
+        memory: Tensor,
+        memory_pos: Tensor | None,
+        image_size: tuple[int, int],
+        num_frames: int,
+        func: str,
+    ) -> tuple[tuple[int, int], int]:
+        """Check the memory, ``image_size`` and ``num_frames`` against ``n = B·S`` pyramid maps.
+
+        Returns ``(H, W)`` and S.
+        """
+        self.check_memory(memory, memory_pos, func)
+        b = int(memory.shape[0])
+        s = check_int(num_frames, func, "num_frames", low=1)
+        if n != b * s:
             raise ShapeError(
-                f"{func}: `memory` must have shape [B, N, {self.memory_dim}] with N ≥ 1; got "
+                f"{func}: the pyramid batch must be B·S = {b}·{s} (B from `memory`, S = "
+                f"`num_frames`); got {n}"
+            )
+        return check_size_pair(image_size, func), s
+
+    def check_memory(self, memory: Tensor, memory_pos: Tensor | None, func: str) -> None:
+        """Raise unless ``memory`` is ``[B, N, memory_dim]`` (B, N ≥ 1) and ``memory_pos`` fits.
+
+        ``memory_pos`` is None or ``[B or 1, N, embed_dim]``; both must be real tensors.
+        """
+        check_tensor(memory, func, "memory")
+        if (
+            memory.ndim != 3
+            or int(memory.shape[2]) != self.memory_dim
+            or memory.shape[1] < 1
+            or memory.shape[0] < 1
+        ):
+            raise ShapeError(
+                f"{func}: `memory` must have shape [B, N, {self.memory_dim}] with B, N ≥ 1; got "
                 f"{tuple(memory.shape)}"
             )
-        if memory_pos is not None and (
+        if memory_pos is None:
+            return
+        check_tensor(memory_pos, func, "memory_pos")
+        if (
             memory_pos.ndim != 3
             or tuple(memory_pos.shape[1:]) != (int(memory.shape[1]), self.embed_dim)
             or int(memory_pos.shape[0]) not in (1, int(memory.shape[0]))

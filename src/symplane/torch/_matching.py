@@ -1,20 +1,18 @@
 """Pieces shared by the two matchers and criteria (ArchSym's and the Direct baseline's).
 
 Private module: the Hungarian assignment of one image on the host, the labels of the matched
-queries, their weighted binary cross-entropy, and the checks of an output dict's keys.
+queries and their weighted binary cross-entropy (input checks: ``_loss_inputs``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 from scipy.optimize import linear_sum_assignment
 from torch import Tensor
-
-from ..errors import MissingKeyError
 
 __all__ = [
     "INVALID_COST",
@@ -23,7 +21,6 @@ __all__ = [
     "finite_cost",
     "matched",
     "matched_bce",
-    "require_keys",
 ]
 
 #: Cost given to NaN and +inf entries (and, negated, to -inf): `linear_sum_assignment` rejects
@@ -31,13 +28,6 @@ __all__ = [
 INVALID_COST = 1e6
 
 Matches = Sequence[tuple[Tensor, Tensor]]
-
-
-def require_keys(outputs: Mapping[str, Tensor], keys: Sequence[str], func: str) -> None:
-    """Raise :class:`~symplane.errors.MissingKeyError` naming the first missing key."""
-    for key in keys:
-        if key not in outputs:
-            raise MissingKeyError(f"{func}: `outputs` must contain {key!r}")
 
 
 def finite_cost(cost: Tensor) -> Tensor:

@@ -16,7 +16,9 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
+from .._checks import check_int, check_real
 from ..errors import InvalidArgumentError, ShapeError
+from ._inputs import check_int_seq, check_outputs_finite, check_tensor
 from ._layers import sincos_grid
 from .head import DPTHead
 
@@ -37,6 +39,26 @@ def _block(dim: int, heads: int, mlp_ratio: float) -> nn.TransformerEncoderLayer
         batch_first=True,
         norm_first=True,
     )
+
+
+def check_images(images: Tensor, func: str, patch_size: int) -> Tensor:
+    """Check ``images``: a real tensor ``[B, S, 3, H, W]`` or ``[S, 3, H, W]``, as 5 axes.
+
+    Non-empty, with sides multiples of ``patch_size``; only metadata is read.
+    """
+    spec = "[B, S, 3, H, W] or [S, 3, H, W]"
+    x = check_tensor(images, func, "images", ndim=(4, 5), trailing=(3, None, None), spec=spec)
+    if x.ndim == 4:
+        x = x[None]
+    b, s, _, h, w = (int(v) for v in x.shape)
+    if b * s == 0:
+        raise ShapeError(f"{func}: `images` is empty; got shape {tuple(images.shape)}")
+    if h < 1 or w < 1 or h % patch_size or w % patch_size:
+        raise ShapeError(
+            f"{func}: the height and width of `images` must be positive multiples of "
+            f"patch_size = {patch_size}; got {h}×{w}"
+        )
+    return x
 
 
 class TinyAggregator(nn.Module):
@@ -82,7 +104,19 @@ class TinyAggregator(nn.Module):
         mlp_ratio: float = 2.0,
     ) -> None:
         super().__init__()
-        if embed_dim % 4 or embed_dim % num_heads or depth < 1:
+        owner = "TinyAggregator"
+        embed_dim = check_int(embed_dim, owner, "embed_dim", low=4)
+        depth = check_int(depth, owner, "depth", low=1)
+        num_heads = check_int(num_heads, owner, "num_heads", low=1)
+        patch_size = check_int(patch_size, owner, "patch_size", low=1)
+        # usual ratios are 2 to 4; the upper bound keeps a typo from allocating terabytes
+        mlp_ratio = check_real(mlp_ratio, owner, "mlp_ratio", low=0.0, low_open=True, high=1e4)
+        if int(embed_dim * mlp_ratio) < 1:
+            raise InvalidArgumentError(
+                f"{owner}: `mlp_ratio` gives a feed-forward width int(embed_dim · mlp_ratio) < 1; "
+                f"got mlp_ratio = {mlp_ratio} with embed_dim = {embed_dim}"
+            )
+        if embed_dim % 4 or embed_dim % num_heads:
             raise InvalidArgumentError(
                 "TinyAggregator: `embed_dim` must be a multiple of 4 and of `num_heads`, and "
                 f"`depth` positive; got embed_dim = {embed_dim}, num_heads = {num_heads}, "
@@ -122,18 +156,21 @@ class TinyAggregator(nn.Module):
         Shapes
         ------
         - see the class docstring
+
+        Raises
+        ------
+        ShapeError
+            If ``images`` is not ``[B, S, 3, H, W]`` / ``[S, 3, H, W]`` with sides multiples of
+            ``patch_size``, or is empty (``ArgumentTypeError`` if not a real tensor).
+        NonFiniteInputError
+            If the last layer's tokens are not finite (NaN/inf carries through the residual
+            stream, so this covers every layer): naming ``images`` when it holds NaN/inf, else
+            an overflow of too large values.
         """
-        if images.ndim == 4:
-            images = images[None]
-        if images.ndim != 5 or images.shape[2] != 3:
-            raise ShapeError(
-                "TinyAggregator: `images` must have shape [B, S, 3, H, W]; got "
-                f"{tuple(images.shape)}"
-            )
+        func = "TinyAggregator.forward"
+        images = check_images(images, func, self.patch_size)
         b, s, _, h, w = (int(v) for v in images.shape)
         p = self.patch_size
-        if h % p or w % p:
-            raise ShapeError(f"TinyAggregator: H and W must be multiples of {p}; got {h}×{w}")
         x = images.reshape(b * s, 3, h, w).to(self.patch_embed.weight.dtype)
         x = self.patch_embed((x - self.mean) / self.std)  # [B·S, D, ph, pw]
         ph, pw = h // p, w // p
@@ -152,6 +189,8 @@ class TinyAggregator(nn.Module):
             x = gb(x.reshape(b, s * n_tok, self.embed_dim)).reshape(b * s, n_tok, self.embed_dim)
             glob = x.reshape(b, s, n_tok, self.embed_dim)
             out.append(torch.cat([frame, glob], dim=-1))
+        # a residual stream carries NaN/inf to the last layer: checking it covers all layers
+        check_outputs_finite(func, out[-1:], {"images": images})
         return out, self.patch_start_idx
 
 
@@ -192,8 +231,15 @@ class TinyVGGT(nn.Module):
         out_channels: tuple[int, int, int, int] | None = None,
     ) -> None:
         super().__init__()
+        owner = "TinyVGGT"
+        for name, value in (("embed_dim", embed_dim), ("depth", depth), ("num_heads", num_heads)):
+            check_int(value, owner, name, low=1)
+        patch_size = check_int(patch_size, owner, "patch_size", low=1)
+        features = check_int(features, owner, "features", low=4)
         self.aggregator = TinyAggregator(embed_dim, depth, num_heads, patch_size)
-        oc = out_channels or (features // 2, features, 2 * features, 2 * features)
+        oc: tuple[int, ...] = (features // 2, features, 2 * features, 2 * features)
+        if out_channels is not None:
+            oc = check_int_seq(out_channels, owner, "out_channels", 4, low=1)
         self._head_cfg: dict[str, Any] = {
             "dim_in": 2 * embed_dim,
             "features": features,
@@ -241,9 +287,13 @@ class TinyVGGT(nn.Module):
         Shapes
         ------
         - see the class docstring
+
+        Raises
+        ------
+        ShapeError
+            As :meth:`TinyAggregator.forward` and :meth:`DPTHead.forward`.
         """
-        if images.ndim == 4:
-            images = images[None]
+        images = check_images(images, "TinyVGGT.forward", self.aggregator.patch_size)
         tokens, start = self.aggregator(images)
         points, conf = self.point_head(tokens, images, start)
         return {

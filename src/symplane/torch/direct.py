@@ -15,14 +15,24 @@ binary cross-entropy on the logits.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from typing import Any
 
 import torch
 from torch import Tensor, nn
 
-from ..errors import InvalidArgumentError, ShapeError
+from .._checks import check_finite, check_instance, check_int, check_real
+from ..errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from ..plane import Plane
-from ._layers import MemoryQueries, check_token_shape, image_hw, memory_layer, mlp, vggt_memory
-from ._matching import assign, attached_zero, matched, matched_bce, require_keys
+from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
+from ._loss_inputs import (
+    check_flag,
+    check_mapping,
+    check_sequence,
+    check_tensor,
+    check_torch_planes,
+    weight,
+)
+from ._matching import assign, attached_zero, matched, matched_bce
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
 
@@ -83,14 +93,22 @@ class DirectPlaneHead(nn.Module):
     ) -> None:
         super().__init__()
         owner = "DirectPlaneHead"
-        if patch_size < 1:
-            raise InvalidArgumentError(f"{owner}: `patch_size` must be positive; got {patch_size}")
+        sizes = {"dim_in": dim_in, "num_queries": num_queries, "embed_dim": embed_dim}
+        sizes |= {"num_heads": num_heads, "ffn_dim": ffn_dim, "patch_size": patch_size}
+        for name, value in (*sizes.items(), ("mlp_hidden", mlp_hidden)):
+            check_int(value, owner, name, low=1)
+        check_int(decoder_layers, owner, "decoder_layers", low=0)
+        check_real(dropout, owner, "dropout", low=0.0, high=1.0)
+        mem_dim = (
+            dim_in if memory_dim is None else check_int(memory_dim, owner, "memory_dim", low=1)
+        )
         self.dim_in = int(dim_in)
         self.patch_size = int(patch_size)
         self.embed_dim = int(embed_dim)
-        self.memory_layer_idx = int(memory_layer_idx)
-        self.memory_include_special_tokens = bool(memory_include_special_tokens)
-        mem_dim = dim_in if memory_dim is None else memory_dim
+        self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
+        self.memory_include_special_tokens = check_flag(
+            memory_include_special_tokens, owner, "memory_include_special_tokens"
+        )
         self.queries = MemoryQueries(
             mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
         )
@@ -131,15 +149,16 @@ class DirectPlaneHead(nn.Module):
             If both or neither of ``images`` and ``image_size`` are given.
         """
         func = "DirectPlaneHead.forward"
-        hw = image_hw(images, image_size, self.patch_size, func)
-        ph, pw = hw[0] // self.patch_size, hw[1] // self.patch_size
+        h, w = _image_hw(images, image_size, self.patch_size, func)
+        ph, pw = h // self.patch_size, w // self.patch_size
+        start = check_int(patch_start_idx, func, "patch_start_idx", low=0)
         mi = self.memory_layer_idx
-        t = memory_layer(aggregated_tokens_list, mi, func)
-        check_token_shape(t, patch_start_idx, ph, pw, self.queries.memory_dim, func, f"[{mi}]")
+        t = _memory_tokens(aggregated_tokens_list, mi, func)
+        check_token_shape(t, start, ph, pw, self.queries.memory_dim, func, f"[{mi}]")
         memory, pos = vggt_memory(
-            t, patch_start_idx, ph, pw, self.memory_include_special_tokens, self.embed_dim
+            t, start, ph, pw, self.memory_include_special_tokens, self.embed_dim
         )
-        return self.forward_memory(memory, pos)
+        return self._run(memory, pos, func, "aggregated_tokens_list")
 
     def forward_memory(self, memory: Tensor, memory_pos: Tensor | None = None) -> dict[str, Tensor]:
         """Run on memory tokens of any backbone.
@@ -160,7 +179,22 @@ class DirectPlaneHead(nn.Module):
         ------
         - ``memory``: ``[B, N, memory_dim]``; ``memory_pos``: ``[B or 1, N, E]``
         """
-        self.queries.check_memory(memory, memory_pos, "DirectPlaneHead.forward_memory")
+        func = "DirectPlaneHead.forward_memory"
+        memory = check_tensor(memory, func, "memory", floating=True, ndim=3, spec="[B, N, C]")
+        if memory_pos is not None:
+            memory_pos = check_tensor(
+                memory_pos, func, "memory_pos", floating=True, ndim=3, spec="[B or 1, N, E]"
+            )
+        self.queries.check_memory(memory, memory_pos, func)
+        return self._run(memory, memory_pos, func, "memory")
+
+    def _run(
+        self, memory: Tensor, memory_pos: Tensor | None, func: str, source: str
+    ) -> dict[str, Tensor]:
+        """The head on checked memory tokens (from the argument ``source``).
+
+        Non-finite outputs raise :class:`NonFiniteInputError` (see :func:`_check_outputs`).
+        """
         q = self.queries(memory, memory_pos)
         raw = self.normal_head(q)
         # the floor only keeps a zero raw normal finite; trained heads are far above it
@@ -168,30 +202,100 @@ class DirectPlaneHead(nn.Module):
         point = self.point_head(q)
         offset = -(normal * point).sum(dim=-1)
         logits = self.cls(q)[..., 0]
+        # the positions are the caller's only in forward_memory (forward computes them)
+        pos = memory_pos if source == "memory" else None
+        _check_outputs((normal, point, logits), func, (source, memory), ("memory_pos", pos))
         return {"normal": normal, "point": point, "offset": offset, "logits": logits, "queries": q}
 
 
-def _check_targets(
-    outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]], func: str
+def _check_outputs(
+    outputs: tuple[Tensor, ...],
+    func: str,
+    tokens: tuple[str, Tensor],
+    positions: tuple[str, Tensor | None],
+) -> None:
+    """Raise :class:`NonFiniteInputError` naming an input if an output is NaN or infinite.
+
+    ``tokens`` and ``positions`` are ``(argument name, tensor)`` pairs. One pass over the
+    (small) outputs; the inputs are scanned only on failure. Finite tokens can still overflow
+    (the layer norm squares them), which the message then says.
+    """
+    try:
+        check_finite(torch.cat([o.detach().reshape(-1) for o in outputs]), func, "outputs")
+    except NonFiniteInputError:
+        name, x = tokens
+        check_finite(x, func, name)
+        if positions[1] is not None:
+            check_finite(positions[1], func, positions[0])
+        raise NonFiniteInputError(
+            f"{func}: the outputs overflowed; the values of `{name}` (up to "
+            f"{float(x.detach().abs().max()):.3g} in magnitude) are too large for {x.dtype}"
+        ) from None
+
+
+def _image_hw(
+    images: Tensor | None, image_size: tuple[int, int] | None, patch: int, func: str
 ) -> tuple[int, int]:
-    require_keys(outputs, ("normal", "point", "logits"), func)
-    normal = outputs["normal"]
-    if (
-        normal.ndim != 3
-        or normal.shape[-1] != 3
-        or tuple(outputs["point"].shape) != tuple(normal.shape)
-    ):
+    """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``, multiples of the patch."""
+    if (images is None) == (image_size is None):
+        raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
+    if images is not None:
+        spec = "[B, S, 3, H, W] or [S, 3, H, W]"
+        images = check_tensor(images, func, "images", floating=False)
+        if images.ndim not in (4, 5):
+            raise ShapeError(f"{func}: `images` must have shape {spec}; got {tuple(images.shape)}")
+        h, w, name = int(images.shape[-2]), int(images.shape[-1]), "images"
+    else:
+        if not isinstance(image_size, tuple | list) or len(image_size) != 2:
+            raise InvalidArgumentError(
+                f"{func}: `image_size` must be a pair (height, width); got {image_size!r}"
+            )
+        h = check_int(image_size[0], func, "image_size", low=1)
+        w = check_int(image_size[1], func, "image_size", low=1)
+        name = "image_size"
+    if h <= 0 or w <= 0 or h % patch or w % patch:
         raise ShapeError(
-            f"{func}: outputs['normal'] and outputs['point'] must have shape [B, M, 3]; got "
-            f"{tuple(normal.shape)} and {tuple(outputs['point'].shape)}"
+            f"{func}: the height and width of `{name}` must be positive multiples of "
+            f"patch_size = {patch}; got {h}×{w}"
+        )
+    return h, w
+
+
+def _memory_tokens(tokens: Any, layer: int, func: str) -> Tensor:
+    """The token tensor of layer ``layer`` of ``aggregated_tokens_list``, checked."""
+    name = "aggregated_tokens_list"
+    n = len(check_sequence(tokens, func, name, what="of tensors, one per layer"))
+    if not -n <= layer < n:
+        raise ShapeError(
+            f"{func}: `{name}` holds {n} tensors; memory_layer_idx = {layer} is out of range"
+        )
+    return check_tensor(tokens[layer], func, f"{name}[{layer}]", floating=True)
+
+
+def _check_io(
+    outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]], func: str
+) -> tuple[Tensor, Tensor, Tensor, list[Plane[Tensor]]]:
+    """The checked ``normal [B, M, 3]``, ``point [B, M, 3]``, ``logits [B, M]`` and planes."""
+    out = check_mapping(outputs, func, "outputs", ("normal", "point", "logits"))
+    spec = "[B, M, 3]"
+    normal = check_tensor(out["normal"], func, "outputs['normal']", floating=True)
+    point = check_tensor(out["point"], func, "outputs['point']", floating=True)
+    logits = check_tensor(out["logits"], func, "outputs['logits']", floating=True)
+    if normal.ndim != 3 or normal.shape[-1] != 3 or tuple(point.shape) != tuple(normal.shape):
+        raise ShapeError(
+            f"{func}: outputs['normal'] and outputs['point'] must have shape {spec}; got "
+            f"{tuple(normal.shape)} and {tuple(point.shape)}"
         )
     b, m = int(normal.shape[0]), int(normal.shape[1])
-    if len(targets) != b:
-        raise ShapeError(f"{func}: `targets` must hold B = {b} planes; got {len(targets)}")
-    for i, t in enumerate(targets):
-        if not isinstance(t, Plane) or t.ndim != 1:
-            raise ShapeError(f"{func}: targets[{i}] must be a Plane of shape (N,)")
-    return b, m
+    if tuple(logits.shape) != (b, m):
+        raise ShapeError(
+            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
+        )
+    planes = [
+        check_torch_planes(t, func, f"targets[{i}]")
+        for i, t in enumerate(check_sequence(targets, func, "targets", b))
+    ]
+    return normal, point, logits, planes
 
 
 def _pair_cost(
@@ -230,9 +334,10 @@ class DirectMatcher(nn.Module):
         self, cost_normal: float = 1.0, cost_point: float = 1.0, cost_class: float = 0.0
     ) -> None:
         super().__init__()
-        self.cost_normal = float(cost_normal)
-        self.cost_point = float(cost_point)
-        self.cost_class = float(cost_class)
+        owner = "DirectMatcher"
+        self.cost_normal = weight(cost_normal, owner, "cost_normal")
+        self.cost_point = weight(cost_point, owner, "cost_point")
+        self.cost_class = weight(cost_class, owner, "cost_class")
 
     @torch.no_grad()
     def forward(
@@ -255,22 +360,32 @@ class DirectMatcher(nn.Module):
         Shapes
         ------
         - see the class docstring
-        """
-        _check_targets(outputs, targets, "DirectMatcher")
-        return [assign(self._cost(outputs, i, t)) for i, t in enumerate(targets)]
 
-    def _cost(self, outputs: Mapping[str, Tensor], i: int, t: Plane[Tensor]) -> Tensor | None:
-        """The ``[M, N]`` cost of image ``i`` (None without GT planes)."""
+        Raises
+        ------
+        ArgumentTypeError
+            If ``outputs`` is not a mapping, an output not a floating-point torch tensor,
+            ``targets`` not a list or tuple, or a target not a real, tensor-backed Plane.
+        MissingKeyError
+            If an output lacks a key.
+        ShapeError
+            On inconsistent shapes, or a number of targets other than B.
+        """
+        normal, point, logits, planes = _check_io(outputs, targets, "DirectMatcher")
+        return [assign(self._cost(normal[i], point[i], logits[i], t)) for i, t in enumerate(planes)]
+
+    def _cost(
+        self, normal: Tensor, point: Tensor, logits: Tensor, t: Plane[Tensor]
+    ) -> Tensor | None:
+        """The ``[M, N]`` cost of one image (None without GT planes)."""
         if t.shape[0] == 0:
             return None
-        n = outputs["normal"][i].float()
+        n = normal.float()
         gt_n = t.normal.to(n.device, torch.float32)
         gt_d = t.offset.to(n.device, torch.float32)
-        cost = _pair_cost(
-            n, outputs["point"][i].float(), gt_n, gt_d, self.cost_normal, self.cost_point
-        )
+        cost = _pair_cost(n, point.float(), gt_n, gt_d, self.cost_normal, self.cost_point)
         if self.cost_class:
-            cost = cost - self.cost_class * torch.sigmoid(outputs["logits"][i].float())[:, None]
+            cost = cost - self.cost_class * torch.sigmoid(logits.float())[:, None]
         return cost
 
 
@@ -317,11 +432,13 @@ class DirectCriterion(nn.Module):
         neg_weight: float = 1.0,
     ) -> None:
         super().__init__()
-        self.matcher = DirectMatcher() if matcher is None else matcher
-        self.weight_normal = float(weight_normal)
-        self.weight_point = float(weight_point)
-        self.weight_cls = float(weight_cls)
-        self.neg_weight = float(neg_weight)
+        owner = "DirectCriterion"
+        matcher = DirectMatcher() if matcher is None else matcher
+        self.matcher = check_instance(matcher, DirectMatcher, owner, "matcher")
+        self.weight_normal = weight(weight_normal, owner, "weight_normal")
+        self.weight_point = weight(weight_point, owner, "weight_point")
+        self.weight_cls = weight(weight_cls, owner, "weight_cls")
+        self.neg_weight = weight(neg_weight, owner, "neg_weight")
 
     def forward(
         self, outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]]
@@ -342,13 +459,13 @@ class DirectCriterion(nn.Module):
         ------
         - see the class docstring
         """
-        b, m = _check_targets(outputs, targets, "DirectCriterion")
+        normal, point, logits, planes = _check_io(outputs, targets, "DirectCriterion")
+        b, m = int(normal.shape[0]), int(normal.shape[1])
         indices = self.matcher(outputs, targets)
-        normal, point, logits = outputs["normal"], outputs["point"], outputs["logits"]
         l_n = l_p = attached_zero(normal, point)
         for i, src, tgt in matched(indices, normal.device):
-            gt_n = targets[i].normal.to(normal.device, normal.dtype)[tgt]
-            gt_d = targets[i].offset.to(normal.device, normal.dtype)[tgt]
+            gt_n = planes[i].normal.to(normal.device, normal.dtype)[tgt]
+            gt_d = planes[i].offset.to(normal.device, normal.dtype)[tgt]
             n = normal[i, src]
             diff = torch.minimum((n - gt_n).abs().sum(-1), (n + gt_n).abs().sum(-1))
             l_n = l_n + diff.sum()
@@ -402,12 +519,23 @@ def extract_direct_planes(
     >>> [p.shape for p in extract_direct_planes(out)]
     [(1,)]
     """
-    normal, offset, logits = outputs["normal"], outputs["offset"], outputs["logits"]
-    if normal.ndim != 3 or tuple(offset.shape) != tuple(normal.shape[:2]):
+    func = "extract_direct_planes"
+    out_map = check_mapping(outputs, func, "outputs", ("normal", "offset", "logits"))
+    normal = check_tensor(out_map["normal"], func, "outputs['normal']", floating=True)
+    offset = check_tensor(out_map["offset"], func, "outputs['offset']", floating=True)
+    logits = check_tensor(out_map["logits"], func, "outputs['logits']", floating=True)
+    # an infinite threshold is meaningful (keep every query / none); NaN is not
+    check_real(logit_threshold, func, "logit_threshold", allow_inf=True)
+    if normal.ndim != 3 or normal.shape[-1] != 3:
         raise ShapeError(
-            "extract_direct_planes: outputs['normal'] must be [B, M, 3] and outputs['offset'] "
-            f"[B, M]; got {tuple(normal.shape)} and {tuple(offset.shape)}"
+            f"{func}: outputs['normal'] must have shape [B, M, 3]; got {tuple(normal.shape)}"
         )
+    for name, x in (("offset", offset), ("logits", logits)):
+        if tuple(x.shape) != tuple(normal.shape[:2]):
+            raise ShapeError(
+                f"{func}: outputs[{name!r}] must have shape [B, M] = {list(normal.shape[:2])}; "
+                f"got {tuple(x.shape)}"
+            )
     out = []
     for i in range(int(normal.shape[0])):
         keep = logits[i] > logit_threshold

@@ -9,10 +9,11 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from ..errors import DegenerateInputError, InvalidArgumentError, ShapeError
+from .._checks import check_int, check_real
+from ..errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf
-from .loss import check_head_outputs
+from ._loss_inputs import check_tensor, head_outputs
 
 __all__ = ["DEFAULT_CONF_THRESHOLD", "PlaneDetections", "extract_detections", "extract_planes"]
 
@@ -125,30 +126,67 @@ def extract_detections(
     >>> det.query_index.tolist(), det.num_pixels.tolist(), bool(det.planes.isclose(truth).all())
     ([0], [64], True)
     """
-    func = "extract_planes"
-    if weighting not in ("uniform", "confidence"):
+    return _detect(
+        outputs,
+        point_map,
+        logit_threshold,
+        conf_threshold,
+        valid,
+        min_pixels,
+        weighting,
+        "extract_detections",
+    )
+
+
+def _check_inputs(
+    outputs: Mapping[str, Tensor],
+    point_map: Tensor,
+    valid: Tensor | None,
+    options: tuple[float, float, int, str],
+    func: str,
+) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor | None]:
+    """The checked ``sdf``, ``conf``, ``logits``, ``point_map`` and ``valid``."""
+    logit_threshold, conf_threshold, min_pixels, weighting = options
+    if not isinstance(weighting, str) or weighting not in ("uniform", "confidence"):
         raise InvalidArgumentError(
             f"{func}: `weighting` must be 'uniform' or 'confidence'; got {weighting!r}"
         )
-    for name, value in (("logit_threshold", logit_threshold), ("conf_threshold", conf_threshold)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or value != value:
-            raise InvalidArgumentError(f"{func}: `{name}` must be a number; got {value!r}")
-    if isinstance(min_pixels, bool) or not isinstance(min_pixels, int) or min_pixels < 1:
-        raise InvalidArgumentError(
-            f"{func}: `min_pixels` must be a positive integer; got {min_pixels!r}"
-        )
-    b, m, h, w = check_head_outputs(outputs, func)
-    sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
+    # an infinite threshold is meaningful (keep everything / nothing); NaN is not
+    check_real(logit_threshold, func, "logit_threshold", allow_inf=True)
+    check_real(conf_threshold, func, "conf_threshold", allow_inf=True)
+    check_int(min_pixels, func, "min_pixels", low=1)
+    sdf, conf, logits = head_outputs(outputs, func)
+    b, _, h, w = (int(v) for v in sdf.shape)
+    point_map = check_tensor(point_map, func, "point_map", floating=False)
     if tuple(point_map.shape) != (b, h, w, 3):
         raise ShapeError(
             f"{func}: `point_map` must have shape [{b}, {h}, {w}, 3] to match outputs['sdf']; "
             f"got {tuple(point_map.shape)}"
         )
-    if valid is not None and tuple(valid.shape) != (b, h, w):
-        raise ShapeError(
-            f"{func}: `valid` must have shape [{b}, {h}, {w}]; got {tuple(valid.shape)}"
-        )
-    dtype = torch.promote_types(point_map.dtype, sdf.dtype)
+    if valid is not None:
+        valid = check_tensor(valid, func, "valid", floating=False)
+        if tuple(valid.shape) != (b, h, w):
+            raise ShapeError(
+                f"{func}: `valid` must have shape [{b}, {h}, {w}]; got {tuple(valid.shape)}"
+            )
+    return sdf, conf, logits, point_map, valid
+
+
+def _detect(
+    outputs: Mapping[str, Tensor],
+    point_map: Tensor,
+    logit_threshold: float,
+    conf_threshold: float,
+    valid: Tensor | None,
+    min_pixels: int,
+    weighting: Weighting,
+    func: str,
+) -> list[PlaneDetections]:
+    """:func:`extract_detections` on behalf of the public function ``func``."""
+    options = (logit_threshold, conf_threshold, min_pixels, weighting)
+    sdf, conf, logits, point_map, valid = _check_inputs(outputs, point_map, valid, options, func)
+    b, m = int(sdf.shape[0]), int(sdf.shape[1])
+    dtype = torch.promote_types(point_map.dtype, sdf.dtype)  # floating: `sdf` is
     result = []
     for i in range(b):
         pts = point_map[i].reshape(-1, 3).to(dtype)
@@ -170,7 +208,14 @@ def extract_detections(
         # dropped pixels get weight 0; zeroing their values too keeps NaN/inf out of the sums
         s = torch.where(keep[chosen], s, 0.0)
         safe_pts = torch.where(ok[:, None], pts, 0.0)
-        fit = _fit_queries(safe_pts, s, wgt, chosen)
+        try:
+            fit = _fit_queries(safe_pts, s, wgt, chosen)
+        except NonFiniteInputError:
+            # only finite values enter the fit, so its sums overflowed: they are too large
+            raise NonFiniteInputError(
+                f"{func}: the plane fit overflowed; the values of `point_map` or outputs['sdf'] "
+                "are too large"
+            ) from None
         if fit is None:
             result.append(_empty(pts))
             continue
@@ -238,11 +283,16 @@ def extract_planes(
     ------
     ShapeError
         On inconsistent shapes.
+    ArgumentTypeError
+        If ``outputs`` is not a mapping, an input is not a torch tensor, a head output is not a
+        floating-point tensor or an input is complex.
     InvalidArgumentError
-        If ``weighting`` is unknown, a threshold is not a number or ``min_pixels`` is not a
-        positive integer.
-    KeyError
-        If an output is missing.
+        If ``weighting`` is unknown, a threshold is not a number (or NaN) or ``min_pixels`` is
+        not a positive integer.
+    MissingKeyError
+        If an output is missing (also a :class:`KeyError`).
+    NonFiniteInputError
+        If the plane fit overflows (values far too large).
 
     Examples
     --------
@@ -256,13 +306,14 @@ def extract_planes(
     >>> [p.shape for p in extract_planes(outputs, pm)]
     [(2,), (1,)]
     """
-    dets = extract_detections(
+    dets = _detect(
         outputs,
         point_map,
-        logit_threshold=logit_threshold,
-        conf_threshold=conf_threshold,
-        valid=valid,
-        min_pixels=min_pixels,
-        weighting=weighting,
+        logit_threshold,
+        conf_threshold,
+        valid,
+        min_pixels,
+        weighting,
+        "extract_planes",
     )
     return [d.planes for d in dets]

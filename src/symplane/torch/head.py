@@ -20,43 +20,24 @@ import torch
 from torch import Tensor, nn
 from torch.utils.checkpoint import checkpoint
 
-from ..errors import InvalidArgumentError, ShapeError
+from .._checks import check_int
+from ..errors import InvalidArgumentError
 from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
-from ._layers import (
-    DPTBase,
-    MemoryQueries,
-    image_hw,
-    memory_layer,
-    value_activation,
-    vggt_memory,
+from ._inputs import (
+    check_bool,
+    check_choice,
+    check_fraction_open,
+    check_optional_int,
+    check_outputs_finite,
+    check_size_pair,
 )
+from ._layers import DPTBase, MemoryQueries, image_hw, memory_layer, value_activation, vggt_memory
 
 __all__ = ["DPTHead", "SymmetryHead"]
 
 SDFActivation = Literal["linear", "inv_log"]
 _FILM_TARGETS = ("path", "skip", "lateral", "none")
 ValueActivation = Literal["linear", "inv_log", "exp"]
-
-
-def _check_options(
-    sdf_activation: str, film_init: str, instance_chunk_size: int | None, cls_prior: float | None
-) -> None:
-    """Validate the options of :class:`SymmetryHead` that the DPT base does not check."""
-    owner = "SymmetryHead"
-    if sdf_activation not in ("linear", "inv_log"):
-        raise InvalidArgumentError(
-            f"{owner}: `sdf_activation` must be 'linear' or 'inv_log'; got {sdf_activation!r}"
-        )
-    if film_init not in ("zero", "small"):
-        raise InvalidArgumentError(
-            f"{owner}: `film_init` must be 'zero' or 'small'; got {film_init!r}"
-        )
-    if instance_chunk_size is not None and instance_chunk_size < 1:
-        raise InvalidArgumentError(
-            f"{owner}: `instance_chunk_size` must be None or positive; got {instance_chunk_size}"
-        )
-    if cls_prior is not None and not 0.0 < cls_prior < 1.0:
-        raise InvalidArgumentError(f"{owner}: `cls_prior` must lie in (0, 1); got {cls_prior}")
 
 
 class DPTHead(DPTBase):
@@ -92,6 +73,12 @@ class DPTHead(DPTBase):
     - ``images``: ``[B, S, 3, H, W]`` (used only for its shape)
     - returns ``(values [B, S, H, W, output_dim - 1], conf [B, S, H, W])``
 
+    Raises
+    ------
+    InvalidArgumentError
+        Bad options or inputs, as for :class:`SymmetryHead`; ``NonFiniteInputError`` if an
+        output is not finite (see :meth:`SymmetryHead.forward`).
+
     Examples
     --------
     >>> import torch
@@ -116,14 +103,8 @@ class DPTHead(DPTBase):
         pos_embed: bool = True,
         down_ratio: int = 1,
     ) -> None:
-        if output_dim < 2:
-            raise InvalidArgumentError(
-                f"DPTHead: `output_dim` must be at least 2; got {output_dim}"
-            )
-        if activation not in ("inv_log", "linear", "exp"):
-            raise InvalidArgumentError(
-                f"DPTHead: `activation` must be 'inv_log', 'linear' or 'exp'; got {activation!r}"
-            )
+        output_dim = check_int(output_dim, "DPTHead", "output_dim", low=2)
+        check_choice(activation, "DPTHead", "activation", ("inv_log", "linear", "exp"))
         super().__init__(
             dim_in=dim_in,
             features=features,
@@ -170,7 +151,8 @@ class DPTHead(DPTBase):
         func = "DPTHead.forward"
         hw = image_hw(images, image_size, self.patch_size, func)
         grids, b, s, _, _ = self.layer_grids(aggregated_tokens_list, patch_start_idx, hw, func)
-        vals, conf = self.forward_features(grids, hw)
+        vals, conf = self._maps(self.reassemble(grids), hw)
+        check_outputs_finite(func, (vals, conf), {"aggregated_tokens_list": aggregated_tokens_list})
         return vals.reshape(b, s, *vals.shape[1:]), conf.reshape(b, s, *conf.shape[1:])
 
     def forward_features(
@@ -195,8 +177,12 @@ class DPTHead(DPTBase):
         - ``grid_features[k]``: ``[N, dim_in, ph, pw]``
         - returns ``[N, H', W', output_dim - 1]`` and ``[N, H', W']``
         """
-        self.check_grids(grid_features, "DPTHead.forward_features")
-        return self.forward_pyramid(self.reassemble(grid_features), image_size)
+        func = "DPTHead.forward_features"
+        self.check_grids(grid_features, func)
+        hw = check_size_pair(image_size, func)
+        vals, conf = self._maps(self.reassemble(grid_features), hw)
+        check_outputs_finite(func, (vals, conf), {"grid_features": grid_features})
+        return vals, conf
 
     def forward_pyramid(
         self, pyramid: Sequence[Tensor], image_size: tuple[int, int]
@@ -220,7 +206,16 @@ class DPTHead(DPTBase):
         - ``pyramid[k]``: ``[N, out_channels[k], h_k, w_k]``
         - returns ``[N, H', W', output_dim - 1]`` and ``[N, H', W']``
         """
-        self.check_pyramid(pyramid, "DPTHead.forward_pyramid")
+        func = "DPTHead.forward_pyramid"
+        self.check_pyramid(pyramid, func)
+        vals, conf = self._maps(pyramid, check_size_pair(image_size, func))
+        check_outputs_finite(func, (vals, conf), {"pyramid": pyramid})
+        return vals, conf
+
+    def _maps(
+        self, pyramid: Sequence[Tensor], image_size: tuple[int, int]
+    ) -> tuple[Tensor, Tensor]:
+        """Values and confidence from checked pyramid levels."""
         z = self.fuse(self.laterals(pyramid), self.out_hw(image_size))
         o = self.output_maps(z).permute(0, 2, 3, 1)
         vals = value_activation(o[..., :-1], self.activation)
@@ -325,7 +320,9 @@ class SymmetryHead(DPTBase):
     Raises
     ------
     InvalidArgumentError
-        If ``film_target`` is not one of ``"path"``, ``"skip"``, ``"lateral"``, ``"none"``.
+        If an option is out of range or not one of its choices (``ArgumentTypeError`` if of the
+        wrong type: a float or bool for an int, a non-bool flag); ``ShapeError`` for a sequence
+        option without 4 entries.
 
     Examples
     --------
@@ -376,13 +373,9 @@ class SymmetryHead(DPTBase):
         instance_chunk_size: int | None = None,
     ) -> None:
         owner = "SymmetryHead"
-        if film_target not in _FILM_TARGETS:
-            raise InvalidArgumentError(
-                f"{owner}: `film_target` must be 'path', 'skip', 'lateral' or 'none'; got "
-                f"{film_target!r}"
-            )
-        # "none" has one (sdf, conf) channel pair per query; the others one pair per instance
-        # pass. max(·, 1) keeps the layer buildable so that MemoryQueries reports M < 1.
+        check_choice(film_target, owner, "film_target", _FILM_TARGETS)
+        num_queries = check_int(num_queries, owner, "num_queries", low=1)
+        # "none" has one (sdf, conf) channel pair per query; the others one pair per instance pass
         super().__init__(
             dim_in=dim_in,
             features=features,
@@ -391,19 +384,28 @@ class SymmetryHead(DPTBase):
             patch_size=patch_size,
             pos_embed=pos_embed,
             down_ratio=down_ratio,
-            output_dim=2 * max(int(num_queries), 1) if film_target == "none" else 2,
+            output_dim=2 * num_queries if film_target == "none" else 2,
             owner=owner,
         )
-        _check_options(sdf_activation, film_init, instance_chunk_size, cls_prior)
-        self.num_queries = int(num_queries)
-        self.embed_dim = int(embed_dim)
-        self.memory_layer_idx = int(memory_layer_idx)
-        self.memory_include_special_tokens = bool(memory_include_special_tokens)
+        check_choice(sdf_activation, owner, "sdf_activation", ("linear", "inv_log"))
+        check_choice(film_init, owner, "film_init", ("zero", "small"))
         self.sdf_activation = sdf_activation
+        self.instance_chunk_size = check_optional_int(
+            instance_chunk_size, owner, "instance_chunk_size", low=1
+        )
+        if cls_prior is not None:
+            cls_prior = check_fraction_open(cls_prior, owner, "cls_prior")
+        film_mlp_hidden = check_int(film_mlp_hidden, owner, "film_mlp_hidden", low=1)
+        cls_hidden = check_int(cls_hidden, owner, "cls_hidden", low=1)
+        self.num_queries = num_queries
+        self.embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
+        self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
+        self.memory_include_special_tokens = check_bool(
+            memory_include_special_tokens, owner, "memory_include_special_tokens"
+        )
         self.film_target: FiLMTarget = film_target
-        self.checkpoint_fusion = bool(checkpoint_fusion)
-        self.instance_chunk_size = instance_chunk_size
-        mem_dim = dim_in if memory_dim is None else memory_dim
+        self.checkpoint_fusion = check_bool(checkpoint_fusion, owner, "checkpoint_fusion")
+        mem_dim = self.dim_in if memory_dim is None else memory_dim  # checked by MemoryQueries
         self.queries = MemoryQueries(
             mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
         )
@@ -456,26 +458,32 @@ class SymmetryHead(DPTBase):
         Raises
         ------
         ShapeError
-            If the image size is not a multiple of ``patch_size``, a token tensor has the wrong
-            shape (the message gives the expected token count), or the list is too short.
+            If the image size is not a multiple of ``patch_size``, a token tensor that the head
+            reads has the wrong shape (the message gives the expected token count) or is empty,
+            or the list is too short.
         InvalidArgumentError
             If both or neither of ``images`` and ``image_size`` are given, if
             ``aggregated_tokens_list`` is not a list or tuple, or if ``return_film=True`` with
-            ``film_target="none"``, which has no FiLM parameters.
+            ``film_target="none"``, which has no FiLM parameters; ``ArgumentTypeError`` for a
+            token that is not a real tensor (complex is refused; other dtypes are cast to the
+            weights' dtype) or an option of the wrong type.
+        NonFiniteInputError
+            If an output is not finite (checked by one reduction per output): naming the input
+            with NaN/inf, else reporting an overflow (finite input values far too large).
         """
         func = "SymmetryHead.forward"
-        self._check_return_film(return_film, func)
+        return_film = self._check_return_film(return_film, func)
         hw = image_hw(images, image_size, self.patch_size, func)
         grids, b, s, ph, pw = self.layer_grids(aggregated_tokens_list, patch_start_idx, hw, func)
-        mi = self.memory_layer_idx
+        mi, start = self.memory_layer_idx, int(patch_start_idx)
         mem = memory_layer(aggregated_tokens_list, mi, func)
-        mem = self.check_tokens(mem, patch_start_idx, ph, pw, func, f"[{mi}]", b, s)
+        mem = self.check_tokens(mem, start, ph, pw, func, f"[{mi}]", b, s)
         memory, memory_pos = vggt_memory(
-            mem, patch_start_idx, ph, pw, self.memory_include_special_tokens, self.embed_dim
+            mem, start, ph, pw, self.memory_include_special_tokens, self.embed_dim
         )
-        return self.forward_features(
-            grids, memory, hw, num_frames=s, memory_pos=memory_pos, return_film=return_film
-        )
+        out = self._run(self.reassemble(grids), memory, hw, s, memory_pos, return_film)
+        check_outputs_finite(func, out, {"aggregated_tokens_list": aggregated_tokens_list})
+        return out
 
     def forward_features(
         self,
@@ -506,16 +514,16 @@ class SymmetryHead(DPTBase):
         - ``grid_features[k]``: ``[B·S, dim_in, ph, pw]``; the others as in
           :meth:`forward_pyramid`
         """
-        self._check_return_film(return_film, "SymmetryHead.forward_features")
-        self.check_grids(grid_features, "SymmetryHead.forward_features")
-        return self.forward_pyramid(
-            self.reassemble(grid_features),
-            memory,
-            image_size,
-            num_frames=num_frames,
-            memory_pos=memory_pos,
-            return_film=return_film,
+        func = "SymmetryHead.forward_features"
+        return_film = self._check_return_film(return_film, func)
+        self.check_grids(grid_features, func)
+        hw, s = self.queries.check_inputs(
+            int(grid_features[0].shape[0]), memory, memory_pos, image_size, num_frames, func
         )
+        out = self._run(self.reassemble(grid_features), memory, hw, s, memory_pos, return_film)
+        inputs = {"grid_features": grid_features, "memory": memory, "memory_pos": memory_pos}
+        check_outputs_finite(func, out, inputs)
+        return out
 
     def forward_pyramid(
         self,
@@ -559,7 +567,10 @@ class SymmetryHead(DPTBase):
         ShapeError
             On inconsistent shapes.
         InvalidArgumentError
-            If ``return_film=True`` with ``film_target="none"``.
+            If ``return_film=True`` with ``film_target="none"``, or an input has the wrong
+            type, as in :meth:`forward`.
+        NonFiniteInputError
+            If an output is not finite, as in :meth:`forward`.
 
         Examples
         --------
@@ -574,20 +585,29 @@ class SymmetryHead(DPTBase):
         ((1, 2, 32, 32), (1, 2, 8))
         """
         func = "SymmetryHead.forward_pyramid"
-        self._check_return_film(return_film, func)
+        return_film = self._check_return_film(return_film, func)
         self.check_pyramid(pyramid, func)
-        self.queries.check_memory(memory, memory_pos, func)
+        hw, s = self.queries.check_inputs(
+            int(pyramid[0].shape[0]), memory, memory_pos, image_size, num_frames, func
+        )
+        out = self._run(pyramid, memory, hw, s, memory_pos, return_film)
+        check_outputs_finite(
+            func, out, {"pyramid": pyramid, "memory": memory, "memory_pos": memory_pos}
+        )
+        return out
+
+    def _run(
+        self,
+        pyramid: Sequence[Tensor],
+        memory: Tensor,
+        image_size: tuple[int, int],
+        s: int,
+        memory_pos: Tensor | None,
+        return_film: bool,
+    ) -> dict[str, Tensor]:
+        """The head on checked inputs: pyramid levels, memory, ``(H, W)``, S frames."""
         b = int(memory.shape[0])
-        s = int(num_frames)
-        if s < 1 or int(pyramid[0].shape[0]) != b * s:
-            raise ShapeError(
-                f"{func}: the pyramid batch must be B·S = {b}·{num_frames} (B from `memory`); "
-                f"got {int(pyramid[0].shape[0])}"
-            )
-        h, w = int(image_size[0]), int(image_size[1])
-        if h < 1 or w < 1:
-            raise ShapeError(f"{func}: `image_size` must be positive; got {image_size}")
-        out_hw = self.out_hw((h, w))
+        out_hw = self.out_hw(image_size)
         m = self.num_queries
         if self.film is None:  # film_target="none": one plain DPT pass per frame
             l1, l2, l3, l4 = self.laterals(pyramid)
@@ -644,12 +664,13 @@ class SymmetryHead(DPTBase):
             conf = conf.reshape(b, s, self.num_queries, *out_hw)
         return {"sdf": sdf, "conf": conf, "logits": logit, "queries": queries}
 
-    def _check_return_film(self, return_film: bool, func: str) -> None:
-        if return_film and self.film is None:
+    def _check_return_film(self, return_film: bool, func: str) -> bool:
+        if check_bool(return_film, func, "return_film") and self.film is None:
             raise InvalidArgumentError(
                 f"{func}: `return_film=True` needs FiLM parameters, but this head was built "
                 f"with film_target='none' (no FiLM); pass return_film=False"
             )
+        return bool(return_film)
 
     def _plain_maps(
         self, l1: Tensor, l2: Tensor, l3: Tensor, l4: Tensor, out_hw: tuple[int, int]

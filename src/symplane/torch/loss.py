@@ -16,7 +16,6 @@ pairs and adds binary cross-entropy on the logits (matched queries positive). Be
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Mapping, Sequence
 from typing import TypedDict
@@ -24,8 +23,19 @@ from typing import TypedDict
 import torch
 from torch import Tensor, nn
 
-from ..errors import InvalidArgumentError, ShapeError
-from ._matching import assign, attached_zero, finite_cost, matched, matched_bce, require_keys
+from .._checks import check_instance
+from ..errors import ShapeError
+from ._loss_inputs import (
+    check_flag,
+    check_positive,
+    check_tensor,
+    head_outputs,
+    optional_count,
+    optional_seed,
+    symmetry_targets,
+    weight,
+)
+from ._matching import assign, attached_zero, finite_cost, matched, matched_bce
 
 __all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
 
@@ -42,56 +52,21 @@ class SymmetryTarget(TypedDict):
     valid: Tensor
 
 
-def check_head_outputs(outputs: Mapping[str, Tensor], func: str) -> tuple[int, int, int, int]:
-    """Validate a :class:`SymmetryHead` output dict; return ``(B, M, H, W)``."""
-    require_keys(outputs, ("sdf", "conf", "logits"), func)
-    sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
-    if sdf.ndim != 4 or tuple(conf.shape) != tuple(sdf.shape):
-        raise ShapeError(
-            f"{func}: outputs['sdf'] and outputs['conf'] must both have shape [B, M, H, W]; got "
-            f"{tuple(sdf.shape)} and {tuple(conf.shape)}"
-        )
-    b, m, h, w = (int(v) for v in sdf.shape)
-    if tuple(logits.shape) != (b, m):
-        raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
-        )
-    return b, m, h, w
-
-
 def _check(
     outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget], func: str
-) -> tuple[int, int, int, int]:
-    b, m, h, w = check_head_outputs(outputs, func)
+) -> tuple[Tensor, Tensor, Tensor, list[tuple[Tensor, Tensor]]]:
+    """The checked ``sdf``, ``conf``, ``logits`` and per-image ``(sdf, valid)`` targets."""
+    sdf, conf, logits = head_outputs(outputs, func)
+    b, _, h, w = (int(v) for v in sdf.shape)
+    pairs = symmetry_targets(targets, b, h, w, func)
     # log(c) and c·|ŝ - s| need c > 0 (the head's 1 + exp(·) is >= 1); NaN fails this too
-    if bool((~(outputs["conf"] > 0)).any()):
-        raise InvalidArgumentError(
-            f"{func}: outputs['conf'] must be positive everywhere (the loss takes its log); got "
-            f"a minimum of {float(torch.nan_to_num(outputs['conf'], nan=-math.inf).min()):g}"
-        )
-    if len(targets) != b:
-        raise ShapeError(f"{func}: `targets` must hold B = {b} entries; got {len(targets)}")
-    for i, t in enumerate(targets):
-        ts, tv = t["sdf"], t["valid"]
-        if ts.ndim != 3 or tuple(ts.shape[1:]) != (h, w):
-            raise ShapeError(
-                f"{func}: targets[{i}]['sdf'] must have shape [N, {h}, {w}]; got {tuple(ts.shape)}"
-            )
-        if tuple(tv.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: targets[{i}]['valid'] must have shape [{h}, {w}]; got {tuple(tv.shape)}"
-            )
-    return b, m, h, w
+    check_positive(conf, func, "outputs['conf']", "the loss takes its log")
+    return sdf, conf, logits, pairs
 
 
 def _seeded(seed: int | None) -> torch.Generator | None:
     """A CPU generator seeded with ``seed`` (None: use torch's global generator)."""
-    return None if seed is None else torch.Generator().manual_seed(int(seed))
-
-
-def _check_points(value: int | None, name: str, owner: str) -> None:
-    if value is not None and value < 1:
-        raise InvalidArgumentError(f"{owner}: `{name}` must be positive; got {value}")
+    return None if seed is None else torch.Generator().manual_seed(seed)
 
 
 def _pixels(valid: Tensor, num: int | None, generator: torch.Generator | None) -> Tensor:
@@ -155,13 +130,13 @@ class SymmetryMatcher(nn.Module):
         sign_invariant: bool = False,
     ) -> None:
         super().__init__()
-        self.sign_invariant = bool(sign_invariant)
-        _check_points(num_points, "num_points", "SymmetryMatcher")
-        self.alpha = float(alpha)
-        self.cost_sdf = float(cost_sdf)
-        self.cost_class = float(cost_class)
-        self.num_points = num_points
-        self._gen = _seeded(seed)
+        owner = "SymmetryMatcher"
+        self.sign_invariant = check_flag(sign_invariant, owner, "sign_invariant")
+        self.alpha = weight(alpha, owner, "alpha")
+        self.cost_sdf = weight(cost_sdf, owner, "cost_sdf")
+        self.cost_class = weight(cost_class, owner, "cost_class")
+        self.num_points = optional_count(num_points, owner, "num_points")
+        self._gen = _seeded(optional_seed(seed, owner))
         self._warned = False  # the "more planes than queries" warning is given once
 
     @torch.no_grad()
@@ -191,9 +166,37 @@ class SymmetryMatcher(nn.Module):
         - ``sdf``, ``conf``: ``[M, H, W]``; ``logits``: ``[M]``; ``target_sdf``: ``[N, H, W]``;
           ``valid``: ``[H, W]``; return ``[M, N]``
         """
+        func = "SymmetryMatcher.cost_matrix"
+        spec = "[M, H, W]"
+        sdf = check_tensor(sdf, func, "sdf", floating=True, ndim=3, spec=spec)
+        conf = check_tensor(conf, func, "conf", floating=True, ndim=3, spec=spec)
+        logits = check_tensor(logits, func, "logits", floating=True, ndim=1, spec="[M]")
+        target_sdf = check_tensor(target_sdf, func, "target_sdf", floating=False)
+        valid = check_tensor(valid, func, "valid", floating=False)
+        m, h, w = (int(v) for v in sdf.shape)
+        if tuple(conf.shape) != (m, h, w) or tuple(logits.shape) != (m,):
+            raise ShapeError(
+                f"{func}: `sdf`, `conf` and `logits` must have shapes [M, H, W], [M, H, W] and "
+                f"[M]; got {tuple(sdf.shape)}, {tuple(conf.shape)} and {tuple(logits.shape)}"
+            )
+        if target_sdf.ndim != 3 or tuple(target_sdf.shape[1:]) != (h, w):
+            raise ShapeError(
+                f"{func}: `target_sdf` must have shape [N, {h}, {w}]; got {tuple(target_sdf.shape)}"
+            )
+        if tuple(valid.shape) != (h, w):
+            raise ShapeError(
+                f"{func}: `valid` must have shape [{h}, {w}]; got {tuple(valid.shape)}"
+            )
+        check_positive(conf, func, "conf", "the cost takes its log")
+        return self._cost(sdf, conf, logits, target_sdf, valid)
+
+    def _cost(
+        self, sdf: Tensor, conf: Tensor, logits: Tensor, target_sdf: Tensor, valid: Tensor
+    ) -> Tensor:
+        """:meth:`cost_matrix` on checked inputs."""
         idx = _pixels(valid, self.num_points, self._gen)
         m, n = int(sdf.shape[0]), int(target_sdf.shape[0])
-        if idx.numel() == 0:
+        if idx.numel() == 0 or m == 0 or n == 0:
             return sdf.new_zeros((m, n), dtype=torch.float32)
         s = sdf.reshape(m, -1)[:, idx].float()
         c = conf.reshape(m, -1)[:, idx].float()
@@ -229,12 +232,25 @@ class SymmetryMatcher(nn.Module):
         Shapes
         ------
         - see the class docstring
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``outputs`` or a target is not a mapping, ``targets`` not a list or tuple, an
+            entry not a real torch tensor, or an output not floating-point.
+        MissingKeyError
+            If an output or a target lacks a key.
+        ShapeError
+            On inconsistent shapes, or a number of targets other than B.
+        InvalidArgumentError
+            If ``outputs["conf"]`` is not positive everywhere (NaN included).
         """
-        _, m, _, _ = _check(outputs, targets, "SymmetryMatcher")
+        sdf, conf, logits, pairs = _check(outputs, targets, "SymmetryMatcher")
+        m = int(sdf.shape[1])
         out: list[tuple[Tensor, Tensor]] = []
-        for i, t in enumerate(targets):
-            n = int(t["sdf"].shape[0])
-            if n == 0 or not bool(t["valid"].any()):
+        for i, (target_sdf, valid) in enumerate(pairs):
+            n = int(target_sdf.shape[0])
+            if n == 0 or not bool(valid.any()):
                 out.append(assign(None))
                 continue
             if n > m and not self._warned:
@@ -244,10 +260,7 @@ class SymmetryMatcher(nn.Module):
                     stacklevel=2,
                 )
                 self._warned = True
-            cost = self.cost_matrix(
-                outputs["sdf"][i], outputs["conf"][i], outputs["logits"][i], t["sdf"], t["valid"]
-            )
-            out.append(assign(cost))
+            out.append(assign(self._cost(sdf[i], conf[i], logits[i], target_sdf, valid)))
         return out
 
 
@@ -309,14 +322,16 @@ class SymmetryCriterion(nn.Module):
         seed: int | None = None,
     ) -> None:
         super().__init__()
-        _check_points(loss_points, "loss_points", "SymmetryCriterion")
-        self.matcher = SymmetryMatcher(alpha=alpha) if matcher is None else matcher
-        self.alpha = float(alpha)
-        self.weight_sdf = float(weight_sdf)
-        self.weight_cls = float(weight_cls)
-        self.neg_weight = float(neg_weight)
-        self.loss_points = loss_points
-        self._gen = _seeded(seed)
+        owner = "SymmetryCriterion"
+        self.alpha = weight(alpha, owner, "alpha")
+        self.weight_sdf = weight(weight_sdf, owner, "weight_sdf")
+        self.weight_cls = weight(weight_cls, owner, "weight_cls")
+        self.neg_weight = weight(neg_weight, owner, "neg_weight")
+        self.loss_points = optional_count(loss_points, owner, "loss_points")
+        self._gen = _seeded(optional_seed(seed, owner))
+        if matcher is None:
+            matcher = SymmetryMatcher(alpha=self.alpha)
+        self.matcher = check_instance(matcher, SymmetryMatcher, owner, "matcher")
 
     def forward(
         self, outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget]
@@ -337,16 +352,17 @@ class SymmetryCriterion(nn.Module):
         ------
         - see the class docstring
         """
-        b, m, _, _ = _check(outputs, targets, "SymmetryCriterion")
+        sdf, conf, logits, pairs = _check(outputs, targets, "SymmetryCriterion")
+        b, m = int(sdf.shape[0]), int(sdf.shape[1])
         indices = self.matcher(outputs, targets)
-        sdf, conf, logits = outputs["sdf"], outputs["conf"], outputs["logits"]
         total = attached_zero(sdf, conf)
         l1 = total.detach().clone()
         for i, src, tgt in matched(indices, sdf.device):
-            idx = _pixels(targets[i]["valid"].to(sdf.device), self.loss_points, self._gen)
+            target_sdf, valid = pairs[i]
+            idx = _pixels(valid.to(sdf.device), self.loss_points, self._gen)
             s = sdf[i, src].reshape(src.numel(), -1)[:, idx]
             c = conf[i, src].reshape(src.numel(), -1)[:, idx]
-            g = targets[i]["sdf"].to(sdf.device, sdf.dtype)[tgt]
+            g = target_sdf.to(sdf.device, sdf.dtype)[tgt]
             g = g.reshape(tgt.numel(), -1)[:, idx]
             if self.matcher.sign_invariant:
                 with torch.no_grad():

@@ -23,6 +23,10 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
+from .._checks import check_instance
+from ..errors import ArgumentTypeError, ShapeError
+from ._inputs import check_bool, check_module, check_tensor
+
 __all__ = ["FrozenBackboneDetector", "VGGTLoadReport", "load_vggt_point_head"]
 
 
@@ -79,6 +83,12 @@ def load_vggt_point_head(
     ------
     - loaded tensors keep the head's shapes
 
+    Raises
+    ------
+    ArgumentTypeError
+        If ``head`` is not an ``nn.Module``, ``state_dict`` not a mapping of str to tensors, or
+        ``prefix`` neither None nor a str.
+
     Examples
     --------
     >>> import torch
@@ -92,8 +102,21 @@ def load_vggt_point_head(
     >>> len(report.used), len(report.ignored), report.ignored[0]
     (60, 3, 'point_head.scratch.output_conv2.2.weight')
     """
+    func = "load_vggt_point_head"
+    check_module(head, func, "head")
+    check_instance(state_dict, Mapping, func, "state_dict")
+    for key, value in state_dict.items():
+        if not isinstance(key, str) or not isinstance(value, Tensor):
+            raise ArgumentTypeError(
+                f"{func}: `state_dict` must map str keys to tensors; got {type(key).__name__} "
+                f"{key!r} -> {type(value).__name__}"
+            )
     if prefix is None:
         prefix = "point_head." if any(k.startswith("point_head.") for k in state_dict) else ""
+    elif not isinstance(prefix, str):
+        raise ArgumentTypeError(
+            f"{func}: `prefix` must be a str or None; got {type(prefix).__name__} {prefix!r}"
+        )
     own = head.state_dict()
     used: list[str] = []
     ignored: list[str] = []
@@ -143,6 +166,12 @@ class FrozenBackboneDetector(nn.Module):
     - returns the head's dict, plus ``"points"`` ``[B, H, W, 3]`` and ``"points_conf"``
       ``[B, H, W]`` (``[B, S, ...]`` when S > 1) when a point head is given
 
+    Raises
+    ------
+    ArgumentTypeError
+        If ``backbone``, ``head`` or ``point_head`` is not an ``nn.Module`` (``point_head`` may
+        be None), or ``autocast_dtype`` neither None nor a ``torch.dtype``.
+
     Examples
     --------
     >>> import torch
@@ -167,6 +196,15 @@ class FrozenBackboneDetector(nn.Module):
         autocast_dtype: torch.dtype | None = None,
     ) -> None:
         super().__init__()
+        func = "FrozenBackboneDetector"
+        check_module(backbone, func, "backbone")
+        check_module(head, func, "head")
+        check_module(point_head, func, "point_head", optional=True)
+        if autocast_dtype is not None and not isinstance(autocast_dtype, torch.dtype):
+            raise ArgumentTypeError(
+                f"{func}: `autocast_dtype` must be a torch.dtype or None; got "
+                f"{type(autocast_dtype).__name__} {autocast_dtype!r}"
+            )
         self.backbone = backbone
         self.head = head
         self.point_head = point_head
@@ -192,8 +230,13 @@ class FrozenBackboneDetector(nn.Module):
         Shapes
         ------
         - not applicable
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``mode`` is not a bool.
         """
-        super().train(mode)
+        super().train(check_bool(mode, "FrozenBackboneDetector.train", "mode"))
         self.backbone.eval()
         if self.point_head is not None:
             self.point_head.eval()
@@ -218,6 +261,7 @@ class FrozenBackboneDetector(nn.Module):
         ------
         - ``images``: ``[B, S, 3, H, W]``; points ``[B, S, H, W, 3]``; confidence ``[B, S, H, W]``
         """
+        images = _check_images(images, "FrozenBackboneDetector.backbone_outputs")
         autocast = torch.autocast(
             images.device.type,
             dtype=self.autocast_dtype,
@@ -248,7 +292,14 @@ class FrozenBackboneDetector(nn.Module):
         Shapes
         ------
         - see the class docstring
+
+        Raises
+        ------
+        ShapeError
+            If ``images`` is not ``[B, S, 3, H, W]`` (or ``[S, 3, H, W]``) or is empty
+            (``ArgumentTypeError`` if not a real tensor); the backbone and the heads check more.
         """
+        images = _check_images(images, "FrozenBackboneDetector.forward")
         tokens, start, points, conf = self.backbone_outputs(images)
         out: dict[str, Tensor] = dict(self.head(tokens, images, start))
         if points is not None and conf is not None:
@@ -257,3 +308,15 @@ class FrozenBackboneDetector(nn.Module):
             out["points"] = points
             out["points_conf"] = conf
         return out
+
+
+def _check_images(images: Tensor, func: str) -> Tensor:
+    """A real, non-empty tensor ``[B, S, 3, H, W]`` (metadata only; the backbone checks more).
+
+    ``[S, 3, H, W]`` passes too, for backbones that add the batch axis themselves.
+    """
+    spec = "[B, S, 3, H, W]"
+    x = check_tensor(images, func, "images", ndim=(4, 5), trailing=(3, None, None), spec=spec)
+    if x.numel() == 0:
+        raise ShapeError(f"{func}: `images` is empty; got shape {tuple(x.shape)}")
+    return x
