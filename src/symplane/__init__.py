@@ -7,7 +7,7 @@ kind it was given.
 
 from __future__ import annotations
 
-from . import augment, camera, cluster, errors, matching, metrics, options, visibility, viz
+from . import augment, camera, cluster, errors, matching, metrics, mirror, options, visibility, viz
 from .cluster import PlaneCluster, PlaneClustering, cluster_planes, complete_dihedral, rotation_axes
 from .fitting import (
     RansacReflectionFit,
@@ -18,6 +18,7 @@ from .fitting import (
     reflection_objective,
 )
 from .matching import PlaneMatching, match_planes
+from .mirror import MirrorPlanes, find_mirror_planes
 from .options import value_checks, value_checks_enabled
 from .plane import Plane, random_planes
 from .reflection import plane_from_reflection, reflect, reflection_matrix
@@ -28,6 +29,7 @@ from .visibility import visible_planes
 __version__ = "0.1.0.dev0"
 
 __all__ = [
+    "MirrorPlanes",
     "Plane",
     "PlaneCluster",
     "PlaneClustering",
@@ -44,6 +46,7 @@ __all__ = [
     "cluster_planes",
     "complete_dihedral",
     "errors",
+    "find_mirror_planes",
     "fit_plane",
     "fit_plane_to_sdf",
     "fit_reflection",
@@ -51,6 +54,7 @@ __all__ = [
     "match_planes",
     "matching",
     "metrics",
+    "mirror",
     "options",
     "plane_from_reflection",
     "random_planes",

@@ -4,6 +4,11 @@
 
 ``symplane annotate-batch ROOT --out OUTDIR [--viz] [--resume] [--engine processes|dask]``
 
+``symplane mirror MESH_OR_CLOUD --out planes.json [--max-planes N] [--min-score S] [--seed N]
+[--points N]``
+
+``symplane --version``
+
 ``IMAGES_DIR`` is either a folder of photos (structure from motion runs with pycolmap on the CPU
 unless ``--reconstruction`` points at an existing COLMAP model) or a saved synthetic scene
 folder (it has a ``scene.json``; its depth maps and cameras are used, no SfM). The planes go to
@@ -32,6 +37,12 @@ Outputs are committed only when the whole run succeeds: they are written into hi
 folders next to their destinations, then moved into place, the ``--viz`` files first and
 ``planes.json`` last. A failed or interrupted run leaves the previous outputs and no temporary
 files.
+
+``mirror`` finds the mirror planes of a mesh (any format trimesh reads, sampled with
+``--points`` points by area) or of a point array (``.npy``, or text ``.txt``/``.xyz``/``.csv``
+with 3 columns, or 6 with normals) with :func:`symplane.mirror.find_mirror_planes` and writes
+them in the JSON format of ``annotate`` (``support`` is each plane's score, ``scale`` the
+bounding-box diagonal).
 
 Exit status: 0 on success; 2 for bad input (a bad option or folder, an empty folder, an
 unreadable image, a missing dependency), with one ``symplane: error: ...`` line on stderr; 1 when
@@ -80,6 +91,8 @@ _AT_LEAST = {
     "min_registered": 2,
     "workers": 1,
     "seed": 0,
+    "max_planes": 1,
+    "points": 100,
 }
 # The extra of ``pip install 'symplane[...]'`` that provides each optional module (pyproject.toml).
 _EXTRA_OF = {
@@ -197,6 +210,41 @@ def _add_batch(sub: Any) -> None:
     bat.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
 
+_MIRROR = (
+    "find the mirror planes of a mesh or point cloud",
+    "Find the mirror planes of a mesh (any format trimesh reads) or a point cloud (.npy, or "
+    ".txt/.xyz/.csv with x y z [nx ny nz] columns) and write them as JSON, best first.",
+)
+
+
+def _score(text: str) -> float:
+    """An argparse ``type``: a number in [0, 1]."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = -1.0
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"must be a number in [0, 1]; got {text!r}")
+    return value
+
+
+def _add_mirror(sub: Any) -> None:
+    mir = sub.add_parser("mirror", help=_MIRROR[0], description=_MIRROR[1])
+    mir.add_argument("input", metavar="MESH_OR_CLOUD", help="mesh or point file")
+    mir.add_argument("--out", required=True, metavar="FILE", help="output JSON file")
+    _number(mir, "--max-planes", 8, "most planes written")
+    mir.add_argument(
+        "--min-score",
+        type=_score,
+        default=0.58,
+        metavar="S",
+        help="least score (fraction of points mirrored onto the surface; default 0.58)",
+    )
+    _number(mir, "--seed", 0, "random seed (sampling, subsampling)")
+    _number(mir, "--points", 20000, "points sampled on a mesh")
+    mir.add_argument("--quiet", action="store_true", help="no summary")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``symplane``.
 
@@ -227,11 +275,18 @@ def build_parser() -> argparse.ArgumentParser:
     >>> args = build_parser().parse_args(["annotate-batch", "scenes", "--out", "out"])
     >>> args.root, args.engine, args.resume, args.viz
     ('scenes', 'processes', False, False)
+    >>> args = build_parser().parse_args(["mirror", "mesh.stl", "--out", "p.json"])
+    >>> args.max_planes, args.min_score, args.points
+    (8, 0.58, 20000)
     """
+    from . import __version__
+
     parser = _Parser(prog="symplane", description="3D reflective-symmetry tools (symplane).")
+    parser.add_argument("--version", action="version", version=f"symplane {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
     _add_annotate(sub)
     _add_batch(sub)
+    _add_mirror(sub)
     return parser
 
 
@@ -447,6 +502,41 @@ def _batch_summary(quiet: bool, records: Sequence[BatchRecord], out: Path, secon
     return EXIT_FAILED if failed else EXIT_OK
 
 
+# --------------------------------------------------------------------------- mirror
+def _prepare_mirror(args: argparse.Namespace) -> Path:
+    """``MESH_OR_CLOUD`` is a file and ``--out`` is writable; trimesh for a mesh."""
+    from .errors import AnnotationInputError, InvalidArgumentError
+
+    source = Path(args.input)
+    if not source.is_file():
+        raise AnnotationInputError(f"argument MESH_OR_CLOUD: {str(source)!r} is not a file")
+    out = Path(args.out)
+    if out.is_dir():
+        raise InvalidArgumentError(f"argument --out: {str(out)!r} is a folder, not a file")
+    _check_folder(out.parent, "--out")
+    if source.suffix.lower() not in (".npy", ".txt", ".xyz", ".csv"):  # a mesh
+        _check_dependencies({"trimesh": "reading meshes"}, "mirror")
+    return source
+
+
+def _mirror(args: argparse.Namespace, source: Path) -> int:
+    from ._mirror_cli import run_mirror
+
+    t0 = time.perf_counter()
+    out, lines = run_mirror(
+        source,
+        Path(args.out),
+        max_planes=args.max_planes,
+        min_score=args.min_score,
+        points=args.points,
+        seed=args.seed,
+    )
+    _say(args.quiet, f"{len(lines)} mirror plane(s) in {time.perf_counter() - t0:.1f} s -> {out}")
+    for line in lines:
+        _say(args.quiet, line)
+    return EXIT_OK
+
+
 # --------------------------------------------------------------------------- entry point
 @contextmanager
 def _sigterm_as_interrupt(received: list[int]) -> Iterator[None]:
@@ -486,6 +576,9 @@ def _run(args: argparse.Namespace, received: list[int]) -> int:
             if args.command == "annotate":
                 matcher = _prepare(args)
                 work = lambda: _annotate(args, matcher)  # noqa: E731
+            elif args.command == "mirror":
+                source = _prepare_mirror(args)
+                work = lambda: _mirror(args, source)  # noqa: E731
             else:
                 scenes = _prepare_batch(args)
                 work = lambda: _annotate_batch(args, scenes)  # noqa: E731
@@ -550,7 +643,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT  # argparse printed the one-line message
     received = [int(signal.SIGINT)]  # what a KeyboardInterrupt means unless SIGTERM raised it
     try:
-        if args.command in ("annotate", "annotate-batch"):
+        if args.command in ("annotate", "annotate-batch", "mirror"):
             return _run(args, received)
     except KeyboardInterrupt:
         _stderr("symplane: interrupted")

@@ -1696,6 +1696,59 @@ def _() -> dict[str, Any]:
     }
 
 
+# ------------------------------------------------------------------------------------ mirror
+def _mirror_points() -> np.ndarray:
+    """400 points on an ellipsoid with axes 3, 2, 1 (three mirror planes), read-only."""
+    s = np.random.default_rng(7).normal(size=(400, 3))
+    pts = s / np.linalg.norm(s, axis=1, keepdims=True) * [3.0, 2.0, 1.0]
+    pts.setflags(write=False)
+    return pts
+
+
+MIRROR_PTS = _mirror_points()
+MIRROR_NRM = MIRROR_PTS / np.array([9.0, 4.0, 1.0])  # gradient of the ellipsoid: its normals
+
+
+@entry(
+    "mirror.find_mirror_planes",
+    "symplane.mirror.find_mirror_planes",
+    "points normals max_planes:int min_score:float min_relative_score:float tolerance:float "
+    "normal_angle_deg:float oriented:bool samples:int max_points:int max_iter:int "
+    "nms_angle_deg:float nms_offset:float rng:seed",
+    torch=True,
+    timeout=10.0,
+)
+def _() -> dict[str, Any]:
+    return {
+        "points": MIRROR_PTS,
+        "normals": MIRROR_NRM,
+        "max_planes": 3,
+        "min_score": 0.58,
+        "min_relative_score": 0.95,
+        "tolerance": 0.01,
+        "normal_angle_deg": 20.0,
+        "oriented": False,
+        "samples": 1000,
+        "max_points": 400,
+        "max_iter": 10,
+        "nms_angle_deg": 2.0,
+        "nms_offset": 0.01,
+        "rng": 0,
+    }
+
+
+@entry(
+    "mirror.sample_surface",
+    "symplane.mirror.sample_surface",
+    "mesh:object n:int rng:seed",
+    requires=("trimesh",),
+)
+def _() -> dict[str, Any]:
+    import trimesh
+
+    return {"mesh": trimesh.creation.box(extents=(1.0, 2.0, 3.0)), "n": 50, "rng": 0}
+
+
 # ---------------------------------------------------------------------------- annotate.export
 
 _EXP = "symplane.annotate.export."

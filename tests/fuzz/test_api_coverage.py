@@ -29,6 +29,7 @@ PUBLIC_MODULES = (
     "symplane.errors",
     "symplane.matching",
     "symplane.metrics",
+    "symplane.mirror",
     "symplane.options",
     "symplane.visibility",
     "symplane.viz",
@@ -42,6 +43,7 @@ PUBLIC_MODULES = (
 # Result containers: built by the library and handed back (their fields are checked where they
 # are produced, and their constructors are not documented as a way to make them).
 _RESULTS = [
+    "symplane.MirrorPlanes",
     "symplane.PlaneCluster",
     "symplane.PlaneClustering",
     "symplane.PlaneMatching",
