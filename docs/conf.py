@@ -6,15 +6,19 @@ import os
 import sys
 from pathlib import Path
 
-import symplane
-
 ROOT = Path(__file__).resolve().parents[1]
+# The package documented is the one in this tree, whatever else is installed.
 sys.path.insert(0, str(ROOT / "src"))
 os.environ.setdefault("MPLBACKEND", "Agg")
+# The end-to-end examples read it and run their small gallery setting (examples/README.rst).
+os.environ["SYMPLANE_GALLERY"] = "1"
+
+import symplane  # noqa: E402
 
 project = "symplane"
 author = "the symplane developers"
 copyright = "2026, the symplane developers"
+# One source of the version: the package's __version__ (hatch reads the same line).
 release = symplane.__version__
 version = ".".join(release.split(".")[:2])
 
@@ -23,6 +27,8 @@ extensions = [
     "sphinx.ext.autosummary",
     "sphinx.ext.napoleon",
     "sphinx.ext.mathjax",
+    # MathJax bundled with the docs (copied into _static/mathjax): formulas render offline.
+    "sphinx-mathjax-offline",
     "sphinx.ext.viewcode",
     "sphinx_gallery.gen_gallery",
 ]
@@ -38,7 +44,11 @@ napoleon_custom_sections = [("Shapes", "notes_style")]
 
 autosummary_generate = True
 autodoc_default_options = {"members": True, "show-inheritance": True}
-autodoc_typehints = "description"
+# The numpydoc sections already give every parameter's and return value's type: type hints
+# added to the description would be a second, annotation-typed Parameters list and a second
+# return type (docs/check_rendered.py fails on those), and in the signature they would show
+# the internal ArrayT type variable.
+autodoc_typehints = "none"
 autodoc_member_order = "bysource"
 # The array type variable and torch annotations are not resolvable in the docs build.
 nitpicky = False
@@ -47,7 +57,9 @@ suppress_warnings = ["autosummary.import_cycle"]
 sphinx_gallery_conf = {
     "examples_dirs": str(ROOT / "examples"),
     "gallery_dirs": "auto_examples",
-    "filename_pattern": r"/plot_",
+    # Every example in the gallery runs; the two end-to-end ones in their small setting.
+    "filename_pattern": r"/(plot_|detect_and_complete|train_detector)",
+    # quickstart.py is a command-line script shown in the README, not a gallery page.
     "ignore_pattern": r"(quickstart|__init__|_common)\.py",
     "download_all_examples": False,
     "remove_config_comments": True,

@@ -19,7 +19,8 @@ Where the planes come from (the script prints which one it used):
   This is the real pipeline.
 - Without a checkpoint (the default, so that the example runs in a few seconds with nothing
   trained): the renderer's **exact** planes and the exact depth map stand in for a detector,
-  showing the completion step alone.
+  showing the completion step alone. The docs gallery runs it this way (its outputs then go
+  to a temporary folder).
 
 Run ``python examples/detect_and_complete.py [--checkpoint PATH] [--kind octagon]``.
 """
@@ -27,6 +28,8 @@ Run ``python examples/detect_and_complete.py [--checkpoint PATH] [--kind octagon
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
 import time
 from pathlib import Path
 from typing import Any
@@ -101,11 +104,15 @@ def detect_with_checkpoint(path: Path, view: Any) -> tuple[Plane[Any], np.ndarra
 
 def main() -> None:
     """Detect (or take exact) planes on one view, complete its points, write PLY/GLB/PNG."""
-    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    # (not __doc__: the docs gallery runs the code without its docstring)
+    ap = argparse.ArgumentParser(description="Single-image detection and symmetry completion.")
     ap.add_argument("--checkpoint", type=Path, help="detector.pt from train_detector.py")
     ap.add_argument("--kind", default="octagon", choices=["facade", "hall", "tower", "octagon"])
     ap.add_argument("--seed", type=int, default=2024, help="scene seed (not a training scene)")
-    ap.add_argument("--out", type=Path, default=Path("detect_and_complete_out"))
+    # The docs gallery (docs/conf.py sets SYMPLANE_GALLERY) keeps the source tree clean.
+    gallery = bool(os.environ.get("SYMPLANE_GALLERY"))
+    out = Path(tempfile.mkdtemp(prefix="detect_and_complete_")) if gallery else None
+    ap.add_argument("--out", type=Path, default=out or Path("detect_and_complete_out"))
     args = ap.parse_args()
     t0 = time.time()
     args.out.mkdir(parents=True, exist_ok=True)

@@ -26,7 +26,7 @@ from .sdf import fit_plane_to_sdf, sdf_map, sdf_objective
 from .similarity import SDFTargets, Similarity, align_similarity, sdf_targets
 from .visibility import visible_planes
 
-__version__ = "0.1.0.dev0"
+__version__ = "0.1.0"
 
 __all__ = [
     "MirrorPlanes",
