@@ -356,3 +356,39 @@ def test_plane_methods_read_no_values_with_checks_off():
     assert joined.shape == (10,)
     with pytest.raises(ShapeError, match="`points`"), value_checks(False):
         p.signed_distance(torch.empty(7, 2, device="meta"))
+
+
+def test_a_plane_from_tensors_reads_their_values_once(monkeypatch):
+    """On CUDA every read of a tensor's values is a synchronisation: Plane(n, d) does one."""
+    torch = pytest.importorskip("torch")
+    from symplane.options import value_checks
+
+    reads: list[str] = []
+    for name in ("__bool__", "item", "__float__", "__int__", "tolist", "numpy", "cpu"):
+        original = getattr(torch.Tensor, name)
+
+        def spy(self, *args, _original=original, _name=name, **kwargs):
+            reads.append(_name)
+            return _original(self, *args, **kwargs)
+
+        monkeypatch.setattr(torch.Tensor, name, spy)
+    gen = torch.Generator().manual_seed(0)
+    n = torch.randn(64, 3, dtype=torch.float64, generator=gen)
+    d = torch.randn(64, dtype=torch.float64, generator=gen)
+    p = Plane(n, d)
+    assert reads == ["__bool__"]  # finite normals and offsets, non-zero normals: one read
+    reads.clear()
+    with value_checks(False):
+        q = Plane(n, d)
+    assert reads == []
+    monkeypatch.undo()
+    assert torch.equal(p.normal, q.normal)
+    assert torch.equal(p.offset, q.offset)
+    for bad, match in (
+        ((torch.full((2, 3), float("nan")), torch.zeros(2)), "`normal` must be finite"),
+        ((torch.ones(2, 3), torch.tensor([0.0, float("inf")])), "`offset` must be finite"),
+        ((torch.zeros(2, 3), torch.zeros(2)), "non-zero"),
+        ((torch.full((1, 3), 1e-320, dtype=torch.float64), torch.ones(1)), "overflows"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            Plane(*bad)

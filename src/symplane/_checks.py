@@ -235,11 +235,14 @@ def check_weights(weights: Any, n: int, func: str, xp: Any, like: Any) -> Any:
 
 
 # ------------------------------------------------------------------------------------ planes
-def check_normal_offset(normal: Any, offset: Any, func: str) -> tuple[Any, Any, tuple[int, ...]]:
+def check_normal_offset(
+    normal: Any, offset: Any, func: str, *, finite: bool = True
+) -> tuple[Any, Any, tuple[int, ...]]:
     """Convert, promote, and check shape and finiteness of a normal/offset pair.
 
     Returns the float normals ``(..., 3)`` and offsets of one dtype, and their broadcast batch
-    shape. The finiteness checks are value checks (skipped while value checks are off).
+    shape. The finiteness checks are value checks (skipped while value checks are off, or with
+    ``finite=False`` when the caller folds them into one check of its own).
     """
     xp = namespace(func, normal, offset, names=("normal", "offset"))
     n = as_float(normal, func, "normal", xp)
@@ -253,8 +256,9 @@ def check_normal_offset(normal: Any, offset: Any, func: str) -> tuple[Any, Any, 
             f"{func}: `offset` of shape {tuple(d.shape)} does not broadcast against the batch "
             f"shape {tuple(n.shape[:-1])} of `normal` (shape {tuple(n.shape)})"
         ) from None
-    check_finite(n, func, "normal")
-    check_finite(d, func, "offset")
+    if finite:
+        check_finite(n, func, "normal")
+        check_finite(d, func, "offset")
     return n, d, batch
 
 

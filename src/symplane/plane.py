@@ -12,7 +12,6 @@ from . import _plane_orient as _orient
 from ._angles import angle_deg
 from ._backend import (
     ArrayT,
-    all_finite,
     amax,
     astype,
     cat,
@@ -27,6 +26,7 @@ from ._backend import (
 )
 from ._checks import (
     as_float,
+    check_finite,
     check_normal_offset,
     check_point_normal,
     check_shape,
@@ -70,6 +70,31 @@ def _normalize(normal: Any, func: str, name: str = "normal") -> Any:
         unit = normal / scale
         norm = xp.sqrt(_dot(unit, unit))[..., None]
         return unit / norm, norm[..., 0] * scale[..., 0]
+
+
+def _normalize_checked(n: Any, d: Any) -> tuple[Any, Any]:
+    """Unit normals and offsets ``d / |n|``, with every value check of ``Plane`` in one read.
+
+    Finite normals and offsets, non-zero normals and an offset that stays finite once a tiny
+    normal is scaled to unit length are folded into one boolean, so that building a plane from
+    CUDA tensors synchronises once; the checks run one by one, for their messages, only when
+    that boolean is false.
+    """
+    xp = xp_of(n)
+    scale = amax(xp.abs(n), -1, keepdims=True)
+    with np.errstate(divide="ignore", over="ignore", invalid="ignore"):
+        unit = n / scale
+        norm = xp.sqrt(_dot(unit, unit))[..., None]
+        unit, norm = unit / norm, norm[..., 0] * scale[..., 0]
+        off = d / norm
+    ok = xp.isfinite(unit).all() & xp.isfinite(off).all()  # NaN/inf/zero n, NaN/inf/overflow d
+    if bool(ok):
+        return unit, off
+    check_finite(n, "Plane", "normal")
+    check_finite(d, "Plane", "offset")
+    _normalize(n, "Plane")  # raises on a zero normal
+    msg = "`offset` overflows once the tiny `normal` is scaled to unit length"
+    raise NonFiniteInputError(f"Plane: {msg}; scale both, or use Plane.from_unit")
 
 
 def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
@@ -158,13 +183,13 @@ class Plane(Generic[ArrayT]):
     offset: ArrayT
 
     def __init__(self, normal: Any, offset: Any) -> None:
-        n, d, batch = check_normal_offset(normal, offset, "Plane")
-        unit, norm = _normalize(n, "Plane")
-        with np.errstate(over="ignore", invalid="ignore"):  # a subnormal normal: d / |n| overflows
-            off = d / norm
-        if value_checks_enabled() and not all_finite(off):
-            msg = "`offset` overflows once the tiny `normal` is scaled to unit length"
-            raise NonFiniteInputError(f"Plane: {msg}; scale both, or use Plane.from_unit")
+        n, d, batch = check_normal_offset(normal, offset, "Plane", finite=False)
+        if not value_checks_enabled():
+            unit, norm = _normalize(n, "Plane")
+            with np.errstate(over="ignore", invalid="ignore"):
+                off = d / norm
+        else:
+            unit, off = _normalize_checked(n, d)
         _set(self, unit, off, batch)
 
     @classmethod
