@@ -15,6 +15,7 @@ the same plane, moved and rotated.
 import matplotlib.pyplot as plt
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from symplane.mirror import find_mirror_planes, sample_surface
@@ -48,18 +49,20 @@ for plane, score in zip(res.planes, res.score, strict=True):
     print(f"plane {np.round(plane.normal, 4)}, score {score:.3f}, {angle:.4f}° from the truth")
 
 # %%
-# The points, coloured by whether their reflection lands back on the surface, and the plane.
+# The points, coloured by whether their reflection lands back on the surface (within
+# ``res.tolerance``), and the plane; the score is the fraction of blue points.
 plane = res.planes[0]
 mirrored = plane.reflect(points)
-dist, _ = __import__("scipy.spatial", fromlist=["cKDTree"]).cKDTree(points).query(mirrored)
+dist, _ = cKDTree(points).query(mirrored)
 on = dist <= res.tolerance
 fig = plt.figure(figsize=(7, 5))
 ax = fig.add_subplot(projection="3d")
-sub = np.random.default_rng(1).permutation(len(points))[:4000]
-ax.scatter(*points[sub][on[sub]].T, s=1, c="C0", label="reflection on the surface")
-ax.scatter(*points[sub][~on[sub]].T, s=2, c="C3", label="reflection off the surface")
-plot_planes_3d(ax, res.planes, center=points.mean(0), size=3.5, alpha=0.25)
+sub = np.random.default_rng(1).permutation(len(points))[:3000]
+ax.scatter(*points[sub][on[sub]].T, s=1, c="C0", alpha=0.6, label="reflection on the surface")
+ax.scatter(*points[~on].T, s=4, c="C3", label="reflection off the surface")
+plot_planes_3d(ax, res.planes, center=points.mean(0), size=3.5, alpha=0.3, colors=["C1"])
 ax.set_box_aspect(np.ptp(points, axis=0))
-ax.view_init(elev=25, azim=-50)
+# look at the plane obliquely: the house was turned 35° about z, so its plane faces azimuth 35°
+ax.view_init(elev=20, azim=-15)
 ax.legend(loc="upper left", fontsize=8)
 plt.show()
