@@ -40,6 +40,7 @@ __all__ = [
     "as_float",
     "as_generator",
     "check_amount",
+    "check_bool",
     "check_broadcast",
     "check_finite",
     "check_fraction",
@@ -426,6 +427,15 @@ def check_int(
         )
         raise InvalidArgumentError(f"{func}: `{name}` must be an integer {bounds}; got {n}")
     return n
+
+
+def check_bool(value: Any, func: str, name: str) -> bool:
+    """A Python or numpy bool; ``0``/``1``, strings and other truthy values are refused."""
+    if not isinstance(value, bool | np.bool_):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a bool; got {type(value).__name__} {value!r}"
+        )
+    return bool(value)
 
 
 def check_instance(value: Any, cls: type, func: str, name: str) -> Any:

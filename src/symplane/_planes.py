@@ -157,32 +157,10 @@ def points_np(points: Any, func: str) -> FloatArray:
 
 # --------------------------------------------------------------------------- plane geometry
 def plane_basis(plane: Plane[Any]) -> tuple[FloatArray, FloatArray]:
-    """Two unit vectors spanning each plane, orthogonal to each other and to the normal.
+    """``(e1, e2)``, two unit vectors spanning each plane (documented at :func:`viz.plane_basis`).
 
-    The first in-plane axis is the projection of the world axis least aligned with the normal,
-    so that the basis is deterministic and well conditioned.
-
-    Parameters
-    ----------
-    plane : Plane
-        Planes of any batch shape (numpy or torch; the basis is computed on the host).
-
-    Returns
-    -------
-    tuple of ndarray
-        ``(e1, e2)`` with ``e2 = n × e1``.
-
-    Shapes
-    ------
-    - ``plane``: ``(...)``; returns two arrays ``(..., 3)``
-
-    Examples
-    --------
-    >>> from symplane import Plane
-    >>> from symplane.viz import plane_basis
-    >>> e1, e2 = plane_basis(Plane([0.0, 0.0, 1.0], 0.0))
-    >>> e1, e2
-    (array([1., 0., 0.]), array([0., 1., 0.]))
+    Checks only that ``plane`` is a Plane: callers pass validated planes (``viz.plane_basis``
+    checks a user's).
     """
     n = to_numpy64(check_plane(plane, "plane_basis").normal)
     axis = np.eye(3)[np.abs(n).argmin(axis=-1)]

@@ -322,17 +322,23 @@ def _check_folder(folder: Path, flag: str) -> None:
         ) from None
 
 
+def _check_out_file(out: Path) -> None:
+    """``--out`` names a file (not a folder) in a folder this process can write to."""
+    from .errors import InvalidArgumentError
+
+    if out.is_dir():
+        raise InvalidArgumentError(f"argument --out: {str(out)!r} is a folder, not a file")
+    _check_folder(out.parent, "--out")
+
+
 def _check_paths(args: argparse.Namespace, photos: bool) -> None:
     """``IMAGES_DIR`` is a folder; ``--out``, ``--viz`` and ``--work-dir`` are writable."""
-    from .errors import AnnotationInputError, InvalidArgumentError
+    from .errors import AnnotationInputError
 
     images_dir = Path(args.images_dir)
     if not images_dir.is_dir():
         raise AnnotationInputError(f"{str(images_dir)!r} is not a directory")
-    out = Path(args.out)
-    if out.is_dir():
-        raise InvalidArgumentError(f"argument --out: {str(out)!r} is a folder, not a file")
-    _check_folder(out.parent, "--out")
+    _check_out_file(Path(args.out))
     if args.viz is not None:
         _check_folder(Path(args.viz), "--viz")
     if args.work_dir is not None and photos and args.reconstruction is None:
@@ -505,15 +511,12 @@ def _batch_summary(quiet: bool, records: Sequence[BatchRecord], out: Path, secon
 # --------------------------------------------------------------------------- mirror
 def _prepare_mirror(args: argparse.Namespace) -> Path:
     """``MESH_OR_CLOUD`` is a file and ``--out`` is writable; trimesh for a mesh."""
-    from .errors import AnnotationInputError, InvalidArgumentError
+    from .errors import AnnotationInputError
 
     source = Path(args.input)
     if not source.is_file():
         raise AnnotationInputError(f"argument MESH_OR_CLOUD: {str(source)!r} is not a file")
-    out = Path(args.out)
-    if out.is_dir():
-        raise InvalidArgumentError(f"argument --out: {str(out)!r} is a folder, not a file")
-    _check_folder(out.parent, "--out")
+    _check_out_file(Path(args.out))
     if source.suffix.lower() not in (".npy", ".txt", ".xyz", ".csv"):  # a mesh
         _check_dependencies({"trimesh": "reading meshes"}, "mirror")
     return source

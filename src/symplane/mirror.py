@@ -34,7 +34,15 @@ from typing import Any, Generic
 import numpy as np
 
 from ._backend import ArrayT, is_torch, to_numpy64
-from ._checks import as_generator, check_finite, check_int, check_points, check_real, check_shape
+from ._checks import (
+    as_generator,
+    check_bool,
+    check_finite,
+    check_int,
+    check_points,
+    check_real,
+    check_shape,
+)
 from ._mirror_ops import (
     Cloud,
     Settings,
@@ -225,7 +233,7 @@ def _settings(opts: dict[str, Any], func: str) -> Settings:
         normal_angle=check_real(
             opts["normal_angle_deg"], func, "normal_angle_deg", low=0.0, high=90.0, low_open=True
         ),
-        oriented=_check_bool(opts["oriented"], func, "oriented"),
+        oriented=check_bool(opts["oriented"], func, "oriented"),
         n_target=check_int(opts["max_points"], func, "max_points", low=100),
         n_coarse=_N_COARSE,
         n_candidates=_N_CANDIDATES,
@@ -236,12 +244,6 @@ def _settings(opts: dict[str, Any], func: str) -> Settings:
         ),
         nms_offset=check_real(opts["nms_offset"], func, "nms_offset", low=0.0, low_open=True),
     )
-
-
-def _check_bool(value: Any, func: str, name: str) -> bool:
-    if not isinstance(value, bool | np.bool_):
-        raise ArgumentTypeError(f"{func}: `{name}` must be a bool; got {value!r}")
-    return bool(value)
 
 
 def _inputs(points: Any, normals: Any, samples: int, rng: Any, func: str) -> tuple[Any, ...]:

@@ -26,6 +26,7 @@ from ._backend import (
 )
 from ._checks import (
     as_float,
+    check_bool,
     check_finite,
     check_normal_offset,
     check_point_normal,
@@ -38,7 +39,6 @@ from ._plane_repr import plane_repr
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,
-    InvalidArgumentError,
     NonFiniteInputError,
 )
 from .options import value_checks_enabled
@@ -236,10 +236,7 @@ class Plane(Generic[ArrayT]):
         >>> Plane([0.0, 0.0, 2.0], -2.0).offset   # the general constructor rescales
         array(-1.)
         """
-        if not isinstance(validate, bool):
-            raise InvalidArgumentError(
-                f"Plane.from_unit: `validate` must be a bool; got {validate!r}"
-            )
+        validate = check_bool(validate, "Plane.from_unit", "validate")
         obj = object.__new__(cls)
         if not validate:
             _set(obj, normal + 0.0, offset + 0.0, None)  # + 0.0: no negative zeros

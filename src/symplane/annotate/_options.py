@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from .._backend import is_torch
-from .._checks import as_float, check_finite, check_int, check_real
+from .._checks import as_float, check_bool, check_finite, check_int, check_real
 from .._types import FloatArray, ImageArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, MissingKeyError, ShapeError
 
@@ -73,13 +73,6 @@ def check_path(value: Any, func: str, name: str) -> Path:
 def optional_path(value: Any, func: str, name: str) -> Path | None:
     """None, or ``value`` checked by :func:`check_path`."""
     return None if value is None else check_path(value, func, name)
-
-
-def check_bool(value: Any, func: str, name: str) -> bool:
-    """A flag: ``True`` or ``False`` (a numpy bool too), nothing that merely looks truthy."""
-    if not isinstance(value, (bool, np.bool_)):
-        raise ArgumentTypeError(f"{func}: `{name}` must be True or False; got {_show(value)}")
-    return bool(value)
 
 
 def check_callable(value: Any, func: str, name: str) -> Any:

@@ -16,7 +16,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .._angles import reflect3d_angle_deg
-from .._checks import check_real
+from .._checks import check_bool, check_real
 from .._groups import bool_mask, checked_dense, plane_set
 from .._pinhole import host_f64
 from .._planes import Rho, angles_deg, check_rho, points_np
@@ -184,11 +184,7 @@ def check_empty_fscore(value: Any, func: str) -> float:
 
 def check_strict(value: Any, func: str) -> bool:
     """``strict``: a bool (numpy bools too)."""
-    if not isinstance(value, bool | np.bool_):
-        raise ArgumentTypeError(
-            f"{func}: `strict` must be a bool; got {type(value).__name__} {value!r}"
-        )
-    return bool(value)
+    return check_bool(value, func, "strict")
 
 
 def _record(ex: float, co: float) -> DistanceRecord:

@@ -30,7 +30,7 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance
+from .._checks import check_bool, check_instance
 from .._io import (
     Fields,
     atomic_open,
@@ -188,8 +188,7 @@ def save_scene(
         raise ArgumentTypeError(
             f"{func}: `visibility` must be a dict or None; got {type(visibility).__name__}"
         )
-    if not isinstance(overwrite, bool | np.bool_):
-        raise ArgumentTypeError(f"{func}: `overwrite` must be a bool; got {overwrite!r}")
+    check_bool(overwrite, func, "overwrite")
     names = [v.name for v in views]
     if len(set(names)) != len(names):
         raise InvalidArgumentError(f"{func}: view names must be unique; got {names}")

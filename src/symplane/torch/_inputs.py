@@ -15,7 +15,7 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_finite, check_instance, check_int, check_real, values_finite
+from .._checks import check_bool, check_finite, check_instance, check_int, check_real, values_finite
 from ..errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError, ShapeError
 
 __all__ = [
@@ -30,19 +30,11 @@ __all__ = [
     "check_size_pair",
     "check_tensor",
     "check_tensor_list",
+    "quote",
 ]
 
 
 # ------------------------------------------------------------------------------- options
-def check_bool(value: Any, func: str, name: str) -> bool:
-    """A Python or numpy bool (not ``0``/``1``, not a string: those are mistakes, not flags)."""
-    if not isinstance(value, bool | np.bool_):
-        raise ArgumentTypeError(
-            f"{func}: `{name}` must be a bool; got {type(value).__name__} {value!r}"
-        )
-    return bool(value)
-
-
 def check_choice(value: Any, func: str, name: str, choices: Sequence[str]) -> str:
     """One of the strings ``choices``."""
     if not isinstance(value, str) or value not in choices:
@@ -103,6 +95,14 @@ def check_module(value: Any, func: str, name: str, *, optional: bool = False) ->
 
 
 # ------------------------------------------------------------------------------- tensors
+def quote(name: str) -> str:
+    """An argument name for a message, in backticks unless it is an entry of a mapping.
+
+    A path such as ``outputs['sdf']`` is self-delimiting, and the form the messages always used.
+    """
+    return name if "['" in name else f"`{name}`"
+
+
 def check_tensor(
     x: Any,
     func: str,
@@ -112,18 +112,24 @@ def check_tensor(
     trailing: Sequence[int | None] = (),
     spec: str | None = None,
     real: bool = True,
+    floating: bool = False,
 ) -> Tensor:
-    """``x`` itself if it is a tensor of an allowed rank and trailing sizes (metadata only).
+    """``x`` itself if it is a tensor of an allowed kind, rank and trailing sizes (metadata only).
 
     ``ndim`` is the rank or the allowed ranks; ``trailing`` the sizes of the last axes (None:
     any); ``spec`` the expected shape written out for the message. With ``real``, complex
-    tensors are refused (floating, integer and bool tensors pass: the modules cast them to their
-    weights' dtype).
+    tensors are refused (their imaginary part would be dropped silently); with ``floating``,
+    integer and bool tensors too (else they pass: masks, targets, or inputs the modules cast to
+    their weights' dtype).
     """
+    q = quote(name)
     if not isinstance(x, Tensor):
-        raise ArgumentTypeError(f"{func}: `{name}` must be a torch.Tensor; got {type(x).__name__}")
+        hint = " (convert it with torch.as_tensor)" if isinstance(x, np.ndarray) else ""
+        raise ArgumentTypeError(f"{func}: {q} must be a torch.Tensor; got {type(x).__name__}{hint}")
+    if floating and not x.is_floating_point():
+        raise ArgumentTypeError(f"{func}: {q} must be a floating-point tensor; got dtype {x.dtype}")
     if real and x.is_complex():
-        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {x.dtype}")
+        raise ArgumentTypeError(f"{func}: {q} must be real; got dtype {x.dtype}")
     ranks = None if ndim is None else ({ndim} if isinstance(ndim, int) else set(ndim))
     shape = tuple(x.shape)
     bad_rank = ranks is not None and x.ndim not in ranks
@@ -134,7 +140,7 @@ def check_tensor(
     if bad_rank or bad_tail:
         if spec is None:
             spec = f"{sorted(ranks or ())} axes" if not trailing else f"(..., {trailing})"
-        raise ShapeError(f"{func}: `{name}` must have shape {spec}; got shape {shape}")
+        raise ShapeError(f"{func}: {q} must have shape {spec}; got shape {shape}")
     return x
 
 

@@ -12,7 +12,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-import numpy as np
 import torch
 from torch import Tensor
 
@@ -20,14 +19,13 @@ from .._checks import check_int, check_real
 from ..errors import ArgumentTypeError, InvalidArgumentError, MissingKeyError, ShapeError
 from ..options import value_checks_enabled
 from ..plane import Plane
+from ._inputs import check_tensor, quote
 
 __all__ = [
     "SEED_RANGE",
-    "check_flag",
     "check_mapping",
     "check_positive",
     "check_sequence",
-    "check_tensor",
     "check_torch_planes",
     "head_outputs",
     "optional_count",
@@ -38,14 +36,6 @@ __all__ = [
 
 #: The seeds ``torch.Generator.manual_seed`` accepts (a signed or unsigned 64-bit integer).
 SEED_RANGE = (-(2**63), 2**64 - 1)
-
-
-def _q(name: str) -> str:
-    """An argument name for a message, in backticks unless it is an entry of a mapping.
-
-    A path such as ``outputs['sdf']`` is self-delimiting, and the form the messages always used.
-    """
-    return name if "['" in name else f"`{name}`"
 
 
 # ------------------------------------------------------------------------------------ options
@@ -66,29 +56,19 @@ def optional_seed(value: Any, func: str, name: str = "seed") -> int | None:
     return check_int(value, func, name, low=SEED_RANGE[0], high=SEED_RANGE[1])
 
 
-def check_flag(value: Any, func: str, name: str) -> bool:
-    """A bool (numpy's included); a string or a number other than 0 and 1 is ambiguous."""
-    if isinstance(value, bool | np.bool_):
-        return bool(value)
-    if isinstance(value, int | np.integer) and int(value) in (0, 1):
-        return bool(value)
-    raise ArgumentTypeError(
-        f"{func}: {_q(name)} must be a bool; got {type(value).__name__} {value!r}"
-    )
-
-
 # ------------------------------------------------------------------------- containers, tensors
 def check_mapping(value: Any, func: str, name: str, keys: Sequence[str]) -> Mapping[str, Any]:
     """``value`` as a mapping that holds every key of ``keys``."""
     if not isinstance(value, Mapping):
         raise ArgumentTypeError(
-            f"{func}: {_q(name)} must be a mapping with keys {', '.join(map(repr, keys))}; got "
+            f"{func}: {quote(name)} must be a mapping with keys {', '.join(map(repr, keys))}; got "
             f"{type(value).__name__}"
         )
     for key in keys:
         if key not in value:
             raise MissingKeyError(
-                f"{func}: {_q(name)} must contain {key!r}; got the keys {sorted(map(str, value))}"
+                f"{func}: {quote(name)} must contain {key!r}; got the keys "
+                f"{sorted(map(str, value))}"
             )
     return value
 
@@ -103,37 +83,11 @@ def check_sequence(
     """``value`` as a list or tuple (of ``length`` items unless None: one per image)."""
     if isinstance(value, str | bytes | Mapping) or not isinstance(value, Sequence):
         raise ArgumentTypeError(
-            f"{func}: {_q(name)} must be a sequence (list or tuple) {what}; got "
+            f"{func}: {quote(name)} must be a sequence (list or tuple) {what}; got "
             f"{type(value).__name__}"
         )
     if length is not None and len(value) != length:
-        raise ShapeError(f"{func}: {_q(name)} must hold B = {length} entries; got {len(value)}")
-    return value
-
-
-def check_tensor(
-    value: Any, func: str, name: str, *, floating: bool, ndim: int | None = None, spec: str = ""
-) -> Tensor:
-    """``value`` as a real torch tensor (floating-point if ``floating``) with ``ndim`` axes.
-
-    Bool and integer tensors pass when ``floating`` is False (masks, targets); complex ones never
-    do: their imaginary part would be dropped silently.
-    """
-    if not isinstance(value, torch.Tensor):
-        hint = " (convert it with torch.as_tensor)" if isinstance(value, np.ndarray) else ""
-        raise ArgumentTypeError(
-            f"{func}: {_q(name)} must be a torch.Tensor; got {type(value).__name__}{hint}"
-        )
-    if value.is_complex() or (floating and not value.is_floating_point()):
-        kind = "a floating-point" if floating else "a real (bool, integer or floating)"
-        raise ArgumentTypeError(
-            f"{func}: {_q(name)} must be {kind} tensor; got dtype {value.dtype}"
-        )
-    if ndim is not None and value.ndim != ndim:
-        raise ShapeError(
-            f"{func}: {_q(name)} must have shape {spec or f'of {ndim} axes'}; got "
-            f"{tuple(value.shape)}"
-        )
+        raise ShapeError(f"{func}: {quote(name)} must hold B = {length} entries; got {len(value)}")
     return value
 
 
@@ -141,16 +95,19 @@ def check_torch_planes(value: Any, func: str, name: str) -> Plane[Tensor]:
     """``value`` as a real, tensor-backed :class:`~symplane.Plane` of shape ``(N,)``."""
     if not isinstance(value, Plane):
         raise ArgumentTypeError(
-            f"{func}: {_q(name)} must be a Plane of shape (N,); got {type(value).__name__}"
+            f"{func}: {quote(name)} must be a Plane of shape (N,); got {type(value).__name__}"
         )
     if not isinstance(value.normal, torch.Tensor):
         raise ArgumentTypeError(
-            f"{func}: {_q(name)} must hold torch tensors; got a numpy Plane (use Plane.as_torch())"
+            f"{func}: {quote(name)} must hold torch tensors; got a numpy Plane "
+            "(use Plane.as_torch())"
         )
     if value.normal.is_complex() or value.offset.is_complex():
-        raise ArgumentTypeError(f"{func}: {_q(name)} must be real; got dtype {value.normal.dtype}")
+        raise ArgumentTypeError(
+            f"{func}: {quote(name)} must be real; got dtype {value.normal.dtype}"
+        )
     if value.ndim != 1:
-        raise ShapeError(f"{func}: {_q(name)} must be a Plane of shape (N,); got {value.shape}")
+        raise ShapeError(f"{func}: {quote(name)} must be a Plane of shape (N,); got {value.shape}")
     return value
 
 
@@ -163,7 +120,7 @@ def check_positive(x: Tensor, func: str, name: str, why: str) -> None:
     if value_checks_enabled() and bool((~(x > 0)).any()):
         low = float(torch.nan_to_num(x.detach(), nan=-float("inf")).min())
         raise InvalidArgumentError(
-            f"{func}: {_q(name)} must be positive everywhere ({why}); got a minimum of {low:g}"
+            f"{func}: {quote(name)} must be positive everywhere ({why}); got a minimum of {low:g}"
         )
 
 

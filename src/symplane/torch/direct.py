@@ -20,15 +20,14 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_finite, check_instance, check_int, check_real
+from .._checks import check_bool, check_finite, check_instance, check_int, check_real
 from ..errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from ..plane import Plane
+from ._inputs import check_tensor
 from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
 from ._loss_inputs import (
-    check_flag,
     check_mapping,
     check_sequence,
-    check_tensor,
     check_torch_planes,
     weight,
 )
@@ -106,7 +105,7 @@ class DirectPlaneHead(nn.Module):
         self.patch_size = int(patch_size)
         self.embed_dim = int(embed_dim)
         self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
-        self.memory_include_special_tokens = check_flag(
+        self.memory_include_special_tokens = check_bool(
             memory_include_special_tokens, owner, "memory_include_special_tokens"
         )
         self.queries = MemoryQueries(

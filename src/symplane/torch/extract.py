@@ -13,7 +13,8 @@ from .._checks import check_int, check_real
 from ..errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf
-from ._loss_inputs import check_tensor, head_outputs
+from ._inputs import check_tensor
+from ._loss_inputs import head_outputs
 
 __all__ = ["DEFAULT_CONF_THRESHOLD", "PlaneDetections", "extract_detections", "extract_planes"]
 

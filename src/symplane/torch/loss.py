@@ -23,12 +23,11 @@ from typing import TypedDict
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_instance
+from .._checks import check_bool, check_instance
 from ..errors import ShapeError
+from ._inputs import check_tensor
 from ._loss_inputs import (
-    check_flag,
     check_positive,
-    check_tensor,
     head_outputs,
     optional_count,
     optional_seed,
@@ -131,7 +130,7 @@ class SymmetryMatcher(nn.Module):
     ) -> None:
         super().__init__()
         owner = "SymmetryMatcher"
-        self.sign_invariant = check_flag(sign_invariant, owner, "sign_invariant")
+        self.sign_invariant = check_bool(sign_invariant, owner, "sign_invariant")
         self.alpha = weight(alpha, owner, "alpha")
         self.cost_sdf = weight(cost_sdf, owner, "cost_sdf")
         self.cost_class = weight(cost_class, owner, "cost_class")
