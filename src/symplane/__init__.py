@@ -18,7 +18,14 @@ from .fitting import (
     reflection_objective,
 )
 from .matching import PlaneMatching, match_planes
-from .mirror import MirrorPlanes, find_mirror_planes
+from .mirror import (
+    MirrorError,
+    MirrorPlanes,
+    RotationSymmetry,
+    find_mirror_planes,
+    find_rotation_axes,
+    mirror_error,
+)
 from .options import value_checks, value_checks_enabled
 from .plane import Plane, random_planes
 from .reflection import plane_from_reflection, reflect, reflection_matrix
@@ -29,6 +36,7 @@ from .visibility import visible_planes
 __version__ = "0.1.0"
 
 __all__ = [
+    "MirrorError",
     "MirrorPlanes",
     "Plane",
     "PlaneCluster",
@@ -36,6 +44,7 @@ __all__ = [
     "PlaneMatching",
     "RansacReflectionFit",
     "ReflectionFit",
+    "RotationSymmetry",
     "SDFTargets",
     "Similarity",
     "__version__",
@@ -47,6 +56,7 @@ __all__ = [
     "complete_dihedral",
     "errors",
     "find_mirror_planes",
+    "find_rotation_axes",
     "fit_plane",
     "fit_plane_to_sdf",
     "fit_reflection",
@@ -55,6 +65,7 @@ __all__ = [
     "matching",
     "metrics",
     "mirror",
+    "mirror_error",
     "options",
     "plane_from_reflection",
     "random_planes",

@@ -1,33 +1,114 @@
-"""The work of ``symplane mirror``: read a mesh or point file, find the planes, write JSON."""
+r"""The work of ``symplane mirror``: read a mesh or point file, find planes and axes, write JSON.
+
+The output is its own format, ``symplane-mirror`` version 1 (all lengths in the input's units)::
+
+    {
+      "format": "symplane-mirror", "version": 1,
+      "input": "chair.ply",                 # the file's name
+      "kind": "mesh",                       # or "points"
+      "units": {
+        "length": "input units",            # normals are unit vectors; offsets, points,
+                                            # scale and tolerance are in the input's units
+        "score": "fraction of the observable points mirrored onto the surface",
+        "sde": "mean squared distance / sde_scale**2 (PRS-Net's symmetry-distance error)",
+        "order": "k of a k-fold rotation; 0 = continuous (a surface of revolution)"
+      },
+      "scale": 2.31,                        # bounding-box diagonal (principal axes): the unit
+                                            # of the relative tolerances
+      "tolerance": 0.0231,                  # distance tolerance of the score
+      "sde_scale": 2.37,                    # axis-aligned bounding-box diagonal of the SDE
+      "revolution": false,                  # a surface of revolution (an axis of order 0)
+      "planes": [                           # best first; plane: normal . x + offset = 0
+        {"normal": [1.0, 0.0, 0.0], "offset": -0.5, "score": 0.98, "coverage": 1.0,
+         "sde": 1.2e-09, "inlier_fraction": 1.0}
+      ],
+      "rotation_axes": [                    # find_rotation_axes: continuous axes first
+        {"direction": [0.0, 0.0, 1.0], "point": [0.5, 0.0, 0.0], "order": 2,
+         "continuous": false, "score": 0.97}
+      ],
+      "settings": {"max_planes": 8, "min_score": 0.58, "points": 20000, "seed": 0,
+                   "max_order": 12},
+      "timings": {"total": 0.31}            # seconds; the only field that varies between runs
+    }
+
+``score`` and ``coverage`` are those of :func:`symplane.find_mirror_planes`; ``sde`` and
+``inlier_fraction`` are :func:`symplane.mirror_error`'s (1,000 samples, exact distances to a
+mesh); ``rotation_axes`` are :func:`symplane.find_rotation_axes`'s. The same input and seed give
+the same file, byte for byte, except ``timings``.
+"""
 
 from __future__ import annotations
 
+import json
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.spatial import cKDTree
 
+from ._io import atomic_open, write_text_atomic
 from .errors import AnnotationInputError
+from .mirror import find_mirror_planes, find_rotation_axes, mirror_error, sample_surface
+from .viz import plot_planes_3d
 
-__all__ = ["POINT_SUFFIXES", "read_cloud", "run_mirror"]
+__all__ = [
+    "FORMAT",
+    "POINT_SUFFIXES",
+    "VERSION",
+    "check_source",
+    "mirror_document",
+    "read_cloud",
+    "run_mirror",
+]
 
-#: Suffixes read as point arrays; anything else is a mesh for trimesh.
+#: Suffixes read as point arrays; the others must be mesh formats trimesh reads.
 POINT_SUFFIXES = (".npy", ".txt", ".xyz", ".csv")
+FORMAT = "symplane-mirror"
+VERSION = 1
+_UNITS = {
+    "length": "input units",
+    "score": "fraction of the observable points mirrored onto the surface",
+    "sde": "mean squared distance / sde_scale**2 (PRS-Net's symmetry-distance error)",
+    "order": "k of a k-fold rotation; 0 = continuous (a surface of revolution)",
+}
+# Points drawn in the --viz picture.
+_VIZ_POINTS = 4000
+
+
+def _not_a_shape(source: Path, why: str) -> AnnotationInputError:
+    return AnnotationInputError(
+        f"argument MESH_OR_CLOUD: {str(source)!r} is not a mesh or point cloud ({why})"
+    )
+
+
+def check_source(source: Path) -> bool:
+    """Refuse a file whose suffix is neither a point array nor a mesh format trimesh reads.
+
+    Returns whether the file is a mesh (trimesh is then needed, and importable).
+    """
+    suffix = source.suffix.lower()
+    if suffix in POINT_SUFFIXES:
+        return False
+    import trimesh  # the caller has checked that it is installed
+
+    formats = {f".{f.lower()}" for f in trimesh.available_formats()}
+    if suffix not in formats:
+        known = ", ".join(POINT_SUFFIXES) + " or a mesh format trimesh reads (.stl, .ply, .obj...)"
+        raise _not_a_shape(source, f"{suffix or 'no suffix'}: expected {known}")
+    return True
 
 
 def read_cloud(source: Path) -> tuple[Any, Any]:
     """Points and normals (or None) of a point file, or a trimesh mesh (and None)."""
     suffix = source.suffix.lower()
+    if suffix not in POINT_SUFFIXES:
+        return _read_mesh(source), None
     try:
         if suffix == ".npy":
             data = np.load(source, allow_pickle=False)
-        elif suffix in POINT_SUFFIXES:
-            data = np.loadtxt(source, delimiter="," if suffix == ".csv" else None, ndmin=2)
         else:
-            import trimesh
-
-            return trimesh.load(source), None
+            data = np.loadtxt(source, delimiter="," if suffix == ".csv" else None, ndmin=2)
     except (OSError, ValueError) as err:
         raise AnnotationInputError(
             f"argument MESH_OR_CLOUD: cannot read {str(source)!r} ({err})"
@@ -41,43 +122,162 @@ def read_cloud(source: Path) -> tuple[Any, Any]:
     return data[:, :3], (data[:, 3:] if data.shape[1] == 6 else None)
 
 
-def run_mirror(
-    source: Path, out: Path, *, max_planes: int, min_score: float, points: int, seed: int
-) -> tuple[Path, list[str]]:
-    """Find the planes of ``source`` and write them to ``out`` (atomically, after success).
+def _read_mesh(source: Path) -> Any:
+    """A trimesh mesh (scenes concatenated), or the points of a point cloud file."""
+    import trimesh
 
-    The JSON is that of ``symplane annotate`` (:mod:`symplane.annotate.export`): each plane's
-    ``support`` is its score, ``scale`` the bounding-box diagonal; there are no pairs or images.
-    Returns the file and one summary line per plane.
-    """
-    from .annotate import PlaneAnnotation, SceneAnnotation
-    from .annotate.export import write_annotation_json
-    from .mirror import find_mirror_planes
+    try:
+        loaded = trimesh.load(source)
+    except Exception as err:
+        raise _not_a_shape(source, f"{type(err).__name__}: {err}") from None
+    if isinstance(loaded, trimesh.Scene):
+        if not loaded.geometry:
+            raise _not_a_shape(source, "an empty scene")
+        loaded = loaded.to_mesh() if hasattr(loaded, "to_mesh") else loaded.dump(concatenate=True)
+    if isinstance(loaded, trimesh.PointCloud):
+        return np.asarray(loaded.vertices, dtype=np.float64)
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0:
+        raise _not_a_shape(source, f"trimesh read a {type(loaded).__name__} with no triangles")
+    return loaded
 
-    t0 = time.perf_counter()
-    cloud, normals = read_cloud(source)
+
+def _floats(values: Any) -> list[float]:
+    return [float(v) for v in np.asarray(values, dtype=np.float64).reshape(-1)]
+
+
+def mirror_document(
+    source: Path,
+    cloud: Any,
+    normals: Any,
+    *,
+    max_planes: int,
+    min_score: float,
+    points: int,
+    seed: int,
+    max_order: int = 12,
+) -> tuple[dict[str, Any], Any]:
+    """The ``symplane-mirror`` document of a shape (module docstring) and the planes found."""
     res = find_mirror_planes(
         cloud, normals, max_planes=max_planes, min_score=min_score, samples=points, rng=seed
     )
-    annotations = [
-        PlaneAnnotation(res.planes[i], float(res.score[i]), 0, np.zeros(0, np.int64))
+    axes = find_rotation_axes(cloud, normals, max_order=max_order, samples=points, rng=seed)
+    is_mesh = not isinstance(cloud, np.ndarray)
+    err = (
+        mirror_error(cloud, res.planes, normals=None if is_mesh else normals, rng=seed)
+        if len(res.planes)
+        else None
+    )
+    planes = [
+        {
+            "normal": _floats(res.planes.normal[i]),
+            "offset": float(res.planes.offset[i]),
+            "score": float(res.score[i]),
+            "coverage": float(res.coverage[i]),
+            "sde": float(err.sde[i]) if err is not None else None,
+            "inlier_fraction": float(err.inlier_fraction[i]) if err is not None else None,
+        }
         for i in range(len(res.planes))
     ]
-    settings = {
-        "command": "mirror",
+    rotation = [
+        {
+            "direction": _floats(axes.directions[i]),
+            "point": _floats(axes.points[i]),
+            "order": int(axes.orders[i]),
+            "continuous": bool(axes.orders[i] == 0),
+            "score": float(axes.score[i]),
+        }
+        for i in range(len(axes))
+    ]
+    doc = {
+        "format": FORMAT,
+        "version": VERSION,
         "input": source.name,
-        "max_planes": max_planes,
-        "min_score": min_score,
-        "points": points,
-        "seed": seed,
-        "tolerance": res.tolerance,
+        "kind": "mesh" if is_mesh else "points",
+        "units": dict(_UNITS),
+        "scale": float(res.scale),
+        "tolerance": float(res.tolerance),
+        "sde_scale": float(err.scale) if err is not None else None,
+        "revolution": bool(res.revolution or (axes.orders == 0).any()),
+        "planes": planes,
+        "rotation_axes": rotation,
+        "settings": {
+            "max_planes": max_planes,
+            "min_score": min_score,
+            "points": points,
+            "seed": seed,
+            "max_order": max_order,
+        },
     }
-    timings = {"total": time.perf_counter() - t0}
-    ann = SceneAnnotation(annotations, [], np.zeros(0, np.int64), res.scale, [], timings, settings)
-    path = write_annotation_json(out, ann)
+    return doc, res
+
+
+def _picture(path: Path, cloud: Any, normals: Any, res: Any, seed: int) -> None:
+    """A PNG of the points (blue where the best plane mirrors them onto the surface) and planes."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if isinstance(cloud, np.ndarray):
+        surface = cloud
+    else:
+        surface, _ = sample_surface(cloud, 5 * _VIZ_POINTS, rng=seed)
+    pts = surface[np.random.default_rng(seed).permutation(len(surface))[:_VIZ_POINTS]]
+    fig = plt.figure(figsize=(7, 6))
+    ax = fig.add_subplot(projection="3d")
+    if len(res.planes):
+        dist, _ = cKDTree(surface).query(res.planes[0].reflect(pts))
+        on = dist <= 2.0 * res.tolerance
+        ax.scatter(*pts[on].T, s=1, c="C0", alpha=0.5, label="mirrored by the best plane")
+        ax.scatter(*pts[~on].T, s=2, c="C3", alpha=0.7, label="not mirrored")
+        shown = res.planes[: min(len(res.planes), 4)]
+        plot_planes_3d(ax, shown, center=pts.mean(axis=0), size=0.8 * res.scale, alpha=0.25)
+        title = f"{len(res.planes)} plane(s); best score {float(res.score[0]):.3f}"
+    else:
+        ax.scatter(*pts.T, s=1, c="C7", alpha=0.5, label="points")
+        title = "no mirror plane"
+    ax.set_box_aspect(np.maximum(np.ptp(pts, axis=0), 1e-9 * res.scale))
+    ax.legend(loc="upper left", fontsize=8)
+    ax.set_title(title)
+    with atomic_open(path, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+
+
+def run_mirror(
+    source: Path,
+    out: Path,
+    *,
+    max_planes: int,
+    min_score: float,
+    points: int,
+    seed: int,
+    viz: Path | None = None,
+) -> tuple[Path, list[str]]:
+    """Find the planes and axes of ``source`` and write them to ``out`` (after success).
+
+    The ``--viz`` picture is written first, the JSON last, each atomically. Returns the file
+    and one summary line per plane and axis.
+    """
+    t0 = time.perf_counter()
+    cloud, normals = read_cloud(source)
+    doc, res = mirror_document(
+        source, cloud, normals, max_planes=max_planes, min_score=min_score, points=points, seed=seed
+    )
+    if viz is not None:
+        viz.parent.mkdir(parents=True, exist_ok=True)
+        _picture(viz, cloud, normals, res, seed)
+    doc["timings"] = {"total": time.perf_counter() - t0}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    path = write_text_atomic(out, json.dumps(doc, indent=2) + "\n")
     lines = [
-        f"  plane {i}: normal {[round(float(v), 4) for v in a.plane.normal]} offset "
-        f"{float(a.plane.offset):.4f} score {a.support:.3f}"
-        for i, a in enumerate(annotations)
+        f"  plane {i}: normal {[round(v, 4) for v in p['normal']]} offset {p['offset']:.4f} "
+        f"score {p['score']:.3f} SDE {p['sde']:.1e}"
+        for i, p in enumerate(doc["planes"])
+    ]
+    lines += [
+        f"  axis {i}: direction {[round(v, 4) for v in a['direction']]} "
+        f"order {'continuous' if a['continuous'] else a['order']}"
+        for i, a in enumerate(doc["rotation_axes"])
     ]
     return path, lines

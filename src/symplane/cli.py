@@ -4,8 +4,8 @@
 
 ``symplane annotate-batch ROOT --out OUTDIR [--viz] [--resume] [--engine processes|dask]``
 
-``symplane mirror MESH_OR_CLOUD --out planes.json [--max-planes N] [--min-score S] [--seed N]
-[--points N]``
+``symplane mirror MESH_OR_CLOUD --out planes.json [--viz picture.png] [--max-planes N]
+[--min-score S] [--seed N] [--points N]``
 
 ``symplane --version``
 
@@ -38,11 +38,14 @@ folders next to their destinations, then moved into place, the ``--viz`` files f
 ``planes.json`` last. A failed or interrupted run leaves the previous outputs and no temporary
 files.
 
-``mirror`` finds the mirror planes of a mesh (any format trimesh reads, sampled with
-``--points`` points by area) or of a point array (``.npy``, or text ``.txt``/``.xyz``/``.csv``
-with 3 columns, or 6 with normals) with :func:`symplane.mirror.find_mirror_planes` and writes
-them in the JSON format of ``annotate`` (``support`` is each plane's score, ``scale`` the
-bounding-box diagonal).
+``mirror`` finds the mirror planes and rotation axes of a mesh (any format trimesh reads, sampled
+with ``--points`` points by area) or of a point array (``.npy``, or text ``.txt``/``.xyz``/
+``.csv`` with 3 columns, or 6 with normals) with :func:`symplane.find_mirror_planes`,
+:func:`symplane.mirror_error` and :func:`symplane.find_rotation_axes`, and writes them as JSON
+in its own format, ``symplane-mirror`` (schema in :mod:`symplane._mirror_cli`: planes, scores,
+SDE, rotation axes, units); ``--viz`` also writes a PNG picture of the shape and its planes. A
+file that is neither a point array nor a mesh format trimesh reads (a photo) is refused with one
+line.
 
 Exit status: 0 on success; 2 for bad input (a bad option or folder, an empty folder, an
 unreadable image, a missing dependency), with one ``symplane: error: ...`` line on stderr; 1 when
@@ -101,6 +104,7 @@ _EXTRA_OF = {
     "trimesh": "synthetic",
     "tqdm": "annotate",
     "distributed": "dask",
+    "matplotlib": "plot",
 }
 
 
@@ -212,8 +216,9 @@ def _add_batch(sub: Any) -> None:
 
 _MIRROR = (
     "find the mirror planes of a mesh or point cloud",
-    "Find the mirror planes of a mesh (any format trimesh reads) or a point cloud (.npy, or "
-    ".txt/.xyz/.csv with x y z [nx ny nz] columns) and write them as JSON, best first.",
+    "Find the mirror planes and rotation axes of a mesh (any format trimesh reads) or a point "
+    "cloud (.npy, or .txt/.xyz/.csv with x y z [nx ny nz] columns) and write them as JSON "
+    "(format symplane-mirror: planes best first with scores and SDE, rotation axes, units).",
 )
 
 
@@ -232,6 +237,7 @@ def _add_mirror(sub: Any) -> None:
     mir = sub.add_parser("mirror", help=_MIRROR[0], description=_MIRROR[1])
     mir.add_argument("input", metavar="MESH_OR_CLOUD", help="mesh or point file")
     mir.add_argument("--out", required=True, metavar="FILE", help="output JSON file")
+    mir.add_argument("--viz", metavar="PNG", help="also write a picture of the shape and planes")
     _number(mir, "--max-planes", 8, "most planes written")
     mir.add_argument(
         "--min-score",
@@ -510,15 +516,25 @@ def _batch_summary(quiet: bool, records: Sequence[BatchRecord], out: Path, secon
 
 # --------------------------------------------------------------------------- mirror
 def _prepare_mirror(args: argparse.Namespace) -> Path:
-    """``MESH_OR_CLOUD`` is a file and ``--out`` is writable; trimesh for a mesh."""
+    """``MESH_OR_CLOUD`` is a point or mesh file; ``--out`` and ``--viz`` are writable."""
+    from ._mirror_cli import POINT_SUFFIXES, check_source
     from .errors import AnnotationInputError
 
     source = Path(args.input)
     if not source.is_file():
         raise AnnotationInputError(f"argument MESH_OR_CLOUD: {str(source)!r} is not a file")
     _check_out_file(Path(args.out))
-    if source.suffix.lower() not in (".npy", ".txt", ".xyz", ".csv"):  # a mesh
-        _check_dependencies({"trimesh": "reading meshes"}, "mirror")
+    needs = {}
+    if source.suffix.lower() not in POINT_SUFFIXES:  # a mesh
+        needs["trimesh"] = "reading meshes"
+    if args.viz is not None:
+        viz = Path(args.viz)
+        if viz.is_dir():
+            raise AnnotationInputError(f"argument --viz: {str(viz)!r} is a folder, not a file")
+        _check_folder(viz.parent, "--viz")
+        needs["matplotlib"] = "--viz: the picture"
+    _check_dependencies(needs, "mirror")
+    check_source(source)
     return source
 
 
@@ -533,8 +549,10 @@ def _mirror(args: argparse.Namespace, source: Path) -> int:
         min_score=args.min_score,
         points=args.points,
         seed=args.seed,
+        viz=Path(args.viz) if args.viz is not None else None,
     )
-    _say(args.quiet, f"{len(lines)} mirror plane(s) in {time.perf_counter() - t0:.1f} s -> {out}")
+    n_planes = sum(line.startswith("  plane") for line in lines)
+    _say(args.quiet, f"{n_planes} mirror plane(s) in {time.perf_counter() - t0:.1f} s -> {out}")
     for line in lines:
         _say(args.quiet, line)
     return EXIT_OK
