@@ -60,7 +60,7 @@ def test_mesh_to_json(tmp_path: Path) -> None:
     assert doc["scale"] == pytest.approx(np.sqrt(1 + 1.6**2 + 2.3**2), rel=0.05)
     assert doc["sde_scale"] == pytest.approx(np.sqrt(1 + 1.6**2 + 2.3**2), rel=1e-6)  # float32 STL
     assert doc["settings"] == {
-        "max_planes": 8,
+        "max_planes": 16,
         "min_score": 0.58,
         "points": 5000,
         "seed": 0,
@@ -135,7 +135,8 @@ def test_files_that_are_no_shape_are_refused(
         assert main(["mirror", str(path), "--out", str(out)]) == 2
         err = capsys.readouterr().err
         assert err.startswith("symplane: error: argument MESH_OR_CLOUD:"), err
-        assert str(path) in err and why in err, err
+        assert str(path) in err, err
+        assert why in err, err
         assert err.count("\n") == 1
         assert "Traceback" not in err
     assert not out.exists()

@@ -238,7 +238,7 @@ def _add_mirror(sub: Any) -> None:
     mir.add_argument("input", metavar="MESH_OR_CLOUD", help="mesh or point file")
     mir.add_argument("--out", required=True, metavar="FILE", help="output JSON file")
     mir.add_argument("--viz", metavar="PNG", help="also write a picture of the shape and planes")
-    _number(mir, "--max-planes", 8, "most planes written")
+    _number(mir, "--max-planes", 16, "most planes written")
     mir.add_argument(
         "--min-score",
         type=_score,
@@ -283,7 +283,7 @@ def build_parser() -> argparse.ArgumentParser:
     ('scenes', 'processes', False, False)
     >>> args = build_parser().parse_args(["mirror", "mesh.stl", "--out", "p.json"])
     >>> args.max_planes, args.min_score, args.points
-    (8, 0.58, 20000)
+    (16, 0.58, 20000)
     """
     from . import __version__
 

@@ -205,21 +205,17 @@ def _boundary(
     return mark, np.where(mark[:, None], outward, 0.0)
 
 
-def _noise(target: FloatArray, tree: Any) -> float:
-    """The off-surface scatter: median residual of quadrics fitted to local neighbourhoods.
+def _quadric_rms(probe: FloatArray, source: FloatArray, tree: Any) -> tuple[float, float]:
+    """Median residual of quadrics fitted to the 24 nearest ``source`` points of each probe.
 
-    Around each of the first 1,000 points, its 24 nearest neighbours are expressed in their
-    principal frame (heights along the least principal direction) and a quadric height
-    function is fitted by least squares; the root-mean-square residual, corrected for the six
-    fitted coefficients, estimates the scatter. The quadric absorbs the curvature, so a clean
-    curved surface gives about zero (creases, a minority, do not move the median).
+    Each neighbourhood is expressed in its principal frame (heights along the least principal
+    direction) and a quadric height function is fitted by least squares; the root-mean-square
+    residual, corrected for the six fitted coefficients, estimates the scatter. Also returns
+    the median radius of the neighbourhoods.
     """
-    k = min(_K_NOISE, len(target))
-    if k < 8:
-        return 0.0
-    probe = target[: min(_N_NOISE, len(target))]
+    k = min(_K_NOISE, len(source))
     _, idx = _query(tree, probe, k)
-    nb = target[idx]
+    nb = source[idx]
     nb = nb - nb.mean(axis=1, keepdims=True)
     _, vec = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
     local = np.einsum("nki,nij->nkj", nb, vec)  # coordinates: height first
@@ -231,7 +227,22 @@ def _noise(target: FloatArray, tree: Any) -> float:
     coef = np.linalg.solve(gram + 1e-9 * scale * np.eye(6), rhs[:, :, None])[:, :, 0]
     resid = z - np.einsum("nkj,nj->nk", design, coef)
     rms = np.sqrt((resid * resid).sum(axis=1) / (k - 6))
-    return float(np.median(rms))
+    radius = np.sqrt((u * u + v * v).max(axis=1))
+    return float(np.median(rms)), float(np.median(radius))
+
+
+def _noise(target: FloatArray, tree: Any) -> float:
+    """The off-surface scatter: :func:`_quadric_rms` of the first 1,000 target points.
+
+    The quadric absorbs the curvature, so a clean curved surface gives about zero (creases, a
+    minority, do not move the median). A scatter comparable with the neighbourhoods' radius
+    is underestimated (the quadric then fits part of it: by about 30 % at 1 % of the diagonal
+    with 20,000 points), which only makes the tolerance stricter.
+    """
+    if min(len(target), _K_NOISE) < 8:
+        return 0.0
+    rms, _ = _quadric_rms(target[: min(_N_NOISE, len(target))], target, tree)
+    return rms
 
 
 def estimate_normals(pts: FloatArray, tree: Any) -> FloatArray:

@@ -15,10 +15,12 @@ the reflection, :math:`\tau` the tolerance and :math:`\alpha` the normal angle. 
 :math:`S` is its surface: the samples are drawn uniformly by area and :math:`\delta_i` is the
 exact distance to the nearest triangle (:class:`~symplane.mirror._surface.MeshSurface`). For a
 point cloud the samples are a random subset of the points and the surface near a point
-:math:`q` is its tangent plane (normal :math:`n_q`) within one sample spacing :math:`h` (the
+:math:`q` is its tangent plane (normal :math:`n_q`) within three sample spacings :math:`h` (the
 median nearest-neighbour distance): with :math:`r = n_q\cdot(R(s_i) - q)` and :math:`a` the
-rest of :math:`\lVert R(s_i) - q\rVert`, :math:`\delta_i = \sqrt{r^2 + \max(a - h, 0)^2}` for
-the nearest point :math:`q` (so the spacing of the samples adds no error). With ``partial``,
+rest of :math:`\lVert R(s_i) - q\rVert`, :math:`\delta_i` is the least
+:math:`\sqrt{r^2 + \max(a - 3h, 0)^2}` over the 4 nearest points :math:`q` (so the spacing of
+the samples adds almost no error, and at a crease the points of the right face count), and
+:math:`q_i` is the point that gives it. With ``partial``,
 the samples whose reflection lands beyond the open boundary of the surface
 (:math:`\delta_i > \tau D`, the closest point on an open edge of the mesh, or a boundary point
 of the cloud, and :math:`R(s_i)` beyond it) are left out of both means; ``observed`` is the
@@ -43,6 +45,12 @@ from ._inputs import read_inputs
 from ._surface import MeshSurface, aabb_diagonal, sample_triangles
 
 __all__ = ["MirrorError", "mirror_error"]
+
+# The nearest points of a cloud whose tangent planes a reflected sample is measured against,
+# and how far along them (in sample spacings) a tangent plane stands for the surface: a point
+# of the surface is farther than 3 spacings from every sample with a probability of 2^-9.
+_NEIGHBOURS = 4
+_ALONG = 3.0
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -185,7 +193,7 @@ def mirror_error(
     unit = None if scale is None else check_real(scale, func, "scale", low=0.0, low_open=True)
     gen = as_generator(0 if rng is None else rng, func)
     pn, pd = plane_set(planes, func, "planes", need_offset=True)
-    inp = read_inputs(points_or_mesh, normals, 1, gen, func, "points_or_mesh")
+    inp = read_inputs(points_or_mesh, normals, None, gen, func, "points_or_mesh")
     cos_tol = math.cos(math.radians(angle))
     if inp.mesh is not None:
         verts, faces = inp.mesh
@@ -278,11 +286,16 @@ def _cloud_plane(
     src, src_n = pts[pick], nrm[pick]
     x = _reflect(src, n, d)
     rn = src_n - 2.0 * (src_n @ n)[:, None] * n
-    near, j = tree.query(x, k=1)
-    off = x - pts[j]
-    resid = (off * nrm[j]).sum(axis=1)
+    k = min(_NEIGHBOURS, len(pts))
+    near, idx = tree.query(x, k=k)
+    near, idx = np.asarray(near).reshape(len(x), k), np.asarray(idx).reshape(len(x), k)
+    off = x[:, None, :] - pts[idx]
+    resid = (off * nrm[idx]).sum(axis=2)
     along = np.sqrt(np.maximum(near * near - resid * resid, 0.0))
-    dist = np.sqrt(resid * resid + np.maximum(along - spacing, 0.0) ** 2)
+    every = np.sqrt(resid * resid + np.maximum(along - _ALONG * spacing, 0.0) ** 2)
+    pick = np.argmin(every, axis=1)
+    rows = np.arange(len(x))
+    dist, j = every[rows, pick], idx[rows, pick]
     inlier = (dist <= tol) & _agree(rn, nrm[j], cos_tol, signed)
     beyond = None
     if marks is not None:

@@ -119,7 +119,7 @@ def find_mirror_planes(
     points: Any,
     normals: Any = None,
     *,
-    max_planes: int = 8,
+    max_planes: int = 16,
     min_score: float = 0.58,
     score_gap: float = 0.05,
     min_relative_score: float | None = None,
@@ -155,7 +155,7 @@ def find_mirror_planes(
     normals : array_like or Tensor, optional
         One normal per point (any length; unoriented unless ``oriented``).
     max_planes : int
-        Most planes returned, ``>= 1``.
+        Most planes returned, ``>= 1`` (a cube has 9, a regular n-gon prism n + 1).
     min_score : float
         Least score of a returned plane, in ``[0, 1]``. The default rejects the best plane of a
         generic asymmetric shape (the Stanford bunny's scores about 0.5).

@@ -53,16 +53,22 @@ def _unit_normals(normals: Any, pts: FloatArray, func: str) -> FloatArray:
 def read_inputs(
     points: Any,
     normals: Any,
-    samples: int,
+    samples: int | None,
     gen: np.random.Generator,
     func: str,
     name: str = "points",
 ) -> Inputs:
-    """Host float64 points and normals (a mesh is sampled by area), checked by name."""
+    """Host float64 points and normals (a mesh is sampled by area), checked by name.
+
+    With ``samples`` None a mesh is not sampled (``points`` and ``normals`` are then empty).
+    """
     if is_mesh(points):
         if normals is not None:
             raise ArgumentTypeError(f"{func}: `normals` must be None for a mesh (they are its own)")
         verts, faces = mesh_arrays(points, func, name)
+        if samples is None:
+            empty = np.zeros((0, 3))
+            return Inputs(empty, empty, empty, (verts, faces))
         pts, nrm, _ = sample_triangles(verts[faces], samples, gen, func, name)
         return Inputs(pts, nrm, pts, (verts, faces))
     arr = check_points(points, func, name, None)

@@ -40,6 +40,7 @@ from ._scoring import (
     Match,
     consistent,
     evaluate,
+    fraction,
     match_many,
     reflect_normals,
     search_bound,
@@ -132,7 +133,7 @@ def coarse_icp(
         matches = match_many(level, pts, nrm, n[live], d[live], st, bound)
         for b, m in zip(live.tolist(), matches, strict=True):
             inlier, observed, _ = evaluate(level, m, st, tol, st.normal_angle)
-            frac[b] = (inlier & observed).sum() / max(int(observed.sum()), 1)
+            frac[b] = fraction(inlier, observed)
         if step == _COARSE_STEPS:  # the fractions of the final planes
             break
         if step >= 2:  # early stopping: drop the planes that cannot reach the bar
@@ -255,7 +256,7 @@ def fine_icp(
         matches = match_many(level, pts, nrm, n[live], d[live], st, search_bound(level, tol))
         for row, (b, m) in enumerate(zip(live.tolist(), matches, strict=True)):
             inlier, observed, _ = evaluate(level, m, st, tol, st.normal_angle)
-            frac[b] = (inlier & observed).sum() / max(int(observed.sum()), 1)
+            frac[b] = fraction(inlier, observed)
             if int(inlier.sum()) < _MIN_PAIRS:
                 alive[b] = False
                 continue

@@ -8,17 +8,17 @@ it), and :math:`h` the level's sample spacing:
 
 - :math:`p` is an **inlier** when :math:`|r| \le \tau`, :math:`a \le 3h` and the reflected
   normal agrees with :math:`n_q` within the normal angle (up to sign unless oriented);
-- its **surface distance** is :math:`\delta = \sqrt{r^2 + \max(a - h, 0)^2}` (the tangent plane
-  stands for the surface within a spacing of :math:`q`; farther away the distance to :math:`q`
-  counts), capped at 0.1 of the diagonal;
+- its **surface distance** is :math:`\delta = \sqrt{r^2 + \max(a - 3h, 0)^2}` (the tangent
+  plane stands for the surface within three spacings of :math:`q`; farther away the distance
+  to it counts), capped at 0.1 of the diagonal;
 - with ``partial``, it is **not observable** when it is no inlier, :math:`\delta > \tau`,
   :math:`q` is on the open boundary of the observed surface and :math:`R(p)` lies beyond it,
   :math:`(R(p) - q)\cdot o_q > 0` (:mod:`symplane.mirror._cloud`): the reflection lands where the
   surface may continue unobserved.
 
-The **score** is the fraction of the observable points that are inliers, the **coverage** the
-fraction of points observable, and the **SDE** the mean of :math:`\delta^2` over the observable
-points.
+The **score** is the number of inliers over the number of observable points plus a quarter of
+the others (:func:`fraction`), the **coverage** the fraction of points observable, and the
+**SDE** the mean of :math:`\delta^2` over the observable points.
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ __all__ = [
     "Match",
     "Scores",
     "evaluate",
+    "fraction",
     "match_many",
     "score_planes",
     "search_bound",
@@ -49,6 +50,8 @@ CAP = 0.1
 # Reflections farther than this many tolerances from every point are far: their distance is
 # measured against a small subsample (a cheaper search), see :func:`_far`.
 FAR = 3.0
+# The weight of an unobservable reflection in the score (an observed miss weighs 1).
+UNSEEN_WEIGHT = 0.25
 # Query points per KD-tree search when many planes are scored at once (bounds the memory).
 _BATCH = 120_000
 
@@ -182,7 +185,7 @@ def evaluate(
     along = np.sqrt(np.maximum(dist * dist - m.resid * m.resid, 0.0))
     inlier = near & (np.abs(m.resid) <= tol) & (along <= ALONG * h)
     inlier &= consistent(m.agree, st, angle)
-    delta = np.sqrt(m.resid * m.resid + np.maximum(along - h, 0.0) ** 2)
+    delta = np.sqrt(m.resid * m.resid + np.maximum(along - ALONG * h, 0.0) ** 2)
     delta = np.minimum(np.where(near, delta, m.far_dist), CAP)
     if not st.partial:
         return inlier, np.ones(len(inlier), dtype=bool), delta
@@ -197,6 +200,18 @@ def evaluate(
         ahead = ((m.refl[ask] - q) * fa.edge_out[je]).sum(axis=1) > 0.0
         excused[ask] = marked & ahead
     return inlier, ~excused, delta
+
+
+def fraction(inlier: BoolArray, observed: BoolArray) -> float:
+    """The score: inliers over the observable points plus a quarter of the others.
+
+    An unobservable reflection (beyond the open boundary) is weak evidence against a plane: it
+    counts :data:`UNSEEN_WEIGHT` of an observed miss. A complete shape has no such points; a
+    plane that only scores well by leaving most points unobserved does not.
+    """
+    n_obs = int(observed.sum())
+    seen = n_obs + UNSEEN_WEIGHT * (len(observed) - n_obs)
+    return float((inlier & observed).sum()) / max(seen, 1.0)
 
 
 def score_planes(
@@ -223,7 +238,7 @@ def score_planes(
         n_obs = int(observed.sum())
         seen[b] = n_obs
         cover[b] = n_obs / max(len(observed), 1)
-        score[b] = int((inlier & observed).sum()) / max(n_obs, 1)
+        score[b] = fraction(inlier, observed)
         sde[b] = float((delta[observed] ** 2).sum()) / max(n_obs, 1)
     return Scores(score, cover, sde, seen)
 
