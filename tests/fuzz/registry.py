@@ -1712,9 +1712,9 @@ MIRROR_NRM = MIRROR_PTS / np.array([9.0, 4.0, 1.0])  # gradient of the ellipsoid
 @entry(
     "mirror.find_mirror_planes",
     "symplane.mirror.find_mirror_planes",
-    "points normals max_planes:int min_score:float min_relative_score:float tolerance:float "
-    "normal_angle_deg:float oriented:bool samples:int max_points:int max_iter:int "
-    "nms_angle_deg:float nms_offset:float rng:seed",
+    "points normals max_planes:int min_score:float score_gap:float min_relative_score:float "
+    "tolerance:float normal_angle_deg:float oriented:bool partial:bool samples:int "
+    "max_points:int max_iter:int nms_angle_deg:float nms_offset:float rng:seed",
     torch=True,
     timeout=10.0,
 )
@@ -1724,15 +1724,79 @@ def _() -> dict[str, Any]:
         "normals": MIRROR_NRM,
         "max_planes": 3,
         "min_score": 0.58,
-        "min_relative_score": 0.95,
+        "score_gap": 0.05,
+        "min_relative_score": 0.9,
         "tolerance": 0.01,
         "normal_angle_deg": 20.0,
         "oriented": False,
+        "partial": True,
         "samples": 1000,
         "max_points": 400,
         "max_iter": 10,
         "nms_angle_deg": 2.0,
         "nms_offset": 0.01,
+        "rng": 0,
+    }
+
+
+@entry(
+    "mirror.find_rotation_axes",
+    "symplane.mirror.find_rotation_axes",
+    "points_or_mesh normals max_order:int min_score:float tolerance:float "
+    "normal_angle_deg:float samples:int max_points:int rng:seed",
+    torch=True,
+    timeout=10.0,
+)
+def _() -> dict[str, Any]:
+    return {
+        "points_or_mesh": MIRROR_PTS,
+        "normals": MIRROR_NRM,
+        "max_order": 6,
+        "min_score": 0.8,
+        "tolerance": 0.01,
+        "normal_angle_deg": 20.0,
+        "samples": 1000,
+        "max_points": 400,
+        "rng": 0,
+    }
+
+
+@entry(
+    "mirror.mirror_error",
+    "symplane.mirror.mirror_error",
+    "points_or_mesh planes:plane normals samples:int tolerance:float normal_angle_deg:float "
+    "oriented:bool partial:bool scale:float rng:seed",
+    torch=True,
+)
+def _() -> dict[str, Any]:
+    return {
+        "points_or_mesh": MIRROR_PTS,
+        "planes": Plane(np.eye(3), np.zeros(3)),
+        "normals": MIRROR_NRM,
+        "samples": 200,
+        "tolerance": 0.01,
+        "normal_angle_deg": 20.0,
+        "oriented": False,
+        "partial": True,
+        "scale": 7.0,
+        "rng": 0,
+    }
+
+
+@entry(
+    "mirror.mirror_error@mesh",
+    "symplane.mirror.mirror_error",
+    "points_or_mesh:object planes:plane samples:int partial:bool rng:seed",
+    requires=("trimesh",),
+)
+def _() -> dict[str, Any]:
+    import trimesh
+
+    return {
+        "points_or_mesh": trimesh.creation.box(extents=(1.0, 2.0, 3.0)),
+        "planes": Plane(np.eye(3), np.zeros(3)),
+        "samples": 200,
+        "partial": True,
         "rng": 0,
     }
 

@@ -43,12 +43,14 @@ PUBLIC_MODULES = (
 # Result containers: built by the library and handed back (their fields are checked where they
 # are produced, and their constructors are not documented as a way to make them).
 _RESULTS = [
+    "symplane.MirrorError",
     "symplane.MirrorPlanes",
     "symplane.PlaneCluster",
     "symplane.PlaneClustering",
     "symplane.PlaneMatching",
     "symplane.RansacReflectionFit",
     "symplane.ReflectionFit",
+    "symplane.RotationSymmetry",
     "symplane.SDFTargets",
     "symplane.camera.PointMap",
     "symplane.camera.Projection",

@@ -204,5 +204,12 @@ def test_bad_inputs() -> None:
     with pytest.raises(ArgumentTypeError, match="`normals`"):
         mirror_error(trimesh.creation.box(), plane, normals=np.ones((8, 3)))
     flat = trimesh.Trimesh(vertices=np.zeros((3, 3)), faces=[[0, 1, 2]], process=False)
-    with pytest.raises(DegenerateInputError, match="zero surface area"):
+    with pytest.raises(DegenerateInputError, match="`points_or_mesh`"):
         mirror_error(flat, plane)
+    line = trimesh.Trimesh(
+        vertices=[[0, 0, 0], [1, 0, 0], [2, 0, 0]], faces=[[0, 1, 2]], process=False
+    )
+    with pytest.raises(DegenerateInputError, match="zero surface area"):
+        mirror_error(line, plane)
+    with pytest.raises(NonFiniteInputError, match="`scale`"):
+        mirror_error(np.random.default_rng(0).normal(size=(20, 3)) * 1e300, plane, scale=1.0)

@@ -163,7 +163,7 @@ def find_rotation_axes(
     st = settings(opts, func)
     n_samples = check_int(samples, func, "samples", low=1)
     gen = as_generator(0 if rng is None else rng, func)
-    _, cloud, frame = prepare(points_or_mesh, normals, n_samples, gen, st, func)
+    _, cloud, frame = prepare(points_or_mesh, normals, n_samples, gen, st, func, "points_or_mesh")
     tol = working_tolerance(cloud, st)
     found = []
     for a, c, refine in _candidates(cloud, st):

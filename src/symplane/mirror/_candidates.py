@@ -14,8 +14,8 @@ scored as well; when all three are, a hemisphere of 300 normals (about 7° apart
 **Pair votes at three scales.** The first 256 coarse points are paired with all the coarse
 points. A pair :math:`(p, q)` votes for its bisector :math:`u = (p - q)/\lVert p - q\rVert`,
 :math:`d = -u\cdot(p + q)/2` when its points are at least 5 % of the diagonal apart, their shape
-descriptors (covariance eigenvalue ratios of 12, 32 and 64 neighbours) agree to 0.03 at every
-scale, and the reflected normal of :math:`p` agrees with :math:`q`'s within the normal angle.
+descriptors (covariance eigenvalue ratios of 12, 24 and 48 neighbours) agree to 0.03 at every
+scale (or to twice their median difference between neighbouring points, on a noisy surface), and the reflected normal of :math:`p` agrees with :math:`q`'s within the normal angle.
 The votes are accumulated on a Hough grid: 4,096 normals (a Fibonacci lattice of the sphere,
 each vote counted at :math:`u` and :math:`-u`) times offset bins of 1/80 of the diagonal,
 smoothed over the lattice neighbours within 4.5° and one offset bin on either side. Peaks are
@@ -108,6 +108,19 @@ def _lattice(count: int, radius_deg: float) -> tuple[Any, FloatArray, IntArray]:
     return tree, pts, nb
 
 
+def _feature_tolerance(cloud: Cloud) -> FloatArray:
+    """Per descriptor: 0.03, or twice its median difference between coarse neighbours.
+
+    On a noisy surface the descriptors of neighbouring points differ by much more than 0.03;
+    the tolerance follows, so that mirror-image points still match.
+    """
+    c = cloud.coarse
+    _, nn = c.tree.query(c.points, k=2)
+    diff = np.abs(cloud.features - cloud.features[nn[:, 1]])
+    out: FloatArray = np.maximum(_FEATURE_TOL, 2.0 * np.median(diff, axis=0))
+    return out
+
+
 def _votes(cloud: Cloud, st: Settings) -> tuple[FloatArray, FloatArray]:
     """The bisector votes of the descriptor-matched, normal-consistent pairs (module docstring)."""
     c = cloud.coarse
@@ -115,12 +128,11 @@ def _votes(cloud: Cloud, st: Settings) -> tuple[FloatArray, FloatArray]:
     cos_tol = math.cos(math.radians(max(st.normal_angle, 10.0)))
     us: list[FloatArray] = []
     ds: list[FloatArray] = []
+    feats = cloud.features / _feature_tolerance(cloud)  # a match: all within 1
     for lo in range(0, m, _CHUNK):
         hi = min(lo + _CHUNK, m)
-        fp = cloud.features[lo:hi]
-        i, j = np.nonzero(
-            np.abs(fp[:, None, :] - cloud.features[None, :, :]).max(axis=2) <= _FEATURE_TOL
-        )
+        fp = feats[lo:hi]
+        i, j = np.nonzero(np.abs(fp[:, None, :] - feats[None, :, :]).max(axis=2) <= 1.0)
         i += lo
         diff = c.points[i] - c.points[j]
         sep = np.sqrt((diff * diff).sum(axis=1))

@@ -188,13 +188,13 @@ def _boundary(
     e2 = np.cross(nrm, e1)
     x, y = (v * e1[:, None, :]).sum(-1), (v * e2[:, None, :]).sum(-1)
     used = x * x + y * y > 0
-    ang = np.sort(np.where(used, np.arctan2(y, x), np.inf), axis=1)
+    unused = 4.0 * math.pi  # sorts after every azimuth (they are in [-pi, pi])
+    ang = np.sort(np.where(used, np.arctan2(y, x), unused), axis=1)
     count = used.sum(axis=1)
     # gaps between consecutive azimuths, and the wrap-around gap from the last to the first
-    gaps = np.diff(ang, axis=1)
+    gaps = np.where(ang[:, 1:] < unused, np.diff(ang, axis=1), -1.0)
     last = ang[np.arange(len(ang)), np.maximum(count - 1, 0)]
     wrap = ang[:, 0] + 2.0 * math.pi - last
-    gaps = np.where(np.isfinite(gaps), gaps, -1.0)
     widest = gaps.max(axis=1, initial=-1.0)
     at = np.argmax(gaps, axis=1)
     start = np.where(wrap >= widest, last, ang[np.arange(len(ang)), at])

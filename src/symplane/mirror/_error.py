@@ -39,10 +39,10 @@ from scipy.spatial import cKDTree
 from .._checks import as_generator, check_bool, check_int, check_real
 from .._groups import plane_set, readonly
 from .._types import BoolArray, FloatArray
-from ..errors import DegenerateInputError
+from ..errors import DegenerateInputError, NonFiniteInputError
 from ._cloud import boundary_marks, estimate_normals, sample_spacing
 from ._inputs import read_inputs
-from ._surface import MeshSurface, aabb_diagonal, sample_triangles
+from ._surface import MeshSurface, sample_triangles
 
 __all__ = ["MirrorError", "mirror_error"]
 
@@ -195,38 +195,59 @@ def mirror_error(
     pn, pd = plane_set(planes, func, "planes", need_offset=True)
     inp = read_inputs(points_or_mesh, normals, None, gen, func, "points_or_mesh")
     cos_tol = math.cos(math.radians(angle))
+    # Work in units of the box's diagonal, about its middle: no overflow for huge inputs.
+    raw = inp.mesh[0][np.unique(inp.mesh[1])] if inp.mesh is not None else inp.points
+    centre, box = _frame(raw, func)
+    size = box if unit is None else unit
+    ratio = size / box  # the scale in working units
+    od = (pd + pn @ centre) / box  # the planes' offsets in the working frame
+    tol = tol * ratio
     if inp.mesh is not None:
         verts, faces = inp.mesh
-        surface = MeshSurface(verts, faces)
+        surface = MeshSurface((verts - centre) / box, faces)
         if not len(surface.tri):
             raise DegenerateInputError(f"{func}: `points_or_mesh` has zero surface area")
-        size = aabb_diagonal(verts, faces) if unit is None else unit
         src, src_n, _ = sample_triangles(surface.tri, count, gen, func, "points_or_mesh")
         results = [
-            _mesh_plane(surface, src, src_n, n, float(d), tol * size, cos_tol, signed, part)
-            for n, d in zip(pn, pd, strict=True)
+            _mesh_plane(surface, src, src_n, n, float(d), tol, cos_tol, signed, part)
+            for n, d in zip(pn, od, strict=True)
         ]
     else:
-        pts = inp.points
-        size = float(math.hypot(*(pts.max(axis=0) - pts.min(axis=0)))) if unit is None else unit
-        if not size > 0:
-            raise DegenerateInputError(
-                f"{func}: `points_or_mesh` must span some extent; all {len(pts)} points coincide"
-            )
+        pts = (inp.points - centre) / box
         tree = cKDTree(pts)
         nrm = inp.normals if inp.normals is not None else estimate_normals(pts, tree)
         pick = np.sort(gen.permutation(len(pts))[: min(count, len(pts))])
         marks = boundary_marks(pts, nrm, tree) if part else None
         gap = sample_spacing(tree, pts)
         results = [
-            _cloud_plane(pts, nrm, tree, pick, n, float(d), tol * size, cos_tol, signed, marks, gap)
-            for n, d in zip(pn, pd, strict=True)
+            _cloud_plane(pts, nrm, tree, pick, n, float(d), tol, cos_tol, signed, marks, gap)
+            for n, d in zip(pn, od, strict=True)
         ]
         count = len(pick)
-    sq = np.array([r[0] for r in results]).reshape(-1) / (size * size)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        sq = np.array([r[0] for r in results]).reshape(-1) / ratio / ratio
+    if not np.isfinite(sq).all():
+        raise NonFiniteInputError(
+            f"{func}: the SDE overflows float64: `scale` ({size:g}) is too small for the "
+            f"extent of `points_or_mesh` ({box:g})"
+        )
     frac = np.array([r[1] for r in results]).reshape(-1)
     seen = np.array([r[2] for r in results]).reshape(-1)
-    return MirrorError(readonly(sq), readonly(frac), readonly(seen), size, tol * size, count)
+    return MirrorError(readonly(sq), readonly(frac), readonly(seen), size, tol * box, count)
+
+
+def _frame(points: FloatArray, func: str) -> tuple[FloatArray, float]:
+    """The middle of the axis-aligned bounding box and its diagonal."""
+    top = float(np.abs(points).max(initial=0.0))
+    unit = 2.0 ** -math.frexp(top)[1] if top > 0 else 1.0  # exact: a power of two
+    lo, hi = points.min(axis=0) * unit, points.max(axis=0) * unit
+    centre = 0.5 * (lo + hi) / unit
+    size = float(math.hypot(*(hi - lo))) / unit
+    if not size > 0 or not math.isfinite(size):
+        raise DegenerateInputError(
+            f"{func}: `points_or_mesh` must span some extent; all {len(points)} points coincide"
+        )
+    return centre, size
 
 
 def _summary(

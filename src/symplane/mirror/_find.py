@@ -102,13 +102,19 @@ def settings(opts: dict[str, Any], func: str) -> Settings:
 
 
 def prepare(
-    points: Any, normals: Any, samples: int, gen: np.random.Generator, st: Settings, func: str
+    points: Any,
+    normals: Any,
+    samples: int,
+    gen: np.random.Generator,
+    st: Settings,
+    func: str,
+    name: str = "points",
 ) -> tuple[Inputs, Cloud, tuple[FloatArray, float]]:
     """Read, normalise and prepare the cloud; returns the inputs, cloud and (centre, diagonal)."""
-    inp = read_inputs(points, normals, samples, gen, func)
+    inp = read_inputs(points, normals, samples, gen, func, name)
     if len(inp.points) < 8:
         raise DegenerateInputError(
-            f"{func}: `points` needs at least 8 points; got {len(inp.points)}"
+            f"{func}: `{name}` needs at least 8 points; got {len(inp.points)}"
         )
     x, center, diag = normalise(inp.points, func)
     perm = gen.permutation(len(x))

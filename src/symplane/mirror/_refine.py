@@ -136,7 +136,7 @@ def coarse_icp(
             frac[b] = fraction(inlier, observed)
         if step == _COARSE_STEPS:  # the fractions of the final planes
             break
-        if step >= 2:  # early stopping: drop the planes that cannot reach the bar
+        if step >= 1:  # early stopping: drop the planes that cannot reach the bar
             b_now = bar(float(frac[alive].max(initial=0.0)))
             alive[live[frac[live] < b_now - _MOVING_MARGIN]] = False
         if thr > _POINT_TO_POINT:

@@ -7,7 +7,7 @@ than the one before (multiscale), each dropping the planes that can no longer be
    are undetermined, and the peaks of the pair votes (:mod:`symplane.mirror._candidates`).
 2. **Screening** on 400 points with a loose tolerance (3 times the tolerance, normals within
    30°): the principal planes and the seeds scoring at least half the best seed's score, none
-   within 6° of a better one, go on (at most 16 or ``3 * max_planes`` besides the principal
+   within 6° of a better one, go on (at most ``12 + max_planes // 2`` besides the principal
    planes).
 3. **Coarse ICP** on 800 coarse points (:func:`symplane.mirror._refine.coarse_icp`); then the
    slots of the k-fold groups the survivors form (:func:`symplane.complete_dihedral`) are refined
@@ -51,22 +51,24 @@ _N_COARSE = 800
 _N_FINE = 3000
 _N_FINE_MAX = 20_000
 _N_FINAL = 6000
+# The tolerance is at least this many times the scatter of the difference of two noisy points.
+_NOISE_WIDTH = 2.5
 # The noise (diagonal units) at which the fine ICP doubles its points.
 _NOISE_UNIT = 0.003
 # The loose screening tolerance (times the tolerance), normal angle and the angle within which
 # a seed is a near-duplicate of a better one (degrees); seeds kept at most (besides the
-# principal planes): this many, or 3 per requested plane.
+# principal planes): this many plus one per two requested planes.
 _SCREEN_TOL = 3.0
 _SCREEN_ANGLE = 30.0
 _SCREEN_NMS = 6.0
-_SCREEN_CAP = 16
-# Seeds from the votes, per requested plane (at least 12).
-_VOTES_PER_PLANE = 2
+_SCREEN_CAP = 12
+# Seeds from the votes: this many plus one per two requested planes.
+_VOTES = 8
 # A plane is judged only where at least this fraction of its reflections is observable.
 MIN_COVERAGE = 0.45
 # Margins of the coarse and fine stages below the selection bar (for their estimates' error).
-_COARSE_MARGIN = 0.12
-_FINE_MARGIN = 0.05
+_COARSE_MARGIN = 0.1
+_FINE_MARGIN = 0.02
 # A group of this many planes through one line with no lattice is taken for a ring of planes
 # of a surface of revolution (reduced to two planes before the fine stage).
 _RING_GROUP = 5
@@ -123,7 +125,7 @@ def working_tolerance(cloud: Cloud, st: Settings) -> float:
     """The scoring tolerance: the requested one, widened for noisy surfaces."""
     # Two noisy surfaces a tolerance apart: the difference of two scatters has sqrt(2) times
     # their deviation, and 2.5 deviations keep about 99 % of the true matches.
-    return max(st.tolerance, 2.5 * math.sqrt(2.0) * cloud.noise)
+    return max(st.tolerance, _NOISE_WIDTH * math.sqrt(2.0) * cloud.noise)
 
 
 def _stack(parts: list[tuple[FloatArray, FloatArray]]) -> tuple[FloatArray, FloatArray]:
@@ -209,9 +211,9 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
     """Seeds -> screening -> coarse ICP -> slots -> fine ICP -> score -> selection -> axes."""
     tol = working_tolerance(cloud, st)
     pn, pd, n_pca = pca_seeds(cloud)
-    vn, vd = vote_seeds(cloud, st, max(12, _VOTES_PER_PLANE * k_max))
+    vn, vd = vote_seeds(cloud, st, _VOTES + k_max // 2)
     n, d = _stack([(pn[:n_pca], pd[:n_pca]), (vn, vd), (pn[n_pca:], pd[n_pca:])])
-    pick = _screen(cloud, n, d, n_pca, st, tol, max(_SCREEN_CAP, 3 * k_max))
+    pick = _screen(cloud, n, d, n_pca, st, tol, _SCREEN_CAP + k_max // 2)
 
     def coarse_bar(best: float) -> float:
         return max(0.7 * rule.min_score, rule.bar(best) - _COARSE_MARGIN)
