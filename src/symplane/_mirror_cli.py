@@ -127,7 +127,7 @@ def _read_mesh(source: Path) -> Any:
     import trimesh
 
     try:
-        loaded = trimesh.load(source)
+        loaded: Any = trimesh.load(source)
     except Exception as err:
         raise _not_a_shape(source, f"{type(err).__name__}: {err}") from None
     if isinstance(loaded, trimesh.Scene):

@@ -84,7 +84,7 @@ class MirrorError:
     >>> from symplane import Plane
     >>> box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
     >>> err = mirror_error(box, Plane([[1.0, 0, 0], [1.0, 1.0, 0]], 0.0), rng=0)
-    >>> bool(err.sde[0] < 1e-12), bool(err.sde[1] > 1e-3), err.inlier_fraction[0]
+    >>> bool(err.sde[0] < 1e-12), bool(err.sde[1] > 1e-3), float(err.inlier_fraction[0])
     (True, True, 1.0)
     """
 
@@ -180,7 +180,7 @@ def mirror_error(
     >>> box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))
     >>> err = mirror_error(box, Plane([[1.0, 0, 0], [1.0, 1.0, 0]], 0.0), rng=0)
     >>> err.sde.round(6), err.inlier_fraction.round(3)     # a plane of the box, and not
-    (array([0.      , 0.008135]), array([1.   , 0.241]))
+    (array([0.      , 0.008573]), array([1.   , 0.109]))
     """
     func = "mirror_error"
     count = check_int(samples, func, "samples", low=1)

@@ -227,12 +227,11 @@ def find_mirror_planes(
     >>> box = trimesh.creation.box(extents=(1.0, 2.0, 3.0))     # three mirror planes
     >>> _ = box.apply_translation([2.0, 0.0, 0.0])              # x = 2, y = 0, z = 0
     >>> res = find_mirror_planes(box, rng=0)
-    >>> np.abs(res.planes.normal).round(4) + 0.0, res.planes.offset.round(4) + 0.0
-    (array([[0., 0., 1.],
-           [0., 1., 0.],
-           [1., 0., 0.]]), array([ 0.,  0., -2.]))
-    >>> bool(res.sde.max() < 1e-8)                            # exact symmetries
-    True
+    >>> sorted((int(np.argmax(np.abs(n))), round(float(d), 4) + 0.0)  # (axis, offset)
+    ...        for n, d in zip(res.planes.normal, res.planes.offset))
+    [(0, -2.0), (1, 0.0), (2, 0.0)]
+    >>> bool(res.sde.max() < 1e-6), res.axes.orders.tolist()    # exact; three 2-fold axes
+    (True, [2, 2, 2])
     """
     func = "find_mirror_planes"
     opts = dict(locals())

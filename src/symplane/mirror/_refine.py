@@ -247,7 +247,7 @@ def fine_icp(
     frac = np.zeros(k)
     last = np.full(k, math.inf)
     back = [(n[b].copy(), float(d[b])) for b in range(k)]
-    pairs: list[tuple[BoolArray, FloatArray, FloatArray] | None] = [None] * k
+    pairs: list[tuple[BoolArray, FloatArray, IntArray] | None] = [None] * k
     for _ in range(st.max_iter):
         live = np.nonzero(active & alive)[0]
         if not len(live):
@@ -286,19 +286,19 @@ def _final_fit(
     pts: FloatArray,
     n: FloatArray,
     d: FloatArray,
-    pairs: list[tuple[BoolArray, FloatArray, FloatArray] | None],
+    pairs: list[tuple[BoolArray, FloatArray, IntArray] | None],
     alive: BoolArray,
 ) -> tuple[FloatArray, FloatArray, BoolArray]:
     """:func:`fit_reflection` of each plane's last pairs, re-projected on the final plane."""
-    sel = [b for b in range(len(n)) if alive[b] and pairs[b] is not None]
-    if not sel:
+    chosen = [(b, got) for b, got in enumerate(pairs) if alive[b] and got is not None]
+    if not chosen:
         return n, d, alive
+    sel = [b for b, _ in chosen]
     count = len(pts)
     src = np.zeros((len(sel), count, 3))
     dst = np.broadcast_to(pts, (len(sel), count, 3))
     w = np.zeros((len(sel), count))
-    for row, b in enumerate(sel):
-        inlier, nq, j = pairs[b]  # type: ignore[misc]
+    for row, (b, (inlier, nq, j)) in enumerate(chosen):
         p = pts[inlier]
         refl = p - 2.0 * (p @ n[b] + d[b])[:, None] * n[b]
         resid = ((refl - level.points[j]) * nq).sum(axis=1)

@@ -157,14 +157,14 @@ def match_many(
         if far.any():
             fdist[far], fbeyond[far] = _far(level, flat[far], st, exact)
         shape = side.T.shape
-        dist, j, far = dist.reshape(shape), j.reshape(shape), far.reshape(shape)
-        fdist, fbeyond = fdist.reshape(shape), fbeyond.reshape(shape)
+        dist2, j2, far2 = dist.reshape(shape), j.reshape(shape), far.reshape(shape)
+        fdist2, fbeyond2 = fdist.reshape(shape), fbeyond.reshape(shape)
         for b in range(len(n)):
-            nq = level.normals[j[b]]
-            resid = ((refl[b] - level.points[j[b]]) * nq).sum(axis=1)
+            nq = level.normals[j2[b]]
+            resid = ((refl[b] - level.points[j2[b]]) * nq).sum(axis=1)
             agree = (reflect_normals(nrm, n[b]) * nq).sum(axis=1)
             out.append(
-                Match(refl[b], dist[b], j[b], resid, agree, nq, far[b], fdist[b], fbeyond[b])
+                Match(refl[b], dist2[b], j2[b], resid, agree, nq, far2[b], fdist2[b], fbeyond2[b])
             )
     return out
 
