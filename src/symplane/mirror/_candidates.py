@@ -11,14 +11,15 @@ When two variances are within 20 % of each other their eigenvectors are ill-dete
 direction of their plane may be the normal: a ring of 60 normals (3° apart) in that plane is
 scored as well; when all three are, a hemisphere of 300 normals (about 7° apart).
 
-**Pair votes at three scales.** The first 256 coarse points are paired with all the coarse
+**Pair votes at three scales.** The first 128 coarse points are paired with all the coarse
 points. A pair :math:`(p, q)` votes for its bisector :math:`u = (p - q)/\lVert p - q\rVert`,
 :math:`d = -u\cdot(p + q)/2` when its points are at least 5 % of the diagonal apart, their shape
 descriptors (covariance eigenvalue ratios of 12, 24 and 48 neighbours) agree to 0.03 at every
 scale (or to twice their median difference between neighbouring points, on a noisy surface), and the reflected normal of :math:`p` agrees with :math:`q`'s within the normal angle.
-The votes are accumulated on a Hough grid: 4,096 normals (a Fibonacci lattice of the sphere,
-each vote counted at :math:`u` and :math:`-u`) times offset bins of 1/80 of the diagonal,
-smoothed over the lattice neighbours within 4.5° and one offset bin on either side. Peaks are
+The votes are accumulated on a Hough grid: 2,048 normals (a Fibonacci lattice of the sphere,
+about 4.5° apart, each vote counted at :math:`u` and :math:`-u`) times offset bins of 1/64 of
+the diagonal, smoothed over the lattice neighbours within 5.5° and one offset bin on either
+side. Peaks are
 taken greedily (each one suppressing its neighbourhood); a peak's plane is the mean of the votes
 within 5° and 0.02 of it.
 """
@@ -45,14 +46,14 @@ _DEGENERATE = 0.2
 _RING = 60
 _HEMISPHERE = 300
 # Vote sources (a prefix of the coarse points), least pair separation, descriptor tolerance.
-_SOURCES = 192
+_SOURCES = 128
 _MIN_SEPARATION = 0.05
 _FEATURE_TOL = 0.03
 # The Hough grid: lattice normals, offset bin width and range, smoothing radius (degrees).
-_LATTICE = 4096
-_BIN = 1.0 / 80.0
+_LATTICE = 2048
+_BIN = 1.0 / 64.0
 _OFFSET_RANGE = 0.75
-_SMOOTH_DEG = 4.5
+_SMOOTH_DEG = 5.5
 # A peak's plane: the mean of the votes within this angle (degrees) and offset.
 _PEAK_DEG = 5.0
 _PEAK_OFFSET = 0.02
@@ -75,14 +76,15 @@ def fibonacci_sphere(count: int, *, hemisphere: bool = False) -> FloatArray:
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
 
 
-def pca_seeds(cloud: Cloud) -> tuple[FloatArray, FloatArray, int]:
+def pca_seeds(cloud: Cloud) -> tuple[FloatArray, FloatArray, list[tuple[int, int]]]:
     """The principal planes through the centroid, plus rings or a hemisphere where undetermined.
 
-    Returns the normals, the offsets (all 0: the centroid is the origin) and how many of them
-    are the three principal planes themselves (always first).
+    Returns the normals, the offsets (all 0: the centroid is the origin) and the index ranges
+    of the rings (the three principal planes come first, then the rings or the hemisphere).
     """
     lam, axes = cloud.spread, cloud.axes
     normals = [axes.T]
+    rings: list[tuple[int, int]] = []
     top = max(float(lam[2]), 1e-300)
     close = [(i, j) for i, j in ((0, 1), (1, 2), (0, 2)) if lam[j] - lam[i] <= _DEGENERATE * lam[j]]
     if len(close) >= 2 or lam[2] - lam[0] <= _DEGENERATE * top:  # isotropic: a hemisphere
@@ -90,9 +92,11 @@ def pca_seeds(cloud: Cloud) -> tuple[FloatArray, FloatArray, int]:
     else:
         for i, j in close:
             ang = np.pi * (np.arange(_RING) + 0.5) / _RING
+            start = sum(len(a) for a in normals)
             normals.append(np.cos(ang)[:, None] * axes[:, i] + np.sin(ang)[:, None] * axes[:, j])
+            rings.append((start, start + _RING))
     n = np.concatenate(normals)
-    return n, np.zeros(len(n)), 3
+    return n, np.zeros(len(n)), rings
 
 
 @functools.lru_cache(maxsize=2)
@@ -131,9 +135,11 @@ def _votes(cloud: Cloud, st: Settings) -> tuple[FloatArray, FloatArray]:
     feats = cloud.features / _feature_tolerance(cloud)  # a match: all within 1
     for lo in range(0, m, _CHUNK):
         hi = min(lo + _CHUNK, m)
-        fp = feats[lo:hi]
-        i, j = np.nonzero(np.abs(fp[:, None, :] - feats[None, :, :]).max(axis=2) <= 1.0)
+        # the first descriptor on the whole block, the others on the pairs that pass it
+        i, j = np.nonzero(np.abs(feats[lo:hi, None, 0] - feats[None, :, 0]) <= 1.0)
         i += lo
+        ok = (np.abs(feats[i, 1:] - feats[j, 1:]) <= 1.0).all(axis=1)
+        i, j = i[ok], j[ok]
         diff = c.points[i] - c.points[j]
         sep = np.sqrt((diff * diff).sum(axis=1))
         ok = sep >= _MIN_SEPARATION

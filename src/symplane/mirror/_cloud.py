@@ -41,9 +41,9 @@ __all__ = [
 
 # Neighbours of a local covariance (normals): enough for a stable 3x3 scatter.
 _K_NORMAL = 12
-# The noise estimate: quadrics fitted to the 24 nearest neighbours of 1,000 points.
+# The noise estimate: quadrics fitted to the 24 nearest neighbours of 500 points.
 _K_NOISE = 24
-_N_NOISE = 1_000
+_N_NOISE = 500
 # Descriptor scales: neighbourhoods of 12, 24 and 48 coarse points (radii about 1 : 1.4 : 2).
 _SCALES = (12, 24, 48)
 # Off-surface scatter over this fraction of the patch size (its in-plane deviation) makes the
@@ -56,8 +56,6 @@ _GAP = math.radians(150.0)
 # Point searches at least this large run on all cores (``workers=-1``): below it, starting the
 # threads costs more than it saves on a busy 2-core machine.
 PARALLEL = 40_000
-# The points (a prefix of the coarse set) that measure the distance of far reflections.
-_N_FAR = 500
 
 
 @dataclass(frozen=True)
@@ -79,7 +77,7 @@ class Settings:
 class Far:
     """What measures reflections far from every point of a level (shared by the levels).
 
-    ``tree`` is a KD-tree over the first points of the coarse set (their spacing ``spacing``);
+    ``tree`` is the KD-tree over the coarse points (their spacing ``spacing``);
     ``edge_tree`` one over the coarse points on the open boundary (``edge_points``, with their
     outward directions ``edge_out``), or None when there are none; ``edge_reach`` is how far
     from a marked point a point shares its mark (twice the coarse spacing).
@@ -160,7 +158,7 @@ def _local_pca(points: FloatArray, idx: IntArray, source: FloatArray) -> tuple[A
     """Eigenvalues (ascending) and eigenvectors of the covariance of each point's neighbours."""
     nb = source[idx]
     nb = nb - nb.mean(axis=1, keepdims=True)
-    cov = np.einsum("nki,nkj->nij", nb, nb) / idx.shape[1]
+    cov = np.matmul(nb.transpose(0, 2, 1), nb) / idx.shape[1]
     evals, evecs = np.linalg.eigh(cov)
     return np.maximum(evals, 0.0), evecs
 
@@ -171,7 +169,7 @@ def _descriptors(coarse: FloatArray, idx: IntArray) -> FloatArray:
     for k in _SCALES:
         nb = coarse[idx[:, : min(k, idx.shape[1])]]
         nb = nb - nb.mean(axis=1, keepdims=True)
-        evals = np.maximum(np.linalg.eigvalsh(np.einsum("nki,nkj->nij", nb, nb)), 0.0)
+        evals = np.maximum(np.linalg.eigvalsh(np.matmul(nb.transpose(0, 2, 1), nb)), 0.0)
         total = np.maximum(evals.sum(axis=1), 1e-300)
         out += [evals[:, 0] / total, evals[:, 1] / total]
     return np.stack(out, axis=1)
@@ -217,22 +215,22 @@ def _quadric_rms(probe: FloatArray, source: FloatArray, tree: Any) -> tuple[floa
     _, idx = _query(tree, probe, k)
     nb = source[idx]
     nb = nb - nb.mean(axis=1, keepdims=True)
-    _, vec = np.linalg.eigh(np.einsum("nki,nkj->nij", nb, nb))
-    local = np.einsum("nki,nij->nkj", nb, vec)  # coordinates: height first
+    _, vec = np.linalg.eigh(np.matmul(nb.transpose(0, 2, 1), nb))
+    local = np.matmul(nb, vec)  # coordinates: height first
     z, u, v = local[:, :, 0], local[:, :, 1], local[:, :, 2]
     design = np.stack([u * u, u * v, v * v, u, v, np.ones_like(u)], axis=2)
-    gram = np.einsum("nki,nkj->nij", design, design)
-    rhs = np.einsum("nki,nk->ni", design, z)
+    gram = np.matmul(design.transpose(0, 2, 1), design)
+    rhs = np.matmul(design.transpose(0, 2, 1), z[:, :, None])[:, :, 0]
     scale = np.maximum(np.trace(gram, axis1=1, axis2=2), 1e-300)[:, None, None]
     coef = np.linalg.solve(gram + 1e-9 * scale * np.eye(6), rhs[:, :, None])[:, :, 0]
-    resid = z - np.einsum("nkj,nj->nk", design, coef)
+    resid = z - np.matmul(design, coef[:, :, None])[:, :, 0]
     rms = np.sqrt((resid * resid).sum(axis=1) / (k - 6))
     radius = np.sqrt((u * u + v * v).max(axis=1))
     return float(np.median(rms)), float(np.median(radius))
 
 
 def _noise(target: FloatArray, tree: Any) -> float:
-    """The off-surface scatter: :func:`_quadric_rms` of the first 1,000 target points.
+    """The off-surface scatter: :func:`_quadric_rms` of the first 500 target points.
 
     The quadric absorbs the curvature, so a clean curved surface gives about zero (creases, a
     minority, do not move the median). A scatter comparable with the neighbourhoods' radius
@@ -302,13 +300,11 @@ def prepare_cloud(x: FloatArray, normals: FloatArray | None, perm: IntArray, st:
     cnrm = nrm[:n_c]
     feats = _descriptors(coarse, cidx)
     cmark, cout = _boundary(coarse, cnrm, cidx[:, :k_edge], coarse)
-    few = coarse[: min(_N_FAR, n_c)]
-    ftree = cKDTree(few)
     edge = coarse[cmark]
     h_c = sample_spacing(ctree, coarse)
     far = Far(
-        ftree,
-        sample_spacing(ftree, few),
+        ctree,
+        h_c,
         cKDTree(edge) if len(edge) else None,
         edge,
         cout[cmark],

@@ -58,11 +58,13 @@ _CONVERGED = 1e-6
 _CYCLING = 1e-5
 # A plane whose steps are this small has settled: its fraction of inliers changes little more.
 _SETTLED = 2e-3
+# The fine ICP drops a plane still moving this far below the bar (it cannot reach it).
+_FAR_BELOW = 0.1
 # Planes still moving are dropped only this far below the bar.
 _MOVING_MARGIN = 0.15
 # Steps of the coarse ICP, and the trim threshold (diagonal units) above which they pair point
 # with point.
-_COARSE_STEPS = 6
+_COARSE_STEPS = 5
 _POINT_TO_POINT = 0.03
 
 
@@ -276,7 +278,7 @@ def fine_icp(
                 active[b] = False
             last[b] = step
         b_now = bar(float(frac[alive].max(initial=0.0)))
-        drop = (frac[live] < b_now) & (moved < _SETTLED)
+        drop = (frac[live] < b_now) & ((moved < _SETTLED) | (frac[live] < b_now - _FAR_BELOW))
         alive[live[drop]] = False
     return _final_fit(level, pts, n, d, pairs, alive)
 

@@ -96,31 +96,22 @@ def search_bound(level: Level, tol: float) -> float:
 
 
 def _far(level: Level, x: FloatArray, st: Settings, exact: bool) -> tuple[FloatArray, BoolArray]:
-    """Distance of far reflections (to the far points, or exact) and whether beyond the edge.
+    """Distance of far reflections (to the coarse points, or exact) and whether beyond the edge.
 
-    A far reflection is beyond the open boundary when its nearest point is (within the reach of
-    the marks) a marked boundary point and it lies on the outward side of that point. The
-    candidates (nearest marked point no farther than the far points allow) are checked against
-    every point of the level.
+    The distance to the nearest coarse point exceeds the distance to the surface by at most
+    about the coarse spacing (more than the search bound already; every distance counts as at
+    most :data:`CAP`), so it is used unless ``exact``. A far reflection is beyond the open
+    boundary when a marked boundary point is no farther from it than its nearest point plus
+    the reach of the marks and it lies on the outward side of that marked point.
     """
     fa = level.far
-    if exact:
-        dist, _ = level.tree.query(x, k=1)
-        slack = 0.0
-    else:
-        dist, _ = fa.tree.query(x, k=1)
-        slack = 2.0 * fa.spacing
+    dist, _ = (level.tree if exact else fa.tree).query(x, k=1)
     beyond = np.zeros(len(x), dtype=bool)
     if st.partial and fa.edge_tree is not None:
         de, je = fa.edge_tree.query(x, k=1)
         ahead = ((x - fa.edge_points[je]) * fa.edge_out[je]).sum(axis=1) > 0.0
-        cand = np.nonzero(ahead & (de <= dist + slack + fa.edge_reach))[0]
-        if len(cand) and not exact:
-            near, _ = level.tree.query(x[cand], k=1)
-        else:
-            near = dist[cand]
-        beyond[cand] = de[cand] <= near + fa.edge_reach
-    return np.asarray(dist), beyond
+        beyond = ahead & (de <= dist + fa.edge_reach)
+    return np.asarray(dist), np.asarray(beyond)
 
 
 def match_many(

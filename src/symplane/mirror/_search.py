@@ -67,7 +67,7 @@ _VOTES = 8
 # A plane is judged only where at least this fraction of its reflections is observable.
 MIN_COVERAGE = 0.45
 # Margins of the coarse and fine stages below the selection bar (for their estimates' error).
-_COARSE_MARGIN = 0.1
+_COARSE_MARGIN = 0.06
 _FINE_MARGIN = 0.02
 # A group of this many planes through one line with no lattice is taken for a ring of planes
 # of a surface of revolution (reduced to two planes before the fine stage).
@@ -188,6 +188,37 @@ def _ring_reduce(
     return [i for i in range(len(n)) if i not in removed]
 
 
+def _uniform_rings(
+    cloud: Cloud,
+    n: FloatArray,
+    d: FloatArray,
+    rings: list[tuple[int, int]],
+    st: Settings,
+    tol: float,
+) -> tuple[IntArray, list[FloatArray]]:
+    """The seeds kept: of a uniform ring, only the best one and the one at right angles to it.
+
+    A ring of principal-plane seeds (3° apart) whose scores at the tolerance, on the
+    screening's points, are all within :data:`_RING_MARGIN` of the best one is a ring of
+    mirror planes of a surface of revolution (a dihedral group of order 12 or less leaves seeds
+    7.5° or more from its planes, which score much less): refining its 60 seeds would find
+    them all again. The reduction is confirmed later (:func:`_rings`). Also returns the lines
+    of the uniform rings (through the centroid, the origin).
+    """
+    drop: set[int] = set()
+    lines: list[FloatArray] = []
+    for lo, hi in rings:
+        sc = score_planes(cloud.fine, n[lo:hi], d[lo:hi], st, _N_SCREEN, tol, st.normal_angle)
+        if float(sc.score.min()) < float(sc.score.max()) - _RING_MARGIN:
+            continue
+        best = int(np.argmax(sc.score))
+        right = (best + (hi - lo) // 2) % (hi - lo)
+        drop |= set(range(lo, hi)) - {lo + best, lo + right}
+        axis = np.cross(n[lo + best], n[lo + right])
+        lines.append(axis / np.linalg.norm(axis))
+    return np.array([i for i in range(len(n)) if i not in drop], dtype=np.int64), lines
+
+
 def _screen(
     cloud: Cloud, n: FloatArray, d: FloatArray, n_fixed: int, st: Settings, tol: float, cap: int
 ) -> IntArray:
@@ -210,8 +241,16 @@ def _screen(
 def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
     """Seeds -> screening -> coarse ICP -> slots -> fine ICP -> score -> selection -> axes."""
     tol = working_tolerance(cloud, st)
-    pn, pd, n_pca = pca_seeds(cloud)
+    pn, pd, rings = pca_seeds(cloud)
+    keep, lines = _uniform_rings(cloud, pn, pd, rings, st, tol)
+    pn, pd = pn[keep], pd[keep]
+    n_pca = 3
     vn, vd = vote_seeds(cloud, st, _VOTES + k_max // 2)
+    # the votes for planes through a uniform ring's line: the ring's two seeds stand for them
+    off = np.zeros(len(vn), dtype=bool)
+    for axis in lines:
+        off |= (np.abs(vn @ axis) <= math.sin(math.radians(2.0))) & (np.abs(vd) <= st.nms_offset)
+    vn, vd = vn[~off], vd[~off]
     n, d = _stack([(pn[:n_pca], pd[:n_pca]), (vn, vd), (pn[n_pca:], pd[n_pca:])])
     pick = _screen(cloud, n, d, n_pca, st, tol, _SCREEN_CAP + k_max // 2)
 
@@ -300,7 +339,7 @@ def _select(
     """Final scores, the selection rule, surfaces of revolution, the groups' slots, the axes."""
     if not len(n):
         return _empty()
-    found = _scored(cloud, n, d, st, tol)
+    found = _scored(cloud, n, d, st, tol, exact=True)
     keep = _accepted(found.score, found.cover, found.sde, rule, tol, None)
     found = found.take(np.nonzero(keep)[0]).best_first(st)
     if not len(found.n):
@@ -316,15 +355,12 @@ def _select(
     if len(sn):
         bar = lambda b: rule.bar(b) - rule.gap  # noqa: E731
         sn, sd, ok = fine_icp(cloud.fine, sn, sd, _fine_count(cloud), st, tol, bar)
-        slots = _scored(cloud, sn[ok], sd[ok], st, tol)
+        slots = _scored(cloud, sn[ok], sd[ok], st, tol, exact=True)
         take = _accepted(slots.score, slots.cover, slots.sde, rule, tol, best, slack=rule.gap)
         take &= ~_on_rings(slots.n, slots.d, rings, st)
         found = found.add(slots.take(np.nonzero(take)[0])).best_first(st)
+    axes = _axes(found, rings, st)  # of every selected plane, also those beyond max_planes
     found = found.take(list(range(min(k_max, len(found.n)))))
-    # the reported values: far reflections measured against every fine point
-    found = _scored(cloud, found.n, found.d, st, tol, exact=True)
-    found = found.take(np.argsort(-found.score, kind="stable"))
-    axes = _axes(found, rings, st)
     return Found(found.n, found.d, found.score, found.cover, found.sde, *axes)
 
 
@@ -416,7 +452,7 @@ def _two_through(
         removed |= set(rest)
     out = found.take([i for i in range(len(found.n)) if i not in removed - kept])
     for rn, rd in extra:
-        out = out.add(_scored(cloud, rn, rd, st, tol))
+        out = out.add(_scored(cloud, rn, rd, st, tol, exact=True))
     return out.best_first(st)
 
 
