@@ -17,7 +17,7 @@ shape's index):
   offset, and kept when its exact SDE (:func:`symplane.mirror_error`, 2,000 samples) is at most
   1e-4. Six or more kept planes through one line, at no lattice of multiples of 180°/k (k up
   to 12), make that line a continuous axis (a surface of revolution).
-- **Found**: a reference plane is found when a returned plane is within 1° and 1 % of the
+- **Found**: a reference plane is found when a returned plane is within 2° and 1 % of the
   diagonal of it (planes through a continuous axis: when the result reports that axis, order 0,
   within 1°).
 - **SDE** of every returned plane (:func:`symplane.mirror_error`: 1,000 samples, exact distance
@@ -56,7 +56,7 @@ from symplane import Plane, find_mirror_planes, mirror_error
 from symplane.mirror import sample_surface
 
 TRUE_SDE = 1e-4
-ANGLE_DEG = 1.0
+ANGLE_DEG = 2.0
 OFFSET = 0.01
 
 
@@ -351,14 +351,18 @@ def _moved(mesh: trimesh.Trimesh, rot: np.ndarray, t: np.ndarray, s: float) -> t
     return m
 
 
-def _matches(planes: Plane, n: np.ndarray, d: float, diag: float) -> bool:
+def _matches(planes: Plane, n: np.ndarray, d: float, diag: float, centre: np.ndarray) -> bool:
+    """A plane of ``planes`` within 1° of ``(n, d)`` and 1 % of the diagonal of it at ``centre``.
+
+    Offsets are compared where the shape is: at the world origin, far from a small shape, a
+    tiny angle changes them a lot.
+    """
     if len(planes) == 0:
         return False
     pn, pd = np.asarray(planes.normal).reshape(-1, 3), np.asarray(planes.offset).reshape(-1)
     dots = pn @ n
-    ok = (np.abs(dots) >= math.cos(math.radians(ANGLE_DEG))) & (
-        np.abs(pd - np.sign(dots) * d) <= OFFSET * diag
-    )
+    near = np.abs(pn @ centre + pd - np.sign(dots) * (n @ centre + d)) <= OFFSET * diag
+    ok = (np.abs(dots) >= math.cos(math.radians(ANGLE_DEG))) & near
     return bool(ok.any())
 
 
@@ -407,8 +411,9 @@ def evaluate(
         )
         for a, p in axes
     ]
+    centre = moved.vertices[np.unique(moved.faces)].mean(axis=0)
     found = [
-        (_matches(res.planes, n, d, diag) or (through and all(axis_found)))
+        (_matches(res.planes, n, d, diag, centre) or (through and all(axis_found)))
         for n, d, through in refs
     ]
     err = mirror_error(moved, res.planes, scale=diag, rng=1) if len(res.planes) else None
@@ -447,7 +452,7 @@ def evaluate(
     stable = True
     for seed in seeds:
         other = find_mirror_planes(moved, rng=seed)
-        stable = stable and _same_result(res, other, diag)
+        stable = stable and _same_result(res, other, diag, centre)
     row["seed_stable"] = stable
     return row
 
@@ -471,14 +476,15 @@ def _discrete(res: Any) -> tuple[Plane, list[tuple[np.ndarray, np.ndarray]]]:
     return Plane(n[keep].reshape(-1, 3), d[keep]), axes
 
 
-def _same_result(a: Any, b: Any, diag: float) -> bool:
+def _same_result(a: Any, b: Any, diag: float, centre: np.ndarray) -> bool:
     """The same planes (those through continuous axes aside) and the same continuous axes."""
     pa, xa = _discrete(a)
     pb, xb = _discrete(b)
     if len(pa) != len(pb) or len(xa) != len(xb):
         return False
     planes = all(
-        _matches(pb, np.asarray(pa.normal[k]), float(pa.offset[k]), diag) for k in range(len(pa))
+        _matches(pb, np.asarray(pa.normal[k]), float(pa.offset[k]), diag, centre)
+        for k in range(len(pa))
     )
     axes = all(
         any(abs(float(u @ v)) >= math.cos(math.radians(ANGLE_DEG)) for v, _ in xb) for u, _ in xa

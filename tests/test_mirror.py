@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from symplane import Plane
+from symplane import Plane, mirror_error
 from symplane.errors import (
     ArgumentTypeError,
     DegenerateInputError,
@@ -64,11 +64,18 @@ def meshes(data_dir: Path) -> dict[str, object]:
 def test_clean_mesh_under_similarity(meshes: dict[str, object], name: str, seed: int) -> None:
     pts, _ = sample_surface(meshes[name], 20_000, rng=seed)
     rot, t, s = _similarity(seed)
-    res = find_mirror_planes(s * pts @ rot.T + t, rng=0)
+    moved = s * pts @ rot.T + t
+    res = find_mirror_planes(moved, rng=0)
     truth = TRUTH[name].transform(rot, t, s)
-    assert len(res.planes) == 1  # the teapot's vertical planes through its axis (x = 0) drop
     assert float(res.planes[0].angle_to(truth)) <= 0.02
     assert abs(float(res.planes[0].offset_difference(truth))) <= 1e-3 * s * _diag(pts)
+    # Every other plane returned is a symmetry by PRS-Net's measure (SDE <= 1e-4, issue 24): the
+    # teapot's plane x = 0 is one (6.7e-5; its spout and handle are small), while its other
+    # vertical planes through its axis (partial symmetries) are dropped.
+    if len(res.planes) > 1:
+        err = mirror_error(meshes[name], res.planes[1:].transform(rot.T, -(rot.T @ t) / s, 1 / s))
+        assert np.all(err.sde <= 1e-4)
+    assert len(res.planes) <= (2 if name == "teapot.stl" else 1)
 
 
 @pytest.mark.parametrize("name", sorted(TRUTH))

@@ -37,7 +37,7 @@ def _candidates(cloud: Cloud, st: Settings) -> list[tuple[FloatArray, FloatArray
     close = any(lam[j] - lam[i] <= _DEGENERATE * lam[j] for i, j in ((0, 1), (1, 2), (0, 2)))
     if not close:
         return out
-    found = search_planes(cloud, st, 12, Rule(0.58, 0.05, None))
+    found = search_planes(cloud, st, 12, Rule(0.58, 0.05, None, st.tolerance**2))
     n, d = found.normals, found.offsets
     for i in range(len(n)):
         for j in range(i + 1, len(n)):

@@ -203,43 +203,59 @@ def _boundary(
     return mark, np.where(mark[:, None], outward, 0.0)
 
 
-def _quadric_rms(probe: FloatArray, source: FloatArray, tree: Any) -> tuple[float, float]:
+def _quadric_rms(
+    probe: FloatArray,
+    source: FloatArray,
+    tree: Any,
+    probe_nrm: FloatArray | None = None,
+    source_nrm: FloatArray | None = None,
+) -> tuple[float, float]:
     """Median residual of quadrics fitted to the 24 nearest ``source`` points of each probe.
 
     Each neighbourhood is expressed in its principal frame (heights along the least principal
     direction) and a quadric height function is fitted by least squares; the root-mean-square
-    residual, corrected for the six fitted coefficients, estimates the scatter. Also returns
-    the median radius of the neighbourhoods.
+    residual, corrected for the six fitted coefficients, estimates the scatter. With oriented
+    normals, only the neighbours facing the probe's way take part (the other wall of a thin
+    part is not scatter). Also returns the median radius of the neighbourhoods.
     """
     k = min(_K_NOISE, len(source))
     _, idx = _query(tree, probe, k)
+    w = np.ones(idx.shape)
+    if probe_nrm is not None and source_nrm is not None:
+        w = ((source_nrm[idx] * probe_nrm[:, None, :]).sum(-1) >= 0.5).astype(np.float64)
     nb = source[idx]
-    nb = nb - nb.mean(axis=1, keepdims=True)
+    count = np.maximum(w.sum(axis=1, keepdims=True), 1.0)
+    nb = (nb - (nb * w[:, :, None]).sum(axis=1, keepdims=True) / count[:, :, None]) * w[:, :, None]
     _, vec = np.linalg.eigh(np.matmul(nb.transpose(0, 2, 1), nb))
     local = np.matmul(nb, vec)  # coordinates: height first
     z, u, v = local[:, :, 0], local[:, :, 1], local[:, :, 2]
-    design = np.stack([u * u, u * v, v * v, u, v, np.ones_like(u)], axis=2)
+    design = np.stack([u * u, u * v, v * v, u, v, w], axis=2)
     gram = np.matmul(design.transpose(0, 2, 1), design)
     rhs = np.matmul(design.transpose(0, 2, 1), z[:, :, None])[:, :, 0]
     scale = np.maximum(np.trace(gram, axis1=1, axis2=2), 1e-300)[:, None, None]
     coef = np.linalg.solve(gram + 1e-9 * scale * np.eye(6), rhs[:, :, None])[:, :, 0]
-    resid = z - np.matmul(design, coef[:, :, None])[:, :, 0]
-    rms = np.sqrt((resid * resid).sum(axis=1) / (k - 6))
+    resid = (z - np.matmul(design, coef[:, :, None])[:, :, 0]) * w
+    dof = np.maximum(count[:, 0] - 6.0, 1.0)
+    ok = count[:, 0] >= 12  # enough neighbours on the probe's side for a fit
+    rms = np.sqrt((resid * resid).sum(axis=1) / dof)[ok]
     radius = np.sqrt((u * u + v * v).max(axis=1))
-    return float(np.median(rms)), float(np.median(radius))
+    return float(np.median(rms)) if len(rms) else 0.0, float(np.median(radius))
 
 
-def _noise(target: FloatArray, tree: Any) -> float:
+def _noise(target: FloatArray, tree: Any, normals: FloatArray | None) -> float:
     """The off-surface scatter: :func:`_quadric_rms` of the first 500 target points.
 
     The quadric absorbs the curvature, so a clean curved surface gives about zero (creases, a
     minority, do not move the median). A scatter comparable with the neighbourhoods' radius
     is underestimated (the quadric then fits part of it: by about 30 % at 1 % of the diagonal
-    with 20,000 points), which only makes the tolerance stricter.
+    with 20,000 points), which only makes the tolerance stricter. ``normals``, when given (a
+    mesh's, oriented), keep the two walls of a thin part apart.
     """
     if min(len(target), _K_NOISE) < 8:
         return 0.0
-    rms, _ = _quadric_rms(target[: min(_N_NOISE, len(target))], target, tree)
+    m = min(_N_NOISE, len(target))
+    probe_nrm = None if normals is None else normals[:m]
+    rms, _ = _quadric_rms(target[:m], target, tree, probe_nrm, normals)
     return rms
 
 
@@ -283,7 +299,7 @@ def prepare_cloud(x: FloatArray, normals: FloatArray | None, perm: IntArray, st:
     k_edge = min(_K_EDGE, n_c)
     _, cidx = _query(ctree, coarse, k_wide)  # the coarse points' neighbourhoods, nearest first
     tree = cKDTree(target)
-    noise = _noise(target, tree)
+    noise = _noise(target, tree, None if normals is None else normals[order])
     if normals is None:
         # Normals from the target points' own neighbourhoods (thin parts need small patches);
         # when noise dominates them, from coarse patches, and wide ones if it still does.

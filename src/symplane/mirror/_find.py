@@ -247,7 +247,7 @@ def find_mirror_planes(
     n_samples = check_int(samples, func, "samples", low=1)
     gen = as_generator(0 if rng is None else rng, func)
     inp, cloud, frame = prepare(points, normals, n_samples, gen, st, func)
-    found = search_planes(cloud, st, k_max, Rule(floor, gap, rel))
+    found = search_planes(cloud, st, k_max, Rule(floor, gap, rel, st.tolerance**2))
     tol = working_tolerance(cloud, st) * frame[1]
     return result(found, frame, tol, inp.like)
 

@@ -42,11 +42,12 @@ from ._scoring import (
     evaluate,
     fraction,
     match_many,
+    mean_square,
     reflect_normals,
     search_bound,
 )
 
-__all__ = ["coarse_icp", "fine_icp"]
+__all__ = ["coarse_icp", "fine_icp", "polish_sde"]
 
 # Fewest pairs a step may fit a plane to.
 _MIN_PAIRS = 12
@@ -58,6 +59,10 @@ _CONVERGED = 1e-6
 _CYCLING = 1e-5
 # A plane whose steps are this small has settled: its fraction of inliers changes little more.
 _SETTLED = 2e-3
+# A plane whose SDE is within this many squared tolerances is kept whatever its fraction.
+_SDE_SLACK = 2.0
+# Steps of the SDE polish at most.
+_POLISH_STEPS = 6
 # The fine ICP drops a plane still moving this far below the bar (it cannot reach it).
 _FAR_BELOW = 0.1
 # Planes still moving are dropped only this far below the bar.
@@ -112,20 +117,22 @@ def coarse_icp(
     tol: float,
     bar: Callable[[float], float],
     start: float = 0.06,
-) -> tuple[FloatArray, FloatArray, FloatArray, BoolArray]:
+) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, BoolArray]:
     """Trimmed symmetric ICP of all planes in lockstep (module docstring).
 
     The trim threshold shrinks from ``start`` to the tolerance by factors of 0.6 (at most
     :data:`_COARSE_STEPS` steps): the first steps above 0.03 of the diagonal pair points with
     points and refit with :func:`fit_reflection` (a wide basin), the others take Gauss-Newton
     steps on the distances to the tangent planes (fast convergence, also where the surface
-    slides along itself). Returns the planes, their fractions of inliers (of the final planes,
-    for those alive) and which are alive (not dropped and not failed).
+    slides along itself). Returns the planes, their fractions of inliers and SDEs (of the final
+    planes, for those alive) and which are alive (not dropped and not failed). A plane whose
+    SDE is within the squared requested tolerance (times :data:`_SDE_SLACK`) is not dropped
+    for its fraction: the selection keeps such planes whatever their score.
     """
     pts, nrm = level.points[:count], level.normals[:count]
     n, d = normals.copy(), offsets.copy()
     alive = np.ones(len(n), dtype=bool)
-    frac = np.zeros(len(n))
+    frac, sde = np.zeros(len(n)), np.full(len(n), np.inf)
     thr, angle = max(start, tol), max(st.normal_angle, 45.0)
     for step in range(_COARSE_STEPS + 1):
         live = np.nonzero(alive)[0]
@@ -134,13 +141,15 @@ def coarse_icp(
         bound = max(search_bound(level, tol), thr + level.spacing)
         matches = match_many(level, pts, nrm, n[live], d[live], st, bound)
         for b, m in zip(live.tolist(), matches, strict=True):
-            inlier, observed, _ = evaluate(level, m, st, tol, st.normal_angle)
-            frac[b] = fraction(inlier, observed)
+            inlier, observed, delta = evaluate(level, m, st, tol, st.normal_angle)
+            frac[b], sde[b] = fraction(inlier, observed), mean_square(delta, observed)
         if step == _COARSE_STEPS:  # the fractions of the final planes
             break
         if step >= 1:  # early stopping: drop the planes that cannot reach the bar
             b_now = bar(float(frac[alive].max(initial=0.0)))
-            alive[live[frac[live] < b_now - _MOVING_MARGIN]] = False
+            hopeless = frac[live] < b_now - _MOVING_MARGIN
+            hopeless &= sde[live] > _SDE_SLACK * st.tolerance**2
+            alive[live[hopeless]] = False
         if thr > _POINT_TO_POINT:
             _point_to_point(level, pts, matches, live, alive, n, d, st, thr, angle)
         else:
@@ -154,7 +163,7 @@ def coarse_icp(
                 foot = m.refl[keep] - m.resid[keep, None] * m.nq[keep]
                 n[b], d[b] = _gauss_newton(pts[keep], foot, m.nq[keep], n[b], float(d[b]))
         thr, angle = max(tol, 0.6 * thr), max(st.normal_angle, 0.8 * angle)
-    return n, d, frac, alive
+    return n, d, frac, sde, alive
 
 
 def _point_to_point(
@@ -246,7 +255,7 @@ def fine_icp(
     k = len(n)
     active = np.ones(k, dtype=bool)
     alive = np.ones(k, dtype=bool)
-    frac = np.zeros(k)
+    frac, sde = np.zeros(k), np.full(k, np.inf)
     last = np.full(k, math.inf)
     back = [(n[b].copy(), float(d[b])) for b in range(k)]
     pairs: list[tuple[BoolArray, FloatArray, IntArray] | None] = [None] * k
@@ -257,8 +266,8 @@ def fine_icp(
         moved = np.zeros(len(live))
         matches = match_many(level, pts, nrm, n[live], d[live], st, search_bound(level, tol))
         for row, (b, m) in enumerate(zip(live.tolist(), matches, strict=True)):
-            inlier, observed, _ = evaluate(level, m, st, tol, st.normal_angle)
-            frac[b] = fraction(inlier, observed)
+            inlier, observed, delta = evaluate(level, m, st, tol, st.normal_angle)
+            frac[b], sde[b] = fraction(inlier, observed), mean_square(delta, observed)
             if int(inlier.sum()) < _MIN_PAIRS:
                 alive[b] = False
                 continue
@@ -279,8 +288,38 @@ def fine_icp(
             last[b] = step
         b_now = bar(float(frac[alive].max(initial=0.0)))
         drop = (frac[live] < b_now) & ((moved < _SETTLED) | (frac[live] < b_now - _FAR_BELOW))
+        drop &= sde[live] > _SDE_SLACK * st.tolerance**2
         alive[live[drop]] = False
     return _final_fit(level, pts, n, d, pairs, alive)
+
+
+def polish_sde(
+    level: Level, n: FloatArray, d: float, count: int, st: Settings, tol: float
+) -> tuple[FloatArray, float]:
+    """Gauss-Newton steps towards the least SDE: all near pairs, not only the inliers.
+
+    The ICP maximises the inliers within the tolerance; on an approximate symmetry the plane of
+    the least mean squared distance can lie a degree or two away. These steps use every
+    observable pair within three tolerances of its tangent plane (the farther ones belong to
+    the parts that are not symmetric at all), with the symmetric normals, as the fine ICP.
+    """
+    pts, nrm = level.points[:count], level.normals[:count]
+    bound = search_bound(level, 3.0 * tol)
+    for _ in range(_POLISH_STEPS):
+        m = match_many(level, pts, nrm, n[None, :], np.array([d]), st, bound)[0]
+        inlier, observed, _ = evaluate(level, m, st, 3.0 * tol, 90.0)
+        near = inlier & observed
+        if int(near.sum()) < _MIN_PAIRS:
+            break
+        ns = _symmetric_normals(m, nrm, n, near)
+        resid = ((m.refl[near] - level.points[m.j[near]]) * ns).sum(axis=1)
+        foot = m.refl[near] - resid[:, None] * ns
+        n_new, d_new = _gauss_newton(pts[near], foot, ns, n, d)
+        step = float(np.linalg.norm(n_new - n)) + abs(d_new - d)
+        n, d = n_new, d_new
+        if step < _CONVERGED:
+            break
+    return n, d
 
 
 def _final_fit(

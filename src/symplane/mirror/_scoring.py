@@ -37,6 +37,7 @@ __all__ = [
     "evaluate",
     "fraction",
     "match_many",
+    "mean_square",
     "score_planes",
     "search_bound",
     "suppress",
@@ -205,6 +206,12 @@ def fraction(inlier: BoolArray, observed: BoolArray) -> float:
     return float((inlier & observed).sum()) / max(seen, 1.0)
 
 
+def mean_square(delta: FloatArray, observed: BoolArray) -> float:
+    """The SDE: the mean squared surface distance of the observable points."""
+    n_obs = int(observed.sum())
+    return float((delta[observed] ** 2).sum()) / max(n_obs, 1)
+
+
 def score_planes(
     level: Level,
     normals: FloatArray,
@@ -230,7 +237,7 @@ def score_planes(
         seen[b] = n_obs
         cover[b] = n_obs / max(len(observed), 1)
         score[b] = fraction(inlier, observed)
-        sde[b] = float((delta[observed] ** 2).sum()) / max(n_obs, 1)
+        sde[b] = mean_square(delta, observed)
     return Scores(score, cover, sde, seen)
 
 

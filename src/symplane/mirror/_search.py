@@ -37,7 +37,7 @@ from .._groups import axis_basis
 from .._types import BoolArray, FloatArray, IntArray
 from ._candidates import dihedral_slots, pca_seeds, vote_seeds
 from ._cloud import Cloud, Settings
-from ._refine import coarse_icp, fine_icp
+from ._refine import coarse_icp, fine_icp, polish_sde
 from ._rotation import axes_of_planes, planes_through
 from ._scoring import score_planes, suppress
 
@@ -72,6 +72,10 @@ _FINE_MARGIN = 0.02
 # A group of this many planes through one line with no lattice is taken for a ring of planes
 # of a surface of revolution (reduced to two planes before the fine stage).
 _RING_GROUP = 5
+# Planes with an SDE above this many squared tolerances are polished towards the least SDE.
+_POLISH_ABOVE = 0.5
+# The SDE clause of the selection needs this coverage.
+_SDE_COVERAGE = 0.98
 # A ring's test planes score at most this far below its best plane; they are first scored on
 # this many points, and a line whose test planes fall this far below on them is no ring.
 _RING_MARGIN = 0.05
@@ -92,13 +96,15 @@ class Rule:
 
     With ``best`` the best score among the planes with enough coverage, a plane is kept when
     its coverage is at least :data:`MIN_COVERAGE`, its score at least ``min_score`` and either
-    its score is at least :meth:`bar` or its SDE is at most the squared tolerance (a symmetry
-    to within the tolerance in the mean-square sense, whatever its score).
+    its score is at least :meth:`bar` or its SDE is at most ``sde_max`` (the squared requested
+    tolerance, not widened for noise) with (nearly) every reflection observable (a symmetry to
+    within the tolerance in the mean-square sense, whatever its score).
     """
 
     min_score: float
     gap: float
     relative: float | None
+    sde_max: float
 
     def bar(self, best: float) -> float:
         """``max(min_score, best - gap)``, or ``max(min_score, relative * best)``."""
@@ -142,6 +148,18 @@ def _test_planes(
     base = [math.degrees(math.atan2(float(n[i] @ e2), float(n[i] @ e1))) for i in ranked[:2]]
     angles = np.array([b + s * _OFF_LATTICE for b in base for s in (-1.0, 1.0)])
     return planes_through(axis, point, angles)
+
+
+def _promising(
+    frac: FloatArray,
+    sde: FloatArray,
+    alive: BoolArray,
+    bar: Callable[[float], float],
+    tol: float,
+) -> BoolArray:
+    """The live planes whose fraction reaches the bar or whose SDE is within twice tol²."""
+    b = bar(float(frac[alive].max(initial=0.0)))
+    return np.asarray(alive & ((frac >= b) | (sde <= 2.0 * tol * tol)))  # tol: the requested
 
 
 def _fine_count(cloud: Cloud) -> int:
@@ -261,23 +279,23 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
         return max(0.85 * rule.min_score, rule.bar(best) - _FINE_MARGIN)
 
     level = cloud.fine
-    cn, cd, frac, alive = coarse_icp(level, n[pick], d[pick], _N_COARSE, st, tol, coarse_bar)
-    good = alive & (frac >= coarse_bar(float(frac[alive].max(initial=0.0))))
-    cn, cd, frac = cn[good], cd[good], frac[good]
-    kept = suppress(cn, cd, np.argsort(-frac, kind="stable"), st)[: 2 * k_max]
-    cn, cd, frac = cn[kept], cd[kept], frac[kept]
+    cn, cd, frac, csde, alive = coarse_icp(level, n[pick], d[pick], _N_COARSE, st, tol, coarse_bar)
+    good = np.nonzero(_promising(frac, csde, alive, coarse_bar, st.tolerance))[0]
+    kept = good[suppress(cn[good], cd[good], np.argsort(-frac[good], kind="stable"), st)]
+    cn, cd, frac, csde = cn[kept], cd[kept], frac[kept], csde[kept]
     sn, sd = dihedral_slots(cn[:k_max], cd[:k_max], st, MAX_ORDER)
     sn, sd = sn[: 2 * k_max], sd[: 2 * k_max]
     if len(sn):
-        sn, sd, sfrac, salive = coarse_icp(
+        sn, sd, sfrac, ssde, salive = coarse_icp(
             level, sn, sd, _N_COARSE, st, tol, coarse_bar, start=2.0 * tol
         )
         cn = np.concatenate([cn, sn[salive]])
         cd = np.concatenate([cd, sd[salive]])
         frac = np.concatenate([frac, sfrac[salive]])
-        good = frac >= coarse_bar(float(frac.max(initial=0.0)))
-        cn, cd, frac = cn[good], cd[good], frac[good]
-        kept = suppress(cn, cd, np.argsort(-frac, kind="stable"), st)
+        csde = np.concatenate([csde, ssde[salive]])
+        ones = np.ones(len(frac), dtype=bool)
+        good = np.nonzero(_promising(frac, csde, ones, coarse_bar, st.tolerance))[0]
+        kept = good[suppress(cn[good], cd[good], np.argsort(-frac[good], kind="stable"), st)]
         cn, cd, frac = cn[kept], cd[kept], frac[kept]
     if not len(cn):
         return _empty()
@@ -341,7 +359,7 @@ def _select(
         return _empty()
     found = _scored(cloud, n, d, st, tol, exact=True)
     keep = _accepted(found.score, found.cover, found.sde, rule, tol, None)
-    found = found.take(np.nonzero(keep)[0]).best_first(st)
+    found = _polished(cloud, found.take(np.nonzero(keep)[0]), st, tol).best_first(st)
     if not len(found.n):
         return _empty()
     best = float(found.score.max())
@@ -364,6 +382,29 @@ def _select(
     return Found(found.n, found.d, found.score, found.cover, found.sde, *axes)
 
 
+def _polished(cloud: Cloud, found: _Set, st: Settings, tol: float) -> _Set:
+    """The planes, each polished towards the least SDE where that lowers its SDE by 10 %.
+
+    Only planes whose SDE exceeds half the squared tolerance are polished (an exact symmetry is
+    at the least SDE already), and not on a noisy surface (the tolerance widened), where the
+    SDE is mostly the noise's; the polished plane keeps its place and takes its own scores.
+    """
+    rows = [i for i in range(len(found.n)) if found.sde[i] > _POLISH_ABOVE * tol * tol]
+    if not rows or tol > st.tolerance:  # on a noisy surface the SDE is the noise's
+        return found
+    pn = np.empty((len(rows), 3))
+    pd = np.empty(len(rows))
+    for k, i in enumerate(rows):
+        pn[k], pd[k] = polish_sde(cloud.fine, found.n[i], float(found.d[i]), _N_FINAL, st, tol)
+    new = _scored(cloud, pn, pd, st, tol, exact=True)
+    out = found.take(list(range(len(found.n))))
+    for k, i in enumerate(rows):
+        if new.sde[k] < 0.9 * found.sde[i] and new.cover[k] >= MIN_COVERAGE:
+            out.n[i], out.d[i] = new.n[k], new.d[k]
+            out.score[i], out.cover[i], out.sde[i] = new.score[k], new.cover[k], new.sde[k]
+    return out
+
+
 def _accepted(
     score: FloatArray,
     cover: FloatArray,
@@ -378,7 +419,10 @@ def _accepted(
     if best is None:
         best = float(score[valid].max(initial=0.0))
     bar = rule.bar(best) - slack
-    return np.asarray(valid & (score >= rule.min_score) & ((score >= bar) | (sde <= tol * tol)))
+    # the SDE vouches for a plane only where (nearly) every reflection is observed: an excused
+    # reflection is no evidence either way
+    close = (sde <= rule.sde_max) & (cover >= _SDE_COVERAGE)
+    return np.asarray(valid & (score >= rule.min_score) & ((score >= bar) | close))
 
 
 def _rings(
