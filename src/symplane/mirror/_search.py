@@ -299,8 +299,10 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
         cn, cd, frac = cn[kept], cd[kept], frac[kept]
     if not len(cn):
         return _empty()
-    kept = _ring_reduce(cloud, cn, cd, frac, st, tol, coarse_bar)[: 3 * k_max]
-    fn, fd, ok = fine_icp(cloud.fine, cn[kept], cd[kept], _fine_count(cloud), st, tol, fine_bar)
+    ring = np.array(
+        _ring_reduce(cloud, cn, cd, frac, st, tol, coarse_bar)[: 3 * k_max], dtype=np.int64
+    )
+    fn, fd, ok = fine_icp(cloud.fine, cn[ring], cd[ring], _fine_count(cloud), st, tol, fine_bar)
     fn, fd = fn[ok], fd[ok]
     return _select(cloud, fn, fd, st, tol, k_max, rule)
 
