@@ -16,12 +16,12 @@ points. A pair :math:`(p, q)` votes for its bisector :math:`u = (p - q)/\lVert p
 :math:`d = -u\cdot(p + q)/2` when its points are at least 5 % of the diagonal apart, their shape
 descriptors (covariance eigenvalue ratios of 12, 24 and 48 neighbours) agree to 0.03 at every
 scale (or to twice their median difference between neighbouring points, on a noisy surface),
-and the reflected normal of :math:`p` agrees with :math:`q`'s within the normal angle. The votes are accumulated on a Hough grid: 2,048 normals (a Fibonacci lattice of the sphere,
-about 4.5° apart, each vote counted at :math:`u` and :math:`-u`) times offset bins of 1/64 of
-the diagonal, smoothed over the lattice neighbours within 5.5° and one offset bin on either
-side. Peaks are
-taken greedily (each one suppressing its neighbourhood); a peak's plane is the mean of the votes
-within 5° and 0.02 of it.
+and the reflected normal of :math:`p` agrees with :math:`q`'s within the normal angle. The
+votes are accumulated on a Hough grid: 2,048 normals (a Fibonacci lattice of the sphere, about
+4.5° apart, each vote counted at :math:`u` and :math:`-u`) times offset bins of 1/64 of the
+diagonal, smoothed over the lattice neighbours within 5.5° and one offset bin on either side.
+Peaks are taken greedily (each one suppressing its neighbourhood); a peak's plane is the mean of
+the votes within 5° and 0.02 of it.
 """
 
 from __future__ import annotations
