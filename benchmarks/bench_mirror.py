@@ -25,7 +25,8 @@ shape's index):
   rotation, scaled) and whether every returned plane has SDE <= 1e-4.
 - **PCA**: the best principal plane (of the three through the centroid of the samples, the
   least SDE), the baseline; the best returned plane is worse when its SDE exceeds the PCA
-  plane's by more than 1e-6.
+  plane's by more than 1e-6 (or when no plane is returned and the PCA plane's SDE is at most
+  1e-4).
 - **Partial**: 20,000 area samples (points only, normals estimated) with 15 % and 30 % of them
   cropped away along a random direction; the top plane is true when its SDE on the full mesh is
   at most 1e-4 (and, for a shape without reference planes, when no plane is returned).
@@ -434,8 +435,9 @@ def evaluate(
         "all_true": bool(all(v <= TRUE_SDE for v in sde)),
         "best_sde": best,
         "pca_sde": best_pca,
+        # worse: a larger SDE than the PCA plane's, when a plane is returned or PCA's is true
         "worse_than_pca": bool(
-            best > best_pca + 1e-6 and not (best <= TRUE_SDE and best_pca > TRUE_SDE)
+            best > best_pca + 1e-6 and (math.isfinite(best) or best_pca <= TRUE_SDE)
         ),
         "revolution": bool(res.revolution),
         "time": seconds,

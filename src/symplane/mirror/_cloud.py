@@ -283,8 +283,17 @@ def sample_spacing(tree: Any, pts: FloatArray) -> float:
     return float(np.median(dist[:, -1]))
 
 
-def prepare_cloud(x: FloatArray, normals: FloatArray | None, perm: IntArray, st: Settings) -> Cloud:
+def prepare_cloud(
+    x: FloatArray,
+    normals: FloatArray | None,
+    perm: IntArray,
+    st: Settings,
+    edges: tuple[FloatArray, FloatArray] | None = None,
+) -> Cloud:
     """Subsample, estimate normals (unless given), descriptors and the open boundary.
+
+    ``edges`` (points along the open edges of a mesh, with their outward directions, in the
+    frame of ``x``) replace the open boundary found from the points: a mesh knows its own.
 
     ``perm`` is a random permutation of the points; its first ``n_target`` entries are the
     target set and the coarse set is its prefix, so the subsets are nested and depend on the
@@ -315,17 +324,13 @@ def prepare_cloud(x: FloatArray, normals: FloatArray | None, perm: IntArray, st:
         nrm = np.ascontiguousarray(normals[order])
     cnrm = nrm[:n_c]
     feats = _descriptors(coarse, cidx)
-    cmark, cout = _boundary(coarse, cnrm, cidx[:, :k_edge], coarse)
-    edge = coarse[cmark]
+    if edges is None:
+        cmark, cout = _boundary(coarse, cnrm, cidx[:, :k_edge], coarse)
+        edge, edge_out = coarse[cmark], cout[cmark]
+    else:
+        edge, edge_out = edges
     h_c = sample_spacing(ctree, coarse)
-    far = Far(
-        ctree,
-        h_c,
-        cKDTree(edge) if len(edge) else None,
-        edge,
-        cout[cmark],
-        2.0 * h_c,
-    )
+    far = Far(ctree, h_c, cKDTree(edge) if len(edge) else None, edge, edge_out, 2.0 * h_c)
     fine = Level(target, nrm, tree, sample_spacing(tree, target), far)
     level = Level(coarse, cnrm, ctree, h_c, far)
     spread, axes = np.linalg.eigh(x.T @ x / len(x))

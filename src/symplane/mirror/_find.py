@@ -17,11 +17,14 @@ from ._cloud import Cloud, Settings, normalise, prepare_cloud
 from ._inputs import Inputs, read_inputs
 from ._rotation import RotationSymmetry, to_input_frame
 from ._search import Found, Rule, search_planes, working_tolerance
+from ._surface import open_edge_samples
 
 __all__ = ["MirrorPlanes", "find_mirror_planes", "prepare", "settings"]
 
 # The coarse set: normals, descriptors, votes, screening and coarse ICP (a few thousand points).
 N_COARSE = 2_000
+# Points along a mesh's open edges at most this far apart (diagonal units).
+_EDGE_STEP = 0.005
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -118,7 +121,12 @@ def prepare(
         )
     x, center, diag = normalise(inp.points, func)
     perm = gen.permutation(len(x))
-    return inp, prepare_cloud(x, inp.normals, perm, st), (center, diag)
+    edges = None
+    if inp.mesh is not None and st.partial:  # the mesh's own open boundary, normalised
+        verts, faces = inp.mesh
+        pts, out = open_edge_samples((verts - center) / diag, faces, _EDGE_STEP)
+        edges = (pts, out)
+    return inp, prepare_cloud(x, inp.normals, perm, st, edges), (center, diag)
 
 
 def find_mirror_planes(

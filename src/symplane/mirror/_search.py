@@ -74,6 +74,8 @@ _FINE_MARGIN = 0.02
 _RING_GROUP = 5
 # Planes with an SDE above this many squared tolerances are polished towards the least SDE.
 _POLISH_ABOVE = 0.5
+# A plane's SDE is at most the square of this many tolerances.
+_RMS_TOLERANCES = 2.0
 # The SDE clause of the selection needs this coverage.
 _SDE_COVERAGE = 0.98
 # A ring's test planes score at most this far below its best plane; they are first scored on
@@ -94,11 +96,13 @@ _OFF_LATTICE = 90.0 / MAX_ORDER
 class Rule:
     r"""Which planes are returned.
 
-    With ``best`` the best score among the planes with enough coverage, a plane is kept when
-    its coverage is at least :data:`MIN_COVERAGE`, its score at least ``min_score`` and either
-    its score is at least :meth:`bar` or its SDE is at most ``sde_max`` (the squared requested
-    tolerance, not widened for noise) with (nearly) every reflection observable (a symmetry to
-    within the tolerance in the mean-square sense, whatever its score).
+    With ``best`` the best score among the valid planes (coverage at least
+    :data:`MIN_COVERAGE`, SDE at most :math:`(2\tau)^2` unless ``relative`` is given), a valid
+    plane is kept when its score
+    is at least ``min_score`` and :meth:`bar`, or when its SDE is at most ``sde_max`` (the
+    squared requested tolerance, not widened for noise) with (nearly) every reflection
+    observable and a score of at least half ``min_score`` (a symmetry to within the tolerance
+    in the mean-square sense, though most reflections may land just beyond it).
     """
 
     min_score: float
@@ -417,14 +421,19 @@ def _accepted(
     slack: float = 0.0,
 ) -> BoolArray:
     """The planes the rule keeps (``best`` from these planes unless given)."""
+    # a plane whose reflections are off the surface by more than twice the tolerance (in the
+    # root-mean-square sense) is no mirror plane, whatever fraction lands within it (the
+    # relative rule of 0.1.0 keeps such partial symmetries when asked for)
     valid = cover >= MIN_COVERAGE
+    if rule.relative is None:
+        valid &= sde <= (_RMS_TOLERANCES * tol) ** 2
     if best is None:
         best = float(score[valid].max(initial=0.0))
     bar = rule.bar(best) - slack
     # the SDE vouches for a plane only where (nearly) every reflection is observed: an excused
     # reflection is no evidence either way
-    close = (sde <= rule.sde_max) & (cover >= _SDE_COVERAGE)
-    return np.asarray(valid & (score >= rule.min_score) & ((score >= bar) | close))
+    close = (sde <= rule.sde_max) & (cover >= _SDE_COVERAGE) & (score >= 0.5 * rule.min_score)
+    return np.asarray(valid & (((score >= rule.min_score) & (score >= bar)) | close))
 
 
 def _rings(

@@ -28,7 +28,14 @@ from .._checks import as_generator, check_finite, check_int
 from .._types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 
-__all__ = ["MeshSurface", "is_mesh", "mesh_arrays", "sample_surface", "sample_triangles"]
+__all__ = [
+    "MeshSurface",
+    "is_mesh",
+    "mesh_arrays",
+    "open_edge_samples",
+    "sample_surface",
+    "sample_triangles",
+]
 
 # Triangles whose nearest centroids give the first upper bound of the exact distance.
 _FIRST = 8
@@ -294,6 +301,44 @@ class MeshSurface:
                 hit = opened[sel, e] & (((x[sel] - point[sel]) * o).sum(1) > 0)
                 out[np.nonzero(sel)[0][hit]] = True
         return out
+
+
+def open_edge_samples(
+    verts: FloatArray, faces: IntArray, step: float, cap: int = 20_000
+) -> tuple[FloatArray, FloatArray]:
+    """Points along the edges used by one triangle only, with their outward directions.
+
+    The outward direction lies in the triangle's plane, orthogonal to the edge, away from the
+    triangle. Points are ``step`` apart at most (every edge gets its two ends and its middle
+    at least); beyond ``cap`` points, an evenly strided subset. A closed mesh has none.
+    """
+    tri = verts[faces]
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area2 = np.linalg.norm(cross, axis=1)
+    keep = area2 > 0
+    f, t, nrm = faces[keep], tri[keep], cross[keep] / area2[keep, None]
+    edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
+    _, inverse, counts = np.unique(
+        np.sort(edges, axis=1), axis=0, return_inverse=True, return_counts=True
+    )
+    single = np.nonzero(counts[inverse.reshape(-1)] == 1)[0]
+    if not len(single):
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    ti, e = single // 3, single % 3
+    p0, p1, opp = t[ti, e], t[ti, (e + 1) % 3], t[ti, (e + 2) % 3]
+    out = np.cross(p1 - p0, nrm[ti])
+    out /= np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+    out *= np.where(((opp - p0) * out).sum(axis=1) > 0, -1.0, 1.0)[:, None]
+    length = np.linalg.norm(p1 - p0, axis=1)
+    parts = np.maximum(2, np.ceil(length / max(step, 1e-300)).astype(np.int64))
+    rows = np.repeat(np.arange(len(p0)), parts + 1)
+    frac = np.concatenate([np.linspace(0.0, 1.0, k + 1) for k in parts])
+    pts = p0[rows] + frac[:, None] * (p1 - p0)[rows]
+    dirs = out[rows]
+    if len(pts) > cap:
+        pick = np.linspace(0, len(pts) - 1, cap).astype(np.int64)
+        pts, dirs = pts[pick], dirs[pick]
+    return pts, dirs
 
 
 def aabb_diagonal(verts: FloatArray, faces: IntArray) -> float:
