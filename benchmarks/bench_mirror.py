@@ -367,6 +367,16 @@ def _matches(planes: Plane, n: np.ndarray, d: float, diag: float, centre: np.nda
     return bool(ok.any())
 
 
+def _same_axis(
+    a: np.ndarray, pa: np.ndarray, b: np.ndarray, pb: np.ndarray, centre: np.ndarray, diag: float
+) -> bool:
+    """Two lines within 2° and, next to the shape's centre, 1 % of the diagonal of each other."""
+    if abs(float(a @ b)) < math.cos(math.radians(ANGLE_DEG)):
+        return False
+    on_a = pa + ((centre - pa) @ a) * a  # the point of line a nearest the centre
+    return bool(np.linalg.norm(np.cross(on_a - pb, b)) <= OFFSET * diag)
+
+
 def pca_planes(points: np.ndarray) -> Plane:
     c = points.mean(axis=0)
     _, vec = np.linalg.eigh(np.cov((points - c).T))
@@ -404,15 +414,8 @@ def evaluate(
         for i in range(len(res.axes))
         if res.axes.orders[i] == 0
     ]
-    axis_found = [
-        any(
-            abs(float(a @ g)) >= math.cos(math.radians(ANGLE_DEG))
-            and np.linalg.norm(np.cross(gp - p, a)) <= OFFSET * diag
-            for g, gp in got_axes
-        )
-        for a, p in axes
-    ]
     centre = moved.vertices[np.unique(moved.faces)].mean(axis=0)
+    axis_found = [any(_same_axis(g, gp, a, p, centre, diag) for g, gp in got_axes) for a, p in axes]
     found = [
         (_matches(res.planes, n, d, diag, centre) or (through and all(axis_found)))
         for n, d, through in refs
