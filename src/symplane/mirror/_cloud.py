@@ -39,8 +39,10 @@ __all__ = [
     "sample_spacing",
 ]
 
-# Neighbours of a local covariance (normals): enough for a stable 3x3 scatter.
+# Neighbours of a local covariance (normals): enough for a stable 3x3 scatter; on thin parts
+# the 6 nearest (see _planar_pca).
 _K_NORMAL = 12
+_K_THIN = 6
 # The noise estimate: quadrics fitted to the 24 nearest neighbours of 500 points.
 _K_NOISE = 24
 _N_NOISE = 500
@@ -161,6 +163,25 @@ def _local_pca(points: FloatArray, idx: IntArray, source: FloatArray) -> tuple[A
     cov = np.matmul(nb.transpose(0, 2, 1), nb) / idx.shape[1]
     evals, evecs = np.linalg.eigh(cov)
     return np.maximum(evals, 0.0), evecs
+
+
+def _planar_pca(target: FloatArray, idx: IntArray) -> tuple[Any, Any]:
+    """:func:`_local_pca` of the 6 and of the 12 nearest points; per point the flatter one.
+
+    Flatter: the smaller share of the least eigenvalue. On a thin part, 12 neighbours reach the
+    other side and their least principal direction lies in the surface; the 6 nearest stay on
+    one side. Elsewhere the 12 give the steadier normal.
+    """
+    big = _local_pca(target, idx, target)
+    if idx.shape[1] <= _K_THIN:
+        return big
+    small = _local_pca(target, idx[:, :_K_THIN], target)
+    share_big = big[0][:, 0] / np.maximum(big[0].sum(axis=1), 1e-300)
+    share_small = small[0][:, 0] / np.maximum(small[0].sum(axis=1), 1e-300)
+    pick = share_small < share_big
+    evals = np.where(pick[:, None], small[0], big[0])
+    evecs = np.where(pick[:, None, None], small[1], big[1])
+    return evals, evecs
 
 
 def _descriptors(coarse: FloatArray, idx: IntArray) -> FloatArray:
@@ -312,7 +333,7 @@ def prepare_cloud(
     if normals is None:
         # Normals from the target points' own neighbourhoods (thin parts need small patches);
         # when noise dominates them, from coarse patches, and wide ones if it still does.
-        evals, evecs = _local_pca(target, _query(tree, target, min(_K_NORMAL, n_t))[1], target)
+        evals, evecs = _planar_pca(target, _query(tree, target, min(_K_NORMAL, n_t))[1])
         for source, k in ((ctree, min(_K_NORMAL, n_c)), (ctree, k_wide)):
             spread_n = float(np.median(np.sqrt(evals[:, 0])))
             radius = float(np.median(np.sqrt(evals[:, 1] + evals[:, 2])))
