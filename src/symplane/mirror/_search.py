@@ -76,6 +76,8 @@ _RING_GROUP = 5
 _POLISH_ABOVE = 0.5
 # A plane's SDE is at most the square of this many tolerances.
 _RMS_TOLERANCES = 2.0
+# Planes through one line fitting no lattice make a ring by their SDE when at least this many.
+_IRREGULAR = 3
 # The SDE clause of the selection needs this coverage.
 _SDE_COVERAGE = 0.98
 # A ring's test planes score at most this far below its best plane; they are first scored on
@@ -443,22 +445,34 @@ def _rings(
 
     A line shared by two or more selected planes is continuous when its test planes
     (:func:`_test_planes`) pass the selection rule and score within :data:`_RING_MARGIN` of its
-    best plane. They are scored on 1,000 points first: most lines fail there.
+    best plane, or, when its planes (at least :data:`_IRREGULAR`) fit no lattice of order
+    :data:`MAX_ORDER` or less, when its test planes are symmetries by their SDE: a body of
+    revolution that is not exactly one (a turned part with an exact dihedral group of a higher
+    order, its other planes within 1e-4 of the diagonal squared). An octagonal prism's planes
+    fit the lattice of order 8, and stay 8 planes. The test planes are scored on 1,000 points
+    first: most lines fail there.
     """
     out = []
     used: set[int] = set()
-    for axis, point, members, _ in axes_of_planes(found.n, found.d, MAX_ORDER, 2.0 * st.nms_offset):
+    for axis, point, members, k in axes_of_planes(found.n, found.d, MAX_ORDER, 2.0 * st.nms_offset):
         if set(members) <= used:
             continue
         ranked = sorted(members, key=lambda i: (-found.score[i], i))
         floor = max(rule.bar(best), float(found.score[ranked[0]]) - _RING_MARGIN)
+        irregular = k is None and len(members) >= _IRREGULAR
         tn, td = _test_planes(axis, point, found.n, ranked)
         quick = score_planes(cloud.fine, tn, td, st, _N_QUICK, tol, st.normal_angle)
-        if bool((quick.score < floor - _QUICK_MARGIN).any()):
+        low = quick.score < floor - _QUICK_MARGIN
+        if irregular:
+            low &= quick.sde > 2.0 * rule.sde_max
+        if bool(low.any()):
             continue
         ts = _scored(cloud, tn, td, st, tol)
         passed = _accepted(ts.score, ts.cover, ts.sde, rule, tol, best)
-        if bool(passed.all()) and bool((ts.score >= floor).all()):
+        like = ts.score >= floor
+        if irregular:  # planes at no lattice: symmetries by their SDE make a ring too
+            like |= (ts.sde <= rule.sde_max) & (ts.cover >= _SDE_COVERAGE)
+        if bool(passed.all()) and bool(like.all()):
             out.append((axis, point, ranked, float(ts.score.min())))
             used |= set(members)
     return out

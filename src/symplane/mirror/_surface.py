@@ -186,6 +186,24 @@ def closest_on_triangles(x: FloatArray, a: FloatArray, b: FloatArray, c: FloatAr
     return out, region
 
 
+def _edge_counts(faces: IntArray, n_verts: int) -> IntArray:
+    """How many triangles use each edge (ab, bc, ca of each face, in that order, flattened).
+
+    An edge is keyed by ``lo * n_verts + hi`` of its vertex indices: one sort of integers.
+    """
+    edges = np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], axis=1)
+    edges = edges.reshape(-1, 2)
+    key = edges.min(axis=1) * n_verts + edges.max(axis=1)
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    start = np.r_[True, ks[1:] != ks[:-1]]
+    group = np.cumsum(start) - 1
+    sizes = np.bincount(group)
+    out = np.empty(len(key), dtype=np.int64)
+    out[order] = sizes[group]
+    return out
+
+
 class MeshSurface:
     """Exact closest-point queries on a triangle mesh (see the module docstring).
 
@@ -218,11 +236,8 @@ class MeshSurface:
 
     def _open_edges(self) -> BoolArray:
         """Per triangle and edge (ab, bc, ca): whether no other triangle shares the edge."""
-        f = self.faces
-        edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
-        key = np.sort(edges, axis=1)
-        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        return np.asarray(counts[inverse.reshape(-1)] == 1).reshape(-1, 3)
+        counts = _edge_counts(self.faces, int(self.faces.max(initial=0)) + 1)
+        return np.asarray(counts == 1).reshape(-1, 3)
 
     def _pairs(self, x: FloatArray, bound: FloatArray) -> tuple[IntArray, IntArray]:
         """(query, triangle) pairs whose bounding spheres come within ``bound`` of the queries."""
@@ -317,11 +332,7 @@ def open_edge_samples(
     area2 = np.linalg.norm(cross, axis=1)
     keep = area2 > 0
     f, t, nrm = faces[keep], tri[keep], cross[keep] / area2[keep, None]
-    edges = np.stack([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]], axis=1).reshape(-1, 2)
-    _, inverse, counts = np.unique(
-        np.sort(edges, axis=1), axis=0, return_inverse=True, return_counts=True
-    )
-    single = np.nonzero(counts[inverse.reshape(-1)] == 1)[0]
+    single = np.nonzero(_edge_counts(f, len(verts)) == 1)[0]
     if not len(single):
         return np.zeros((0, 3)), np.zeros((0, 3))
     ti, e = single // 3, single % 3
