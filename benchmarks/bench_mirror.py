@@ -395,9 +395,9 @@ def evaluate(
     rot, t, s = similarity(index)
     moved = _moved(mesh, rot, t, s)
     diag = ref["diag"] * s
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     res = find_mirror_planes(moved, rng=0)
-    seconds = time.perf_counter() - start
+    seconds, cpu = time.perf_counter() - start, time.process_time() - cpu
     refs = [
         (
             rot @ np.array(p["normal"]),
@@ -444,6 +444,7 @@ def evaluate(
         ),
         "revolution": bool(res.revolution),
         "time": seconds,
+        "cpu": cpu,
     }
     for frac in (0.15, 0.30):
         part = crop(pts, frac, seed=index)
@@ -501,35 +502,82 @@ def _fmt(x: float) -> str:
     return "-" if not math.isfinite(x) else f"{x:.0e}"
 
 
+_COLUMNS = (
+    "shape",
+    "faces",
+    "ref planes (axes)",
+    "found",
+    "returned",
+    "max SDE",
+    "best SDE",
+    "PCA SDE",
+    "crop 15 %",
+    "crop 30 %",
+    "time (s)",
+    "CPU (s)",
+)
+
+
+def _cells(r: dict[str, Any]) -> list[str]:
+    mx = max(r["sde"]) if r["sde"] else math.nan
+    return [
+        r["name"],
+        str(r["faces"]),
+        f"{r['refs']} ({r['ref_axes']})",
+        "yes" if r["all_found"] else "NO",
+        str(r["returned"]),
+        _fmt(mx),
+        _fmt(r["best_sde"]),
+        _fmt(r["pca_sde"]),
+        "yes" if r["crop15"] else "no",
+        "yes" if r["crop30"] else "no",
+        f"{r['time']:.2f}",
+        f"{r['cpu']:.2f}",
+    ]
+
+
 def print_table(rows: list[dict[str, Any]]) -> None:
-    print(
-        "\n| shape | faces | ref planes (axes) | found | returned | max SDE | best SDE | PCA SDE | crop 15 % | crop 30 % | time (s) |"
-    )
-    print("|---|---:|---:|:---:|---:|---:|---:|---:|:---:|:---:|---:|")
+    print("\n| " + " | ".join(_COLUMNS) + " |")
+    print("|---|" + "---:|" * (len(_COLUMNS) - 1))
     for r in rows:
-        mx = max(r["sde"]) if r["sde"] else math.nan
-        print(
-            f"| {r['name']} | {r['faces']} | {r['refs']} ({r['ref_axes']}) | {'yes' if r['all_found'] else 'NO'} | "
-            f"{r['returned']} | {_fmt(mx)} | {_fmt(r['best_sde'])} | {_fmt(r['pca_sde'])} | "
-            f"{'yes' if r['crop15'] else 'no'} | {'yes' if r['crop30'] else 'no'} | {r['time']:.2f} |"
-        )
+        print("| " + " | ".join(_cells(r)) + " |")
 
 
-def summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
+def summary(rows: list[dict[str, Any]]) -> dict[str, str]:
     sym = [r for r in rows if r["refs"]]
+    asym = [r for r in rows if not r["refs"]]
     times = np.array([r["time"] for r in rows])
+    cpu = np.array([r["cpu"] for r in rows])
     return {
-        "shapes": len(rows),
-        "with planes": len(sym),
+        "shapes (with mirror planes)": f"{len(rows)} ({len(sym)})",
         "reference planes all found": f"{sum(r['all_found'] for r in rows)}/{len(rows)}",
         "every returned plane SDE <= 1e-4": f"{sum(r['all_true'] for r in rows)}/{len(rows)}",
-        "best plane worse than PCA": f"{sum(r['worse_than_pca'] for r in rows)}/{len(rows)}",
+        "best plane worse than PCA's": f"{sum(r['worse_than_pca'] for r in rows)}/{len(rows)}",
         "crop 15 %: top plane true": f"{sum(r['crop15'] for r in sym)}/{len(sym)}",
         "crop 30 %: top plane true": f"{sum(r['crop30'] for r in sym)}/{len(sym)}",
-        "crop, asymmetric shapes with no plane (15 %, 30 %)": f"{sum(r['crop15'] for r in rows if not r['refs'])}, {sum(r['crop30'] for r in rows if not r['refs'])} of {len(rows) - len(sym)}",
+        "crop 15 %, 30 %: no plane on a shape without": (
+            f"{sum(r['crop15'] for r in asym)}, {sum(r['crop30'] for r in asym)} of {len(asym)}"
+        ),
         "same planes for every seed": f"{sum(r['seed_stable'] for r in rows)}/{len(rows)}",
         "time median / max (s)": f"{np.median(times):.3f} / {times.max():.3f}",
+        "CPU median / max (s)": f"{np.median(cpu):.3f} / {cpu.max():.3f}",
     }
+
+
+def write_rst(sets: list[tuple[str, list[dict[str, Any]]]], path: Path, load: str) -> None:
+    """The summaries (one column per shape set) as a reStructuredText list table."""
+    sums = [summary(rows) for _, rows in sets]
+    lines = [
+        ".. list-table::",
+        "   :header-rows: 1",
+        "",
+        "   * - " + (load or "measure"),
+        *[f"     - {name}" for name, _ in sets],
+    ]
+    for key in sums[0]:
+        lines.append(f"   * - {key}")
+        lines += [f"     - {s[key]}" for s in sums]
+    path.write_text("\n".join(lines) + "\n")
 
 
 def figure(rows: list[dict[str, Any]], path: Path) -> None:
@@ -584,10 +632,13 @@ def main() -> None:
     parser.add_argument("--figure", type=Path, default=None, help="draw the figure here")
     parser.add_argument("--seeds", default="1,2", help="other seeds that must give the same planes")
     parser.add_argument("--only", default="", help="comma-separated shape names")
+    parser.add_argument("--rst", type=Path, default=None, help="write the summary table here")
+    parser.add_argument("--label", default="", help="the column title of --rst")
     args = parser.parse_args()
     print(machine())
     print("load average (1, 5, 15 min): " + ", ".join(f"{x:.2f}" for x in os.getloadavg()))
     shapes = load_folder(args.folder) if args.folder else cad_shapes()
+    index = {name: i for i, name in enumerate(shapes)}  # the similarity of a shape: its index
     if args.only:
         keep = set(args.only.split(","))
         shapes = {k: v for k, v in shapes.items() if k in keep}
@@ -597,16 +648,11 @@ def main() -> None:
     seeds = [int(s) for s in args.seeds.split(",") if s]
     find_mirror_planes(trimesh.creation.box(), rng=0)  # warm-up (imports, caches)
     rows = []
-    for i, (name, mesh) in enumerate(shapes.items()):
+    for name, mesh in shapes.items():
         ref = cached_references(name, mesh, refs_dir)
-        row = evaluate(i, name, mesh, ref, seeds)
+        row = evaluate(index[name], name, mesh, ref, seeds)
         rows.append(row)
-        print(
-            f"{name}: refs {row['refs']} ({row['ref_axes']}), found {row['all_found']}, returned {row['returned']}, "
-            f"max SDE {_fmt(max(row['sde']) if row['sde'] else math.nan)}, PCA {_fmt(row['pca_sde'])}, "
-            f"crops {row['crop15']}/{row['crop30']}, stable {row['seed_stable']}, {row['time']:.2f} s",
-            flush=True,
-        )
+        print(" | ".join(_cells(row)), flush=True)
     print_table(rows)
     print()
     for key, value in summary(rows).items():
@@ -616,6 +662,9 @@ def main() -> None:
         args.json.write_text(json.dumps(rows, indent=1))
     if args.figure:
         figure(rows, args.figure)
+    if args.rst:
+        label = args.label or (args.folder.name if args.folder else "generated shapes")
+        write_rst([(label, rows)], args.rst, "")
 
 
 if __name__ == "__main__":
