@@ -11,7 +11,7 @@ When two variances are within 20 % of each other their eigenvectors are ill-dete
 direction of their plane may be the normal: a ring of 60 normals (3° apart) in that plane is
 scored as well; when all three are, a hemisphere of 300 normals (about 7° apart).
 
-**Pair votes at three scales.** The first 128 coarse points are paired with all the coarse
+**Pair votes at three scales.** The first 96 coarse points are paired with all the coarse
 points. A pair :math:`(p, q)` votes for its bisector :math:`u = (p - q)/\lVert p - q\rVert`,
 :math:`d = -u\cdot(p + q)/2` when its points are at least 5 % of the diagonal apart, their shape
 descriptors (covariance eigenvalue ratios of 12, 24 and 48 neighbours) agree to 0.03 at every
@@ -46,7 +46,7 @@ _DEGENERATE = 0.2
 _RING = 60
 _HEMISPHERE = 300
 # Vote sources (a prefix of the coarse points), least pair separation, descriptor tolerance.
-_SOURCES = 128
+_SOURCES = 96
 _MIN_SEPARATION = 0.05
 _FEATURE_TOL = 0.03
 # The Hough grid: lattice normals, offset bin width and range, smoothing radius (degrees).

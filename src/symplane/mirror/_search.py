@@ -47,7 +47,7 @@ __all__ = ["Found", "Rule", "search_planes", "working_tolerance"]
 # score. The fine ICP uses more points on noisy surfaces (its precision is noise-limited):
 # up to 15,000 (see :func:`_fine_count`).
 _N_SCREEN = 400
-_N_COARSE = 800
+_N_COARSE = 600
 _N_FINE = 3000
 _N_FINE_MAX = 20_000
 _N_FINAL = 6000
@@ -226,14 +226,19 @@ def _uniform_rings(
     screening's points, are all within :data:`_RING_MARGIN` of the best one is a ring of
     mirror planes of a surface of revolution (a dihedral group of order 12 or less leaves seeds
     7.5° or more from its planes, which score much less): refining its 60 seeds would find
-    them all again. The reduction is confirmed later (:func:`_rings`). Also returns the lines
-    of the uniform rings (through the centroid, the origin).
+    them all again. The reduction is confirmed later (:func:`_rings`). Of a ring that is not
+    uniform only the peaks (seeds scoring at least their neighbours and half the best) are
+    kept. Also returns the lines of the uniform rings (through the centroid, the origin).
     """
     drop: set[int] = set()
     lines: list[FloatArray] = []
     for lo, hi in rings:
         sc = score_planes(cloud.fine, n[lo:hi], d[lo:hi], st, _N_SCREEN, tol, st.normal_angle)
         if float(sc.score.min()) < float(sc.score.max()) - _RING_MARGIN:
+            # not uniform: only its peaks are seeds (a ring is circular: 180° closes it)
+            v = sc.score
+            peak = (v >= np.roll(v, 1)) & (v >= np.roll(v, -1)) & (v >= 0.5 * float(v.max()))
+            drop |= {lo + i for i in range(hi - lo) if not peak[i]}
             continue
         best = int(np.argmax(sc.score))
         right = (best + (hi - lo) // 2) % (hi - lo)
