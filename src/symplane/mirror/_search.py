@@ -80,10 +80,12 @@ _RMS_TOLERANCES = 2.0
 _IRREGULAR = 3
 # The SDE clause of the selection needs this coverage.
 _SDE_COVERAGE = 0.98
+# A seed of the hemisphere is a peak when it scores at least all seeds this close (degrees).
+_PEAK_DEG = 12.0
 # A ring's test planes score at most this far below its best plane; they are first scored on
 # this many points, and a line whose test planes fall this far below on them is no ring.
 _RING_MARGIN = 0.05
-_N_QUICK = 1000
+_N_QUICK = 600
 _QUICK_MARGIN = 0.1
 # Largest order of the dihedral groups completed and reported.
 MAX_ORDER = 12
@@ -271,6 +273,12 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
     """Seeds -> screening -> coarse ICP -> slots -> fine ICP -> score -> selection -> axes."""
     tol = working_tolerance(cloud, st)
     pn, pd, rings = pca_seeds(cloud)
+    if len(pn) > 3 and not rings:  # a hemisphere of seeds: is every plane a mirror plane?
+        sc = score_planes(cloud.fine, pn[3:], pd[3:], st, _N_SCREEN, tol, st.normal_angle)
+        if float(sc.score.min()) >= float(sc.score.max()) - _RING_MARGIN:
+            return _sphere(cloud, st, tol, rule)
+        peaks = _peaks(pn[3:], sc.score)  # only the local maxima are seeds
+        pn, pd = np.concatenate([pn[:3], pn[3:][peaks]]), np.concatenate([pd[:3], pd[3:][peaks]])
     keep, lines = _uniform_rings(cloud, pn, pd, rings, st, tol)
     pn, pd = pn[keep], pd[keep]
     n_pca = 3
@@ -316,6 +324,39 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
     fn, fd, ok = fine_icp(cloud.fine, cn[ring], cd[ring], _fine_count(cloud), st, tol, fine_bar)
     fn, fd = fn[ok], fd[ok]
     return _select(cloud, fn, fd, st, tol, k_max, rule)
+
+
+def _peaks(normals: FloatArray, score: FloatArray) -> IntArray:
+    """Seeds scoring at least every seed within :data:`_PEAK_DEG` (up to sign) and half the best."""
+    near = np.abs(normals @ normals.T) >= math.cos(math.radians(_PEAK_DEG))
+    top = np.where(near, score[None, :], -np.inf).max(axis=1)
+    return np.nonzero((score >= top) & (score >= 0.5 * float(score.max())))[0]
+
+
+def _sphere(cloud: Cloud, st: Settings, tol: float, rule: Rule) -> Found:
+    """A sphere (every plane through the centroid scores alike): the principal planes only.
+
+    Every line through the centroid is then a continuous axis; the three principal axes are
+    reported, with order 0.
+    """
+    n, d = cloud.axes.T.copy(), np.zeros(3)
+    found = _scored(cloud, n, d, st, tol, exact=True)
+    keep = np.nonzero(_accepted(found.score, found.cover, found.sde, rule, tol, None))[0]
+    if len(keep) < 3:
+        return _empty()
+    found = found.take(np.argsort(-found.score, kind="stable"))
+    axes = cloud.axes.T.copy()
+    return Found(
+        found.n,
+        found.d,
+        found.score,
+        found.cover,
+        found.sde,
+        axes,
+        np.zeros((3, 3)),
+        np.zeros(3, dtype=np.int64),
+        found.score.copy(),
+    )
 
 
 def _empty() -> Found:
@@ -454,22 +495,38 @@ def _rings(
     :data:`MAX_ORDER` or less, when its test planes are symmetries by their SDE: a body of
     revolution that is not exactly one (a turned part with an exact dihedral group of a higher
     order, its other planes within 1e-4 of the diagonal squared). An octagonal prism's planes
-    fit the lattice of order 8, and stay 8 planes. The test planes are scored on 1,000 points
-    first: most lines fail there.
+    fit the lattice of order 8, and stay 8 planes. The test planes of all lines are scored on
+    600 points first (one search): most lines fail there.
     """
+    lines = axes_of_planes(found.n, found.d, MAX_ORDER, 2.0 * st.nms_offset)
+    if not lines:
+        return []
+    # the quick test of every line at once: one search for all their test planes
+    tests = [
+        _test_planes(a, p, found.n, sorted(m, key=lambda i: (-found.score[i], i)))
+        for a, p, m, _ in lines
+    ]
+    quick = score_planes(
+        cloud.fine,
+        np.concatenate([t[0] for t in tests]),
+        np.concatenate([t[1] for t in tests]),
+        st,
+        _N_QUICK,
+        tol,
+        st.normal_angle,
+    )
     out = []
     used: set[int] = set()
-    for axis, point, members, k in axes_of_planes(found.n, found.d, MAX_ORDER, 2.0 * st.nms_offset):
+    for row, ((axis, point, members, k), (tn, td)) in enumerate(zip(lines, tests, strict=True)):
         if set(members) <= used:
             continue
         ranked = sorted(members, key=lambda i: (-found.score[i], i))
         floor = max(rule.bar(best), float(found.score[ranked[0]]) - _RING_MARGIN)
         irregular = k is None and len(members) >= _IRREGULAR
-        tn, td = _test_planes(axis, point, found.n, ranked)
-        quick = score_planes(cloud.fine, tn, td, st, _N_QUICK, tol, st.normal_angle)
-        low = quick.score < floor - _QUICK_MARGIN
+        part = slice(row * len(tn), (row + 1) * len(tn))
+        low = quick.score[part] < floor - _QUICK_MARGIN
         if irregular:
-            low &= quick.sde > 2.0 * rule.sde_max
+            low &= quick.sde[part] > 2.0 * rule.sde_max
         if bool(low.any()):
             continue
         ts = _scored(cloud, tn, td, st, tol)
