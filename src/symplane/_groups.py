@@ -352,11 +352,12 @@ def complete_dihedral(
         for slot in missing:
             cand_n = np.asarray(ideal.normal)[slot]
             cand_d = float(np.asarray(ideal.offset)[slot])
-            dup = any(
-                float(angles_deg(cand_n[None], an[None])[0, 0]) <= tol
-                and abs(cand_d - math.copysign(1.0, float(cand_n @ an)) * ad) <= dtol
-                for an, ad in zip(added_n, added_d, strict=True)
-            )
+            dup = False
+            if added_n:  # the slot duplicates a plane added before (one test for all of them)
+                an, ad = np.array(added_n), np.array(added_d)
+                same = angles_deg(cand_n[None], an)[0] <= tol
+                sign = np.where(an @ cand_n >= 0.0, 1.0, -1.0)
+                dup = bool((same & (np.abs(cand_d - sign * ad) <= dtol)).any())
             if not dup:
                 added_n.append(cand_n)
                 added_d.append(cand_d)

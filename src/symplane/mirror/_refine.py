@@ -59,8 +59,11 @@ _CONVERGED = 1e-6
 _CYCLING = 1e-5
 # A plane whose steps are this small has settled: its fraction of inliers changes little more.
 _SETTLED = 2e-3
-# A plane whose SDE is within this many squared tolerances is kept whatever its fraction.
+# A plane whose SDE is within this many squared tolerances is kept whatever its fraction, if
+# at least this fraction of its points is observable (the selection's test, with a margin for
+# the smaller sample; an SDE over a few observable points says little).
 _SDE_SLACK = 2.0
+_SDE_COVER = 0.9
 # Steps of the SDE polish at most.
 _POLISH_STEPS = 6
 # The fine ICP drops a plane still moving this far below the bar (it cannot reach it).
@@ -127,7 +130,8 @@ def coarse_icp(
     slides along itself). Returns the planes, their fractions of inliers and SDEs (of the final
     planes, for those alive) and which are alive (not dropped and not failed). A plane whose
     SDE is within the squared requested tolerance (times :data:`_SDE_SLACK`) is not dropped
-    for its fraction: the selection keeps such planes whatever their score.
+    for its fraction: the selection keeps such planes whatever their score. The SDE is infinite
+    where fewer than :data:`_SDE_COVER` of the points are observable.
     """
     pts, nrm = level.points[:count], level.normals[:count]
     n, d = normals.copy(), offsets.copy()
@@ -142,7 +146,7 @@ def coarse_icp(
         matches = match_many(level, pts, nrm, n[live], d[live], st, bound)
         for b, m in zip(live.tolist(), matches, strict=True):
             inlier, observed, delta = evaluate(level, m, st, tol, st.normal_angle)
-            frac[b], sde[b] = fraction(inlier, observed), mean_square(delta, observed)
+            frac[b], sde[b] = fraction(inlier, observed), _guarded_sde(delta, observed)
         if step == _COARSE_STEPS:  # the fractions of the final planes
             break
         if step >= 1:  # early stopping: drop the planes that cannot reach the bar
@@ -164,6 +168,13 @@ def coarse_icp(
                 n[b], d[b] = _gauss_newton(pts[keep], foot, m.nq[keep], n[b], float(d[b]))
         thr, angle = max(tol, 0.6 * thr), max(st.normal_angle, 0.8 * angle)
     return n, d, frac, sde, alive
+
+
+def _guarded_sde(delta: FloatArray, observed: BoolArray) -> float:
+    """The SDE of the observable points; infinite where fewer than :data:`_SDE_COVER` are."""
+    if float(observed.mean()) < _SDE_COVER:
+        return math.inf
+    return mean_square(delta, observed)
 
 
 def _point_to_point(
@@ -267,7 +278,7 @@ def fine_icp(
         matches = match_many(level, pts, nrm, n[live], d[live], st, search_bound(level, tol))
         for row, (b, m) in enumerate(zip(live.tolist(), matches, strict=True)):
             inlier, observed, delta = evaluate(level, m, st, tol, st.normal_angle)
-            frac[b], sde[b] = fraction(inlier, observed), mean_square(delta, observed)
+            frac[b], sde[b] = fraction(inlier, observed), _guarded_sde(delta, observed)
             if int(inlier.sum()) < _MIN_PAIRS:
                 alive[b] = False
                 continue

@@ -413,13 +413,15 @@ def _select(
         return _empty()
     found = _scored(cloud, n, d, st, tol, exact=True)
     keep = _accepted(found.score, found.cover, found.sde, rule, tol, None)
-    found = _polished(cloud, found.take(np.nonzero(keep)[0]), st, tol).best_first(st)
+    found = found.take(np.nonzero(keep)[0]).best_first(st)
     if not len(found.n):
         return _empty()
     best = float(found.score.max())
     # surfaces of revolution: two planes through each continuous line
     rings = _rings(cloud, found, st, tol, rule, best)
     found = _two_through(cloud, found, rings, st, tol)
+    found = _polished(cloud, found, ~_on_rings(found.n, found.d, rings, st), st, tol)
+    found = found.best_first(st)
     # planes implied by the groups of the selected ones (refined, kept with a wider margin);
     # a ring's planes imply nothing more (every plane through its line is a mirror plane)
     free = ~_on_rings(found.n, found.d, rings, st)
@@ -436,14 +438,17 @@ def _select(
     return Found(found.n, found.d, found.score, found.cover, found.sde, *axes)
 
 
-def _polished(cloud: Cloud, found: _Set, st: Settings, tol: float) -> _Set:
+def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: float) -> _Set:
     """The planes, each polished towards the least SDE where that lowers its SDE by 10 %.
 
-    Only planes whose SDE exceeds half the squared tolerance are polished (an exact symmetry is
-    at the least SDE already), and not on a noisy surface (the tolerance widened), where the
-    SDE is mostly the noise's; the polished plane keeps its place and takes its own scores.
+    Only the ``free`` planes (not through the line of a ring) whose SDE exceeds half the
+    squared tolerance are polished (an exact symmetry is at the least SDE already), and not on
+    a noisy surface (the tolerance widened), where the SDE is mostly the noise's; the polished
+    plane keeps its place and takes its own scores.
     """
-    rows = [i for i in range(len(found.n)) if found.sde[i] > _POLISH_ABOVE * tol * tol]
+    rows = [
+        i for i in range(len(found.n)) if free[i] and found.sde[i] > _POLISH_ABOVE * tol * tol
+    ]
     if not rows or tol > st.tolerance:  # on a noisy surface the SDE is the noise's
         return found
     pn = np.empty((len(rows), 3))
