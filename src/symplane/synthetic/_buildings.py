@@ -101,8 +101,10 @@ def loft(bottom: FloatArray, z0: float, top: FloatArray, z1: float) -> tuple[Flo
 
 
 def ngon(k: int, radius: float, phase: float = 0.0) -> FloatArray:
-    a = phase + np.arange(k) * (2.0 * np.pi / k)
-    pts = radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
+    # Typed float64 from the start: with an untyped `arange` and `stack`, numpy's stubs make the
+    # product `Any` (mypy 2.5 reports the return).
+    a = phase + (2.0 * np.pi / k) * np.arange(k, dtype=np.float64)
+    pts = radius * np.stack([np.cos(a), np.sin(a)], axis=-1, dtype=np.float64)
     pts[np.abs(pts) < 1e-12 * radius] = 0.0
     return pts
 
