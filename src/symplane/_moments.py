@@ -28,7 +28,7 @@ __all__ = ["CrossMoments", "Moments", "cross_moments", "moments"]
 
 # Rows per chunk: with k float64 columns a chunk stays cache-sized (1 MiB at most for k <= 8),
 # and below 2 chunks the dense two-pass path is as fast.
-_CHUNK = 16384
+_CHUNK = 16384  # a multiple of 128 (see _colsum)
 _F64 = npt.NDArray[np.float64]
 
 
@@ -137,23 +137,34 @@ def _shift_of(a: npt.NDArray[Any], n: int) -> _F64:
     return np.asarray(a[::step].mean(axis=0, dtype=np.float64), dtype=np.float64)
 
 
-def _chunk_sums(
-    a: _F64, b: _F64, wc: _F64 | None, wbuf: _F64, ones: _F64
-) -> tuple[_F64, _F64, _F64, float]:
-    """``Σ w a bᵀ``, ``Σ w a``, ``Σ w b`` and ``Σ w`` over one chunk (unit weights: ``wc`` None).
-
-    ``wbuf`` is scratch of at least the chunk's shape; it holds ``w a`` on return.
-    """
-    m = a.shape[0]
-    if wc is None:
-        return a.T @ b, ones[:m] @ a, ones[:m] @ b, m
-    wa = wbuf[:m]
-    np.multiply(a, wc[:, None], out=wa)
-    return wa.T @ b, wc @ a, wc @ b, float(wc.sum())
+# Inside the chunk loops the only BLAS call is one matrix product per chunk (``zᵀ z`` or
+# ``aᵀ b``, a 3×3 or 4×4 result). Vector reductions there (``Σ z``, ``Σ |u|²``, ``Σ w``) are
+# numpy's own loops, never BLAS level 1 or 2 (``vdot``, ``ones @ z``): OpenBLAS runs those on
+# all its threads, and on a machine whose cores are busy with other work each such call can wait
+# milliseconds for its threads, tens of times per fit (``benchmarks/bench_core.py --contended``).
+# Every buffer has ``_CHUNK`` rows; the last chunk is zero-padded (zero rows, zero weights), so
+# the reductions always see the same shape.
 
 
-def _chunk_weights(wi: Any, start: int, stop: int) -> _F64 | None:
-    return None if wi is None else np.asarray(wi[start:stop], dtype=np.float64)
+def _colsum(z: _F64) -> _F64:
+    """Column sums of a ``(_CHUNK, k)`` buffer: a contiguous pairwise sum, then 128 rows."""
+    k = z.shape[1]
+    return z.reshape(-1, 128 * k).sum(axis=0).reshape(128, k).sum(axis=0)
+
+
+def _load(dst: _F64, src: npt.NDArray[Any], shift: _F64, start: int, stop: int) -> None:
+    """``dst[:m] = src[start:stop] - shift`` in float64, zeros below (``m = stop - start``)."""
+    m = stop - start
+    np.subtract(src[start:stop], shift, out=dst[:m])
+    if m < len(dst):
+        dst[m:] = 0.0
+
+
+def _load_weights(dst: _F64, w: Any, start: int, stop: int) -> _F64:
+    m = stop - start
+    dst[:m] = w[start:stop]
+    dst[m:] = 0.0
+    return dst
 
 
 def _moments_chunked(
@@ -167,9 +178,9 @@ def _moments_chunked(
     out_w = np.empty(batch)
     out_mean = np.empty((*batch, k))
     out_scatter = np.empty((*batch, k, k))
-    buf = np.empty((_CHUNK, k))
-    wbuf = np.empty((_CHUNK, k)) if weights is not None else buf
-    ones = np.ones(_CHUNK)
+    z = np.empty((_CHUNK, k))
+    wz = np.empty((_CHUNK, k))
+    wc = np.empty(_CHUNK)
     for idx in np.ndindex(*batch):
         arrs = [v[idx] for v in views]
         shift = np.concatenate([_shift_of(a, n) for a in arrs])
@@ -179,13 +190,17 @@ def _moments_chunked(
         wi = None if wview is None else wview[idx]
         for start in range(0, n, _CHUNK):
             stop = min(start + _CHUNK, n)
-            z = buf[: stop - start]
             for a, lo, hi in zip(arrs, bounds[:-1], bounds[1:], strict=True):
-                np.subtract(a[start:stop], shift[lo:hi], out=z[:, lo:hi])
-            g, sz, _, wsum = _chunk_sums(z, z, _chunk_weights(wi, start, stop), wbuf, ones)
-            gram += g
-            total += sz
-            weight += wsum
+                _load(z[:, lo:hi], a, shift[lo:hi], start, stop)
+            if wi is None:
+                gram += z.T @ z
+                total += _colsum(z)
+                weight += stop - start
+            else:
+                np.multiply(z, _load_weights(wc, wi, start, stop)[:, None], out=wz)
+                gram += wz.T @ z
+                total += _colsum(wz)
+                weight += float(wc.sum())
         out_w[idx] = weight
         if not weight > 0:
             _check_weight(np.asarray(weight), func)
@@ -238,10 +253,11 @@ def _cross_chunked(
         "cross": np.empty((*batch, 3, 3)),
         "sq_diff": np.empty(batch),
     }
-    abuf = np.empty((_CHUNK, 3))
-    bbuf = np.empty((_CHUNK, 3))
-    wbuf = np.empty((_CHUNK, 3))
-    ones = np.ones(_CHUNK)
+    a = np.empty((_CHUNK, 3))
+    b = np.empty((_CHUNK, 3))
+    u = np.empty((_CHUNK, 3))
+    wa = np.empty((_CHUNK, 3))
+    wc = np.empty(_CHUNK)
     for idx in np.ndindex(*batch):
         s, t = sview[idx], tview[idx]
         shift = 0.5 * (_shift_of(s, n) + _shift_of(t, n))
@@ -253,19 +269,23 @@ def _cross_chunked(
         wi = None if wview is None else wview[idx]
         for start in range(0, n, _CHUNK):
             stop = min(start + _CHUNK, n)
-            m = stop - start
-            a, b = abuf[:m], bbuf[:m]
-            np.subtract(s[start:stop], shift, out=a)
-            np.subtract(t[start:stop], shift, out=b)
-            wc = _chunk_weights(wi, start, stop)
-            g, sa, sb, wsum = _chunk_sums(a, b, wc, wbuf, ones)
-            gram += g
-            sum_a += sa
-            sum_b += sb
-            weight += wsum
-            np.subtract(a, b, out=a)  # a = s - t from here on: Σ w |s - t|² without cancellation
-            wa = a if wc is None else np.multiply(a, wc[:, None], out=wbuf[:m])
-            sq += float(np.vdot(wa, a))
+            _load(a, s, shift, start, stop)
+            _load(b, t, shift, start, stop)
+            np.subtract(a, b, out=u)  # s - t: Σ w |s - t|² without cancellation
+            if wi is None:
+                gram += a.T @ b
+                sum_a += _colsum(a)
+                sum_b += _colsum(b)
+                sq += float(np.einsum("ij,ij->", u, u))
+                weight += stop - start
+            else:
+                w = _load_weights(wc, wi, start, stop)
+                np.multiply(a, w[:, None], out=wa)
+                gram += wa.T @ b
+                sum_a += _colsum(wa)
+                sum_b += _colsum(np.multiply(b, w[:, None], out=wa))
+                sq += float(np.einsum("i,ij,ij->", w, u, u))
+                weight += float(w.sum())
         if not weight > 0:
             _check_weight(np.asarray(weight), func)
         da, db = sum_a / weight, sum_b / weight
