@@ -331,16 +331,21 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     xp = namespace(func, points, sdf, weights, normal, names=("points", "sdf", "weights", "plane"))
     p = check_points(points, func, "points", xp)
     s = _check_sdf(sdf, p, func, xp)
+    # Non-finite points are refused here, before any arithmetic: ``0 * inf`` inside the signed
+    # distance would otherwise make a NaN (and a RuntimeWarning) of a point at infinity.
+    check_finite(p, func, "points")
     check_finite(s, func, "sdf")
     w = None if weights is None else check_weights(weights, int(p.shape[-2]), func, xp, like=p)
-    try:
-        r = plane.signed_distance(p) - s
-    except (ValueError, RuntimeError):
-        raise ShapeError(
-            f"{func}: the plane batch {plane.shape} does not broadcast against `points` of "
-            f"shape {tuple(p.shape)}"
-        ) from None
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported just below
+    # Finite but huge input can still overflow (a square beyond the float range): that is
+    # reported just below, as a NonFiniteInputError, not as a warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            r = plane.signed_distance(p) - s
+        except (ValueError, RuntimeError):
+            raise ShapeError(
+                f"{func}: the plane batch {plane.shape} does not broadcast against `points` of "
+                f"shape {tuple(p.shape)}"
+            ) from None
         sq = r * r if w is None else r * r * w
         out = sq.sum(axis=-1)
     if not values_finite(out):  # finite inputs: the squares overflowed
