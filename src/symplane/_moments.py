@@ -149,7 +149,8 @@ def _shift_of(a: npt.NDArray[Any], n: int) -> _F64:
 def _colsum(z: _F64) -> _F64:
     """Column sums of a ``(_CHUNK, k)`` buffer: a contiguous pairwise sum, then 128 rows."""
     k = z.shape[1]
-    return z.reshape(-1, 128 * k).sum(axis=0).reshape(128, k).sum(axis=0)
+    rows = z.reshape(-1, 128 * k).sum(axis=0).reshape(128, k)
+    return np.asarray(rows.sum(axis=0), dtype=np.float64)
 
 
 def _load(dst: _F64, src: npt.NDArray[Any], shift: _F64, start: int, stop: int) -> None:
