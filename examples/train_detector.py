@@ -68,6 +68,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from threadpoolctl import threadpool_limits
 
 from symplane import Plane, sdf_map, sdf_targets
 from symplane.augment import DetectionSample, augment, normalize_scale
@@ -708,10 +709,14 @@ def run_all(
         results.sort(key=lambda r: (VARIANTS.index(r["variant"]), r["seed"]))
         return results
     ctx = mp.get_context("spawn")
+    # workers × threads <= cores: oversubscribed BLAS threads wait on each other
+    threads = max(1, (os.cpu_count() or 1) // workers)
     results = []
     # the slow SDF heads first, so that the pool stays busy to the end
     order = sorted(variants, key=lambda v: v in ("direct", "oracle-direct", "wo-film"))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+    with ProcessPoolExecutor(
+        max_workers=workers, mp_context=ctx, initializer=_limit_threads, initargs=(threads,)
+    ) as pool:
         backbones = {pool.submit(backbone_task, str(work), s, cfg_d): s for s in seeds}
         heads = []
         for f in as_completed(backbones):  # a seed's heads start as soon as its backbone is done
@@ -726,6 +731,12 @@ def run_all(
             results.append(_head_done(f.result(), t0))
     results.sort(key=lambda r: (VARIANTS.index(r["variant"]), r["seed"]))
     return results
+
+
+def _limit_threads(threads: int) -> None:
+    """Pool worker initializer: BLAS/OpenMP (threadpoolctl) and torch at ``threads`` threads."""
+    threadpool_limits(limits=threads)
+    torch.set_num_threads(threads)
 
 
 def _head_done(r: dict[str, Any], t0: float) -> dict[str, Any]:

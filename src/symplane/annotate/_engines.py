@@ -10,9 +10,10 @@ from __future__ import annotations
 import importlib
 import secrets
 from collections.abc import Callable, Generator, Sequence
-from typing import Any, TypeVar
+from dataclasses import dataclass
+from typing import Any, Generic, TypeVar
 
-from ._pool import imap_in_pool
+from ._pool import imap_in_pool, limit_threads
 
 __all__ = ["import_distributed", "run_dask", "run_processes"]
 
@@ -32,6 +33,23 @@ def run_processes(
         yield from results
     finally:
         results.close()  # interrupted: the pool is stopped, its workers killed
+
+
+@dataclass(frozen=True)
+class _OneThread(Generic[_T, _R]):
+    """``fn`` run with its numeric libraries capped at one thread (a Dask task).
+
+    A Dask worker runs one scene per thread (a local cluster: one thread per worker process),
+    so its BLAS, OpenMP, OpenCV and torch get one thread each, as a pool worker's share would
+    be on a machine with as many workers as cores. The cap is set in the task because a remote
+    cluster's workers were started elsewhere.
+    """
+
+    fn: Callable[[_T], _R]
+
+    def __call__(self, job: _T) -> _R:
+        limit_threads(1)
+        return self.fn(job)
 
 
 def import_distributed(func: str) -> Any:
@@ -63,7 +81,7 @@ def run_dask(
     try:
         run = secrets.token_hex(4)  # task keys unique to this run on a shared scheduler
         futures = [
-            client.submit(fn, job, key=f"symplane-{run}-{i}", pure=False)
+            client.submit(_OneThread(fn), job, key=f"symplane-{run}-{i}", pure=False)
             for i, job in enumerate(jobs)
         ]
         index = {f.key: i for i, f in enumerate(futures)}

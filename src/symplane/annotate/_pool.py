@@ -11,6 +11,10 @@ its Notes) and the scenes of a batch (:func:`~symplane.annotate.annotate_many`):
   back, so that one arriving then is not lost.
 - :func:`stop_pool` cancels what has not started and kills the workers, for an interrupted
   or failed run.
+- Each worker may use ``cores // workers`` threads in its numeric libraries (BLAS, OpenMP,
+  OpenCV, torch; :func:`limit_threads`), so that ``workers × threads ≤ cores``: without the cap,
+  every worker's BLAS starts a thread per core, and oversubscribed threads wait on each other
+  (a 50× slowdown of the fits was measured with the test suite running beside them).
 """
 
 from __future__ import annotations
@@ -29,7 +33,18 @@ from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from typing import TypeVar
 
-__all__ = ["imap_in_pool", "kill_me_with_parent", "map_in_pool", "open_pool", "stop_pool"]
+from threadpoolctl import threadpool_limits
+
+__all__ = [
+    "available_cores",
+    "imap_in_pool",
+    "kill_me_with_parent",
+    "limit_threads",
+    "map_in_pool",
+    "open_pool",
+    "stop_pool",
+    "threads_per_worker",
+]
 
 _T = TypeVar("_T")
 _R = TypeVar("_R")
@@ -43,6 +58,48 @@ _PARENT_POLL_S = 0.5
 _REAP_TIMEOUT_S = 5.0
 # The signals that stop a run (Ctrl-C, and SIGTERM, which the command line treats alike).
 _HELD = {signal.SIGINT, signal.SIGTERM}
+
+
+# What libraries loaded after the cap read for their thread count (those already loaded are
+# capped through threadpoolctl).
+_THREAD_VARS = (
+    "OMP_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+)
+
+
+def available_cores() -> int:
+    """The cores this process may run on (its CPU affinity where the OS tells it)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def threads_per_worker(workers: int) -> int:
+    """Threads each of ``workers`` processes may use: ``workers × threads ≤ cores``, at least 1."""
+    return max(1, available_cores() // max(1, workers))
+
+
+def limit_threads(threads: int) -> None:
+    """Cap this process's numeric libraries at ``threads`` threads (run in a worker).
+
+    BLAS and OpenMP runtimes already loaded are capped through ``threadpoolctl``; those loaded
+    later read the environment variables set here; OpenCV and torch, when imported, get their
+    own setting.
+    """
+    for var in _THREAD_VARS:
+        os.environ[var] = str(threads)
+    threadpool_limits(limits=threads)
+    cv2 = sys.modules.get("cv2")
+    if cv2 is not None:
+        cv2.setNumThreads(threads)
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(threads)
 
 
 def kill_me_with_parent() -> bool:
@@ -97,8 +154,9 @@ def _signals_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def _init_worker(parent: int, die_with_parent: Callable[[], bool]) -> None:
+def _init_worker(parent: int, die_with_parent: Callable[[], bool], threads: int) -> None:
     """Initializer of the pool's workers: die with the parent, leave the signals to it."""
+    limit_threads(threads)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)  # inherited from _signals_held
     # Ctrl-C reaches the whole process group; the parent stops the pool itself, and workers
@@ -120,14 +178,15 @@ def open_pool(
     """A new pool of ``workers`` forked (spawned on Windows) processes tied to this one.
 
     ``die_with_parent`` arms the kernel's death signal in a worker (False: not available, the
-    worker then watches its parent itself).
+    worker then watches its parent itself). Each worker's numeric libraries are capped at
+    :func:`threads_per_worker` threads.
     """
     ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
     return ProcessPoolExecutor(
         max_workers=workers,
         mp_context=ctx,
         initializer=_init_worker,
-        initargs=(os.getpid(), die_with_parent),
+        initargs=(os.getpid(), die_with_parent, threads_per_worker(workers)),
     )
 
 
