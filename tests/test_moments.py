@@ -44,8 +44,3 @@ def test_chunked_cross_moments_equal_dense(data: dict[str, np.ndarray], weighted
         np.testing.assert_allclose(getattr(chunked, name), getattr(dense, name), rtol=1e-12)
     scale = np.abs(dense.cross).max()
     np.testing.assert_allclose(chunked.cross, dense.cross, rtol=0, atol=1e-11 * scale)
-
-
-def test_colsum_is_the_column_sum() -> None:
-    z = np.random.default_rng(0).normal(size=(_moments._CHUNK, 4))
-    np.testing.assert_allclose(_moments._colsum(z), z.sum(axis=0), rtol=1e-12)

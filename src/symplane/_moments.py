@@ -26,9 +26,10 @@ from .options import value_checks_enabled
 
 __all__ = ["CrossMoments", "Moments", "cross_moments", "moments"]
 
-# Rows per chunk: with k float64 columns a chunk stays cache-sized (1 MiB at most for k <= 8),
-# and below 2 chunks the dense two-pass path is as fast.
-_CHUNK = 16384  # a multiple of 128 (see _colsum)
+# Points per chunk: a chunk buffer of k + 1 float64 rows stays cache-sized (320 KiB for k = 4),
+# the chunk's one matrix product small enough to stay single-threaded (see below), and below
+# 2 chunks the dense two-pass path is as fast.
+_CHUNK = 8192
 _F64 = npt.NDArray[np.float64]
 
 
@@ -137,35 +138,19 @@ def _shift_of(a: npt.NDArray[Any], n: int) -> _F64:
     return np.asarray(a[::step].mean(axis=0, dtype=np.float64), dtype=np.float64)
 
 
-# Inside the chunk loops the only BLAS call is one matrix product per chunk (``zᵀ z`` or
-# ``aᵀ b``, a 3×3 or 4×4 result). Vector reductions there (``Σ z``, ``Σ |u|²``, ``Σ w``) are
-# numpy's own loops, never BLAS level 1 or 2 (``vdot``, ``ones @ z``): OpenBLAS runs those on
-# all its threads, and on a machine whose cores are busy with other work each such call can wait
-# milliseconds for its threads, tens of times per fit (``benchmarks/bench_core.py --contended``).
-# Every buffer has ``_CHUNK`` rows; the last chunk is zero-padded (zero rows, zero weights), so
-# the reductions always see the same shape.
-
-
-def _colsum(z: _F64) -> _F64:
-    """Column sums of a ``(_CHUNK, k)`` buffer: a contiguous pairwise sum, then 128 rows."""
-    k = z.shape[1]
-    rows = z.reshape(-1, 128 * k).sum(axis=0).reshape(128, k)
-    return np.asarray(rows.sum(axis=0), dtype=np.float64)
-
-
-def _load(dst: _F64, src: npt.NDArray[Any], shift: _F64, start: int, stop: int) -> None:
-    """``dst[:m] = src[start:stop] - shift`` in float64, zeros below (``m = stop - start``)."""
-    m = stop - start
-    np.subtract(src[start:stop], shift, out=dst[:m])
-    if m < len(dst):
-        dst[m:] = 0.0
-
-
-def _load_weights(dst: _F64, w: Any, start: int, stop: int) -> _F64:
-    m = stop - start
-    dst[:m] = w[start:stop]
-    dst[m:] = 0.0
-    return dst
+# The chunk loops. Each chunk is copied, shifted and converted to float64 into a buffer laid
+# out *transposed*, a row per coordinate, plus a last row of ones (weights, when weighted):
+#
+#     Z = [z₁ - c₁; ...; z_k - c_k; 1]   (k + 1, m)        Z Z[:k]ᵀ = [Σ z zᵀ; Σ zᵀ]
+#
+# so that one matrix product per chunk gives the scatter *and* the sums (the weight row turns
+# both into weighted ones). That product is the only BLAS call in the loop: vector reductions
+# there (``vdot``, ``ones @ z``) would be BLAS level 1 and 2, which OpenBLAS runs on all its
+# threads, and on a machine whose cores are busy with other work each such call can wait
+# milliseconds for its threads, tens of times per fit (``benchmarks/bench_contended.py``). The
+# product is small enough (m k² < 2.6e5) for OpenBLAS to keep it on the calling thread, and
+# ``Σ |s - t|²`` is an einsum. Rows of the transposed layout are contiguous, which makes the
+# copies and the product several times faster than in the (m, k) layout of the input.
 
 
 def _moments_chunked(
@@ -179,35 +164,33 @@ def _moments_chunked(
     out_w = np.empty(batch)
     out_mean = np.empty((*batch, k))
     out_scatter = np.empty((*batch, k, k))
-    z = np.empty((_CHUNK, k))
-    wz = np.empty((_CHUNK, k))
-    wc = np.empty(_CHUNK)
+    z = np.ones((k + 1, _CHUNK))
+    wz = np.empty((k + 1, _CHUNK))
     for idx in np.ndindex(*batch):
         arrs = [v[idx] for v in views]
         shift = np.concatenate([_shift_of(a, n) for a in arrs])
-        gram = np.zeros((k, k))
-        total = np.zeros(k)
+        g = np.zeros((k + 1, k))  # [Σ w z zᵀ; Σ w zᵀ] of the shifted data
         weight = 0.0
         wi = None if wview is None else wview[idx]
         for start in range(0, n, _CHUNK):
             stop = min(start + _CHUNK, n)
+            m = stop - start
             for a, lo, hi in zip(arrs, bounds[:-1], bounds[1:], strict=True):
-                _load(z[:, lo:hi], a, shift[lo:hi], start, stop)
+                np.subtract(a[start:stop].T, shift[lo:hi, None], out=z[lo:hi, :m])
             if wi is None:
-                gram += z.T @ z
-                total += _colsum(z)
-                weight += stop - start
+                g += z[:, :m] @ z[:k, :m].T
+                weight += m
             else:
-                np.multiply(z, _load_weights(wc, wi, start, stop)[:, None], out=wz)
-                gram += wz.T @ z
-                total += _colsum(wz)
-                weight += float(wc.sum())
+                w = np.asarray(wi[start:stop], dtype=np.float64)
+                np.multiply(z[:, :m], w, out=wz[:, :m])
+                g += wz[:, :m] @ z[:k, :m].T
+                weight += float(w.sum())
         out_w[idx] = weight
         if not weight > 0:
             _check_weight(np.asarray(weight), func)
-        delta = total / weight
+        delta = g[k] / weight
         out_mean[idx] = shift + delta
-        out_scatter[idx] = gram - weight * np.outer(delta, delta)
+        out_scatter[idx] = g[:k] - weight * np.outer(delta, delta)
     return Moments(out_w, out_mean, out_scatter)
 
 
@@ -254,45 +237,37 @@ def _cross_chunked(
         "cross": np.empty((*batch, 3, 3)),
         "sq_diff": np.empty(batch),
     }
-    a = np.empty((_CHUNK, 3))
-    b = np.empty((_CHUNK, 3))
-    u = np.empty((_CHUNK, 3))
-    wa = np.empty((_CHUNK, 3))
-    wc = np.empty(_CHUNK)
+    a = np.ones((4, _CHUNK))  # [s - c; 1], transposed as in _moments_chunked
+    b = np.ones((4, _CHUNK))  # [t - c; 1]
+    wa = np.empty((4, _CHUNK))
+    u = np.empty((3, _CHUNK))
     for idx in np.ndindex(*batch):
         s, t = sview[idx], tview[idx]
-        shift = 0.5 * (_shift_of(s, n) + _shift_of(t, n))
-        gram = np.zeros((3, 3))
-        sum_a = np.zeros(3)
-        sum_b = np.zeros(3)
+        shift = 0.5 * (_shift_of(s, n) + _shift_of(t, n))[:, None]
+        g = np.zeros((4, 4))  # [Σ w a bᵀ, Σ w a; Σ w bᵀ, Σ w]
         sq = 0.0
-        weight = 0.0
         wi = None if wview is None else wview[idx]
         for start in range(0, n, _CHUNK):
             stop = min(start + _CHUNK, n)
-            _load(a, s, shift, start, stop)
-            _load(b, t, shift, start, stop)
-            np.subtract(a, b, out=u)  # s - t: Σ w |s - t|² without cancellation
+            m = stop - start
+            np.subtract(s[start:stop].T, shift, out=a[:3, :m])
+            np.subtract(t[start:stop].T, shift, out=b[:3, :m])
+            um = np.subtract(a[:3, :m], b[:3, :m], out=u[:, :m])  # s - t: no cancellation
             if wi is None:
-                gram += a.T @ b
-                sum_a += _colsum(a)
-                sum_b += _colsum(b)
-                sq += float(np.einsum("ij,ij->", u, u))
-                weight += stop - start
+                g += a[:, :m] @ b[:, :m].T
+                sq += float(np.einsum("ij,ij->", um, um))
             else:
-                w = _load_weights(wc, wi, start, stop)
-                np.multiply(a, w[:, None], out=wa)
-                gram += wa.T @ b
-                sum_a += _colsum(wa)
-                sum_b += _colsum(np.multiply(b, w[:, None], out=wa))
-                sq += float(np.einsum("i,ij,ij->", w, u, u))
-                weight += float(w.sum())
+                w = np.asarray(wi[start:stop], dtype=np.float64)
+                np.multiply(a[:, :m], w, out=wa[:, :m])
+                g += wa[:, :m] @ b[:, :m].T
+                sq += float(np.einsum("j,ij,ij->", w, um, um))
+        weight = float(g[3, 3])
         if not weight > 0:
             _check_weight(np.asarray(weight), func)
-        da, db = sum_a / weight, sum_b / weight
+        da, db = g[:3, 3] / weight, g[3, :3] / weight
         out["weight"][idx] = weight
-        out["mean_s"][idx] = shift + da
-        out["mean_t"][idx] = shift + db
-        out["cross"][idx] = gram - weight * np.outer(da, db)
+        out["mean_s"][idx] = shift[:, 0] + da
+        out["mean_t"][idx] = shift[:, 0] + db
+        out["cross"][idx] = g[:3, :3] - weight * np.outer(da, db)
         out["sq_diff"][idx] = sq
     return CrossMoments(**out)
