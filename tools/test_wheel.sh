@@ -9,6 +9,8 @@
 # the PyTorch CPU index on Linux, where PyPI's torch is a multi-GB CUDA build).
 # SYMPLANE_TEST_DATA, when set, is the real-data folder; default: ../shared/data beside the
 # checkout, as the tests look for it in the tree.
+# SYMPLANE_LOCKS, when set, is the folder of the lock files (default: requirements/ of this
+# checkout): pip, the wheel's dependencies and its test extras install at their locked versions.
 set -euo pipefail
 repo=$(cd "$(dirname "$0")/.." && pwd)
 dist=$(cd "${1:-dist}" && pwd)
@@ -21,12 +23,14 @@ fi
 work=$(mktemp -d "${TMPDIR:-/tmp}/symplane-wheel-XXXXXX")
 trap 'rm -rf "$work"' EXIT
 
+locks=$(cd "${SYMPLANE_LOCKS:-$repo/requirements}" && pwd)
+
 python3 -m venv "$work/venv"
 # shellcheck disable=SC1091
 . "$work/venv/bin/activate"
-python -m pip install -q --upgrade pip
+python -m pip install -q -c "$locks/dev.txt" --upgrade pip
 python -m pip install -q torch==2.13.0 ${TORCH_INDEX_URL:+--index-url "$TORCH_INDEX_URL"}
-python -m pip install -q "${wheels[0]}[test,torch,annotate,colmap,dask]"
+python -m pip install -q -c "$locks/test.txt" "${wheels[0]}[test,torch,annotate,colmap,dask]"
 
 # The tests and the README (its Python blocks are tests), nothing else of the checkout.
 mkdir "$work/run"

@@ -24,11 +24,12 @@ jobs:
         with:
           python-version: "3.11"
           cache: pip
-          cache-dependency-path: pyproject.toml
+          cache-dependency-path: requirements/docs.txt
       - name: Install (CPU torch first)
         run: |
+          python -m pip install -c requirements/docs.txt --upgrade pip
           python -m pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
-          python -m pip install -e ".[docs,plot,torch,annotate,colmap,dask]"
+          python -m pip install -c requirements/docs.txt -e ".[docs,plot,torch,annotate,colmap,dask]"
       - name: Build the docs (warnings are errors; the gallery runs)
         run: python -m sphinx -W --keep-going -q -b html docs docs/_build/html
       - name: Check the rendered pages

@@ -17,8 +17,9 @@ jobs:
           python-version: "3.11"
       - name: Build the sdist and the wheel
         run: |
-          python -m pip install build twine
-          python -m build --sdist --wheel --outdir dist .
+          python -m pip install -c requirements/build.txt --upgrade pip
+          python -m pip install -c requirements/build.txt build twine
+          PIP_BUILD_CONSTRAINT=requirements/build.txt python -m build --sdist --wheel --outdir dist .
           twine check --strict dist/*
       - name: The tag is the package's version
         run: |

@@ -33,8 +33,10 @@ jobs:
         with:
           python-version: ${{ matrix.python }}
           cache: pip
-          cache-dependency-path: pyproject.toml
+          cache-dependency-path: requirements/test.txt
+      - name: The locked pip
+        run: python -m pip install -c requirements/dev.txt --upgrade pip
       - name: CPU build of torch (a bare torch requirement pulls a multi-GB CUDA build on Linux)
         run: python -m pip install torch==2.13.0 --index-url https://download.pytorch.org/whl/cpu
       - name: The README's test command
-        run: pip install torch==2.13.0 && pip install -e ".[test,torch,annotate,colmap,dask]" && python -m pytest
+        run: pip install torch==2.13.0 && pip install -c requirements/test.txt -e ".[test,torch,annotate,colmap,dask]" && python -m pytest
