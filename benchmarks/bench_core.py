@@ -9,14 +9,19 @@ Every ratio is measured in the same run against a baseline on the same data:
   ``scipy.optimize.minimize`` (BFGS over a normal and an offset) on the same objective.
 - ``fit_plane_to_sdf`` on 8 instances × 518×518 points, against one batched pass ``P.mT @ P``
   and against SLSQP with the constraint |n| = 1.
+
+``--contended`` runs everything, floors included, while two CPU-bound numpy processes run
+beside it (a busy machine, as under a test suite, a Dask or process-pool neighbour):
+``benchmarks/bench_contended.py`` prints the idle and contended ratios side by side.
 """
 
 from __future__ import annotations
 
 import argparse
+from contextlib import nullcontext
 
 import numpy as np
-from _timing import HEADER, machine, median_time, row
+from _timing import HEADER, contention, load_average, machine, median_time, row
 from scipy.optimize import minimize
 
 from symplane import Plane, fit_plane_to_sdf, fit_reflection, reflection_objective, sdf_objective
@@ -157,14 +162,22 @@ def bench_fit_plane_to_sdf(m: int, side: int, repeats: int) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="smaller sizes, fewer repeats")
+    parser.add_argument(
+        "--contended",
+        action="store_true",
+        help="run beside two CPU-bound numpy processes (floors measured under the same load)",
+    )
     args = parser.parse_args()
-    print(f"machine: {machine()}")
-    if args.quick:
-        bench_fit_reflection(100_000, 3)
-        bench_fit_plane_to_sdf(2, 128, 3)
-    else:
-        bench_fit_reflection(1_000_000, 9)
-        bench_fit_plane_to_sdf(8, 518, 7)
+    print(f"machine: {machine()}; load average {load_average()} before the run")
+    with contention() if args.contended else nullcontext():
+        if args.contended:
+            print("contended: two CPU-bound numpy processes run beside every measurement")
+        if args.quick:
+            bench_fit_reflection(100_000, 3)
+            bench_fit_plane_to_sdf(2, 128, 3)
+        else:
+            bench_fit_reflection(1_000_000, 9)
+            bench_fit_plane_to_sdf(8, 518, 7)
 
 
 if __name__ == "__main__":
