@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import threading
 
 import pytest
 from threadpoolctl import threadpool_info
@@ -35,3 +36,27 @@ def test_dask_tasks_run_on_one_thread() -> None:
     # the wrapper that run_dask submits, run in a pool worker so this process keeps its threads
     task = _engines._OneThread(_threads_here)
     assert list(_pool.map_in_pool(task, [0], 1)) == [(1, "1")]
+
+
+def _opencv_in_child(_: int) -> int:
+    import cv2
+
+    return int(cv2.getNumThreads())
+
+
+def test_pool_workers_after_opencv_ran_in_the_parent() -> None:
+    # cv2.setNumThreads in a forked child waits forever for the parent's pool threads: the
+    # worker must start, and run OpenCV, after the parent used OpenCV's thread pool.
+    cv2 = pytest.importorskip("cv2")
+    import numpy as np
+
+    image = np.zeros((3000, 3000), np.uint8)
+    for _ in range(3):
+        cv2.GaussianBlur(image, (15, 15), 0)
+    done: list[int] = []
+    run = threading.Thread(
+        target=lambda: done.extend(_pool.map_in_pool(_opencv_in_child, [0, 1], 2)), daemon=True
+    )
+    run.start()
+    run.join(60.0)
+    assert len(done) == 2, "the pool's workers hung at start-up"

@@ -64,6 +64,7 @@ _HELD = {signal.SIGINT, signal.SIGTERM}
 # capped through threadpoolctl).
 _THREAD_VARS = (
     "OMP_NUM_THREADS",
+    "OPENCV_FOR_THREADS_NUM",
     "OPENBLAS_NUM_THREADS",
     "MKL_NUM_THREADS",
     "VECLIB_MAXIMUM_THREADS",
@@ -84,18 +85,21 @@ def threads_per_worker(workers: int) -> int:
     return max(1, available_cores() // max(1, workers))
 
 
-def limit_threads(threads: int) -> None:
+def limit_threads(threads: int, *, forked: bool = False) -> None:
     """Cap this process's numeric libraries at ``threads`` threads (run in a worker).
 
     BLAS and OpenMP runtimes already loaded are capped through ``threadpoolctl``; those loaded
-    later read the environment variables set here; OpenCV and torch, when imported, get their
-    own setting.
+    later read the environment variables set here; torch, when imported, gets its own setting
+    (in a forked child this also keeps its OpenMP pool, not fork-safe, out of the first
+    operation). OpenCV, when imported, is capped too, except in a ``forked`` child: there,
+    ``cv2.setNumThreads`` waits forever for the parent's pool threads, which the child does not
+    have, so OpenCV keeps its setting (``OPENCV_FOR_THREADS_NUM`` caps an OpenCV imported later).
     """
     for var in _THREAD_VARS:
         os.environ[var] = str(threads)
     threadpool_limits(limits=threads)
     cv2 = sys.modules.get("cv2")
-    if cv2 is not None:
+    if cv2 is not None and not forked:
         cv2.setNumThreads(threads)
     torch = sys.modules.get("torch")
     if torch is not None:
@@ -154,9 +158,11 @@ def _signals_held() -> Iterator[None]:
         signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
-def _init_worker(parent: int, die_with_parent: Callable[[], bool], threads: int) -> None:
+def _init_worker(
+    parent: int, die_with_parent: Callable[[], bool], threads: int, forked: bool
+) -> None:
     """Initializer of the pool's workers: die with the parent, leave the signals to it."""
-    limit_threads(threads)
+    limit_threads(threads, forked=forked)
     if hasattr(signal, "pthread_sigmask"):
         signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)  # inherited from _signals_held
     # Ctrl-C reaches the whole process group; the parent stops the pool itself, and workers
@@ -181,12 +187,12 @@ def open_pool(
     worker then watches its parent itself). Each worker's numeric libraries are capped at
     :func:`threads_per_worker` threads.
     """
-    ctx = multiprocessing.get_context("fork" if os.name == "posix" else "spawn")
+    method = "fork" if os.name == "posix" else "spawn"
     return ProcessPoolExecutor(
         max_workers=workers,
-        mp_context=ctx,
+        mp_context=multiprocessing.get_context(method),
         initializer=_init_worker,
-        initargs=(os.getpid(), die_with_parent, threads_per_worker(workers)),
+        initargs=(os.getpid(), die_with_parent, threads_per_worker(workers), method == "fork"),
     )
 
 
