@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from symplane import _moments
+from symplane._internal import moments as _moments
 
 N = 2 * _moments._CHUNK + 1234  # two full chunks and a zero-padded one
 

@@ -269,7 +269,7 @@ class _Counter:
     NAMES = ("all_finite", "count_nonfinite")
 
     def __init__(self, monkeypatch: pytest.MonkeyPatch) -> None:
-        import symplane._backend as backend
+        import symplane._internal.backend as backend
 
         self.calls: list[str] = []
         for name in self.NAMES:

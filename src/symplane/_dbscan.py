@@ -22,7 +22,7 @@ from scipy import sparse
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ._types import BoolArray, FloatArray, IntArray
+from ._internal.types import BoolArray, FloatArray, IntArray
 from .errors import InvalidArgumentError
 
 __all__ = ["SPLIT", "dbscan", "neighbour_pairs", "ratio"]

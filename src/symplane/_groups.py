@@ -19,12 +19,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._angles import angle_deg
-from ._backend import is_torch
-from ._checks import check_int, check_real
+from ._internal.angles import angle_deg
+from ._internal.backend import is_torch
+from ._internal.checks import check_int, check_real
+from ._internal.types import BoolArray, FloatArray, IntArray
 from ._pinhole import host_f64
 from ._planes import Rho, angles_deg, dense_matrix, planes_np
-from ._types import BoolArray, FloatArray, IntArray
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,

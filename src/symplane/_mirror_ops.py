@@ -13,7 +13,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ._types import BoolArray, FloatArray, IntArray
+from ._internal.types import BoolArray, FloatArray, IntArray
 from .cluster import cluster_planes
 from .errors import DegenerateInputError
 from .fitting import fit_reflection

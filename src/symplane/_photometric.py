@@ -10,11 +10,11 @@ from typing import Any, cast
 
 import numpy as np
 
-from ._backend import ArrayT, to_host, to_like
-from ._checks import check_amount
+from ._internal.backend import ArrayT, to_host, to_like
+from ._internal.checks import check_amount
+from ._internal.types import FloatArray
 from ._random_planes import generator
 from ._sample import DetectionSample, check_sample
-from ._types import FloatArray
 from .errors import DegenerateInputError, NonFiniteInputError
 from .plane import Plane
 

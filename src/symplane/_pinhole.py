@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import to_host
-from ._checks import check_real
-from ._types import BoolArray, FloatArray
+from ._internal.backend import to_host
+from ._internal.checks import check_real
+from ._internal.types import BoolArray, FloatArray
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,

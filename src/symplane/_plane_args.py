@@ -13,8 +13,8 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import is_floating, is_torch, namespace
-from ._checks import check_broadcast, check_int
+from ._internal.backend import is_floating, is_torch, namespace
+from ._internal.checks import check_broadcast, check_int
 from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 
 __all__ = [

@@ -13,8 +13,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._backend import cat, is_torch, promote, to_host, xp_of
-from ._backend import stack as stack_arrays
+from ._internal.backend import cat, is_torch, promote, to_host, xp_of
+from ._internal.backend import stack as stack_arrays
 from ._plane_args import (
     check_axis,
     check_planes_seq,
@@ -219,7 +219,7 @@ def as_torch(self: Plane[Any], device: Any = None, dtype: Any = None) -> Plane[t
     >>> Plane([0.0, 0.0, 1.0], 1.0).as_torch().offset  # doctest: +SKIP
     tensor(1., dtype=torch.float64)
     """
-    from ._optional import require_torch
+    from ._internal.optional import require_torch
 
     func = "Plane.as_torch"
     torch = require_torch(func)

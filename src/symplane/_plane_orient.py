@@ -11,8 +11,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._backend import argmax, astype, namespace, take_along
-from ._checks import check_real
+from ._internal.backend import argmax, astype, namespace, take_along
+from ._internal.checks import check_real
 from .errors import ShapeError
 
 if TYPE_CHECKING:

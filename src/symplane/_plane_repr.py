@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import is_torch, to_host
+from ._internal.backend import is_torch, to_host
 
 __all__ = ["EDGE_ITEMS", "SUMMARY_THRESHOLD", "plane_repr"]
 

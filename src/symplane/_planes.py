@@ -17,12 +17,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._angles import angle_deg
-from ._backend import to_numpy64
-from ._checks import check_real
+from ._internal.angles import angle_deg
+from ._internal.backend import to_numpy64
+from ._internal.checks import check_real
+from ._internal.types import FloatArray
 from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, host_f64, transform_points
 from ._plane_args import check_plane_dtype
-from ._types import FloatArray
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,

@@ -8,7 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ._checks import check_int, check_real
+from ._internal.checks import check_int, check_real
 from .errors import ArgumentTypeError, InvalidArgumentError
 
 if TYPE_CHECKING:
@@ -41,7 +41,7 @@ def _is_torch_dtype(dtype: Any) -> bool:
 
 
 def _torch_planes(n: Any, d: Any, dtype: Any, device: Any, func: str) -> Plane[Any]:
-    from ._optional import require_torch
+    from ._internal.optional import require_torch
     from .plane import Plane
 
     torch = require_torch(func)

@@ -7,7 +7,7 @@ from typing import Any, Generic
 
 import numpy as np
 
-from ._backend import (
+from ._internal.backend import (
     ArrayT,
     asarray,
     is_bool,
@@ -17,9 +17,9 @@ from ._backend import (
     namespace,
     to_host,
 )
-from ._checks import as_float
+from ._internal.checks import as_float
+from ._internal.types import BoolArray, FloatArray
 from ._pinhole import check_k
-from ._types import BoolArray, FloatArray
 from .errors import ArgumentTypeError, ShapeError
 from .plane import Plane
 

@@ -68,12 +68,12 @@ from typing import Any, cast
 
 import numpy as np
 
-from ._backend import ArrayT, copy, flip, to_host, to_like
-from ._checks import check_amount, check_fraction, check_real, check_size
+from ._internal.backend import ArrayT, copy, flip, to_host, to_like
+from ._internal.checks import check_amount, check_fraction, check_real, check_size
+from ._internal.types import BoolArray, FloatArray
 from ._photometric import apply_jitter, color_jitter, jitter_factors, normalize_scale
 from ._random_planes import generator
 from ._sample import DetectionSample, check_sample, image_size
-from ._types import BoolArray, FloatArray
 from .camera import flip_intrinsics, scale_intrinsics
 from .errors import InvalidArgumentError
 from .plane import Plane

@@ -43,6 +43,7 @@ from ._flips import (
     flip_pixels,
     opencv_to_colmap_pixels,
 )
+from ._internal.types import BoolArray, FloatArray
 from ._pinhole import (
     as_f64,
     cam_to_pixels,
@@ -61,7 +62,6 @@ from ._pinhole import (
     transform_points,
 )
 from ._planes import plane_extent, project_plane
-from ._types import BoolArray, FloatArray
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 
 __all__ = [

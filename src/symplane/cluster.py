@@ -97,8 +97,6 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._angles import angle_rad
-from ._checks import check_int
 from ._dbscan import dbscan
 from ._groups import (
     DihedralCompletion,
@@ -110,8 +108,10 @@ from ._groups import (
     readonly,
     rotation_axes,
 )
+from ._internal.angles import angle_rad
+from ._internal.checks import check_int
+from ._internal.types import FloatArray, IntArray
 from ._pinhole import host_f64
-from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 

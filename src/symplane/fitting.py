@@ -9,7 +9,7 @@ from typing import Any, Generic
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import (
+from ._internal.backend import (
     ArrayT,
     as_backend,
     astype,
@@ -20,7 +20,7 @@ from ._backend import (
     result_dtype,
     to_numpy64,
 )
-from ._checks import (
+from ._internal.checks import (
     check_finite,
     check_int,
     check_pairs,
@@ -30,7 +30,7 @@ from ._checks import (
     raise_nonfinite,
     values_finite,
 )
-from ._moments import cross_moments, moments
+from ._internal.moments import cross_moments, moments
 from ._planes import check_plane
 from ._random_planes import generator
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError

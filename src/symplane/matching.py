@@ -13,10 +13,10 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ._backend import to_numpy64
 from ._groups import checked_dense, plane_set
+from ._internal.backend import to_numpy64
+from ._internal.types import FloatArray, IntArray
 from ._planes import Rho, angles_deg, check_rho, points_np
-from ._types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 

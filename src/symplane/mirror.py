@@ -33,8 +33,8 @@ from typing import Any, Generic
 
 import numpy as np
 
-from ._backend import ArrayT, is_torch, to_numpy64
-from ._checks import (
+from ._internal.backend import ArrayT, is_torch, to_numpy64
+from ._internal.checks import (
     as_generator,
     check_bool,
     check_finite,
@@ -43,6 +43,8 @@ from ._checks import (
     check_real,
     check_shape,
 )
+from ._internal.optional import require
+from ._internal.types import FloatArray
 from ._mirror_ops import (
     Cloud,
     Settings,
@@ -54,8 +56,6 @@ from ._mirror_ops import (
     score_planes,
     suppress,
 )
-from ._optional import require
-from ._types import FloatArray
 from .cluster import complete_dihedral
 from .errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from .plane import Plane

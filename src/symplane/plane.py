@@ -9,8 +9,8 @@ import numpy as np
 
 from . import _plane_batch as _batch
 from . import _plane_orient as _orient
-from ._angles import angle_deg
-from ._backend import (
+from ._internal.angles import angle_deg
+from ._internal.backend import (
     ArrayT,
     amax,
     astype,
@@ -24,7 +24,7 @@ from ._backend import (
     result_dtype,
     xp_of,
 )
-from ._checks import (
+from ._internal.checks import (
     as_float,
     check_bool,
     check_finite,

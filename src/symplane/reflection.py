@@ -7,8 +7,17 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import as_float64, astype, cat, eigh64, eye_like, is_float32, namespace, zeros
-from ._checks import as_float, check_finite, check_real, check_shape
+from ._internal.backend import (
+    as_float64,
+    astype,
+    cat,
+    eigh64,
+    eye_like,
+    is_float32,
+    namespace,
+    zeros,
+)
+from ._internal.checks import as_float, check_finite, check_real, check_shape
 from ._planes import check_plane
 from .errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from .plane import Plane

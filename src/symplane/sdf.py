@@ -7,7 +7,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import (
+from ._internal.backend import (
     ArrayT,
     as_bool,
     astype,
@@ -21,7 +21,7 @@ from ._backend import (
     to_like,
     to_numpy64,
 )
-from ._checks import (
+from ._internal.checks import (
     as_float,
     check_finite,
     check_points,
@@ -31,7 +31,7 @@ from ._checks import (
     raise_nonfinite,
     values_finite,
 )
-from ._moments import moments
+from ._internal.moments import moments
 from ._planes import check_plane
 from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
 from .plane import Plane

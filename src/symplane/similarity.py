@@ -7,8 +7,8 @@ from typing import Any, Generic, Literal, cast
 
 import numpy as np
 
-from ._backend import ArrayT, astype, cat, is_torch, namespace, to_numpy64, zeros
-from ._checks import (
+from ._internal.backend import ArrayT, astype, cat, is_torch, namespace, to_numpy64, zeros
+from ._internal.checks import (
     as_float,
     check_finite,
     check_pairs,
@@ -17,7 +17,7 @@ from ._checks import (
     raise_nonfinite,
     values_finite,
 )
-from ._moments import moments
+from ._internal.moments import moments
 from ._planes import check_plane
 from .errors import (
     ArgumentTypeError,

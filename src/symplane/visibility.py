@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._checks import check_int, check_real
 from ._groups import bool_mask, plane_set
+from ._internal.checks import check_int, check_real
+from ._internal.types import BoolArray, FloatArray, IntArray
 from ._pinhole import host_f64, pixel_rays
-from ._types import BoolArray, FloatArray, IntArray
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 
 __all__ = ["SideCounts", "plane_side_counts", "visible_planes"]

@@ -8,11 +8,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._checks import check_finite, check_real
+from ._internal.checks import check_finite, check_real
+from ._internal.types import FloatArray
 from ._pinhole import as_f64, check_points, host_f64
 from ._planes import check_plane
 from ._planes import plane_basis as basis_kernel
-from ._types import FloatArray
 from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from .plane import Plane
 
@@ -219,7 +219,7 @@ def plot_planes_3d(
     2
     >>> plt.close("all")
     """
-    from ._optional import require
+    from ._internal.optional import require
 
     func = "plot_planes_3d"
     require("matplotlib", func)

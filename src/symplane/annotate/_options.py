@@ -16,9 +16,9 @@ from typing import Any
 
 import numpy as np
 
-from .._backend import is_torch
-from .._checks import as_float, check_bool, check_finite, check_int, check_real
-from .._types import FloatArray, ImageArray
+from .._internal.backend import is_torch
+from .._internal.checks import as_float, check_bool, check_finite, check_int, check_real
+from .._internal.types import FloatArray, ImageArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, MissingKeyError, ShapeError
 
 __all__ = [

@@ -1,7 +1,7 @@
 """Pictures of an annotation: planes drawn over the images, and the scene as GLB or PLY.
 
 The public names are re-exported by :mod:`symplane.annotate.export`, their documented home.
-Every file is written atomically (see :mod:`symplane._io`).
+Every file is written atomically (see :mod:`symplane._internal.io`).
 """
 
 from __future__ import annotations
@@ -13,9 +13,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_finite, check_instance, check_int, check_real
-from .._io import check_path, write_bytes_atomic
-from .._optional import require
+from .._internal.checks import check_finite, check_instance, check_int, check_real
+from .._internal.io import check_path, write_bytes_atomic
+from .._internal.optional import require
 from .._pinhole import host_f64
 from ..camera import plane_extent, project_plane, scale_intrinsics
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError

@@ -12,7 +12,7 @@ from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any, Literal, NoReturn
 
-from .._checks import check_instance, check_int, check_real
+from .._internal.checks import check_instance, check_int, check_real
 from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._options import check_bool, check_items, optional_real
 from .matchers import FeatureMatcher, Matcher, SiftMatcher

@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 # The names of staging folders (``.symplane-<label>-<8 hex>.tmp``) and of the temporary files
-# of the atomic writes (``.<name>.<8 hex>.tmp``, symplane._io): nothing else is named so.
+# of the atomic writes (``.<name>.<8 hex>.tmp``, symplane._internal.io): nothing else is named so.
 _LEFTOVER = re.compile(r"^\.(symplane-.+-|.+\.)[0-9a-f]{8}\.tmp$")
 
 

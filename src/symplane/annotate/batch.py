@@ -50,8 +50,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from .._checks import check_int
-from .._io import Fields, read_json, write_text_atomic
+from .._internal.checks import check_int
+from .._internal.io import Fields, read_json, write_text_atomic
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ._engines import import_distributed, run_dask, run_processes
 from ._options import check_bool, check_items, check_path, require_keys

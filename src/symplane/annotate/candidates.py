@@ -20,8 +20,8 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._checks import check_instance
-from .._types import FloatArray, IntArray
+from .._internal.checks import check_instance
+from .._internal.types import FloatArray, IntArray
 from ..camera import flip_image, flip_pixels
 from ..errors import ArgumentTypeError, DegenerateInputError
 from ..fitting import fit_reflection_ransac

@@ -28,9 +28,9 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_int
-from .._io import inside
-from .._optional import require
+from .._internal.checks import check_int
+from .._internal.io import inside
+from .._internal.optional import require
 from ..camera import colmap_to_opencv_pixels
 from ..errors import ArgumentTypeError
 from ._options import check_bool, check_callable, check_path, optional_int, optional_path

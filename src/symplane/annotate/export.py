@@ -59,8 +59,8 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_instance
-from .._io import Fields, atomic_open, check_path, read_json
+from .._internal.checks import check_instance
+from .._internal.io import Fields, atomic_open, check_path, read_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError
 from ._pictures import PLANE_COLORS, draw_planes, export_scene_3d, save_plane_overlays
 from .labels import ImageLabels, image_labels

@@ -13,8 +13,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .._checks import check_instance, check_real
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.checks import check_instance, check_real
+from .._internal.types import BoolArray, FloatArray, IntArray
 from ..camera import unproject_pixels
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ._options import real_array

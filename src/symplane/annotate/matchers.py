@@ -38,9 +38,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance, check_int, check_real
-from .._optional import require
-from .._types import FloatArray
+from .._internal.checks import check_instance, check_int, check_real
+from .._internal.optional import require
+from .._internal.types import FloatArray
 from ..errors import ShapeError
 from ._options import check_image, real_array
 

@@ -20,8 +20,8 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance, check_int
-from .._types import FloatArray
+from .._internal.checks import check_instance, check_int
+from .._internal.types import FloatArray
 from ..errors import ShapeError
 from ._features import check_feature_list
 from ._options import check_bool, real_array

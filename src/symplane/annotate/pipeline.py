@@ -10,9 +10,9 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_instance, check_int, check_real
+from .._internal.checks import check_instance, check_int, check_real
+from .._internal.types import FloatArray, IntArray
 from .._planes import angles_deg
-from .._types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import ArgumentTypeError
 from ..plane import Plane

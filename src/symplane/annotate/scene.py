@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import check_int
-from .._optional import require
+from .._internal.checks import check_int
+from .._internal.optional import require
+from .._internal.types import BoolArray, FloatArray, ImageArray, IntArray
 from .._planes import check_plane
-from .._types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import Camera, camera_center, unproject_depth
 from ..errors import AnnotationInputError, ArgumentTypeError, FileFormatError
 from ..plane import Plane
@@ -298,7 +298,7 @@ def read_image(path: str | Path) -> ImageArray:
     >>> read_image(p).shape
     (2, 3, 3)
     """
-    from .._io import check_image_size, jpeg_size, png_size, read_png, require_file
+    from .._internal.io import check_image_size, jpeg_size, png_size, read_png, require_file
 
     p = require_file(check_path(path, "read_image", "path"), "read_image", AnnotationInputError)
     where = f"read_image: {str(p)!r}"

@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from .._angles import angle_deg, reflect3d_angle_deg
 from .._groups import bool_mask, checked_dense, plane_set
+from .._internal.angles import angle_deg, reflect3d_angle_deg
+from .._internal.types import BoolArray, FloatArray, IntArray
 from .._pinhole import host_f64
 from .._planes import Rho, angles_deg, check_rho, points_np
-from .._types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, NonFiniteInputError, ShapeError
 from ._scores import (
     DistanceRecord,

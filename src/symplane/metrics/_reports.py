@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._types import FloatArray
+from .._internal.types import FloatArray
 from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._evaluate import ImageRecord
 from ._scores import ARCHSYM_THRESHOLDS_DEG, DistanceRecord, Mode

@@ -15,12 +15,12 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .._angles import reflect3d_angle_deg
-from .._checks import check_bool, check_real
 from .._groups import bool_mask, checked_dense, plane_set
+from .._internal.angles import reflect3d_angle_deg
+from .._internal.checks import check_bool, check_real
+from .._internal.types import BoolArray, FloatArray, IntArray
 from .._pinhole import host_f64
 from .._planes import Rho, angles_deg, check_rho, points_np
-from .._types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 
 __all__ = [

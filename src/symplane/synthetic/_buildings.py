@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._types import FloatArray, IntArray
+from .._internal.types import FloatArray, IntArray
 from . import texture as tx
 
 __all__ = ["BUILDERS", "Builder", "Parts", "add_clutter", "rotz"]

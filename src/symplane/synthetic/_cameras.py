@@ -10,8 +10,8 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_instance
-from .._types import FloatArray
+from .._internal.checks import check_instance
+from .._internal.types import FloatArray
 from ..camera import Camera
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ._raycast import Backend, cast, resolve_backend

@@ -16,9 +16,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from .._optional import require
+from .._internal.optional import require
+from .._internal.types import FloatArray
 from .._pinhole import invert_rigid, pixel_grid, pixel_rays, transform_points
-from .._types import FloatArray
 from ..errors import InvalidArgumentError
 from .scenes import Scene
 

@@ -30,8 +30,8 @@ from typing import Any, NamedTuple, overload
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_bool, check_instance
-from .._io import (
+from .._internal.checks import check_bool, check_instance
+from .._internal.io import (
     Fields,
     atomic_open,
     check_image_size,
@@ -42,7 +42,7 @@ from .._io import (
     write_png,
     write_text_atomic,
 )
-from .._types import FloatArray
+from .._internal.types import FloatArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ..plane import Plane
 from .render import View

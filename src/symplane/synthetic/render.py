@@ -18,10 +18,10 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_fraction, check_instance, check_int, check_real
+from .._internal.checks import check_fraction, check_instance, check_int, check_real
+from .._internal.types import BoolArray, FloatArray
 from .._pinhole import cam_to_pixels, invert_rigid, transform_points
 from .._planes import clip_polygon_near
-from .._types import BoolArray, FloatArray
 from ..camera import Camera
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane

@@ -19,9 +19,9 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from .._optional import require
+from .._internal.optional import require
+from .._internal.types import FloatArray, IntArray
 from .._pinhole import as_f64, invert_rigid
-from .._types import FloatArray, IntArray
 from ..errors import ArgumentTypeError, DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .._internal.types import FloatArray, IntArray
 from .._pinhole import as_f64
-from .._types import FloatArray, IntArray
 from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = [

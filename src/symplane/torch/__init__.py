@@ -18,7 +18,7 @@ imports it. Contents:
 
 from __future__ import annotations
 
-from .._optional import require_torch
+from .._internal.optional import require_torch
 
 require_torch("symplane.torch")
 

@@ -3,7 +3,7 @@
 Private module. Every check raises a class from :mod:`symplane.errors` whose message starts with
 the public callable's name and names the argument. Type, dtype and shape checks read only
 metadata (no device synchronisation); checks of tensor values go through
-:func:`symplane._checks.check_finite`, the one place that decides whether such checks run.
+:func:`symplane._internal.checks.check_finite`, the one place that decides whether such checks run.
 """
 
 from __future__ import annotations
@@ -15,7 +15,14 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_bool, check_finite, check_instance, check_int, check_real, values_finite
+from .._internal.checks import (
+    check_bool,
+    check_finite,
+    check_instance,
+    check_int,
+    check_real,
+    values_finite,
+)
 from ..errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError, ShapeError
 
 __all__ = [

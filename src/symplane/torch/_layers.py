@@ -16,7 +16,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .._checks import check_int
+from .._internal.checks import check_int
 from ..errors import InvalidArgumentError, ShapeError
 from ._inputs import (
     check_bool,

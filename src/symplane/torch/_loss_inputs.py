@@ -15,7 +15,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
-from .._checks import check_int, check_real
+from .._internal.checks import check_int, check_real
 from ..errors import ArgumentTypeError, InvalidArgumentError, MissingKeyError, ShapeError
 from ..options import value_checks_enabled
 from ..plane import Plane

@@ -16,7 +16,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_int, check_real
+from .._internal.checks import check_int, check_real
 from ..errors import InvalidArgumentError, ShapeError
 from ._inputs import check_int_seq, check_outputs_finite, check_tensor
 from ._layers import sincos_grid

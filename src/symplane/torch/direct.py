@@ -20,7 +20,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_bool, check_finite, check_instance, check_int, check_real
+from .._internal.checks import check_bool, check_finite, check_instance, check_int, check_real
 from ..errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from ..plane import Plane
 from ._inputs import check_tensor

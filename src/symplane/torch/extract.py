@@ -9,7 +9,7 @@ from typing import Literal
 import torch
 from torch import Tensor
 
-from .._checks import check_int, check_real
+from .._internal.checks import check_int, check_real
 from ..errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf

@@ -20,7 +20,7 @@ import torch
 from torch import Tensor, nn
 from torch.utils.checkpoint import checkpoint
 
-from .._checks import check_int
+from .._internal.checks import check_int
 from ..errors import InvalidArgumentError
 from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
 from ._inputs import (

@@ -23,7 +23,7 @@ from typing import TypedDict
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_bool, check_instance
+from .._internal.checks import check_bool, check_instance
 from ..errors import ShapeError
 from ._inputs import check_tensor
 from ._loss_inputs import (

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_instance
+from .._internal.checks import check_instance
 from ..errors import ArgumentTypeError, ShapeError
 from ._inputs import check_bool, check_module, check_tensor
 
