@@ -23,8 +23,8 @@ from ._internal.angles import angle_deg
 from ._internal.backend import is_torch
 from ._internal.checks import check_int, check_real
 from ._internal.types import BoolArray, FloatArray, IntArray
-from ._pinhole import host_f64
 from ._planes import Rho, angles_deg, dense_matrix, planes_np
+from .camera._pinhole import host_f64
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,

@@ -19,7 +19,7 @@ from ._internal.backend import (
 )
 from ._internal.checks import as_float
 from ._internal.types import BoolArray, FloatArray
-from ._pinhole import check_k
+from .camera._pinhole import check_k
 from .errors import ArgumentTypeError, ShapeError
 from .plane import Plane
 

@@ -111,7 +111,7 @@ from ._groups import (
 from ._internal.angles import angle_rad
 from ._internal.checks import check_int
 from ._internal.types import FloatArray, IntArray
-from ._pinhole import host_f64
+from .camera._pinhole import host_f64
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 

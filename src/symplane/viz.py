@@ -10,9 +10,9 @@ import numpy.typing as npt
 
 from ._internal.checks import check_finite, check_real
 from ._internal.types import FloatArray
-from ._pinhole import as_f64, check_points, host_f64
 from ._planes import check_plane
-from ._planes import plane_basis as basis_kernel
+from .camera._pinhole import as_f64, check_points, host_f64
+from .camera._planes import plane_basis as basis_kernel
 from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from .plane import Plane
 

@@ -1,30 +1,4 @@
-r"""Pinhole cameras in one place: the :class:`Camera` model, poses, (un)projection, image flips.
-
-:class:`Camera` bundles ``K``, ``cam_from_world`` and the image size, validated once. Its methods,
-the functions below, the renderer, the annotation frames and :mod:`symplane.visibility` share one
-implementation of each piece of maths (pose inversion, projection, unprojection).
-
-Conventions
------------
-- **Camera frame** (OpenCV): x right, y down, z forward.
-- **Pose**: ``cam_from_world`` is a rigid ``(4, 4)`` (or ``(3, 4)``) matrix with
-  :math:`x_{cam} = R\,x_{world} + t` (column vectors). The camera centre is :math:`-R^\top t`.
-- **Pixels** (OpenCV): pixel ``(u, v)`` is column ``u``, row ``v``, and the *centre* of the
-  top-left pixel is ``(0, 0)``; ``K`` maps camera points to these coordinates,
-  :math:`[u, v, 1]^\top \propto K x_{cam}`.
-- **COLMAP** puts the centre of the top-left pixel at ``(0.5, 0.5)``: a COLMAP keypoint or
-  principal point is converted to OpenCV by subtracting 0.5 (:func:`colmap_to_opencv_pixels`).
-- **Depth** is the z coordinate in the camera frame (not the distance along the ray); a depth
-  that is not finite or not positive is invalid.
-- **Horizontal flip** of an image of width ``W``: the pixel with centre ``u`` moves to
-  ``W - 1 - u`` in OpenCV's convention (``W - u`` in COLMAP's), ``v`` is unchanged. The flipped
-  image is an ordinary pinhole image with intrinsics :math:`K' = F K D` and the improper pose
-  :math:`D\,[R \mid t]`, where :math:`F` is the pixel flip and :math:`D = \mathrm{diag}(-1, 1, 1)`
-  (:func:`flip_camera`).
-
-Everything here is host numpy in float64, except :func:`flip_pixels`, which also maps torch
-tensors to tensors.
-"""
+"""The camera model, poses and (un)projection (documented in :mod:`symplane.camera`)."""
 
 from __future__ import annotations
 
@@ -34,16 +8,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._internal.types import BoolArray, FloatArray
+from ..errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from ._flips import (
-    PixelConvention,
-    colmap_to_opencv_pixels,
     flip_camera,
-    flip_image,
-    flip_intrinsics,
-    flip_pixels,
-    opencv_to_colmap_pixels,
 )
-from ._internal.types import BoolArray, FloatArray
 from ._pinhole import (
     as_f64,
     cam_to_pixels,
@@ -61,25 +30,14 @@ from ._pinhole import (
     pixel_rays,
     transform_points,
 )
-from ._planes import plane_extent, project_plane
-from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 
 __all__ = [
     "Camera",
-    "PixelConvention",
     "PointMap",
     "Projection",
     "camera_center",
-    "colmap_to_opencv_pixels",
-    "flip_camera",
-    "flip_image",
-    "flip_intrinsics",
-    "flip_pixels",
     "intrinsics_matrix",
     "invert_pose",
-    "opencv_to_colmap_pixels",
-    "plane_extent",
-    "project_plane",
     "project_points",
     "scale_intrinsics",
     "unproject_depth",
@@ -692,9 +650,3 @@ class Camera:
         h, w = check_image_size(height, "height"), check_image_size(width, "width")
         k = scale_intrinsics(self.K, (w / self.width, h / self.height))
         return Camera(k, self.cam_from_world, h, w)
-
-
-# The image flips and plane geometry live in private modules; their documented home is this one.
-for _name in __all__:
-    if getattr(globals()[_name], "__module__", "").startswith("symplane._"):
-        globals()[_name].__module__ = __name__

@@ -12,11 +12,11 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from ._internal.backend import is_torch
-from ._internal.checks import as_float
-from ._internal.types import FloatArray
+from .._internal.backend import is_torch
+from .._internal.checks import as_float
+from .._internal.types import FloatArray
+from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ._pinhole import check_k, check_points, check_pose
-from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 
 __all__ = [
     "PixelConvention",

@@ -14,10 +14,10 @@ from typing import Any
 
 import numpy as np
 
-from ._internal.backend import to_host
-from ._internal.checks import check_real
-from ._internal.types import BoolArray, FloatArray
-from .errors import (
+from .._internal.backend import to_host
+from .._internal.checks import check_real
+from .._internal.types import BoolArray, FloatArray
+from ..errors import (
     ArgumentTypeError,
     DegenerateInputError,
     InvalidArgumentError,

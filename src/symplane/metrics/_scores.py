@@ -19,8 +19,8 @@ from .._groups import bool_mask, checked_dense, plane_set
 from .._internal.angles import reflect3d_angle_deg
 from .._internal.checks import check_bool, check_real
 from .._internal.types import BoolArray, FloatArray, IntArray
-from .._pinhole import host_f64
 from .._planes import Rho, angles_deg, check_rho, points_np
+from ..camera._pinhole import host_f64
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 
 __all__ = [

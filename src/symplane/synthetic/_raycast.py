@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from .._internal.optional import require
 from .._internal.types import FloatArray
-from .._pinhole import invert_rigid, pixel_grid, pixel_rays, transform_points
+from ..camera._pinhole import invert_rigid, pixel_grid, pixel_rays, transform_points
 from ..errors import InvalidArgumentError
 from .scenes import Scene
 
@@ -141,7 +141,7 @@ def raster_numpy(
     area = nu[cand] * nv[cand]
     zbuf = np.full(h * w, np.inf)
     fbuf = np.full(h * w, -1, dtype=np.int64)
-    # Rays through the candidate pixels via K^-1 (not symplane._pinhole.pixel_rays): the z-buffer
+    # Rays through the candidate pixels via K^-1 (not camera._pinhole.pixel_rays): the z-buffer
     # breaks ties between faces that share an edge by depths equal to rounding, so the rays must
     # keep these exact bits for renders to stay reproducible.
     kinv = np.linalg.inv(k)

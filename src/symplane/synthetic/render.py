@@ -20,9 +20,9 @@ import numpy.typing as npt
 
 from .._internal.checks import check_fraction, check_instance, check_int, check_real
 from .._internal.types import BoolArray, FloatArray
-from .._pinhole import cam_to_pixels, invert_rigid, transform_points
-from .._planes import clip_polygon_near
 from ..camera import Camera
+from ..camera._pinhole import cam_to_pixels, invert_rigid, transform_points
+from ..camera._planes import clip_polygon_near
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx

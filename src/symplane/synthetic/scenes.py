@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from .._internal.optional import require
 from .._internal.types import FloatArray, IntArray
-from .._pinhole import as_f64, invert_rigid
+from ..camera._pinhole import as_f64, invert_rigid
 from ..errors import ArgumentTypeError, DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx

@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from .._internal.types import FloatArray, IntArray
-from .._pinhole import as_f64
+from ..camera._pinhole import as_f64
 from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = [
