@@ -15,7 +15,6 @@ import numpy as np
 import pytest
 
 from symplane import Plane
-from symplane._planes import check_plane, planes_np
 from symplane.camera import (
     Camera,
     intrinsics_matrix,
@@ -30,6 +29,7 @@ from symplane.errors import (
     NonFiniteInputError,
     ShapeError,
 )
+from symplane.plane._sets import check_plane, planes_np
 
 try:
     import torch

@@ -21,16 +21,15 @@ import numpy.typing as npt
 
 from ._internal.angles import angle_deg
 from ._internal.backend import is_torch
-from ._internal.checks import check_int, check_real
+from ._internal.checks import check_int, check_real, host_f64
 from ._internal.types import BoolArray, FloatArray, IntArray
-from ._planes import Rho, angles_deg, dense_matrix, planes_np
-from .camera._pinhole import host_f64
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,
     NonFiniteInputError,
 )
 from .plane import Plane
+from .plane._sets import Rho, angles_deg, dense_matrix, planes_np
 
 __all__ = [
     "DihedralCompletion",
@@ -65,7 +64,7 @@ def _is_complex(a: Any) -> bool:
 def plane_set(
     x: Any, func: str, name: str, *, need_offset: bool = False
 ) -> tuple[FloatArray, FloatArray]:
-    """:func:`symplane._planes.planes_np` plus the checks its ``Plane`` branch lacks.
+    """:func:`symplane.plane._sets.planes_np` plus the checks its ``Plane`` branch lacks.
 
     A :class:`Plane` built with ``validate=False`` may hold complex, NaN/inf or zero normals;
     they are rejected here by name instead of warning or poisoning the results downstream.
@@ -103,7 +102,7 @@ def checked_dense(
     func: str,
     names: tuple[str, str],
 ) -> tuple[FloatArray, FloatArray]:
-    """:func:`symplane._planes.dense_matrix` with its failures named for ``func``.
+    """:func:`symplane.plane._sets.dense_matrix` with its failures named for ``func``.
 
     ``names`` are the arguments holding the predicted and the ground-truth planes. Huge (finite)
     offsets or points overflow the squared distances; that is reported instead of warning.

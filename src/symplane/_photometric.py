@@ -11,9 +11,8 @@ from typing import Any, cast
 import numpy as np
 
 from ._internal.backend import ArrayT, to_host, to_like
-from ._internal.checks import check_amount
+from ._internal.checks import as_generator, check_amount
 from ._internal.types import FloatArray
-from ._random_planes import generator
 from ._sample import DetectionSample, check_sample
 from .errors import DegenerateInputError, NonFiniteInputError
 from .plane import Plane
@@ -118,7 +117,7 @@ def color_jitter(
         check_amount(contrast, func, "contrast"),
         check_amount(saturation, func, "saturation"),
     )
-    return apply_jitter(sample, jitter_factors(generator(rng, func, allow_none=False), amounts))
+    return apply_jitter(sample, jitter_factors(as_generator(rng, func, allow_none=False), amounts))
 
 
 def normalize_scale(sample: DetectionSample[ArrayT]) -> tuple[DetectionSample[ArrayT], float]:

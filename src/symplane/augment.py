@@ -69,10 +69,9 @@ from typing import Any, cast
 import numpy as np
 
 from ._internal.backend import ArrayT, copy, flip, to_host, to_like
-from ._internal.checks import check_amount, check_fraction, check_real, check_size
+from ._internal.checks import as_generator, check_amount, check_fraction, check_real, check_size
 from ._internal.types import BoolArray, FloatArray
 from ._photometric import apply_jitter, color_jitter, jitter_factors, normalize_scale
-from ._random_planes import generator
 from ._sample import DetectionSample, check_sample, image_size
 from .camera import flip_intrinsics, scale_intrinsics
 from .errors import InvalidArgumentError
@@ -304,7 +303,7 @@ def random_center_crop(
     func = "random_center_crop"
     check_sample(sample, func)
     lo = check_fraction(min_fraction, func, "min_fraction")
-    f = float(generator(rng, func, allow_none=False).uniform(lo, 1.0))
+    f = float(as_generator(rng, func, allow_none=False).uniform(lo, 1.0))
     return _crop(sample, f, f, update_visibility=True)
 
 
@@ -475,7 +474,7 @@ def augment(
     else:
         amounts = (check_amount(jitter, func, "jitter"),) * 3
     target = image_size(sample) if size is None else check_size(size, func)
-    gen = generator(rng, func, allow_none=False)
+    gen = as_generator(rng, func, allow_none=False)
     fraction = float(gen.uniform(lo, 1.0))
     flip = bool(gen.random() < p)
     factors = jitter_factors(gen, cast(tuple[float, float, float], amounts))

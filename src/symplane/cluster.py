@@ -109,9 +109,8 @@ from ._groups import (
     rotation_axes,
 )
 from ._internal.angles import angle_rad
-from ._internal.checks import check_int
+from ._internal.checks import check_int, host_f64
 from ._internal.types import FloatArray, IntArray
-from .camera._pinhole import host_f64
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
 

@@ -21,6 +21,7 @@ from ._internal.backend import (
     to_numpy64,
 )
 from ._internal.checks import (
+    as_generator,
     check_finite,
     check_int,
     check_pairs,
@@ -31,10 +32,9 @@ from ._internal.checks import (
     values_finite,
 )
 from ._internal.moments import cross_moments, moments
-from ._planes import check_plane
-from ._random_planes import generator
 from .errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = [
     "RansacReflectionFit",
@@ -499,7 +499,7 @@ def fit_reflection_ransac(
     s, t = _check_ransac_args(
         src, dst, threshold, confidence, max_trials, sample_size, min_inliers, refine_iterations
     )
-    gen = generator(rng, func)
+    gen = as_generator(rng, func)
     pairs = _host_pairs(s, t, func)
     if pairs.u.shape[0] < sample_size:
         raise DegenerateInputError(

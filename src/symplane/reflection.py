@@ -18,9 +18,9 @@ from ._internal.backend import (
     zeros,
 )
 from ._internal.checks import as_float, check_finite, check_real, check_shape
-from ._planes import check_plane
 from .errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["plane_from_reflection", "reflect", "reflection_matrix"]
 

@@ -32,9 +32,9 @@ from ._internal.checks import (
     values_finite,
 )
 from ._internal.moments import moments
-from ._planes import check_plane
 from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
 

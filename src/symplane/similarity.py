@@ -18,7 +18,6 @@ from ._internal.checks import (
     values_finite,
 )
 from ._internal.moments import moments
-from ._planes import check_plane
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,
@@ -27,6 +26,7 @@ from .errors import (
     ShapeError,
 )
 from .plane import Plane
+from .plane._sets import check_plane
 from .sdf import sdf_map
 
 __all__ = ["SDFTargets", "Similarity", "align_similarity", "sdf_targets"]

@@ -8,13 +8,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._internal.checks import check_finite, check_real
+from ._internal.checks import as_f64, check_finite, check_real, host_f64, host_points
 from ._internal.types import FloatArray
-from ._planes import check_plane
-from .camera._pinhole import as_f64, check_points, host_f64
 from .camera._planes import plane_basis as basis_kernel
 from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["plane_basis", "plane_quad", "plot_planes_3d"]
 
@@ -83,7 +82,7 @@ def _quads(
     func: str, plane: Plane[npt.NDArray[Any]], center: Any, size: Any
 ) -> npt.NDArray[np.float64]:
     """:func:`plane_quad` of a checked host plane, with ``center`` and ``size`` checked."""
-    c = check_points(center, func, "center", 3)
+    c = host_points(center, func, "center", 3)
     try:
         batch = np.broadcast_shapes(c.shape[:-1], plane.shape)
     except ValueError:

@@ -26,7 +26,17 @@ from ..errors import (
     ShapeError,
 )
 from ..options import value_checks_enabled
-from .backend import all_finite, count_nonfinite, eye_like, is_float32, is_torch, namespace, promote
+from .backend import (
+    all_finite,
+    count_nonfinite,
+    eye_like,
+    is_float32,
+    is_torch,
+    namespace,
+    promote,
+    to_host,
+)
+from .types import FloatArray
 
 __all__ = [
     "as_float",
@@ -352,13 +362,22 @@ def check_transform(
 
 
 # ------------------------------------------------------------------------------- options
-def as_generator(rng: int | np.random.Generator, func: str) -> np.random.Generator:
-    """``rng`` itself, or a new generator seeded with the int ``rng``."""
+def as_generator(rng: Any, func: str, *, allow_none: bool = True) -> np.random.Generator:
+    """A numpy Generator from ``rng``: a Generator, an int seed ``>= 0`` or None (fresh).
+
+    Anything else (a float, a bool, a string, a negative seed; None unless ``allow_none``) is
+    rejected by name.
+    """
     if isinstance(rng, np.random.Generator):
         return rng
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(check_int(rng, func, "rng", low=0))
-    raise ArgumentTypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
+    if rng is None and allow_none:
+        return np.random.default_rng()
+    if isinstance(rng, bool | np.bool_) or not isinstance(rng, int | np.integer):
+        extra = ", a numpy Generator or None" if allow_none else " or a numpy Generator"
+        raise ArgumentTypeError(
+            f"{func}: `rng` must be an int seed{extra}; got {type(rng).__name__} {rng!r}"
+        )
+    return np.random.default_rng(check_int(rng, func, "rng", low=0))
 
 
 def check_real(
@@ -464,3 +483,39 @@ def check_size(size: Any, func: str) -> tuple[int, int]:
 def check_amount(value: Any, func: str, name: str) -> float:
     """A finite number ``>= 0``."""
     return check_real(value, func, name, low=0.0)
+
+
+# ------------------------------------------------------------ float64 host arrays
+def host_f64(x: Any, func: str, name: str) -> FloatArray:
+    """``x`` as a float64 numpy array (tensors are detached and moved to the host).
+
+    Complex, non-numeric (strings, objects) and ragged input are typed errors: a complex array
+    would otherwise lose its imaginary part without a word. NaN and inf are kept.
+    """
+    try:
+        a = to_host(x, widen_half=True)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ShapeError(f"{func}: `{name}` must be a rectangular numeric array") from None
+    if a.dtype.kind == "c":
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {a.dtype}")
+    if a.dtype.kind not in "biuf":
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a real numeric array; got dtype {a.dtype}"
+        )
+    return a.astype(np.float64, copy=False)
+
+
+def as_f64(x: Any, func: str, name: str) -> FloatArray:
+    """:func:`host_f64`, which must be finite."""
+    a = host_f64(x, func, name)
+    if not np.isfinite(a).all():
+        raise NonFiniteInputError(f"{func}: `{name}` must be finite")
+    return a
+
+
+def host_points(x: Any, func: str, name: str, width: int) -> FloatArray:
+    """A finite float64 host array whose last axis has size ``width`` (:func:`as_f64`)."""
+    a = as_f64(x, func, name)
+    if a.ndim < 1 or a.shape[-1] != width:
+        raise ShapeError(f"{func}: `{name}` must have shape (..., {width}); got {a.shape}")
+    return a

@@ -13,11 +13,10 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._internal.checks import check_finite, check_instance, check_int, check_real
+from .._internal.checks import check_finite, check_instance, check_int, check_real, host_f64
 from .._internal.io import check_path, write_bytes_atomic
 from .._internal.optional import require
 from ..camera import plane_extent, project_plane, scale_intrinsics
-from ..camera._pinhole import host_f64
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from .pipeline import SceneAnnotation

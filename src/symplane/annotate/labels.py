@@ -53,10 +53,10 @@ import numpy as np
 
 from .._internal.checks import check_finite, check_fraction, check_instance, check_int, check_real
 from .._internal.types import BoolArray, FloatArray, IntArray
-from .._planes import check_plane
 from ..camera._pinhole import check_rigid_pose
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ..plane import Plane
+from ..plane._sets import check_plane
 from ..visibility import plane_side_counts
 from .pipeline import SceneAnnotation
 from .scene import Frame, SceneImages, SparseGeometry

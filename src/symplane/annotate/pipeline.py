@@ -12,10 +12,10 @@ import numpy as np
 
 from .._internal.checks import check_instance, check_int, check_real
 from .._internal.types import FloatArray, IntArray
-from .._planes import angles_deg
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import ArgumentTypeError
 from ..plane import Plane
+from ..plane._sets import angles_deg
 from ._options import check_bool, optional_real
 from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_pairs, resolve_run
 from .candidates import PairCandidate, candidate_planes, extract_features

@@ -25,10 +25,10 @@ import numpy as np
 from .._internal.checks import check_int
 from .._internal.optional import require
 from .._internal.types import BoolArray, FloatArray, ImageArray, IntArray
-from .._planes import check_plane
 from ..camera import Camera, camera_center, unproject_depth
 from ..errors import AnnotationInputError, ArgumentTypeError, FileFormatError
 from ..plane import Plane
+from ..plane._sets import check_plane
 from ._options import check_items, check_mapping, check_path
 
 __all__ = [

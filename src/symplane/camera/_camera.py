@@ -8,22 +8,20 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._internal.checks import as_f64, host_f64, host_points
 from .._internal.types import BoolArray, FloatArray
 from ..errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from ._flips import (
     flip_camera,
 )
 from ._pinhole import (
-    as_f64,
     cam_to_pixels,
     check_image_size,
     check_k,
     check_mask,
     check_overflow,
-    check_points,
     check_pose,
     check_rigid_pose,
-    host_f64,
     intrinsics_args,
     invert_rigid,
     pixel_grid,
@@ -273,7 +271,7 @@ def project_points(points: Any, K: Any, cam_from_world: Any) -> Projection:
     array([[55., 30.]])
     """
     func = "project_points"
-    x = check_points(points, func, "points", 3)
+    x = host_points(points, func, "points", 3)
     k = check_k(K, func)
     p = check_pose(cam_from_world, func, invertible=True)
     with np.errstate(over="ignore", invalid="ignore"):  # huge values: reported just below
@@ -318,7 +316,7 @@ def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatA
     array([[ 0.1, -0.2,  2. ]])
     """
     func = "unproject_pixels"
-    pix = check_points(uv, func, "uv", 2)
+    pix = host_points(uv, func, "uv", 2)
     z = as_f64(depth, func, "depth")
     if z.shape != pix.shape[:-1]:
         raise ShapeError(

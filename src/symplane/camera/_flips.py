@@ -13,10 +13,10 @@ import numpy as np
 import numpy.typing as npt
 
 from .._internal.backend import is_torch
-from .._internal.checks import as_float
+from .._internal.checks import as_float, host_points
 from .._internal.types import FloatArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
-from ._pinhole import check_k, check_points, check_pose
+from ._pinhole import check_k, check_pose
 
 __all__ = [
     "PixelConvention",
@@ -174,7 +174,7 @@ def colmap_to_opencv_pixels(uv: Any) -> FloatArray:
     >>> colmap_to_opencv_pixels([[0.5, 0.5]])
     array([[0., 0.]])
     """
-    return check_points(uv, "colmap_to_opencv_pixels", "uv", 2) - 0.5
+    return host_points(uv, "colmap_to_opencv_pixels", "uv", 2) - 0.5
 
 
 def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
@@ -206,7 +206,7 @@ def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
     >>> opencv_to_colmap_pixels(colmap_to_opencv_pixels([[3.5, 0.5]]))
     array([[3.5, 0.5]])
     """
-    return check_points(uv, "opencv_to_colmap_pixels", "uv", 2) + 0.5
+    return host_points(uv, "opencv_to_colmap_pixels", "uv", 2) + 0.5
 
 
 def flip_intrinsics(K: Any, width: int) -> FloatArray:

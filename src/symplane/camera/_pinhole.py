@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from .._internal.backend import to_host
-from .._internal.checks import check_real
+from .._internal.checks import as_f64, check_real
 from .._internal.types import BoolArray, FloatArray
 from ..errors import (
     ArgumentTypeError,
@@ -24,33 +24,6 @@ from ..errors import (
     NonFiniteInputError,
     ShapeError,
 )
-
-
-def host_f64(x: Any, func: str, name: str) -> FloatArray:
-    """``x`` as a float64 numpy array (tensors are detached and moved to the host).
-
-    Complex, non-numeric (strings, objects) and ragged input are typed errors: a complex array
-    would otherwise lose its imaginary part without a word. NaN and inf are kept.
-    """
-    try:
-        a = to_host(x, widen_half=True)
-    except (TypeError, ValueError):  # ragged nested lists
-        raise ShapeError(f"{func}: `{name}` must be a rectangular numeric array") from None
-    if a.dtype.kind == "c":
-        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {a.dtype}")
-    if a.dtype.kind not in "biuf":
-        raise ArgumentTypeError(
-            f"{func}: `{name}` must be a real numeric array; got dtype {a.dtype}"
-        )
-    return a.astype(np.float64, copy=False)
-
-
-def as_f64(x: Any, func: str, name: str) -> FloatArray:
-    """:func:`host_f64`, which must be finite."""
-    a = host_f64(x, func, name)
-    if not np.isfinite(a).all():
-        raise NonFiniteInputError(f"{func}: `{name}` must be finite")
-    return a
 
 
 def intrinsics_args(func: str, **values: Any) -> dict[str, float]:
@@ -155,14 +128,6 @@ def check_rigid_pose(pose: Any, func: str, name: str = "cam_from_world") -> Floa
             f"|R R^T - I| = {off:.3g}"
         )
     return out
-
-
-def check_points(x: Any, func: str, name: str, width: int) -> FloatArray:
-    """A finite float64 array whose last axis has size ``width``."""
-    a = as_f64(x, func, name)
-    if a.ndim < 1 or a.shape[-1] != width:
-        raise ShapeError(f"{func}: `{name}` must have shape (..., {width}); got {a.shape}")
-    return a
 
 
 def invert_rigid(pose: FloatArray) -> FloatArray:

@@ -12,12 +12,12 @@ from typing import Any
 import numpy as np
 
 from .._internal.backend import to_numpy64
-from .._internal.checks import check_real
+from .._internal.checks import check_real, host_points
 from .._internal.types import FloatArray
-from .._planes import check_plane
 from ..errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
-from ._pinhole import cam_to_pixels, check_k, check_points, check_pose, transform_points
+from ..plane._sets import check_plane
+from ._pinhole import cam_to_pixels, check_k, check_pose, transform_points
 
 
 def plane_basis(plane: Plane[Any]) -> tuple[FloatArray, FloatArray]:
@@ -116,7 +116,7 @@ def plane_extent(
         raise InvalidArgumentError(
             f"{func}: `quantiles` must satisfy low < high; got {quantiles!r}"
         )
-    x = check_points(points, func, "points", 3).reshape(-1, 3)
+    x = host_points(points, func, "points", 3).reshape(-1, 3)
     if len(x) == 0:
         raise DegenerateInputError(f"{func}: `points` is empty")
     n, d = np.asarray(pl.normal), float(pl.offset)
@@ -181,7 +181,7 @@ def project_plane(polygon: Any, K: Any, cam_from_world: Any, *, near: float = 1e
     """
     func = "project_plane"
     near = check_real(near, func, "near", low=0.0, low_open=True)
-    poly = check_points(polygon, func, "polygon", 3)
+    poly = host_points(polygon, func, "polygon", 3)
     if poly.ndim != 2:
         raise ShapeError(f"{func}: `polygon` must have shape (M, 3); got {poly.shape}")
     k = check_k(K, func)

@@ -19,9 +19,10 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from .._internal.checks import as_f64
 from .._internal.optional import require
 from .._internal.types import FloatArray, IntArray
-from ..camera._pinhole import as_f64, invert_rigid
+from ..camera._pinhole import invert_rigid
 from ..errors import ArgumentTypeError, DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from . import texture as tx

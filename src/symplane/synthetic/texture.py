@@ -21,8 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .._internal.checks import as_f64
 from .._internal.types import FloatArray, IntArray
-from ..camera._pinhole import as_f64
 from ..errors import InvalidArgumentError, ShapeError
 
 __all__ = [

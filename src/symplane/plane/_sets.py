@@ -13,21 +13,18 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._internal.angles import angle_deg
-from ._internal.backend import to_numpy64
-from ._internal.types import FloatArray
-from ._plane_args import check_plane_dtype
-from .camera._pinhole import (
-    host_f64,
-)
-from .errors import (
+from .._internal.angles import angle_deg
+from .._internal.backend import to_numpy64
+from .._internal.checks import host_f64
+from .._internal.types import FloatArray
+from ..errors import (
     ArgumentTypeError,
     DegenerateInputError,
     InvalidArgumentError,
     NonFiniteInputError,
     ShapeError,
 )
-from .plane import Plane
+from ._plane import Plane, check_plane_dtype
 
 Rho = Literal["max_distance", "max_displacement"]
 

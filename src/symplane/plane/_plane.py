@@ -1,52 +1,67 @@
-"""The :class:`Plane` value type: a batch of oriented planes n·x + d = 0 with unit normals."""
+"""The :class:`Plane` value type: a batch of oriented planes n·x + d = 0 with unit normals.
+
+The whole class is here, in one body: construction, the geometry methods, orientation (sign
+choice), batching and the numpy/torch conversions, and its text form. The module-level helpers
+above the class check the arguments of its methods; they read metadata only (types, shapes,
+dtypes, devices), so none of them synchronises a CUDA device.
+"""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Generic, cast
 
 import numpy as np
 
-from . import _plane_batch as _batch
-from . import _plane_orient as _orient
-from ._internal.angles import angle_deg
-from ._internal.backend import (
+from .._internal.angles import angle_deg
+from .._internal.backend import (
     ArrayT,
     amax,
+    argmax,
     astype,
     cat,
     expand_batch,
     follow,
     freeze,
+    is_floating,
     is_torch,
     namespace,
     promote,
     result_dtype,
+    take_along,
+    to_host,
     xp_of,
 )
-from ._internal.checks import (
+from .._internal.backend import stack as stack_arrays
+from .._internal.checks import (
     as_float,
     check_bool,
+    check_broadcast,
     check_finite,
+    check_int,
     check_normal_offset,
     check_point_normal,
+    check_real,
     check_shape,
     check_transform,
     check_unit_length,
 )
-from ._plane_args import check_other, check_tolerance
-from ._plane_repr import plane_repr
-from .errors import (
+from .._internal.optional import require_torch
+from ..errors import (
     ArgumentTypeError,
     DegenerateInputError,
+    InvalidArgumentError,
     NonFiniteInputError,
+    ShapeError,
 )
-from .options import value_checks_enabled
+from ..options import value_checks_enabled
 
 if TYPE_CHECKING:
-    pass
+    import torch
 
-__all__ = ["Plane", "random_planes"]
+__all__ = ["Plane"]
 
 
 def _dot(a: Any, b: Any) -> Any:
@@ -104,6 +119,230 @@ def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
         unit, off = xp.broadcast_to(unit, (*batch, 3)), xp.broadcast_to(off, batch)
     object.__setattr__(obj, "normal", freeze(unit))
     object.__setattr__(obj, "offset", freeze(off))
+
+
+#: Largest number of normal components printed in full (8 planes of 3): more are summarised.
+SUMMARY_THRESHOLD = 24
+
+
+#: Planes shown at each end of a summarised axis.
+EDGE_ITEMS = 3
+
+
+def _values(x: Any, indent: int) -> str:
+    # repr reads values by definition: a CUDA tensor is copied to the host here, never in checks
+    a = to_host(x, widen_half=True)
+    text = np.array2string(
+        a, separator=" ", threshold=SUMMARY_THRESHOLD, edgeitems=EDGE_ITEMS, prefix=" " * indent
+    )
+    return text
+
+
+def plane_repr(normal: Any, offset: Any) -> str:
+    """``Plane(normal=..., offset=...)`` for one plane, or the batch form described above."""
+    if len(offset.shape) == 0:
+        return (
+            f"Plane(normal={to_host(normal, widen_half=True)}, "
+            f"offset={float(to_host(offset, widen_half=True))!r})"
+        )
+    shape = tuple(offset.shape)
+    if is_torch(normal):
+        meta = f"dtype={normal.dtype}, backend=torch, device={normal.device}"
+        if normal.requires_grad or offset.requires_grad:
+            meta += ", requires_grad=True"
+    else:
+        meta = f"dtype={normal.dtype}, backend=numpy"
+    pad = " " * len("Plane(")
+    n_txt = _values(normal, len(pad) + len("normal="))
+    d_txt = _values(offset, len(pad) + len("offset="))
+    return f"Plane(shape={shape}, {meta},\n{pad}normal={n_txt},\n{pad}offset={d_txt})"
+
+
+def check_plane_dtype(p: Any, func: str, name: str) -> None:
+    """A Plane's arrays must be real floating (complex planes exist only unchecked)."""
+    if not is_floating(p.normal) or not is_floating(p.offset):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must hold real floating normals and offsets; got dtype "
+            f"{p.normal.dtype}"
+        )
+
+
+def check_other(self: Any, other: Any, func: str, name: str = "other") -> tuple[int, ...]:
+    """``other`` must be a Plane of ``self``'s backend whose batch broadcasts; the broadcast."""
+    cls = type(self)
+    if not isinstance(other, cls):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a Plane; got {type(other).__name__}. Build one with "
+            "Plane(normal, offset) or Plane.from_equation(equation) to compare arrays"
+        )
+    check_plane_dtype(other, func, name)
+    namespace(func, self.normal, other.normal, names=("self", name))
+    if is_torch(self.normal) and self.normal.device != other.normal.device:
+        raise ArgumentTypeError(
+            f"{func}: `{name}` is on {other.normal.device} but the planes are on "
+            f"{self.normal.device}"
+        )
+    return check_broadcast(func, self.shape, **{name: other.shape})
+
+
+def parse_shape(shape: tuple[Any, ...], size: int, func: str) -> tuple[int, ...]:
+    """The new batch shape of ``reshape(*shape)``: ints (one ``-1`` allowed) of product ``size``."""
+    items: Any = shape
+    if len(shape) == 1 and isinstance(shape[0], np.ndarray) and shape[0].ndim == 1:
+        shape = (tuple(shape[0].tolist()),)  # reshape(np.array([2, 2])), as numpy takes it
+    if len(shape) == 1 and not isinstance(shape[0], int | np.integer):
+        if not isinstance(shape[0], Sequence) or isinstance(shape[0], str):
+            raise ArgumentTypeError(
+                f"{func}: `shape` must be integers or a sequence of integers; got "
+                f"{type(shape[0]).__name__} {shape[0]!r}"
+            )
+        items = shape[0]
+    sh = tuple(check_int(s, func, "shape", low=-1) for s in items)
+    unknown = sh.count(-1)
+    known = math.prod(s for s in sh if s != -1)
+    fits = known == size if unknown == 0 else unknown == 1 and known > 0 and size % known == 0
+    if not fits:
+        raise ShapeError(
+            f"{func}: `shape` {sh} does not hold the {size} plane(s) of the batch (at most one "
+            "-1 is allowed)"
+        )
+    if unknown:
+        sh = tuple(size // known if s == -1 else s for s in sh)
+    return sh
+
+
+def check_tolerance(value: Any, func: str, name: str) -> float:
+    """A real number ``>= 0`` (``inf`` allowed: no limit); not a bool, not NaN."""
+    if isinstance(value, bool | np.bool_) or not isinstance(
+        value, int | float | np.integer | np.floating
+    ):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a number >= 0; got {type(value).__name__} {value!r}"
+        )
+    x = float(value)
+    if not x >= 0.0:  # NaN fails too
+        raise InvalidArgumentError(f"{func}: `{name}` must be >= 0; got {value!r}")
+    return x
+
+
+def check_axis(axis: Any, ndim: int, func: str) -> int:
+    """An axis index in ``[-ndim, ndim)``, made non-negative."""
+    a = check_int(axis, func, "axis", low=-ndim, high=ndim - 1)
+    return a + ndim if a < 0 else a
+
+
+def check_planes_seq(planes: Any, func: str, cls: type) -> list[Any]:
+    """A sequence (list, tuple) of Planes of one backend, device and real dtype."""
+    if not isinstance(planes, Sequence) or isinstance(planes, str | bytes):
+        raise ArgumentTypeError(
+            f"{func}: `planes` must be a list or tuple of Planes; got {type(planes).__name__}"
+        )
+    for i, p in enumerate(planes):
+        if not isinstance(p, cls):
+            raise ArgumentTypeError(
+                f"{func}: `planes` must hold only Planes; item {i} is {type(p).__name__}"
+            )
+        check_plane_dtype(p, func, "planes")
+    items = list(planes)
+    if items:
+        names = [f"planes[{i}]" for i in range(len(items))]
+        namespace(func, *(p.normal for p in items), names=names)
+        if is_torch(items[0].normal) and len({p.normal.device for p in items}) > 1:
+            devices = sorted({str(p.normal.device) for p in items})
+            raise ArgumentTypeError(f"{func}: `planes` are on several devices: {devices}")
+    return items
+
+
+def numpy_float_dtype(dtype: Any, func: str) -> np.dtype[Any]:
+    """``dtype`` as a numpy floating dtype (``np.float32``, ``"float64"``, ...)."""
+    if isinstance(dtype, bool) or not isinstance(dtype, str | type | np.dtype):
+        raise ArgumentTypeError(
+            f"{func}: `dtype` must be a numpy floating dtype such as np.float32; got "
+            f"{type(dtype).__name__} {dtype!r}"
+        )
+    try:
+        dt = np.dtype(dtype)
+    except TypeError:
+        raise ArgumentTypeError(
+            f"{func}: `dtype` must be a numpy floating dtype such as np.float32; got {dtype!r}"
+        ) from None
+    if not np.issubdtype(dt, np.floating):
+        raise ArgumentTypeError(f"{func}: `dtype` must be a floating dtype; got {dt}")
+    return dt
+
+
+def torch_target(device: Any, dtype: Any, func: str, torch: Any) -> tuple[Any, Any]:
+    """Checked ``(device, dtype)`` for torch (metadata only).
+
+    ``device``: a string, an index or a ``torch.device`` (or None); ``dtype``: a floating
+    ``torch.dtype`` (or None).
+    """
+    dev = None
+    if device is not None:
+        ok_kind = isinstance(device, str | torch.device) or (
+            isinstance(device, int) and not isinstance(device, bool)
+        )
+        if not ok_kind:
+            raise ArgumentTypeError(
+                f"{func}: `device` must be a string such as 'cpu' or 'cuda:0', a device index or "
+                f"a torch.device; got {type(device).__name__} {device!r}"
+            )
+        try:
+            dev = torch.device(device)
+        except (RuntimeError, ValueError, TypeError) as err:
+            msg = f"{func}: `device` {device!r} is not a device: {err}"
+            raise InvalidArgumentError(msg) from None
+    if dtype is not None and not (isinstance(dtype, torch.dtype) and dtype.is_floating_point):
+        raise ArgumentTypeError(
+            f"{func}: `dtype` must be a floating torch.dtype such as torch.float32; got "
+            f"{type(dtype).__name__} {dtype!r}"
+        )
+    return dev, dtype
+
+
+def place(arrays: Sequence[Any], device: Any, dtype: Any, func: str, torch: Any) -> list[Any]:
+    """``arrays`` (tensors or numpy) as tensors on ``device`` in ``dtype``.
+
+    numpy arrays are copied into new tensors. A device that exists in name but not on this
+    machine (``'cuda'`` without a GPU) is an :class:`InvalidArgumentError` naming ``device``.
+    """
+    try:
+        return [
+            a.to(device=device, dtype=dtype)
+            if is_torch(a)
+            else torch.tensor(a, device=device, dtype=dtype)
+            for a in arrays
+        ]
+    except (RuntimeError, AssertionError) as err:  # torch: no such device here (CUDA absent)
+        first = " ".join(str(err).split())[:200]
+        raise InvalidArgumentError(f"{func}: cannot use `device` {device!r}: {first}") from None
+
+
+def _check_to_batch(x: Any, batch: tuple[int, ...], func: str, name: str) -> None:
+    """Vectors ``(..., 3)`` whose batch broadcasts *to* the planes' (it must not grow it)."""
+    try:
+        ok = tuple(np.broadcast_shapes(tuple(x.shape[:-1]), batch)) == batch
+    except ValueError:
+        ok = False
+    if not ok:
+        raise ShapeError(
+            f"{func}: `{name}` of shape {tuple(x.shape)} does not broadcast to the batch shape "
+            f"{batch} of the planes"
+        )
+
+
+def _canonical_by(self: Plane[Any], ref: Any, func: str, name: str) -> Plane[Any]:
+    """:meth:`Plane.canonical` with a checked reference array (or None)."""
+    n = self.normal
+    xp = namespace(func, n)
+    comp = take_along(n, argmax(xp.abs(n), -1)[..., None], -1)[..., 0]
+    sign = astype(xp.where(comp < 0, -1.0, 1.0), n.dtype)
+    if ref is not None:
+        _check_to_batch(ref, self.shape, func, name)
+        proj = _dot(n, astype(ref, n.dtype))
+        sign = astype(xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)), n.dtype)
+        sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
+    return self.from_unit(n * sign[..., None], self.offset * sign, validate=False)
 
 
 @dataclass(frozen=True, eq=False, slots=True, init=False)
@@ -420,9 +659,94 @@ class Plane(Generic[ArrayT]):
         """
         return self.from_unit(-self.normal, -self.offset, validate=False)
 
-    # canonical, oriented_toward: defined in _plane_orient (module size), documented here
-    canonical = _orient.canonical
-    oriented_toward = _orient.oriented_toward
+    # ---------------------------------------------------------------- orientation
+    def canonical(self, *, reference: Any = None) -> Plane[Any]:
+        """The same planes, oriented by a deterministic sign rule.
+
+        Without ``reference``, the largest-magnitude component of each normal is made positive
+        (ties broken by the lowest index). With ``reference`` (a direction, ``(..., 3)``), each
+        normal is oriented so that ``n·reference > 0``; normals orthogonal to the reference
+        fall back to the component rule.
+
+        Examples
+        --------
+        >>> from symplane import Plane
+        >>> Plane([0.0, -1.0, 0.5], 3.0).canonical()
+        Plane(normal=[ 0.         0.89442719 -0.4472136 ], offset=-2.6832815729997477)
+        >>> Plane([0.0, -1.0, 0.5], 3.0).canonical(reference=[0, 0, 1])
+        Plane(normal=[ 0.         -0.89442719  0.4472136 ], offset=2.6832815729997477)
+        """
+        func = "Plane.canonical"
+        ref = None if reference is None else self._coerce_points(reference, func, "reference")
+        return _canonical_by(self, ref, func, "reference")
+
+    def oriented_toward(
+        self: Plane[Any], point: Any, *, atol: float = 0.0, tie_direction: Any = (1.0, 0.0, 0.0)
+    ) -> Plane[Any]:
+        """The same planes, each oriented so that ``point`` lies on its positive side.
+
+        A plane and its flip ``(-n, -d)`` are the same set of points; a signed-distance map is
+        defined only once a sign is chosen. This rule picks the sign a *viewer at* ``point``
+        can determine: ``n·point + d > 0``. For SDF targets in a camera frame (``point`` the
+        camera centre, the origin), the signed distance of every pixel then measures how far it
+        is from the plane *towards the camera's side*, whatever sign the annotation stored.
+
+        A plane that passes within ``atol`` of ``point`` (for example a facade's symmetry plane
+        seen exactly head-on) has no viewer side; it is oriented by ``tie_direction`` instead:
+        ``n·tie_direction > 0`` (default the camera's x axis, so the normal points to the
+        image's right), with :meth:`canonical`'s largest-component rule when ``n`` is also
+        orthogonal to ``tie_direction``.
+
+        Parameters
+        ----------
+        point : array_like or Tensor
+            The viewpoint; broadcasts against the plane batch.
+        atol : float
+            Distance below which ``point`` counts as on the plane (in the points' unit).
+        tie_direction : array_like or Tensor
+            Direction used for planes through ``point``.
+
+        Returns
+        -------
+        Plane
+            The same planes, signs chosen; ``signed_distance(point) >= -atol`` everywhere.
+
+        Shapes
+        ------
+        - ``point``: ``(..., 3)`` broadcasting against the batch; ``tie_direction``: ``(3,)``
+          or ``(..., 3)``; return: the batch shape
+
+        Raises
+        ------
+        InvalidArgumentError
+            If ``atol`` is negative or not finite.
+        ShapeError
+            If ``point`` or ``tie_direction`` is not ``(..., 3)`` or does not broadcast to the
+            batch shape.
+
+        Examples
+        --------
+        >>> from symplane import Plane
+        >>> p = Plane([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0]], [-2.0, 0.0])
+        >>> p = p.oriented_toward([0.0, 0.0, 0.0])
+        >>> p.normal.tolist(), p.offset.tolist()
+        ([[-0.0, -0.0, -1.0], [1.0, 0.0, 0.0]], [2.0, 0.0])
+        """
+        func = "Plane.oriented_toward"
+        atol = check_real(atol, func, "atol", low=0.0)
+        n = self.normal
+        xp = namespace(func, n, point, tie_direction, names=("self", "point", "tie_direction"))
+        p = self._coerce_points(point, func, "point")
+        tie_ref = self._coerce_points(tie_direction, func, "tie_direction")
+        _check_to_batch(p, self.shape, func, "point")
+        sd = _dot(n, astype(p, n.dtype)) + self.offset
+        tie = _canonical_by(self, tie_ref, func, "tie_direction")
+        on_plane = xp.abs(sd) <= atol
+        tie_sign = (tie.normal * n).sum(-1)  # ±1: the tie rule's sign relative to n
+        side = 1.0 - 2.0 * astype(sd < 0, n.dtype)
+        sign = xp.where(on_plane, tie_sign, side)
+        sign = xp.broadcast_to(sign, self.shape)
+        return self.from_unit(n * sign[..., None], self.offset * sign, validate=False)
 
     # ----------------------------------------------------------------- transforms
     def transform(self, rotation: Any, translation: Any, scale: Any = 1.0) -> Plane[ArrayT]:
@@ -644,13 +968,196 @@ class Plane(Generic[ArrayT]):
         for i in range(len(self)):
             yield self[i]
 
-    # reshape, stack, concatenate, to, as_numpy, as_torch: defined in _plane_batch
-    reshape = _batch.reshape
-    stack = classmethod(_batch.stack)
-    concatenate = classmethod(_batch.concatenate)
-    to = _batch.to
-    as_numpy = _batch.as_numpy
-    as_torch = _batch.as_torch
+    # ------------------------------------------------------- batching and backends
+    def reshape(self, *shape: int | Sequence[int]) -> Plane[Any]:
+        """The same planes with a new batch shape (integers or one sequence; one may be ``-1``).
+
+        Raises
+        ------
+        ArgumentTypeError
+            If a size is not an integer.
+        ShapeError
+            If the new shape does not hold exactly the planes of the batch.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from symplane import Plane
+        >>> Plane(np.eye(3)[[0, 1, 2, 0]], np.zeros(4)).reshape(2, 2).shape
+        (2, 2)
+        """
+        sh = parse_shape(shape, math.prod(self.shape), "Plane.reshape")
+        return self.from_unit(self.normal.reshape(*sh, 3), self.offset.reshape(sh), validate=False)
+
+    @classmethod
+    def stack(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
+        """Stack planes of equal batch shape along a new batch axis.
+
+        An empty sequence gives an empty numpy batch of shape ``(0,)``.
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``planes`` is not a list or tuple of Planes of one backend and device, or
+            ``axis`` is not an integer.
+        ShapeError
+            If the batch shapes differ.
+        InvalidArgumentError
+            If ``axis`` is out of range.
+
+        Examples
+        --------
+        >>> from symplane import Plane
+        >>> Plane.stack([Plane([1.0, 0, 0], 0.0), Plane([0, 1.0, 0], 2.0)]).shape
+        (2,)
+        """
+        func = "Plane.stack"
+        items = check_planes_seq(planes, func, cls)
+        if not items:
+            check_axis(axis, 1, func)
+            return cls.from_unit(np.zeros((0, 3)), np.zeros((0,)), validate=False)
+        shapes = {p.shape for p in items}
+        if len(shapes) > 1:
+            raise ShapeError(f"{func}: `planes` must have one batch shape; got {sorted(shapes)}")
+        ax = check_axis(axis, items[0].ndim + 1, func)
+        n = stack_arrays([p.normal for p in items], ax)
+        d = stack_arrays([p.offset for p in items], ax)
+        return cls.from_unit(n, d, validate=False)
+
+    @classmethod
+    def concatenate(cls, planes: Sequence[Plane[Any]], axis: int = 0) -> Plane[Any]:
+        """Join batches of planes along an existing batch axis (like :func:`numpy.concatenate`).
+
+        Parameters
+        ----------
+        planes : list or tuple of Plane
+            Batched planes (``ndim >= 1``) of one backend (and device), whose batch shapes agree
+            except along ``axis``. dtypes are promoted.
+        axis : int
+            The batch axis to join along (negative counts from the end of the batch shape).
+
+        Returns
+        -------
+        Plane
+            The joined batch.
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``planes`` is not a list or tuple of Planes, mixes numpy and torch or devices,
+            or ``axis`` is not an integer.
+        InvalidArgumentError
+            If ``planes`` is empty (there is no batch shape to give the result), or ``axis`` is
+            out of range.
+        ShapeError
+            If a plane is unbatched (shape ``()``), or the batch shapes differ off ``axis``.
+
+        Shapes
+        ------
+        - ``planes``: ``(..., M_i, ...)`` each, ``M_i`` at ``axis``; return:
+          ``(..., sum M_i, ...)``
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from symplane import Plane
+        >>> a = Plane(np.eye(3)[:2], [0.0, 1.0])
+        >>> b = Plane([[0.0, 0.0, 1.0]], [2.0])
+        >>> both = Plane.concatenate([a, b])
+        >>> both.shape, both.offset
+        ((3,), array([0., 1., 2.]))
+        """
+        func = "Plane.concatenate"
+        items = check_planes_seq(planes, func, cls)
+        if not items:
+            raise InvalidArgumentError(
+                f"{func}: `planes` is empty; pass at least one batch (Plane.stack([]) makes an "
+                "empty one)"
+            )
+        ndims = {p.ndim for p in items}
+        if 0 in ndims or len(ndims) > 1:
+            raise ShapeError(
+                f"{func}: `planes` must be batches with one number of batch dims (>= 1); got "
+                f"shapes {[p.shape for p in items]}"
+            )
+        ndim = items[0].ndim
+        ax = check_axis(axis, ndim, func)
+        if len({p.shape[:ax] + p.shape[ax + 1 :] for p in items}) > 1:
+            raise ShapeError(
+                f"{func}: `planes` must have the same batch shape off axis {ax}; got shapes "
+                f"{[p.shape for p in items]}"
+            )
+        normals = promote(*(p.normal for p in items))
+        offsets = promote(*(p.offset for p in items))
+        return cls.from_unit(cat(normals, ax), cat(offsets, ax), validate=False)
+
+    def to(self, device: Any = None, dtype: Any = None) -> Plane[Any]:
+        """Move torch planes to a device and/or cast to a dtype (numpy: cast only).
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``dtype`` is not a floating dtype of the planes' backend, or ``device`` is given
+            for numpy planes (use :meth:`as_torch`).
+        InvalidArgumentError
+            If ``device`` names no device of this machine.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from symplane import Plane
+        >>> Plane([0.0, 0.0, 1.0], 1.0).to(dtype=np.float32).dtype
+        dtype('float32')
+        """
+        n: Any = self.normal
+        d: Any = self.offset
+        if is_torch(n):  # only tensors have a device
+            torch = xp_of(n)
+            dev, dt = torch_target(device, dtype, "Plane.to", torch)
+            return self.from_unit(*place((n, d), dev, dt, "Plane.to", torch), validate=False)
+        if device is not None and device != "cpu":
+            raise ArgumentTypeError("Plane.to: numpy planes have no device; use as_torch(device)")
+        if dtype is None:
+            return self
+        dt_np = numpy_float_dtype(dtype, "Plane.to")
+        return self.from_unit(n.astype(dt_np), d.astype(dt_np), validate=False)
+
+    def as_numpy(self) -> Plane[Any]:
+        """The planes as numpy arrays (torch tensors are detached and moved to the CPU).
+
+        Examples
+        --------
+        >>> from symplane import Plane
+        >>> Plane([0.0, 0.0, 1.0], 1.0).as_numpy().offset
+        array(1.)
+        """
+        if not is_torch(self.normal):  # numpy planes are returned as they are, not copied
+            return self
+        return self.from_unit(to_host(self.normal), to_host(self.offset), validate=False)
+
+    def as_torch(self, device: Any = None, dtype: Any = None) -> Plane[torch.Tensor]:
+        """The planes as torch tensors on ``device`` (torch must be installed).
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``device`` is not a device string, index or ``torch.device``, or ``dtype`` is
+            not a floating ``torch.dtype``.
+        InvalidArgumentError
+            If ``device`` names no device of this machine (``'cuda'`` without a GPU).
+
+        Examples
+        --------
+        >>> from symplane import Plane
+        >>> Plane([0.0, 0.0, 1.0], 1.0).as_torch().offset  # doctest: +SKIP
+        tensor(1., dtype=torch.float64)
+        """
+        func = "Plane.as_torch"
+        torch = require_torch(func)
+        dev, dt = torch_target(device, dtype, func, torch)
+        # tensors are moved; numpy arrays are copied into new tensors
+        n, d = place((self.normal, self.offset), dev, dt, func, torch)
+        return self.from_unit(n, d, validate=False)
 
     def __repr__(self) -> str:
         """The values of a single plane or a small batch; big batches are summarised.
@@ -664,17 +1171,3 @@ class Plane(Generic[ArrayT]):
               offset=[0. 1.])
         """
         return plane_repr(self.normal, self.offset)
-
-
-# The methods defined in the _plane_* modules are documented as Plane's own.
-for _name in ("canonical", "oriented_toward", "reshape", "stack", "concatenate", "to"):
-    _f = Plane.__dict__[_name]
-    _f = getattr(_f, "__func__", _f)  # a classmethod's function
-    _f.__module__, _f.__qualname__ = __name__, f"Plane.{_name}"
-for _name in ("as_numpy", "as_torch"):
-    Plane.__dict__[_name].__module__ = __name__
-    Plane.__dict__[_name].__qualname__ = f"Plane.{_name}"
-
-from ._random_planes import random_planes  # noqa: E402  (needs Plane; documented here)
-
-random_planes.__module__ = __name__

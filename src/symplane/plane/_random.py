@@ -1,38 +1,19 @@
-"""Random planes: normals uniform on the sphere (re-exported by :mod:`symplane.plane`)."""
+"""Random planes: normals uniform on the sphere."""
 
 from __future__ import annotations
 
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-from ._internal.checks import check_int, check_real
-from .errors import ArgumentTypeError, InvalidArgumentError
+from .._internal.checks import as_generator, check_int, check_real
+from .._internal.optional import require_torch
+from ..errors import ArgumentTypeError, InvalidArgumentError
+from ._plane import Plane
 
-if TYPE_CHECKING:
-    from .plane import Plane
-
-__all__ = ["generator", "random_planes"]
-
-
-def generator(rng: Any, func: str, *, allow_none: bool = True) -> np.random.Generator:
-    """A numpy Generator from ``rng``: a Generator, an int seed ``>= 0`` or None (fresh).
-
-    Anything else (a float, a bool, a string, a negative seed; None unless ``allow_none``) is
-    rejected by name.
-    """
-    if isinstance(rng, np.random.Generator):
-        return rng
-    if rng is None and allow_none:
-        return np.random.default_rng()
-    if isinstance(rng, bool | np.bool_) or not isinstance(rng, int | np.integer):
-        extra = ", a numpy Generator or None" if allow_none else " or a numpy Generator"
-        raise ArgumentTypeError(
-            f"{func}: `rng` must be an int seed{extra}; got {type(rng).__name__} {rng!r}"
-        )
-    return np.random.default_rng(check_int(rng, func, "rng", low=0))
+__all__ = ["random_planes"]
 
 
 def _is_torch_dtype(dtype: Any) -> bool:
@@ -41,9 +22,6 @@ def _is_torch_dtype(dtype: Any) -> bool:
 
 
 def _torch_planes(n: Any, d: Any, dtype: Any, device: Any, func: str) -> Plane[Any]:
-    from ._internal.optional import require_torch
-    from .plane import Plane
-
     torch = require_torch(func)
     tdtype = dtype if dtype is not None else torch.float64
     if not _is_torch_dtype(tdtype) or not tdtype.is_floating_point:
@@ -100,8 +78,6 @@ def random_planes(
     >>> bool(np.allclose(np.linalg.norm(planes.normal, axis=-1), 1.0))
     True
     """
-    from .plane import Plane  # here, not at the top: symplane.plane re-exports this function
-
     func = "random_planes"
     if isinstance(size, int | np.integer):
         shape: tuple[int, ...] = (check_int(size, func, "size", low=0),)
@@ -118,7 +94,7 @@ def random_planes(
         raise ArgumentTypeError(
             f"{func}: `dtype` must be a numpy or torch dtype; got {type(dtype).__name__} {dtype!r}"
         )
-    gen = generator(rng, func)
+    gen = as_generator(rng, func)
     n = gen.normal(size=(*shape, 3))
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
     while bool((norm < 1e-6).any()):  # astronomically rare; redraw to keep exact uniformity
