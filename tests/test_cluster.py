@@ -16,17 +16,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.cluster import DBSCAN
 
-import symplane._dbscan as grid_dbscan
-import symplane.cluster as cluster_module
+import symplane.cluster._cluster as cluster_module
+import symplane.cluster._dbscan as grid_dbscan
 from symplane import Plane
-from symplane._dbscan import SPLIT as _SPLIT
-from symplane._dbscan import neighbour_pairs as _neighbour_pairs
 from symplane.cluster import (
     cluster_planes,
     complete_dihedral,
     default_scale,
     rotation_axes,
 )
+from symplane.cluster._dbscan import SPLIT as _SPLIT
+from symplane.cluster._dbscan import neighbour_pairs as _neighbour_pairs
 from symplane.errors import NonFiniteInputError, ShapeError
 
 

@@ -13,12 +13,11 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from ._groups import checked_dense, plane_set
 from ._internal.backend import to_numpy64
 from ._internal.types import FloatArray, IntArray
 from .errors import InvalidArgumentError, NonFiniteInputError, ShapeError
 from .plane import Plane
-from .plane._sets import Rho, angles_deg, check_rho, points_np
+from .plane._sets import Rho, angles_deg, check_rho, checked_dense, plane_set, points_np
 
 __all__ = ["PlaneMatching", "angle_matrix", "dense_error_matrix", "match_planes"]
 

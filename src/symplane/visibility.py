@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._groups import bool_mask, plane_set
 from ._internal.checks import check_int, check_real, host_f64
 from ._internal.types import BoolArray, FloatArray, IntArray
 from .camera._pinhole import pixel_rays
 from .errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from .plane._sets import bool_mask, plane_set
 
 __all__ = ["SideCounts", "plane_side_counts", "visible_planes"]
 

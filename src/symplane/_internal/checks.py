@@ -419,6 +419,11 @@ def check_real(
     return x
 
 
+def check_positive(value: float, func: str, name: str, *, allow_inf: bool = False) -> float:
+    """``value`` as a float, or an :class:`InvalidArgumentError` unless it is positive."""
+    return check_real(value, func, name, low=0.0, low_open=True, allow_inf=allow_inf)
+
+
 def check_int(
     value: Any, func: str, name: str, *, low: int | None = None, high: int | None = None
 ) -> int:

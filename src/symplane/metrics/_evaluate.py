@@ -12,12 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from .._groups import bool_mask, checked_dense, plane_set
 from .._internal.angles import angle_deg, reflect3d_angle_deg
 from .._internal.checks import host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, NonFiniteInputError, ShapeError
-from ..plane._sets import Rho, angles_deg, check_rho, points_np
+from ..plane._sets import Rho, angles_deg, bool_mask, check_rho, checked_dense, plane_set, points_np
 from ._scores import (
     DistanceRecord,
     Matching,

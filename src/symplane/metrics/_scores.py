@@ -15,12 +15,11 @@ from typing import Any, Literal
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .._groups import bool_mask, checked_dense, plane_set
 from .._internal.angles import reflect3d_angle_deg
 from .._internal.checks import check_bool, check_real, host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
-from ..plane._sets import Rho, angles_deg, check_rho, points_np
+from ..plane._sets import Rho, angles_deg, bool_mask, check_rho, checked_dense, plane_set, points_np
 
 __all__ = [
     "ARCHSYM_THRESHOLDS_DEG",

@@ -1,5 +1,9 @@
 """Host-side helpers for sets of planes, shared by matching, metrics, clustering and visibility.
 
+A checked plane set (:func:`plane_set`), a checked boolean mask (:func:`bool_mask`), the dense
+error matrix with its overflow reported by name (:func:`checked_dense`) and read-only copies
+(:func:`readonly`) sit on top of the primitives below.
+
 One parser for plane sets (a :class:`~symplane.Plane`, normals or equations, numpy or torch)
 with the normalisation rule of :class:`~symplane.Plane` (scale by the largest component first,
 so that tiny or huge normals neither underflow nor overflow), the one sign-invariant angle
@@ -12,11 +16,12 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 
 from .._internal.angles import angle_deg
-from .._internal.backend import to_numpy64
+from .._internal.backend import is_torch, to_numpy64
 from .._internal.checks import host_f64
-from .._internal.types import FloatArray
+from .._internal.types import BoolArray, FloatArray
 from ..errors import (
     ArgumentTypeError,
     DegenerateInputError,
@@ -147,3 +152,77 @@ def points_np(points: Any, func: str) -> FloatArray:
             f"{func}: `points` must be finite; got {bad} NaN or infinite value(s)"
         )
     return p
+
+
+def readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """A read-only copy of ``a``."""
+    a = np.array(a)
+    a.flags.writeable = False
+    return a
+
+
+def _is_complex(a: Any) -> bool:
+    return bool(a.is_complex()) if is_torch(a) else bool(np.iscomplexobj(a))
+
+
+def plane_set(
+    x: Any, func: str, name: str, *, need_offset: bool = False
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`symplane.plane._sets.planes_np` plus the checks its ``Plane`` branch lacks.
+
+    A :class:`Plane` built with ``validate=False`` may hold complex, NaN/inf or zero normals;
+    they are rejected here by name instead of warning or poisoning the results downstream.
+    """
+    if not isinstance(x, Plane):
+        return planes_np(x, func, name, need_offset=need_offset)
+    if _is_complex(x.normal) or _is_complex(x.offset):
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {x.normal.dtype}")
+    n, d = planes_np(x, func, name)
+    bad = int((~np.isfinite(n)).sum() + (~np.isfinite(d)).sum())
+    if bad:
+        raise NonFiniteInputError(
+            f"{func}: `{name}` must be finite; got {bad} NaN or infinite value(s)"
+        )
+    zero = np.abs(n).max(axis=1, initial=0.0) == 0
+    if zero.any():
+        raise DegenerateInputError(
+            f"{func}: `{name}` has a zero normal (row {int(np.argmax(zero))})"
+        )
+    return n, d
+
+
+def bool_mask(x: Any, func: str, name: str) -> BoolArray:
+    """A boolean mask from bool or numeric input (non-zero is True), checked for dtype and NaN."""
+    a = host_f64(x, func, name)  # ragged, complex, string and object input: typed errors
+    if not np.isfinite(a).all():
+        raise NonFiniteInputError(f"{func}: `{name}` must be finite booleans")
+    return np.asarray(a != 0)
+
+
+def checked_dense(
+    planes: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
+    points: FloatArray,
+    rho: Rho,
+    func: str,
+    names: tuple[str, str],
+) -> tuple[FloatArray, FloatArray]:
+    """:func:`symplane.plane._sets.dense_matrix` with its failures named for ``func``.
+
+    ``names`` are the arguments holding the predicted and the ground-truth planes. Huge (finite)
+    offsets or points overflow the squared distances; that is reported instead of warning.
+    """
+    pn, pd, gn, gd = planes
+    try:
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            mat, rho_a = dense_matrix(pn, pd, gn, gd, points, rho)
+    except DegenerateInputError:
+        raise DegenerateInputError(
+            f"{func}: every point of `points` lies on a plane of `{names[1]}`, so the normaliser "
+            "rho is 0; pass points that are not all coplanar with it"
+        ) from None
+    if len(points) and not (np.isfinite(mat).all() and np.isfinite(rho_a).all()):
+        raise NonFiniteInputError(
+            f"{func}: the dense errors overflow float64; `points` or the offsets of "
+            f"`{names[0]}`/`{names[1]}` are too large"
+        )
+    return mat, rho_a

@@ -22,8 +22,8 @@ from scipy import sparse
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-from ._internal.types import BoolArray, FloatArray, IntArray
-from .errors import InvalidArgumentError
+from .._internal.types import BoolArray, FloatArray, IntArray
+from ..errors import InvalidArgumentError
 
 __all__ = ["SPLIT", "dbscan", "neighbour_pairs", "ratio"]
 

@@ -1,13 +1,7 @@
-r"""Symmetry groups of mirror planes: dihedral completion and the rotations pairs compose to.
+"""Symmetry groups of mirror planes: dihedral completion and the rotations pairs compose to.
 
-The public names here are re-exported by :mod:`symplane.cluster` (and :func:`complete_dihedral`,
-:func:`rotation_axes` by :mod:`symplane`), which is where they are documented: their
-``__module__`` is set to ``"symplane.cluster"``. Host-side numpy code, like the clustering.
-
-Also home of small host-side helpers shared with :mod:`symplane.cluster`, the metrics,
-matching and visibility: :func:`check_positive` (argument validation), :func:`readonly`
-(read-only array copies), :func:`plane_set` (a checked plane set), :func:`bool_mask` (a checked
-boolean mask) and :func:`checked_dense` (the dense error matrix, overflow reported by name).
+Documented in :mod:`symplane.cluster`, which re-exports the public names. Host-side numpy code,
+like the clustering.
 """
 
 from __future__ import annotations
@@ -17,111 +11,21 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
-from ._internal.angles import angle_deg
-from ._internal.backend import is_torch
-from ._internal.checks import check_int, check_real, host_f64
-from ._internal.types import BoolArray, FloatArray, IntArray
-from .errors import (
-    ArgumentTypeError,
-    DegenerateInputError,
-    NonFiniteInputError,
-)
-from .plane import Plane
-from .plane._sets import Rho, angles_deg, dense_matrix, planes_np
+from .._internal.angles import angle_deg
+from .._internal.checks import check_int, check_positive
+from .._internal.types import FloatArray, IntArray
+from ..plane import Plane
+from ..plane._sets import angles_deg, plane_set, readonly
+from ._cluster import default_scale
 
 __all__ = [
     "DihedralCompletion",
     "DihedralGroup",
     "RotationAxes",
-    "bool_mask",
-    "check_positive",
-    "checked_dense",
     "complete_dihedral",
-    "plane_set",
-    "readonly",
     "rotation_axes",
 ]
-
-
-def readonly(a: npt.NDArray[Any]) -> npt.NDArray[Any]:
-    """A read-only copy of ``a``."""
-    a = np.array(a)
-    a.flags.writeable = False
-    return a
-
-
-def check_positive(value: float, func: str, name: str, *, allow_inf: bool = False) -> float:
-    """``value`` as a float, or an :class:`InvalidArgumentError` unless it is positive."""
-    return check_real(value, func, name, low=0.0, low_open=True, allow_inf=allow_inf)
-
-
-def _is_complex(a: Any) -> bool:
-    return bool(a.is_complex()) if is_torch(a) else bool(np.iscomplexobj(a))
-
-
-def plane_set(
-    x: Any, func: str, name: str, *, need_offset: bool = False
-) -> tuple[FloatArray, FloatArray]:
-    """:func:`symplane.plane._sets.planes_np` plus the checks its ``Plane`` branch lacks.
-
-    A :class:`Plane` built with ``validate=False`` may hold complex, NaN/inf or zero normals;
-    they are rejected here by name instead of warning or poisoning the results downstream.
-    """
-    if not isinstance(x, Plane):
-        return planes_np(x, func, name, need_offset=need_offset)
-    if _is_complex(x.normal) or _is_complex(x.offset):
-        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {x.normal.dtype}")
-    n, d = planes_np(x, func, name)
-    bad = int((~np.isfinite(n)).sum() + (~np.isfinite(d)).sum())
-    if bad:
-        raise NonFiniteInputError(
-            f"{func}: `{name}` must be finite; got {bad} NaN or infinite value(s)"
-        )
-    zero = np.abs(n).max(axis=1, initial=0.0) == 0
-    if zero.any():
-        raise DegenerateInputError(
-            f"{func}: `{name}` has a zero normal (row {int(np.argmax(zero))})"
-        )
-    return n, d
-
-
-def bool_mask(x: Any, func: str, name: str) -> BoolArray:
-    """A boolean mask from bool or numeric input (non-zero is True), checked for dtype and NaN."""
-    a = host_f64(x, func, name)  # ragged, complex, string and object input: typed errors
-    if not np.isfinite(a).all():
-        raise NonFiniteInputError(f"{func}: `{name}` must be finite booleans")
-    return np.asarray(a != 0)
-
-
-def checked_dense(
-    planes: tuple[FloatArray, FloatArray, FloatArray, FloatArray],
-    points: FloatArray,
-    rho: Rho,
-    func: str,
-    names: tuple[str, str],
-) -> tuple[FloatArray, FloatArray]:
-    """:func:`symplane.plane._sets.dense_matrix` with its failures named for ``func``.
-
-    ``names`` are the arguments holding the predicted and the ground-truth planes. Huge (finite)
-    offsets or points overflow the squared distances; that is reported instead of warning.
-    """
-    pn, pd, gn, gd = planes
-    try:
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            mat, rho_a = dense_matrix(pn, pd, gn, gd, points, rho)
-    except DegenerateInputError:
-        raise DegenerateInputError(
-            f"{func}: every point of `points` lies on a plane of `{names[1]}`, so the normaliser "
-            "rho is 0; pass points that are not all coplanar with it"
-        ) from None
-    if len(points) and not (np.isfinite(mat).all() and np.isfinite(rho_a).all()):
-        raise NonFiniteInputError(
-            f"{func}: the dense errors overflow float64; `points` or the offsets of "
-            f"`{names[0]}`/`{names[1]}` are too large"
-        )
-    return mat, rho_a
 
 
 def axis_basis(a: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -304,9 +208,6 @@ def complete_dihedral(
     >>> res.groups[0].order, len(res.added)
     (8, 3)
     """
-    # symplane.cluster re-exports this module, so its default_scale is imported on use.
-    from .cluster import default_scale
-
     func = "complete_dihedral"
     n, d = plane_set(planes, func, "planes", need_offset=True)
     tol = check_positive(angle_tol_deg, func, "angle_tol_deg")
@@ -498,9 +399,3 @@ def rotation_axes(planes: Any, *, parallel_tol_deg: float = 1e-6) -> RotationAxe
         readonly(2.0 * theta),
         readonly(np.stack([ii, jj], axis=1).astype(np.int64).reshape(-1, 2)),
     )
-
-
-# Documented (and pickled) under the module users import them from.
-for _obj in (DihedralGroup, DihedralCompletion, RotationAxes, complete_dihedral, rotation_axes):
-    _obj.__module__ = "symplane.cluster"
-del _obj
