@@ -10,12 +10,12 @@ from typing import Any, cast
 
 import numpy as np
 
-from ._internal.backend import ArrayT, to_host, to_like
-from ._internal.checks import as_generator, check_amount
-from ._internal.types import FloatArray
+from .._internal.backend import ArrayT, to_host, to_like
+from .._internal.checks import as_generator, check_amount
+from .._internal.types import FloatArray
+from ..errors import DegenerateInputError, NonFiniteInputError
+from ..plane import Plane
 from ._sample import DetectionSample, check_sample
-from .errors import DegenerateInputError, NonFiniteInputError
-from .plane import Plane
 
 __all__ = ["apply_jitter", "color_jitter", "jitter_factors", "normalize_scale"]
 

@@ -7,7 +7,7 @@ from typing import Any, Generic
 
 import numpy as np
 
-from ._internal.backend import (
+from .._internal.backend import (
     ArrayT,
     asarray,
     is_bool,
@@ -17,11 +17,11 @@ from ._internal.backend import (
     namespace,
     to_host,
 )
-from ._internal.checks import as_float
-from ._internal.types import BoolArray, FloatArray
-from .camera._pinhole import check_k
-from .errors import ArgumentTypeError, ShapeError
-from .plane import Plane
+from .._internal.checks import as_float
+from .._internal.types import BoolArray, FloatArray
+from ..camera._pinhole import check_k
+from ..errors import ArgumentTypeError, ShapeError
+from ..plane import Plane
 
 __all__ = ["DetectionSample", "check_sample", "image_size"]
 
