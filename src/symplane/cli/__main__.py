@@ -1,0 +1,5 @@
+"""``python -m symplane.cli``: the ``symplane`` command."""
+
+from . import main
+
+raise SystemExit(main())
