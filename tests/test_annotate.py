@@ -507,14 +507,16 @@ def test_missing_files_are_named_by_their_reader(tmp_path: Path) -> None:
 
 def test_exports_keep_their_documented_names() -> None:
     import symplane.annotate as ann
-    from symplane.annotate import export
-    from symplane.synthetic import read_png, write_png
+
+    # Each is importable from its documented module and defined once (the regroup of issue 20
+    # removed the __module__ rewrites this test used to pin).
+    from symplane.annotate import _pictures, export
+    from symplane.synthetic import io, read_png, write_png
 
     for f in (export.draw_planes, export.save_plane_overlays, export.export_scene_3d):
-        assert f.__module__ == "symplane.annotate.export"
-    assert read_png.__module__ == write_png.__module__ == "symplane.synthetic.io"
+        assert f is getattr(_pictures, f.__name__)
+    assert (read_png, write_png) == (io.read_png, io.write_png)
     assert ann.CandidateSettings is ann.candidates.CandidateSettings
-    assert ann.CandidateSettings.__module__ == "symplane.annotate.candidates"
 
 
 def test_candidate_planes_given_resolved_settings_matches_its_defaults(facade_scene: Any) -> None:

@@ -644,8 +644,10 @@ def test_one_camera_model(scenes, views):
     assert render_mod.Camera is Camera
     for name in render_mod.__all__:  # every public name still lives at the old path
         assert getattr(render_mod, name) is getattr(symplane.synthetic, name)
-    assert render_mod.sample_cameras.__module__ == "symplane.synthetic.render"
-    assert render_mod.has_embree.__module__ == "symplane.synthetic.render"
+    # documented at symplane.synthetic.render, defined once in its private modules (the
+    # regroup of issue 20 removed the __module__ rewrites this test used to pin)
+    assert render_mod.sample_cameras is symplane.synthetic.sample_cameras
+    assert render_mod.has_embree is symplane.synthetic.has_embree
     cams = sample_cameras(scenes["tower"], 2, size=(20, 28), seed=1)
     assert all(type(c) is Camera for c in cams)
     assert (cams[0].height, cams[0].width) == (20, 28)

@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 
 from ._internal.checks import as_f64, check_finite, check_real, host_f64, host_points
+from ._internal.optional import require
 from ._internal.types import FloatArray
 from .camera._planes import plane_basis as basis_kernel
 from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
@@ -218,8 +219,6 @@ def plot_planes_3d(
     2
     >>> plt.close("all")
     """
-    from ._internal.optional import require
-
     func = "plot_planes_3d"
     require("matplotlib", func)
     from matplotlib.colors import is_color_like

@@ -19,6 +19,9 @@ import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from ._pictures import export_scene_3d, save_plane_overlays
+from .export import write_annotation_json
+
 if TYPE_CHECKING:
     from .pipeline import SceneAnnotation
     from .scene import SceneImages
@@ -76,19 +79,17 @@ def write_outputs(
     out: Path, viz: Path | None, scene: SceneImages, annotation: SceneAnnotation
 ) -> Path:
     """Stage ``out`` (JSON) and ``viz`` (pictures), then move them into place, ``out`` last."""
-    from . import export
-
     staged: list[Path] = []
     try:
         json_dir = staging_folder(out.parent, out.name)
         staged.append(json_dir)
-        export.write_annotation_json(json_dir / out.name, annotation, scene)
+        write_annotation_json(json_dir / out.name, annotation, scene)
         if viz is not None:
             viz_dir = staging_folder(viz, viz.name)
             staged.append(viz_dir)
-            export.save_plane_overlays(scene, annotation, viz_dir)
-            export.export_scene_3d(scene, annotation, viz_dir / "scene.glb")
-            export.export_scene_3d(scene, annotation, viz_dir / "scene.ply")
+            save_plane_overlays(scene, annotation, viz_dir)
+            export_scene_3d(scene, annotation, viz_dir / "scene.glb")
+            export_scene_3d(scene, annotation, viz_dir / "scene.ply")
             commit_folder(viz_dir, viz)
         out.parent.mkdir(parents=True, exist_ok=True)
         os.replace(json_dir / out.name, out)

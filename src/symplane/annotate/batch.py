@@ -58,6 +58,7 @@ from ._options import check_bool, check_items, check_path, require_keys
 from ._settings import check_workers
 from ._staging import remove_leftovers, write_outputs
 from .colmap import load_scene_images
+from .export import read_annotation_json
 from .pipeline import annotate_scene
 from .scene import IMAGE_SUFFIXES, AnnotationInputError, is_synthetic_folder
 
@@ -433,8 +434,6 @@ def _previous(out: Path) -> dict[str, BatchRecord]:
 
 def _kept(job: _SceneJob, previous: BatchRecord | None) -> BatchRecord | None:
     """The ``ok`` record of a scene whose outputs are complete and valid, else None."""
-    from .export import read_annotation_json
-
     if previous is not None and previous.status == "failed":
         return None  # its planes.json, if any, is older than its last attempt
     try:

@@ -56,9 +56,6 @@ __all__ = [
 _T = TypeVar("_T")
 _R = TypeVar("_R")
 
-# Defined with the run settings (one place for the defaults), documented here.
-CandidateSettings.__module__ = __name__
-
 
 @dataclass(frozen=True, eq=False)
 class PairCandidate:

@@ -34,7 +34,16 @@ from .._internal.optional import require
 from ..camera import colmap_to_opencv_pixels
 from ..errors import ArgumentTypeError
 from ._options import check_bool, check_callable, check_path, optional_int, optional_path
-from .scene import AnnotationInputError, Frame, SceneImages, SparseGeometry, image_files, read_image
+from .scene import (
+    AnnotationInputError,
+    Frame,
+    SceneImages,
+    SparseGeometry,
+    image_files,
+    is_synthetic_folder,
+    load_synthetic,
+    read_image,
+)
 
 __all__ = ["load_scene_images", "read_colmap", "run_sfm"]
 
@@ -456,8 +465,6 @@ directory (`folder`)
     >>> s.source, len(s)
     ('synthetic', 2)
     """
-    from .scene import is_synthetic_folder, load_synthetic  # the one non-COLMAP source
-
     func = "load_scene_images"
     root = check_path(folder, func, "folder")
     reconstruction = optional_path(reconstruction, func, "reconstruction")

@@ -85,11 +85,6 @@ ANNOTATION_FORMAT = "symplane-annotation"
 #: The schema version written.
 ANNOTATION_VERSION = 1
 
-# The pictures are documented here (docs/api.rst names them ``export.draw_planes``, ...).
-draw_planes.__module__ = __name__
-export_scene_3d.__module__ = __name__
-save_plane_overlays.__module__ = __name__
-
 
 def _num(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None

@@ -23,12 +23,14 @@ from typing import Any
 import numpy as np
 
 from .._internal.checks import check_int
+from .._internal.io import check_image_size, jpeg_size, png_size, read_png, require_file
 from .._internal.optional import require
 from .._internal.types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import Camera, camera_center, unproject_depth
 from ..errors import AnnotationInputError, ArgumentTypeError, FileFormatError
 from ..plane import Plane
 from ..plane._sets import check_plane
+from ..synthetic.io import load_scene
 from ._options import check_items, check_mapping, check_path
 
 __all__ = [
@@ -298,8 +300,6 @@ def read_image(path: str | Path) -> ImageArray:
     >>> read_image(p).shape
     (2, 3, 3)
     """
-    from .._internal.io import check_image_size, jpeg_size, png_size, read_png, require_file
-
     p = require_file(check_path(path, "read_image", "path"), "read_image", AnnotationInputError)
     where = f"read_image: {str(p)!r}"
     raw = p.read_bytes()
@@ -553,8 +553,6 @@ def load_synthetic(path: str | Path, *, point_stride: int = 4) -> SceneImages:
     >>> s.metadata["kind"], s.reference_planes.shape
     ('hall', (2,))
     """
-    from ..synthetic.io import load_scene
-
     func = "load_synthetic"
     path = check_path(path, func, "path")
     check_int(point_stride, func, "point_stride", low=1)

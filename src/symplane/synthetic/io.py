@@ -65,11 +65,6 @@ FORMAT = "symplane-synthetic-scene"
 #: The layout version written by :func:`save_scene`.
 FORMAT_VERSION = 1
 
-# The PNG codec lives in the library-wide I/O module (the annotation side reads PNGs too);
-# this module is its documented home.
-read_png.__module__ = __name__
-write_png.__module__ = __name__
-
 
 # --------------------------------------------------------------------------- scenes
 @dataclass(frozen=True, eq=False)

@@ -25,6 +25,7 @@ from ..camera._pinhole import cam_to_pixels, invert_rigid, transform_points
 from ..camera._planes import clip_polygon_near
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
+from ..visibility import visible_planes
 from . import texture as tx
 from ._cameras import Variety, sample_cameras
 from ._raycast import Backend, cast, has_embree, resolve_backend
@@ -41,9 +42,6 @@ __all__ = [
 ]
 
 Lighting = Literal["symmetric", "sun"]
-
-# Moved to private modules; documented under this module's (and symplane.synthetic's) name.
-has_embree.__module__ = sample_cameras.__module__ = __name__
 
 
 @dataclass(frozen=True, eq=False)
@@ -237,8 +235,6 @@ def _plane_visibility(
     >>> _plane_visibility(depth, depth > 0, K, planes)
     array([ True, False])
     """
-    from ..visibility import visible_planes
-
     func = "_plane_visibility"
     d = np.asarray(depth, dtype=np.float64)
     ok = np.asarray(valid, dtype=bool)
