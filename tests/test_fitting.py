@@ -281,3 +281,18 @@ def test_ransac_bad_input():
         fit_reflection_ransac(
             rng.normal(size=(20, 3)), rng.normal(size=(20, 3)), threshold=1e-6, min_inliers=3
         )
+
+
+def test_float32_pairs_far_from_the_origin_fit_as_in_float64() -> None:
+    # Pairs 1 to 3 apart, 1e6 from the origin: about 30 float32 ulps of displacement. The fit
+    # works in float64 (differences of float32 values are exact there): the float32 result is
+    # the float64 optimum of the same (float32-rounded) numbers, not "src and dst coincide".
+    rng = np.random.default_rng(0)
+    plane = Plane([1.0, 0.2, -0.1], -1e6)
+    base = plane.project(rng.normal(size=(2000, 3)) * 100 + [1e6, 1e6, 1e6])
+    dst = (base + plane.normal * rng.uniform(0.5, 1.5, size=(2000, 1))).astype(np.float32)
+    src = plane.reflect(dst.astype(np.float64)).astype(np.float32)
+    got = fit_reflection(src, dst)
+    ref = fit_reflection(src.astype(np.float64), dst.astype(np.float64))
+    assert float(got.plane.angle_to(ref.plane)) < 1e-4
+    assert float(got.plane.angle_to(plane)) < 1e-2

@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -264,3 +266,69 @@ def test_subnormal_normal_with_an_offset_and_random_planes_options():
         random_planes(3, offset_scale=float("inf"))
     assert random_planes(0).shape == (0,)
     assert random_planes((2, 3), rng=1).shape == (2, 3)
+
+
+# --------------------------------------------------------------- the whole floating range
+_N3 = np.ones(3) / np.sqrt(3.0)
+_FAR = np.array([1.7e308, 1.7e308, -1.7e308])  # n·x overflows in a partial sum; n·x does not
+
+
+def test_signed_distance_near_the_float_maximum_is_exact() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = Plane(_N3, 0.0).signed_distance(_FAR)
+    assert got == pytest.approx(1.7e308 / np.sqrt(3.0), rel=1e-15)
+
+
+def test_reflect_near_the_float_maximum_is_exact() -> None:
+    # exact: [-1e308, 0, 0]; the direct formula gave [-inf, nan, nan] (2 (n·x) overflows)
+    got = Plane([1.0, 0.0, 0.0], 0.0).reflect(np.array([1e308, 0.0, 0.0]))
+    np.testing.assert_array_equal(got, [-1e308, 0.0, 0.0])
+    got = Plane([1.0, 0.0, 0.0], -1e308).reflect(np.array([[1.5e308, 1.0, 2.0]]))
+    np.testing.assert_allclose(got, [[0.5e308, 1.0, 2.0]], rtol=1e-15)
+
+
+@pytest.mark.parametrize("method", ["signed_distance", "reflect"])
+def test_results_beyond_the_range_are_refused_by_name(method: str) -> None:
+    plane = Plane(_N3, 1.7e308)
+    with pytest.raises(NonFiniteInputError, match=r"overflows float64: `points`"):
+        getattr(plane, method)(np.full(3, 1.7e308))
+
+
+def test_project_near_the_float_maximum_is_exact() -> None:
+    # n·x + d overflows, the projection x - (n·x + d) n does not
+    got = Plane(_N3, 1.7e308).project(np.full(3, 1.7e308))
+    # in units of 1.7e308: x = 1, n·x + d = sqrt(3) + 1, x - (n·x + d) n = 1 - (sqrt 3 + 1)/sqrt 3
+    expected = 1.7e308 * (1.0 - (np.sqrt(3.0) + 1.0) / np.sqrt(3.0))
+    np.testing.assert_allclose(got, np.full(3, expected), rtol=1e-14)
+
+
+def test_torch_near_the_float_maximum() -> None:
+    torch = pytest.importorskip("torch")
+    got = Plane(torch.tensor(_N3), torch.tensor(0.0)).signed_distance(torch.tensor(_FAR))
+    assert float(got) == pytest.approx(1.7e308 / np.sqrt(3.0), rel=1e-15)
+
+
+def test_non_finite_points_still_propagate() -> None:
+    out = Plane([1.0, 0.0, 0.0], 0.0).signed_distance(np.array([[np.inf, 0, 0], [1.0, 2, 3]]))
+    assert np.isinf(out[0])
+    assert out[1] == 1.0
+
+
+@pytest.mark.parametrize("normal", [[1.0, 0.0, 0.0], (1.0, 0.0, 0.0)])
+@pytest.mark.parametrize("offset", [1.0, 1, np.float32(1.0)])
+def test_from_unit_fast_path_takes_lists_and_numbers(normal: Any, offset: Any) -> None:
+    fast = Plane.from_unit(normal, offset, validate=False)
+    checked = Plane.from_unit(normal, offset)
+    np.testing.assert_array_equal(fast.normal, checked.normal)
+    np.testing.assert_array_equal(fast.offset, checked.offset)
+    assert fast.normal.dtype == np.float64
+
+
+def test_from_unit_fast_path_offset_follows_tensor_normals() -> None:
+    torch = pytest.importorskip("torch")
+    p = Plane.from_unit(torch.tensor([1.0, 0.0, 0.0]), 2.0, validate=False)
+    assert p.offset.shape == ()
+    assert p.offset.dtype == torch.float32

@@ -258,3 +258,16 @@ def test_sdf_map_and_objective_reject_bad_options_and_overflow():
         sdf_objective(np.full((3, 3), 1e300), np.zeros(3), Plane([1.0, 0, 0], 0.0))
     with pytest.raises(ShapeError, match="sdf"):
         sdf_objective(np.zeros((3, 3)), np.zeros(4), Plane([1.0, 0, 0], 0.0))
+
+
+def test_sdf_map_near_the_float_maximum_is_exact() -> None:
+    import warnings
+
+    n = np.ones(3) / np.sqrt(3.0)
+    pm = np.broadcast_to(np.array([1.7e308, 1.7e308, -1.7e308]), (2, 2, 3))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = sdf_map(pm, Plane(n, 0.0))
+    np.testing.assert_allclose(got, np.full((2, 2), 1.7e308 / np.sqrt(3.0)), rtol=1e-15)
+    with pytest.raises(NonFiniteInputError, match="`point_map`"):
+        sdf_map(np.full((1, 1, 3), 1.7e308), Plane(n, 0.0))

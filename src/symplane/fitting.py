@@ -276,7 +276,10 @@ def fit_reflection(
     if not values_finite(a, mom.sq_diff, mid):
         raise_nonfinite(func, src=s, dst=t, weights=w)
     dtype = result_dtype(s, t)
-    _check_coincide(mom, func, eps(dtype))
+    # The moments are float64 whatever the input (differences of float32 values are exact in
+    # float64): pairs coincide only within float64 rounding, not within the input's (float32
+    # pairs 30 ulps apart at 1e6 from the origin fit accurately).
+    _check_coincide(mom, func, eps(np.float64))
     evals, evecs = eigh64(a)
     _check_gap(evals, mom.sq_diff, func, rtol)
     normal = evecs[..., :, 0]

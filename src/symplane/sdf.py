@@ -28,6 +28,7 @@ from ._internal.checks import (
     check_real,
     check_shape,
     check_weights,
+    full_range,
     raise_nonfinite,
     values_finite,
 )
@@ -421,7 +422,7 @@ def sdf_map(
             f"{func}: a plane offset overflows the float32 of `point_map`; pass a float64 "
             "point map for planes this far from the origin"
         )
-    out = (pm * n).sum(axis=-1) + d
+    out = full_range(lambda x, c: (x * n).sum(axis=-1) + c, pm, d, func, "point_map")
     if valid is None:
         return cast(ArrayT, out)
     try:

@@ -160,7 +160,8 @@ def to_like(x: Any, like: Any) -> Any:
     """``x`` (numpy, or a tensor when ``like`` is one) as the kind, dtype and device of ``like``."""
     if is_torch(like):
         if not is_torch(x):
-            x = _torch().as_tensor(np.ascontiguousarray(x))
+            a = np.asarray(x)  # not ascontiguousarray: it makes a 0-d value 1-d
+            x = _torch().as_tensor(a if a.flags.c_contiguous else a.copy(order="C"))
         return x.to(device=like.device, dtype=like.dtype)
     return np.asarray(x).astype(like.dtype, copy=False)
 

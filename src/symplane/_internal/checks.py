@@ -13,7 +13,7 @@ types, shapes and dtypes read metadata only and always run.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -35,6 +35,7 @@ from .backend import (
     namespace,
     promote,
     to_host,
+    xp_of,
 )
 from .types import FloatArray
 
@@ -174,6 +175,41 @@ def values_finite(*arrays: Any) -> bool:
     if not value_checks_enabled():
         return True
     return all(all_finite(a) for a in arrays)
+
+
+def full_range(
+    kernel: Callable[[Any, Any], Any], points: Any, offset: Any, func: str, name: str = "points"
+) -> Any:
+    """``kernel(points, offset)`` over the whole floating range, for a kernel of degree 1.
+
+    Signed distances ``n·x + d``, projections and reflections ``x - 2 (n·x + d) n`` are
+    homogeneous of degree 1 in ``(points, offset)``: ``f(c x, c d) = c f(x, d)``. On finite
+    input near the float maximum the direct evaluation can overflow in an intermediate
+    (``2 (n·x + d)``, a partial sum of ``n·x``) although the answer is representable; there the
+    whole evaluation is redone on ``(x, d) / 2**k``, exact powers of two that bring the largest
+    value to ``[0.5, 1)``, and scaled back. A result beyond the range is a
+    :class:`NonFiniteInputError`; NaN or infinite input propagates as before (nothing is
+    redone). The one check of the result is a sum (no temporary array): finite iff every entry
+    is, but for sums of finite values that overflow, which the rescaled evaluation then serves
+    too. Skipped with :func:`symplane.options.value_checks` off.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = kernel(points, offset)
+        if not value_checks_enabled() or bool(xp_of(out).isfinite(out.sum())):
+            return out
+    if not (all_finite(points) and all_finite(offset)):
+        return out
+    xp = xp_of(points)
+    top = max(float(xp.abs(points).max()), float(xp.abs(offset).max()), 1.0)
+    scale = math.ldexp(1.0, -math.frexp(top)[1])
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        out = kernel(points * scale, offset * scale) / scale
+    if not all_finite(out):
+        raise NonFiniteInputError(
+            f"{func}: the result overflows {out.dtype}: `{name}` or the plane offsets hold values "
+            "too large for it"
+        )
+    return out
 
 
 def raise_nonfinite(func: str, **arrays: Any) -> None:

@@ -32,6 +32,7 @@ from .._internal.backend import (
     result_dtype,
     take_along,
     to_host,
+    to_like,
     xp_of,
 )
 from .._internal.backend import stack as stack_arrays
@@ -47,6 +48,7 @@ from .._internal.checks import (
     check_shape,
     check_transform,
     check_unit_length,
+    full_range,
 )
 from .._internal.optional import require_torch
 from ..errors import (
@@ -110,6 +112,10 @@ def _normalize_checked(n: Any, d: Any) -> tuple[Any, Any]:
     _normalize(n, "Plane")  # raises on a zero normal
     msg = "`offset` overflows once the tiny `normal` is scaled to unit length"
     raise NonFiniteInputError(f"Plane: {msg}; scale both, or use Plane.from_unit")
+
+
+def _as_f64(x: Any) -> Any:
+    return np.asarray(x, dtype=np.float64)
 
 
 def _set(obj: Any, unit: Any, off: Any, batch: tuple[int, ...] | None) -> None:
@@ -478,7 +484,11 @@ class Plane(Generic[ArrayT]):
         validate = check_bool(validate, "Plane.from_unit", "validate")
         obj = object.__new__(cls)
         if not validate:
-            _set(obj, normal + 0.0, offset + 0.0, None)  # + 0.0: no negative zeros
+            # Lists, tuples and Python numbers become arrays (the float64 default, or the
+            # normals' kind, dtype and device for an offset); arrays and tensors keep theirs.
+            n = normal if is_torch(normal) or isinstance(normal, np.ndarray) else _as_f64(normal)
+            d = offset if is_torch(offset) or isinstance(offset, np.ndarray) else to_like(offset, n)
+            _set(obj, n + 0.0, d + 0.0, None)  # + 0.0: no negative zeros
             return obj
         n, d, batch = check_normal_offset(normal, offset, "Plane.from_unit")
         norm = check_unit_length(n, "Plane.from_unit")
@@ -610,7 +620,7 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.signed_distance")
         n, d = self._batch_nd(p, 1)
-        return _dot(p, n) + d
+        return full_range(lambda x, c: _dot(x, n) + c, p, d, "Plane.signed_distance")
 
     def project(self, points: Any) -> Any:
         """Orthogonal projection of points onto the planes, ``x - (n·x + d) n``.
@@ -626,8 +636,7 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.project")
         n, d = self._batch_nd(p, 1)
-        with np.errstate(invalid="ignore"):  # infinite points: inf - inf is NaN, not a warning
-            return p - (_dot(p, n) + d)[..., None] * n
+        return full_range(lambda x, c: x - (_dot(x, n) + c)[..., None] * n, p, d, "Plane.project")
 
     def reflect(self, points: Any) -> Any:
         """Mirror points across the planes, ``x - 2 (n·x + d) n``.
@@ -645,8 +654,10 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.reflect")
         n, d = self._batch_nd(p, 1)
-        with np.errstate(invalid="ignore"):  # infinite points: inf - inf is NaN, not a warning
-            return p - 2.0 * (_dot(p, n) + d)[..., None] * n
+        # infinite points: inf - inf is NaN, not a warning (full_range evaluates under errstate)
+        return full_range(
+            lambda x, c: x - 2.0 * (_dot(x, n) + c)[..., None] * n, p, d, "Plane.reflect"
+        )
 
     # ----------------------------------------------------------------- sign handling
     def flipped(self) -> Plane[ArrayT]:
