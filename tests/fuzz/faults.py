@@ -11,8 +11,8 @@ Categories (the figure of the closing note is counted per category):
     wrong trailing size (one column fewer / more), a missing or an extra axis, a 0-d value, a
     ragged nested list.
 ``value``
-    NaN, +inf or -inf at a random position, the whole value scaled by 1e300 (huge but finite)
-    or by 1e-300 (tiny but finite).
+    NaN, +inf or -inf at a random position, the whole value scaled by 1e300 (huge but finite),
+    by 1e-300 (tiny but finite), or to a quarter of its dtype's maximum (near the edge).
 ``geometry``
     degenerate geometry: all zeros, every row a copy of the first, collinear rows, coplanar
     points; for planes a zero or non-unit normal, identical or parallel planes.
@@ -201,6 +201,24 @@ def _scaled(huge: bool) -> Callable[[Any, Draw], Any]:
     return apply
 
 
+def _near_max(x: Any, draw: Draw) -> Any:
+    """The value scaled so that its largest magnitude is a quarter of its dtype's maximum.
+
+    Closer to the edge than the 1e300 scaling: a sum of five such values, or any square,
+    overflows, so a function must either keep its arithmetic in range or refuse by name.
+    """
+    a = _as_float64(x)
+    top = float(np.abs(a).max()) if a.size else 0.0
+    if top == 0.0:
+        return like(a, x)
+    name = str(getattr(x, "dtype", "float64"))
+    dtype = np.float32 if ("float32" in name or "bfloat16" in name) else np.float64
+    if "float16" in name and "b" not in name:
+        dtype = np.float16
+    limit = 0.25 * float(np.finfo(dtype).max)
+    return like(a * (limit / top), x)
+
+
 def _zeros(x: Any, draw: Draw) -> Any:
     return like(np.zeros_like(to_numpy(x)), x)
 
@@ -313,6 +331,7 @@ def array_faults(*, torch_ok: bool) -> list[Fault]:
         Fault("value", "-inf", _poke(-math.inf), _NONEMPTY, finite=False, value_like=True),
         Fault("value", "huge", _scaled(True), _NONEMPTY, value_like=True),
         Fault("value", "tiny", _scaled(False), _NONEMPTY, value_like=True),
+        Fault("value", "near_max", _near_max, _NONEMPTY, value_like=True),
         Fault("geometry", "zeros", _zeros, _NONEMPTY, value_like=True),
         Fault("geometry", "duplicated", _duplicated, _ROWS_OR_VEC, value_like=True),
         Fault("geometry", "collinear", _collinear, _ROWS, value_like=True),

@@ -16,7 +16,9 @@ import numpy.typing as npt
 from .._internal.checks import check_finite, check_instance, check_int, check_real, host_f64
 from .._internal.io import check_path, write_bytes_atomic
 from .._internal.optional import require
-from ..camera import plane_extent, project_plane, scale_intrinsics
+from ..camera import plane_extent, scale_intrinsics
+from ..camera._pinhole import check_k, check_pose
+from ..camera._planes import project_polygon
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from .pipeline import SceneAnnotation
@@ -170,8 +172,10 @@ def draw_planes(
     th = thickness or max(1, round(max(h, w) / 300))
     overlay = out.copy()
     projected = []
+    k_mat = check_k(K, func)
+    pose = check_pose(cam_from_world, func)
     for k, poly in enumerate(polys):
-        uv = project_plane(poly, K, cam_from_world)
+        uv = project_polygon(poly, k_mat, pose, 1e-3, func, f"polygons[{k}]")
         projected.append(uv)
         if len(uv) < 3:
             continue

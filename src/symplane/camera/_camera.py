@@ -278,7 +278,12 @@ def project_points(points: Any, K: Any, cam_from_world: Any) -> Projection:
         xc = transform_points(x, p)
     check_overflow(xc, func)
     z = xc[..., 2]
-    return Projection(cam_to_pixels(xc, k), z.copy(), np.asarray(z > 0))
+    uv = cam_to_pixels(xc, k)
+    # pixels of points at z = 0 are not finite by definition; beyond that, K x overflowed
+    check_overflow(
+        uv[z != 0], func, "the pixel coordinates (`K` or the points hold values too large)"
+    )
+    return Projection(uv, z.copy(), np.asarray(z > 0))
 
 
 def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatArray:

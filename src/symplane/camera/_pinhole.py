@@ -41,13 +41,15 @@ def intrinsics_args(func: str, **values: Any) -> dict[str, float]:
     return out
 
 
-def check_overflow(x: FloatArray, func: str) -> None:
+def check_overflow(
+    x: FloatArray,
+    func: str,
+    what: str = "the transformed points (`cam_from_world`, `K` or the points hold values too "
+    "large)",
+) -> None:
     """Finite inputs whose transform is not finite overflowed float64: say so by name."""
     if not np.isfinite(x).all():
-        raise NonFiniteInputError(
-            f"{func}: the transformed points overflow float64; `cam_from_world`, `K` or the "
-            "points hold values too large"
-        )
+        raise NonFiniteInputError(f"{func}: {what} overflow float64")
 
 
 def check_image_size(value: Any, name: str, func: str = "Camera") -> int:
@@ -140,8 +142,13 @@ def invert_rigid(pose: FloatArray) -> FloatArray:
 
 
 def transform_points(points: FloatArray, m: FloatArray) -> FloatArray:
-    """``A x + b`` for every point ``(..., 3)``, with ``m = [A | b]`` ``(3, 4)`` or ``(4, 4)``."""
-    out: FloatArray = points @ m[:3, :3].T + m[:3, 3]
+    """``A x + b`` for every point ``(..., 3)``, with ``m = [A | b]`` ``(3, 4)`` or ``(4, 4)``.
+
+    Overflow gives infinities, without a warning: callers that take user input report it
+    (:func:`check_overflow`).
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        out: FloatArray = points @ m[:3, :3].T + m[:3, 3]
     return out
 
 
@@ -150,7 +157,7 @@ def cam_to_pixels(points_cam: FloatArray, k: FloatArray) -> FloatArray:
 
     Points with ``z = 0`` give non-finite pixels; the caller decides what is meaningful.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         hom = points_cam @ k.T
         out: FloatArray = hom[..., :2] / hom[..., 2:3]
     return out

@@ -17,7 +17,7 @@ from .._internal.types import FloatArray
 from ..errors import DegenerateInputError, InvalidArgumentError, ShapeError
 from ..plane import Plane
 from ..plane._sets import check_plane
-from ._pinhole import cam_to_pixels, check_k, check_pose, transform_points
+from ._pinhole import cam_to_pixels, check_k, check_overflow, check_pose, transform_points
 
 
 def plane_basis(plane: Plane[Any]) -> tuple[FloatArray, FloatArray]:
@@ -186,7 +186,19 @@ def project_plane(polygon: Any, K: Any, cam_from_world: Any, *, near: float = 1e
         raise ShapeError(f"{func}: `polygon` must have shape (M, 3); got {poly.shape}")
     k = check_k(K, func)
     p = check_pose(cam_from_world, func)
-    cam = clip_polygon_near(transform_points(poly, p), near, keep_on_plane=True)
+    return project_polygon(poly, k, p, near, func, "polygon")
+
+
+def project_polygon(
+    poly: FloatArray, k: FloatArray, pose: FloatArray, near: float, func: str, name: str
+) -> FloatArray:
+    """:func:`project_plane` of checked arguments; overflow named for ``func`` and ``name``."""
+    moved = transform_points(poly, pose)
+    what = f"`{name}` holds values too large for `cam_from_world`"
+    check_overflow(moved, func, f"the transformed corners ({what})")
+    cam = clip_polygon_near(moved, near, keep_on_plane=True)
     if len(cam) == 0:
         return np.zeros((0, 2))
-    return cam_to_pixels(cam, k)
+    uv = cam_to_pixels(cam, k)  # every corner has z >= near > 0
+    check_overflow(uv, func, f"the pixel coordinates ({what} and `K`)")
+    return uv

@@ -293,6 +293,10 @@ def cluster_planes(
             )
         if not np.isfinite(w).all() or (w < 0).any():
             raise InvalidArgumentError(f"{func}: `weights` must be finite and non-negative")
+        with np.errstate(over="ignore"):
+            total = float(w.sum())
+        if not math.isfinite(total):  # the supports and the centres' weighted sums would be
+            raise NonFiniteInputError(f"{func}: the sum of `weights` overflows float64")
     if algorithm not in ("graph", "sklearn"):
         raise InvalidArgumentError(
             f"{func}: `algorithm` must be 'graph' or 'sklearn'; got {algorithm!r}"

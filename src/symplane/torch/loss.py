@@ -23,8 +23,8 @@ from typing import TypedDict
 import torch
 from torch import Tensor, nn
 
-from .._internal.checks import check_bool, check_instance
-from ..errors import ShapeError
+from .._internal.checks import check_bool, check_instance, values_finite
+from ..errors import NonFiniteInputError, ShapeError
 from ._inputs import check_tensor
 from ._loss_inputs import (
     check_positive,
@@ -375,6 +375,11 @@ class SymmetryCriterion(nn.Module):
         loss_sdf = total / denom
         loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
         loss = self.weight_sdf * loss_sdf + self.weight_cls * loss_cls
+        if not values_finite(loss):  # finite (checked) inputs: the sums overflowed
+            raise NonFiniteInputError(
+                f"SymmetryCriterion: the loss overflows {loss.dtype}; `outputs.sdf`, "
+                "`outputs.conf` or the targets' `sdf` hold values too large"
+            )
         return {
             "loss": loss,
             "loss_sdf": loss_sdf,
