@@ -2,14 +2,19 @@
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
+import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 torch = pytest.importorskip("torch")
 
 from symplane import Plane, sdf_map  # noqa: E402
-from symplane.errors import ShapeError  # noqa: E402
+from symplane.errors import InvalidArgumentError, ShapeError  # noqa: E402
+from symplane.metrics import evaluate  # noqa: E402
 from symplane.torch import extract_detections, extract_direct_planes, extract_planes  # noqa: E402
 
 
@@ -138,3 +143,95 @@ def test_extract_direct_planes() -> None:
     assert planes.shape == (1,)
     assert bool(planes.isclose(Plane(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(1.0))).all())
     assert extract_direct_planes(out, logit_threshold=5.0)[0].shape == (0,)
+
+
+def test_no_queries_give_empty_planes() -> None:
+    pm = torch.randn(2, 5, 4, 3, dtype=torch.float64)
+    sdf = torch.zeros(2, 0, 5, 4, dtype=torch.float64)
+    found = extract_planes(outputs(sdf, torch.zeros(2, 0)), pm)
+    assert [p.shape for p in found] == [(0,), (0,)]
+
+
+def _tilted(normal: Any, deg: float) -> Any:
+    """``normal`` turned by ``deg`` degrees about an axis orthogonal to it."""
+    axis = torch.linalg.cross(normal, torch.tensor([0.3, -0.5, 0.8], dtype=normal.dtype))
+    axis = axis / axis.norm()
+    t = math.radians(deg)
+    return normal * math.cos(t) + torch.linalg.cross(axis, normal) * math.sin(t)
+
+
+def test_duplicate_suppression_keeps_the_best_of_each_group() -> None:
+    g = torch.Generator().manual_seed(3)
+    pm = torch.randn(1, 12, 10, 3, generator=g, dtype=torch.float64)
+    a = torch.tensor([1.0, 0.0, 0.0], dtype=torch.float64)
+    b = torch.tensor([0.0, 0.6, 0.8], dtype=torch.float64)
+    # a, a turned 3° (flipped sign, same plane), b; and a at another offset
+    normals = torch.stack([a, -_tilted(a, 3.0), b, a])
+    offsets = torch.tensor([0.2, -0.21, 0.0, 0.9], dtype=torch.float64)
+    planes = Plane(normals, offsets)
+    sdf = sdf_map(pm[:, None], planes[None])
+    out = outputs(sdf, torch.tensor([[1.0, 2.0, 1.0, 0.5]]))
+    assert extract_planes(out, pm)[0].shape == (4,)
+    det = extract_detections(out, pm, duplicate_tol=(5.0, 0.02))[0]
+    assert det.query_index.tolist() == [1, 2, 3]  # the higher-scoring of the pair, query order
+    assert bool(det.planes.isclose(planes[torch.tensor([1, 2, 3])]).all())
+    # within 2°, or offsets within 0.005: nothing is a duplicate
+    assert extract_planes(out, pm, duplicate_tol=(2.0, 0.02))[0].shape == (4,)
+    assert extract_planes(out, pm, duplicate_tol=(5.0, 0.005))[0].shape == (4,)
+    # normals only: the two offsets of a merge too
+    kept = extract_detections(out, pm, duplicate_tol=(5.0, math.inf))[0].query_index
+    assert kept.tolist() == [1, 2]
+    # the Direct extraction offers the same suppression, ranked by logit
+    direct = {"normal": normals[None], "offset": offsets[None], "logits": out["logits"]}
+    (found,) = extract_direct_planes(direct, duplicate_tol=(5.0, 0.02))
+    assert bool(found.isclose(planes[torch.tensor([1, 2, 3])]).all())
+    for bad in ((5.0,), (0.0, 0.1), (90.0, 0.1), (5.0, 0.0), (5.0, math.nan), "ab"):
+        with pytest.raises(InvalidArgumentError, match="duplicate_tol"):
+            extract_planes(out, pm, duplicate_tol=bad)  # type: ignore[arg-type]
+        with pytest.raises(InvalidArgumentError, match="duplicate_tol"):
+            extract_direct_planes(direct, duplicate_tol=bad)  # type: ignore[arg-type]
+
+
+def _components(eq: np.ndarray, angle_deg: float, offset: float) -> int:
+    """Connected components of the "within tolerance" graph, by brute force."""
+    n = len(eq)
+    parent = list(range(n))
+
+    def find(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(n):
+        for j in range(i + 1, n):
+            dot = float(eq[i, :3] @ eq[j, :3])
+            sign = -1.0 if dot < 0 else 1.0
+            ang = math.degrees(math.acos(min(1.0, abs(dot))))
+            if ang <= angle_deg and abs(eq[i, 3] - sign * eq[j, 3]) <= offset:
+                parent[find(i)] = find(j)
+    return len({find(i) for i in range(n)})
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 8))
+def test_duplicate_suppression_property(seed: int, m: int) -> None:
+    rng = np.random.default_rng(seed)
+    base = rng.normal(size=(2, 3))
+    normals = base[rng.integers(0, 2, m)] + rng.normal(scale=0.05, size=(m, 3))
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    signs = rng.choice([-1.0, 1.0], m)
+    eq = np.column_stack([normals, rng.normal(scale=0.02, size=m)]) * signs[:, None]
+    direct = {
+        "normal": torch.from_numpy(eq[None, :, :3]),
+        "offset": torch.from_numpy(eq[None, :, 3]),
+        "logits": torch.from_numpy(rng.normal(size=(1, m))) + 10.0,
+    }
+    tol = (4.0, 0.02)
+    (kept,) = extract_direct_planes(direct, duplicate_tol=tol)
+    assert kept.shape == (_components(eq, *tol),)
+    # no two survivors are duplicates, as the metrics count them
+    rec = evaluate(kept, np.array([[1.0, 0, 0, 0]]), duplicate_tol=tol)
+    assert rec.n_duplicates == 0
+    # the best-scoring plane always survives
+    best = int(direct["logits"][0].argmax())
+    assert bool(kept.isclose(Plane(direct["normal"][0, best], direct["offset"][0, best])).any())

@@ -377,3 +377,120 @@ def test_hungarian_reading_can_lose_a_true_positive_that_the_default_keeps():
     assert f_score(added, gt, **kw) == pytest.approx(0.5)
     with pytest.raises(ValueError, match="`matching` must be"):
         f_score(pred, gt, matching="greedy", **kw)
+
+
+# --------------------------------------------------------------------------- what F hides
+def _brute_duplicates(eq, angle_deg, offset):
+    """Pairs within the tolerance, by trying both signs of the second plane explicitly."""
+    count = 0
+    for i in range(len(eq)):
+        for j in range(i + 1, len(eq)):
+            a, b = eq[i] / np.linalg.norm(eq[i, :3]), eq[j] / np.linalg.norm(eq[j, :3])
+            for sgn in (1.0, -1.0):
+                c = sgn * b
+                ang = math.degrees(math.acos(min(1.0, float(a[:3] @ c[:3]))))
+                if ang <= angle_deg + 1e-9 and abs(a[3] - c[3]) <= offset + 1e-12:
+                    count += 1
+                    break
+    return count
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 7), st.integers(0, 5))
+def test_precision_and_recall_split_the_f_score(seed, n_p, n_g):
+    rng = np.random.default_rng(seed)
+    gt = _unit(rng.normal(size=(n_g, 3)))
+    # predictions near some GT planes, and random ones
+    near = gt[rng.integers(0, max(n_g, 1), n_p)] if n_g else rng.normal(size=(n_p, 3))
+    pred = _unit(near + rng.normal(scale=rng.choice([0.01, 0.3]), size=(n_p, 3)))
+    vis = rng.random(n_g) < 0.7
+    for mode in ("archsym", "reflect3d"):
+        rec = evaluate(pred, gt, visible=vis, mode=mode, thresholds_deg=[1.0, 5.0, 15.0])
+        p, r, f = rec.precision, rec.recall, rec.fscore
+        both = np.isfinite(p) & np.isfinite(r) & (p + r > 0)
+        np.testing.assert_allclose(f[both], (2 * p * r / np.where(both, p + r, 1.0))[both])
+        assert ((p >= 0) & (p <= 1) | np.isnan(p)).all()
+        assert ((r >= 0) & (r <= 1) | np.isnan(r)).all()
+        n_ref = int(vis.sum()) if mode == "archsym" else n_g
+        assert np.isnan(r).all() == (n_ref == 0)
+        if mode == "archsym":
+            np.testing.assert_array_equal(rec.tp + rec.fn, np.full(3, n_ref))
+
+
+def test_precision_recall_worked_examples():
+    # duplicates: [x, x'] against [x, y] (design note §6): tp 1, fp 1, fn 1
+    rec = evaluate([X, XP], [X, Y], thresholds_deg=[5.0])
+    assert rec.precision.tolist() == [0.5]
+    assert rec.recall.tolist() == [0.5]
+    # invisible GT: the prediction matched to it is ignored, neither right nor wrong
+    rec = evaluate([X, Y], [X, Y], visible=[True, False], thresholds_deg=[5.0])
+    assert rec.precision.tolist() == [1.0]
+    assert rec.recall.tolist() == [1.0]
+    # reflect3d: recall is the fraction of GT with a prediction under t (its code's "precision")
+    rec = evaluate([X, XP], [X, Y], mode="reflect3d", thresholds_deg=[5.0])
+    assert rec.precision.tolist() == [1.0]
+    assert rec.recall.tolist() == [0.5]
+    # nothing predicted: precision undefined, recall 0
+    rec = evaluate(np.zeros((0, 3)), [X], thresholds_deg=[5.0])
+    assert math.isnan(rec.precision[0])
+    assert rec.recall.tolist() == [0.0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(0, 7))
+def test_duplicate_count_matches_brute_force(seed, n):
+    rng = np.random.default_rng(seed)
+    base = _unit(rng.normal(size=(3, 3)))
+    normals = base[rng.integers(0, 3, n)] + rng.normal(scale=0.04, size=(n, 3))
+    offsets = rng.choice([0.0, 0.3], n) + rng.normal(scale=0.02, size=n)
+    signs = rng.choice([-1.0, 1.0], n)
+    eq = np.column_stack([normals, offsets]) * signs[:, None]
+    gt = np.array([[1.0, 0.0, 0.0, 0.0]])
+    for tol in ((5.0, 0.02), (3.0, 0.05), (5.0, math.inf)):
+        rec = evaluate(eq, gt, duplicate_tol=tol, thresholds_deg=[5.0])
+        assert rec.n_duplicates == _brute_duplicates(eq, *tol)
+    # flipping any plane's sign changes nothing
+    flip = eq * rng.choice([-1.0, 1.0], n)[:, None]
+    a = evaluate(eq, gt, duplicate_tol=(5.0, 0.02), thresholds_deg=[5.0]).n_duplicates
+    assert evaluate(flip, gt, duplicate_tol=(5.0, 0.02), thresholds_deg=[5.0]).n_duplicates == a
+
+
+def test_duplicate_tol_options_and_errors():
+    assert evaluate([X], [X]).n_duplicates is None
+    # normals only: a finite offset tolerance needs equations, inf does not
+    assert evaluate([X, XP], [X], duplicate_tol=(5.0, math.inf)).n_duplicates == 1
+    with pytest.raises(ShapeError, match="pred"):
+        evaluate([X, XP], [X], duplicate_tol=(5.0, 0.02))
+    for bad, match in (((5.0,), "pair"), ((95.0, 0.1), "< 90"), ((5.0, -1.0), "offset"),
+                       ("ab", "pair"), ((math.nan, 0.1), "angle_deg")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            evaluate([X], [X], duplicate_tol=bad)
+
+
+def test_summary_counts_precision_recall_and_duplicates():
+    e = [1.0, 0.0, 0.0, 0.1]
+    recs = [
+        # scene a: 3 predictions (two duplicates of x), GT x (visible) and y (invisible)
+        evaluate([e, e, [0, 0, 1.0, 0]], [e, [0, 1.0, 0, 0]], visible=[True, False],
+                 scene="a", thresholds_deg=[5.0], duplicate_tol=(5.0, 0.02)),
+        evaluate(np.zeros((0, 4)), [e], scene="a", thresholds_deg=[5.0],
+                 duplicate_tol=(5.0, 0.02)),
+        # scene b: perfect
+        evaluate([e], [e], scene="b", thresholds_deg=[5.0], duplicate_tol=(5.0, 0.02)),
+    ]  # fmt: skip
+    s = summarize(recs)
+    a, _b = s.scenes
+    assert (a.planes_per_image, a.gt_per_image, a.visible_gt_per_image) == (1.5, 1.5, 1.0)
+    assert a.duplicates_per_image == 0.5
+    assert a.precision.tolist() == [1 / 3]  # the empty image has no precision
+    assert a.recall.tolist() == [0.5]  # recall 1, then 0
+    o = s.overall
+    assert o.planes_per_image == (1.5 + 1.0) / 2
+    assert o.duplicates_per_image == 0.25
+    np.testing.assert_allclose(o.precision, [(1 / 3 + 1) / 2])
+    np.testing.assert_allclose(o.recall, [(0.5 + 1) / 2])
+    # without a duplicate count the field is None
+    assert summarize([evaluate([X], [X])]).overall.duplicates_per_image is None
+    # reflect3d pools images
+    r3 = summarize([evaluate([X, Y], [X], mode="reflect3d"), evaluate([X], [X], mode="reflect3d")])
+    assert r3.overall.planes_per_image == 1.5

@@ -64,6 +64,22 @@ def test_isclose_keywords_work():
     assert bool(a.isclose(b, angle_tol_deg=1.0, offset_tol=1e-3))
 
 
+def test_offset_difference_keeps_float64_against_a_scalar_plane():
+    # a torch batch against a 0-d plane: the aligned offsets stay float64 (they were rounded
+    # to float32 through a float32 sign, and isclose failed on identical planes)
+    torch = pytest.importorskip("torch")
+    n = torch.tensor([[0.6, 0.0, 0.8], [0.0, 1.0, 0.0]], dtype=torch.float64)
+    d = torch.tensor([0.03286046742811354, -0.2], dtype=torch.float64)
+    batch = Plane(n, d)
+    one = Plane(n[0], d[0])
+    assert batch.offset_difference(one).dtype == torch.float64
+    assert float(batch.offset_difference(one)[0]) == 0.0
+    assert batch.isclose(one).tolist() == [True, False]
+    assert float(one.offset_difference(batch.flipped())[0]) == 0.0
+    npb = Plane(n.numpy(), d.numpy().astype(np.float32))
+    assert float(npb.offset_difference(Plane(n[0].numpy(), d[0].numpy()))[0]) < 1e-8
+
+
 @pytest.mark.parametrize("method", ["angle_to", "offset_difference", "isclose"])
 @pytest.mark.parametrize(
     "other",

@@ -535,9 +535,11 @@ class Plane(Generic[ArrayT]):
         0.5
         """
         check_other(self, other, "Plane.offset_difference")
-        sign_dot = _dot(self.normal, other.normal)
-        sign = (sign_dot >= 0) * 2.0 - 1.0
-        return abs(self.offset - sign * other.offset)
+        # in the common dtype: a sign built from a torch bool is float32, and a 0-d float64
+        # offset times a float32 batch would be rounded to float32
+        n1, n2, d1, d2 = promote(self.normal, other.normal, self.offset, other.offset)
+        aligned = xp_of(n1).where(_dot(n1, n2) >= 0, d2, -d2)
+        return abs(d1 - aligned)
 
     def isclose(
         self,

@@ -738,7 +738,9 @@ def _() -> dict[str, Any]:
 @entry(
     "metrics.evaluate",
     _MET + "evaluate",
-    "pred:plane gt:plane visible points scene:str image:str thresholds_deg:tuple rho:str" + _OPTS_F,
+    "pred:plane gt:plane visible points scene:str image:str thresholds_deg:tuple rho:str"
+    + _OPTS_F
+    + " duplicate_tol:tuple",
     nan_ok=_IMAGE_NAN,
 )
 def _() -> dict[str, Any]:
@@ -755,6 +757,7 @@ def _() -> dict[str, Any]:
         "strict": True,
         "empty_fscore": 1.0,
         "matching": "hungarian",
+        "duplicate_tol": (5.0, 0.02),
     }
 
 
@@ -836,6 +839,14 @@ _SUMMARY_NAN = (
     "result/*/*/dense/*",
     "result/*/fscore",
     "result/*/*/fscore",
+    # what F hides: precision is NaN without predictions, recall without GT, counts of no images
+    "result/*/precision",
+    "result/*/*/precision",
+    "result/*/recall",
+    "result/*/*/recall",
+    "result/*/planes_per_image",
+    "result/*/gt_per_image",
+    "result/*/visible_gt_per_image",
 )
 
 
@@ -2494,7 +2505,7 @@ def _extract_io() -> dict[str, Any]:
 _EXTRACT = (
     "outputs:mapping outputs.sdf:tensor outputs.conf:tensor outputs.logits:tensor "
     "point_map:tensor valid:tensor logit_threshold:float conf_threshold:float min_pixels:int "
-    "weighting:str"
+    "weighting:str duplicate_tol:tuple"
 )
 for _f in ("extract_detections", "extract_planes"):
     entry(f"torch.{_f}", _T + _f, _EXTRACT, requires=_TORCH)(
@@ -2504,6 +2515,7 @@ for _f in ("extract_detections", "extract_planes"):
             "conf_threshold": 2.0,
             "min_pixels": 4,
             "weighting": "uniform",
+            "duplicate_tol": (5.0, 0.02),
         }
     )
 
@@ -2512,7 +2524,7 @@ for _f in ("extract_detections", "extract_planes"):
     "torch.extract_direct_planes",
     _T + "extract_direct_planes",
     "outputs:mapping outputs.normal:tensor outputs.offset:tensor outputs.logits:tensor "
-    "logit_threshold:float",
+    "logit_threshold:float duplicate_tol:tuple",
     requires=_TORCH,
 )
 def _() -> dict[str, Any]:
@@ -2523,7 +2535,7 @@ def _() -> dict[str, Any]:
         "offset": torch.zeros(1, 2),
         "logits": torch.tensor([[1.0, -1.0]]),
     }
-    return {"outputs": out, "logit_threshold": 0.0}
+    return {"outputs": out, "logit_threshold": 0.0, "duplicate_tol": (5.0, 0.02)}
 
 
 @entry(

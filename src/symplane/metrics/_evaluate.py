@@ -22,12 +22,14 @@ from ._scores import (
     DistanceRecord,
     Matching,
     Mode,
+    check_duplicate_tol,
     check_empty_fscore,
     check_matching,
     check_mode,
     check_strict,
     check_thresholds,
     check_visible,
+    count_duplicates,
     distance_record,
     reflect3d_angles,
     threshold_counts,
@@ -59,6 +61,9 @@ class ImageRecord:
         F at each threshold.
     tp, fp, fn, ignored : ndarray of int64
         Counts at each threshold.
+    n_duplicates : int or None
+        Near-duplicate prediction pairs (see ``duplicate_tol`` of :func:`evaluate`); None when
+        they were not counted.
 
     Shapes
     ------
@@ -85,6 +90,33 @@ class ImageRecord:
     fp: IntArray
     fn: IntArray
     ignored: IntArray
+    n_duplicates: int | None = None
+
+    @property
+    def precision(self) -> FloatArray:
+        """Fraction of the predictions that are correct, at each threshold, ``(T,)``.
+
+        ``tp / (tp + fp)``: in ``"archsym"`` mode, predictions matched to an invisible GT plane
+        under the threshold (``ignored``) count in neither; NaN without a counted prediction.
+        ``F = 2PR / (P + R)`` in both modes.
+        """
+        den = self.tp + self.fp
+        with np.errstate(invalid="ignore", divide="ignore"):
+            return np.where(den > 0, self.tp / np.where(den > 0, den, 1), math.nan)
+
+    @property
+    def recall(self) -> FloatArray:
+        """Fraction of the GT planes found, at each threshold, ``(T,)``.
+
+        ``"archsym"``: of the visible GT planes, ``tp / n_visible``; ``"reflect3d"``: of all GT
+        planes, those whose nearest prediction is under the threshold (what Reflect3D's code
+        stores as "precision"). NaN without a GT plane to find.
+        """
+        ref = self.n_visible if self.mode == "archsym" else self.n_gt
+        if ref == 0:
+            return np.full(len(self.thresholds_deg), math.nan)
+        out: FloatArray = (ref - self.fn) / ref
+        return out
 
 
 def _unit_rows(a: FloatArray) -> FloatArray:
@@ -127,12 +159,27 @@ def _image_record(
     image: str,
     dense: DistanceRecord | None,
     matching: Matching = "hungarian",
+    n_duplicates: int | None = None,
 ) -> ImageRecord:
     f, tp, fp, fn, ign = threshold_counts(ang, vis, thr, mode, strict, empty_fscore, matching)
     n_p, n_g = ang.shape
     geo = distance_record(ang, vis, mode)
     return ImageRecord(
-        scene, image, mode, n_p, n_g, int(vis.sum()), geo, dense, thr_t, f, tp, fp, fn, ign
+        scene,
+        image,
+        mode,
+        n_p,
+        n_g,
+        int(vis.sum()),
+        geo,
+        dense,
+        thr_t,
+        f,
+        tp,
+        fp,
+        fn,
+        ign,
+        n_duplicates,
     )
 
 
@@ -150,8 +197,15 @@ def evaluate(
     rho: Rho = "max_distance",
     empty_fscore: float = 1.0,
     matching: Matching = "hungarian",
+    duplicate_tol: tuple[float, float] | None = None,
 ) -> ImageRecord:
     """Score one image: geodesic distance, F-scores at several thresholds and dense error.
+
+    With ``duplicate_tol = (angle_deg, offset)`` it also counts the near-duplicate pairs of
+    predictions (``ImageRecord.n_duplicates``): unordered pairs whose normals are within
+    ``angle_deg`` (up to sign) and whose offsets, with the signs aligned, are within ``offset``
+    (both non-strict, ``offset`` in the planes' units; ``inf`` compares normals only). The
+    record's :attr:`~ImageRecord.precision` and :attr:`~ImageRecord.recall` split the F-score.
 
     Parameters
     ----------
@@ -177,6 +231,9 @@ def evaluate(
         F when there is nothing to count (see :func:`f_score_counts`).
     matching : {"hungarian", "max_under_threshold"}
         ``"archsym"`` assignment (see :func:`f_score_counts`).
+    duplicate_tol : (float, float), optional
+        ``(angle_deg, offset)`` of the near-duplicate count (None: not counted). A finite
+        ``offset`` needs plane equations for ``pred``.
 
     Returns
     -------
@@ -199,13 +256,19 @@ def evaluate(
     >>> rec = evaluate(np.zeros((0, 3)), [[1.0, 0, 0]], thresholds_deg=[5.0])
     >>> rec.fscore, rec.fn, rec.geodesic.value
     (array([0.]), array([1]), nan)
+    >>> x, x2, y = [1.0, 0, 0, 0.5], [0.999, 0.04, 0, 0.5], [0, 1.0, 0, 0]
+    >>> rec = evaluate([x, x2], [x, y], thresholds_deg=[5.0], duplicate_tol=(5.0, 0.02))
+    >>> rec.precision, rec.recall, rec.fscore, rec.n_duplicates
+    (array([0.5]), array([0.5]), array([0.5]), 1)
     """
     func = "evaluate"
     mode = check_mode(mode, func)
     thr_t = threshold_tuple(thresholds_deg, mode, func)
     thr = check_thresholds(thr_t, func, "thresholds_deg")
+    dup = check_duplicate_tol(duplicate_tol, func)
     dense_mode = points is not None
-    pn, pd = plane_set(pred, func, "pred", need_offset=dense_mode)
+    need_pred_offset = dense_mode or (dup is not None and math.isfinite(dup[1]))
+    pn, pd = plane_set(pred, func, "pred", need_offset=need_pred_offset)
     gn, gd = plane_set(gt, func, "gt", need_offset=dense_mode)
     vis = check_visible(visible, len(gn), func)
     ang = reflect3d_angles(pn, gn) if mode == "reflect3d" else angles_deg(pn, gn)
@@ -219,6 +282,7 @@ def evaluate(
             mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
             dense = distance_record(mat, vis, mode)
     matching = check_matching(matching, func)
+    n_dup = None if dup is None else count_duplicates(pn, pd, *dup)
     return _image_record(
         ang,
         vis,
@@ -231,6 +295,7 @@ def evaluate(
         image,
         dense,
         matching,
+        n_dup,
     )
 
 

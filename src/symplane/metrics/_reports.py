@@ -55,16 +55,29 @@ class SceneSummary:
         Aggregated dense error, when the records have one.
     fscore : ndarray
         Mean F at each threshold.
+    precision, recall : ndarray or None
+        Mean :attr:`ImageRecord.precision` and :attr:`ImageRecord.recall` at each threshold,
+        aggregated like F (images where they are undefined, NaN, are skipped). They split F:
+        an image's ``F = 2PR / (P + R)``, though the means of P and R need not give the mean F.
+        None only for a summary built without them.
+    planes_per_image, gt_per_image, visible_gt_per_image : float
+        Mean numbers of predicted, GT and visible GT planes per image, aggregated like F
+        (NaN for no images).
+    duplicates_per_image : float or None
+        Mean :attr:`ImageRecord.n_duplicates` per image, over the records that counted them;
+        None when none did (``evaluate(..., duplicate_tol=...)``).
 
     Shapes
     ------
-    - ``fscore``: ``(T,)``
+    - ``fscore``, ``precision``, ``recall``: ``(T,)``
 
     Examples
     --------
     >>> from symplane.metrics import evaluate, summarize
-    >>> summarize([evaluate([[1.0, 0, 0]], [[1.0, 0, 0]], scene="s")]).scenes[0].n_images
-    1
+    >>> x, y = [1.0, 0, 0], [0, 1.0, 0]
+    >>> row = summarize([evaluate([x, y, x], [x, y], scene="s", thresholds_deg=[5.0])]).scenes[0]
+    >>> row.n_images, row.precision, row.recall, row.planes_per_image, row.gt_per_image
+    (1, array([0.66666667]), array([1.]), 3.0, 2.0)
     """
 
     name: str
@@ -73,6 +86,12 @@ class SceneSummary:
     geodesic: DistanceRecord
     dense: DistanceRecord | None
     fscore: FloatArray
+    precision: FloatArray | None = None
+    recall: FloatArray | None = None
+    planes_per_image: float = math.nan
+    gt_per_image: float = math.nan
+    visible_gt_per_image: float = math.nan
+    duplicates_per_image: float | None = None
 
 
 def _fmt(x: float, digits: int) -> str:
@@ -322,7 +341,23 @@ def _aggregate(
             agg(arr(lambda r: (r.dense or nan).completeness)),
             agg(arr(lambda r: (r.dense or nan).value)),
         )
-    return SceneSummary(name, len(recs), int(both.sum()), geo, dn, fmean)
+    prec = np.array([r.precision for r in recs], dtype=np.float64).reshape(len(recs), n_t)
+    rec = np.array([r.recall for r in recs], dtype=np.float64).reshape(len(recs), n_t)
+    dups = np.array([r.n_duplicates for r in recs if r.n_duplicates is not None], np.float64)
+    return SceneSummary(
+        name,
+        len(recs),
+        int(both.sum()),
+        geo,
+        dn,
+        fmean,
+        np.array([_nanmean(prec[:, t]) for t in range(n_t)]),
+        np.array([_nanmean(rec[:, t]) for t in range(n_t)]),
+        _nanmean(arr(lambda r: r.n_pred)),
+        _nanmean(arr(lambda r: r.n_gt)),
+        _nanmean(arr(lambda r: r.n_visible)),
+        _nanmean(dups) if dups.size else None,
+    )
 
 
 def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summary:
@@ -334,6 +369,12 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     ``"reflect3d"``: plain means over images, per scene and overall (the overall row pools all
     images, it does not average scenes); angle means use only images with both predictions and
     GT and are 0 when there is none; F means count every image (empty ones as 0).
+
+    Beside the paper's scores, every row carries what the F-score hides: precision and recall
+    at each threshold, the mean numbers of predicted, GT and visible GT planes per image and,
+    when the records counted them, near-duplicate prediction pairs per image. They are
+    aggregated like F (per-image values; images where precision or recall is undefined are
+    skipped).
 
     Parameters
     ----------
@@ -419,6 +460,23 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
                 over(lambda s: s.dense.completeness),
                 over(lambda s: s.dense.value),
             )
-        fs = np.array([_nanmean(np.array([s.fscore[t] for s in scenes])) for t in range(len(thr))])
-        overall = SceneSummary("overall", len(recs), sum(s.n_both for s in scenes), geo, dn, fs)
+
+        def per_t(get: Any) -> FloatArray:
+            return np.array([over(lambda s, t=t: get(s)[t]) for t in range(len(thr))])
+
+        dups = [s.duplicates_per_image for s in scenes if s.duplicates_per_image is not None]
+        overall = SceneSummary(
+            "overall",
+            len(recs),
+            sum(s.n_both for s in scenes),
+            geo,
+            dn,
+            per_t(lambda s: s.fscore),
+            per_t(lambda s: s.precision),
+            per_t(lambda s: s.recall),
+            over(lambda s: s.planes_per_image),
+            over(lambda s: s.gt_per_image),
+            over(lambda s: s.visible_gt_per_image),
+            _nanmean(np.array(dups, np.float64)) if dups else None,
+        )
     return Summary(mode, thr, scenes, overall, median)

@@ -102,7 +102,7 @@ def loft(bottom: FloatArray, z0: float, top: FloatArray, z1: float) -> tuple[Flo
 
 def ngon(k: int, radius: float, phase: float = 0.0) -> FloatArray:
     a = phase + np.arange(k) * (2.0 * np.pi / k)
-    pts = radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
+    pts: FloatArray = radius * np.stack([np.cos(a), np.sin(a)], axis=-1)
     pts[np.abs(pts) < 1e-12 * radius] = 0.0
     return pts
 

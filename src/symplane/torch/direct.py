@@ -32,6 +32,7 @@ from ._loss_inputs import (
     weight,
 )
 from ._matching import assign, attached_zero, matched, matched_bce
+from .extract import check_duplicate_tol, duplicate_survivors
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
 
@@ -488,7 +489,10 @@ class DirectCriterion(nn.Module):
 
 
 def extract_direct_planes(
-    outputs: Mapping[str, Tensor], *, logit_threshold: float = 0.0
+    outputs: Mapping[str, Tensor],
+    *,
+    logit_threshold: float = 0.0,
+    duplicate_tol: tuple[float, float] | None = None,
 ) -> list[Plane[Tensor]]:
     """The planes of the queries with ``logit > logit_threshold``, per image.
 
@@ -498,6 +502,9 @@ def extract_direct_planes(
         :class:`DirectPlaneHead` outputs.
     logit_threshold : float
         Query threshold on the raw logit.
+    duplicate_tol : (float, float), optional
+        ``(angle_deg, offset)``: suppress near-duplicate planes, keeping the one with the
+        highest logit, exactly as :func:`extract_planes` does (None keeps every plane).
 
     Returns
     -------
@@ -525,6 +532,7 @@ def extract_direct_planes(
     logits = check_tensor(out_map["logits"], func, "outputs['logits']", floating=True)
     # an infinite threshold is meaningful (keep every query / none); NaN is not
     check_real(logit_threshold, func, "logit_threshold", allow_inf=True)
+    tol = check_duplicate_tol(duplicate_tol, func)
     if normal.ndim != 3 or normal.shape[-1] != 3:
         raise ShapeError(
             f"{func}: outputs['normal'] must have shape [B, M, 3]; got {tuple(normal.shape)}"
@@ -539,5 +547,6 @@ def extract_direct_planes(
     for i in range(int(normal.shape[0])):
         keep = logits[i] > logit_threshold
         plane: Plane[Tensor] = Plane(normal[i][keep], offset[i][keep])
-        out.append(plane)
+        survivors = None if tol is None else duplicate_survivors(plane, logits[i][keep], tol)
+        out.append(plane if survivors is None else plane[survivors])
     return out

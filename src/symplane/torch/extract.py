@@ -10,7 +10,14 @@ import torch
 from torch import Tensor
 
 from .._checks import check_int, check_real
-from ..errors import DegenerateInputError, InvalidArgumentError, NonFiniteInputError, ShapeError
+from ..cluster import cluster_planes
+from ..errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    InvalidArgumentError,
+    NonFiniteInputError,
+    ShapeError,
+)
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf
 from ._inputs import check_tensor
@@ -54,6 +61,61 @@ class PlaneDetections:
     num_pixels: Tensor
 
 
+def check_duplicate_tol(value: object, func: str) -> tuple[float, float] | None:
+    """``duplicate_tol``: None or ``(angle_deg, offset)``, ``0 < angle_deg < 90``, ``offset > 0``.
+
+    An infinite ``offset`` compares the normals only.
+    """
+    if value is None:
+        return None
+    if not isinstance(value, tuple | list) or len(value) != 2:
+        raise ArgumentTypeError(
+            f"{func}: `duplicate_tol` must be None or a pair (angle_deg, offset); got "
+            f"{type(value).__name__} {value!r}"
+        )
+    name = "duplicate_tol[0] (angle_deg)"
+    angle = check_real(value[0], func, name, low=0.0, high=90.0, low_open=True, high_open=True)
+    name = "duplicate_tol[1] (offset)"
+    offset = check_real(value[1], func, name, low=0.0, low_open=True, allow_inf=True)
+    return angle, offset
+
+
+def duplicate_survivors(
+    planes: Plane[Tensor], scores: Tensor, tol: tuple[float, float]
+) -> Tensor | None:
+    """Indices of the planes kept by duplicate suppression, in increasing order.
+
+    Planes within ``tol = (angle_deg, offset)`` of each other (sign-invariant, the exact
+    neighbourhood of :func:`symplane.cluster_planes`, here with ``min_samples=1``, so that the
+    groups are the connected components of the "within tolerance" graph) form one group; each
+    group keeps its highest-scoring plane (ties: the first). None when nothing is dropped.
+    """
+    k = int(scores.numel())
+    if k < 2:
+        return None
+    eq = torch.cat([planes.normal, planes.offset[:, None]], dim=1).detach().cpu().double()
+    labels = cluster_planes(
+        eq.numpy(), angle_eps_deg=tol[0], offset_eps=tol[1], min_samples=1, scale=1.0
+    ).labels
+    if len(set(labels.tolist())) == k:
+        return None
+    best: dict[int, int] = {}
+    host = scores.detach().cpu().double().tolist()
+    for i, lab in enumerate(labels.tolist()):
+        if lab not in best or host[i] > host[best[lab]]:
+            best[lab] = i
+    return torch.tensor(sorted(best.values()), dtype=torch.int64, device=scores.device)
+
+
+def _suppress(det: PlaneDetections, tol: tuple[float, float] | None) -> PlaneDetections:
+    keep = None if tol is None else duplicate_survivors(det.planes, det.scores, tol)
+    if keep is None:
+        return det
+    return PlaneDetections(
+        det.planes[keep], det.scores[keep], det.query_index[keep], det.num_pixels[keep]
+    )
+
+
 def _empty(like: Tensor) -> PlaneDetections:
     z = torch.zeros(0, dtype=torch.int64, device=like.device)
     plane: Plane[Tensor] = Plane(like.new_zeros((0, 3)), like.new_zeros((0,)))
@@ -94,14 +156,17 @@ def extract_detections(
     valid: Tensor | None = None,
     min_pixels: int = 16,
     weighting: Weighting = "uniform",
+    duplicate_tol: tuple[float, float] | None = None,
 ) -> list[PlaneDetections]:
     """Like :func:`extract_planes`, also returning scores, query indices and pixel counts.
 
-    Same selection, fit and errors as :func:`extract_planes`.
+    Same selection, fit, duplicate suppression and errors as :func:`extract_planes`.
 
     Parameters
     ----------
     outputs, point_map, logit_threshold, conf_threshold, valid, min_pixels, weighting
+        As in :func:`extract_planes`.
+    duplicate_tol : (float, float), optional
         As in :func:`extract_planes`.
 
     Returns
@@ -130,11 +195,8 @@ def extract_detections(
     return _detect(
         outputs,
         point_map,
-        logit_threshold,
-        conf_threshold,
+        (logit_threshold, conf_threshold, min_pixels, weighting, duplicate_tol),
         valid,
-        min_pixels,
-        weighting,
         "extract_detections",
     )
 
@@ -176,17 +238,21 @@ def _check_inputs(
 def _detect(
     outputs: Mapping[str, Tensor],
     point_map: Tensor,
-    logit_threshold: float,
-    conf_threshold: float,
+    options: tuple[float, float, int, Weighting, tuple[float, float] | None],
     valid: Tensor | None,
-    min_pixels: int,
-    weighting: Weighting,
     func: str,
 ) -> list[PlaneDetections]:
-    """:func:`extract_detections` on behalf of the public function ``func``."""
-    options = (logit_threshold, conf_threshold, min_pixels, weighting)
-    sdf, conf, logits, point_map, valid = _check_inputs(outputs, point_map, valid, options, func)
+    """:func:`extract_detections` on behalf of the public function ``func``.
+
+    ``options``: ``(logit_threshold, conf_threshold, min_pixels, weighting, duplicate_tol)``.
+    """
+    logit_threshold, conf_threshold, min_pixels, weighting, dup = options
+    tol = check_duplicate_tol(dup, func)
+    sdf, conf, logits, point_map, valid = _check_inputs(
+        outputs, point_map, valid, options[:4], func
+    )
     b, m = int(sdf.shape[0]), int(sdf.shape[1])
+    n_px = int(sdf.shape[2]) * int(sdf.shape[3])
     dtype = torch.promote_types(point_map.dtype, sdf.dtype)  # floating: `sdf` is
     result = []
     for i in range(b):
@@ -194,16 +260,16 @@ def _detect(
         ok = torch.isfinite(pts).all(dim=1)
         if valid is not None:
             ok = ok & valid[i].reshape(-1).to(torch.bool)
-        keep = (conf[i].reshape(m, -1) >= conf_threshold) & ok[None]
+        keep = (conf[i].reshape(m, n_px) >= conf_threshold) & ok[None]
         counts = keep.sum(dim=1)
         chosen = torch.nonzero((logits[i] > logit_threshold) & (counts >= max(min_pixels, 3)))[:, 0]
         if chosen.numel() == 0:
             result.append(_empty(pts))
             continue
-        s = sdf[i].reshape(m, -1)[chosen].to(dtype)
+        s = sdf[i].reshape(m, n_px)[chosen].to(dtype)
         kept_px = keep[chosen]
         if weighting == "confidence":
-            wgt = torch.where(kept_px, conf[i].reshape(m, -1)[chosen].to(dtype), 0.0)
+            wgt = torch.where(kept_px, conf[i].reshape(m, n_px)[chosen].to(dtype), 0.0)
         else:
             wgt = kept_px.to(dtype)
         # dropped pixels get weight 0; zeroing their values too keeps NaN/inf out of the sums
@@ -221,11 +287,10 @@ def _detect(
             result.append(_empty(pts))
             continue
         planes, good = fit
-        result.append(
-            PlaneDetections(
-                planes, torch.sigmoid(logits[i, good]), good, counts[good].to(torch.int64)
-            )
+        det = PlaneDetections(
+            planes, torch.sigmoid(logits[i, good]), good, counts[good].to(torch.int64)
         )
+        result.append(_suppress(det, tol))
     return result
 
 
@@ -238,6 +303,7 @@ def extract_planes(
     valid: Tensor | None = None,
     min_pixels: int = 16,
     weighting: Weighting = "uniform",
+    duplicate_tol: tuple[float, float] | None = None,
 ) -> list[Plane[Tensor]]:
     """Fit one plane per confident query of each image, exactly, from its signed-distance map.
 
@@ -250,6 +316,12 @@ def extract_planes(
     whose pixels are collinear, are dropped; an image with no valid query gives an empty
     ``Plane`` of shape ``(0,)``. The fit is differentiable (torch) when the inputs require
     gradients.
+
+    **Duplicate suppression** (``duplicate_tol=(angle_deg, offset)``, off by default; not in
+    the paper): planes of one image whose normals are within ``angle_deg`` (up to sign) and
+    whose offsets, signs aligned, are within ``offset`` point-map units are grouped, with the
+    exact neighbourhood of :func:`symplane.cluster_planes` (``min_samples=1``: the groups are
+    the connected components of that relation); each group keeps its highest-scoring plane.
 
     Parameters
     ----------
@@ -267,6 +339,9 @@ def extract_planes(
         A query needs at least this many kept pixels (and 3 non-collinear points).
     weighting : {"uniform", "confidence"}
         The paper's unweighted fit (Eq. 9), or weights ``conf`` on the kept pixels.
+    duplicate_tol : (float, float), optional
+        ``(angle_deg, offset)``: suppress near-duplicate planes (see above); ``offset`` in
+        point-map units (``inf``: normals only). None keeps every plane.
 
     Returns
     -------
@@ -288,8 +363,8 @@ def extract_planes(
         If ``outputs`` is not a mapping, an input is not a torch tensor, a head output is not a
         floating-point tensor or an input is complex.
     InvalidArgumentError
-        If ``weighting`` is unknown, a threshold is not a number (or NaN) or ``min_pixels`` is
-        not a positive integer.
+        If ``weighting`` is unknown, a threshold is not a number (or NaN), ``min_pixels`` is
+        not a positive integer or ``duplicate_tol`` is out of range.
     MissingKeyError
         If an output is missing (also a :class:`KeyError`).
     NonFiniteInputError
@@ -310,11 +385,8 @@ def extract_planes(
     dets = _detect(
         outputs,
         point_map,
-        logit_threshold,
-        conf_threshold,
+        (logit_threshold, conf_threshold, min_pixels, weighting, duplicate_tol),
         valid,
-        min_pixels,
-        weighting,
         "extract_planes",
     )
     return [d.planes for d in dets]
