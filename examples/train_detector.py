@@ -62,7 +62,7 @@ import shutil
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +75,7 @@ from symplane.metrics import evaluate, summarize
 from symplane.synthetic import SCENE_KINDS, make_scene, render_views
 from symplane.torch import (
     DEFAULT_CONF_THRESHOLD,
+    DEFAULT_LOGIT_THRESHOLD,
     DirectCriterion,
     DirectPlaneHead,
     FrozenBackboneDetector,
@@ -97,13 +98,13 @@ VARIANTS = (
     "oracle-direct",
 )
 LABELS = {
-    "symmetryhead": "SymmetryHead (default: path FiLM, camera sign)",
-    "sign-invariant": "SymmetryHead, sign-invariant loss",
-    "sign-as-given": "SymmetryHead, annotation's sign",
+    "symmetryhead": "SymmetryHead",
+    "sign-invariant": "sign-invariant loss",
+    "sign-as-given": "annotation's sign",
     "direct": "Direct",
     "wo-film": "w/o FiLM",
     "w-gt-targets": "w/ GT targets",
-    "oracle-direct": "Direct, ground-truth frame",
+    "oracle-direct": "Direct, GT frame",
 }
 #: The paper's numbers (ArchSym test set, 19 scenes, VGGT-1B): Table 1 and Table A2.
 PAPER = {
@@ -113,6 +114,14 @@ PAPER = {
     "w/ GT targets": (6.99, 0.13, 0.48, 0.73, 0.19),
 }
 CONF_SWEEP = (1.0, 1.5, 2.0, 3.0, 5.0)
+#: Eq. 9 logit thresholds evaluated on every split (the default is chosen on validation).
+LOGIT_SWEEP = (-2.0, -1.5, -1.0, -0.5, 0.0, 0.5, 1.0)
+#: Near-duplicate predictions: within 5° and 0.02 of the image's scene scale (the mean distance
+#: of its points to the camera), for the counts and for the duplicate-suppression option.
+DUPLICATE_DEG, DUPLICATE_REL = 5.0, 0.02
+#: The view types of the breakdown: building families and framings (see `framing`).
+TOWER_LIKE = ("tower", "octagon")
+FRAMINGS = ("full", "partial", "zoomed")
 
 
 @dataclass
@@ -132,13 +141,14 @@ class Config:
     depth: int
     features: int
     down_ratio: int
+    curve_points: int  # validation evaluations during a head's training (learning curves)
 
 
-QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2)
-# The docs gallery's run: the smallest setting whose curves still fall visibly, within about a
-# minute on 2 cores in one process (one scene per kind, a 56-pixel image, one variant).
-GALLERY = Config(56, 1, 1, 1, 3, 1, 200, 200, 8, 32, 2, 16, 2)
-FULL = Config(112, 12, 2, 4, 6, 1, 1200, 2400, 8, 64, 4, 16, 2)
+QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2, 3)
+# The docs gallery's run: the smallest setting whose curves still fall visibly, in one process
+# (one scene per kind, a 56-pixel image, one variant).
+GALLERY = Config(56, 1, 1, 1, 3, 1, 200, 200, 8, 32, 2, 16, 2, 4)
+FULL = Config(112, 12, 2, 4, 6, 1, 1200, 2400, 8, 64, 4, 16, 2, 12)
 HEAD_KW: dict[str, Any] = {
     "num_queries": 8,
     "embed_dim": 64,
@@ -146,16 +156,33 @@ HEAD_KW: dict[str, Any] = {
     "num_heads": 4,
     "ffn_dim": 128,
 }
+#: BCE weight of unmatched queries: 1, the paper's "matched positive, unmatched negative" as it
+#: reads (and the criteria's default). DETR's 0.1 moves the logit that marks "probability 0.5"
+#: to a match probability of 0.09, so that nearly every query was kept (see the docs).
+NEG_WEIGHT = 1.0
 
 
 # --------------------------------------------------------------------------- data
+def framing(building: np.ndarray) -> str:
+    """The framing of a view, from its building pixels (``View.building``).
+
+    ``"zoomed"``: the building reaches the left, right and top edges of the image (the frame
+    lies inside its outline); ``"partial"``: it reaches one or two of them (cut by the frame);
+    ``"full"``: it reaches none (the whole building is in view, the ground line aside).
+    """
+    edges = (bool(building[:, 0].any()), bool(building[:, -1].any()), bool(building[0].any()))
+    return "zoomed" if all(edges) else "partial" if any(edges) else "full"
+
+
 def _record(v: Any, kind: str, seed: int) -> dict[str, Any]:
     pts = v.points_cam()
     sample = DetectionSample(
         image=v.rgb, points=pts, valid=v.valid, planes=v.planes_cam, visible=v.visible, K=v.K
     )
     sample, _ = normalize_scale(sample)  # VGGT's normalisation: mean distance of points = 1
-    return _pack(sample, f"{kind}-{seed}", f"{kind}-{seed}-{v.name}")
+    rec = _pack(sample, f"{kind}-{seed}", f"{kind}-{seed}-{v.name}")
+    rec.update(kind=kind, framing=framing(v.building))
+    return rec
 
 
 def _pack(s: DetectionSample, scene: str, name: str) -> dict[str, Any]:
@@ -169,6 +196,8 @@ def _pack(s: DetectionSample, scene: str, name: str) -> dict[str, Any]:
         "scene": scene,
         "name": name,
         "sample": s,
+        "kind": "",
+        "framing": "",
     }
 
 
@@ -192,7 +221,9 @@ def augmented(data: list[dict[str, Any]], cfg: Config, seed: int) -> list[dict[s
         for c in range(cfg.augment_copies):
             rng = np.random.default_rng([seed, i, c])
             s, _ = normalize_scale(augment(rec["sample"], rng, size=cfg.size))
-            out.append(_pack(s, rec["scene"], f"{rec['name']}-aug{c}"))
+            copy = _pack(s, rec["scene"], f"{rec['name']}-aug{c}")
+            copy.update(kind=rec["kind"], framing=rec["framing"])
+            out.append(copy)
     return out
 
 
@@ -253,49 +284,88 @@ def train_backbone(model: TinyVGGT, data: list[dict[str, Any]], cfg: Config, see
     return errors
 
 
-def cache(detector: FrozenBackboneDetector, data: list[dict[str, Any]], dr: int) -> list[dict]:
-    """Run the frozen backbone once per image; targets for every sign rule and the GT ablation.
+def targets(tokens: list[torch.Tensor], pred: torch.Tensor, s: dict[str, Any], dr: int) -> dict:
+    """One image's cache entry: its targets for every sign rule and the GT ablation.
 
-    The similarity is fitted at full resolution; targets are subsampled by ``dr`` to the head's
-    output resolution (``down_ratio``).
+    ``pred`` is the backbone's point map ``[H, W, 3]`` (float64). The similarity of Eq. 2 is
+    fitted at full resolution; targets are subsampled by ``dr`` to the head's output
+    resolution (``down_ratio``). The entry also records the similarity, the backbone's raw
+    point error and the view's tags.
     """
+    gt_pts = s["points"].double()
+    valid = s["valid"]
+    planes = Plane(torch.tensor(s["normal"]), torch.tensor(s["offset"]))
+    cam = sdf_targets(pred, gt_pts, planes, valid=valid)
+    given = sdf_targets(pred, gt_pts, planes, valid=valid, orientation="as_given")
+    # w/ GT targets: n·x + d on the ground-truth points, planes oriented towards the camera
+    gt_planes = planes.oriented_toward(torch.zeros(3, dtype=torch.float64))
+    gt_sdf = sdf_map(gt_pts, gt_planes, valid=valid)
+    vis = torch.from_numpy(s["visible"])
+    sim = cam.similarity
+    gt_moved = sim.apply(gt_pts[valid])
+    rot = float(torch.arccos(((torch.trace(sim.rotation) - 1) / 2).clamp(-1.0, 1.0)))
+
+    def lo(x: torch.Tensor, vis: torch.Tensor = vis) -> torch.Tensor:
+        return x[vis][:, ::dr, ::dr].float().contiguous()
+
+    return {
+        "tokens": tokens,
+        "points_lo": pred[::dr, ::dr].float().contiguous(),
+        "valid": valid[::dr, ::dr].contiguous(),
+        "sdf": {"camera": lo(cam.sdf), "as_given": lo(given.sdf), "gt": lo(gt_sdf)},
+        "direct_planes": cam.planes[vis],  # indexing validates nothing: no device sync
+        "eval_planes": cam.planes.as_numpy(),
+        "eval_points": gt_moved.numpy(),
+        # the oracle: ground-truth point map, planes and frame
+        "gt_points_lo": gt_pts[::dr, ::dr].float().contiguous(),
+        "gt_direct_planes": gt_planes[vis],
+        "gt_eval_planes": gt_planes.as_numpy(),
+        "gt_eval_points": gt_pts[valid].numpy(),
+        "visible": s["visible"],
+        "scene": s["scene"],
+        "name": s["name"],
+        "kind": s["kind"],
+        "framing": s["framing"],
+        # scene scales for the duplicate tolerance: mean distance of the points to the camera
+        "scale": float(gt_moved.norm(dim=1).mean()),
+        "gt_scale": float(gt_pts[valid].norm(dim=1).mean()),
+        "similarity": (sim.scale.item(), sim.rotation.numpy(), sim.translation.numpy()),
+        "alignment": {
+            "scale": float(sim.scale),
+            "rotation_deg": math.degrees(rot),
+            "point_error": float((pred[valid] - gt_pts[valid]).norm(dim=1).mean()),
+            "variance_ratio": float(pred[valid].var(dim=0).sum() / gt_pts[valid].var(dim=0).sum()),
+        },
+    }
+
+
+def cache(detector: FrozenBackboneDetector, data: list[dict[str, Any]], dr: int) -> list[dict]:
+    """Run the frozen backbone once per image and build its cache entry (`targets`)."""
     out = []
     for s in data:
         tokens, _, points, _ = detector.backbone_outputs(s["image"][None, None])
-        pred = points[0, 0].double()
-        gt_pts = s["points"].double()
-        planes = Plane(torch.tensor(s["normal"]), torch.tensor(s["offset"]))
-        cam = sdf_targets(pred, gt_pts, planes, valid=s["valid"])
-        given = sdf_targets(pred, gt_pts, planes, valid=s["valid"], orientation="as_given")
-        # w/ GT targets: n·x + d on the ground-truth points, planes oriented towards the camera
-        gt_planes = planes.oriented_toward(torch.zeros(3, dtype=torch.float64))
-        gt_sdf = sdf_map(gt_pts, gt_planes, valid=s["valid"])
-        vis = torch.from_numpy(s["visible"])
-        sim = cam.similarity
-        gt_moved = sim.apply(gt_pts[s["valid"]])
+        out.append(targets(tokens, points[0, 0].double(), s, dr))
+    return out
 
-        def lo(x: torch.Tensor, vis: torch.Tensor = vis) -> torch.Tensor:
-            return x[vis][:, ::dr, ::dr].float().contiguous()
 
-        out.append(
-            {
-                "tokens": tokens,
-                "points_lo": pred[::dr, ::dr].float().contiguous(),
-                "valid": s["valid"][::dr, ::dr].contiguous(),
-                "sdf": {"camera": lo(cam.sdf), "as_given": lo(given.sdf), "gt": lo(gt_sdf)},
-                "direct_planes": cam.planes[vis],  # indexing validates nothing: no device sync
-                "eval_planes": cam.planes.as_numpy(),
-                "eval_points": gt_moved.numpy(),
-                # the oracle: ground-truth point map, planes and frame
-                "gt_points_lo": gt_pts[::dr, ::dr].float().contiguous(),
-                "gt_direct_planes": gt_planes[vis],
-                "gt_eval_planes": gt_planes.as_numpy(),
-                "gt_eval_points": gt_pts[s["valid"]].numpy(),
-                "visible": s["visible"],
-                "scene": s["scene"],
-                "name": s["name"],
-            }
-        )
+def exact_fits(entries: list[dict]) -> dict[str, dict[str, float]]:
+    """Eq. 9 on exact target maps, nothing trained: each kind of target, fitted on each map.
+
+    Exact targets on the predicted points fitted on the predicted points, and exact GT targets
+    fitted on the GT points, recover the planes exactly (0°): the frames of the protocol agree.
+    The crossed fits measure how inconsistent the two point maps are.
+    """
+    out = {}
+    for key, name in (("camera", "targets on predicted points"), ("gt", "targets on GT points")):
+        for oracle in (False, True):
+            preds = []
+            for c in entries:
+                sdf = c["sdf"][key].double()[None]
+                outputs = {"sdf": sdf, "conf": torch.full_like(sdf, 3.0)}
+                outputs["logits"] = torch.ones(sdf.shape[:2], dtype=torch.float64)
+                preds.append(planes_of("symmetryhead", outputs, c, 0.0, 1.0, oracle))
+            fit = "GT" if oracle else "predicted"
+            out[f"{name}, fitted on {fit} points"] = score(preds, entries, oracle)
     return out
 
 
@@ -325,7 +395,16 @@ def backbone_task(work: str, seed: int, cfg_d: dict[str, Any]) -> dict[str, Any]
         {"backbone": backbone.state_dict(), "caches": caches, "errors": errors},
         Path(work) / f"seed{seed}.pt",
     )
-    return {"seed": seed, "point_error": float(np.mean(errors[-20:])), "time": time.time() - t0}
+    test = caches["test"]
+    align = {k: float(np.mean([c["alignment"][k] for c in test])) for k in test[0]["alignment"]}
+    align["scale_std"] = float(np.std([c["alignment"]["scale"] for c in test]))
+    return {
+        "seed": seed,
+        "point_error": float(np.mean(errors[-20:])),
+        "alignment": align,
+        "exact_fits": exact_fits(test),
+        "time": time.time() - t0,
+    }
 
 
 # --------------------------------------------------------------------------- stage B
@@ -360,25 +439,37 @@ def stack_tokens(items: list[dict]) -> list[torch.Tensor]:
     return [torch.cat([c["tokens"][k] for c in items]) for k in range(len(items[0]["tokens"]))]
 
 
-def train_head(variant: str, head: torch.nn.Module, data: list[dict], cfg: Config, seed: int):
-    """Stage B: one head on the frozen tokens; same batches for every variant of a seed."""
+def train_head(
+    variant: str,
+    head: torch.nn.Module,
+    data: list[dict],
+    cfg: Config,
+    seed: int,
+    val: list[dict] | None = None,
+) -> dict[str, Any]:
+    """Stage B: one head on the frozen tokens; same batches for every variant of a seed.
+
+    With ``val``, the head is scored on it ``cfg.curve_points`` times at even intervals (the
+    last at the end of training), at the default thresholds: the learning curves.
+    """
     if variant in ("direct", "oracle-direct"):
-        crit: torch.nn.Module = DirectCriterion(neg_weight=0.1)
+        crit: torch.nn.Module = DirectCriterion(neg_weight=NEG_WEIGHT)
     else:
-        # DETR's down-weighting of unmatched ("no object") queries
         matcher = SymmetryMatcher(
             num_points=1024, seed=seed, sign_invariant=variant == "sign-invariant"
         )
-        crit = SymmetryCriterion(matcher, neg_weight=0.1)
+        crit = SymmetryCriterion(matcher, neg_weight=NEG_WEIGHT)
     lr = 1e-3
     opt = torch.optim.AdamW(head.parameters(), lr=lr, weight_decay=0.05)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, lr, total_steps=cfg.head_steps)
     hw = (cfg.size, cfg.size)
     key = target_key(variant)
     gen = np.random.default_rng([seed, 1])
+    every = max(1, cfg.head_steps // max(cfg.curve_points, 1))
     head.train()
-    log: dict[str, list[float]] = {"loss": [], "l1_sdf": [], "loss_cls": []}
-    for _ in range(cfg.head_steps):
+    log: dict[str, Any] = {"loss": [], "l1_sdf": [], "loss_cls": [], "curve_time": 0.0}
+    curve: dict[str, list[float]] = {"step": [], "geo": [], "dense": [], "f5": []}
+    for step in range(1, cfg.head_steps + 1):
         items = [data[i] for i in gen.choice(len(data), cfg.batch, replace=False)]
         out = head(stack_tokens(items), image_size=hw)
         if variant in ("direct", "oracle-direct"):
@@ -390,27 +481,69 @@ def train_head(variant: str, head: torch.nn.Module, data: list[dict], cfg: Confi
         losses["loss"].backward()
         opt.step()
         sched.step()
-        for k in log:
+        for k in ("loss", "l1_sdf", "loss_cls"):
             if k in losses:
                 log[k].append(float(losses[k].detach()))
+        if val is not None and cfg.curve_points and (step % every == 0 or step == cfg.head_steps):
+            if curve["step"] and curve["step"][-1] == step:
+                continue
+            t_eval = time.time()
+            head.eval()
+            outs = outputs_of(head, val, cfg)
+            at = score([planes_of(variant, o, c) for o, c in zip(outs, val, strict=True)], val)
+            head.train()
+            log["curve_time"] += time.time() - t_eval
+            curve["step"].append(step)
+            for k in ("geo", "dense", "f5"):
+                curve[k].append(at[k])
+    log["curve"] = curve
     return log
 
 
 @torch.no_grad()
-def predict(
-    variant: str, head: torch.nn.Module, c: dict, cfg: Config, conf: float, oracle: bool = False
+def outputs_of(head: torch.nn.Module, data: list[dict], cfg: Config) -> list[dict]:
+    """The head's outputs for every image of a split (computed once, then thresholded)."""
+    return [head(c["tokens"], image_size=(cfg.size, cfg.size)) for c in data]
+
+
+def planes_of(
+    variant: str,
+    out: dict,
+    c: dict,
+    logit: float = DEFAULT_LOGIT_THRESHOLD,
+    conf: float = DEFAULT_CONF_THRESHOLD,
+    oracle: bool = False,
+    dedup: bool = False,
 ) -> np.ndarray:
-    """Planes of one image (Eq. 9 for the SDF heads), as ``(K, 4)`` equations."""
-    out = head(c["tokens"], image_size=(cfg.size, cfg.size))
+    """Planes of one image as ``(K, 4)`` equations: Eq. 9 for the SDF heads.
+
+    ``oracle``: fitted on the ground-truth point map; ``dedup``: with duplicate suppression
+    at 5° and 0.02 of the image's scene scale.
+    """
+    scale = c["gt_scale" if oracle else "scale"]
+    tol = (DUPLICATE_DEG, DUPLICATE_REL * scale) if dedup else None
     if variant in ("direct", "oracle-direct"):
-        return extract_direct_planes(out)[0].as_numpy().equation
+        found = extract_direct_planes(out, logit_threshold=logit, duplicate_tol=tol)
+        return found[0].as_numpy().equation
     pts = c["gt_points_lo" if oracle else "points_lo"]
-    planes = extract_planes(out, pts[None], valid=c["valid"][None], conf_threshold=conf)
+    planes = extract_planes(
+        out,
+        pts[None].to(out["sdf"].dtype),
+        valid=c["valid"][None],
+        logit_threshold=logit,
+        conf_threshold=conf,
+        duplicate_tol=tol,
+    )
     return planes[0].as_numpy().equation
 
 
-def score(preds: list[np.ndarray], data: list[dict], oracle: bool = False) -> dict[str, float]:
-    """The paper's protocol on one split: per-scene medians, then the mean over scenes."""
+def score(preds: list[np.ndarray], data: list[dict], oracle: bool = False) -> dict[str, Any]:
+    """The paper's protocol on one split: per-scene medians, then the mean over scenes.
+
+    Beside Geo, F and E_dense: precision and recall at 5° and 15°, the numbers of predicted,
+    GT and visible GT planes per image and of near-duplicate prediction pairs (within 5° and
+    0.02 of the scene scale), and the histograms of those counts.
+    """
     pre = "gt_" if oracle else ""
     recs = [
         evaluate(
@@ -421,19 +554,109 @@ def score(preds: list[np.ndarray], data: list[dict], oracle: bool = False) -> di
             scene=c["scene"],
             image=c["name"],
             thresholds_deg=(1.0, 5.0, 15.0),
+            duplicate_tol=(DUPLICATE_DEG, DUPLICATE_REL * c[f"{pre}scale"]),
         )
         for p, c in zip(preds, data, strict=True)
     ]
     o = summarize(recs).overall
     f = np.asarray(o.fscore, float)
+    prec = np.asarray(o.precision, float)
+    rec = np.asarray(o.recall, float)
+    m = HEAD_KW["num_queries"]
+
+    def hist(values: list[int]) -> list[int]:
+        return np.bincount(np.minimum(values, m), minlength=m + 1).tolist()
+
     return {
         "geo": float(o.geodesic.value),
+        "exactness": float(o.geodesic.exactness),
+        "completeness": float(o.geodesic.completeness),
         "f1": float(f[0]),
         "f5": float(f[1]),
         "f15": float(f[2]),
         "dense": float(o.dense.value) if o.dense is not None else math.nan,
-        "planes_per_image": float(np.mean([len(p) for p in preds])),
+        "precision": {"5": float(prec[1]), "15": float(prec[2])},
+        "recall": {"5": float(rec[1]), "15": float(rec[2])},
+        "planes_per_image": float(o.planes_per_image),
+        "gt_per_image": float(o.gt_per_image),
+        "visible_gt_per_image": float(o.visible_gt_per_image),
+        "duplicates_per_image": float(o.duplicates_per_image or 0.0),
+        "hist": {
+            "planes": hist([r.n_pred for r in recs]),
+            "gt": hist([r.n_gt for r in recs]),
+            "visible_gt": hist([r.n_visible for r in recs]),
+        },
+        "n_images": len(recs),
     }
+
+
+def view_groups(data: list[dict]) -> dict[str, list[int]]:
+    """Indices of the images of each view type: building family, then framing."""
+    groups: dict[str, list[int]] = {}
+    for i, c in enumerate(data):
+        family = "tower-like" if c["kind"] in TOWER_LIKE else "facade-like"
+        groups.setdefault(family, []).append(i)
+        groups.setdefault(c["framing"], []).append(i)
+    order = ("facade-like", "tower-like", *FRAMINGS)
+    return {k: groups[k] for k in order if k in groups}
+
+
+@torch.no_grad()
+def residuals(variant: str, outs: list[dict], data: list[dict]) -> dict[str, float]:
+    """Mean ``|ŝ - g|`` of the matched maps against targets on predicted and on GT points.
+
+    Both targets are matched afresh (Hungarian on the full-resolution cost); images without a
+    visible plane are skipped. A head whose maps are closer to the predicted-point targets
+    than to its own training targets predicts distances consistent with the backbone's
+    geometry, whatever it was trained on.
+    """
+    matcher = SymmetryMatcher(num_points=None)
+    out: dict[str, float] = {}
+    for key, name in (("camera", "vs_pred_point_targets"), ("gt", "vs_gt_point_targets")):
+        errs = []
+        for o, c in zip(outs, data, strict=True):
+            g = c["sdf"][key]
+            if g.shape[0] == 0:
+                continue
+            ((src, tgt),) = matcher(o, [{"sdf": g, "valid": c["valid"]}])
+            for i, j in zip(src.tolist(), tgt.tolist(), strict=True):
+                errs.append(float((o["sdf"][0, i] - g[j])[c["valid"]].abs().mean()))
+        out[name] = float(np.mean(errs)) if errs else math.nan
+    gap = [
+        float((c["sdf"]["camera"] - c["sdf"]["gt"])[:, c["valid"]].abs().mean())
+        for c in data
+        if c["sdf"]["camera"].shape[0]
+    ]
+    out["pred_vs_gt_targets"] = float(np.mean(gap)) if gap else math.nan
+    return out
+
+
+def evaluate_split(variant: str, head: torch.nn.Module, data: list[dict], cfg: Config) -> dict:
+    """Every score of one split: defaults, the sweeps, duplicate suppression, the oracle."""
+    sdf_head = variant not in ("direct", "oracle-direct")
+    outs = outputs_of(head, data, cfg)
+    res: dict[str, Any] = {}
+
+    def at(**kw: Any) -> dict[str, Any]:
+        preds = [planes_of(variant, o, c, **kw) for o, c in zip(outs, data, strict=True)]
+        return score(preds, data, kw.get("oracle", False))
+
+    res[""] = at()
+    res["+dedup"] = at(dedup=True)
+    for lt in LOGIT_SWEEP:
+        res[f"@logit={lt:g}"] = at(logit=lt)
+    for conf in CONF_SWEEP if sdf_head else ():
+        res[f"@{conf}"] = at(conf=conf)
+    if variant in ("w-gt-targets", "oracle-direct"):  # also with the GT point map and frame
+        res["oracle"] = at(oracle=True)
+    by_view = {}
+    preds = [planes_of(variant, o, c) for o, c in zip(outs, data, strict=True)]
+    for name, idx in view_groups(data).items():
+        by_view[name] = score([preds[i] for i in idx], [data[i] for i in idx])
+    res["_by_view"] = by_view
+    if sdf_head:
+        res["_residuals"] = residuals(variant, outs, data)
+    return res
 
 
 def head_task(work: str, seed: int, variant: str, cfg_d: dict[str, Any]) -> dict[str, Any]:
@@ -447,19 +670,24 @@ def head_task(work: str, seed: int, variant: str, cfg_d: dict[str, Any]) -> dict
     backbone.load_state_dict(blob["backbone"])
     caches = blob["caches"]
     head = make_head(variant, backbone, cfg)
-    log = train_head(variant, head, caches["train"], cfg, seed)
+    t1 = time.time()
+    log = train_head(variant, head, caches["train"], cfg, seed, caches["val"])
+    train_s = time.time() - t1
     head.eval()
     result: dict[str, Any] = {"seed": seed, "variant": variant}
-    sdf_head = variant not in ("direct", "oracle-direct")
-    oracle = variant in ("w-gt-targets", "oracle-direct")
     for split in ("val", "test"):
-        for conf in CONF_SWEEP if sdf_head else (DEFAULT_CONF_THRESHOLD,):
-            preds = [predict(variant, head, c, cfg, conf) for c in caches[split]]
-            result[f"{split}@{conf}"] = score(preds, caches[split])
-            if oracle:  # also with the ground-truth point map, planes and frame
-                preds = [predict(variant, head, c, cfg, conf, True) for c in caches[split]]
-                result[f"oracle-{split}@{conf}"] = score(preds, caches[split], True)
+        for suffix, value in evaluate_split(variant, head, caches[split], cfg).items():
+            if suffix == "oracle":
+                result[f"oracle-{split}"] = value
+            elif suffix.startswith("_"):
+                result[f"{split}{suffix}"] = value
+            else:
+                result[f"{split}{suffix}"] = value
+    result["curve"] = log.pop("curve")
     result["time"] = time.time() - t0
+    result["train_time"] = train_s
+    # the training steps alone, without the learning curves' validation passes
+    result["seconds_per_step"] = (train_s - log.pop("curve_time")) / cfg.head_steps
     result["log"] = log
     if variant == "symmetryhead" and seed == min(json.loads(os.environ["SEEDS"])):
         torch.save(
@@ -480,64 +708,370 @@ def head_task(work: str, seed: int, variant: str, cfg_d: dict[str, Any]) -> dict
 # --------------------------------------------------------------------------- report
 def _ms(values: list[float], digits: int) -> str:
     v = np.asarray(values, float)
-    if not np.isfinite(v).all():
+    if v.size == 0 or not np.isfinite(v).all():
         return "—"
     if len(v) == 1:
         return f"{v[0]:.{digits}f}"
     return f"{v.mean():.{digits}f} ± {v.std(ddof=1):.{digits}f}"
 
 
-def results_table(
-    results: list[dict],
-    variants: list[str],
-    conf: float,
-    split: str = "test",
-    paper: bool = True,
-    labels: dict[str, str] | None = None,
-) -> str:
-    """One Markdown table: mean ± std over seeds per variant, the paper's rows below."""
-    cols = (("geo", 2), ("f1", 3), ("f5", 3), ("f15", 3), ("dense", 4), ("planes_per_image", 2))
-    lines = [
-        "| Method | Geodesic (°) ↓ | F@1° ↑ | F@5° ↑ | F@15° ↑ | E_dense ↓ | planes/image |",
-        "|---|---:|---:|---:|---:|---:|---:|",
+@dataclass
+class Table:
+    """A report table: Markdown here, reST in ``docs/make_detection_results.py``."""
+
+    title: str
+    header: list[str]
+    rows: list[list[str]]
+    note: str = ""
+
+
+def _get(entry: dict, key: str) -> float:
+    """``entry[key]``, with ``"precision@5"`` reading ``entry["precision"]["5"]``."""
+    name, _, t = key.partition("@")
+    value = entry.get(name, math.nan)
+    if isinstance(value, dict):
+        return float(value.get(t, math.nan))
+    return float(value)
+
+
+def _cells(results: list[dict], variant: str, split: str, cols: list[tuple[str, int]]) -> list[str]:
+    rows = [r[split] for r in results if r["variant"] == variant and split in r]
+    return [_ms([_get(e, k) for e in rows], d) for k, d in cols]
+
+
+def _present(results: list[dict], variants: tuple[str, ...] = VARIANTS) -> list[str]:
+    return [v for v in variants if any(r["variant"] == v for r in results)]
+
+
+def method_table(
+    results: list[dict], title: str, header: list[str], cols: list[tuple[str, int]], split: str
+) -> Table:
+    """One row per variant (not the oracle ones), mean ± std over seeds of ``cols``."""
+    rows = [
+        [LABELS[v], *_cells(results, v, split, cols)]
+        for v in _present(results)
+        if v != "oracle-direct" and any(split in r for r in results if r["variant"] == v)
     ]
+    return Table(title, ["Method", *header], rows)
+
+
+def sweep_table(results: list[dict], split: str) -> Table:
+    """F@5 and planes per image against Eq. 9's logit threshold, SDF head and Direct."""
+    variants = [v for v in ("symmetryhead", "direct") if v in _present(results)]
+    header = ["logit >"]
     for v in variants:
-        rows = [_at(r, split, conf) for r in results if r["variant"] == v]
-        rows = [r for r in rows if r is not None]
-        if rows:
-            cells = [_ms([r[k] for r in rows], d) for k, d in cols]
-            lines.append(f"| {(labels or LABELS)[v]} | " + " | ".join(cells) + " |")
-    for name, vals in PAPER.items() if paper else ():
-        cells = [f"{x:.2f}" for x in vals]
-        lines.append(
-            f"| *paper: {name}* | {cells[0]} | {cells[1]} | {cells[2]} | {cells[3]} | "
-            f"{cells[4]} | |"
+        header += [f"{LABELS[v]} F@5", "planes/img"]
+    rows = []
+    for lt in LOGIT_SWEEP:
+        row = [f"{lt:g}" + (" (default)" if lt == DEFAULT_LOGIT_THRESHOLD else "")]
+        for v in variants:
+            row += _cells(results, v, f"{split}@logit={lt:g}", [("f5", 3), ("planes_per_image", 2)])
+        rows.append(row)
+    gt = [r[split] for r in results if split in r][:1]
+    note = ""
+    if gt:
+        note = (
+            f"GT planes per image {gt[0]['gt_per_image']:.2f}, of which visible "
+            f"{gt[0]['visible_gt_per_image']:.2f}."
         )
-    return "\n".join(lines)
+    return Table(f"Eq. 9 logit threshold, {split} split", header, rows, note)
 
 
-def _at(r: dict, split: str, conf: float) -> dict | None:
-    """A result's scores on ``split`` at threshold ``conf`` (Direct has no threshold)."""
-    if f"{split}@{conf}" in r:
-        return r[f"{split}@{conf}"]
-    return r.get(f"{split}@{DEFAULT_CONF_THRESHOLD}")
+def best_logit(results: list[dict], variant: str, split: str = "val") -> float:
+    """The logit threshold of the sweep with the best mean F@5 over seeds (ties: the lower)."""
+    means = []
+    for lt in LOGIT_SWEEP:
+        f = [r[f"{split}@logit={lt:g}"]["f5"] for r in results if r["variant"] == variant]
+        means.append(float(np.mean(f)) if f else -math.inf)
+    return LOGIT_SWEEP[int(np.argmax(means))]
 
 
-def sweep_table(results: list[dict], split: str) -> str:
+def conf_table(results: list[dict], split: str) -> Table:
     """The default head's scores by Eq. 9's confidence threshold."""
-    lines = [
-        "| conf_threshold | Geodesic (°) | F@5° | E_dense | planes/image |",
-        "|---|---:|---:|---:|---:|",
-    ]
+    rows = []
     for conf in CONF_SWEEP:
-        rows = [r[f"{split}@{conf}"] for r in results if r["variant"] == "symmetryhead"]
-        if rows:
-            lines.append(
-                f"| {conf:g} | {_ms([r['geo'] for r in rows], 2)} | "
-                f"{_ms([r['f5'] for r in rows], 3)} | {_ms([r['dense'] for r in rows], 4)} | "
-                f"{_ms([r['planes_per_image'] for r in rows], 2)} |"
+        cells = _cells(
+            results, "symmetryhead", f"{split}@{conf}", [("geo", 2), ("f5", 3), ("dense", 4)]
+        )
+        rows.append(
+            [f"{conf:g}" + (" (default)" if conf == DEFAULT_CONF_THRESHOLD else ""), *cells]
+        )
+    return Table(
+        f"SymmetryHead by Eq. 9 confidence threshold, {split} split",
+        ["conf >=", "Geodesic (°) ↓", "F@5° ↑", "E_dense ↓"],
+        rows,
+    )
+
+
+def dedup_table(results: list[dict]) -> Table:
+    """F@5 and counts with and without duplicate suppression, held-out scenes."""
+    rows = []
+    for v in _present(results):
+        if v == "oracle-direct":
+            continue
+        plain = _cells(results, v, "test", [("f5", 3), ("planes_per_image", 2)])
+        dedup = _cells(results, v, "test+dedup", [("f5", 3), ("planes_per_image", 2)])
+        rows.append([LABELS[v], plain[0], dedup[0], plain[1], dedup[1]])
+    return Table(
+        "Duplicate suppression (5°, 0.02 of the scene scale), held-out scenes",
+        ["Method", "F@5°", "F@5° dedup", "planes/img", "dedup"],
+        rows,
+    )
+
+
+def view_tables(results: list[dict]) -> list[Table]:
+    """Held-out metrics by view type, SymmetryHead against Direct."""
+    variants = [v for v in ("symmetryhead", "direct") if v in _present(results)]
+    groups: list[str] = []
+    for r in results:
+        for g in r.get("test_by_view", {}):
+            if g not in groups:
+                groups.append(g)
+    out = []
+    for metric, digits, name in (
+        ("geo", 2, "Geodesic (°) ↓"),
+        ("f5", 3, "F@5° ↑"),
+        ("dense", 4, "E_dense ↓"),
+    ):
+        rows = []
+        for g in groups:
+            n = next(
+                r["test_by_view"][g]["n_images"] for r in results if g in r.get("test_by_view", {})
             )
+            row = [f"{g} ({n})"]
+            for v in variants:
+                vals = [
+                    r["test_by_view"][g][metric]
+                    for r in results
+                    if r["variant"] == v and g in r.get("test_by_view", {})
+                ]
+                row.append(_ms(vals, digits))
+            rows.append(row)
+        out.append(
+            Table(
+                f"{name} by view type (images), held-out scenes",
+                ["view type", *(LABELS[v] for v in variants)],
+                rows,
+            )
+        )
+    return out
+
+
+def oracle_tables(doc: dict[str, Any]) -> list[Table]:
+    """The oracle runs, the exact-map fits and the residuals that explain them."""
+    results = doc["results"]
+    cols = [("geo", 2), ("f5", 3), ("f15", 3), ("dense", 4)]
+    header = ["Geodesic (°) ↓", "F@5° ↑", "F@15° ↑", "E_dense ↓"]
+    rows = []
+    for v, label in (
+        ("w-gt-targets", "w/ GT targets, fit on GT points"),
+        ("oracle-direct", "Direct, GT frame"),
+    ):
+        if any("oracle-test" in r for r in results if r["variant"] == v):
+            rows.append([label, *_cells(results, v, "oracle-test", cols)])
+    out = [
+        Table(
+            "Oracle: the ground-truth point map and frame, held-out scenes",
+            ["Method", *header],
+            rows,
+        )
+    ]
+    fits = [b["exact_fits"] for b in doc.get("backbones", [])]
+    if fits:
+        rows = [[name, *(_ms([f[name][k] for f in fits], d) for k, d in cols)] for name in fits[0]]
+        out.append(
+            Table(
+                "Exact target maps, nothing trained (held-out scenes)",
+                ["Targets, fit", *header],
+                rows,
+            )
+        )
+    res = [(r["variant"], r["test_residuals"]) for r in results if "test_residuals" in r]
+    gaps = {
+        r["seed"]: r["test_residuals"]["pred_vs_gt_targets"]
+        for r in results
+        if "test_residuals" in r
+    }
+    if res:
+        rows = []
+        for v in _present(results):
+            vals = [x for name, x in res if name == v]
+            if vals:
+                rows.append(
+                    [
+                        LABELS[v],
+                        *(
+                            _ms([x[k] for x in vals], 4)
+                            for k in ("vs_pred_point_targets", "vs_gt_point_targets")
+                        ),
+                    ]
+                )
+        gap = _ms(list(gaps.values()), 4)
+        out.append(
+            Table(
+                "Mean |ŝ − g| of the matched maps, held-out scenes",
+                ["Method", "g on predicted points", "g on GT points"],
+                rows,
+                f"The two kinds of target differ by {gap} on average.",
+            )
+        )
+    return out
+
+
+def alignment_table(doc: dict[str, Any]) -> Table:
+    """The backbone's point error and the similarity of Eq. 2, per seed (held-out scenes)."""
+    rows = []
+    for b in doc.get("backbones", []):
+        a = b["alignment"]
+        rows.append(
+            [
+                str(b["seed"]),
+                f"{a['point_error']:.3f}",
+                f"{a['variance_ratio']:.2f}",
+                f"{a['scale']:.2f} ± {a['scale_std']:.2f}",
+                f"{a['rotation_deg']:.1f}",
+            ]
+        )
+    return Table(
+        "The backbone's point maps and the similarity of Eq. 2 (held-out scenes)",
+        ["seed", "‖x̂ − x‖", "Var x̂ / Var x", "scale", "rotation (°)"],
+        rows,
+    )
+
+
+def curve_trend(curve: dict[str, list[float]], key: str) -> float:
+    """Change of a learning curve over its last half, per 1000 steps (least squares)."""
+    steps = np.asarray(curve["step"], float)
+    vals = np.asarray(curve[key], float)
+    half = steps >= steps[-1] / 2 if len(steps) else steps.astype(bool)
+    ok = half & np.isfinite(vals)
+    if ok.sum() < 2:
+        return math.nan
+    return float(np.polyfit(steps[ok], vals[ok], 1)[0] * 1000)
+
+
+def curve_table(results: list[dict]) -> Table:
+    """Validation Geo and E_dense at the end of training, and their slope over the last half."""
+    rows = []
+    for v in _present(results):
+        rs = [r for r in results if r["variant"] == v and r.get("curve", {}).get("step")]
+        if not rs:
+            continue
+        rows.append(
+            [
+                LABELS[v],
+                _ms([r["curve"]["geo"][-1] for r in rs], 2),
+                _ms([curve_trend(r["curve"], "geo") for r in rs], 2),
+                _ms([r["curve"]["dense"][-1] for r in rs], 4),
+                _ms([curve_trend(r["curve"], "dense") for r in rs], 4),
+            ]
+        )
+    return Table(
+        "Learning curves: validation Geo and E_dense at the end, slope per 1000 steps over the "
+        "last half of training (negative: still falling)",
+        ["Method", "Geo (°)", "slope", "E_dense", "slope"],
+        rows,
+    )
+
+
+def paper_table() -> Table:
+    """The paper's rows (ArchSym test set, VGGT-1B)."""
+    rows = [
+        [n, f"{v[0]:.2f}", f"{v[2]:.2f}", f"{v[3]:.2f}", f"{v[4]:.2f}"] for n, v in PAPER.items()
+    ]
+    return Table(
+        "The paper's Table 1 and Table A2",
+        ["Method", "Geodesic (°)", "F@5°", "F@15°", "E_dense"],
+        rows,
+    )
+
+
+def tables(doc: dict[str, Any]) -> list[Table]:
+    """Every table of the report, from the content of ``results.json``."""
+    results = doc["results"]
+    main_cols = [("geo", 2), ("f5", 3), ("f15", 3), ("dense", 4)]
+    out = [
+        method_table(results, "Held-out scenes, default thresholds",
+                     ["Geodesic (°) ↓", "F@5° ↑", "F@15° ↑", "E_dense ↓"], main_cols, "test"),
+        method_table(results, "Precision and recall, held-out scenes",
+                     ["P@5°", "R@5°", "P@15°", "R@15°"],
+                     [("precision@5", 3), ("recall@5", 3), ("precision@15", 3),
+                      ("recall@15", 3)], "test"),
+        method_table(results, "Planes per image, held-out scenes",
+                     ["predicted", "GT", "visible GT", "duplicate pairs"],
+                     [("planes_per_image", 2), ("gt_per_image", 2), ("visible_gt_per_image", 2),
+                      ("duplicates_per_image", 2)], "test"),
+        method_table(results, "F@1° and the two halves of Geo, held-out scenes",
+                     ["F@1° ↑", "exactness (°)", "completeness (°)"],
+                     [("f1", 3), ("exactness", 2), ("completeness", 2)], "test"),
+        paper_table(),
+        sweep_table(results, "val"),
+        sweep_table(results, "test"),
+        dedup_table(results),
+    ]  # fmt: skip
+    if any(r["variant"] == "symmetryhead" for r in results):
+        out += [conf_table(results, "val")]
+    out += view_tables(results)
+    out.append(curve_table(results))
+    out += oracle_tables(doc)
+    out.append(alignment_table(doc))
+    return [t for t in out if t.rows]
+
+
+def markdown(table: Table) -> str:
+    """A table as Markdown."""
+    lines = [f"**{table.title}**", "", "| " + " | ".join(table.header) + " |"]
+    lines.append("|---|" + "---:|" * (len(table.header) - 1))
+    lines += ["| " + " | ".join(row) + " |" for row in table.rows]
+    if table.note:
+        lines += ["", table.note]
     return "\n".join(lines)
+
+
+def histogram_text(results: list[dict], variant: str) -> str:
+    """Predicted planes per image against visible and all GT planes, summed over seeds."""
+    rows = [r["test"]["hist"] for r in results if r["variant"] == variant]
+    if not rows:
+        return ""
+    total = {k: np.sum([h[k] for h in rows], axis=0).astype(int).tolist() for k in rows[0]}
+    return (
+        f"{LABELS[variant]}, images with k = 0..{len(total['planes']) - 1} planes (all seeds): "
+        f"predicted {total['planes']}, GT {total['gt']}, visible GT {total['visible_gt']}"
+    )
+
+
+def report(doc: dict[str, Any]) -> str:
+    """The study's Markdown report from its ``results.json`` content."""
+    results, seeds = doc["results"], doc["seeds"]
+    text = (
+        f"Held-out synthetic scenes ({doc['n_test_images']} images, {doc['n_test_scenes']} "
+        f"scenes), mean ± std over seeds {seeds}; Eq. 9 thresholds logit > "
+        f"{DEFAULT_LOGIT_THRESHOLD:g}, confidence >= {DEFAULT_CONF_THRESHOLD:g}.\n"
+    )
+    for t in tables(doc):
+        text += "\n" + markdown(t) + "\n"
+    for v in ("symmetryhead", "direct"):
+        hist = histogram_text(results, v)
+        if hist:
+            text += f"\n{hist}\n"
+    for v in ("symmetryhead", "direct"):
+        if any(r["variant"] == v for r in results):
+            text += (
+                f"\nBest logit threshold for {LABELS[v]} on validation (mean F@5 over seeds): "
+                f"{best_logit(results, v):g}\n"
+            )
+    stats = doc["sign_statistics"]
+    steps = [r["seconds_per_step"] for r in results if r["variant"] == "symmetryhead"]
+    text += (
+        f"\nSign statistics (held-out views): with the annotation's sign, "
+        f"{stats['pairs_opposite']:.1%} of the view pairs of the same plane see the camera on "
+        f"opposite sides; {stats['near_camera']:.1%} of (view, plane) have the camera within "
+        f"0.05 normalised units of the plane.\n"
+    )
+    if steps:
+        text += f"\nSymmetryHead training: {np.mean(steps):.3f} s per step (one thread).\n"
+    text += f"\ntotal {doc['elapsed_s']:.0f} s, load average {doc.get('loadavg', '?')}\n"
+    return text
 
 
 def plot_curves(curves: dict, path: Path, close: bool = True) -> None:
@@ -566,79 +1100,106 @@ def plot_curves(curves: dict, path: Path, close: bool = True) -> None:
         plt.close(fig)
 
 
-def report(doc: dict[str, Any], conf: float) -> str:
-    """The study's Markdown report from its ``results.json`` content."""
-    results, seeds = doc["results"], doc["seeds"]
-    variants = [v for v in VARIANTS if any(r["variant"] == v for r in results)]
-    main_variants = [v for v in variants if v != "oracle-direct"]
-    text = (
-        f"Held-out synthetic scenes ({doc['n_test_images']} images, {doc['n_test_scenes']} "
-        f"scenes), mean ± std over seeds {seeds}, Eq. 9 confidence threshold {conf:g}; paper "
-        f"rows: ArchSym test set, VGGT-1B backbone.\n\n"
-        f"{results_table(results, main_variants, conf)}\n"
-    )
-    oracle = [r for r in results if any(k.startswith("oracle-test") for k in r)]
-    if oracle:
-        labels = {
-            "w-gt-targets": "SymmetryHead, GT targets, fit on GT points",
-            "oracle-direct": "Direct, GT-frame planes",
-        }
-        table = results_table(oracle, list(labels), conf, "oracle-test", False, labels)
-        text += (
-            "\nOracle: both heads with the ground-truth point map (targets, plane fit and "
-            f"evaluation in the ground-truth camera frame):\n\n{table}\n"
+def plot_learning_curves(results: list[dict], path: Path) -> None:
+    """Validation Geo and E_dense against the training step, per variant (mean over seeds)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    for v in _present(results):
+        rs = [r for r in results if r["variant"] == v and r.get("curve", {}).get("step")]
+        if not rs:
+            continue
+        steps = np.asarray(rs[0]["curve"]["step"])
+        for ax, key in zip(axes, ("geo", "dense"), strict=True):
+            vals = np.array([r["curve"][key] for r in rs], float)
+            mean = np.nanmean(vals, axis=0)
+            (line,) = ax.plot(steps, mean, marker="o", ms=3, label=LABELS[v])
+            if len(rs) > 1:
+                lo, hi = np.nanmin(vals, axis=0), np.nanmax(vals, axis=0)
+                ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.15, lw=0)
+    axes[0].set(title="Validation geodesic distance", xlabel="step", ylabel="Geo (°)")
+    axes[1].set(title="Validation E_dense", xlabel="step", ylabel="E_dense")
+    axes[1].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _config(args: argparse.Namespace) -> Config:
+    """The run's sizes: the mode's, scaled by ``--double``, then the explicit overrides."""
+    cfg = GALLERY if args.gallery else QUICK if args.quick else FULL
+    if args.double:
+        cfg = replace(
+            cfg,
+            train_scenes=2 * cfg.train_scenes,
+            backbone_steps=2 * cfg.backbone_steps,
+            head_steps=2 * cfg.head_steps,
         )
-    if any(r["variant"] == "symmetryhead" for r in results):
-        text += (
-            "\nSymmetryHead (default) by Eq. 9 confidence threshold, validation scenes:\n\n"
-            f"{sweep_table(results, 'val')}\n\nthe same, held-out scenes:\n\n"
-            f"{sweep_table(results, 'test')}\n"
-        )
-    stats = doc["sign_statistics"]
-    text += (
-        f"\nSign statistics (held-out views): with the annotation's sign, "
-        f"{stats['pairs_opposite']:.1%} of the view pairs of the same plane see the camera on "
-        f"opposite sides; {stats['near_camera']:.1%} of (view, plane) have the camera within "
-        f"0.05 normalised units of the plane.\n\ntotal {doc['elapsed_s']:.0f} s\n"
-    )
-    return text
+    overrides = {
+        "size": args.size,
+        "train_scenes": args.train_scenes,
+        "backbone_steps": args.backbone_steps,
+        "head_steps": args.head_steps,
+    }
+    return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer; got {value}")
+    return value
+
+
+def _size(text: str) -> int:
+    value = _positive(text)
+    if value % 14:
+        raise argparse.ArgumentTypeError(f"must be a multiple of 14 (the patch size); got {value}")
+    return value
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Render, train backbones, train every head variant, evaluate, print the table."""
+    """Render, train backbones, train every head variant, evaluate, print the tables."""
     ap = argparse.ArgumentParser(description="Train SymmetryHead, Direct and the ablations.")
     ap.add_argument("--quick", action="store_true", help="CI mode: one seed, short training")
     ap.add_argument(
         "--gallery",
         action="store_true",
         help="the docs gallery's run: tiny setting, seed 0, SymmetryHead only, in this process, "
-        "output in a temporary folder, training curves as a figure",
+        "training curves as a figure (output in a temporary folder unless --out is given)",
     )
-    ap.add_argument("--out", type=Path, default=Path("train_detector_out"))
+    ap.add_argument("--out", type=Path, default=None, help="default: train_detector_out")
     ap.add_argument("--seeds", type=int, nargs="+", default=None, help="default: 0 (quick), 0 1 2")
     ap.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(VARIANTS))
     ap.add_argument("--workers", type=int, default=2, help="parallel processes (1 thread each)")
     ap.add_argument(
-        "--conf-threshold",
-        type=float,
-        default=DEFAULT_CONF_THRESHOLD,
-        choices=CONF_SWEEP,
-        help="Eq. 9 threshold used in the main table (every value of the sweep is evaluated)",
+        "--double",
+        action="store_true",
+        help="2x the training scenes and 2x the training steps (backbone and heads)",
     )
+    ap.add_argument("--size", type=_size, help="image size (a multiple of 14)")
+    ap.add_argument("--train-scenes", type=_positive, help="training scenes per building kind")
+    ap.add_argument("--backbone-steps", type=_positive, help="stage A steps")
+    ap.add_argument("--head-steps", type=_positive, help="stage B steps per head")
     ap.add_argument(
         "--report", type=Path, help="only rewrite results.md from this results.json, no training"
     )
     args = ap.parse_args(argv)
-    if args.gallery:
-        args.seeds, args.variants, args.workers = [0], ["symmetryhead"], 1
-        args.out = Path(tempfile.mkdtemp(prefix="train_detector_"))
     if args.report is not None:
         doc = json.loads(args.report.read_text())
-        text = report(doc, args.conf_threshold)
+        text = report(doc)
         print(text)
         (args.report.parent / "results.md").write_text(text)
         return
-    cfg = GALLERY if args.gallery else QUICK if args.quick else FULL
+    if args.gallery:
+        args.seeds, args.variants, args.workers = [0], ["symmetryhead"], 1
+    if args.out is None:
+        default = Path("train_detector_out")
+        args.out = Path(tempfile.mkdtemp(prefix="train_detector_")) if args.gallery else default
+    cfg = _config(args)
     seeds = args.seeds if args.seeds is not None else ([0] if args.quick else [0, 1, 2])
     if args.workers < 1:
         ap.error(f"--workers must be >= 1; got {args.workers}")
@@ -664,32 +1225,47 @@ def main(argv: list[str] | None = None) -> None:
     torch.save(data, work / "data.pt")
     mode = "gallery" if args.gallery else "quick" if args.quick else "full"
     print(
-        f"{mode} run, seeds {seeds}, variants {args.variants}: "
+        f"{mode} run{' (2x)' if args.double else ''}, seeds {seeds}, variants {args.variants}: "
         f"{len(data['train'])} training images (+{cfg.augment_copies} augmented copies each) "
         f"from {cfg.train_scenes * len(kinds)} scenes, {len(data['val'])} validation and "
-        f"{len(data['test'])} held-out images from other scenes, {cfg.size}×{cfg.size} "
-        f"({time.time() - t0:.0f} s)",
+        f"{len(data['test'])} held-out images from other scenes, {cfg.size}×{cfg.size}, "
+        f"{cfg.backbone_steps} + {cfg.head_steps} steps ({time.time() - t0:.0f} s)",
         flush=True,
     )
     cfg_d = asdict(cfg)
     try:
-        results = run_all(work, seeds, args.variants, cfg_d, args.workers, t0)
+        backbones, results = run_all(work, seeds, args.variants, cfg_d, args.workers, t0)
         doc = {
             "config": cfg_d,
+            "mode": mode,
+            "double": bool(args.double),
             "seeds": seeds,
             "elapsed_s": time.time() - t0,
+            "loadavg": " ".join(Path("/proc/loadavg").read_text().split()[:3])
+            if Path("/proc/loadavg").exists()
+            else "?",
+            "defaults": {
+                "logit_threshold": DEFAULT_LOGIT_THRESHOLD,
+                "conf_threshold": DEFAULT_CONF_THRESHOLD,
+                "neg_weight": NEG_WEIGHT,
+            },
             "n_test_images": len(data["test"]),
             "n_test_scenes": cfg.test_scenes * len(kinds),
             "sign_statistics": stats,
+            "backbones": backbones,
             "results": results,
         }
-        text = report(doc, args.conf_threshold)
+        text = report(doc)
         print()
         print(text)
         # outputs are written only now that the whole run has succeeded
         curves = work / "curves.json"
-        if not args.quick and curves.exists():
-            plot_curves(json.loads(curves.read_text()), args.out / "curves.png", not args.gallery)
+        if not args.quick:
+            if curves.exists():
+                plot_curves(
+                    json.loads(curves.read_text()), args.out / "curves.png", not args.gallery
+                )
+            plot_learning_curves(results, args.out / "learning_curves.png")
         (args.out / "results.json").write_text(json.dumps(doc, indent=1))
         (args.out / "results.md").write_text(text)
         if (work / "detector.pt").exists():
@@ -701,41 +1277,56 @@ def main(argv: list[str] | None = None) -> None:
 
 def run_all(
     work: Path, seeds: list[int], variants: list[str], cfg_d: dict, workers: int, t0: float
-) -> list[dict[str, Any]]:
-    """Backbones (one per seed) then every (seed, variant) head, in parallel processes."""
+) -> tuple[list[dict[str, Any]], list[dict[str, Any]]]:
+    """Backbones (one per seed) then every (seed, variant) head, in parallel processes.
+
+    Returns the backbones' summaries (by seed) and the heads' results.
+    """
+    backbones: list[dict[str, Any]] = []
+    results: list[dict[str, Any]] = []
     if workers == 1:  # in this process: also where spawned workers cannot import __main__
-        results = [r for s in seeds for r in _run_seed(work, s, variants, cfg_d, t0)]
-        results.sort(key=lambda r: (VARIANTS.index(r["variant"]), r["seed"]))
-        return results
-    ctx = mp.get_context("spawn")
-    results = []
-    # the slow SDF heads first, so that the pool stays busy to the end
-    order = sorted(variants, key=lambda v: v in ("direct", "oracle-direct", "wo-film"))
-    with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        backbones = {pool.submit(backbone_task, str(work), s, cfg_d): s for s in seeds}
-        heads = []
-        for f in as_completed(backbones):  # a seed's heads start as soon as its backbone is done
-            r = f.result()
-            print(
-                f"stage A seed {r['seed']}: point error {r['point_error']:.3f} "
-                f"({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
-                flush=True,
-            )
-            heads += [pool.submit(head_task, str(work), r["seed"], v, cfg_d) for v in order]
-        for f in as_completed(heads):
-            results.append(_head_done(f.result(), t0))
+        for s in seeds:
+            b, rs = _run_seed(work, s, variants, cfg_d, t0)
+            backbones.append(b)
+            results += rs
+    else:
+        ctx = mp.get_context("spawn")
+        # the slow SDF heads first, so that the pool stays busy to the end
+        order = sorted(variants, key=lambda v: v in ("direct", "oracle-direct", "wo-film"))
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            pending = {pool.submit(backbone_task, str(work), s, cfg_d): s for s in seeds}
+            heads = []
+            for f in as_completed(pending):  # a seed's heads start once its backbone is done
+                r = f.result()
+                backbones.append(_backbone_done(r, t0))
+                heads += [pool.submit(head_task, str(work), r["seed"], v, cfg_d) for v in order]
+            for f in as_completed(heads):
+                results.append(_head_done(f.result(), t0))
+    backbones.sort(key=lambda b: b["seed"])
     results.sort(key=lambda r: (VARIANTS.index(r["variant"]), r["seed"]))
-    return results
+    return backbones, results
+
+
+def _backbone_done(r: dict[str, Any], t0: float) -> dict[str, Any]:
+    a = r["alignment"]
+    print(
+        f"stage A seed {r['seed']}: point error {r['point_error']:.3f} (held-out "
+        f"{a['point_error']:.3f}; similarity scale {a['scale']:.2f}, rotation "
+        f"{a['rotation_deg']:.1f}°) ({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
+        flush=True,
+    )
+    return r
 
 
 def _head_done(r: dict[str, Any], t0: float) -> dict[str, Any]:
     """Print one finished head's held-out scores; drop its training log."""
     r.pop("log", None)
-    t = _at(r, "test", DEFAULT_CONF_THRESHOLD) or {}
+    t = r.get("test", {})
     print(
         f"  seed {r['seed']} {r['variant']:>15}: geo {t.get('geo', math.nan):6.2f}  "
         f"F@5 {t.get('f5', math.nan):.3f}  E_dense {t.get('dense', math.nan):.4f}  "
-        f"({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
+        f"planes {t.get('planes_per_image', math.nan):.2f}/{t.get('gt_per_image', math.nan):.2f}"
+        f"  ({r['time']:.0f} s; {time.time() - t0:.0f} s total)",
         flush=True,
     )
     return r
@@ -743,13 +1334,12 @@ def _head_done(r: dict[str, Any], t0: float) -> dict[str, Any]:
 
 def _run_seed(
     work: Path, seed: int, variants: list[str], cfg_d: dict, t0: float
-) -> list[dict[str, Any]]:
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     """One seed's backbone and heads, one after the other in this process."""
     threads = torch.get_num_threads()  # the tasks set 1 thread (for a pool); restore it after
     try:
-        r = backbone_task(str(work), seed, cfg_d)
-        print(f"stage A seed {seed}: point error {r['point_error']:.3f} ({r['time']:.0f} s)")
-        return [_head_done(head_task(str(work), seed, v, cfg_d), t0) for v in variants]
+        b = _backbone_done(backbone_task(str(work), seed, cfg_d), t0)
+        return b, [_head_done(head_task(str(work), seed, v, cfg_d), t0) for v in variants]
     finally:
         torch.set_num_threads(threads)
 

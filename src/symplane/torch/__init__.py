@@ -31,6 +31,7 @@ from .direct import (  # noqa: E402
 )
 from .extract import (  # noqa: E402
     DEFAULT_CONF_THRESHOLD,
+    DEFAULT_LOGIT_THRESHOLD,
     PlaneDetections,
     extract_detections,
     extract_planes,
@@ -41,6 +42,7 @@ from .vggt import FrozenBackboneDetector, VGGTLoadReport, load_vggt_point_head  
 
 __all__ = [
     "DEFAULT_CONF_THRESHOLD",
+    "DEFAULT_LOGIT_THRESHOLD",
     "DPTHead",
     "DirectCriterion",
     "DirectMatcher",

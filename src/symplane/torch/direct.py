@@ -32,7 +32,7 @@ from ._loss_inputs import (
     weight,
 )
 from ._matching import assign, attached_zero, matched, matched_bce
-from .extract import check_duplicate_tol, duplicate_survivors
+from .extract import DEFAULT_LOGIT_THRESHOLD, check_duplicate_tol, duplicate_survivors
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
 
@@ -491,7 +491,7 @@ class DirectCriterion(nn.Module):
 def extract_direct_planes(
     outputs: Mapping[str, Tensor],
     *,
-    logit_threshold: float = 0.0,
+    logit_threshold: float = DEFAULT_LOGIT_THRESHOLD,
     duplicate_tol: tuple[float, float] | None = None,
 ) -> list[Plane[Tensor]]:
     """The planes of the queries with ``logit > logit_threshold``, per image.

@@ -23,13 +23,23 @@ from ..sdf import fit_plane_to_sdf
 from ._inputs import check_tensor
 from ._loss_inputs import head_outputs
 
-__all__ = ["DEFAULT_CONF_THRESHOLD", "PlaneDetections", "extract_detections", "extract_planes"]
+__all__ = [
+    "DEFAULT_CONF_THRESHOLD",
+    "DEFAULT_LOGIT_THRESHOLD",
+    "PlaneDetections",
+    "extract_detections",
+    "extract_planes",
+]
 
 #: Default confidence threshold of Eq. 9 (pixels with ``conf >= 2``). With the loss
 #: ``c·|ŝ - s| - α log c`` the optimal confidence of a pixel is ``c = α / |ŝ - s|`` (clipped at
 #: 1), so ``c >= 2`` keeps the pixels whose predicted error is below ``α / 2`` (0.1 point-map
 #: units with α = 0.2). Chosen on validation scenes; see the docs page on detection.
 DEFAULT_CONF_THRESHOLD = 2.0
+
+#: Default logit threshold of Eq. 9 (queries with ``logit > 0``, probability above 0.5). The
+#: paper gives no value; chosen on validation scenes by F@5; see the docs page on detection.
+DEFAULT_LOGIT_THRESHOLD = 0.0
 
 #: How the kept pixels are weighted in the plane fit.
 Weighting = Literal["uniform", "confidence"]
@@ -151,7 +161,7 @@ def extract_detections(
     outputs: Mapping[str, Tensor],
     point_map: Tensor,
     *,
-    logit_threshold: float = 0.0,
+    logit_threshold: float = DEFAULT_LOGIT_THRESHOLD,
     conf_threshold: float = DEFAULT_CONF_THRESHOLD,
     valid: Tensor | None = None,
     min_pixels: int = 16,
@@ -298,7 +308,7 @@ def extract_planes(
     outputs: Mapping[str, Tensor],
     point_map: Tensor,
     *,
-    logit_threshold: float = 0.0,
+    logit_threshold: float = DEFAULT_LOGIT_THRESHOLD,
     conf_threshold: float = DEFAULT_CONF_THRESHOLD,
     valid: Tensor | None = None,
     min_pixels: int = 16,
