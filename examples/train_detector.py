@@ -61,6 +61,7 @@ import os
 import shutil
 import tempfile
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -148,7 +149,7 @@ QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2, 3)
 # The docs gallery's run: the smallest setting whose curves still fall visibly, in one process
 # (one scene per kind, a 56-pixel image, one variant).
 GALLERY = Config(56, 1, 1, 1, 3, 1, 200, 200, 8, 32, 2, 16, 2, 4)
-FULL = Config(112, 12, 2, 4, 6, 1, 1200, 2400, 8, 64, 4, 16, 2, 12)
+FULL = Config(112, 12, 2, 4, 6, 1, 1200, 2400, 8, 64, 4, 16, 2, 10)
 HEAD_KW: dict[str, Any] = {
     "num_queries": 8,
     "embed_dim": 64,
@@ -777,13 +778,30 @@ def sweep_table(results: list[dict], split: str) -> Table:
     return Table(f"Eq. 9 logit threshold, {split} split", header, rows, note)
 
 
+#: The count goal of the logit threshold: predicted planes per image at most this times the GT.
+COUNT_RATIO = 1.3
+
+
 def best_logit(results: list[dict], variant: str, split: str = "val") -> float:
-    """The logit threshold of the sweep with the best mean F@5 over seeds (ties: the lower)."""
-    means = []
+    """The rule that chose ``DEFAULT_LOGIT_THRESHOLD``, applied to a study's sweep.
+
+    Among the thresholds whose mean number of predicted planes per image (over seeds) is at
+    most ``COUNT_RATIO`` times the GT planes per image, the one with the best mean F@5 over
+    seeds (ties: the lower); without such a threshold, the best F@5 of all.
+    """
+    best, best_any = (-math.inf, math.nan), (-math.inf, math.nan)
     for lt in LOGIT_SWEEP:
-        f = [r[f"{split}@logit={lt:g}"]["f5"] for r in results if r["variant"] == variant]
-        means.append(float(np.mean(f)) if f else -math.inf)
-    return LOGIT_SWEEP[int(np.argmax(means))]
+        rows = [r[f"{split}@logit={lt:g}"] for r in results if r["variant"] == variant]
+        if not rows:
+            continue
+        f5 = float(np.mean([e["f5"] for e in rows]))
+        count = float(np.mean([e["planes_per_image"] for e in rows]))
+        gt = float(np.mean([e["gt_per_image"] for e in rows]))
+        if f5 > best_any[0]:
+            best_any = (f5, lt)
+        if count <= COUNT_RATIO * gt and f5 > best[0]:
+            best = (f5, lt)
+    return best[1] if math.isfinite(best[0]) else best_any[1]
 
 
 def conf_table(results: list[dict], split: str) -> Table:
@@ -1056,9 +1074,12 @@ def report(doc: dict[str, Any]) -> str:
             text += f"\n{hist}\n"
     for v in ("symmetryhead", "direct"):
         if any(r["variant"] == v for r in results):
+            lt = best_logit(results, v)
+            own = _cells(results, v, f"test@logit={lt:g}", [("f5", 3), ("planes_per_image", 2)])
             text += (
-                f"\nBest logit threshold for {LABELS[v]} on validation (mean F@5 over seeds): "
-                f"{best_logit(results, v):g}\n"
+                f"\n{LABELS[v]}: the rule of DEFAULT_LOGIT_THRESHOLD (best validation F@5 with at "
+                f"most {COUNT_RATIO:g}x the GT planes per image) picks logit > {lt:g}; there, "
+                f"held-out F@5 {own[0]}, {own[1]} planes per image\n"
             )
     stats = doc["sign_statistics"]
     steps = [r["seconds_per_step"] for r in results if r["variant"] == "symmetryhead"]
@@ -1115,10 +1136,12 @@ def plot_learning_curves(results: list[dict], path: Path) -> None:
         steps = np.asarray(rs[0]["curve"]["step"])
         for ax, key in zip(axes, ("geo", "dense"), strict=True):
             vals = np.array([r["curve"][key] for r in rs], float)
-            mean = np.nanmean(vals, axis=0)
+            with warnings.catch_warnings():  # a step where no seed predicted a plane is NaN
+                warnings.simplefilter("ignore", RuntimeWarning)
+                mean = np.nanmean(vals, axis=0)
+                lo, hi = np.nanmin(vals, axis=0), np.nanmax(vals, axis=0)
             (line,) = ax.plot(steps, mean, marker="o", ms=3, label=LABELS[v])
             if len(rs) > 1:
-                lo, hi = np.nanmin(vals, axis=0), np.nanmax(vals, axis=0)
                 ax.fill_between(steps, lo, hi, color=line.get_color(), alpha=0.15, lw=0)
     axes[0].set(title="Validation geodesic distance", xlabel="step", ylabel="Geo (°)")
     axes[1].set(title="Validation E_dense", xlabel="step", ylabel="E_dense")

@@ -138,11 +138,13 @@ def test_bad_inputs_raise_typed_errors() -> None:
 def test_extract_direct_planes() -> None:
     n = torch.tensor([[[0.0, 0.0, 2.0], [1.0, 0.0, 0.0]]])
     n = n / n.norm(dim=-1, keepdim=True)
-    out = {"normal": n, "offset": torch.tensor([[1.0, 2.0]]), "logits": torch.tensor([[1.0, -1.0]])}
+    # the default threshold is DEFAULT_LOGIT_THRESHOLD = -1.5 (it was 0: -1.0 was dropped)
+    out = {"normal": n, "offset": torch.tensor([[1.0, 2.0]]), "logits": torch.tensor([[1.0, -2.0]])}
     (planes,) = extract_direct_planes(out)
     assert planes.shape == (1,)
     assert bool(planes.isclose(Plane(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(1.0))).all())
     assert extract_direct_planes(out, logit_threshold=5.0)[0].shape == (0,)
+    assert extract_direct_planes(out, logit_threshold=-3.0)[0].shape == (2,)
 
 
 def test_no_queries_give_empty_planes() -> None:

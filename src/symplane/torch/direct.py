@@ -501,7 +501,8 @@ def extract_direct_planes(
     outputs : mapping
         :class:`DirectPlaneHead` outputs.
     logit_threshold : float
-        Query threshold on the raw logit.
+        Query threshold on the raw logit (default :data:`DEFAULT_LOGIT_THRESHOLD`, as for
+        :func:`extract_planes`).
     duplicate_tol : (float, float), optional
         ``(angle_deg, offset)``: suppress near-duplicate planes, keeping the one with the
         highest logit, exactly as :func:`extract_planes` does (None keeps every plane).
@@ -521,7 +522,7 @@ def extract_direct_planes(
     >>> import torch
     >>> from symplane.torch import extract_direct_planes
     >>> out = {"normal": torch.eye(3)[None, :2], "offset": torch.zeros(1, 2),
-    ...        "logits": torch.tensor([[1.0, -1.0]])}
+    ...        "logits": torch.tensor([[1.0, -2.0]])}
     >>> [p.shape for p in extract_direct_planes(out)]
     [(1,)]
     """
