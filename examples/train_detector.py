@@ -35,20 +35,28 @@ The pipeline is ArchSym's, at toy scale, on a CPU:
 
 5. **Protocol** (the paper's, Sec. 5 and Suppl. B): planes from
    :func:`~symplane.torch.extract_planes` (Eq. 9: logit and confidence thresholds, unweighted
-   fit on the predicted point map) or :func:`~symplane.torch.extract_direct_planes`. The GT
-   points and planes are moved into the predicted frame by the similarity of step 3; geodesic
-   distance and Alg. 2's F-score (``matching="hungarian"``) on the angles; E_dense on the
-   moved **ground-truth** points with ρ the largest distance of a GT point to the GT plane.
-   Per scene the median over its images, then the mean over scenes; per variant the mean ±
-   standard deviation over seeds.
+   fit on the predicted point map) or :func:`~symplane.torch.extract_direct_planes`, at the
+   library's default thresholds. The GT points and planes are moved into the predicted frame
+   by the similarity of step 3; geodesic distance and Alg. 2's F-score
+   (``matching="hungarian"``) on the angles; E_dense on the moved **ground-truth** points with
+   ρ the largest distance of a GT point to the GT plane. Per scene the median over its images,
+   then the mean over scenes; per variant the mean ± standard deviation over seeds. Beside
+   them: precision and recall, the numbers of predicted, GT and visible GT planes per image and
+   of near-duplicate predictions (5°, 0.02 of the scene scale), a sweep of the logit and
+   confidence thresholds, duplicate suppression, a breakdown by view type (facade-like and
+   tower-like buildings; full, partial and zoomed-in framings), validation learning curves,
+   and the statistics that explain the oracle (exact-map fits, residuals, the similarity).
 
-Run ``python examples/train_detector.py --quick`` (CI: one seed, all variants, a few minutes on
-2 cores), ``--gallery`` (what the docs gallery runs: a tiny setting, SymmetryHead only, about a
-minute, with the training curves as a figure; its numbers are far from the full study's) or
-without either for the full study (3 seeds × 6 variants, heads in parallel
-processes). ``--seeds 0 1`` and ``--variants symmetryhead direct`` select parts of it. The full
-run writes ``results.md``, ``results.json``, ``curves.png`` and ``detector.pt`` (used by
-``examples/detect_and_complete.py``) to ``--out``.
+Run ``python examples/train_detector.py --quick`` (CI: one seed, all variants, about two
+minutes on 2 cores), ``--gallery`` (what the docs gallery runs: a tiny setting, SymmetryHead
+only, in one process, with the training curves as a figure; its numbers are far from the full
+study's) or without either for the full study (3 seeds × 7 variants, heads in parallel
+processes). ``--seeds 0 1`` and ``--variants symmetryhead direct`` select parts of it;
+``--double`` doubles the training scenes and steps; ``--size``, ``--train-scenes``,
+``--backbone-steps`` and ``--head-steps`` set them. A run writes ``results.md``,
+``results.json``, ``curves.png``, ``learning_curves.png`` (not with ``--quick``) and
+``detector.pt`` (used by ``examples/detect_and_complete.py``) to ``--out``;
+``python docs/make_detection_results.py OUT`` turns them into the docs' results section.
 """
 
 from __future__ import annotations
@@ -59,6 +67,7 @@ import math
 import multiprocessing as mp
 import os
 import shutil
+import sys
 import tempfile
 import time
 import warnings
@@ -69,6 +78,7 @@ from typing import Any
 
 import numpy as np
 import torch
+from sklearn.metrics import roc_auc_score
 
 from symplane import Plane, sdf_map, sdf_targets
 from symplane.augment import DetectionSample, augment, normalize_scale
@@ -502,7 +512,7 @@ def train_head(
 
 
 @torch.no_grad()
-def outputs_of(head: torch.nn.Module, data: list[dict], cfg: Config) -> list[dict]:
+def outputs_of(head: Any, data: list[dict], cfg: Config) -> list[dict]:
     """The head's outputs for every image of a split (computed once, then thresholded)."""
     return [head(c["tokens"], image_size=(cfg.size, cfg.size)) for c in data]
 
@@ -629,10 +639,23 @@ def residuals(variant: str, outs: list[dict], data: list[dict]) -> dict[str, flo
         if c["sdf"]["camera"].shape[0]
     ]
     out["pred_vs_gt_targets"] = float(np.mean(gap)) if gap else math.nan
+    # how well the logits rank the queries that the matching picks (its own training targets)
+    labels, logits = [], []
+    for o, c in zip(outs, data, strict=True):
+        g = c["sdf"][target_key(variant)]
+        if g.shape[0] == 0:
+            continue
+        ((src, _),) = matcher(o, [{"sdf": g, "valid": c["valid"]}])
+        y = np.zeros(int(o["logits"].shape[1]))
+        y[src.numpy()] = 1.0
+        labels.extend(y)
+        logits.extend(o["logits"][0].tolist())
+    ok = 0 < sum(labels) < len(labels)
+    out["logit_auc"] = float(roc_auc_score(labels, logits)) if ok else math.nan
     return out
 
 
-def evaluate_split(variant: str, head: torch.nn.Module, data: list[dict], cfg: Config) -> dict:
+def evaluate_split(variant: str, head: Any, data: list[dict], cfg: Config) -> dict:
     """Every score of one split: defaults, the sweeps, duplicate suppression, the oracle."""
     sdf_head = variant not in ("direct", "oracle-direct")
     outs = outputs_of(head, data, cfg)
@@ -660,6 +683,15 @@ def evaluate_split(variant: str, head: torch.nn.Module, data: list[dict], cfg: C
     return res
 
 
+def score_head(variant: str, head: Any, caches: dict[str, list[dict]], cfg: Config) -> dict:
+    """A trained head's entries of ``results.json``: ``val…``, ``test…`` and ``oracle-…``."""
+    result: dict[str, Any] = {}
+    for split in ("val", "test"):
+        for suffix, value in evaluate_split(variant, head, caches[split], cfg).items():
+            result[f"oracle-{split}" if suffix == "oracle" else f"{split}{suffix}"] = value
+    return result
+
+
 def head_task(work: str, seed: int, variant: str, cfg_d: dict[str, Any]) -> dict[str, Any]:
     """Worker: train one variant on one seed's frozen backbone, score it on val and test."""
     torch.set_num_threads(1)
@@ -676,14 +708,7 @@ def head_task(work: str, seed: int, variant: str, cfg_d: dict[str, Any]) -> dict
     train_s = time.time() - t1
     head.eval()
     result: dict[str, Any] = {"seed": seed, "variant": variant}
-    for split in ("val", "test"):
-        for suffix, value in evaluate_split(variant, head, caches[split], cfg).items():
-            if suffix == "oracle":
-                result[f"oracle-{split}"] = value
-            elif suffix.startswith("_"):
-                result[f"{split}{suffix}"] = value
-            else:
-                result[f"{split}{suffix}"] = value
+    result.update(score_head(variant, head, caches, cfg))
     result["curve"] = log.pop("curve")
     result["time"] = time.time() - t0
     result["train_time"] = train_s
@@ -756,26 +781,36 @@ def method_table(
     return Table(title, ["Method", *header], rows)
 
 
+def _gt_note(results: list[dict], split: str) -> str:
+    first = [r[split] for r in results if split in r][:1]
+    if not first:
+        return ""
+    e = first[0]
+    return (
+        f"GT planes per image: {e['gt_per_image']:.2f}, of which visible "
+        f"{e['visible_gt_per_image']:.2f}."
+    )
+
+
 def sweep_table(results: list[dict], split: str) -> Table:
     """F@5 and planes per image against Eq. 9's logit threshold, SDF head and Direct."""
     variants = [v for v in ("symmetryhead", "direct") if v in _present(results)]
     header = ["logit >"]
     for v in variants:
-        header += [f"{LABELS[v]} F@5", "planes/img"]
+        header += [f"{LABELS[v]} F@5°", "planes/img"]
     rows = []
     for lt in LOGIT_SWEEP:
-        row = [f"{lt:g}" + (" (default)" if lt == DEFAULT_LOGIT_THRESHOLD else "")]
+        row = [f"{lt:g}"]
         for v in variants:
             row += _cells(results, v, f"{split}@logit={lt:g}", [("f5", 3), ("planes_per_image", 2)])
         rows.append(row)
-    gt = [r[split] for r in results if split in r][:1]
-    note = ""
-    if gt:
-        note = (
-            f"GT planes per image {gt[0]['gt_per_image']:.2f}, of which visible "
-            f"{gt[0]['visible_gt_per_image']:.2f}."
-        )
-    return Table(f"Eq. 9 logit threshold, {split} split", header, rows, note)
+    name = {"val": "validation", "test": "held-out"}[split]
+    return Table(
+        f"Eq. 9 logit threshold, {name} scenes (default {DEFAULT_LOGIT_THRESHOLD:g})",
+        header,
+        rows,
+        _gt_note(results, split),
+    )
 
 
 #: The count goal of the logit threshold: predicted planes per image at most this times the GT.
@@ -808,31 +843,29 @@ def conf_table(results: list[dict], split: str) -> Table:
     """The default head's scores by Eq. 9's confidence threshold."""
     rows = []
     for conf in CONF_SWEEP:
-        cells = _cells(
-            results, "symmetryhead", f"{split}@{conf}", [("geo", 2), ("f5", 3), ("dense", 4)]
-        )
-        rows.append(
-            [f"{conf:g}" + (" (default)" if conf == DEFAULT_CONF_THRESHOLD else ""), *cells]
-        )
+        cols = [("geo", 2), ("f5", 3), ("dense", 3)]
+        rows.append([f"{conf:g}", *_cells(results, "symmetryhead", f"{split}@{conf}", cols)])
+    name = {"val": "validation", "test": "held-out"}[split]
     return Table(
-        f"SymmetryHead by Eq. 9 confidence threshold, {split} split",
+        f"SymmetryHead by Eq. 9 confidence threshold, {name} scenes "
+        f"(default {DEFAULT_CONF_THRESHOLD:g})",
         ["conf >=", "Geodesic (°) ↓", "F@5° ↑", "E_dense ↓"],
         rows,
     )
 
 
 def dedup_table(results: list[dict]) -> Table:
-    """F@5 and counts with and without duplicate suppression, held-out scenes."""
+    """F@5 with and without duplicate suppression, and the duplicates, held-out scenes."""
     rows = []
     for v in _present(results):
         if v == "oracle-direct":
             continue
-        plain = _cells(results, v, "test", [("f5", 3), ("planes_per_image", 2)])
-        dedup = _cells(results, v, "test+dedup", [("f5", 3), ("planes_per_image", 2)])
-        rows.append([LABELS[v], plain[0], dedup[0], plain[1], dedup[1]])
+        plain = _cells(results, v, "test", [("f5", 3), ("duplicates_per_image", 2)])
+        dedup = _cells(results, v, "test+dedup", [("f5", 3)])
+        rows.append([LABELS[v], plain[0], dedup[0], plain[1]])
     return Table(
         "Duplicate suppression (5°, 0.02 of the scene scale), held-out scenes",
-        ["Method", "F@5°", "F@5° dedup", "planes/img", "dedup"],
+        ["Method", "F@5°", "F@5°, suppressed", "duplicate pairs/img"],
         rows,
     )
 
@@ -846,91 +879,68 @@ def view_tables(results: list[dict]) -> list[Table]:
             if g not in groups:
                 groups.append(g)
     out = []
-    for metric, digits, name in (
-        ("geo", 2, "Geodesic (°) ↓"),
-        ("f5", 3, "F@5° ↑"),
-        ("dense", 4, "E_dense ↓"),
-    ):
+    metrics = (("geo", 2, "Geodesic (°) ↓"), ("f5", 3, "F@5° ↑"), ("dense", 3, "E_dense ↓"))
+    for metric, digits, name in metrics:
         rows = []
         for g in groups:
-            n = next(
-                r["test_by_view"][g]["n_images"] for r in results if g in r.get("test_by_view", {})
-            )
-            row = [f"{g} ({n})"]
+            views = [r["test_by_view"][g] for r in results if g in r.get("test_by_view", {})]
+            row = [f"{g} ({views[0]['n_images']})"]
             for v in variants:
-                vals = [
-                    r["test_by_view"][g][metric]
-                    for r in results
-                    if r["variant"] == v and g in r.get("test_by_view", {})
-                ]
-                row.append(_ms(vals, digits))
+                by = [r["test_by_view"][g] for r in results if r["variant"] == v]
+                row.append(_ms([e[metric] for e in by if "n_images" in e], digits))
             rows.append(row)
-        out.append(
-            Table(
-                f"{name} by view type (images), held-out scenes",
-                ["view type", *(LABELS[v] for v in variants)],
-                rows,
-            )
-        )
+        header = ["view type (images)", *(LABELS[v] for v in variants)]
+        out.append(Table(f"{name} by view type, held-out scenes", header, rows))
     return out
 
 
 def oracle_tables(doc: dict[str, Any]) -> list[Table]:
     """The oracle runs, the exact-map fits and the residuals that explain them."""
     results = doc["results"]
-    cols = [("geo", 2), ("f5", 3), ("f15", 3), ("dense", 4)]
-    header = ["Geodesic (°) ↓", "F@5° ↑", "F@15° ↑", "E_dense ↓"]
+    cols = [("geo", 2), ("f5", 3), ("dense", 3)]
+    header = ["Geodesic (°) ↓", "F@5° ↑", "E_dense ↓"]
     rows = []
     for v, label in (
-        ("w-gt-targets", "w/ GT targets, fit on GT points"),
+        ("w-gt-targets", "w/ GT targets, fitted on GT points"),
         ("oracle-direct", "Direct, GT frame"),
     ):
         if any("oracle-test" in r for r in results if r["variant"] == v):
             rows.append([label, *_cells(results, v, "oracle-test", cols)])
     out = [
-        Table(
-            "Oracle: the ground-truth point map and frame, held-out scenes",
-            ["Method", *header],
-            rows,
-        )
+        Table("Oracle runs: the GT point map and frame, held-out scenes", ["Method", *header], rows)
     ]
     fits = [b["exact_fits"] for b in doc.get("backbones", [])]
     if fits:
         rows = [[name, *(_ms([f[name][k] for f in fits], d) for k, d in cols)] for name in fits[0]]
         out.append(
             Table(
-                "Exact target maps, nothing trained (held-out scenes)",
+                "Exact target maps, nothing trained, held-out scenes",
                 ["Targets, fit", *header],
                 rows,
             )
         )
     res = [(r["variant"], r["test_residuals"]) for r in results if "test_residuals" in r]
-    gaps = {
-        r["seed"]: r["test_residuals"]["pred_vs_gt_targets"]
-        for r in results
-        if "test_residuals" in r
-    }
     if res:
+        gaps = {
+            r["seed"]: r["test_residuals"]["pred_vs_gt_targets"]
+            for r in results
+            if "test_residuals" in r
+        }
         rows = []
         for v in _present(results):
             vals = [x for name, x in res if name == v]
             if vals:
-                rows.append(
-                    [
-                        LABELS[v],
-                        *(
-                            _ms([x[k] for x in vals], 4)
-                            for k in ("vs_pred_point_targets", "vs_gt_point_targets")
-                        ),
-                    ]
-                )
-        gap = _ms(list(gaps.values()), 4)
+                keys = ("vs_pred_point_targets", "vs_gt_point_targets")
+                auc = _ms([x.get("logit_auc", math.nan) for x in vals], 2)
+                rows.append([LABELS[v], *(_ms([x[k] for x in vals], 3) for k in keys), auc])
         out.append(
             Table(
                 "Mean |ŝ − g| of the matched maps, held-out scenes",
-                ["Method", "g on predicted points", "g on GT points"],
+                ["Method", "g on predicted points", "g on GT points", "logit AUC"],
                 rows,
-                f"The two kinds of target differ by {gap} on average.",
+                f"The two kinds of target differ by {_ms(list(gaps.values()), 3)} on average. "
+                "Logit AUC: how well the logits rank the queries that the matching picks "
+                "(against the variant's own targets) above the others.",
             )
         )
     return out
@@ -951,9 +961,12 @@ def alignment_table(doc: dict[str, Any]) -> Table:
             ]
         )
     return Table(
-        "The backbone's point maps and the similarity of Eq. 2 (held-out scenes)",
+        "The backbone's point maps and the similarity of Eq. 2, held-out scenes",
         ["seed", "‖x̂ − x‖", "Var x̂ / Var x", "scale", "rotation (°)"],
         rows,
+        "‖x̂ − x‖: mean distance of the predicted to the GT points (before alignment); "
+        "Var: total variance of the valid points; scale and rotation of the fitted similarity "
+        "(mean over images).",
     )
 
 
@@ -961,11 +974,21 @@ def curve_trend(curve: dict[str, list[float]], key: str) -> float:
     """Change of a learning curve over its last half, per 1000 steps (least squares)."""
     steps = np.asarray(curve["step"], float)
     vals = np.asarray(curve[key], float)
-    half = steps >= steps[-1] / 2 if len(steps) else steps.astype(bool)
-    ok = half & np.isfinite(vals)
+    if steps.size == 0:
+        return math.nan
+    ok = (steps >= steps[-1] / 2) & np.isfinite(vals)
     if ok.sum() < 2:
         return math.nan
     return float(np.polyfit(steps[ok], vals[ok], 1)[0] * 1000)
+
+
+def _trend(values: list[float], digits: int) -> str:
+    """Mean slope and how many seeds' curves are still falling."""
+    v = np.asarray(values, float)
+    v = v[np.isfinite(v)]
+    if v.size == 0:
+        return "—"
+    return f"{v.mean():+.{digits}f} ({int((v < 0).sum())}/{v.size})"
 
 
 def curve_table(results: list[dict]) -> Table:
@@ -979,14 +1002,14 @@ def curve_table(results: list[dict]) -> Table:
             [
                 LABELS[v],
                 _ms([r["curve"]["geo"][-1] for r in rs], 2),
-                _ms([curve_trend(r["curve"], "geo") for r in rs], 2),
-                _ms([r["curve"]["dense"][-1] for r in rs], 4),
-                _ms([curve_trend(r["curve"], "dense") for r in rs], 4),
+                _trend([curve_trend(r["curve"], "geo") for r in rs], 2),
+                _ms([r["curve"]["dense"][-1] for r in rs], 3),
+                _trend([curve_trend(r["curve"], "dense") for r in rs], 3),
             ]
         )
     return Table(
-        "Learning curves: validation Geo and E_dense at the end, slope per 1000 steps over the "
-        "last half of training (negative: still falling)",
+        "Learning curves, validation scenes: the last value, and the slope per 1000 steps over "
+        "the last half of training (seeds still falling)",
         ["Method", "Geo (°)", "slope", "E_dense", "slope"],
         rows,
     )
@@ -994,41 +1017,43 @@ def curve_table(results: list[dict]) -> Table:
 
 def paper_table() -> Table:
     """The paper's rows (ArchSym test set, VGGT-1B)."""
-    rows = [
-        [n, f"{v[0]:.2f}", f"{v[2]:.2f}", f"{v[3]:.2f}", f"{v[4]:.2f}"] for n, v in PAPER.items()
-    ]
-    return Table(
-        "The paper's Table 1 and Table A2",
-        ["Method", "Geodesic (°)", "F@5°", "F@15°", "E_dense"],
-        rows,
-    )
+    rows = [[n, *(f"{x:.2f}" for x in v)] for n, v in PAPER.items()]
+    header = ["Method", "Geodesic (°)", "F@1°", "F@5°", "F@15°", "E_dense"]
+    return Table("The paper's Table 1 and Table A2 (ArchSym test set, VGGT-1B)", header, rows)
 
 
 def tables(doc: dict[str, Any]) -> list[Table]:
-    """Every table of the report, from the content of ``results.json``."""
+    """Every table of the report, from the content of ``results.json``.
+
+    Each has at most three columns of mean ± std with three decimals (or four with two), so
+    that it fits the documentation's text column (``docs/make_detection_results.py`` checks).
+    """
     results = doc["results"]
-    main_cols = [("geo", 2), ("f5", 3), ("f15", 3), ("dense", 4)]
     out = [
         method_table(results, "Held-out scenes, default thresholds",
-                     ["Geodesic (°) ↓", "F@5° ↑", "F@15° ↑", "E_dense ↓"], main_cols, "test"),
+                     ["Geodesic (°) ↓", "F@5° ↑", "E_dense ↓"],
+                     [("geo", 2), ("f5", 3), ("dense", 3)], "test"),
+        method_table(results, "F@1°, F@15° and planes per image, held-out scenes",
+                     ["F@1° ↑", "F@15° ↑", "planes/img"],
+                     [("f1", 3), ("f15", 3), ("planes_per_image", 2)], "test"),
         method_table(results, "Precision and recall, held-out scenes",
                      ["P@5°", "R@5°", "P@15°", "R@15°"],
-                     [("precision@5", 3), ("recall@5", 3), ("precision@15", 3),
-                      ("recall@15", 3)], "test"),
+                     [("precision@5", 2), ("recall@5", 2), ("precision@15", 2),
+                      ("recall@15", 2)], "test"),
         method_table(results, "Planes per image, held-out scenes",
-                     ["predicted", "GT", "visible GT", "duplicate pairs"],
-                     [("planes_per_image", 2), ("gt_per_image", 2), ("visible_gt_per_image", 2),
-                      ("duplicates_per_image", 2)], "test"),
-        method_table(results, "F@1° and the two halves of Geo, held-out scenes",
-                     ["F@1° ↑", "exactness (°)", "completeness (°)"],
-                     [("f1", 3), ("exactness", 2), ("completeness", 2)], "test"),
+                     ["predicted", "GT", "visible GT"],
+                     [("planes_per_image", 2), ("gt_per_image", 2),
+                      ("visible_gt_per_image", 2)], "test"),
+        method_table(results, "The two halves of the geodesic distance, held-out scenes",
+                     ["exactness (°)", "completeness (°)"],
+                     [("exactness", 2), ("completeness", 2)], "test"),
         paper_table(),
         sweep_table(results, "val"),
         sweep_table(results, "test"),
         dedup_table(results),
     ]  # fmt: skip
     if any(r["variant"] == "symmetryhead" for r in results):
-        out += [conf_table(results, "val")]
+        out.append(conf_table(results, "val"))
     out += view_tables(results)
     out.append(curve_table(results))
     out += oracle_tables(doc)
@@ -1122,13 +1147,15 @@ def plot_curves(curves: dict, path: Path, close: bool = True) -> None:
 
 
 def plot_learning_curves(results: list[dict], path: Path) -> None:
-    """Validation Geo and E_dense against the training step, per variant (mean over seeds)."""
-    import matplotlib
+    """Validation Geo and E_dense against the training step, per variant (mean over seeds).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    Drawn on a bare ``Figure`` (no pyplot, no backend switch), so that the figure the docs
+    gallery keeps open stays open.
+    """
+    from matplotlib.figure import Figure
 
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.6))
+    fig = Figure(figsize=(10, 3.6))
+    axes = fig.subplots(1, 2)
     for v in _present(results):
         rs = [r for r in results if r["variant"] == v and r.get("curve", {}).get("step")]
         if not rs:
@@ -1148,7 +1175,6 @@ def plot_learning_curves(results: list[dict], path: Path) -> None:
     axes[1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
 
 
 def _config(args: argparse.Namespace) -> Config:
@@ -1168,6 +1194,12 @@ def _config(args: argparse.Namespace) -> Config:
         "head_steps": args.head_steps,
     }
     return replace(cfg, **{k: v for k, v in overrides.items() if v is not None})
+
+
+def _loadavg() -> str:
+    """The 1, 5 and 15 minute load averages (Linux), for the record beside the timings."""
+    path = Path("/proc/loadavg")
+    return " ".join(path.read_text().split()[:3]) if path.exists() else "?"
 
 
 def _positive(text: str) -> int:
@@ -1237,6 +1269,10 @@ def main(argv: list[str] | None = None) -> None:
         ap.error(f"--out {args.out} is not writable: {err}")
     os.environ["SEEDS"] = json.dumps(seeds)
     t0 = time.time()
+    load_start = _loadavg()
+    command = " ".join(
+        ["python", "examples/train_detector.py", *(argv if argv is not None else sys.argv[1:])]
+    )
     kinds = list(SCENE_KINDS)
     data = {
         "train": render(kinds, range(cfg.train_scenes), cfg, view_seed=0),
@@ -1264,9 +1300,9 @@ def main(argv: list[str] | None = None) -> None:
             "double": bool(args.double),
             "seeds": seeds,
             "elapsed_s": time.time() - t0,
-            "loadavg": " ".join(Path("/proc/loadavg").read_text().split()[:3])
-            if Path("/proc/loadavg").exists()
-            else "?",
+            "command": command,
+            "loadavg_start": load_start,
+            "loadavg": _loadavg(),
             "defaults": {
                 "logit_threshold": DEFAULT_LOGIT_THRESHOLD,
                 "conf_threshold": DEFAULT_CONF_THRESHOLD,

@@ -195,6 +195,24 @@ def test_gradients_reach_every_head_parameter_and_no_frozen_one() -> None:
         assert p.grad is None
 
 
+def test_the_classification_loss_reaches_the_queries_through_film() -> None:
+    # The logit is an MLP on the pooled last map: its BCE gradient reaches the queries only
+    # through FiLM. With the zero-initialised FiLM layer it reaches that layer (so that the
+    # first step makes it non-zero) but not yet the decoder; once FiLM is non-zero it does.
+    torch.manual_seed(0)
+    targets = [{"sdf": torch.randn(1, 28, 42), "valid": torch.ones(28, 42, dtype=torch.bool)}]
+    for init, reaches in (("zero", False), ("small", True)):
+        head = SymmetryHead(**SMALL, num_queries=3, film_init=init)
+        out = head(tokens(1, 1, 28, 42), image_size=(28, 42))
+        losses = SymmetryCriterion(SymmetryMatcher(num_points=None))(out, targets)
+        losses["loss_cls"].backward()
+        assert bool(head.cls[0].weight.grad.abs().sum() > 0)
+        film_last = [m for m in head.film.modules() if isinstance(m, torch.nn.Linear)][-1]
+        assert bool(film_last.weight.grad.abs().sum() > 0)
+        q = head.queries.query_feat.weight.grad
+        assert (q is not None and bool(q.abs().sum() > 0)) == reaches, init
+
+
 def test_vggt_layout_is_accepted() -> None:
     """24 token tensors [B, S, P, 2048] with 5 special tokens, as VGGT's aggregator returns."""
     cfg = {**SMALL, "dim_in": 2048}
