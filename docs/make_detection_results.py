@@ -120,7 +120,8 @@ def render(doc: dict[str, Any]) -> str:
     head += "). Mean ± standard deviation over seeds."
     parts = [head]
     parts += [rst_table(t) for t in tables]
-    hist = [study.histogram_text(doc["results"], v) for v in ("symmetryhead", "direct")]
+    key = study.default_key(doc, "test")
+    hist = [study.histogram_text(doc["results"], v, key) for v in ("symmetryhead", "direct")]
     parts += [h for h in hist if h]
     return "\n\n".join(parts) + "\n"
 

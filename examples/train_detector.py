@@ -813,30 +813,50 @@ def sweep_table(results: list[dict], split: str) -> Table:
     )
 
 
-#: The count goal of the logit threshold: predicted planes per image at most this times the GT.
-COUNT_RATIO = 1.3
-
-
 def best_logit(results: list[dict], variant: str, split: str = "val") -> float:
     """The rule that chose ``DEFAULT_LOGIT_THRESHOLD``, applied to a study's sweep.
 
-    Among the thresholds whose mean number of predicted planes per image (over seeds) is at
-    most ``COUNT_RATIO`` times the GT planes per image, the one with the best mean F@5 over
-    seeds (ties: the lower); without such a threshold, the best F@5 of all.
+    F@5 hardly separates the thresholds of the sweep at this accuracy, so: among the
+    thresholds whose mean F@5 over seeds is within one standard deviation (over seeds) of the
+    best one's, take the one whose mean number of predicted planes per image is closest to the
+    mean number of GT planes per image (ties: the lower threshold).
     """
-    best, best_any = (-math.inf, math.nan), (-math.inf, math.nan)
+    stats = []
     for lt in LOGIT_SWEEP:
         rows = [r[f"{split}@logit={lt:g}"] for r in results if r["variant"] == variant]
-        if not rows:
-            continue
-        f5 = float(np.mean([e["f5"] for e in rows]))
-        count = float(np.mean([e["planes_per_image"] for e in rows]))
-        gt = float(np.mean([e["gt_per_image"] for e in rows]))
-        if f5 > best_any[0]:
-            best_any = (f5, lt)
-        if count <= COUNT_RATIO * gt and f5 > best[0]:
-            best = (f5, lt)
-    return best[1] if math.isfinite(best[0]) else best_any[1]
+        if rows:
+            f5 = np.array([e["f5"] for e in rows], float)
+            count = float(np.mean([e["planes_per_image"] for e in rows]))
+            gt = float(np.mean([e["gt_per_image"] for e in rows]))
+            spread = float(f5.std(ddof=1)) if len(f5) > 1 else 0.0
+            stats.append((lt, float(f5.mean()), spread, abs(count - gt)))
+    if not stats:
+        return math.nan
+    top = max(stats, key=lambda x: x[1])
+    near = [x for x in stats if x[1] >= top[1] - top[2]]
+    return min(near, key=lambda x: x[3])[0]
+
+
+def _run_logit(doc: dict[str, Any]) -> float:
+    """The logit threshold the run used for its ``test`` entries."""
+    return float(doc.get("defaults", {}).get("logit_threshold", DEFAULT_LOGIT_THRESHOLD))
+
+
+def default_key(doc: dict[str, Any], split: str) -> str:
+    """The entry holding ``split``'s scores at the library's current default thresholds.
+
+    The run's ``split`` entry, or, for a run made with another logit threshold, the entry of
+    the sweep at the current one (the sweep holds every score but the view breakdown and the
+    duplicate suppression).
+    """
+    lt = _run_logit(doc)
+    return split if lt == DEFAULT_LOGIT_THRESHOLD else f"{split}@logit={DEFAULT_LOGIT_THRESHOLD:g}"
+
+
+def _at_run_logit(doc: dict[str, Any], title: str) -> str:
+    """``title``, noting the run's logit threshold where it is not the current default."""
+    lt = _run_logit(doc)
+    return title if lt == DEFAULT_LOGIT_THRESHOLD else f"{title} (at the run's logit > {lt:g})"
 
 
 def conf_table(results: list[dict], split: str) -> Table:
@@ -1029,34 +1049,41 @@ def tables(doc: dict[str, Any]) -> list[Table]:
     that it fits the documentation's text column (``docs/make_detection_results.py`` checks).
     """
     results = doc["results"]
+    test = default_key(doc, "test")
     out = [
         method_table(results, "Held-out scenes, default thresholds",
                      ["Geodesic (°) ↓", "F@5° ↑", "E_dense ↓"],
-                     [("geo", 2), ("f5", 3), ("dense", 3)], "test"),
+                     [("geo", 2), ("f5", 3), ("dense", 3)], test),
         method_table(results, "F@1°, F@15° and planes per image, held-out scenes",
                      ["F@1° ↑", "F@15° ↑", "planes/img"],
-                     [("f1", 3), ("f15", 3), ("planes_per_image", 2)], "test"),
+                     [("f1", 3), ("f15", 3), ("planes_per_image", 2)], test),
         method_table(results, "Precision and recall, held-out scenes",
                      ["P@5°", "R@5°", "P@15°", "R@15°"],
                      [("precision@5", 2), ("recall@5", 2), ("precision@15", 2),
-                      ("recall@15", 2)], "test"),
+                      ("recall@15", 2)], test),
         method_table(results, "Planes per image, held-out scenes",
                      ["predicted", "GT", "visible GT"],
                      [("planes_per_image", 2), ("gt_per_image", 2),
-                      ("visible_gt_per_image", 2)], "test"),
+                      ("visible_gt_per_image", 2)], test),
         method_table(results, "The two halves of the geodesic distance, held-out scenes",
                      ["exactness (°)", "completeness (°)"],
-                     [("exactness", 2), ("completeness", 2)], "test"),
+                     [("exactness", 2), ("completeness", 2)], test),
         paper_table(),
         sweep_table(results, "val"),
         sweep_table(results, "test"),
-        dedup_table(results),
     ]  # fmt: skip
+    # the view breakdown, suppression, confidence sweep, learning curves and oracle runs were
+    # scored at the run's own logit threshold
+    at_run = [dedup_table(results)]
     if any(r["variant"] == "symmetryhead" for r in results):
-        out.append(conf_table(results, "val"))
-    out += view_tables(results)
-    out.append(curve_table(results))
-    out += oracle_tables(doc)
+        at_run.append(conf_table(results, "val"))
+    at_run += view_tables(results)
+    at_run.append(curve_table(results))
+    at_run += oracle_tables(doc)[:1]
+    for t in at_run:
+        t.title = _at_run_logit(doc, t.title)
+    out += at_run
+    out += oracle_tables(doc)[1:]
     out.append(alignment_table(doc))
     return [t for t in out if t.rows]
 
@@ -1071,9 +1098,9 @@ def markdown(table: Table) -> str:
     return "\n".join(lines)
 
 
-def histogram_text(results: list[dict], variant: str) -> str:
+def histogram_text(results: list[dict], variant: str, key: str = "test") -> str:
     """Predicted planes per image against visible and all GT planes, summed over seeds."""
-    rows = [r["test"]["hist"] for r in results if r["variant"] == variant]
+    rows = [r[key]["hist"] for r in results if r["variant"] == variant]
     if not rows:
         return ""
     total = {k: np.sum([h[k] for h in rows], axis=0).astype(int).tolist() for k in rows[0]}
@@ -1091,10 +1118,15 @@ def report(doc: dict[str, Any]) -> str:
         f"scenes), mean ± std over seeds {seeds}; Eq. 9 thresholds logit > "
         f"{DEFAULT_LOGIT_THRESHOLD:g}, confidence >= {DEFAULT_CONF_THRESHOLD:g}.\n"
     )
+    if _run_logit(doc) != DEFAULT_LOGIT_THRESHOLD:
+        text += (
+            f"\nThis run used logit > {_run_logit(doc):g}; the tables at the default read "
+            f"its sweep entries ``test@logit={DEFAULT_LOGIT_THRESHOLD:g}``.\n"
+        )
     for t in tables(doc):
         text += "\n" + markdown(t) + "\n"
     for v in ("symmetryhead", "direct"):
-        hist = histogram_text(results, v)
+        hist = histogram_text(results, v, default_key(doc, "test"))
         if hist:
             text += f"\n{hist}\n"
     for v in ("symmetryhead", "direct"):
@@ -1102,9 +1134,10 @@ def report(doc: dict[str, Any]) -> str:
             lt = best_logit(results, v)
             own = _cells(results, v, f"test@logit={lt:g}", [("f5", 3), ("planes_per_image", 2)])
             text += (
-                f"\n{LABELS[v]}: the rule of DEFAULT_LOGIT_THRESHOLD (best validation F@5 with at "
-                f"most {COUNT_RATIO:g}x the GT planes per image) picks logit > {lt:g}; there, "
-                f"held-out F@5 {own[0]}, {own[1]} planes per image\n"
+                f"\n{LABELS[v]}: the rule of DEFAULT_LOGIT_THRESHOLD (among the thresholds "
+                f"within one seed-std of the best validation F@5, the count closest to the GT "
+                f"count) picks logit > {lt:g}; there, held-out F@5 {own[0]}, {own[1]} planes "
+                f"per image\n"
             )
     stats = doc["sign_statistics"]
     steps = [r["seconds_per_step"] for r in results if r["variant"] == "symmetryhead"]

@@ -138,8 +138,7 @@ def test_bad_inputs_raise_typed_errors() -> None:
 def test_extract_direct_planes() -> None:
     n = torch.tensor([[[0.0, 0.0, 2.0], [1.0, 0.0, 0.0]]])
     n = n / n.norm(dim=-1, keepdim=True)
-    # the default threshold is DEFAULT_LOGIT_THRESHOLD = -1.5 (it was 0: -1.0 was dropped)
-    out = {"normal": n, "offset": torch.tensor([[1.0, 2.0]]), "logits": torch.tensor([[1.0, -2.0]])}
+    out = {"normal": n, "offset": torch.tensor([[1.0, 2.0]]), "logits": torch.tensor([[1.0, -1.0]])}
     (planes,) = extract_direct_planes(out)
     assert planes.shape == (1,)
     assert bool(planes.isclose(Plane(torch.tensor([0.0, 0.0, 1.0]), torch.tensor(1.0))).all())

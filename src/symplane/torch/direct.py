@@ -522,7 +522,7 @@ def extract_direct_planes(
     >>> import torch
     >>> from symplane.torch import extract_direct_planes
     >>> out = {"normal": torch.eye(3)[None, :2], "offset": torch.zeros(1, 2),
-    ...        "logits": torch.tensor([[1.0, -2.0]])}
+    ...        "logits": torch.tensor([[1.0, -1.0]])}
     >>> [p.shape for p in extract_direct_planes(out)]
     [(1,)]
     """

@@ -37,12 +37,12 @@ __all__ = [
 #: units with α = 0.2). Chosen on validation scenes; see the docs page on detection.
 DEFAULT_CONF_THRESHOLD = 2.0
 
-#: Default logit threshold of Eq. 9: queries with ``logit > -1.5`` (probability above 0.18)
-#: are kept. The paper gives no value. Chosen on the validation scenes of the docs' study (heads
-#: trained with plain binary cross-entropy, ``neg_weight=1``): the best F@5 among the thresholds
-#: that predict at most 1.3 times as many planes as there are GT planes; see the docs page on
-#: detection.
-DEFAULT_LOGIT_THRESHOLD = -1.5
+#: Default logit threshold of Eq. 9: queries with ``logit > -0.5`` (probability above 0.38)
+#: are kept. The paper gives no value. Chosen on the validation scenes of the docs' study, for
+#: heads trained with plain binary cross-entropy (``neg_weight=1``): among the thresholds whose
+#: F@5 is within the seed spread of the best, the one that predicts as many planes per image as
+#: there are GT planes; see the docs page on detection.
+DEFAULT_LOGIT_THRESHOLD = -0.5
 
 #: How the kept pixels are weighted in the plane fit.
 Weighting = Literal["uniform", "confidence"]
@@ -344,7 +344,7 @@ def extract_planes(
         The point map the signed distances refer to (for example the backbone's own).
     logit_threshold : float
         Keep queries with ``logit > logit_threshold`` (default
-        :data:`DEFAULT_LOGIT_THRESHOLD`, -1.5 ↔ probability 0.18; 0 ↔ probability 0.5).
+        :data:`DEFAULT_LOGIT_THRESHOLD`, -0.5 ↔ probability 0.38; 0 ↔ probability 0.5).
     conf_threshold : float
         Keep pixels with ``conf >= conf_threshold`` (1 keeps all: the head's ``conf`` is ≥ 1).
     valid : Tensor, optional
@@ -392,7 +392,7 @@ def extract_planes(
     >>> pm = torch.randn(2, 6, 6, 3, dtype=torch.float64)
     >>> truth = Plane(torch.eye(3, dtype=torch.float64)[:2], torch.zeros(2, dtype=torch.float64))
     >>> outputs = {"sdf": sdf_map(pm[:, None], truth), "conf": torch.full((2, 2, 6, 6), 3.0),
-    ...            "logits": torch.tensor([[1.0, 1.0], [1.0, -2.0]])}
+    ...            "logits": torch.tensor([[1.0, 1.0], [1.0, -1.0]])}
     >>> [p.shape for p in extract_planes(outputs, pm)]
     [(2,), (1,)]
     """
