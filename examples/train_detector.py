@@ -47,11 +47,12 @@ The pipeline is ArchSym's, at toy scale, on a CPU:
    tower-like buildings; full, partial and zoomed-in framings), validation learning curves,
    and the statistics that explain the oracle (exact-map fits, residuals, the similarity).
 
-Run ``python examples/train_detector.py --quick`` (CI: one seed, all variants, about two
-minutes on 2 cores), ``--gallery`` (what the docs gallery runs: a tiny setting, SymmetryHead
-only, in one process, with the training curves as a figure; its numbers are far from the full
-study's) or without either for the full study (3 seeds × 7 variants, heads in parallel
-processes). ``--seeds 0 1`` and ``--variants symmetryhead direct`` select parts of it;
+Run ``python examples/train_detector.py --quick`` (CI: one seed, all variants, no sweeps,
+about two minutes on 2 cores), ``--gallery`` (what the docs gallery runs: a tiny setting,
+SymmetryHead only, in one process and one thread, with the training curves as a figure; 96 s
+at a load average of 5, about a minute alone; its numbers are far from the full study's) or
+without either for the full study (3 seeds × 7 variants, heads in parallel processes).
+``--seeds 0 1`` and ``--variants symmetryhead direct`` select parts of it;
 ``--double`` doubles the training scenes and steps; ``--size``, ``--train-scenes``,
 ``--backbone-steps`` and ``--head-steps`` set them. A run writes ``results.md``,
 ``results.json``, ``curves.png``, ``learning_curves.png`` (not with ``--quick``) and
@@ -153,9 +154,10 @@ class Config:
     features: int
     down_ratio: int
     curve_points: int  # validation evaluations during a head's training (learning curves)
+    sweeps: bool = True  # also score every logit and confidence threshold of the sweeps
 
 
-QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2, 3)
+QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2, 2, sweeps=False)
 # The docs gallery's run: the smallest setting whose curves still fall visibly, in one process
 # (one scene per kind, a 56-pixel image, one variant).
 GALLERY = Config(56, 1, 1, 1, 3, 1, 200, 200, 8, 32, 2, 16, 2, 4)
@@ -667,9 +669,9 @@ def evaluate_split(variant: str, head: Any, data: list[dict], cfg: Config) -> di
 
     res[""] = at()
     res["+dedup"] = at(dedup=True)
-    for lt in LOGIT_SWEEP:
+    for lt in LOGIT_SWEEP if cfg.sweeps else ():
         res[f"@logit={lt:g}"] = at(logit=lt)
-    for conf in CONF_SWEEP if sdf_head else ():
+    for conf in CONF_SWEEP if sdf_head and cfg.sweeps else ():
         res[f"@{conf}"] = at(conf=conf)
     if variant in ("w-gt-targets", "oracle-direct"):  # also with the GT point map and frame
         res["oracle"] = at(oracle=True)
@@ -1069,13 +1071,13 @@ def tables(doc: dict[str, Any]) -> list[Table]:
                      ["exactness (°)", "completeness (°)"],
                      [("exactness", 2), ("completeness", 2)], test),
         paper_table(),
-        sweep_table(results, "val"),
-        sweep_table(results, "test"),
     ]  # fmt: skip
+    if any("val@logit=0" in r for r in results):  # not in --quick runs
+        out += [sweep_table(results, "val"), sweep_table(results, "test")]
     # the view breakdown, suppression, confidence sweep, learning curves and oracle runs were
     # scored at the run's own logit threshold
     at_run = [dedup_table(results)]
-    if any(r["variant"] == "symmetryhead" for r in results):
+    if any(r["variant"] == "symmetryhead" and "val@2.0" in r for r in results):
         at_run.append(conf_table(results, "val"))
     at_run += view_tables(results)
     at_run.append(curve_table(results))
@@ -1130,7 +1132,7 @@ def report(doc: dict[str, Any]) -> str:
         if hist:
             text += f"\n{hist}\n"
     for v in ("symmetryhead", "direct"):
-        if any(r["variant"] == v for r in results):
+        if any(r["variant"] == v and "val@logit=0" in r for r in results):
             lt = best_logit(results, v)
             own = _cells(results, v, f"test@logit={lt:g}", [("f5", 3), ("planes_per_image", 2)])
             text += (
