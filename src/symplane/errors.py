@@ -20,7 +20,10 @@ Plane: `normal` must be non-zero; got a vector whose largest component is 0
 from __future__ import annotations
 
 __all__ = [
+    "MAX_FILE_BYTES",
     "MAX_IMAGE_PIXELS",
+    "MAX_JSON_BYTES",
+    "MAX_JSON_DEPTH",
     "AnnotationInputError",
     "ArgumentTypeError",
     "DegenerateInputError",
@@ -95,3 +98,13 @@ class FileFormatError(SymplaneError, ValueError):
 #: header declaring more is rejected before anything is allocated (a decompression bomb). It
 #: equals Pillow's default ``Image.MAX_IMAGE_PIXELS``; set it higher for very large panoramas.
 MAX_IMAGE_PIXELS = 89_478_485
+
+#: Largest image file (bytes) a loader reads into memory; a larger one is refused unread.
+MAX_FILE_BYTES = 2**30
+
+#: Largest JSON file (bytes) a loader reads (``scene.json``, ``planes.json``, ``index.json``).
+MAX_JSON_BYTES = 2**28
+
+#: Deepest nesting of arrays and objects a JSON loader accepts (symplane writes at most 6
+#: levels); counted before parsing, so no document reaches Python's recursion limit.
+MAX_JSON_DEPTH = 64

@@ -13,7 +13,6 @@ PNG files are read and written with the standard library (zlib) only; the public
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import secrets
@@ -29,6 +28,7 @@ import numpy.typing as npt
 
 from .. import errors
 from ..errors import ArgumentTypeError, FileFormatError, InvalidArgumentError, ShapeError
+from .jsondoc import ANY, is_plain_name, load_json
 
 __all__ = [
     "Fields",
@@ -43,6 +43,7 @@ __all__ = [
     "read_json",
     "read_png",
     "require_file",
+    "within",
     "write_bytes_atomic",
     "write_png",
     "write_text_atomic",
@@ -421,12 +422,49 @@ def check_image_size(
 
 # --------------------------------------------------------------------------- checked reads
 def read_json(path: str | Path, func: str, error: type[Exception] = FileNotFoundError) -> Any:
-    """Parse a JSON file; undecodable or invalid JSON is a :class:`FileFormatError`."""
-    p = require_file(check_path(path, func), func, error)
-    try:
-        return json.loads(p.read_bytes().decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise FileFormatError(f"{func}: {str(p)!r} is not valid UTF-8 JSON ({err})") from None
+    """Parse a JSON file strictly (:func:`.jsondoc.load_json` with the free-form schema).
+
+    Every fault of :mod:`.jsondoc` (encoding, depth, repeated keys, NaN, huge integers) is a
+    :class:`FileFormatError`; the readers of symplane's own files pass their schema instead.
+    """
+    return load_json(check_path(path, func), func, ANY, missing=error)
+
+
+def within(folder: str | Path, path: str | Path, func: str) -> Path:
+    """``path`` as a Path when, every symbolic link resolved, it lies inside ``folder``.
+
+    The rule of every loader: nothing outside the folder it was given is read, whether named
+    by a path or reached through a link. A link inside the folder to a file inside the folder
+    is fine. Otherwise a :class:`FileFormatError` names the path and where it leads.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> root = Path(tempfile.mkdtemp())
+    >>> (root / "a.png").symlink_to("/etc/hostname")
+    >>> within(root, root / "a.png", "reader")
+    Traceback (most recent call last):
+    ...
+    symplane.errors.FileFormatError: reader: '...a.png' leads outside ... (to '/etc/hostname')...
+    """
+    real = _escape(folder, path)
+    if real is not None:
+        raise FileFormatError(f"{func}: {str(path)!r} {_outside(folder, real)}")
+    return Path(path)
+
+
+def _escape(folder: str | Path, path: str | Path) -> str | None:
+    """Where ``path`` really leads when that is outside ``folder``; None when inside."""
+    real_root = os.path.realpath(folder)
+    real = os.path.realpath(path)
+    return None if real == real_root or Path(real).is_relative_to(real_root) else real
+
+
+def _outside(folder: str | Path, real: str) -> str:
+    return (
+        f"leads outside {str(folder)!r} (to {real!r}); symplane reads nothing outside the "
+        "folder it is given, by path or through a link"
+    )
 
 
 def _describe(value: Any) -> str:
@@ -558,23 +596,13 @@ def _is_nested_bool(value: Any) -> bool:
     return isinstance(value, list) and any(_is_nested_bool(v) for v in value)
 
 
-def is_plain_name(name: str) -> bool:
-    """Whether ``name`` is a single, ordinary path component (safe to join to a folder)."""
-    return (
-        name not in ("", ".", "..")
-        and "/" not in name
-        and "\\" not in name
-        and "\0" not in name
-        and ":" not in name  # a Windows drive ("C:x") would leave the folder
-    )
-
-
 def inside(folder: str | Path, name: str, func: str, source: str) -> Path:
     """``folder / name`` when the name stays inside ``folder``.
 
-    The check is lexical: an absolute name, or one whose ``..`` parts climb above ``folder``, is
-    a :class:`FileFormatError` naming ``source`` (the file the name was read from). Symbolic
-    links that the folder's owner placed inside it are followed as usual.
+    An absolute name, one whose ``..`` parts climb above ``folder``, or one that reaches
+    outside it through a symbolic link (:func:`within`) is a :class:`FileFormatError` naming
+    ``source`` (the file the name was read from). Links inside the folder to files inside it
+    are followed as usual.
     """
     if "\0" in name or Path(name).is_absolute() or Path(name).drive:
         raise FileFormatError(
@@ -586,6 +614,9 @@ def inside(folder: str | Path, name: str, func: str, source: str) -> Path:
         raise FileFormatError(
             f"{func}: {source}: the name {name!r} leads outside {str(folder)!r} (to {norm!r})"
         )
+    real = _escape(folder, Path(folder) / name)
+    if real is not None:
+        raise FileFormatError(f"{func}: {source}: the name {name!r} {_outside(folder, real)}")
     return Path(folder) / name
 
 

@@ -51,7 +51,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 from .._internal.checks import check_int
-from .._internal.io import Fields, read_json, write_text_atomic
+from .._internal.io import write_text_atomic
+from .._internal.jsondoc import Arr, At, Bool, Int, Map, Nullable, Num, Obj, Str, load_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ._engines import import_distributed, run_dask, run_processes
 from ._options import check_bool, check_items, check_path, require_keys
@@ -394,19 +395,63 @@ def read_index(path: str | Path) -> list[BatchRecord]:
     func = "read_index"
     file = check_path(path, func, "path")
     file = file / _INDEX if file.is_dir() else file
-    top = Fields(read_json(file, func), file, func)
-    top.format_version(INDEX_FORMAT, INDEX_VERSION)
-    records = []
-    for i in range(len(top.list_("scenes"))):
-        rec = top.item("scenes", i)
-        rec.str_("name")
-        if rec.str_("status") not in _STATUSES:
-            rec.fail(f"field `{rec.where}status` must be one of {list(_STATUSES)}")
-        try:
-            records.append(BatchRecord.from_dict(rec.doc))
-        except (TypeError, ValueError, KeyError, AttributeError) as err:
-            rec.fail(f"is not a scene record ({_one_line(err)})")
-    return records
+    doc = load_json(file, func, INDEX_SCHEMA)
+    return [BatchRecord.from_dict(rec) for rec in doc["scenes"]]
+
+
+def _check_record(rec: dict[str, Any], at: At) -> None:
+    """What a record's status implies: ``ok`` has its planes, the others a reason."""
+    ok = rec["status"] == "ok"
+    if ok != (rec.get("n_planes") is not None):
+        at.fail(
+            f"field `{at.key('n_planes').field}` must be an integer exactly when `status` "
+            f"is 'ok'; got {rec.get('n_planes')!r} with status {rec['status']!r}"
+        )
+    planes = rec.get("planes_json")
+    if planes is not None and planes != f"{rec['name']}/{_PLANES}":
+        at.fail(
+            f"field `{at.key('planes_json').field}` must be "
+            f"{rec['name'] + '/' + _PLANES!r} or null; got {planes!r}"
+        )
+
+
+def _check_index(doc: dict[str, Any], at: At) -> None:
+    names = [rec["name"] for rec in doc["scenes"]]
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})[0]
+        at.fail(f"field `scenes` lists the scene {twice!r} twice")
+    counts = doc.get("counts")
+    if counts is not None:
+        tally = {s: sum(rec["status"] == s for rec in doc["scenes"]) for s in _STATUSES}
+        if counts != tally:
+            at.fail(f"field `counts` must tally the scenes, {tally}; got {counts}")
+
+
+# The most planes one scene can have: far above any real scene, far below what breaks a count.
+_MAX_PLANES = 10**6
+_RECORD_SCHEMA = Obj(
+    {"name": Str(name="relative"), "status": Str(_STATUSES)},
+    {
+        "reason": Nullable(Str()),
+        "n_planes": Nullable(Int(low=0, high=_MAX_PLANES)),
+        "source": Nullable(Str(("synthetic", "colmap", "sfm"))),
+        "resumed": Bool(),
+        "planes_json": Nullable(Str(name="relative")),
+        "timings": Map(Num(low=0.0)),
+    },
+    check=_check_record,
+)
+#: The schema of ``index.json`` (the module docstring), as :func:`read_index` checks it.
+INDEX_SCHEMA = Obj(
+    {"scenes": Arr(_RECORD_SCHEMA)},
+    {
+        "root": Nullable(Str()),
+        "settings": Obj({}),
+        "counts": Obj({s: Int(low=0) for s in _STATUSES}),
+    },
+    header=(INDEX_FORMAT, INDEX_VERSION),
+    check=_check_index,
+)
 
 
 def _write_index(

@@ -60,8 +60,10 @@ from typing import Any
 import numpy as np
 
 from .._internal.checks import check_instance
-from .._internal.io import Fields, atomic_open, check_path, read_json
+from .._internal.io import atomic_open, check_path
+from .._internal.jsondoc import Arr, At, Bool, Const, Int, Map, Nullable, Num, Obj, Str, load_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError
+from ..synthetic.io import check_camera_record
 from ._pictures import PLANE_COLORS, draw_planes, export_scene_3d, save_plane_overlays
 from .labels import ImageLabels, image_labels
 from .pipeline import SceneAnnotation
@@ -364,57 +366,113 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     symplane.errors.FileFormatError: read_annotation_json: ... has format 'other'; ...
     """
     func = "read_annotation_json"
-    check_path(path, func)
-    top = Fields(read_json(path, func), path, func)
-    top.format_version(ANNOTATION_FORMAT, ANNOTATION_VERSION)
-    n_planes = len(top.list_("planes"))
-    for i in range(n_planes):
-        _check_plane_record(top.item("planes", i))
-    if top.has("images"):
-        for i in range(len(top.list_("images"))):
-            rec = top.item("images", i)
-            rec.str_("name")
-            rec.int_("width", minimum=1)
-            rec.int_("height", minimum=1)
-            rec.array("K", (3, 3))
-            rec.array("cam_from_world", (4, 4))
-            if any(rec.has(k) for k in _LABEL_KEYS):
-                _check_image_labels(rec, n_planes)
-    return top.doc
+    doc: dict[str, Any] = load_json(check_path(path, func), func, ANNOTATION_SCHEMA)
+    return doc
 
 
 #: The per-image label fields, written together (files from before them have none).
 _LABEL_KEYS = ("planes_cam", "visible", "visibility_source")
 _SOURCES = ("depth", "sparse", "none")
+_FINITE = Num()
+_COUNT = Int(low=0)
 
 
-def _check_image_labels(rec: Fields, n_planes: int) -> None:
-    eq = rec.array("planes_cam", (None, 4))
-    vis = rec.array("visible", (None,), kind="bool")
-    for key, rows in (("planes_cam", len(eq)), ("visible", len(vis))):
-        if rows != n_planes:
-            rec.fail(
-                f"field `{rec.where}{key}` must hold one entry per plane ({n_planes}); got {rows}"
+def _nonzero_normal(rows: list[list[float]], at: At) -> None:
+    """Each ``[nx, ny, nz, ...]`` row of ``rows`` has a non-zero normal."""
+    for i, row in enumerate(rows):
+        if not any(v != 0 for v in row[:3]):
+            at.index(i).fail(f"field `{at.index(i).field}` has a zero normal")
+
+
+def _check_plane(rec: dict[str, Any], at: At) -> None:
+    if not any(v != 0 for v in rec["normal"]):
+        at.fail(f"field `{at.key('normal').field}` must be non-zero; got {rec['normal']}")
+
+
+def _check_labels(rec: dict[str, Any], at: At, n_planes: int) -> None:
+    """An image's labels: all three fields or none, one entry per plane, consistent."""
+    if not any(k in rec for k in _LABEL_KEYS):
+        return
+    for key in _LABEL_KEYS:
+        if key not in rec:
+            at.fail(f"field `{at.key(key).field}` is missing")
+    _LABELS.check(rec, at)
+    for key in ("planes_cam", "visible"):
+        if len(rec[key]) != n_planes:
+            at.fail(
+                f"field `{at.key(key).field}` must hold one entry per plane ({n_planes}); "
+                f"got {len(rec[key])}"
             )
-    bad = np.flatnonzero(~(np.linalg.norm(eq[:, :3], axis=1) > 0))
-    if len(bad):
-        rec.fail(f"field `{rec.where}planes_cam[{int(bad[0])}]` has a zero normal")
-    source = rec.str_("visibility_source")
-    if source not in _SOURCES:
-        rec.fail(
-            f"field `{rec.where}visibility_source` must be one of {', '.join(_SOURCES)}; "
-            f"got {source!r}"
-        )
-    if source == "none" and vis.any():
-        rec.fail(f"field `{rec.where}visible` must be all false when the source is 'none'")
+    _nonzero_normal(rec["planes_cam"], at.key("planes_cam"))
+    if rec["visibility_source"] == "none" and any(rec["visible"]):
+        at.fail(f"field `{at.key('visible').field}` must be all false when the source is 'none'")
 
 
-def _check_plane_record(rec: Fields) -> None:
-    normal = rec.array("normal", (3,))
-    if not np.linalg.norm(normal) > 0:
-        rec.fail(f"field `{rec.where}normal` must be non-zero; got {normal.tolist()}")
-    rec.number("offset")
-    if rec.number("support") < 0:
-        rec.fail(f"field `{rec.where}support` must be >= 0")
-    if rec.has("n_pairs"):
-        rec.int_("n_pairs", minimum=0)
+def _check_document(doc: dict[str, Any], at: At) -> None:
+    """Cross-field checks: unique image names, labels against the planes."""
+    images = doc.get("images", [])
+    names = [rec["name"] for rec in images]
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})[0]
+        at.fail(f"field `images` names the image {twice!r} twice")
+    for i, rec in enumerate(images):
+        _check_labels(rec, at.key("images").index(i), len(doc["planes"]))
+
+
+_PLANE = Obj(
+    {"normal": Arr(_FINITE, 3), "offset": _FINITE, "support": Num(low=0.0)},
+    {
+        "n_pairs": _COUNT,
+        "completed": Bool(),
+        "angle_spread_deg": Num(low=0.0),
+        "offset_spread": Num(low=0.0),
+        "pairs": Arr(Arr(Str(name="relative"), 2)),
+    },
+    check=_check_plane,
+)
+_LABELS = Obj(
+    {
+        "planes_cam": Arr(Arr(_FINITE, 4)),
+        "visible": Arr(Bool()),
+        "visibility_source": Str(_SOURCES),
+    }
+)
+_IMAGE = Obj(
+    {
+        "name": Str(name="relative"),
+        "width": Int(low=1),
+        "height": Int(low=1),
+        "K": Arr(Arr(_FINITE, 3), 3),
+        "cam_from_world": Arr(Arr(_FINITE, 4), 4),
+    },
+    check=check_camera_record,
+)
+_PAIR = Obj(
+    {"query": Str(name="relative"), "flipped": Str(name="relative"), "status": Str()},
+    {
+        "n_candidates": _COUNT,
+        "n_matches": _COUNT,
+        "n_lifted": _COUNT,
+        "n_inliers": _COUNT,
+        "rms": Nullable(Num(low=0.0)),
+        "plane": Nullable(Arr(_FINITE, 4)),
+        "cluster": Int(low=-1),
+    },
+)
+#: The schema of ``planes.json`` (the module docstring), as :func:`read_annotation_json` checks.
+ANNOTATION_SCHEMA = Obj(
+    {
+        "frame": Const("world"),
+        "scale": Num(low=0.0, strict_low=True),
+        "planes": Arr(_PLANE),
+    },
+    {
+        "plane_equation": Const("n . x + d = 0"),
+        "images": Arr(_IMAGE),
+        "pairs": Arr(_PAIR),
+        "settings": Obj({}),
+        "timings": Map(Num(low=0.0)),
+    },
+    header=(ANNOTATION_FORMAT, ANNOTATION_VERSION),
+    check=_check_document,
+)

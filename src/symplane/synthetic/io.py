@@ -37,12 +37,14 @@ from .._internal.io import (
     check_image_size,
     check_path,
     load_npy,
-    read_json,
     read_png,
+    within,
     write_png,
     write_text_atomic,
 )
+from .._internal.jsondoc import Arr, At, Bool, Int, Num, Obj, Str, load_json
 from .._internal.types import FloatArray
+from ..camera import Camera
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ..plane import Plane
 from .render import View
@@ -246,19 +248,89 @@ def _jsonable(value: Any) -> Any:
 
 
 def _read_meta(root: Path, func: str = "load_scene") -> Fields:
-    """``scene.json`` of ``root``, with its top-level fields and view records checked."""
+    """``scene.json`` of ``root``, checked against :data:`SCENE_SCHEMA`."""
     path = root / "scene.json"
     if not path.is_file():
         raise FileNotFoundError(f"{func}: no scene.json in {str(root)!r}")
-    meta = Fields(read_json(path, func), path, func)
-    meta.format_version(FORMAT, FORMAT_VERSION)
-    meta.str_("kind")
-    meta.int_("seed")
-    meta.int_("n_building_faces", minimum=0)
-    _planes(meta, "planes_world")
-    for i in range(len(meta.list_("views"))):
-        _view_meta(meta.item("views", i))
-    return meta
+    within(root, path, func)
+    return Fields(load_json(path, func, SCENE_SCHEMA), path, func)
+
+
+def check_camera_record(rec: dict[str, Any], at: At) -> None:
+    """A record's ``K``, ``cam_from_world``, ``height`` and ``width`` make a valid camera.
+
+    The cross-field check of the view records of ``scene.json`` and the image records of
+    ``planes.json``: positive focal lengths and last row ``[0, 0, 1]`` (a singular ``K`` is
+    refused), a rigid pose, and at most :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels. The
+    message names the file, the field and the view.
+    """
+    what = f"`{at.field}` ({rec.get('name')!r})"
+    check_image_size(rec["height"], rec["width"], f"{at.func}: {at.path!r}: {what}")
+    try:
+        Camera(
+            np.array(rec["K"], np.float64),
+            np.array(rec["cam_from_world"], np.float64),
+            rec["height"],
+            rec["width"],
+        )
+    except SymplaneError as err:
+        at.fail(f"{what} is not a valid camera: {err}")
+
+
+def _nonzero_normals(rows: list[list[float]], at: At) -> None:
+    for i, row in enumerate(rows):
+        if not any(v != 0 for v in row[:3]):
+            at.fail(f"field `{at.field}` has a plane with a zero normal (row {i})")
+
+
+def _check_view(rec: dict[str, Any], at: At) -> None:
+    _nonzero_normals(rec["planes_cam"], at.key("planes_cam"))
+    if len(rec["visible"]) != len(rec["planes_cam"]):
+        at.fail(
+            f"field `{at.key('visible').field}` must hold one flag per plane of planes_cam "
+            f"({len(rec['planes_cam'])}); got {len(rec['visible'])}"
+        )
+    check_camera_record(rec, at)
+
+
+def _check_scene(doc: dict[str, Any], at: At) -> None:
+    _nonzero_normals(doc["planes_world"], at.key("planes_world"))
+    names = [v["name"] for v in doc["views"]]
+    if len(set(names)) != len(names):
+        twice = sorted({n for n in names if names.count(n) > 1})[0]
+        at.fail(f"field `views` names the view {twice!r} twice")
+
+
+_NUM = Num()
+_VIEW_SCHEMA = Obj(
+    {
+        "name": Str(name="plain"),
+        "height": Int(low=1),
+        "width": Int(low=1),
+        "K": Arr(Arr(_NUM, 3), 3),
+        "cam_from_world": Arr(Arr(_NUM, 4), 4),
+        "planes_cam": Arr(Arr(_NUM, 4)),
+        "visible": Arr(Bool()),
+    },
+    check=_check_view,
+)
+#: The schema of ``scene.json`` (the module docstring), as :func:`load_scene` checks it.
+SCENE_SCHEMA = Obj(
+    {
+        "kind": Str(),
+        "seed": Int(),
+        "n_building_faces": Int(low=0),
+        "planes_world": Arr(Arr(_NUM, 4)),
+        "views": Arr(_VIEW_SCHEMA),
+    },
+    {
+        "scale": Num(low=0.0, strict_low=True),
+        "center": Arr(_NUM, 3),
+        "world_from_local": Arr(Arr(_NUM, 4), 4),
+    },
+    header=(FORMAT, FORMAT_VERSION),
+    check=_check_scene,
+)
 
 
 def _planes(fields: Fields, key: str) -> Plane[npt.NDArray[Any]]:
@@ -267,6 +339,10 @@ def _planes(fields: Fields, key: str) -> Plane[npt.NDArray[Any]]:
     if not (norms > 0).all():  # Plane would reject it, without naming the file
         fields.fail(f"field `{fields.where}{key}` has a plane with a zero normal")
     return Plane(eq[:, :3], eq[:, 3])
+
+
+# The files of a view: folder and suffix.
+_VIEW_FILES = (("rgb", "png"), ("depth", "npy"), ("valid", "png"), ("faces", "npy"))
 
 
 class _ViewMeta(NamedTuple):
@@ -293,10 +369,13 @@ def _view_meta(rec: Fields) -> _ViewMeta:
 def _load_view(root: Path, rec: Fields, n_building_faces: int) -> View:
     m = _view_meta(rec)
     func = rec.func
-    rgb = read_png(root / "rgb" / f"{m.name}.png", size=m.size)
-    depth = load_npy(root / "depth" / f"{m.name}.npy", func, shape=m.size, kinds="f")
-    valid_png = read_png(root / "valid" / f"{m.name}.png", size=m.size)
-    faces = load_npy(root / "faces" / f"{m.name}.npy", func, shape=m.size, kinds="iu")
+    files = {sub: root / sub / f"{m.name}.{ext}" for sub, ext in _VIEW_FILES}
+    for file in files.values():
+        within(root, file, func)
+    rgb = read_png(files["rgb"], size=m.size)
+    depth = load_npy(files["depth"], func, shape=m.size, kinds="f")
+    valid_png = read_png(files["valid"], size=m.size)
+    faces = load_npy(files["faces"], func, shape=m.size, kinds="iu")
     if rgb.ndim != 3 or valid_png.ndim != 2:
         rec.fail(f"view {m.name!r}: rgb/ must hold an RGB PNG and valid/ a grayscale PNG")
     valid = valid_png > 127
