@@ -15,11 +15,19 @@ from typing import Any, Generic, TypeVar
 
 from ._pool import imap_in_pool, limit_threads
 
-__all__ = ["import_distributed", "run_dask", "run_processes"]
+__all__ = [
+    "START_ATTEMPTS",
+    "import_distributed",
+    "run_dask",
+    "run_processes",
+    "start_local_cluster",
+]
 
 _T = TypeVar("_T")
 _R = TypeVar("_R")
 
+#: How many times a local Dask cluster is started before the batch gives up.
+START_ATTEMPTS = 3
 # The extra that provides the Dask engine (pyproject.toml).
 _DASK_HINT = "install them with: pip install 'symplane[dask]'"
 
@@ -64,19 +72,41 @@ def import_distributed(func: str) -> Any:
         ) from err
 
 
+def start_local_cluster(distributed: Any, workers: int, attempts: int = START_ATTEMPTS) -> Any:
+    """A ``LocalCluster`` of ``workers`` one-thread processes, its start retried.
+
+    A worker that dies while the cluster starts (killed, or out of memory) makes
+    ``LocalCluster`` raise ``RuntimeError: Nanny failed to start``; the start is tried
+    ``attempts`` times in all, then a :class:`ChildProcessError` says so on one line.
+    """
+    last: BaseException | None = None
+    for _ in range(attempts):
+        try:
+            # One thread per worker process: a scene is annotated serially, like a pool worker.
+            # The scheduler's HTTP server on any free port (the default 8787 may be taken).
+            return distributed.LocalCluster(
+                n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
+            )
+        except (RuntimeError, OSError, TimeoutError) as err:  # a worker died while starting
+            last = err
+    raise ChildProcessError(
+        f"annotate_many: the local Dask cluster did not start in {attempts} attempts "
+        f"({type(last).__name__}: {' '.join(str(last).split())}); nothing was annotated"
+    )
+
+
 def run_dask(
     fn: Callable[[_T], _R], jobs: Sequence[_T], workers: int, address: str | None
 ) -> Generator[tuple[int, _R | BaseException], None, None]:
     """Each job a task of a Dask cluster: the one at ``address``, or a new local one."""
     distributed = import_distributed("annotate_many")
-    cluster = None
-    if address is None:
-        # One thread per worker process: a scene is annotated serially, like a pool worker.
-        # The scheduler's HTTP server on any free port (the default 8787 may be taken).
-        cluster = distributed.LocalCluster(
-            n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=":0"
-        )
-    client = distributed.Client(address if address is not None else cluster)
+    cluster = None if address is not None else start_local_cluster(distributed, workers)
+    try:
+        client = distributed.Client(address if address is not None else cluster)
+    except BaseException:
+        if cluster is not None:
+            cluster.close()
+        raise
     futures: list[Any] = []
     try:
         run = secrets.token_hex(4)  # task keys unique to this run on a shared scheduler

@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 from .._internal.checks import check_int
-from .._internal.io import write_text_atomic
+from .._internal.io import within, write_text_atomic
 from .._internal.jsondoc import Arr, At, Bool, Int, Map, Nullable, Num, Obj, Str, load_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ._engines import import_distributed, run_dask, run_processes
@@ -214,7 +214,9 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
     A folder is a scene if it is a saved synthetic scene (it has a ``scene.json``) or holds
     images directly (:data:`~symplane.annotate.IMAGE_SUFFIXES`); the folders inside a scene
     (``rgb/``, ``sparse/``, ...) are not searched. Hidden folders (``.name``) are skipped.
-    ``root`` that is itself a scene is the only scene, named after its folder.
+    ``root`` that is itself a scene is the only scene, named after its folder. A symbolic
+    link to a folder is followed only when it leads to a folder inside ``root`` (nothing
+    outside the folder a batch is given is read); loops are visited once.
 
     Parameters
     ----------
@@ -255,6 +257,7 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
         return [itself]
     found: list[SceneFolder] = []
     seen: set[Path] = set()
+    base_real = base.resolve()
     stack = [base]
     while stack:
         folder = stack.pop()
@@ -267,8 +270,8 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
         except OSError:
             continue
         for child in reversed(children):
-            if child.name.startswith("."):
-                continue
+            if child.name.startswith(".") or not child.resolve().is_relative_to(base_real):
+                continue  # hidden, or a link that leads out of the root: never followed
             scene = _as_scene(child, child.relative_to(base).as_posix())
             if scene is not None:
                 found.append(scene)
@@ -330,6 +333,8 @@ def _annotate_one(job: _SceneJob) -> BatchRecord:
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
     try:
+        if sc.reconstruction is not None:
+            within(sc.path, sc.reconstruction, "annotate_many")  # a model linked from outside
         scene = load_scene_images(
             sc.path,
             reconstruction=sc.reconstruction,
@@ -626,6 +631,9 @@ def annotate_many(
         On a bad argument or option (nothing is written then).
     ImportError
         If the engine or the progress bar needs a missing dependency.
+    ChildProcessError
+        If a local Dask cluster did not start in three attempts (a worker killed while
+        starting, say); one line says why.
     KeyboardInterrupt
         After an interrupt: the workers are stopped and the index says which scenes were
         ``skipped``.

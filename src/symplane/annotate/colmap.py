@@ -33,6 +33,7 @@ from .._internal.io import inside
 from .._internal.optional import require
 from ..camera import colmap_to_opencv_pixels
 from ..errors import ArgumentTypeError
+from ._colmap_files import check_model_files, check_reconstruction
 from ._options import check_bool, check_callable, check_path, optional_int, optional_path
 from .scene import (
     AnnotationInputError,
@@ -96,7 +97,15 @@ def read_colmap(
     ------
     AnnotationInputError
         If the folder holds no reconstruction, or fewer than ``min_registered`` images are
-        registered.
+        registered (or, for a reconstruction object, it holds what a file may not, below).
+    FileFormatError
+        If a file of the model is malformed: a binary file that is truncated, has trailing
+        bytes or declares more records than it holds, an unknown camera model, an image name
+        that is not UTF-8 or leads outside ``image_dir``, a NaN or infinite point, camera
+        parameter or pose, a focal length that is not positive, an image larger than
+        :data:`symplane.errors.MAX_IMAGE_PIXELS`, a pose that is not rigid, or a file that is
+        not a regular file inside the model folder (checked before pycolmap reads it, see
+        :mod:`symplane.annotate._colmap_files`).
     InvalidArgumentError
         If a path is not a path, ``reconstruction`` neither a path nor a reconstruction
         (:class:`ArgumentTypeError`), or ``min_registered`` / ``n_images`` not integers >= 1 / 0.
@@ -127,12 +136,15 @@ def read_colmap(
             raise AnnotationInputError(
                 f"{func}: {str(folder)!r} holds no COLMAP reconstruction (images.bin/.txt)"
             )
+        check_model_files(folder, func)  # before pycolmap trusts a count or a length
         try:
             rec = pycolmap.Reconstruction(str(folder))
         except Exception as err:  # pycolmap raises its own runtime errors
             raise AnnotationInputError(f"{func}: cannot read {str(folder)!r}: {err}") from err
+        check_reconstruction(rec, repr(str(folder)), from_files=True)
     else:
         rec = _reconstruction_object(reconstruction, func)
+        check_reconstruction(rec, "`reconstruction`", from_files=False)
     regs = [img for _, img in sorted(rec.images.items()) if img.has_pose]
     total = n_images if n_images is not None else len(rec.images)
     if len(regs) < min_registered:

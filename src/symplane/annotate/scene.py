@@ -22,8 +22,10 @@ from typing import Any
 
 import numpy as np
 
+from .. import errors
 from .._internal.checks import check_int
-from .._internal.io import check_image_size, jpeg_size, png_size, read_png, require_file
+from .._internal.images import image_header
+from .._internal.io import check_image_size, read_png, require_file, within
 from .._internal.optional import require
 from .._internal.types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import Camera, camera_center, unproject_depth
@@ -232,12 +234,13 @@ class SceneImages:
         Returns
         -------
         float
-            A positive scale (``1.0`` when there is no geometry at all).
+            A positive, finite scale (``1.0`` when there is no geometry at all).
 
         Raises
         ------
         AnnotationInputError
-            Never for well-formed scenes; documented for symmetry with the loaders.
+            If a distance is not finite (a NaN point or pose) or the median is 0: never a
+            silent fallback (the loaders refuse such files first).
         """
         dists: list[FloatArray] = []
         for f in self.frames:
@@ -259,8 +262,22 @@ class SceneImages:
             ]
         if not dists:
             return 1.0
-        med = float(np.median(np.concatenate(dists)))
-        return med if med > 0 and np.isfinite(med) else 1.0
+        every = np.concatenate(dists)
+        if not np.isfinite(every).all():
+            # A NaN point or camera centre: the median would be NaN (once silently 1.0, and
+            # every tolerance relative to it wrong). The loaders refuse such input; a scene
+            # built by hand gets this error instead.
+            raise AnnotationInputError(
+                f"SceneImages.scale: {int((~np.isfinite(every)).sum())} of {every.size} "
+                "camera-to-point distances are not finite (NaN or infinite points or poses)"
+            )
+        med = float(np.median(every))
+        if not med > 0:
+            raise AnnotationInputError(
+                "SceneImages.scale: the median camera-to-point distance is 0 (every point "
+                "sits at a camera centre); the scene has no scale"
+            )
+        return med
 
 
 def read_image(path: str | Path) -> ImageArray:
@@ -269,7 +286,7 @@ def read_image(path: str | Path) -> ImageArray:
     Parameters
     ----------
     path : str or Path
-        The image file: PNG or JPEG, or any other format OpenCV decodes.
+        The image file: PNG, JPEG, TIFF, BMP or WebP (OpenCV decodes all but 8-bit PNG).
 
     Returns
     -------
@@ -283,9 +300,12 @@ def read_image(path: str | Path) -> ImageArray:
     InvalidArgumentError
         If ``path`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
     FileFormatError
-        If a PNG or JPEG file is truncated or corrupt, or declares more than
-        :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels (checked from its header before
-        decoding).
+        If the file is empty, larger than :data:`symplane.errors.MAX_FILE_BYTES`, not a PNG,
+        JPEG, TIFF, BMP or WebP file (recognised by its first bytes; other formats are refused
+        because their size cannot be checked before decoding), truncated or corrupt, declares
+        more than :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels (checked from its header,
+        before anything is decoded or allocated), or is a symbolic link that leads out of its
+        folder.
 
     Shapes
     ------
@@ -300,24 +320,32 @@ def read_image(path: str | Path) -> ImageArray:
     >>> read_image(p).shape
     (2, 3, 3)
     """
-    p = require_file(check_path(path, "read_image", "path"), "read_image", AnnotationInputError)
-    where = f"read_image: {str(p)!r}"
+    func = "read_image"
+    p = check_path(path, func, "path")
+    within(p.parent, p, func)  # a link that leads out of the file's folder is not followed
+    require_file(p, func, AnnotationInputError)  # a FIFO or a folder is never opened
+    where = f"{func}: {str(p)!r}"
+    if p.stat().st_size > errors.MAX_FILE_BYTES:
+        raise FileFormatError(
+            f"{where} is {p.stat().st_size} bytes, more than symplane.errors.MAX_FILE_BYTES = "
+            f"{errors.MAX_FILE_BYTES}"
+        )
     raw = p.read_bytes()
     # The header is read (and the file checked for completeness) before any decoder runs, so
     # a damaged photo is an error naming it, and a decompression bomb allocates nothing.
-    if raw[:8] == b"\x89PNG\r\n\x1a\n":
-        size, supported = png_size(raw, where)
-        check_image_size(*size, where)
-        if supported:
-            img = read_png(p)
-            return np.ascontiguousarray(np.stack([img] * 3, -1) if img.ndim == 2 else img)
-    elif raw[:2] == b"\xff\xd8":
-        check_image_size(*jpeg_size(raw, where), where)
-    cv2 = require("cv2", "read_image")
+    kind, size = image_header(raw, where)
+    check_image_size(*size, where)
+    if kind == "PNG":
+        img = read_png(p)
+        return np.ascontiguousarray(np.stack([img] * 3, -1) if img.ndim == 2 else img)
+    cv2 = require("cv2", func)
     flags = cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION
-    bgr = cv2.imdecode(np.frombuffer(raw, np.uint8), flags)
+    try:
+        bgr = cv2.imdecode(np.frombuffer(raw, np.uint8), flags)
+    except cv2.error as err:  # a header that passed, and a body OpenCV refuses
+        raise FileFormatError(f"{where} cannot be decoded as {kind} ({err})") from None
     if bgr is None:
-        raise AnnotationInputError(f"read_image: cannot decode {str(p)!r} as an image")
+        raise AnnotationInputError(f"{func}: cannot decode {str(p)!r} as an image")
     check_image_size(bgr.shape[0], bgr.shape[1], where)
     return np.ascontiguousarray(bgr[:, :, ::-1])
 
@@ -341,6 +369,10 @@ def list_images(folder: str | Path) -> list[Path]:
         If ``folder`` is not a directory or holds no image.
     InvalidArgumentError
         If ``folder`` is not a path (:class:`ArgumentTypeError`) or is the empty string.
+    FileFormatError
+        If an image file is a symbolic link that leads outside ``folder`` (nothing outside
+        the folder is read; links to files inside it are fine). FIFOs, sockets and folders
+        are not images and are left out.
 
     Shapes
     ------
@@ -362,7 +394,11 @@ def image_files(folder: Any, func: str, name: str) -> list[Path]:
     root = check_path(folder, func, name)
     if not root.is_dir():
         raise AnnotationInputError(f"{func}: {str(root)!r} is not a directory (`{name}`)")
+    # Regular files only (is_file follows links and skips FIFOs, sockets and folders); a link
+    # that leads out of the folder is refused, never followed.
     files = sorted(p for p in root.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    for p in files:
+        within(root, p, func)
     if not files:
         raise AnnotationInputError(
             f"{func}: {str(root)!r} holds no image files "

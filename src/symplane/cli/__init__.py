@@ -45,7 +45,8 @@ them in the JSON format of ``annotate`` (``support`` is each plane's score, ``sc
 bounding-box diagonal).
 
 Exit status: 0 on success; 2 for bad input (a bad option or folder, an empty folder, an
-unreadable image, a missing dependency), with one ``symplane: error: ...`` line on stderr; 1 when
+unreadable image, a malformed input file such as a ``scene.json`` that is not a scene, a missing
+dependency), with one ``symplane: error: ...`` line on stderr; 1 when
 the reconstruction registers too few images or another step fails, or when a scene of a batch
 failed (one ``symplane: failed: <scene>: <reason>`` line each); 130 (128 + SIGINT) after
 Ctrl-C and 143 (128 + SIGTERM) after SIGTERM, which is handled like Ctrl-C: the process pool is

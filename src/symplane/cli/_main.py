@@ -11,7 +11,7 @@ from contextlib import contextmanager
 from types import FrameType
 
 from .. import __version__
-from ..errors import AnnotationInputError, InvalidArgumentError, SymplaneError
+from ..errors import AnnotationInputError, FileFormatError, InvalidArgumentError, SymplaneError
 from ._annotate import add_annotate, add_batch, annotate, annotate_batch, prepare, prepare_batch
 from ._common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED, Parser, stderr
 from ._mirror import add_mirror, mirror, prepare_mirror
@@ -104,7 +104,7 @@ def _run(args: argparse.Namespace, received: list[int]) -> int:
             else:
                 scenes = prepare_batch(args)
                 work = lambda: annotate_batch(args, scenes)  # noqa: E731
-        except (AnnotationInputError, InvalidArgumentError, ImportError) as err:
+        except (AnnotationInputError, FileFormatError, InvalidArgumentError, ImportError) as err:
             _error(err)  # nothing slow has started: always bad input
             return EXIT_BAD_INPUT
         # Installed after the checks imported pycolmap: its glog installs a SIGTERM handler
@@ -114,6 +114,9 @@ def _run(args: argparse.Namespace, received: list[int]) -> int:
     except AnnotationInputError as err:
         _error(err)
         return EXIT_FAILED if "registered" in str(err) else EXIT_BAD_INPUT
+    except FileFormatError as err:  # a malformed input file (scene.json, a model, an image)
+        _error(err)
+        return EXIT_BAD_INPUT
     except ImportError as err:
         _error(err)
         return EXIT_BAD_INPUT
@@ -134,7 +137,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         0 on success; 2 for bad input (a bad option, an unwritable ``--out``/``--viz``, an empty
-        folder, an unreadable image, a missing dependency), checked before any slow step; 1
+        folder, an unreadable image, a malformed input file (a
+        :class:`~symplane.errors.FileFormatError`), a missing dependency); 1
         when the reconstruction registers too few images or another step fails, or when a
         scene of ``annotate-batch`` failed (the others are annotated all the same); 130 after
         Ctrl-C (``KeyboardInterrupt``) and 143 after SIGTERM. Each failure prints one line on
@@ -157,14 +161,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     >>> main(["annotate", tempfile.mkdtemp(), "--out", "x.json", "--workers", "0"])
     2
     """
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:
-        if exc.code in (0, None):  # --help
-            raise
-        return EXIT_BAD_INPUT  # argparse printed the one-line message
     received = [int(signal.SIGINT)]  # what a KeyboardInterrupt means unless SIGTERM raised it
     try:
+        try:
+            args = build_parser().parse_args(argv)
+        except SystemExit as exc:
+            if exc.code in (0, None):  # --help
+                raise
+            return EXIT_BAD_INPUT  # argparse printed the one-line message
         if args.command in ("annotate", "annotate-batch", "mirror"):
             return _run(args, received)
     except KeyboardInterrupt:
