@@ -8,6 +8,7 @@ Profiles: ``ci`` (derandomized, moderate example count; selected when ``CI`` is 
 from __future__ import annotations
 
 import os
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -62,7 +63,11 @@ def data_dir() -> Path:
 
 @pytest.fixture
 def berlin_photos(data_dir: Path, tmp_path: Path) -> Path:
-    """The Berlin photos as links in a temporary folder (SfM writes beside them, never in data)."""
+    """The Berlin photos copied to a temporary folder (SfM writes beside them, never in data).
+
+    Copied, not linked: symplane reads nothing outside the folder it is given, and a link to
+    ``data/`` leads outside it.
+    """
     pytest.importorskip("pycolmap")
     src = data_dir / "berlin"
     if not src.is_dir():
@@ -70,7 +75,7 @@ def berlin_photos(data_dir: Path, tmp_path: Path) -> Path:
     folder = tmp_path / "berlin"
     folder.mkdir()
     for p in sorted(src.glob("*.jpg")):
-        (folder / p.name).symlink_to(p.resolve())
+        shutil.copyfile(p, folder / p.name)
     return folder
 
 

@@ -110,7 +110,7 @@ def test_failed_viz_leaves_the_previous_planes_json(
     monkeypatch: pytest.MonkeyPatch,
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    from symplane.annotate import export
+    from symplane.annotate import _staging
 
     out = tmp_path / "planes.json"
     out.write_text('{"previous": true}')
@@ -119,7 +119,7 @@ def test_failed_viz_leaves_the_previous_planes_json(
     def broken(*args: Any, **kwargs: Any) -> Any:
         raise OSError("disk full")
 
-    monkeypatch.setattr(export, "save_plane_overlays", broken)
+    monkeypatch.setattr(_staging, "save_plane_overlays", broken)  # where write_outputs finds it
     code = main(
         ["annotate", str(synthetic_folder), "--out", str(out), "--viz", str(viz), "--serial"]
     )

@@ -118,7 +118,8 @@ def image_header(raw: bytes, where: str) -> tuple[str, tuple[int, int]]:
     if raw[:4] == b"RIFF" and raw[8:12] == b"WEBP":
         return "WebP", webp_size(raw, where)
     raise FileFormatError(
-        f"{where} is not a {', '.join(FORMATS[:-1])} or {FORMATS[-1]} file (it starts with "
+        f"{where} cannot decode the file: it is not a {', '.join(FORMATS[:-1])} or "
+        f"{FORMATS[-1]} file (it starts with "
         f"{raw[:8]!r}); other formats are refused, as their size cannot be checked before "
         "decoding"
     )

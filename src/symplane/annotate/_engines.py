@@ -77,7 +77,7 @@ def start_local_cluster(distributed: Any, workers: int, attempts: int = START_AT
 
     A worker that dies while the cluster starts (killed, or out of memory) makes
     ``LocalCluster`` raise ``RuntimeError: Nanny failed to start``; the start is tried
-    ``attempts`` times in all, then a :class:`ChildProcessError` says so on one line.
+    ``attempts`` times in all, then an :class:`OSError` says so on one line.
     """
     last: BaseException | None = None
     for _ in range(attempts):
@@ -89,7 +89,7 @@ def start_local_cluster(distributed: Any, workers: int, attempts: int = START_AT
             )
         except (RuntimeError, OSError, TimeoutError) as err:  # a worker died while starting
             last = err
-    raise ChildProcessError(
+    raise OSError(
         f"annotate_many: the local Dask cluster did not start in {attempts} attempts "
         f"({type(last).__name__}: {' '.join(str(last).split())}); nothing was annotated"
     )

@@ -631,7 +631,7 @@ def annotate_many(
         On a bad argument or option (nothing is written then).
     ImportError
         If the engine or the progress bar needs a missing dependency.
-    ChildProcessError
+    OSError
         If a local Dask cluster did not start in three attempts (a worker killed while
         starting, say); one line says why.
     KeyboardInterrupt

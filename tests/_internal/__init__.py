@@ -1,0 +1,1 @@
+"""Tests of the private kernels (symplane._internal)."""

@@ -1,0 +1,1 @@
+"""Tests of symplane.annotate, one file per module."""

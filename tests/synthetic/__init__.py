@@ -1,0 +1,1 @@
+"""Tests of symplane.synthetic, one file per module."""
