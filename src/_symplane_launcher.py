@@ -7,7 +7,8 @@ catch it. This module lives outside the ``symplane`` package so that it runs bef
 it: it installs a SIGINT handler that prints the command line's one line and exits 130 at
 once (nothing has been written yet, so there is nothing to clean up), imports the command
 line, and puts Python's own handler back as :func:`symplane.cli.main`, which handles Ctrl-C
-itself for the rest of the run, starts. A Ctrl-C during the interpreter's own start-up, before
+itself for the rest of the run, starts; once it has returned, SIGINT is ignored while the
+interpreter shuts down. A Ctrl-C during the interpreter's own start-up, before
 this module's first line, is beyond any program's reach.
 
 It is the one module of the distribution outside ``symplane``, and it holds nothing else;
@@ -42,10 +43,15 @@ def main() -> int:
     try:
         if _PREVIOUS is not None:
             signal.signal(signal.SIGINT, _PREVIOUS)
-        return _main()
+        status = _main()
+        if _PREVIOUS is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
     except KeyboardInterrupt:  # between the handler's return and main's own ``try``
         sys.stderr.write("symplane: interrupted\n")
-        return _INTERRUPTED
+        status = _INTERRUPTED
+    # The run is over: a Ctrl-C while the interpreter shuts down has nothing left to stop and
+    # would only print a traceback (SIGINT is ignored from the line above on).
+    return status
 
 
 if __name__ == "__main__":
