@@ -18,7 +18,7 @@ from torch import Tensor, nn
 
 from .._internal.checks import check_int
 from ..errors import InvalidArgumentError, ShapeError
-from ._inputs import (
+from ._checks import (
     check_bool,
     check_dropout,
     check_int_seq,
@@ -37,9 +37,7 @@ __all__ = [
     "check_token_shape",
     "conv1x1",
     "grid_tokens",
-    "image_hw",
     "inv_log",
-    "memory_layer",
     "mlp",
     "resize",
     "sincos_grid",
@@ -142,30 +140,6 @@ def grid_tokens(tokens: Tensor, start: int, ph: int, pw: int) -> Tensor:
     return patches.reshape(b * s, ph * pw, c).transpose(1, 2).reshape(b * s, c, ph, pw)
 
 
-def image_hw(
-    images: Tensor | None, image_size: tuple[int, int] | None, patch_size: int, func: str
-) -> tuple[int, int]:
-    """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``; both multiples of the patch."""
-    if (images is None) == (image_size is None):
-        raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
-    if image_size is not None:
-        name = "image_size"
-        h, w = check_size_pair(image_size, func)
-    else:
-        name = "images"
-        # only the shape is read, so any dtype will do
-        x = check_tensor(
-            images, func, name, ndim=(4, 5), spec="[B, S, 3, H, W] or [S, 3, H, W]", real=False
-        )
-        h, w = int(x.shape[-2]), int(x.shape[-1])
-    if h <= 0 or w <= 0 or h % patch_size or w % patch_size:
-        raise ShapeError(
-            f"{func}: the height and width of `{name}` must be positive multiples of "
-            f"patch_size = {patch_size}; got {h}×{w}"
-        )
-    return h, w
-
-
 def check_token_shape(
     t: Tensor, start: int, ph: int, pw: int, dim: int, func: str, where: str
 ) -> None:
@@ -180,16 +154,6 @@ def check_token_shape(
             f"{func}: `aggregated_tokens_list{where}` must have shape [B, S, {want}, {dim}] "
             f"(patch_start_idx = {start} plus {ph}×{pw} patches); got {tuple(t.shape)}"
         )
-
-
-def memory_layer(tokens: Sequence[Tensor], layer: int, func: str) -> Tensor:
-    """The token tensor of layer ``layer`` (a head's ``memory_layer_idx``), range-checked."""
-    n = len(tokens)
-    if not -n <= layer < n:
-        raise ShapeError(
-            f"{func}: memory_layer_idx = {layer} is out of range for a list of {n} tensors"
-        )
-    return tokens[layer]
 
 
 def value_activation(x: Tensor, kind: str) -> Tensor:

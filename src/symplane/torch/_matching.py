@@ -1,7 +1,7 @@
 """Pieces shared by the two matchers and criteria (ArchSym's and the Direct baseline's).
 
 Private module: the Hungarian assignment of one image on the host, the labels of the matched
-queries and their weighted binary cross-entropy (input checks: ``_loss_inputs``).
+queries and their weighted binary cross-entropy (input checks: ``_checks``).
 """
 
 from __future__ import annotations

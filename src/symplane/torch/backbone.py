@@ -17,8 +17,8 @@ import torch
 from torch import Tensor, nn
 
 from .._internal.checks import check_int, check_real
-from ..errors import InvalidArgumentError, ShapeError
-from ._inputs import check_int_seq, check_outputs_finite, check_tensor
+from ..errors import InvalidArgumentError
+from ._checks import check_images, check_int_seq, check_outputs_finite
 from ._layers import sincos_grid
 from .head import DPTHead
 
@@ -39,26 +39,6 @@ def _block(dim: int, heads: int, mlp_ratio: float) -> nn.TransformerEncoderLayer
         batch_first=True,
         norm_first=True,
     )
-
-
-def check_images(images: Tensor, func: str, patch_size: int) -> Tensor:
-    """Check ``images``: a real tensor ``[B, S, 3, H, W]`` or ``[S, 3, H, W]``, as 5 axes.
-
-    Non-empty, with sides multiples of ``patch_size``; only metadata is read.
-    """
-    spec = "[B, S, 3, H, W] or [S, 3, H, W]"
-    x = check_tensor(images, func, "images", ndim=(4, 5), trailing=(3, None, None), spec=spec)
-    if x.ndim == 4:
-        x = x[None]
-    b, s, _, h, w = (int(v) for v in x.shape)
-    if b * s == 0:
-        raise ShapeError(f"{func}: `images` is empty; got shape {tuple(images.shape)}")
-    if h < 1 or w < 1 or h % patch_size or w % patch_size:
-        raise ShapeError(
-            f"{func}: the height and width of `images` must be positive multiples of "
-            f"patch_size = {patch_size}; got {h}×{w}"
-        )
-    return x
 
 
 class TinyAggregator(nn.Module):

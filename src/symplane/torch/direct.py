@@ -21,16 +21,18 @@ import torch
 from torch import Tensor, nn
 
 from .._internal.checks import check_bool, check_finite, check_instance, check_int, check_real
-from ..errors import InvalidArgumentError, NonFiniteInputError, ShapeError
+from ..errors import NonFiniteInputError, ShapeError
 from ..plane import Plane
-from ._inputs import check_tensor
-from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
-from ._loss_inputs import (
+from ._checks import (
     check_mapping,
     check_sequence,
+    check_tensor,
     check_torch_planes,
+    image_hw,
+    memory_layer,
     weight,
 )
+from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
 from ._matching import assign, attached_zero, matched, matched_bce
 from .extract import DEFAULT_LOGIT_THRESHOLD, check_duplicate_tol, duplicate_survivors
 
@@ -149,7 +151,7 @@ class DirectPlaneHead(nn.Module):
             If both or neither of ``images`` and ``image_size`` are given.
         """
         func = "DirectPlaneHead.forward"
-        h, w = _image_hw(images, image_size, self.patch_size, func)
+        h, w = image_hw(images, image_size, self.patch_size, func)
         ph, pw = h // self.patch_size, w // self.patch_size
         start = check_int(patch_start_idx, func, "patch_start_idx", low=0)
         mi = self.memory_layer_idx
@@ -233,43 +235,11 @@ def _check_outputs(
         ) from None
 
 
-def _image_hw(
-    images: Tensor | None, image_size: tuple[int, int] | None, patch: int, func: str
-) -> tuple[int, int]:
-    """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``, multiples of the patch."""
-    if (images is None) == (image_size is None):
-        raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
-    if images is not None:
-        spec = "[B, S, 3, H, W] or [S, 3, H, W]"
-        images = check_tensor(images, func, "images", floating=False)
-        if images.ndim not in (4, 5):
-            raise ShapeError(f"{func}: `images` must have shape {spec}; got {tuple(images.shape)}")
-        h, w, name = int(images.shape[-2]), int(images.shape[-1]), "images"
-    else:
-        if not isinstance(image_size, tuple | list) or len(image_size) != 2:
-            raise InvalidArgumentError(
-                f"{func}: `image_size` must be a pair (height, width); got {image_size!r}"
-            )
-        h = check_int(image_size[0], func, "image_size", low=1)
-        w = check_int(image_size[1], func, "image_size", low=1)
-        name = "image_size"
-    if h <= 0 or w <= 0 or h % patch or w % patch:
-        raise ShapeError(
-            f"{func}: the height and width of `{name}` must be positive multiples of "
-            f"patch_size = {patch}; got {h}×{w}"
-        )
-    return h, w
-
-
 def _memory_tokens(tokens: Any, layer: int, func: str) -> Tensor:
     """The token tensor of layer ``layer`` of ``aggregated_tokens_list``, checked."""
     name = "aggregated_tokens_list"
-    n = len(check_sequence(tokens, func, name, what="of tensors, one per layer"))
-    if not -n <= layer < n:
-        raise ShapeError(
-            f"{func}: `{name}` holds {n} tensors; memory_layer_idx = {layer} is out of range"
-        )
-    return check_tensor(tokens[layer], func, f"{name}[{layer}]", floating=True)
+    check_sequence(tokens, func, name, what="of tensors, one per layer")
+    return check_tensor(memory_layer(tokens, layer, func), func, f"{name}[{layer}]", floating=True)
 
 
 def _check_io(

@@ -20,8 +20,7 @@ from ..errors import (
 )
 from ..plane import Plane
 from ..sdf import fit_plane_to_sdf
-from ._inputs import check_tensor
-from ._loss_inputs import head_outputs
+from ._checks import check_tensor, head_outputs
 
 __all__ = [
     "DEFAULT_CONF_THRESHOLD",

@@ -22,16 +22,18 @@ from torch.utils.checkpoint import checkpoint
 
 from .._internal.checks import check_int
 from ..errors import InvalidArgumentError
-from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
-from ._inputs import (
+from ._checks import (
     check_bool,
     check_choice,
     check_fraction_open,
     check_optional_int,
     check_outputs_finite,
     check_size_pair,
+    image_hw,
+    memory_layer,
 )
-from ._layers import DPTBase, MemoryQueries, image_hw, memory_layer, value_activation, vggt_memory
+from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
+from ._layers import DPTBase, MemoryQueries, value_activation, vggt_memory
 
 __all__ = ["DPTHead", "SymmetryHead"]
 

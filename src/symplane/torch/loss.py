@@ -25,9 +25,9 @@ from torch import Tensor, nn
 
 from .._internal.checks import check_bool, check_instance, values_finite
 from ..errors import NonFiniteInputError, ShapeError
-from ._inputs import check_tensor
-from ._loss_inputs import (
-    check_positive,
+from ._checks import (
+    check_positive_values,
+    check_tensor,
     head_outputs,
     optional_count,
     optional_seed,
@@ -59,7 +59,7 @@ def _check(
     b, _, h, w = (int(v) for v in sdf.shape)
     pairs = symmetry_targets(targets, b, h, w, func)
     # log(c) and c·|ŝ - s| need c > 0 (the head's 1 + exp(·) is >= 1); NaN fails this too
-    check_positive(conf, func, "outputs['conf']", "the loss takes its log")
+    check_positive_values(conf, func, "outputs['conf']", "the loss takes its log")
     return sdf, conf, logits, pairs
 
 
@@ -186,7 +186,7 @@ class SymmetryMatcher(nn.Module):
             raise ShapeError(
                 f"{func}: `valid` must have shape [{h}, {w}]; got {tuple(valid.shape)}"
             )
-        check_positive(conf, func, "conf", "the cost takes its log")
+        check_positive_values(conf, func, "conf", "the cost takes its log")
         return self._cost(sdf, conf, logits, target_sdf, valid)
 
     def _cost(

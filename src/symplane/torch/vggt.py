@@ -24,8 +24,8 @@ import torch
 from torch import Tensor, nn
 
 from .._internal.checks import check_instance
-from ..errors import ArgumentTypeError, ShapeError
-from ._inputs import check_bool, check_module, check_tensor
+from ..errors import ArgumentTypeError
+from ._checks import check_bool, check_images, check_module
 
 __all__ = ["FrozenBackboneDetector", "VGGTLoadReport", "load_vggt_point_head"]
 
@@ -261,7 +261,7 @@ class FrozenBackboneDetector(nn.Module):
         ------
         - ``images``: ``[B, S, 3, H, W]``; points ``[B, S, H, W, 3]``; confidence ``[B, S, H, W]``
         """
-        images = _check_images(images, "FrozenBackboneDetector.backbone_outputs")
+        images = check_images(images, "FrozenBackboneDetector.backbone_outputs", add_batch=False)
         autocast = torch.autocast(
             images.device.type,
             dtype=self.autocast_dtype,
@@ -299,7 +299,7 @@ class FrozenBackboneDetector(nn.Module):
             If ``images`` is not ``[B, S, 3, H, W]`` (or ``[S, 3, H, W]``) or is empty
             (``ArgumentTypeError`` if not a real tensor); the backbone and the heads check more.
         """
-        images = _check_images(images, "FrozenBackboneDetector.forward")
+        images = check_images(images, "FrozenBackboneDetector.forward", add_batch=False)
         tokens, start, points, conf = self.backbone_outputs(images)
         out: dict[str, Tensor] = dict(self.head(tokens, images, start))
         if points is not None and conf is not None:
@@ -308,15 +308,3 @@ class FrozenBackboneDetector(nn.Module):
             out["points"] = points
             out["points_conf"] = conf
         return out
-
-
-def _check_images(images: Tensor, func: str) -> Tensor:
-    """A real, non-empty tensor ``[B, S, 3, H, W]`` (metadata only; the backbone checks more).
-
-    ``[S, 3, H, W]`` passes too, for backbones that add the batch axis themselves.
-    """
-    spec = "[B, S, 3, H, W]"
-    x = check_tensor(images, func, "images", ndim=(4, 5), trailing=(3, None, None), spec=spec)
-    if x.numel() == 0:
-        raise ShapeError(f"{func}: `images` is empty; got shape {tuple(x.shape)}")
-    return x
