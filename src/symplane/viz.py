@@ -67,7 +67,7 @@ def plane_basis(plane: Plane[Any]) -> tuple[FloatArray, FloatArray]:
     return basis_kernel(_host_plane(plane, "plane_basis", "plane"))
 
 
-def _check_size(size: Any, func: str) -> FloatArray:
+def _check_side(size: Any, func: str) -> FloatArray:
     """A side length >= 0: a number, or a finite array (broadcast later against the planes)."""
     if isinstance(size, bool | np.bool_ | int | float | np.integer | np.floating):
         return np.asarray(check_real(size, func, "size", low=0.0))
@@ -91,7 +91,7 @@ def _quads(
             f"{func}: `center` of shape {c.shape} does not broadcast against the planes' batch "
             f"shape {plane.shape}"
         ) from None
-    sz = _check_size(size, func)
+    sz = _check_side(size, func)
     try:
         np.broadcast_shapes(sz.shape, batch)
     except ValueError:

@@ -24,6 +24,7 @@ from ..errors import (
     InvalidArgumentError,
     NonFiniteInputError,
     ShapeError,
+    SymplaneError,
 )
 from ..options import value_checks_enabled
 from .backend import (
@@ -504,21 +505,32 @@ def check_fraction(value: Any, func: str, name: str) -> float:
     return check_real(value, func, name, low=0.0, high=1.0, low_open=True)
 
 
-def check_size(size: Any, func: str) -> tuple[int, int]:
-    """An image size ``(height, width)`` from one positive int or a pair of them."""
+def check_size(
+    size: Any,
+    func: str,
+    *,
+    low: int = 1,
+    high: int | None = None,
+    error: type[SymplaneError] = InvalidArgumentError,
+) -> tuple[int, int]:
+    """An image size ``(height, width)`` from one int or a pair of ints in ``[low, high]``.
+
+    Bools and non-integers are refused. ``error`` is the class raised (the synthetic renderer's
+    sizes are a :class:`ShapeError`, as documented there).
+    """
     pair = size if isinstance(size, (tuple, list)) else (size, size)
-    if len(pair) != 2:
-        raise InvalidArgumentError(
-            f"{func}: `size` must be an int or a pair (height, width); got {size!r}"
+    ints = len(pair) == 2 and all(
+        isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in pair
+    )
+    if not ints:
+        raise error(
+            f"{func}: `size` must be an int or a (height, width) pair of ints; got {size!r}"
         )
-    out = []
-    for s in pair:
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 1:
-            raise InvalidArgumentError(
-                f"{func}: `size` must be a positive int or a pair of them; got {size!r}"
-            )
-        out.append(int(s))
-    return out[0], out[1]
+    hw = (int(pair[0]), int(pair[1]))
+    if min(hw) < low or (high is not None and max(hw) > high):
+        bound = f">= {low}" if high is None else f"between {low} and {high}"
+        raise error(f"{func}: `size` must be {bound} pixels per side; got (height, width) = {hw}")
+    return hw
 
 
 def check_amount(value: Any, func: str, name: str) -> float:

@@ -16,7 +16,7 @@ from ._flips import (
 )
 from ._pinhole import (
     cam_to_pixels,
-    check_image_size,
+    check_dimension,
     check_k,
     check_mask,
     check_overflow,
@@ -481,8 +481,8 @@ class Camera:
         pose.setflags(write=False)
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "cam_from_world", pose)
-        object.__setattr__(self, "height", check_image_size(self.height, "height"))
-        object.__setattr__(self, "width", check_image_size(self.width, "width"))
+        object.__setattr__(self, "height", check_dimension(self.height, "height"))
+        object.__setattr__(self, "width", check_dimension(self.width, "width"))
 
     @property
     def world_from_cam(self) -> FloatArray:
@@ -650,6 +650,6 @@ class Camera:
         array([[50. ,  0. , 15.5],
                [ 0. , 50. , 11.5]])
         """
-        h, w = check_image_size(height, "height"), check_image_size(width, "width")
+        h, w = check_dimension(height, "height"), check_dimension(width, "width")
         k = scale_intrinsics(self.K, (w / self.width, h / self.height))
         return Camera(k, self.cam_from_world, h, w)

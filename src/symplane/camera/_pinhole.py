@@ -52,7 +52,7 @@ def check_overflow(
         raise NonFiniteInputError(f"{func}: {what} overflow float64")
 
 
-def check_image_size(value: Any, name: str, func: str = "Camera") -> int:
+def check_dimension(value: Any, name: str, func: str = "Camera") -> int:
     """A positive integer image height or width (not a bool, not ``2.0``)."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise InvalidArgumentError(f"{func}: `{name}` must be a positive integer; got {value!r}")

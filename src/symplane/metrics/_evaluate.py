@@ -16,12 +16,20 @@ from .._internal.angles import angle_deg, reflect3d_angle_deg
 from .._internal.checks import host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, NonFiniteInputError, ShapeError
-from ..plane._sets import Rho, angles_deg, bool_mask, check_rho, checked_dense, plane_set, points_np
+from ..plane._sets import (
+    Rho,
+    angles_deg,
+    bool_mask,
+    check_duplicate_tol,
+    check_rho,
+    checked_dense,
+    plane_set,
+    points_np,
+)
 from ._scores import (
     DistanceRecord,
     Matching,
     Mode,
-    check_duplicate_tol,
     check_empty_fscore,
     check_matching,
     check_mode,

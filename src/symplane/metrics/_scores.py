@@ -28,7 +28,6 @@ __all__ = [
     "FScoreCounts",
     "Matching",
     "Mode",
-    "check_duplicate_tol",
     "check_matching",
     "check_mode",
     "check_thresholds",
@@ -185,32 +184,6 @@ def check_empty_fscore(value: Any, func: str) -> float:
 def check_strict(value: Any, func: str) -> bool:
     """``strict``: a bool (numpy bools too)."""
     return check_bool(value, func, "strict")
-
-
-def check_duplicate_tol(value: Any, func: str) -> tuple[float, float] | None:
-    """``duplicate_tol``: None, or ``(angle_deg, offset)`` with ``0 <= angle_deg < 90``.
-
-    ``offset >= 0``; an infinite ``offset`` ignores offsets (normals only).
-    """
-    if value is None:
-        return None
-    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
-        raise ArgumentTypeError(
-            f"{func}: `duplicate_tol` must be None or a pair (angle_deg, offset); got "
-            f"{type(value).__name__} {value!r}"
-        )
-    pair = tuple(value)
-    if len(pair) != 2:
-        raise InvalidArgumentError(
-            f"{func}: `duplicate_tol` must be a pair (angle_deg, offset); got {len(pair)} values"
-        )
-    angle = check_real(pair[0], func, "duplicate_tol[0] (angle_deg)", low=0.0)
-    if angle >= 90.0:
-        raise InvalidArgumentError(
-            f"{func}: `duplicate_tol[0]` (angle_deg) must be < 90; got {angle!r}"
-        )
-    offset = check_real(pair[1], func, "duplicate_tol[1] (offset)", low=0.0, allow_inf=True)
-    return angle, offset
 
 
 def count_duplicates(pn: FloatArray, pd: FloatArray, angle_deg: float, offset: float) -> int:

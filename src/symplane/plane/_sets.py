@@ -13,6 +13,7 @@ error matrix. Everything here is float64 numpy on the host.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -20,7 +21,7 @@ import numpy.typing as npt
 
 from .._internal.angles import angle_deg
 from .._internal.backend import is_torch, to_numpy64
-from .._internal.checks import host_f64
+from .._internal.checks import check_real, host_f64
 from .._internal.types import BoolArray, FloatArray
 from ..errors import (
     ArgumentTypeError,
@@ -226,3 +227,34 @@ def checked_dense(
             f"`{names[0]}`/`{names[1]}` are too large"
         )
     return mat, rho_a
+
+
+def check_duplicate_tol(
+    value: Any, func: str, *, positive: bool = False
+) -> tuple[float, float] | None:
+    """``duplicate_tol``: None, or ``(angle_deg, offset)`` with ``0 <= angle_deg < 90``.
+
+    ``offset >= 0``; an infinite ``offset`` ignores offsets (normals only). With ``positive``
+    both must be above 0 (suppression clusters with them, and a cluster needs a radius).
+    """
+    if value is None:
+        return None
+    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
+        raise ArgumentTypeError(
+            f"{func}: `duplicate_tol` must be None or a pair (angle_deg, offset); got "
+            f"{type(value).__name__} {value!r}"
+        )
+    pair = tuple(value)
+    if len(pair) != 2:
+        raise InvalidArgumentError(
+            f"{func}: `duplicate_tol` must be a pair (angle_deg, offset); got {len(pair)} values"
+        )
+    angle = check_real(pair[0], func, "duplicate_tol[0] (angle_deg)", low=0.0, low_open=positive)
+    if angle >= 90.0:
+        raise InvalidArgumentError(
+            f"{func}: `duplicate_tol[0]` (angle_deg) must be < 90; got {angle!r}"
+        )
+    offset = check_real(
+        pair[1], func, "duplicate_tol[1] (offset)", low=0.0, low_open=positive, allow_inf=True
+    )
+    return angle, offset

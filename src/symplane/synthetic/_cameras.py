@@ -10,7 +10,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._internal.checks import check_instance
+from .._internal.checks import check_instance, check_size
 from .._internal.types import FloatArray
 from ..camera import Camera
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
@@ -21,7 +21,6 @@ __all__ = [
     "Variety",
     "check_count",
     "check_seed",
-    "check_size",
     "look_at",
     "probe",
     "sample_cameras",
@@ -29,27 +28,6 @@ __all__ = [
 
 #: Viewpoint ranges of :func:`sample_cameras`.
 Variety = Literal["standard", "wide"]
-
-
-def check_size(size: Any, func: str) -> tuple[int, int]:
-    """``(height, width)`` from a side length or a pair, each in [8, 8192] (else ShapeError)."""
-    if isinstance(size, (int, np.integer)) and not isinstance(size, bool):
-        hw = (int(size), int(size))
-    elif (
-        isinstance(size, (tuple, list))
-        and len(size) == 2
-        and all(isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in size)
-    ):
-        hw = (int(size[0]), int(size[1]))
-    else:
-        raise ShapeError(
-            f"{func}: `size` must be an int or a (height, width) pair of ints; got {size!r}"
-        )
-    if min(hw) < 8 or max(hw) > 8192:
-        raise ShapeError(
-            f"{func}: `size` must be between 8 and 8192 pixels per side; got (height, width) = {hw}"
-        )
-    return hw
 
 
 def look_at(center: FloatArray, target: FloatArray, roll: float) -> FloatArray:
@@ -140,7 +118,7 @@ def sample_cameras(
     func = "sample_cameras"
     check_count(n_views, func)
     check_seed(seed, func)
-    h, w = check_size(size, func)
+    h, w = check_size(size, func, low=8, high=8192, error=ShapeError)
     if variety not in ("standard", "wide"):
         raise InvalidArgumentError(
             f"{func}: `variety` must be 'standard' or 'wide'; got {variety!r}"

@@ -23,6 +23,7 @@ from torch import Tensor, nn
 from .._internal.checks import check_bool, check_finite, check_instance, check_int, check_real
 from ..errors import NonFiniteInputError, ShapeError
 from ..plane import Plane
+from ..plane._sets import check_duplicate_tol
 from ._checks import (
     check_mapping,
     check_sequence,
@@ -34,7 +35,7 @@ from ._checks import (
 )
 from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
 from ._matching import assign, attached_zero, matched, matched_bce
-from .extract import DEFAULT_LOGIT_THRESHOLD, check_duplicate_tol, duplicate_survivors
+from .extract import DEFAULT_LOGIT_THRESHOLD, duplicate_survivors
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
 
@@ -503,7 +504,7 @@ def extract_direct_planes(
     logits = check_tensor(out_map["logits"], func, "outputs['logits']", floating=True)
     # an infinite threshold is meaningful (keep every query / none); NaN is not
     check_real(logit_threshold, func, "logit_threshold", allow_inf=True)
-    tol = check_duplicate_tol(duplicate_tol, func)
+    tol = check_duplicate_tol(duplicate_tol, func, positive=True)
     if normal.ndim != 3 or normal.shape[-1] != 3:
         raise ShapeError(
             f"{func}: outputs['normal'] must have shape [B, M, 3]; got {tuple(normal.shape)}"

@@ -12,13 +12,13 @@ from torch import Tensor
 from .._internal.checks import check_int, check_real
 from ..cluster import cluster_planes
 from ..errors import (
-    ArgumentTypeError,
     DegenerateInputError,
     InvalidArgumentError,
     NonFiniteInputError,
     ShapeError,
 )
 from ..plane import Plane
+from ..plane._sets import check_duplicate_tol
 from ..sdf import fit_plane_to_sdf
 from ._checks import check_tensor, head_outputs
 
@@ -71,25 +71,6 @@ class PlaneDetections:
     scores: Tensor
     query_index: Tensor
     num_pixels: Tensor
-
-
-def check_duplicate_tol(value: object, func: str) -> tuple[float, float] | None:
-    """``duplicate_tol``: None or ``(angle_deg, offset)``, ``0 < angle_deg < 90``, ``offset > 0``.
-
-    An infinite ``offset`` compares the normals only.
-    """
-    if value is None:
-        return None
-    if not isinstance(value, tuple | list) or len(value) != 2:
-        raise ArgumentTypeError(
-            f"{func}: `duplicate_tol` must be None or a pair (angle_deg, offset); got "
-            f"{type(value).__name__} {value!r}"
-        )
-    name = "duplicate_tol[0] (angle_deg)"
-    angle = check_real(value[0], func, name, low=0.0, high=90.0, low_open=True, high_open=True)
-    name = "duplicate_tol[1] (offset)"
-    offset = check_real(value[1], func, name, low=0.0, low_open=True, allow_inf=True)
-    return angle, offset
 
 
 def duplicate_survivors(
@@ -259,7 +240,7 @@ def _detect(
     ``options``: ``(logit_threshold, conf_threshold, min_pixels, weighting, duplicate_tol)``.
     """
     logit_threshold, conf_threshold, min_pixels, weighting, dup = options
-    tol = check_duplicate_tol(dup, func)
+    tol = check_duplicate_tol(dup, func, positive=True)
     sdf, conf, logits, point_map, valid = _check_inputs(
         outputs, point_map, valid, options[:4], func
     )
