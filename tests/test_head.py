@@ -626,3 +626,59 @@ def test_symplane_torch_without_torch_names_the_extra() -> None:
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "symplane[torch]" in res.stdout
+
+
+# ------------------------------------------------------------------- the config dataclass
+def test_config_and_keywords_build_the_same_head() -> None:
+    from symplane.torch import SymmetryHeadConfig
+
+    cfg = SymmetryHeadConfig(**SMALL, num_queries=3)
+    torch.manual_seed(0)
+    by_config = SymmetryHead(cfg)
+    torch.manual_seed(0)
+    by_keywords = SymmetryHead(**SMALL, num_queries=3)
+    assert by_config.config == by_keywords.config == cfg
+    a, b = by_config.state_dict(), by_keywords.state_dict()
+    assert list(a) == list(b)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # keywords override a given config's fields
+    assert SymmetryHead(cfg, num_queries=2).num_queries == 2
+
+
+def test_config_defaults_are_the_papers_and_the_heads() -> None:
+    import inspect
+
+    from symplane.torch import SymmetryHeadConfig
+
+    cfg = SymmetryHeadConfig()
+    assert (cfg.num_queries, cfg.decoder_layers, cfg.embed_dim, cfg.film_target) == (
+        8,
+        3,
+        256,
+        "path",
+    )
+    assert cfg.memory_layer_idx == -1  # the final layer's tokens (Eq. 3)
+    # one source of defaults: the head's constructor has none of its own
+    params = inspect.signature(SymmetryHead).parameters
+    assert list(params) == ["config", "overrides"]
+
+
+def test_config_round_trips_through_a_plain_dict() -> None:
+    import json
+
+    from symplane.torch import SymmetryHeadConfig
+
+    cfg = SymmetryHeadConfig(**SMALL, num_queries=3, cls_prior=0.1)
+    assert SymmetryHeadConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
+def test_unknown_options_are_named() -> None:
+    from symplane.errors import ArgumentTypeError
+    from symplane.torch import SymmetryHeadConfig
+
+    with pytest.raises(ArgumentTypeError, match="'num_querys'"):
+        SymmetryHead(num_querys=3)
+    with pytest.raises(ArgumentTypeError, match="`config`"):
+        SymmetryHead({"num_queries": 3})  # type: ignore[arg-type]
+    with pytest.raises(ArgumentTypeError, match="'bogus'"):
+        SymmetryHeadConfig.from_dict({"bogus": 1})

@@ -2300,6 +2300,24 @@ def _sym_head() -> Any:
     return SymmetryHead(**_SYMH_CFG).eval()
 
 
+@entry("torch.SymmetryHeadConfig.from_dict", _T + "SymmetryHeadConfig.from_dict", "values:dict",
+       requires=_TORCH)  # fmt: skip
+def _() -> dict[str, Any]:
+    return {"values": {"num_queries": 2, "out_channels": [4, 4, 8, 8]}}
+
+
+@entry(
+    "torch.SymmetryHeadConfig",
+    _T + "SymmetryHeadConfig",
+    "dim_in:int num_queries:int embed_dim:int film_target:str out_channels:tuple",
+    requires=_TORCH,
+)
+def _() -> dict[str, Any]:
+    # a plain record: its values are checked when a head is built (the SymmetryHead entry)
+    return {"dim_in": 16, "num_queries": 3, "embed_dim": 16, "film_target": "path",
+            "out_channels": (4, 4, 8, 8)}  # fmt: skip
+
+
 @entry(
     "torch.SymmetryHead",
     _T + "SymmetryHead",

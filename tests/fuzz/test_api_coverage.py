@@ -9,6 +9,7 @@ Everything else needs an entry, or a line in :data:`EXEMPT` saying why not.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import typing
@@ -242,6 +243,9 @@ def test_every_entry_argument_is_a_parameter() -> None:
             continue
         if any(p.kind is p.VAR_POSITIONAL for p in inspect.signature(obj).parameters.values()):
             continue
+        config = getattr(obj, "config_class", None)  # keywords that are a config's fields
+        if config is not None:
+            params |= {f.name for f in dataclasses.fields(config)}
         for arg in e.args:
             top = arg.name.split(".")[0]
             if top not in params:

@@ -36,7 +36,7 @@ from .extract import (  # noqa: E402
     extract_detections,
     extract_planes,
 )
-from .head import DPTHead, SymmetryHead  # noqa: E402
+from .head import DPTHead, SymmetryHead, SymmetryHeadConfig  # noqa: E402
 from .loss import SymmetryCriterion, SymmetryMatcher, SymmetryTarget  # noqa: E402
 from .vggt import FrozenBackboneDetector, VGGTLoadReport, load_vggt_point_head  # noqa: E402
 
@@ -51,6 +51,7 @@ __all__ = [
     "PlaneDetections",
     "SymmetryCriterion",
     "SymmetryHead",
+    "SymmetryHeadConfig",
     "SymmetryMatcher",
     "SymmetryTarget",
     "TinyAggregator",

@@ -13,15 +13,16 @@ in the benchmark.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from typing import Literal
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass, fields, replace
+from typing import Any, Literal
 
 import torch
 from torch import Tensor, nn
 from torch.utils.checkpoint import checkpoint
 
 from .._internal.checks import check_int
-from ..errors import InvalidArgumentError
+from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._checks import (
     check_bool,
     check_choice,
@@ -35,7 +36,7 @@ from ._checks import (
 from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
 from ._layers import DPTBase, MemoryQueries, value_activation, vggt_memory
 
-__all__ = ["DPTHead", "SymmetryHead"]
+__all__ = ["DPTHead", "SymmetryHead", "SymmetryHeadConfig"]
 
 SDFActivation = Literal["linear", "inv_log"]
 _FILM_TARGETS = ("path", "skip", "lateral", "none")
@@ -225,35 +226,17 @@ class DPTHead(DPTBase):
         return vals, conf
 
 
-class SymmetryHead(DPTBase):
-    """ArchSym's symmetry head: per instance query, a signed-distance map, confidence and logit.
+@dataclass(frozen=True)
+class SymmetryHeadConfig:
+    """The hyper-parameters of :class:`SymmetryHead`, with the paper's defaults in one place.
 
-    The shared part runs once per frame: 4 token layers → ``norm`` → ``projects`` (+ positions)
-    → ``resize_layers`` → ``scratch.layer*_rn`` gives laterals ``L_k``. The decoder memory is the
-    final-layer patch tokens (``mem_norm``, ``mem_proj``, with 2-D sine/cosine positions on the
-    keys); ``num_queries`` learned queries run through a pre-norm transformer decoder; a 2-layer
-    MLP (``film``) maps each refined query to 4 (γ, β) pairs, one per fusion block, with its last
-    layer zero-initialised so that every instance starts as the same DPT head. With the default
-    ``film_target="path"`` (the paper's Eqs. 4–5) each instance modulates the running fused
-    feature G entering each fusion block, ``G̃ = (1 + γ_k)·LN(G) + β_k`` with ``LN`` a per-pixel
-    LayerNorm over channels without affine parameters, then ``G ← FusionBlock(G̃, L_k)``; the
-    coarsest block's input is ``LN(L_4)``. ``"skip"`` and ``"lateral"`` move the modulation to
-    the refined skip or to the lateral of each block (see ``film_target``). Instances are folded
-    into the batch and pass the DPT fusion and output convolutions together (or
-    ``instance_chunk_size`` at a time, optionally with gradient checkpointing; chunking does not
-    change the result). Channel 0 of the last convolution is the signed distance, channel 1 the
-    confidence ``1 + exp(·) ≥ 1``; the logit is a 2-layer MLP on the global average of the last
-    upsampled feature map.
+    As in Hugging Face's model configs: ``SymmetryHead(config)``, or keywords, which override the
+    config's fields (``SymmetryHead(config, num_queries=4)``). The defaults are the paper's
+    (Sec. 4.2, Suppl. A.2: M = 8 queries, a 3-layer decoder of width 256 on VGGT's final-layer
+    tokens, FiLM on the fused path before each fusion block). Values are checked when a head is
+    built, not here; :meth:`to_dict` and :meth:`from_dict` give a plain dict for checkpoints.
 
-    ``film_target="none"`` is the paper's "w/o FiLM" ablation (Table A2): no ``film`` MLP
-    (``self.film is None``), no LayerNorm, one plain DPT fusion per frame over the laterals
-    (exactly :class:`DPTHead`'s), and a last convolution with 2·M channels: channel ``i`` is
-    the signed distance of query ``i`` and channel ``M + i`` its confidence (``i < M``). The
-    queries still run through the decoder; the logit is ``cls(query)``, a 2-layer MLP on each
-    refined query (input width ``embed_dim``). The outputs keep the keys, shapes and
-    activations of the other modes, except ``"film"``, which does not exist.
-
-    Parameters
+    Attributes
     ----------
     dim_in : int
         Token width of the backbone (2048 for VGGT).
@@ -311,6 +294,114 @@ class SymmetryHead(DPTBase):
         Instances per fused batch (None: all M at once). Validated but ignored with
         ``film_target="none"``, which has no per-instance dense work.
 
+    Examples
+    --------
+    >>> from symplane.torch import SymmetryHeadConfig
+    >>> cfg = SymmetryHeadConfig(num_queries=4)
+    >>> cfg.num_queries, cfg.embed_dim, cfg.film_target
+    (4, 256, 'path')
+    >>> SymmetryHeadConfig.from_dict(cfg.to_dict()) == cfg
+    True
+    """
+
+    dim_in: int = 2048
+    num_queries: int = 8
+    embed_dim: int = 256
+    decoder_layers: int = 3
+    num_heads: int = 8
+    ffn_dim: int = 2048
+    dropout: float = 0.0
+    features: int = 256
+    out_channels: tuple[int, ...] = (256, 512, 1024, 1024)
+    intermediate_layer_idx: tuple[int, ...] = (4, 11, 17, 23)
+    memory_layer_idx: int = -1
+    memory_include_special_tokens: bool = False
+    memory_dim: int | None = None
+    patch_size: int = 14
+    pos_embed: bool = True
+    film_mlp_hidden: int = 256
+    film_init: Literal["zero", "small"] = "zero"
+    film_target: FiLMTarget = "path"
+    sdf_activation: SDFActivation = "linear"
+    cls_hidden: int = 128
+    cls_prior: float | None = None
+    down_ratio: int = 1
+    checkpoint_fusion: bool = False
+    instance_chunk_size: int | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The fields as a dict of plain Python values (tuples as lists), for a checkpoint."""
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> SymmetryHeadConfig:
+        """The config of a dict from :meth:`to_dict`; unknown keys are an error naming them."""
+        return cls._resolve(None, values, "SymmetryHeadConfig.from_dict")
+
+    @classmethod
+    def _resolve(
+        cls, config: SymmetryHeadConfig | None, overrides: Mapping[str, Any], func: str
+    ) -> SymmetryHeadConfig:
+        """``config`` (default: the defaults) with ``overrides`` by field name."""
+        if config is not None and not isinstance(config, SymmetryHeadConfig):
+            raise ArgumentTypeError(
+                f"{func}: `config` must be a SymmetryHeadConfig; got {type(config).__name__}"
+            )
+        if not isinstance(overrides, Mapping):
+            raise ArgumentTypeError(
+                f"{func}: `values` must be a mapping; got {type(overrides).__name__}"
+            )
+        base = SymmetryHeadConfig() if config is None else config
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(str(k) for k in overrides if k not in known)
+        if unknown:
+            raise ArgumentTypeError(
+                f"{func}: unknown option(s) {', '.join(map(repr, unknown))}; the options are the "
+                f"fields of SymmetryHeadConfig: {', '.join(sorted(known))}"
+            )
+        values: dict[str, Any] = {
+            str(k): tuple(v) if isinstance(v, list) else v for k, v in overrides.items()
+        }
+        return replace(base, **values)
+
+
+class SymmetryHead(DPTBase):
+    """ArchSym's symmetry head: per instance query, a signed-distance map, confidence and logit.
+
+    The shared part runs once per frame: 4 token layers → ``norm`` → ``projects`` (+ positions)
+    → ``resize_layers`` → ``scratch.layer*_rn`` gives laterals ``L_k``. The decoder memory is the
+    final-layer patch tokens (``mem_norm``, ``mem_proj``, with 2-D sine/cosine positions on the
+    keys); ``num_queries`` learned queries run through a pre-norm transformer decoder; a 2-layer
+    MLP (``film``) maps each refined query to 4 (γ, β) pairs, one per fusion block, with its last
+    layer zero-initialised so that every instance starts as the same DPT head. With the default
+    ``film_target="path"`` (the paper's Eqs. 4–5) each instance modulates the running fused
+    feature G entering each fusion block, ``G̃ = (1 + γ_k)·LN(G) + β_k`` with ``LN`` a per-pixel
+    LayerNorm over channels without affine parameters, then ``G ← FusionBlock(G̃, L_k)``; the
+    coarsest block's input is ``LN(L_4)``. ``"skip"`` and ``"lateral"`` move the modulation to
+    the refined skip or to the lateral of each block (see ``film_target``). Instances are folded
+    into the batch and pass the DPT fusion and output convolutions together (or
+    ``instance_chunk_size`` at a time, optionally with gradient checkpointing; chunking does not
+    change the result). Channel 0 of the last convolution is the signed distance, channel 1 the
+    confidence ``1 + exp(·) ≥ 1``; the logit is a 2-layer MLP on the global average of the last
+    upsampled feature map.
+
+    ``film_target="none"`` is the paper's "w/o FiLM" ablation (Table A2): no ``film`` MLP
+    (``self.film is None``), no LayerNorm, one plain DPT fusion per frame over the laterals
+    (exactly :class:`DPTHead`'s), and a last convolution with 2·M channels: channel ``i`` is
+    the signed distance of query ``i`` and channel ``M + i`` its confidence (``i < M``). The
+    queries still run through the decoder; the logit is ``cls(query)``, a 2-layer MLP on each
+    refined query (input width ``embed_dim``). The outputs keep the keys, shapes and
+    activations of the other modes, except ``"film"``, which does not exist.
+
+    Parameters
+    ----------
+    config : SymmetryHeadConfig, optional
+        The hyper-parameters (default: :class:`SymmetryHeadConfig`'s, the paper's); each field is
+        documented there.
+    **overrides
+        Fields of the config given by name, which replace the config's (``SymmetryHead(dim_in=
+        1024)`` is ``SymmetryHead(SymmetryHeadConfig(dim_in=1024))``).
+
     Shapes
     ------
     - ``aggregated_tokens_list``: L tensors ``[B, S, P, dim_in]``, ``P = patch_start_idx +
@@ -347,70 +438,61 @@ class SymmetryHead(DPTBase):
     (True, 6, (2, 3, 28, 42))
     """
 
-    def __init__(
-        self,
-        dim_in: int = 2048,
-        num_queries: int = 8,
-        embed_dim: int = 256,
-        decoder_layers: int = 3,
-        num_heads: int = 8,
-        ffn_dim: int = 2048,
-        dropout: float = 0.0,
-        features: int = 256,
-        out_channels: Sequence[int] = (256, 512, 1024, 1024),
-        intermediate_layer_idx: Sequence[int] = (4, 11, 17, 23),
-        memory_layer_idx: int = -1,
-        memory_include_special_tokens: bool = False,
-        memory_dim: int | None = None,
-        patch_size: int = 14,
-        pos_embed: bool = True,
-        film_mlp_hidden: int = 256,
-        film_init: Literal["zero", "small"] = "zero",
-        film_target: FiLMTarget = "path",
-        sdf_activation: SDFActivation = "linear",
-        cls_hidden: int = 128,
-        cls_prior: float | None = None,
-        down_ratio: int = 1,
-        checkpoint_fusion: bool = False,
-        instance_chunk_size: int | None = None,
-    ) -> None:
+    #: The config type (Hugging Face's convention): the keywords of the constructor are its fields.
+    config_class = SymmetryHeadConfig
+
+    def __init__(self, config: SymmetryHeadConfig | None = None, /, **overrides: Any) -> None:
         owner = "SymmetryHead"
-        check_choice(film_target, owner, "film_target", _FILM_TARGETS)
-        num_queries = check_int(num_queries, owner, "num_queries", low=1)
+        cfg = SymmetryHeadConfig._resolve(config, overrides, owner)
+        #: The hyper-parameters the head was built with (a checkpoint rebuilds it from them).
+        self.config = cfg
+        film_target = check_choice(cfg.film_target, owner, "film_target", _FILM_TARGETS)
+        num_queries = check_int(cfg.num_queries, owner, "num_queries", low=1)
         # "none" has one (sdf, conf) channel pair per query; the others one pair per instance pass
         super().__init__(
-            dim_in=dim_in,
-            features=features,
-            out_channels=out_channels,
-            intermediate_layer_idx=intermediate_layer_idx,
-            patch_size=patch_size,
-            pos_embed=pos_embed,
-            down_ratio=down_ratio,
+            dim_in=cfg.dim_in,
+            features=cfg.features,
+            out_channels=cfg.out_channels,
+            intermediate_layer_idx=cfg.intermediate_layer_idx,
+            patch_size=cfg.patch_size,
+            pos_embed=cfg.pos_embed,
+            down_ratio=cfg.down_ratio,
             output_dim=2 * num_queries if film_target == "none" else 2,
             owner=owner,
         )
-        check_choice(sdf_activation, owner, "sdf_activation", ("linear", "inv_log"))
-        check_choice(film_init, owner, "film_init", ("zero", "small"))
-        self.sdf_activation = sdf_activation
-        self.instance_chunk_size = check_optional_int(
-            instance_chunk_size, owner, "instance_chunk_size", low=1
+        self.sdf_activation = check_choice(
+            cfg.sdf_activation, owner, "sdf_activation", ("linear", "inv_log")
         )
+        check_choice(cfg.film_init, owner, "film_init", ("zero", "small"))
+        film_init = cfg.film_init
+        self.instance_chunk_size = check_optional_int(
+            cfg.instance_chunk_size, owner, "instance_chunk_size", low=1
+        )
+        cls_prior = cfg.cls_prior
         if cls_prior is not None:
             cls_prior = check_fraction_open(cls_prior, owner, "cls_prior")
-        film_mlp_hidden = check_int(film_mlp_hidden, owner, "film_mlp_hidden", low=1)
-        cls_hidden = check_int(cls_hidden, owner, "cls_hidden", low=1)
+        film_mlp_hidden = check_int(cfg.film_mlp_hidden, owner, "film_mlp_hidden", low=1)
+        cls_hidden = check_int(cfg.cls_hidden, owner, "cls_hidden", low=1)
         self.num_queries = num_queries
-        self.embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
-        self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
+        self.embed_dim = embed_dim = check_int(cfg.embed_dim, owner, "embed_dim", low=1)
+        self.memory_layer_idx = check_int(cfg.memory_layer_idx, owner, "memory_layer_idx")
         self.memory_include_special_tokens = check_bool(
-            memory_include_special_tokens, owner, "memory_include_special_tokens"
+            cfg.memory_include_special_tokens, owner, "memory_include_special_tokens"
         )
-        self.film_target: FiLMTarget = film_target
-        self.checkpoint_fusion = check_bool(checkpoint_fusion, owner, "checkpoint_fusion")
-        mem_dim = self.dim_in if memory_dim is None else memory_dim  # checked by MemoryQueries
+        self.film_target: FiLMTarget = cfg.film_target
+        self.checkpoint_fusion = check_bool(cfg.checkpoint_fusion, owner, "checkpoint_fusion")
+        mem_dim = self.dim_in if cfg.memory_dim is None else cfg.memory_dim  # MemoryQueries checks
         self.queries = MemoryQueries(
-            mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
+            mem_dim,
+            num_queries,
+            embed_dim,
+            cfg.decoder_layers,
+            cfg.num_heads,
+            cfg.ffn_dim,
+            cfg.dropout,
+            owner,
         )
+        features = self.features
         self.film: nn.Sequential | None = None
         if film_target != "none":
             self.film = film_mlp(embed_dim, film_mlp_hidden, features, film_init)
