@@ -15,6 +15,12 @@ os.environ["SYMPLANE_GALLERY"] = "1"
 
 import symplane  # noqa: E402
 
+sys.path.insert(0, str(ROOT / "docs"))
+from _api import write_api_pages  # noqa: E402
+
+# The API reference: a page per public module, from each module's __all__ (docs/_api.py).
+write_api_pages(ROOT / "docs")
+
 project = "symplane"
 author = "the symplane developers"
 copyright = "2026, the symplane developers"
@@ -73,4 +79,4 @@ html_title = f"symplane {release}"
 html_static_path = ["_static"]
 html_theme_options = {"navigation_with_keys": False, "show_toc_level": 2}
 templates_path: list[str] = []
-exclude_patterns = ["_build", "sg_execution_times.rst"]
+exclude_patterns = ["_build", "sg_execution_times.rst", "api_modules.inc"]
