@@ -214,14 +214,15 @@ def fit_reflection(
 
     .. math::
 
-        E(n, d) = \sum_k w_k \,\lVert s_k - R_{n,d}(t_k) \rVert^2,
-        \qquad R_{n,d}(x) = x - 2 (n \cdot x + d)\, n .
+        E(n, d) = \sum_k w_k \,\lVert \mathrm{src}_k - R_{n,d}(\mathrm{dst}_k) \rVert^2,
+        \qquad R_{n,d}(x) = x - 2 (n \cdot x + d)\, n ,
 
-    With ``u_k = s_k - t_k`` and midpoints ``m_k``, the residual splits into the part of ``u_k``
+    over the rows of ``src`` and ``dst`` and the ``weights`` ``w_k``. With
+    ``u_k = src_k - dst_k`` and midpoints ``m_k``, the residual splits into the part of ``u_k``
     orthogonal to ``n`` and twice the distance of ``m_k`` to the plane, so the optimal offset is
     ``d = -n·m̄`` and :math:`E = \sum w|u|^2 + n^\top A n` with
     :math:`A = 2 (S + S^\top) - W \bar u \bar u^\top`, where ``S`` is the centred cross-scatter of
-    ``s`` and ``t`` and ``W`` the total weight. ``n`` is the eigenvector of the smallest
+    ``src`` and ``dst`` and ``W`` the total weight. ``n`` is the eigenvector of the smallest
     eigenvalue of ``A``. See the docs page "Fitting symmetry planes" for the derivation. The
     problem is symmetric in ``src`` and ``dst``.
 
@@ -317,7 +318,7 @@ def _check_gap(evals: Any, sq_diff: Any, func: str, rtol: float) -> None:
 
 
 def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
-    r"""The objective :math:`\sum_k w_k \lVert s_k - R(t_k) \rVert^2` of a candidate plane.
+    r"""The objective of a plane: the sum of ``w_k |src_k - R(dst_k)|²`` over the pairs.
 
     Parameters
     ----------
@@ -418,7 +419,7 @@ def _residual_sq(
     mid: npt.NDArray[np.float64],
     u_sq: npt.NDArray[np.float64],
 ) -> npt.NDArray[np.float64]:
-    """Squared residuals ``|s - R(t)|² = |u|² - (n·u)² + 4 (n·m + d)²``, shape (K, N)."""
+    """Squared residuals ``|src - R(dst)|² = |u|² - (n·u)² + 4 (n·m + d)²``, shape (K, N)."""
     nu = normals @ u.T
     dm = normals @ mid.T + offsets[:, None]
     return np.asarray(u_sq[None, :] - nu * nu + 4.0 * dm * dm, dtype=np.float64)
@@ -441,8 +442,8 @@ def fit_reflection_ransac(
     A single correspondence ``(s, t)`` with ``s != t`` already determines a mirror plane: the
     perpendicular bisector of the segment ``st``. Hypotheses are drawn from minimal samples of
     ``sample_size`` correspondences (1 by default; larger samples use :func:`fit_reflection`),
-    scored by the truncated quadratic (MSAC) cost of the residuals ``|s - R(t)|``, and the number
-    of trials adapts to the inlier ratio found so far. The best hypothesis is refined by
+    scored by the truncated quadratic (MSAC) cost of the residuals ``|src - R(dst)|``, and the
+    number of trials adapts to the inlier ratio found so far. The best hypothesis is refined by
     alternating the closed-form fit on its inliers and re-selecting the inliers, and the result is
     the closed-form fit on the final inlier set.
 

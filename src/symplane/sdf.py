@@ -171,9 +171,13 @@ def fit_plane_to_sdf(
 
     Returns the global minimiser of
 
-    .. math:: \sum_k w_k \,(n \cdot p_k + d - s_k)^2 \quad \text{subject to} \quad |n| = 1 .
+    .. math::
 
-    The offset is eliminated in closed form, ``d = s̄ - n·p̄`` (weighted means), which leaves
+        \sum_k w_k \,(n \cdot \mathrm{points}_k + d - \mathrm{sdf}_k)^2
+        \quad \text{subject to} \quad |n| = 1 ,
+
+    over the rows of ``points`` and ``sdf`` and the ``weights`` ``w_k``. The offset is eliminated
+    in closed form, ``d = mean(sdf) - n·mean(points)`` (weighted means), which leaves
     :math:`n^\top C n - 2 b^\top n + c_0` with ``C`` the centred weighted scatter of the points and
     ``b`` their centred cross-moment with the signed distances: a quadratic on the sphere, solved
     exactly by :func:`solve_sphere_quadratic` (eigendecomposition and the secular equation,
@@ -313,7 +317,7 @@ def _torch_normal(c: Any, b: Any, normal64: _F64, lam: _F64, hard: npt.NDArray[n
 
 
 def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
-    r"""The objective :math:`\sum_k w_k (n \cdot p_k + d - s_k)^2` of a candidate plane.
+    r"""The objective of a plane: the sum of ``w_k (n·points_k + d - sdf_k)²`` over the points.
 
     Shapes
     ------
