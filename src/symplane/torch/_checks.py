@@ -41,6 +41,7 @@ __all__ = [
     "check_fraction_open",
     "check_images",
     "check_int_seq",
+    "check_logits_shape",
     "check_mapping",
     "check_module",
     "check_optional_int",
@@ -48,6 +49,7 @@ __all__ = [
     "check_positive_values",
     "check_sequence",
     "check_size_pair",
+    "check_target_maps",
     "check_tensor",
     "check_tensor_list",
     "check_torch_planes",
@@ -344,12 +346,17 @@ def head_outputs(outputs: Any, func: str) -> tuple[Tensor, Tensor, Tensor]:
             f"got {tuple(sdf.shape)} and {tuple(conf.shape)}"
         )
     b, m = int(sdf.shape[0]), int(sdf.shape[1])
+    check_logits_shape(logits, b, m, func, " (B and M of outputs['sdf'])")
+    return sdf, conf, logits
+
+
+def check_logits_shape(logits: Tensor, b: int, m: int, func: str, source: str = "") -> None:
+    """Raise unless the checked tensor ``outputs['logits']`` is ``[B, M]`` (``source``: of what)."""
     if tuple(logits.shape) != (b, m):
         raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}] (B and M of "
-            f"outputs['sdf']); got {tuple(logits.shape)}"
+            f"{func}: outputs['logits'] must have shape [{b}, {m}]{source}; got "
+            f"{tuple(logits.shape)}"
         )
-    return sdf, conf, logits
 
 
 def symmetry_targets(
@@ -361,17 +368,29 @@ def symmetry_targets(
         item = check_mapping(t, func, f"targets[{i}]", ("sdf", "valid"))
         sdf = check_tensor(item["sdf"], func, f"targets[{i}]['sdf']", floating=False)
         valid = check_tensor(item["valid"], func, f"targets[{i}]['valid']", floating=False)
-        if sdf.ndim != 3 or tuple(sdf.shape[1:]) != (h, w):
-            raise ShapeError(
-                f"{func}: targets[{i}]['sdf'] must have shape [N, {h}, {w}]; got {tuple(sdf.shape)}"
-            )
-        if tuple(valid.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: targets[{i}]['valid'] must have shape [{h}, {w}]; got "
-                f"{tuple(valid.shape)}"
-            )
+        check_target_maps(
+            sdf, valid, h, w, func, (f"targets[{i}]['sdf']", f"targets[{i}]['valid']")
+        )
         out.append((sdf, valid))
     return out
+
+
+def check_target_maps(
+    sdf: Tensor, valid: Tensor, h: int, w: int, func: str, names: tuple[str, str]
+) -> None:
+    """Raise unless one image's checked target tensors are ``sdf [N, H, W]``, ``valid [H, W]``.
+
+    ``names`` are the two arguments' names in the message (an entry of ``targets`` or a
+    parameter of :meth:`~symplane.torch.SymmetryMatcher.cost_matrix`).
+    """
+    if sdf.ndim != 3 or tuple(sdf.shape[1:]) != (h, w):
+        raise ShapeError(
+            f"{func}: {quote(names[0])} must have shape [N, {h}, {w}]; got {tuple(sdf.shape)}"
+        )
+    if tuple(valid.shape) != (h, w):
+        raise ShapeError(
+            f"{func}: {quote(names[1])} must have shape [{h}, {w}]; got {tuple(valid.shape)}"
+        )
 
 
 # ------------------------------------------------------------------- images and tokens

@@ -25,6 +25,7 @@ from ..errors import NonFiniteInputError, ShapeError
 from ..plane import Plane
 from ..plane._sets import check_duplicate_tol
 from ._checks import (
+    check_logits_shape,
     check_mapping,
     check_sequence,
     check_tensor,
@@ -258,10 +259,7 @@ def _check_io(
             f"{tuple(normal.shape)} and {tuple(point.shape)}"
         )
     b, m = int(normal.shape[0]), int(normal.shape[1])
-    if tuple(logits.shape) != (b, m):
-        raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
-        )
+    check_logits_shape(logits, b, m, func)
     planes = [
         check_torch_planes(t, func, f"targets[{i}]")
         for i, t in enumerate(check_sequence(targets, func, "targets", b))

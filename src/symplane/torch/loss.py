@@ -27,6 +27,7 @@ from .._internal.checks import check_bool, check_instance, values_finite
 from ..errors import NonFiniteInputError, ShapeError
 from ._checks import (
     check_positive_values,
+    check_target_maps,
     check_tensor,
     head_outputs,
     optional_count,
@@ -178,14 +179,7 @@ class SymmetryMatcher(nn.Module):
                 f"{func}: `sdf`, `conf` and `logits` must have shapes [M, H, W], [M, H, W] and "
                 f"[M]; got {tuple(sdf.shape)}, {tuple(conf.shape)} and {tuple(logits.shape)}"
             )
-        if target_sdf.ndim != 3 or tuple(target_sdf.shape[1:]) != (h, w):
-            raise ShapeError(
-                f"{func}: `target_sdf` must have shape [N, {h}, {w}]; got {tuple(target_sdf.shape)}"
-            )
-        if tuple(valid.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: `valid` must have shape [{h}, {w}]; got {tuple(valid.shape)}"
-            )
+        check_target_maps(target_sdf, valid, h, w, func, ("target_sdf", "valid"))
         check_positive_values(conf, func, "conf", "the cost takes its log")
         return self._cost(sdf, conf, logits, target_sdf, valid)
 
