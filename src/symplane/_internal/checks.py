@@ -13,7 +13,7 @@ types, shapes and dtypes read metadata only and always run.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -50,6 +50,7 @@ __all__ = [
     "check_fraction",
     "check_instance",
     "check_int",
+    "check_items",
     "check_normal_offset",
     "check_pairs",
     "check_point_normal",
@@ -498,6 +499,19 @@ def check_instance(value: Any, cls: type, func: str, name: str) -> Any:
             f"{func}: `{name}` must be a {cls.__name__}; got {type(value).__name__}"
         )
     return value
+
+
+def check_items(value: Any, func: str, name: str, expected: str, *, show: bool = True) -> list[Any]:
+    """The items of ``value`` as a list, if it is an iterable other than a string or a mapping.
+
+    Else an :class:`ArgumentTypeError` "``{func}: `{name}` must be {expected}; got`` the type"
+    (and, with ``show``, the value's repr): a string would iterate over its characters and a
+    mapping over its keys, neither of which a caller of a sequence argument means.
+    """
+    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
+        got = f"{type(value).__name__} {value!r}" if show else type(value).__name__
+        raise ArgumentTypeError(f"{func}: `{name}` must be {expected}; got {got}")
+    return list(value)
 
 
 def check_fraction(value: Any, func: str, name: str) -> float:

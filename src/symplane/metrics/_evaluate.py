@@ -6,16 +6,16 @@ Private module of :mod:`symplane.metrics` (import from there).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .._internal.angles import angle_deg, reflect3d_angle_deg
-from .._internal.checks import host_f64
+from .._internal.checks import check_items, host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
-from ..errors import ArgumentTypeError, NonFiniteInputError, ShapeError
+from ..errors import NonFiniteInputError, ShapeError
 from ..plane._sets import (
     Rho,
     angles_deg,
@@ -143,12 +143,7 @@ def _ids(values: Any, default: list[str], b: int, func: str, name: str) -> list[
     """Scene or image identifiers, one per batch item."""
     if values is None:
         return default
-    if isinstance(values, str | bytes | Mapping) or not isinstance(values, Iterable):
-        raise ArgumentTypeError(
-            f"{func}: `{name}` must be a sequence of B = {b} identifiers; got "
-            f"{type(values).__name__} {values!r}"
-        )
-    ids = list(values)
+    ids = check_items(values, func, name, f"a sequence of B = {b} identifiers")
     if len(ids) != b:
         raise ShapeError(f"{func}: `{name}` must have length B = {b}; got {len(ids)}")
     return ids

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from .._internal.checks import check_items
 from .._internal.types import FloatArray
 from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._evaluate import ImageRecord
@@ -412,11 +413,7 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     func = "summarize"
     if median not in ("numpy", "upper"):
         raise InvalidArgumentError(f"{func}: `median` must be 'numpy' or 'upper'; got {median!r}")
-    if isinstance(records, str | bytes | Mapping) or not isinstance(records, Iterable):
-        raise ArgumentTypeError(
-            f"{func}: `records` must be an iterable of ImageRecord; got {type(records).__name__}"
-        )
-    recs = list(records)
+    recs = check_items(records, func, "records", "an iterable of ImageRecord", show=False)
     for r in recs:
         if not isinstance(r, ImageRecord):
             raise ArgumentTypeError(

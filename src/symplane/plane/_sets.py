@@ -13,7 +13,6 @@ error matrix. Everything here is float64 numpy on the host.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
 from typing import Any, Literal
 
 import numpy as np
@@ -21,7 +20,7 @@ import numpy.typing as npt
 
 from .._internal.angles import angle_deg
 from .._internal.backend import is_torch, to_numpy64
-from .._internal.checks import check_real, host_f64
+from .._internal.checks import check_items, check_real, host_f64
 from .._internal.types import BoolArray, FloatArray
 from ..errors import (
     ArgumentTypeError,
@@ -239,12 +238,7 @@ def check_duplicate_tol(
     """
     if value is None:
         return None
-    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
-        raise ArgumentTypeError(
-            f"{func}: `duplicate_tol` must be None or a pair (angle_deg, offset); got "
-            f"{type(value).__name__} {value!r}"
-        )
-    pair = tuple(value)
+    pair = check_items(value, func, "duplicate_tol", "None or a pair (angle_deg, offset)")
     if len(pair) != 2:
         raise InvalidArgumentError(
             f"{func}: `duplicate_tol` must be a pair (angle_deg, offset); got {len(pair)} values"
