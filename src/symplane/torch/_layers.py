@@ -28,6 +28,7 @@ from ._checks import (
 )
 
 __all__ = [
+    "DPT_OPTIONS",
     "DPTBase",
     "FusionBlock",
     "MemoryQueries",
@@ -244,6 +245,19 @@ class _Scratch(nn.Module):
         self.output_conv2 = nn.Sequential(
             nn.Conv2d(half, 32, 3, padding=1), nn.ReLU(), nn.Conv2d(32, output_dim, 1)
         )
+
+
+#: The keyword options of :class:`DPTBase` that size a DPT decoder, by the names a head's
+#: config gives them (:class:`~symplane.torch.SymmetryHeadConfig` has a field of each name).
+DPT_OPTIONS = (
+    "dim_in",
+    "features",
+    "out_channels",
+    "intermediate_layer_idx",
+    "patch_size",
+    "pos_embed",
+    "down_ratio",
+)
 
 
 class DPTBase(nn.Module):

@@ -34,7 +34,7 @@ from ._checks import (
     memory_layer,
 )
 from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
-from ._layers import DPTBase, MemoryQueries, value_activation, vggt_memory
+from ._layers import DPT_OPTIONS, DPTBase, MemoryQueries, value_activation, vggt_memory
 
 __all__ = ["DPTHead", "SymmetryHead", "SymmetryHeadConfig"]
 
@@ -450,13 +450,7 @@ class SymmetryHead(DPTBase):
         num_queries = check_int(cfg.num_queries, owner, "num_queries", low=1)
         # "none" has one (sdf, conf) channel pair per query; the others one pair per instance pass
         super().__init__(
-            dim_in=cfg.dim_in,
-            features=cfg.features,
-            out_channels=cfg.out_channels,
-            intermediate_layer_idx=cfg.intermediate_layer_idx,
-            patch_size=cfg.patch_size,
-            pos_embed=cfg.pos_embed,
-            down_ratio=cfg.down_ratio,
+            **{name: getattr(cfg, name) for name in DPT_OPTIONS},
             output_dim=2 * num_queries if film_target == "none" else 2,
             owner=owner,
         )
