@@ -135,7 +135,8 @@ class TinyAggregator(nn.Module):
 
         Shapes
         ------
-        - see the class docstring
+        - ``images``: ``[B, S, 3, H, W]`` or ``[S, 3, H, W]``; each token tensor
+          ``[B, S, 5 + (H/p)(W/p), 2·embed_dim]``
 
         Raises
         ------
@@ -266,7 +267,8 @@ class TinyVGGT(nn.Module):
 
         Shapes
         ------
-        - see the class docstring
+        - ``images``: ``[B, S, 3, H, W]`` or ``[S, 3, H, W]``; ``"world_points"``:
+          ``[B, S, H, W, 3]``; ``"world_points_conf"``: ``[B, S, H, W]``
 
         Raises
         ------

@@ -143,7 +143,8 @@ class DirectPlaneHead(nn.Module):
 
         Shapes
         ------
-        - see the class docstring
+        - ``aggregated_tokens_list[memory_layer_idx]``: ``[B, S, patch_start_idx + (H/p)(W/p),
+          memory_dim]``; the outputs as in the class docstring
 
         Raises
         ------
