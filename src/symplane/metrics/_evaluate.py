@@ -150,6 +150,7 @@ def _ids(values: Any, default: list[str], b: int, func: str, name: str) -> list[
 
 
 def _image_record(
+    *,
     ang: FloatArray,
     vis: BoolArray,
     thr: FloatArray,
@@ -167,21 +168,21 @@ def _image_record(
     n_p, n_g = ang.shape
     geo = distance_record(ang, vis, mode)
     return ImageRecord(
-        scene,
-        image,
-        mode,
-        n_p,
-        n_g,
-        int(vis.sum()),
-        geo,
-        dense,
-        thr_t,
-        f,
-        tp,
-        fp,
-        fn,
-        ign,
-        n_duplicates,
+        scene=scene,
+        image=image,
+        mode=mode,
+        n_pred=n_p,
+        n_gt=n_g,
+        n_visible=int(vis.sum()),
+        geodesic=geo,
+        dense=dense,
+        thresholds_deg=thr_t,
+        fscore=f,
+        tp=tp,
+        fp=fp,
+        fn=fn,
+        ignored=ign,
+        n_duplicates=n_duplicates,
     )
 
 
@@ -284,20 +285,19 @@ def evaluate(
             mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
             dense = distance_record(mat, vis, mode)
     matching = check_matching(matching, func)
-    n_dup = None if dup is None else count_duplicates(pn, pd, *dup)
     return _image_record(
-        ang,
-        vis,
-        thr,
-        thr_t,
-        mode,
-        check_strict(strict, func),
-        check_empty_fscore(empty_fscore, func),
-        scene,
-        image,
-        dense,
-        matching,
-        n_dup,
+        ang=ang,
+        vis=vis,
+        thr=thr,
+        thr_t=thr_t,
+        mode=mode,
+        strict=check_strict(strict, func),
+        empty_fscore=check_empty_fscore(empty_fscore, func),
+        scene=scene,
+        image=image,
+        dense=dense,
+        matching=matching,
+        n_duplicates=None if dup is None else count_duplicates(pn, pd, *dup),
     )
 
 
@@ -412,7 +412,17 @@ def evaluate_batch(
         v = vis[k] if full else vis[k][gm[k]]
         out.append(
             _image_record(
-                a, v, thr, thr_t, mode, strict_b, empty, scene_ids[k], image_ids[k], None, matching
+                ang=a,
+                vis=v,
+                thr=thr,
+                thr_t=thr_t,
+                mode=mode,
+                strict=strict_b,
+                empty_fscore=empty,
+                scene=scene_ids[k],
+                image=image_ids[k],
+                dense=None,
+                matching=matching,
             )
         )
     return out
