@@ -50,7 +50,7 @@ __all__ = [
     "check_fraction",
     "check_instance",
     "check_int",
-    "check_items",
+    "check_iterable",
     "check_normal_offset",
     "check_pairs",
     "check_point_normal",
@@ -501,7 +501,9 @@ def check_instance(value: Any, cls: type, func: str, name: str) -> Any:
     return value
 
 
-def check_items(value: Any, func: str, name: str, expected: str, *, show: bool = True) -> list[Any]:
+def check_iterable(
+    value: Any, func: str, name: str, expected: str, *, show: bool = True
+) -> list[Any]:
     """The items of ``value`` as a list, if it is an iterable other than a string or a mapping.
 
     Else an :class:`ArgumentTypeError` "``{func}: `{name}` must be {expected}; got`` the type"

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from .._internal.angles import angle_deg, reflect3d_angle_deg
-from .._internal.checks import check_items, host_f64
+from .._internal.checks import check_iterable, host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import NonFiniteInputError, ShapeError
 from ..plane._sets import (
@@ -143,7 +143,7 @@ def _ids(values: Any, default: list[str], b: int, func: str, name: str) -> list[
     """Scene or image identifiers, one per batch item."""
     if values is None:
         return default
-    ids = check_items(values, func, name, f"a sequence of B = {b} identifiers")
+    ids = check_iterable(values, func, name, f"a sequence of B = {b} identifiers")
     if len(ids) != b:
         raise ShapeError(f"{func}: `{name}` must have length B = {b}; got {len(ids)}")
     return ids

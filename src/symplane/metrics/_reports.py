@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .._internal.checks import check_items
+from .._internal.checks import check_iterable
 from .._internal.types import FloatArray
 from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._evaluate import ImageRecord
@@ -413,7 +413,7 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     func = "summarize"
     if median not in ("numpy", "upper"):
         raise InvalidArgumentError(f"{func}: `median` must be 'numpy' or 'upper'; got {median!r}")
-    recs = check_items(records, func, "records", "an iterable of ImageRecord", show=False)
+    recs = check_iterable(records, func, "records", "an iterable of ImageRecord", show=False)
     for r in recs:
         if not isinstance(r, ImageRecord):
             raise ArgumentTypeError(

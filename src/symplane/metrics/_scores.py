@@ -16,7 +16,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from .._internal.angles import reflect3d_angle_deg
-from .._internal.checks import check_bool, check_items, check_real, host_f64
+from .._internal.checks import check_bool, check_iterable, check_real, host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane._sets import Rho, angles_deg, bool_mask, check_rho, checked_dense, plane_set, points_np
@@ -163,7 +163,7 @@ def threshold_tuple(values: Any, mode: Mode, func: str) -> tuple[float, ...]:
     """``thresholds_deg``: a sequence of numbers ``>= 0``; None or empty gives the defaults."""
     given: Sequence[Any] = ()
     if values is not None:
-        given = check_items(values, func, "thresholds_deg", "a sequence of numbers")
+        given = check_iterable(values, func, "thresholds_deg", "a sequence of numbers")
     if not given:
         given = REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
     return tuple(check_real(t, func, "thresholds_deg", low=0.0) for t in given)

@@ -20,7 +20,7 @@ import numpy.typing as npt
 
 from .._internal.angles import angle_deg
 from .._internal.backend import is_torch, to_numpy64
-from .._internal.checks import check_items, check_real, host_f64
+from .._internal.checks import check_iterable, check_real, host_f64
 from .._internal.types import BoolArray, FloatArray
 from ..errors import (
     ArgumentTypeError,
@@ -238,7 +238,7 @@ def check_duplicate_tol(
     """
     if value is None:
         return None
-    pair = check_items(value, func, "duplicate_tol", "None or a pair (angle_deg, offset)")
+    pair = check_iterable(value, func, "duplicate_tol", "None or a pair (angle_deg, offset)")
     if len(pair) != 2:
         raise InvalidArgumentError(
             f"{func}: `duplicate_tol` must be a pair (angle_deg, offset); got {len(pair)} values"
