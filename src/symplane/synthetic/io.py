@@ -42,7 +42,7 @@ from .._internal.io import (
     write_png,
     write_text_atomic,
 )
-from .._internal.jsondoc import Arr, At, Bool, Int, Num, Obj, Str, load_json
+from .._internal.jsondoc import Arr, At, Bool, Int, Num, Obj, Spec, Str, load_json
 from .._internal.types import FloatArray
 from ..camera import Camera
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
@@ -256,6 +256,24 @@ def _read_meta(root: Path, func: str = "load_scene") -> Fields:
     return Fields(load_json(path, func, SCENE_SCHEMA), path, func)
 
 
+_NUM = Num()
+
+
+def camera_fields(name: Str) -> dict[str, Spec]:
+    """The fields of a camera record that :func:`check_camera_record` reads, in this order.
+
+    ``name`` is the rule of the record's ``name`` field (a plain name for a view of
+    ``scene.json``); the numbers are finite (:class:`~symplane._internal.jsondoc.Num`).
+    """
+    return {
+        "name": name,
+        "height": Int(low=1),
+        "width": Int(low=1),
+        "K": Arr(Arr(_NUM, 3), 3),
+        "cam_from_world": Arr(Arr(_NUM, 4), 4),
+    }
+
+
 def check_camera_record(rec: dict[str, Any], at: At) -> None:
     """A record's ``K``, ``cam_from_world``, ``height`` and ``width`` make a valid camera.
 
@@ -301,14 +319,9 @@ def _check_scene(doc: dict[str, Any], at: At) -> None:
         at.fail(f"field `views` names the view {twice!r} twice")
 
 
-_NUM = Num()
 _VIEW_SCHEMA = Obj(
     {
-        "name": Str(name="plain"),
-        "height": Int(low=1),
-        "width": Int(low=1),
-        "K": Arr(Arr(_NUM, 3), 3),
-        "cam_from_world": Arr(Arr(_NUM, 4), 4),
+        **camera_fields(Str(name="plain")),
         "planes_cam": Arr(Arr(_NUM, 4)),
         "visible": Arr(Bool()),
     },
