@@ -47,6 +47,7 @@ __all__ = [
     "check_optional_int",
     "check_outputs_finite",
     "check_positive_values",
+    "check_query_decoder",
     "check_sequence",
     "check_size_pair",
     "check_target_maps",
@@ -86,6 +87,37 @@ def check_fraction_open(value: Any, func: str, name: str) -> float:
 def check_dropout(value: Any, func: str, name: str = "dropout") -> float:
     """A dropout probability in ``[0, 1]`` (the range :class:`torch.nn.Dropout` accepts)."""
     return check_real(value, func, name, low=0.0, high=1.0)
+
+
+def check_query_decoder(
+    owner: str,
+    *,
+    memory_dim: Any,
+    embed_dim: int,
+    decoder_layers: Any,
+    num_heads: Any,
+    ffn_dim: Any,
+    dropout: Any,
+) -> dict[str, Any]:
+    """The checked options of a head's query decoder (:class:`MemoryQueries`), by name.
+
+    ``embed_dim`` is the head's checked width; it must be a multiple of ``num_heads`` and of 4
+    (the 2-D sine/cosine positions split it in four). Returns ``memory_dim``,
+    ``decoder_layers``, ``num_heads``, ``ffn_dim`` and ``dropout``.
+    """
+    out: dict[str, Any] = {
+        "memory_dim": check_int(memory_dim, owner, "memory_dim", low=1),
+        "decoder_layers": check_int(decoder_layers, owner, "decoder_layers", low=0),
+        "num_heads": check_int(num_heads, owner, "num_heads", low=1),
+        "ffn_dim": check_int(ffn_dim, owner, "ffn_dim", low=1),
+        "dropout": check_dropout(dropout, owner),
+    }
+    if embed_dim % out["num_heads"] != 0 or embed_dim % 4 != 0:
+        raise InvalidArgumentError(
+            f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
+            f"embed_dim = {embed_dim}, num_heads = {out['num_heads']}"
+        )
+    return out
 
 
 def check_int_seq(

@@ -20,7 +20,6 @@ from .._internal.checks import check_int
 from ..errors import InvalidArgumentError, ShapeError
 from ._checks import (
     check_bool,
-    check_dropout,
     check_int_seq,
     check_size_pair,
     check_tensor,
@@ -506,10 +505,15 @@ class QueryDecoder(nn.Module):
 
 
 class MemoryQueries(nn.Module):
-    """Memory projection, learned instance queries and their decoder (shared by both heads)."""
+    """Memory projection, learned instance queries and their decoder (shared by both heads).
+
+    The arguments are checked: the head checks ``num_queries`` and ``embed_dim`` and the rest
+    with :func:`~symplane.torch._checks.check_query_decoder`.
+    """
 
     def __init__(
         self,
+        *,
         memory_dim: int,
         num_queries: int,
         embed_dim: int,
@@ -517,21 +521,8 @@ class MemoryQueries(nn.Module):
         num_heads: int,
         ffn_dim: int,
         dropout: float,
-        owner: str,
     ) -> None:
         super().__init__()
-        memory_dim = check_int(memory_dim, owner, "memory_dim", low=1)
-        num_queries = check_int(num_queries, owner, "num_queries", low=1)
-        embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
-        decoder_layers = check_int(decoder_layers, owner, "decoder_layers", low=0)
-        num_heads = check_int(num_heads, owner, "num_heads", low=1)
-        ffn_dim = check_int(ffn_dim, owner, "ffn_dim", low=1)
-        dropout = check_dropout(dropout, owner)
-        if embed_dim % num_heads != 0 or embed_dim % 4 != 0:
-            raise InvalidArgumentError(
-                f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
-                f"embed_dim = {embed_dim}, num_heads = {num_heads}"
-            )
         self.memory_dim = int(memory_dim)
         self.embed_dim = int(embed_dim)
         self.num_queries = int(num_queries)

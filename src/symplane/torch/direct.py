@@ -27,6 +27,7 @@ from ..plane._sets import check_duplicate_tol
 from ._checks import (
     check_logits_shape,
     check_mapping,
+    check_query_decoder,
     check_sequence,
     check_tensor,
     check_torch_planes,
@@ -97,25 +98,25 @@ class DirectPlaneHead(nn.Module):
     ) -> None:
         super().__init__()
         owner = "DirectPlaneHead"
-        sizes = {"dim_in": dim_in, "num_queries": num_queries, "embed_dim": embed_dim}
-        sizes |= {"num_heads": num_heads, "ffn_dim": ffn_dim, "patch_size": patch_size}
-        for name, value in (*sizes.items(), ("mlp_hidden", mlp_hidden)):
-            check_int(value, owner, name, low=1)
-        check_int(decoder_layers, owner, "decoder_layers", low=0)
-        check_real(dropout, owner, "dropout", low=0.0, high=1.0)
-        mem_dim = (
-            dim_in if memory_dim is None else check_int(memory_dim, owner, "memory_dim", low=1)
+        self.dim_in = check_int(dim_in, owner, "dim_in", low=1)
+        num_queries = check_int(num_queries, owner, "num_queries", low=1)
+        self.embed_dim = embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
+        decoder = check_query_decoder(
+            owner,
+            memory_dim=self.dim_in if memory_dim is None else memory_dim,
+            embed_dim=embed_dim,
+            decoder_layers=decoder_layers,
+            num_heads=num_heads,
+            ffn_dim=ffn_dim,
+            dropout=dropout,
         )
-        self.dim_in = int(dim_in)
-        self.patch_size = int(patch_size)
-        self.embed_dim = int(embed_dim)
+        self.patch_size = check_int(patch_size, owner, "patch_size", low=1)
+        mlp_hidden = check_int(mlp_hidden, owner, "mlp_hidden", low=1)
         self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
         self.memory_include_special_tokens = check_bool(
             memory_include_special_tokens, owner, "memory_include_special_tokens"
         )
-        self.queries = MemoryQueries(
-            mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
-        )
+        self.queries = MemoryQueries(num_queries=num_queries, embed_dim=embed_dim, **decoder)
         self.normal_head = mlp(embed_dim, mlp_hidden, 3)
         self.point_head = mlp(embed_dim, mlp_hidden, 3)
         self.cls = mlp(embed_dim, mlp_hidden, 1)

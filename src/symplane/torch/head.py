@@ -29,6 +29,7 @@ from ._checks import (
     check_fraction_open,
     check_optional_int,
     check_outputs_finite,
+    check_query_decoder,
     check_size_pair,
     image_hw,
     memory_layer,
@@ -475,17 +476,16 @@ class SymmetryHead(DPTBase):
         )
         self.film_target: FiLMTarget = cfg.film_target
         self.checkpoint_fusion = check_bool(cfg.checkpoint_fusion, owner, "checkpoint_fusion")
-        mem_dim = self.dim_in if cfg.memory_dim is None else cfg.memory_dim  # MemoryQueries checks
-        self.queries = MemoryQueries(
-            mem_dim,
-            num_queries,
-            embed_dim,
-            cfg.decoder_layers,
-            cfg.num_heads,
-            cfg.ffn_dim,
-            cfg.dropout,
+        decoder = check_query_decoder(
             owner,
+            memory_dim=self.dim_in if cfg.memory_dim is None else cfg.memory_dim,
+            embed_dim=embed_dim,
+            decoder_layers=cfg.decoder_layers,
+            num_heads=cfg.num_heads,
+            ffn_dim=cfg.ffn_dim,
+            dropout=cfg.dropout,
         )
+        self.queries = MemoryQueries(num_queries=num_queries, embed_dim=embed_dim, **decoder)
         features = self.features
         self.film: nn.Sequential | None = None
         if film_target != "none":
