@@ -206,30 +206,19 @@ def check_tensor(
     return x
 
 
-def check_tensor_list(
-    seq: Any,
-    func: str,
-    name: str,
-    *,
-    length: int | None = None,
-    min_length: int | None = None,
-    which: Iterable[int] | None = None,
-) -> list[Tensor]:
-    """A list or tuple of tensors (of ``length`` or at least ``min_length`` items).
+def check_tensor_list(seq: Any, func: str, name: str, *, length: int) -> list[Tensor]:
+    """A list or tuple of ``length`` real tensors, as a list.
 
-    The items at ``which`` (default: all) must be real tensors; the message names the item, e.g.
-    ``aggregated_tokens_list[3]``. Returns the sequence as a list.
+    The message names the item, e.g. ``grid_features[3]``.
     """
     if not isinstance(seq, list | tuple):
         raise InvalidArgumentError(
             f"{func}: `{name}` must be a list of tensors; got {type(seq).__name__}"
         )
     n = len(seq)
-    if length is not None and n != length:
+    if n != length:
         raise ShapeError(f"{func}: `{name}` must hold {length} tensors; got {n}")
-    if min_length is not None and n < min_length:
-        raise ShapeError(f"{func}: `{name}` must hold at least {min_length} tensors; got {n}")
-    for i in range(n) if which is None else which:
+    for i in range(n):
         check_tensor(seq[i], func, f"{name}[{i}]")
     return list(seq)
 
