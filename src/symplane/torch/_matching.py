@@ -21,6 +21,7 @@ __all__ = [
     "finite_cost",
     "matched",
     "matched_bce",
+    "num_matched",
 ]
 
 #: Cost given to NaN and +inf entries (and, negated, to -inf): `linear_sum_assignment` rejects
@@ -57,12 +58,17 @@ def matched(indices: Matches, device: torch.device) -> Iterator[tuple[int, Tenso
         yield i, src.to(device), tgt.to(device)
 
 
-def matched_bce(logits: Tensor, indices: Matches, b: int, m: int, neg_weight: float) -> Tensor:
-    """Mean binary cross-entropy of the ``[B, M]`` logits against "matched".
+def num_matched(indices: Matches) -> int:
+    """The number of matched pairs in the batch."""
+    return sum(int(src.numel()) for src, _ in indices)
+
+
+def matched_bce(logits: Tensor, indices: Matches, neg_weight: float) -> Tensor:
+    """Mean binary cross-entropy of the checked ``[B, M]`` logits against "matched".
 
     Matched queries are positives (weight 1), all others negatives (weight ``neg_weight``).
     """
-    labels = torch.zeros(b, m, dtype=logits.dtype, device=logits.device)
+    labels = torch.zeros(logits.shape, dtype=logits.dtype, device=logits.device)
     for i, src, _ in matched(indices, logits.device):
         labels[i, src] = 1.0
     weight = torch.where(labels > 0, torch.ones_like(labels), labels.new_full((), neg_weight))

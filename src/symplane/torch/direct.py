@@ -36,7 +36,7 @@ from ._checks import (
     weight,
 )
 from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
-from ._matching import assign, attached_zero, matched, matched_bce
+from ._matching import assign, attached_zero, matched, matched_bce, num_matched
 from .extract import DEFAULT_LOGIT_THRESHOLD, duplicate_survivors
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
@@ -431,7 +431,6 @@ class DirectCriterion(nn.Module):
         - see the class docstring
         """
         normal, point, logits, planes = _check_io(outputs, targets, "DirectCriterion")
-        b, m = int(normal.shape[0]), int(normal.shape[1])
         indices = self.matcher(outputs, targets)
         l_n = l_p = attached_zero(normal, point)
         for i, src, tgt in matched(indices, normal.device):
@@ -441,9 +440,9 @@ class DirectCriterion(nn.Module):
             diff = torch.minimum((n - gt_n).abs().sum(-1), (n + gt_n).abs().sum(-1))
             l_n = l_n + diff.sum()
             l_p = l_p + ((point[i, src] * gt_n).sum(-1) + gt_d).abs().sum()
-        count = sum(int(src.numel()) for src, _ in indices)
+        count = num_matched(indices)
         denom = max(count, 1)
-        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
+        loss_cls = matched_bce(logits, indices, self.neg_weight)
         loss_normal, loss_point = l_n / denom, l_p / denom
         loss = (
             self.weight_normal * loss_normal

@@ -35,7 +35,7 @@ from ._checks import (
     symmetry_targets,
     weight,
 )
-from ._matching import assign, attached_zero, finite_cost, matched, matched_bce
+from ._matching import assign, attached_zero, finite_cost, matched, matched_bce, num_matched
 
 __all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
 
@@ -346,7 +346,6 @@ class SymmetryCriterion(nn.Module):
         - see the class docstring
         """
         sdf, conf, logits, pairs = _check(outputs, targets, "SymmetryCriterion")
-        b, m = int(sdf.shape[0]), int(sdf.shape[1])
         indices = self.matcher(outputs, targets)
         total = attached_zero(sdf, conf)
         l1 = total.detach().clone()
@@ -364,10 +363,10 @@ class SymmetryCriterion(nn.Module):
             err = (s - g).abs()
             total = total + (c * err - self.alpha * torch.log(c)).mean(dim=1).sum()
             l1 = l1 + err.detach().mean(dim=1).sum()
-        count = sum(int(src.numel()) for src, _ in indices)
+        count = num_matched(indices)
         denom = max(count, 1)
         loss_sdf = total / denom
-        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
+        loss_cls = matched_bce(logits, indices, self.neg_weight)
         loss = self.weight_sdf * loss_sdf + self.weight_cls * loss_cls
         if not values_finite(loss):  # finite (checked) inputs: the sums overflowed
             raise NonFiniteInputError(
