@@ -6,16 +6,16 @@ Private module of :mod:`symplane.metrics` (import from there).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from .._internal.angles import angle_deg, reflect3d_angle_deg
-from .._internal.checks import host_f64
+from .._internal.checks import check_iterable, host_f64
 from .._internal.types import BoolArray, FloatArray, IntArray
-from ..errors import ArgumentTypeError, NonFiniteInputError, ShapeError
+from ..errors import NonFiniteInputError, ShapeError
 from ..plane._sets import (
     Rho,
     angles_deg,
@@ -143,18 +143,14 @@ def _ids(values: Any, default: list[str], b: int, func: str, name: str) -> list[
     """Scene or image identifiers, one per batch item."""
     if values is None:
         return default
-    if isinstance(values, str | bytes | Mapping) or not isinstance(values, Iterable):
-        raise ArgumentTypeError(
-            f"{func}: `{name}` must be a sequence of B = {b} identifiers; got "
-            f"{type(values).__name__} {values!r}"
-        )
-    ids = list(values)
+    ids = check_iterable(values, func, name, f"a sequence of B = {b} identifiers")
     if len(ids) != b:
         raise ShapeError(f"{func}: `{name}` must have length B = {b}; got {len(ids)}")
     return ids
 
 
 def _image_record(
+    *,
     ang: FloatArray,
     vis: BoolArray,
     thr: FloatArray,
@@ -172,21 +168,21 @@ def _image_record(
     n_p, n_g = ang.shape
     geo = distance_record(ang, vis, mode)
     return ImageRecord(
-        scene,
-        image,
-        mode,
-        n_p,
-        n_g,
-        int(vis.sum()),
-        geo,
-        dense,
-        thr_t,
-        f,
-        tp,
-        fp,
-        fn,
-        ign,
-        n_duplicates,
+        scene=scene,
+        image=image,
+        mode=mode,
+        n_pred=n_p,
+        n_gt=n_g,
+        n_visible=int(vis.sum()),
+        geodesic=geo,
+        dense=dense,
+        thresholds_deg=thr_t,
+        fscore=f,
+        tp=tp,
+        fp=fp,
+        fn=fn,
+        ignored=ign,
+        n_duplicates=n_duplicates,
     )
 
 
@@ -289,20 +285,19 @@ def evaluate(
             mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
             dense = distance_record(mat, vis, mode)
     matching = check_matching(matching, func)
-    n_dup = None if dup is None else count_duplicates(pn, pd, *dup)
     return _image_record(
-        ang,
-        vis,
-        thr,
-        thr_t,
-        mode,
-        check_strict(strict, func),
-        check_empty_fscore(empty_fscore, func),
-        scene,
-        image,
-        dense,
-        matching,
-        n_dup,
+        ang=ang,
+        vis=vis,
+        thr=thr,
+        thr_t=thr_t,
+        mode=mode,
+        strict=check_strict(strict, func),
+        empty_fscore=check_empty_fscore(empty_fscore, func),
+        scene=scene,
+        image=image,
+        dense=dense,
+        matching=matching,
+        n_duplicates=None if dup is None else count_duplicates(pn, pd, *dup),
     )
 
 
@@ -417,7 +412,17 @@ def evaluate_batch(
         v = vis[k] if full else vis[k][gm[k]]
         out.append(
             _image_record(
-                a, v, thr, thr_t, mode, strict_b, empty, scene_ids[k], image_ids[k], None, matching
+                ang=a,
+                vis=v,
+                thr=thr,
+                thr_t=thr_t,
+                mode=mode,
+                strict=strict_b,
+                empty_fscore=empty,
+                scene=scene_ids[k],
+                image=image_ids[k],
+                dense=None,
+                matching=matching,
             )
         )
     return out

@@ -41,13 +41,16 @@ __all__ = [
     "check_fraction_open",
     "check_images",
     "check_int_seq",
+    "check_logits_shape",
     "check_mapping",
     "check_module",
     "check_optional_int",
     "check_outputs_finite",
     "check_positive_values",
+    "check_query_decoder",
     "check_sequence",
     "check_size_pair",
+    "check_target_maps",
     "check_tensor",
     "check_tensor_list",
     "check_torch_planes",
@@ -84,6 +87,37 @@ def check_fraction_open(value: Any, func: str, name: str) -> float:
 def check_dropout(value: Any, func: str, name: str = "dropout") -> float:
     """A dropout probability in ``[0, 1]`` (the range :class:`torch.nn.Dropout` accepts)."""
     return check_real(value, func, name, low=0.0, high=1.0)
+
+
+def check_query_decoder(
+    owner: str,
+    *,
+    memory_dim: Any,
+    embed_dim: int,
+    decoder_layers: Any,
+    num_heads: Any,
+    ffn_dim: Any,
+    dropout: Any,
+) -> dict[str, Any]:
+    """The checked options of a head's query decoder (:class:`MemoryQueries`), by name.
+
+    ``embed_dim`` is the head's checked width; it must be a multiple of ``num_heads`` and of 4
+    (the 2-D sine/cosine positions split it in four). Returns ``memory_dim``,
+    ``decoder_layers``, ``num_heads``, ``ffn_dim`` and ``dropout``.
+    """
+    out: dict[str, Any] = {
+        "memory_dim": check_int(memory_dim, owner, "memory_dim", low=1),
+        "decoder_layers": check_int(decoder_layers, owner, "decoder_layers", low=0),
+        "num_heads": check_int(num_heads, owner, "num_heads", low=1),
+        "ffn_dim": check_int(ffn_dim, owner, "ffn_dim", low=1),
+        "dropout": check_dropout(dropout, owner),
+    }
+    if embed_dim % out["num_heads"] != 0 or embed_dim % 4 != 0:
+        raise InvalidArgumentError(
+            f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
+            f"embed_dim = {embed_dim}, num_heads = {out['num_heads']}"
+        )
+    return out
 
 
 def check_int_seq(
@@ -172,30 +206,19 @@ def check_tensor(
     return x
 
 
-def check_tensor_list(
-    seq: Any,
-    func: str,
-    name: str,
-    *,
-    length: int | None = None,
-    min_length: int | None = None,
-    which: Iterable[int] | None = None,
-) -> list[Tensor]:
-    """A list or tuple of tensors (of ``length`` or at least ``min_length`` items).
+def check_tensor_list(seq: Any, func: str, name: str, *, length: int) -> list[Tensor]:
+    """A list or tuple of ``length`` real tensors, as a list.
 
-    The items at ``which`` (default: all) must be real tensors; the message names the item, e.g.
-    ``aggregated_tokens_list[3]``. Returns the sequence as a list.
+    The message names the item, e.g. ``grid_features[3]``.
     """
     if not isinstance(seq, list | tuple):
         raise InvalidArgumentError(
             f"{func}: `{name}` must be a list of tensors; got {type(seq).__name__}"
         )
     n = len(seq)
-    if length is not None and n != length:
+    if n != length:
         raise ShapeError(f"{func}: `{name}` must hold {length} tensors; got {n}")
-    if min_length is not None and n < min_length:
-        raise ShapeError(f"{func}: `{name}` must hold at least {min_length} tensors; got {n}")
-    for i in range(n) if which is None else which:
+    for i in range(n):
         check_tensor(seq[i], func, f"{name}[{i}]")
     return list(seq)
 
@@ -344,12 +367,17 @@ def head_outputs(outputs: Any, func: str) -> tuple[Tensor, Tensor, Tensor]:
             f"got {tuple(sdf.shape)} and {tuple(conf.shape)}"
         )
     b, m = int(sdf.shape[0]), int(sdf.shape[1])
+    check_logits_shape(logits, b, m, func, " (B and M of outputs['sdf'])")
+    return sdf, conf, logits
+
+
+def check_logits_shape(logits: Tensor, b: int, m: int, func: str, source: str = "") -> None:
+    """Raise unless the checked tensor ``outputs['logits']`` is ``[B, M]`` (``source``: of what)."""
     if tuple(logits.shape) != (b, m):
         raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}] (B and M of "
-            f"outputs['sdf']); got {tuple(logits.shape)}"
+            f"{func}: outputs['logits'] must have shape [{b}, {m}]{source}; got "
+            f"{tuple(logits.shape)}"
         )
-    return sdf, conf, logits
 
 
 def symmetry_targets(
@@ -361,17 +389,29 @@ def symmetry_targets(
         item = check_mapping(t, func, f"targets[{i}]", ("sdf", "valid"))
         sdf = check_tensor(item["sdf"], func, f"targets[{i}]['sdf']", floating=False)
         valid = check_tensor(item["valid"], func, f"targets[{i}]['valid']", floating=False)
-        if sdf.ndim != 3 or tuple(sdf.shape[1:]) != (h, w):
-            raise ShapeError(
-                f"{func}: targets[{i}]['sdf'] must have shape [N, {h}, {w}]; got {tuple(sdf.shape)}"
-            )
-        if tuple(valid.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: targets[{i}]['valid'] must have shape [{h}, {w}]; got "
-                f"{tuple(valid.shape)}"
-            )
+        check_target_maps(
+            sdf, valid, h, w, func, (f"targets[{i}]['sdf']", f"targets[{i}]['valid']")
+        )
         out.append((sdf, valid))
     return out
+
+
+def check_target_maps(
+    sdf: Tensor, valid: Tensor, h: int, w: int, func: str, names: tuple[str, str]
+) -> None:
+    """Raise unless one image's checked target tensors are ``sdf [N, H, W]``, ``valid [H, W]``.
+
+    ``names`` are the two arguments' names in the message (an entry of ``targets`` or a
+    parameter of :meth:`~symplane.torch.SymmetryMatcher.cost_matrix`).
+    """
+    if sdf.ndim != 3 or tuple(sdf.shape[1:]) != (h, w):
+        raise ShapeError(
+            f"{func}: {quote(names[0])} must have shape [N, {h}, {w}]; got {tuple(sdf.shape)}"
+        )
+    if tuple(valid.shape) != (h, w):
+        raise ShapeError(
+            f"{func}: {quote(names[1])} must have shape [{h}, {w}]; got {tuple(valid.shape)}"
+        )
 
 
 # ------------------------------------------------------------------- images and tokens

@@ -25,7 +25,9 @@ from ..errors import NonFiniteInputError, ShapeError
 from ..plane import Plane
 from ..plane._sets import check_duplicate_tol
 from ._checks import (
+    check_logits_shape,
     check_mapping,
+    check_query_decoder,
     check_sequence,
     check_tensor,
     check_torch_planes,
@@ -34,7 +36,7 @@ from ._checks import (
     weight,
 )
 from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
-from ._matching import assign, attached_zero, matched, matched_bce
+from ._matching import assign, attached_zero, matched, matched_bce, num_matched
 from .extract import DEFAULT_LOGIT_THRESHOLD, duplicate_survivors
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
@@ -96,25 +98,25 @@ class DirectPlaneHead(nn.Module):
     ) -> None:
         super().__init__()
         owner = "DirectPlaneHead"
-        sizes = {"dim_in": dim_in, "num_queries": num_queries, "embed_dim": embed_dim}
-        sizes |= {"num_heads": num_heads, "ffn_dim": ffn_dim, "patch_size": patch_size}
-        for name, value in (*sizes.items(), ("mlp_hidden", mlp_hidden)):
-            check_int(value, owner, name, low=1)
-        check_int(decoder_layers, owner, "decoder_layers", low=0)
-        check_real(dropout, owner, "dropout", low=0.0, high=1.0)
-        mem_dim = (
-            dim_in if memory_dim is None else check_int(memory_dim, owner, "memory_dim", low=1)
+        self.dim_in = check_int(dim_in, owner, "dim_in", low=1)
+        num_queries = check_int(num_queries, owner, "num_queries", low=1)
+        self.embed_dim = embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
+        decoder = check_query_decoder(
+            owner,
+            memory_dim=self.dim_in if memory_dim is None else memory_dim,
+            embed_dim=embed_dim,
+            decoder_layers=decoder_layers,
+            num_heads=num_heads,
+            ffn_dim=ffn_dim,
+            dropout=dropout,
         )
-        self.dim_in = int(dim_in)
-        self.patch_size = int(patch_size)
-        self.embed_dim = int(embed_dim)
+        self.patch_size = check_int(patch_size, owner, "patch_size", low=1)
+        mlp_hidden = check_int(mlp_hidden, owner, "mlp_hidden", low=1)
         self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
         self.memory_include_special_tokens = check_bool(
             memory_include_special_tokens, owner, "memory_include_special_tokens"
         )
-        self.queries = MemoryQueries(
-            mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
-        )
+        self.queries = MemoryQueries(num_queries=num_queries, embed_dim=embed_dim, **decoder)
         self.normal_head = mlp(embed_dim, mlp_hidden, 3)
         self.point_head = mlp(embed_dim, mlp_hidden, 3)
         self.cls = mlp(embed_dim, mlp_hidden, 1)
@@ -142,7 +144,8 @@ class DirectPlaneHead(nn.Module):
 
         Shapes
         ------
-        - see the class docstring
+        - ``aggregated_tokens_list[memory_layer_idx]``: ``[B, S, patch_start_idx + (H/p)(W/p),
+          memory_dim]``; the outputs as in the class docstring
 
         Raises
         ------
@@ -258,10 +261,7 @@ def _check_io(
             f"{tuple(normal.shape)} and {tuple(point.shape)}"
         )
     b, m = int(normal.shape[0]), int(normal.shape[1])
-    if tuple(logits.shape) != (b, m):
-        raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
-        )
+    check_logits_shape(logits, b, m, func)
     planes = [
         check_torch_planes(t, func, f"targets[{i}]")
         for i, t in enumerate(check_sequence(targets, func, "targets", b))
@@ -431,7 +431,6 @@ class DirectCriterion(nn.Module):
         - see the class docstring
         """
         normal, point, logits, planes = _check_io(outputs, targets, "DirectCriterion")
-        b, m = int(normal.shape[0]), int(normal.shape[1])
         indices = self.matcher(outputs, targets)
         l_n = l_p = attached_zero(normal, point)
         for i, src, tgt in matched(indices, normal.device):
@@ -441,9 +440,9 @@ class DirectCriterion(nn.Module):
             diff = torch.minimum((n - gt_n).abs().sum(-1), (n + gt_n).abs().sum(-1))
             l_n = l_n + diff.sum()
             l_p = l_p + ((point[i, src] * gt_n).sum(-1) + gt_d).abs().sum()
-        count = sum(int(src.numel()) for src, _ in indices)
+        count = num_matched(indices)
         denom = max(count, 1)
-        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
+        loss_cls = matched_bce(logits, indices, self.neg_weight)
         loss_normal, loss_point = l_n / denom, l_p / denom
         loss = (
             self.weight_normal * loss_normal

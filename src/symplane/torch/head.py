@@ -29,12 +29,13 @@ from ._checks import (
     check_fraction_open,
     check_optional_int,
     check_outputs_finite,
+    check_query_decoder,
     check_size_pair,
     image_hw,
     memory_layer,
 )
 from ._film import FiLMTarget, film_block_input, film_mlp, modulate, shared_skips
-from ._layers import DPTBase, MemoryQueries, value_activation, vggt_memory
+from ._layers import DPT_OPTIONS, DPTBase, MemoryQueries, value_activation, vggt_memory
 
 __all__ = ["DPTHead", "SymmetryHead", "SymmetryHeadConfig"]
 
@@ -450,13 +451,7 @@ class SymmetryHead(DPTBase):
         num_queries = check_int(cfg.num_queries, owner, "num_queries", low=1)
         # "none" has one (sdf, conf) channel pair per query; the others one pair per instance pass
         super().__init__(
-            dim_in=cfg.dim_in,
-            features=cfg.features,
-            out_channels=cfg.out_channels,
-            intermediate_layer_idx=cfg.intermediate_layer_idx,
-            patch_size=cfg.patch_size,
-            pos_embed=cfg.pos_embed,
-            down_ratio=cfg.down_ratio,
+            **{name: getattr(cfg, name) for name in DPT_OPTIONS},
             output_dim=2 * num_queries if film_target == "none" else 2,
             owner=owner,
         )
@@ -481,17 +476,16 @@ class SymmetryHead(DPTBase):
         )
         self.film_target: FiLMTarget = cfg.film_target
         self.checkpoint_fusion = check_bool(cfg.checkpoint_fusion, owner, "checkpoint_fusion")
-        mem_dim = self.dim_in if cfg.memory_dim is None else cfg.memory_dim  # MemoryQueries checks
-        self.queries = MemoryQueries(
-            mem_dim,
-            num_queries,
-            embed_dim,
-            cfg.decoder_layers,
-            cfg.num_heads,
-            cfg.ffn_dim,
-            cfg.dropout,
+        decoder = check_query_decoder(
             owner,
+            memory_dim=self.dim_in if cfg.memory_dim is None else cfg.memory_dim,
+            embed_dim=embed_dim,
+            decoder_layers=cfg.decoder_layers,
+            num_heads=cfg.num_heads,
+            ffn_dim=cfg.ffn_dim,
+            dropout=cfg.dropout,
         )
+        self.queries = MemoryQueries(num_queries=num_queries, embed_dim=embed_dim, **decoder)
         features = self.features
         self.film: nn.Sequential | None = None
         if film_target != "none":

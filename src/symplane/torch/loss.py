@@ -27,6 +27,7 @@ from .._internal.checks import check_bool, check_instance, values_finite
 from ..errors import NonFiniteInputError, ShapeError
 from ._checks import (
     check_positive_values,
+    check_target_maps,
     check_tensor,
     head_outputs,
     optional_count,
@@ -34,7 +35,7 @@ from ._checks import (
     symmetry_targets,
     weight,
 )
-from ._matching import assign, attached_zero, finite_cost, matched, matched_bce
+from ._matching import assign, attached_zero, finite_cost, matched, matched_bce, num_matched
 
 __all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
 
@@ -178,14 +179,7 @@ class SymmetryMatcher(nn.Module):
                 f"{func}: `sdf`, `conf` and `logits` must have shapes [M, H, W], [M, H, W] and "
                 f"[M]; got {tuple(sdf.shape)}, {tuple(conf.shape)} and {tuple(logits.shape)}"
             )
-        if target_sdf.ndim != 3 or tuple(target_sdf.shape[1:]) != (h, w):
-            raise ShapeError(
-                f"{func}: `target_sdf` must have shape [N, {h}, {w}]; got {tuple(target_sdf.shape)}"
-            )
-        if tuple(valid.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: `valid` must have shape [{h}, {w}]; got {tuple(valid.shape)}"
-            )
+        check_target_maps(target_sdf, valid, h, w, func, ("target_sdf", "valid"))
         check_positive_values(conf, func, "conf", "the cost takes its log")
         return self._cost(sdf, conf, logits, target_sdf, valid)
 
@@ -352,7 +346,6 @@ class SymmetryCriterion(nn.Module):
         - see the class docstring
         """
         sdf, conf, logits, pairs = _check(outputs, targets, "SymmetryCriterion")
-        b, m = int(sdf.shape[0]), int(sdf.shape[1])
         indices = self.matcher(outputs, targets)
         total = attached_zero(sdf, conf)
         l1 = total.detach().clone()
@@ -370,10 +363,10 @@ class SymmetryCriterion(nn.Module):
             err = (s - g).abs()
             total = total + (c * err - self.alpha * torch.log(c)).mean(dim=1).sum()
             l1 = l1 + err.detach().mean(dim=1).sum()
-        count = sum(int(src.numel()) for src, _ in indices)
+        count = num_matched(indices)
         denom = max(count, 1)
         loss_sdf = total / denom
-        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
+        loss_cls = matched_bce(logits, indices, self.neg_weight)
         loss = self.weight_sdf * loss_sdf + self.weight_cls * loss_cls
         if not values_finite(loss):  # finite (checked) inputs: the sums overflowed
             raise NonFiniteInputError(
