@@ -17,7 +17,7 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -165,11 +165,10 @@ def _worker_pids() -> list[int]:
     return pids
 
 
-def _kill_first_worker(after: float, stop: threading.Event) -> Iterator[int]:
-    """Yield the pid of the first worker seen ``after`` seconds on, once killed."""
-    t0 = time.monotonic()
+def _kill_first_worker(ready: Callable[[], bool], stop: threading.Event) -> Iterator[int]:
+    """Yield the pid of the first worker seen once ``ready()`` holds, once killed."""
     while not stop.is_set():
-        pids = _worker_pids() if time.monotonic() - t0 >= after else []
+        pids = _worker_pids() if ready() else []
         if pids:
             os.kill(pids[0], signal.SIGKILL)
             yield pids[0]
@@ -186,8 +185,13 @@ def test_dask_worker_killed_then_resume(
     out = tmp_path / "out"
     stop = threading.Event()
     killed: list[int] = []
-    after = 0.0 if when == "start-up" else 4.0
-    killer = threading.Thread(target=lambda: killed.extend(_kill_first_worker(after, stop)))
+    # Mid-scene: the worker writes each scene's outputs itself, so once the first planes.json
+    # is there it has taken the next scene (a trigger on the run, not on the clock, which a
+    # fast machine beat: the whole batch once finished inside a 4 s delay).
+    def ready() -> bool:
+        return when == "start-up" or any(out.glob("*/planes.json"))
+
+    killer = threading.Thread(target=lambda: killed.extend(_kill_first_worker(ready, stop)))
     killer.start()
     failed: list[str] = []
     try:
