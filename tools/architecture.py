@@ -17,6 +17,8 @@ lower layer, or to one of the same layer without closing a cycle. The report cou
   such as torch or cv2 are not counted: they are not symplane's modules);
 - ``__module__`` / ``__qualname__`` rewrites;
 - generic checks (``def check_*``) defined in more than one module;
+- calls of symplane's own functions with more than three positional arguments (the house rule:
+  pass them by keyword);
 - the root package's modules, and the private ones among them.
 
 A *walk* follows one parameter of one function through the calls that pass it on (or pass a
@@ -267,6 +269,26 @@ def checks_defined_twice(mods: dict[str, Module]) -> dict[str, list[str]]:
     return {k: v for k, v in sorted(where.items()) if len(v) > 1}
 
 
+def positional_calls(mods: dict[str, Module], limit: int = 3) -> list[tuple[str, int, str]]:
+    """Calls of symplane's own functions with more than ``limit`` positional arguments."""
+    found = []
+    for m in mods.values():
+        scopes: list[tuple[ast.AST, str | None]] = [(m.tree, None)]
+        scopes += [(n, n.name) for n in m.tree.body if isinstance(n, ast.ClassDef)]
+        for scope, cls in scopes:
+            for node in ast.walk(scope):
+                if not isinstance(node, ast.Call):
+                    continue
+                positional = [a for a in node.args if not isinstance(a, ast.Starred)]
+                if len(positional) <= limit:
+                    continue
+                target = _callee(m, node.func, cls, mods)
+                if target is None or target[0].functions[target[1]].args.vararg is not None:
+                    continue  # not resolved, or variadic: positional by design (namespace(*a))
+                found.append((m.name, node.lineno, f"{target[0].name}.{target[1]}"))
+    return sorted(set(found))
+
+
 # ---------------------------------------------------------------------------- walks
 @dataclass
 class Walk:
@@ -412,6 +434,7 @@ def main() -> None:
     parser.add_argument("--walk", action="append", default=[], help="MODULE:FUNCTION:PARAM")
     parser.add_argument("--walks", action="store_true", help="the three walks of issue 20")
     parser.add_argument("--check", action="store_true", help="exit 1 when a house rule is broken")
+    parser.add_argument("--verbose", action="store_true", help="list every finding")
     args = parser.parse_args()
     mods = load()
     edges = import_edges(mods)
@@ -422,6 +445,7 @@ def main() -> None:
     local = [(a, b, line) for a, b, line, inside in edges if inside]
     rew = rewrites(mods)
     twice = checks_defined_twice(mods)
+    positional = positional_calls(mods)
     unknown = sorted({room(n) for n in mods if layer(room(n)) < 0})
     print("# symplane: the house against its rules\n")
     print(f"rooms: {len({room(n) for n in mods})}; root modules: {len(root_modules) + 1} "
@@ -441,6 +465,11 @@ def main() -> None:
     print(f"checks defined in more than one module: {len(twice)}")
     for name, where in twice.items():
         print(f"  {name}: {', '.join(where)}")
+    print(f"calls of symplane's functions with more than 3 positional arguments: {len(positional)}")
+    for a, line, target in positional[: None if args.verbose else 5]:
+        print(f"  {a}:{line} -> {target}")
+    if len(positional) > 5 and not args.verbose:
+        print(f"  ... ({len(positional) - 5} more; --verbose lists them)")
     if unknown:
         print(f"rooms without a layer (add them to LAYERS): {', '.join(unknown)}")
     worst = climbs = 0
@@ -448,6 +477,7 @@ def main() -> None:
         e, c = report_walk(spec, mods)
         worst, climbs = max(worst, e), climbs + c
     broken = bool(circ or up or len(local) > 3 or rew or twice or len(private_root) > 2 or unknown)
+    broken |= bool(positional)
     broken |= len(root_modules) + 1 > 16
     if args.check and broken:
         sys.exit("house rules broken (see above)")
