@@ -60,6 +60,7 @@ LAYERS = {
     "synthetic": 5,
     "torch": 6,
     "annotate": 6,
+    "dataset": 6,
     "cli": 7,
     # The root package: its re-exports and ``__version__``, which ``symplane --version`` reads.
     "__init__": 7,

@@ -8,7 +8,9 @@ The paper's dataset-curation pipeline as reusable parts: pair selection
 (:func:`annotate_scene`), COLMAP input (:mod:`~symplane.annotate.colmap`) and exports
 (:mod:`~symplane.annotate.export`). :func:`load_scene_images` turns a folder (a saved synthetic
 scene, or photos with or without a COLMAP model) into the :class:`SceneImages` to annotate;
-:func:`annotate_many` (:mod:`~symplane.annotate.batch`) annotates a folder of such scenes.
+:func:`annotate_many` (:mod:`~symplane.annotate.batch`) annotates a folder of such scenes;
+:func:`training_samples` (:mod:`~symplane.annotate.training`) turns an annotated scene into
+the detector's training samples.
 
 Importing this package imports neither OpenCV, pycolmap nor trimesh; they are loaded when used
 (``pip install 'symplane[annotate,colmap]'``).
@@ -48,6 +50,7 @@ from .scene import (
     read_image,
     scene_from_views,
 )
+from .training import training_samples
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -91,4 +94,5 @@ __all__ = [
     "read_index",
     "scene_from_views",
     "select_pairs",
+    "training_samples",
 ]

@@ -48,7 +48,9 @@ Cropping and resizing
 ---------------------
 A centre crop keeps points and planes (they are in the camera frame, which does not move) and
 shifts the principal point by the crop origin: :math:`c_x' = c_x - c_0`, :math:`c_y' = c_y -
-r_0`. Resizing maps pixel centres as :math:`u' = (u + 0.5) s - 0.5`
+r_0`. :func:`fit_size` brings a sample to a backbone's input size (sides multiples of VGGT's
+14-pixel patch, :data:`PATCH_SIZE`) by a resize that keeps the aspect ratio followed by such a
+crop. Resizing maps pixel centres as :math:`u' = (u + 0.5) s - 0.5`
 (:func:`symplane.camera.scale_intrinsics`); the image is resampled bilinearly, the point map and
 mask by nearest neighbour, so that no point is blended across a depth edge.
 
@@ -63,20 +65,26 @@ be: these are data-loading transforms.
 from ._photometric import color_jitter, normalize_scale
 from ._sample import DetectionSample
 from ._transforms import (
+    PATCH_SIZE,
     augment,
     center_crop,
+    fit_size,
     hflip,
+    patch_size,
     random_center_crop,
     resize,
 )
 
 __all__ = [
+    "PATCH_SIZE",
     "DetectionSample",
     "augment",
     "center_crop",
     "color_jitter",
+    "fit_size",
     "hflip",
     "normalize_scale",
+    "patch_size",
     "random_center_crop",
     "resize",
 ]

@@ -9,7 +9,14 @@ from typing import Any, cast
 import numpy as np
 
 from .._internal.backend import ArrayT, copy, flip, to_host, to_like
-from .._internal.checks import as_generator, check_amount, check_fraction, check_real, check_size
+from .._internal.checks import (
+    as_generator,
+    check_amount,
+    check_fraction,
+    check_int,
+    check_real,
+    check_size,
+)
 from .._internal.types import BoolArray, FloatArray
 from ..camera import flip_intrinsics, scale_intrinsics
 from ..errors import InvalidArgumentError
@@ -19,12 +26,18 @@ from ._photometric import apply_jitter, jitter_factors
 from ._sample import DetectionSample, check_sample, image_size
 
 __all__ = [
+    "PATCH_SIZE",
     "augment",
     "center_crop",
+    "fit_size",
     "hflip",
+    "patch_size",
     "random_center_crop",
     "resize",
 ]
+
+#: VGGT's patch size: image sides the backbone accepts are multiples of it.
+PATCH_SIZE = 14
 
 
 _MIRROR = (-1.0, 1.0, 1.0)  # D = diag(-1, 1, 1), the mirror through the camera's yz plane
@@ -106,8 +119,20 @@ def _crop(
     sample: DetectionSample[ArrayT], fh: float, fw: float, *, update_visibility: bool
 ) -> DetectionSample[ArrayT]:
     h, w = image_size(sample)
-    r0, c0, ch, cw = _crop_window(h, w, fh, fw)
-    if (ch, cw) == (h, w):
+    return _crop_pixels(sample, *_crop_window(h, w, fh, fw), update_visibility=update_visibility)
+
+
+def _crop_pixels(
+    sample: DetectionSample[ArrayT],
+    r0: int,
+    c0: int,
+    ch: int,
+    cw: int,
+    *,
+    update_visibility: bool,
+) -> DetectionSample[ArrayT]:
+    """Rows ``[r0, r0 + ch)`` and columns ``[c0, c0 + cw)``; the sample itself if that is all."""
+    if (ch, cw) == image_size(sample):
         return sample
     rows, cols = slice(r0, r0 + ch), slice(c0, c0 + cw)
     k = None
@@ -255,6 +280,23 @@ def _nearest_taps(n_in: int, n_out: int) -> Any:
     return np.minimum(idx, n_in - 1)
 
 
+def resample_image(img: Any, ho: int, wo: int) -> FloatArray:
+    """An ``(H, W, C)`` host image resampled bilinearly to ``(ho, wo)`` (see :func:`resize`).
+
+    Returns float64 values; a ``uint8`` image's are rounded and clipped to ``[0, 255]``.
+    """
+    h, w = int(img.shape[0]), int(img.shape[1])
+    y0, y1, wy = _linear_taps(h, ho)
+    x0, x1, wx = _linear_taps(w, wo)
+    f = img.astype(np.float64)
+    f = f[y0] * (1.0 - wy)[:, None, None] + f[y1] * wy[:, None, None]
+    f = f[:, x0] * (1.0 - wx)[None, :, None] + f[:, x1] * wx[None, :, None]
+    if img.dtype == np.uint8:
+        f = np.clip(np.rint(f), 0.0, 255.0)
+    out: FloatArray = f
+    return out
+
+
 def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> DetectionSample[ArrayT]:
     """Resample a sample to ``size`` pixels: bilinear image, nearest-neighbour geometry.
 
@@ -310,14 +352,7 @@ def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> Dete
     h, w = image_size(sample)
     if (ho, wo) == (h, w):
         return sample
-    img = to_host(sample.image, widen_half=True)
-    y0, y1, wy = _linear_taps(h, ho)
-    x0, x1, wx = _linear_taps(w, wo)
-    f = img.astype(np.float64)
-    f = f[y0] * (1.0 - wy)[:, None, None] + f[y1] * wy[:, None, None]
-    f = f[:, x0] * (1.0 - wx)[None, :, None] + f[:, x1] * wx[None, :, None]
-    if img.dtype == np.uint8:
-        f = np.clip(np.rint(f), 0.0, 255.0)
+    f = resample_image(to_host(sample.image, widen_half=True), ho, wo)
     rows, cols = _nearest_taps(h, ho), _nearest_taps(w, wo)
     pts = to_host(sample.points, widen_half=True)[rows][:, cols]
     val = to_host(sample.valid)[rows][:, cols]
@@ -330,6 +365,136 @@ def resize(sample: DetectionSample[ArrayT], size: int | tuple[int, int]) -> Dete
         sample.visible,
         k,
     )
+
+
+def patch_size(
+    height: int, width: int, long_side: int, *, multiple: int = PATCH_SIZE
+) -> tuple[int, int]:
+    """The ``(h, w)`` of an image scaled to ``long_side``, each side a multiple of ``multiple``.
+
+    The longer side becomes ``long_side`` rounded down to a multiple of ``multiple``, the
+    shorter one keeps the aspect ratio, rounded to the nearest multiple (at least one
+    ``multiple``). This is the size :func:`fit_size` with an int ``size`` produces: VGGT's
+    images are multiples of its 14-pixel patches.
+
+    Parameters
+    ----------
+    height, width : int
+        The image size, each ``>= 1``.
+    long_side : int
+        The longer output side, ``>= multiple``.
+    multiple : int
+        The granularity of both sides (default :data:`PATCH_SIZE`, 14).
+
+    Returns
+    -------
+    (int, int)
+        ``(h, w)``, both multiples of ``multiple``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If a side is not a positive int, or ``long_side < multiple``.
+
+    Shapes
+    ------
+    - not applicable
+
+    Examples
+    --------
+    >>> patch_size(2448, 3264, 518)
+    (392, 518)
+    >>> patch_size(100, 100, 60)
+    (56, 56)
+    """
+    func = "patch_size"
+    h, w = check_size((height, width), func)
+    m = check_int(multiple, func, "multiple", low=1)
+    top = check_int(long_side, func, "long_side", low=m) // m * m
+    short = min(h, w) * top / max(h, w)
+    other = max(m, math.floor(short / m + 0.5) * m)
+    return (top, other) if h >= w else (other, top)
+
+
+def fit_size(
+    sample: DetectionSample[ArrayT],
+    size: int | tuple[int, int],
+    *,
+    multiple: int = PATCH_SIZE,
+) -> DetectionSample[ArrayT]:
+    """Scale a sample to cover ``size``, then centre-crop it to exactly ``size``; aspect kept.
+
+    With ``s = max(h / H, w / W)``, the sample is resized (:func:`resize`: bilinear image,
+    nearest-neighbour points and mask, ``K`` by :func:`~symplane.camera.scale_intrinsics`) to
+    ``(max(h, round(H s)), max(w, round(W s)))``, whose aspect ratio is the input's up to
+    rounding, and the central ``(h, w)`` pixels are kept (the principal point moves by the crop
+    origin). The image is never stretched by more than the rounding and never padded, so ``K``,
+    the point map and the planes stay consistent: the planes are unchanged (the camera frame
+    does not move), and ``visible`` is recomputed when the crop removed pixels, as in
+    :func:`center_crop`. A sample of that size already is returned unchanged.
+
+    Parameters
+    ----------
+    sample : DetectionSample
+        The sample.
+    size : int or (int, int)
+        The output ``(height, width)``, each a multiple of ``multiple``; an int is the longer
+        side, the shorter one following the aspect ratio (:func:`patch_size`).
+    multiple : int
+        What both output sides must be multiples of (default 14, VGGT's patch; 1 for any size).
+
+    Returns
+    -------
+    DetectionSample
+        The sample at ``size``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If ``size`` is not a positive int or pair, a side is not a multiple of ``multiple``, or
+        ``multiple`` is not an int ``>= 1``.
+    TypeError
+        If ``sample`` is not a :class:`DetectionSample`.
+
+    Shapes
+    ------
+    - ``image``: ``(H, W, C) -> (h, w, C)``; ``points``: ``(h, w, 3)``; ``valid``: ``(h, w)``
+
+    Examples
+    --------
+    >>> K = np.array([[40.0, 0, 29.5], [0, 40.0, 19.5], [0, 0, 1]])
+    >>> s = DetectionSample(np.zeros((40, 60, 3)), np.ones((40, 60, 3)), np.ones((40, 60), bool),
+    ...                     Plane([[1.0, 0, 0]], [0.0]), K=K)
+    >>> f = fit_size(s, (28, 28))  # resized to 28 x 42, then its centre 28 x 28
+    >>> f.image.shape, f.K[0].tolist(), f.K[1].tolist()
+    ((28, 28, 3), [28.0, 0.0, 13.5], [0.0, 28.0, 13.5])
+    >>> fit_size(s, 56).image.shape  # the longer side 56, the aspect ratio kept
+    (42, 56, 3)
+    """
+    func = "fit_size"
+    check_sample(sample, func)
+    m = check_int(multiple, func, "multiple", low=1)
+    h_in, w_in = image_size(sample)
+    if isinstance(size, (tuple, list)):
+        h, w = check_size(size, func)
+    else:
+        side = check_size(size, func)[0]
+        if side % m:
+            raise InvalidArgumentError(
+                f"{func}: `size` must be a multiple of `multiple` = {m}; got {side}"
+            )
+        h, w = patch_size(h_in, w_in, side, multiple=m)
+    if h % m or w % m:
+        raise InvalidArgumentError(
+            f"{func}: both sides of `size` must be multiples of `multiple` = {m}; got {(h, w)}"
+        )
+    if (h, w) == (h_in, w_in):
+        return sample
+    s = max(h / h_in, w / w_in)
+    hr = max(h, math.floor(h_in * s + 0.5))
+    wr = max(w, math.floor(w_in * s + 0.5))
+    out = resize(sample, (hr, wr))
+    return _crop_pixels(out, (hr - h) // 2, (wr - w) // 2, h, w, update_visibility=True)
 
 
 def augment(

@@ -14,6 +14,8 @@ imports it. Contents:
 - :class:`DPTHead`: a single-instance DPT head; :class:`TinyVGGT`, :class:`TinyAggregator`: a
   small CPU backbone with VGGT's output layout; :func:`load_vggt_point_head`,
   :class:`FrozenBackboneDetector`: the frozen-VGGT code path.
+- :class:`PlaneDataset`, :func:`collate_samples`, :class:`PlaneBatch`: a dataset folder
+  (:mod:`symplane.dataset`) as a torch ``Dataset``, resized to multiples of 14 and augmented.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from .._internal.optional import require_torch
 require_torch("symplane.torch")
 
 from .backbone import TinyAggregator, TinyVGGT  # noqa: E402
+from .data import PlaneBatch, PlaneDataset, collate_samples  # noqa: E402
 from .direct import (  # noqa: E402
     DirectCriterion,
     DirectMatcher,
@@ -48,6 +51,8 @@ __all__ = [
     "DirectMatcher",
     "DirectPlaneHead",
     "FrozenBackboneDetector",
+    "PlaneBatch",
+    "PlaneDataset",
     "PlaneDetections",
     "SymmetryCriterion",
     "SymmetryHead",
@@ -56,6 +61,7 @@ __all__ = [
     "TinyAggregator",
     "TinyVGGT",
     "VGGTLoadReport",
+    "collate_samples",
     "extract_detections",
     "extract_direct_planes",
     "extract_planes",
