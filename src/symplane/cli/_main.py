@@ -14,6 +14,7 @@ from .. import __version__
 from ..errors import AnnotationInputError, FileFormatError, InvalidArgumentError, SymplaneError
 from ._annotate import add_annotate, add_batch, annotate, annotate_batch, prepare, prepare_batch
 from ._common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED, Parser, stderr
+from ._dataset import add_export, export, prepare_export
 from ._mirror import add_mirror, mirror, prepare_mirror
 
 __all__ = ["build_parser", "main"]
@@ -28,7 +29,8 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        With the ``annotate`` and ``annotate-batch`` sub-commands.
+        With the ``annotate``, ``annotate-batch``, ``mirror`` and ``export-dataset``
+        sub-commands.
 
     Raises
     ------
@@ -59,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_annotate(sub)
     add_batch(sub)
     add_mirror(sub)
+    add_export(sub)
     return parser
 
 
@@ -101,6 +104,9 @@ def _run(args: argparse.Namespace, received: list[int]) -> int:
             elif args.command == "mirror":
                 source = prepare_mirror(args)
                 work = lambda: mirror(args, source)  # noqa: E731
+            elif args.command == "export-dataset":
+                job = prepare_export(args)
+                work = lambda: export(args, job)  # noqa: E731
             else:
                 scenes = prepare_batch(args)
                 work = lambda: annotate_batch(args, scenes)  # noqa: E731
@@ -169,7 +175,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if exc.code in (0, None):  # --help
                 raise
             return EXIT_BAD_INPUT  # argparse printed the one-line message
-        if args.command in ("annotate", "annotate-batch", "mirror"):
+        if args.command in ("annotate", "annotate-batch", "mirror", "export-dataset"):
             return _run(args, received)
     except KeyboardInterrupt:
         stderr("symplane: interrupted")

@@ -1,0 +1,1 @@
+"""Tests of symplane.augment, one file per module."""
