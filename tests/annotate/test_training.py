@@ -12,7 +12,7 @@ from symplane.errors import AnnotationInputError, ArgumentTypeError
 
 pytest.importorskip("trimesh")
 
-from symplane.synthetic import make_scene, render_views  # noqa: E402
+from symplane.synthetic import make_scene, render_views
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +32,8 @@ def test_one_sample_per_frame_matches_the_renderer(rendered) -> None:
         np.testing.assert_array_equal(s.visible, v.visible)  # Alg. 1 with the renderer's rule
         assert s.planes.isclose(v.planes_cam).all()
         np.testing.assert_array_equal(s.K, v.K)
-        assert s.image.dtype == np.uint8 and s.image.shape == (56, 56, 3)
+        assert s.image.dtype == np.uint8
+        assert s.image.shape == (56, 56, 3)
 
 
 def _landing_fraction(s, plane: Plane, tau: float = 0.03) -> float:
@@ -75,7 +76,7 @@ def test_labels_agree_with_the_geometry() -> None:
         for s in training_samples(world.planes, scene_from_views(views)):
             for k in np.flatnonzero(s.visible):
                 plane = s.planes[int(k)]
-                n = np.asarray(plane.normal) + [np.sin(np.radians(10.0)), 0.0, 0.0]
+                n = np.asarray(plane.normal) + np.array([np.sin(np.radians(10.0)), 0.0, 0.0])
                 on = -float(plane.offset) * np.asarray(plane.normal)
                 turned = Plane.from_point_normal(on, n / np.linalg.norm(n))
                 right.append(_landing_fraction(s, plane))
@@ -99,7 +100,8 @@ def test_max_size_and_smaller_depth_maps(rendered) -> None:
     world, views = rendered
     scene = scene_from_views(views[:1])
     (small,) = training_samples(world.planes, scene, max_size=28)
-    assert small.image.shape == (28, 28, 3) and small.K[0, 0] == pytest.approx(views[0].K[0, 0] / 2)
+    assert small.image.shape == (28, 28, 3)
+    assert small.K[0, 0] == pytest.approx(views[0].K[0, 0] / 2)
     f = scene.frames[0]
     half = SceneImages(
         [
@@ -110,7 +112,8 @@ def test_max_size_and_smaller_depth_maps(rendered) -> None:
         scene.points,
     )
     (s,) = training_samples(world.planes, half)
-    assert s.image.shape == (28, 28, 3) and s.points.shape == (28, 28, 3)
+    assert s.image.shape == (28, 28, 3)
+    assert s.points.shape == (28, 28, 3)
     # the depth map's pixel (u', v') holds the image's (2 u' + 0.5, ...): K follows the resize
     uv = s.K @ s.points[s.valid].T
     cols = np.nonzero(s.valid)[1]

@@ -31,7 +31,8 @@ def _sample(h: int, w: int) -> DetectionSample:
 def test_points_project_to_their_pixels(h: int, w: int, size) -> None:
     out = fit_size(_sample(h, w), size)
     oh, ow = out.image.shape[:2]
-    assert oh % 14 == 0 and ow % 14 == 0
+    assert oh % 14 == 0
+    assert ow % 14 == 0
     if isinstance(size, tuple):
         assert (oh, ow) == size
     uvw = out.points.reshape(-1, 3) @ out.K.T
@@ -43,7 +44,8 @@ def test_points_project_to_their_pixels(h: int, w: int, size) -> None:
     tol = 0.5 * max(hr / h, wr / w) + 1e-9
     assert np.abs(uvw[:, 0] / uvw[:, 2] - u.ravel()).max() <= tol
     assert np.abs(uvw[:, 1] / uvw[:, 2] - v.ravel()).max() <= tol
-    assert out.planes is not None and out.planes.isclose(_sample(h, w).planes).all()
+    assert out.planes is not None
+    assert out.planes.isclose(_sample(h, w).planes).all()
 
 
 def test_aspect_ratio_is_kept() -> None:

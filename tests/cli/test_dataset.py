@@ -21,7 +21,7 @@ from symplane.dataset import read_dataset
 
 pytest.importorskip("trimesh")
 
-from symplane.synthetic import make_scene, render_views, save_scene, write_png  # noqa: E402
+from symplane.synthetic import make_scene, render_views, save_scene, write_png
 
 
 @pytest.fixture(scope="module")
@@ -101,7 +101,8 @@ def test_annotated_photos_with_depth_maps(scene_dir: Path, tmp_path: Path) -> No
     )
     assert code == 0
     index = read_dataset(out)
-    assert index.scenes() == ["berlin-like"] and len(index) == 3
+    assert index.scenes() == ["berlin-like"]
+    assert len(index) == 3
     for rec, f in zip(index.samples, scene.frames, strict=True):
         s = index.load(rec.index)
         np.testing.assert_allclose(s.points[..., 2][s.valid], f.depth[s.valid], rtol=1e-6)

@@ -66,7 +66,8 @@ def test_round_trip_is_exact(tmp_path: Path) -> None:
     again = read_dataset(tmp_path / "d")
     for e, rec in zip(entries, again.samples, strict=True):
         _same(e.sample, again.load(rec.index))
-    assert again.select("test") == [2] and again.scenes("train") == ["a"]
+    assert again.select("test") == [2]
+    assert again.scenes("train") == ["a"]
 
 
 def test_float32_points_stay_float32(tmp_path: Path) -> None:
@@ -89,7 +90,8 @@ def test_same_entries_same_bytes(tmp_path: Path) -> None:
 def test_readable_without_symplane(tmp_path: Path) -> None:
     write_dataset(tmp_path / "d", _entries(), splits="train")
     doc = json.loads((tmp_path / "d" / "index.json").read_text())
-    assert doc["format"] == FORMAT and doc["version"] == 1
+    assert doc["format"] == FORMAT
+    assert doc["version"] == 1
     rec = doc["samples"][0]
     geo = np.load(tmp_path / "d" / rec["geometry"])
     assert geo["planes"].shape == (rec["n_planes"], 4)
@@ -234,4 +236,5 @@ def test_view_entries_round_trip(tmp_path: Path) -> None:
         np.testing.assert_array_equal(s.points, v.points_cam())
         np.testing.assert_array_equal(s.visible, v.visible)
         np.testing.assert_array_equal(s.planes.normal, v.planes_cam.normal)
-        assert rec.tags == {"kind": "octagon"} and rec.split == "test"
+        assert rec.tags == {"kind": "octagon"}
+        assert rec.split == "test"

@@ -43,10 +43,12 @@ def folder(tmp_path: Path) -> Path:
 
 def test_items_and_splits(folder: Path) -> None:
     train = PlaneDataset(folder, split="train")
-    assert len(train) == 4 and len(PlaneDataset(folder)) == 5
+    assert len(train) == 4
+    assert len(PlaneDataset(folder)) == 5
     assert [train.record(i).name for i in range(4)] == ["v0", "v1", "v2", "v3"]
     test = PlaneDataset(folder, split="test")
-    assert len(test) == 1 and test.record(0).scene == "b"
+    assert len(test) == 1
+    assert test.record(0).scene == "b"
     s = train[1]
     np.testing.assert_array_equal(s.points, _sample(1, 2).points)
     with pytest.raises(InvalidArgumentError, match="`split`"):
@@ -60,7 +62,8 @@ def test_collate_pads_the_planes(folder: Path) -> None:
     loader = torch.utils.data.DataLoader(data, batch_size=4, collate_fn=collate_samples)
     (batch,) = list(loader)
     assert tuple(batch.images.shape) == (4, 3, 28, 28)
-    assert batch.images.dtype == torch.float32 and float(batch.images.max()) <= 1.0
+    assert batch.images.dtype == torch.float32
+    assert float(batch.images.max()) <= 1.0
     assert batch.plane_mask.sum(1).tolist() == [1, 2, 3, 1]
     assert tuple(batch.planes.shape) == (4, 3, 4)
     assert (batch.planes[~batch.plane_mask] == 0).all()
