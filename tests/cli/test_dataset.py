@@ -131,7 +131,8 @@ def test_bad_input_is_refused_before_any_work(scene_dir: Path, tmp_path: Path, c
     for argv in cases:
         assert main(argv) == 2, argv
         err = capsys.readouterr().err
-        assert err.startswith("symplane: error: ") and err.count("\n") == 1, err
+        assert err.startswith("symplane: error: "), err
+        assert err.count("\n") == 1, err
     assert not (tmp_path / "o").exists()
 
 
