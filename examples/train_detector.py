@@ -79,11 +79,15 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.distributed as dist
 from sklearn.metrics import roc_auc_score
 from threadpoolctl import threadpool_limits
+from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import DataLoader, DistributedSampler
 
 from symplane import Plane, sdf_map, sdf_targets
 from symplane.augment import DetectionSample, augment, normalize_scale
+from symplane.dataset import read_dataset, view_entries, write_dataset
 from symplane.metrics import evaluate, summarize
 from symplane.synthetic import SCENE_KINDS, make_scene, render_views
 from symplane.torch import (
@@ -92,6 +96,7 @@ from symplane.torch import (
     DirectCriterion,
     DirectPlaneHead,
     FrozenBackboneDetector,
+    PlaneDataset,
     SymmetryCriterion,
     SymmetryHead,
     SymmetryMatcher,
@@ -99,6 +104,7 @@ from symplane.torch import (
     extract_direct_planes,
     extract_planes,
     load_vggt_point_head,
+    save_detector,
 )
 
 VARIANTS = (
@@ -156,6 +162,7 @@ class Config:
     down_ratio: int
     curve_points: int  # validation evaluations during a head's training (learning curves)
     sweeps: bool = True  # also score every logit and confidence threshold of the sweeps
+    sampler: str = "steps"  # the batches: "steps" (the study's draws) or "epochs" (see batches)
 
 
 QUICK = Config(84, 3, 1, 1, 4, 1, 150, 120, 8, 48, 4, 16, 2, 2, sweeps=False)
@@ -188,17 +195,6 @@ def framing(building: np.ndarray) -> str:
     return "zoomed" if all(edges) else "partial" if any(edges) else "full"
 
 
-def _record(v: Any, kind: str, seed: int) -> dict[str, Any]:
-    pts = v.points_cam()
-    sample = DetectionSample(
-        image=v.rgb, points=pts, valid=v.valid, planes=v.planes_cam, visible=v.visible, K=v.K
-    )
-    sample, _ = normalize_scale(sample)  # VGGT's normalisation: mean distance of points = 1
-    rec = _pack(sample, f"{kind}-{seed}", f"{kind}-{seed}-{v.name}")
-    rec.update(kind=kind, framing=framing(v.building))
-    return rec
-
-
 def _pack(s: DetectionSample, scene: str, name: str) -> dict[str, Any]:
     return {
         "image": torch.from_numpy(np.ascontiguousarray(s.image)).permute(2, 0, 1).float() / 255.0,
@@ -212,19 +208,75 @@ def _pack(s: DetectionSample, scene: str, name: str) -> dict[str, Any]:
         "sample": s,
         "kind": "",
         "framing": "",
+        "source": "synthetic",
     }
 
 
-def render(kinds: list[str], seeds: range, cfg: Config, view_seed: int) -> list[dict[str, Any]]:
-    """Render ``cfg.views`` varied views of each scene; points and offsets normalised."""
+#: The synthetic scenes of each split: (split, first scene seed, view seed offset, config field).
+SYNTHETIC_SPLITS = (
+    ("train", 0, 0, "train_scenes"),
+    ("val", 2000, 700, "val_scenes"),
+    ("test", 1000, 500, "test_scenes"),
+)
+
+
+def synthetic_dataset(folder: Path, cfg: Config, kinds: list[str]) -> Path:
+    """Render the study's scenes into a dataset folder (:mod:`symplane.dataset`).
+
+    ``cfg.views`` varied views (``variety="wide"``) of each building; training, validation
+    and held-out scenes are different buildings (seeds 0.., 2000.. and 1000..), split by scene.
+    Each sample is tagged with its building ``kind``, its ``framing`` and ``source``.
+    """
+    splits = {
+        f"{kind}-{seed}": split
+        for split, first, _, field in SYNTHETIC_SPLITS
+        for kind in kinds
+        for seed in range(first, first + getattr(cfg, field))
+    }
+
+    def entries() -> Any:
+        for _, first, view_seed, field in SYNTHETIC_SPLITS:
+            for kind in kinds:
+                for seed in range(first, first + getattr(cfg, field)):
+                    scene = make_scene(kind, seed=seed)
+                    views = render_views(
+                        scene, cfg.views, size=cfg.size, seed=view_seed + seed, variety="wide"
+                    )
+                    tags = {"kind": kind, "source": "synthetic"}
+                    made = view_entries(views, f"{kind}-{seed}", tags=tags)
+                    for v, e in zip(views, made, strict=True):
+                        yield replace(e, tags={**e.tags, "framing": framing(v.building)})
+
+    meta = {"made_by": "examples/train_detector.py", "config": asdict(cfg)}
+    write_dataset(folder, entries(), splits=splits, metadata=meta)
+    return folder
+
+
+def load_records(
+    folder: Path, split: str | None, cfg: Config, exclude: set[str] = frozenset()
+) -> list[dict[str, Any]]:
+    """The samples of ``split`` of a dataset folder as training records, at the study's size.
+
+    Each sample is brought to ``cfg.size`` squared (:func:`symplane.augment.fit_size`: a no-op
+    for the rendered scenes) and to VGGT's normalisation (:func:`normalize_scale`: mean
+    distance of the points 1). ``exclude`` names samples (``scene/name``) to leave out.
+    """
+    data = PlaneDataset(folder, split=split, size=(cfg.size, cfg.size))
     out = []
-    for kind in kinds:
-        for seed in seeds:
-            scene = make_scene(kind, seed=seed)
-            views = render_views(
-                scene, cfg.views, size=cfg.size, seed=view_seed + seed, variety="wide"
-            )
-            out.extend(_record(v, kind, seed) for v in views)
+    for i in range(len(data)):
+        rec = data.record(i)
+        if f"{rec.scene}/{rec.name}" in exclude:
+            continue
+        sample, _ = normalize_scale(data[i])  # VGGT's normalisation: mean distance of points = 1
+        packed = _pack(sample, rec.scene, f"{rec.scene}-{rec.name}")
+        source = rec.tags.get("source", "synthetic")
+        packed.update(
+            kind=rec.tags.get("kind", "real" if source != "synthetic" else ""),
+            framing=rec.tags.get("framing", ""),
+            source="synthetic" if source == "synthetic" else "real",
+            key=f"{rec.scene}/{rec.name}",
+        )
+        out.append(packed)
     return out
 
 
@@ -236,7 +288,7 @@ def augmented(data: list[dict[str, Any]], cfg: Config, seed: int) -> list[dict[s
             rng = np.random.default_rng([seed, i, c])
             s, _ = normalize_scale(augment(rec["sample"], rng, size=cfg.size))
             copy = _pack(s, rec["scene"], f"{rec['name']}-aug{c}")
-            copy.update(kind=rec["kind"], framing=rec["framing"])
+            copy.update(kind=rec["kind"], framing=rec["framing"], source=rec["source"])
             out.append(copy)
     return out
 
@@ -266,29 +318,159 @@ def sign_statistics(data: list[dict[str, Any]]) -> dict[str, float]:
     return {"pairs_opposite": differ / max(pairs, 1), "near_camera": float(np.mean(near))}
 
 
+# --------------------------------------------------------------------------- distribution
+def dist_info() -> tuple[int, int]:
+    """``(rank, world size)``: ``(0, 1)`` unless run under ``torchrun``."""
+    if dist.is_available() and dist.is_initialized():
+        return dist.get_rank(), dist.get_world_size()
+    return 0, 1
+
+
+def reduce_sum(x: torch.Tensor) -> float:
+    """The sum of ``x`` over the ranks (``x`` itself in one process), as a float."""
+    _, world = dist_info()
+    if world == 1:
+        return float(x)
+    y = x.detach().to(torch.float64).reshape(1).clone()
+    dist.all_reduce(y)
+    return float(y)
+
+
+def barrier() -> None:
+    """Wait for every rank (nothing in one process)."""
+    if dist_info()[1] > 1:
+        dist.barrier()
+
+
+class StepSampler(DistributedSampler):
+    """The study's batches as a ``DistributedSampler``: a fresh draw of the global batch per step.
+
+    Each step draws ``batch`` distinct indices from ``numpy.random.default_rng([seed,
+    stream])`` (the same on every rank) and each rank keeps every ``world``-th of them, so
+    that the global batches do not depend on the number of processes; in one process these
+    are the study's batches, index for index. ``--sampler epochs`` uses torch's
+    ``DistributedSampler`` itself (shuffled epochs), whose global batches do not depend on
+    the number of processes either.
+    """
+
+    def __init__(self, data: Any, *, batch: int, steps: int, seed: int, stream: int) -> None:
+        rank, world = dist_info()
+        super().__init__(data, num_replicas=world, rank=rank, shuffle=False)
+        self.batch, self.steps, self.stream, self.base_seed = batch, steps, stream, seed
+
+    def __iter__(self) -> Any:
+        gen = np.random.default_rng([self.base_seed, self.stream])
+        for _ in range(self.steps):
+            idx = gen.choice(len(self.dataset), self.batch, replace=False)
+            yield from idx[self.rank :: self.num_replicas].tolist()
+
+    def __len__(self) -> int:
+        return self.steps * (self.batch // self.num_replicas)
+
+
+def batches(data: list[Any], cfg: Config, seed: int, stream: int, steps: int) -> Any:
+    """The share of this rank of each step's global batch of ``cfg.batch`` items (``steps`` steps).
+
+    A ``DataLoader`` over ``data`` with a ``DistributedSampler``: :class:`StepSampler`
+    (``cfg.sampler == "steps"``, the study's) or torch's own with shuffled epochs
+    (``"epochs"``: ``set_epoch`` each epoch, the last incomplete batch dropped).
+    """
+    rank, world = dist_info()
+    if cfg.batch % world:
+        raise SystemExit(f"the batch ({cfg.batch}) must be a multiple of the {world} processes")
+    per_rank = cfg.batch // world
+    if cfg.sampler == "steps":
+        sampler: DistributedSampler = StepSampler(
+            data, batch=cfg.batch, steps=steps, seed=seed, stream=stream
+        )
+        yield from DataLoader(data, batch_size=per_rank, sampler=sampler, collate_fn=list)
+        return
+    sampler = DistributedSampler(
+        data,
+        num_replicas=world,
+        rank=rank,
+        shuffle=True,
+        seed=1000 * seed + stream,
+        drop_last=True,
+    )
+    loader = DataLoader(data, batch_size=per_rank, sampler=sampler, collate_fn=list, drop_last=True)
+    if len(loader) == 0:
+        raise SystemExit(f"{len(data)} samples make no batch of {cfg.batch}")
+    done, epoch = 0, 0
+    while True:
+        sampler.set_epoch(epoch)
+        epoch += 1
+        for items in loader:
+            yield items
+            done += 1
+            if done == steps:
+                return
+
+
+def wrap(model: torch.nn.Module) -> torch.nn.Module:
+    """``model`` in DistributedDataParallel under ``torchrun``, else itself."""
+    if dist_info()[1] == 1:
+        return model
+    return DistributedDataParallel(model, find_unused_parameters=True)
+
+
+def global_objective(losses: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
+    """The loss to back-propagate, and the logged values, of the global batch.
+
+    A criterion's loss is its matched term (a sum over the matched pairs of its images over
+    their number) plus the classification term (a mean over its B·M queries). In one process
+    that is the loss itself. Over W ranks, DistributedDataParallel averages the gradients,
+    so each rank back-propagates its matched sum times ``W / N`` (``N`` the matched pairs of
+    the whole batch) plus its classification term: the average is then the gradient of the
+    global batch's loss, and the curves match one process's to rounding.
+    """
+    _, world = dist_info()
+    keys = [k for k in ("loss", "l1_sdf", "loss_cls") if k in losses]
+    if world == 1:
+        return losses["loss"], {k: float(losses[k].detach()) for k in keys}
+    count = float(losses["num_matched"])
+    total = max(reduce_sum(losses["num_matched"]), 1.0)
+    matched = losses["loss"] - losses["loss_cls"]
+    objective = matched * (count * world / total) + losses["loss_cls"]
+    cls = reduce_sum(losses["loss_cls"]) / world
+    logged = {"loss": reduce_sum(matched * count) / total + cls, "loss_cls": cls}
+    if "l1_sdf" in losses:
+        logged["l1_sdf"] = reduce_sum(losses["l1_sdf"] * count) / total
+    return objective, logged
+
+
 # --------------------------------------------------------------------------- stage A
 def point_loss(points: torch.Tensor, conf: torch.Tensor, gt: torch.Tensor, valid: torch.Tensor):
-    """VGGT's confidence-aware point loss: c·‖p̂ − p‖ − 0.2·log c over valid pixels."""
+    """VGGT's confidence-aware point loss: c·‖p̂ − p‖ − 0.2·log c over valid pixels.
+
+    Returns the loss to back-propagate and the mean point error, both of the global batch
+    (over W ranks: each rank's sum times ``W / N``, ``N`` the batch's valid pixels, so that
+    DistributedDataParallel's average is the global mean's gradient).
+    """
     err = (points - gt).norm(dim=-1)
-    return (conf * err - 0.2 * conf.log())[valid].mean(), err[valid].mean()
+    _, world = dist_info()
+    if world == 1:
+        return (conf * err - 0.2 * conf.log())[valid].mean(), err[valid].mean()
+    n = reduce_sum(valid.sum())
+    loss = (conf * err - 0.2 * conf.log())[valid].sum() * (world / n)
+    return loss, torch.tensor(reduce_sum(err[valid].sum()) / n)
 
 
 def train_backbone(model: TinyVGGT, data: list[dict[str, Any]], cfg: Config, seed: int) -> list:
     """Stage A: fit the tiny backbone's point map (it is frozen afterwards)."""
     opt = torch.optim.AdamW(model.parameters(), lr=1e-3, weight_decay=0.05)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, 1e-3, total_steps=cfg.backbone_steps)
-    gen = np.random.default_rng([seed, 0])
+    net = wrap(model)
     model.train()
     errors = []
-    for _ in range(cfg.backbone_steps):
-        idx = gen.choice(len(data), cfg.batch, replace=False)
-        images = torch.stack([data[i]["image"] for i in idx])[:, None]
-        out = model(images)
+    for items in batches(data, cfg, seed, 0, cfg.backbone_steps):
+        images = torch.stack([c["image"] for c in items])[:, None]
+        out = net(images)
         loss, l2 = point_loss(
             out["world_points"][:, 0],
             out["world_points_conf"][:, 0],
-            torch.stack([data[i]["points"] for i in idx]),
-            torch.stack([data[i]["valid"] for i in idx]),
+            torch.stack([c["points"] for c in items]),
+            torch.stack([c["valid"] for c in items]),
         )
         opt.zero_grad()
         loss.backward()
@@ -340,6 +522,8 @@ def targets(tokens: list[torch.Tensor], pred: torch.Tensor, s: dict[str, Any], d
         "name": s["name"],
         "kind": s["kind"],
         "framing": s["framing"],
+        "source": s["source"],
+        "key": s.get("key", s["name"]),
         # scene scales for the duplicate tolerance: mean distance of the points to the camera
         "scale": float(gt_moved.norm(dim=1).mean()),
         "gt_scale": float(gt_pts[valid].norm(dim=1).mean()),
@@ -383,9 +567,19 @@ def exact_fits(entries: list[dict]) -> dict[str, dict[str, float]]:
     return out
 
 
+def backbone_config(cfg: Config) -> dict[str, Any]:
+    """The tiny backbone's constructor arguments (kept in ``detector.pt``)."""
+    return {
+        "embed_dim": cfg.embed_dim,
+        "depth": cfg.depth,
+        "num_heads": 4,
+        "features": cfg.features,
+    }
+
+
 def make_backbone(cfg: Config) -> TinyVGGT:
     """The tiny stand-in for VGGT."""
-    return TinyVGGT(embed_dim=cfg.embed_dim, depth=cfg.depth, num_heads=4, features=cfg.features)
+    return TinyVGGT(**backbone_config(cfg))
 
 
 def backbone_task(work: str, seed: int, cfg_d: dict[str, Any]) -> dict[str, Any]:
@@ -405,15 +599,18 @@ def backbone_task(work: str, seed: int, cfg_d: dict[str, Any]) -> dict[str, Any]
     )
     splits = {"train": train, "val": data["val"], "test": data["test"]}
     caches = {k: cache(detector, v, cfg.down_ratio) for k, v in splits.items()}
-    torch.save(
-        {"backbone": backbone.state_dict(), "caches": caches, "errors": errors},
-        Path(work) / f"seed{seed}.pt",
-    )
+    if dist_info()[0] == 0:
+        torch.save(
+            {"backbone": backbone.state_dict(), "caches": caches, "errors": errors},
+            Path(work) / f"seed{seed}.pt",
+        )
+    barrier()
     test = caches["test"]
     align = {k: float(np.mean([c["alignment"][k] for c in test])) for k in test[0]["alignment"]}
     align["scale_std"] = float(np.std([c["alignment"]["scale"] for c in test]))
     return {
         "seed": seed,
+        "errors": errors,
         "point_error": float(np.mean(errors[-20:])),
         "alignment": align,
         "exact_fits": exact_fits(test),
@@ -426,19 +623,23 @@ def make_head(variant: str, backbone: TinyVGGT, cfg: Config) -> torch.nn.Module:
     """The head of a variant (SymmetryHead's defaults are the paper's)."""
     if variant in ("direct", "oracle-direct"):
         return DirectPlaneHead(dim_in=2 * cfg.embed_dim, **HEAD_KW, mlp_hidden=64)
-    film = "none" if variant == "wo-film" else "path"
-    head = SymmetryHead(
-        **backbone.head_config(),
-        **HEAD_KW,
-        film_mlp_hidden=64,
-        cls_hidden=32,
-        down_ratio=cfg.down_ratio,
-        film_target=film,
-    )
+    head = SymmetryHead(**head_config(variant, backbone, cfg))
     # warm start of the shared DPT parts from the frozen point head, by name, as
     # load_vggt_point_head does for VGGT's point head
     load_vggt_point_head(head, backbone.point_head.state_dict())
     return head
+
+
+def head_config(variant: str, backbone: TinyVGGT, cfg: Config) -> dict[str, Any]:
+    """A SymmetryHead variant's constructor arguments (kept in ``detector.pt``)."""
+    return {
+        **backbone.head_config(),
+        **HEAD_KW,
+        "film_mlp_hidden": 64,
+        "cls_hidden": 32,
+        "down_ratio": cfg.down_ratio,
+        "film_target": "none" if variant == "wo-film" else "path",
+    }
 
 
 def target_key(variant: str) -> str:
@@ -478,27 +679,29 @@ def train_head(
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, lr, total_steps=cfg.head_steps)
     hw = (cfg.size, cfg.size)
     key = target_key(variant)
-    gen = np.random.default_rng([seed, 1])
     every = max(1, cfg.head_steps // max(cfg.curve_points, 1))
+    net = wrap(head)
     head.train()
     log: dict[str, Any] = {"loss": [], "l1_sdf": [], "loss_cls": [], "curve_time": 0.0}
     curve: dict[str, list[float]] = {"step": [], "geo": [], "dense": [], "f5": []}
-    for step in range(1, cfg.head_steps + 1):
-        items = [data[i] for i in gen.choice(len(data), cfg.batch, replace=False)]
-        out = head(stack_tokens(items), image_size=hw)
+    leader = dist_info()[0] == 0
+    stream = batches(data, cfg, seed, 1, cfg.head_steps)
+    for step, items in enumerate(stream, start=1):
+        out = net(stack_tokens(items), image_size=hw)
         if variant in ("direct", "oracle-direct"):
             key = "gt_direct_planes" if variant == "oracle-direct" else "direct_planes"
             losses = crit(out, [c[key].to(dtype=torch.float32) for c in items])
         else:
             losses = crit(out, [{"sdf": c["sdf"][key], "valid": c["valid"]} for c in items])
+        objective, logged = global_objective(losses)
         opt.zero_grad()
-        losses["loss"].backward()
+        objective.backward()
         opt.step()
         sched.step()
-        for k in ("loss", "l1_sdf", "loss_cls"):
-            if k in losses:
-                log[k].append(float(losses[k].detach()))
-        if val is not None and cfg.curve_points and (step % every == 0 or step == cfg.head_steps):
+        for k, v in logged.items():
+            log[k].append(v)
+        at_curve = step % every == 0 or step == cfg.head_steps
+        if leader and val is not None and cfg.curve_points and at_curve:
             if curve["step"] and curve["step"][-1] == step:
                 continue
             t_eval = time.time()
@@ -551,7 +754,9 @@ def planes_of(
     return planes[0].as_numpy().equation
 
 
-def score(preds: list[np.ndarray], data: list[dict], oracle: bool = False) -> dict[str, Any]:
+def score(
+    preds: list[np.ndarray], data: list[dict], oracle: bool = False, records: list | None = None
+) -> dict[str, Any]:
     """The paper's protocol on one split: per-scene medians, then the mean over scenes.
 
     Beside Geo, F and E_dense: precision and recall at 5° and 15°, the numbers of predicted,
@@ -572,6 +777,8 @@ def score(preds: list[np.ndarray], data: list[dict], oracle: bool = False) -> di
         )
         for p, c in zip(preds, data, strict=True)
     ]
+    if records is not None:  # the per-image records, with each image's source
+        records.extend((r, c["source"]) for r, c in zip(recs, data, strict=True))
     o = summarize(recs).overall
     f = np.asarray(o.fscore, float)
     prec = np.asarray(o.precision, float)
@@ -608,10 +815,17 @@ def view_groups(data: list[dict]) -> dict[str, list[int]]:
     """Indices of the images of each view type: building family, then framing."""
     groups: dict[str, list[int]] = {}
     for i, c in enumerate(data):
+        if c.get("source", "synthetic") != "synthetic":
+            groups.setdefault("real", []).append(i)
+            continue
         family = "tower-like" if c["kind"] in TOWER_LIKE else "facade-like"
         groups.setdefault(family, []).append(i)
         groups.setdefault(c["framing"], []).append(i)
-    order = ("facade-like", "tower-like", *FRAMINGS)
+    sources = {c.get("source", "synthetic") for c in data}
+    if len(sources) > 1:  # mixed held-out data: synthetic and real images apart too
+        for i, c in enumerate(data):
+            groups.setdefault(f"source: {c['source']}", []).append(i)
+    order = ("facade-like", "tower-like", *FRAMINGS, "real", "source: synthetic", "source: real")
     return {k: groups[k] for k in order if k in groups}
 
 
@@ -668,7 +882,13 @@ def evaluate_split(variant: str, head: Any, data: list[dict], cfg: Config) -> di
         preds = [planes_of(variant, o, c, **kw) for o, c in zip(outs, data, strict=True)]
         return score(preds, data, kw.get("oracle", False))
 
-    res[""] = at()
+    records: list = []
+    res[""] = score(
+        [planes_of(variant, o, c) for o, c in zip(outs, data, strict=True)],
+        data,
+        records=records,
+    )
+    res["_records"] = records
     res["+dedup"] = at(dedup=True)
     for lt in LOGIT_SWEEP if cfg.sweeps else ():
         res[f"@logit={lt:g}"] = at(logit=lt)
@@ -711,22 +931,25 @@ def head_task(work: str, seed: int, variant: str, cfg_d: dict[str, Any]) -> dict
     train_s = time.time() - t1
     head.eval()
     result: dict[str, Any] = {"seed": seed, "variant": variant}
+    if dist_info()[0] != 0:  # the leader scores and saves; the others only trained
+        return result
     result.update(score_head(variant, head, caches, cfg))
     result["curve"] = log.pop("curve")
+    result["loss_curve"] = list(log["loss"])
     result["time"] = time.time() - t0
     result["train_time"] = train_s
     # the training steps alone, without the learning curves' validation passes
     result["seconds_per_step"] = (train_s - log.pop("curve_time")) / cfg.head_steps
     result["log"] = log
     if variant == "symmetryhead" and seed == min(json.loads(os.environ["SEEDS"])):
-        torch.save(
-            {
-                "config": asdict(cfg),
-                "head_kw": {**HEAD_KW, "film_target": "path"},
-                "backbone": blob["backbone"],
-                "symmetry_head": head.state_dict(),
-            },
+        save_detector(
             Path(work) / "detector.pt",
+            backbone,
+            head,
+            backbone_config=backbone_config(cfg),
+            head_config=head_config(variant, backbone, cfg),
+            image_size=(cfg.size, cfg.size),
+            metadata={"made_by": "examples/train_detector.py", "config": asdict(cfg)},
         )
         (Path(work) / "curves.json").write_text(
             json.dumps({"backbone": blob["errors"], "head": log})
@@ -1117,7 +1340,8 @@ def report(doc: dict[str, Any]) -> str:
     """The study's Markdown report from its ``results.json`` content."""
     results, seeds = doc["results"], doc["seeds"]
     text = (
-        f"Held-out synthetic scenes ({doc['n_test_images']} images, {doc['n_test_scenes']} "
+        f"Held-out {doc.get('test_label', 'synthetic')} scenes ({doc['n_test_images']} images, "
+        f"{doc['n_test_scenes']} "
         f"scenes), mean ± std over seeds {seeds}; Eq. 9 thresholds logit > "
         f"{DEFAULT_LOGIT_THRESHOLD:g}, confidence >= {DEFAULT_CONF_THRESHOLD:g}.\n"
     )
@@ -1226,6 +1450,7 @@ def _config(args: argparse.Namespace) -> Config:
     overrides = {
         "size": args.size,
         "train_scenes": args.train_scenes,
+        "views": getattr(args, "views", None),
         "backbone_steps": args.backbone_steps,
         "head_steps": args.head_steps,
     }
@@ -1252,8 +1477,8 @@ def _size(text: str) -> int:
     return value
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Render, train backbones, train every head variant, evaluate, print the tables."""
+def parse_args(argv: list[str] | None) -> tuple[argparse.Namespace, argparse.ArgumentParser]:
+    """The command line (see the module docstring)."""
     ap = argparse.ArgumentParser(description="Train SymmetryHead, Direct and the ablations.")
     ap.add_argument("--quick", action="store_true", help="CI mode: one seed, short training")
     ap.add_argument(
@@ -1273,63 +1498,184 @@ def main(argv: list[str] | None = None) -> None:
     )
     ap.add_argument("--size", type=_size, help="image size (a multiple of 14)")
     ap.add_argument("--train-scenes", type=_positive, help="training scenes per building kind")
+    ap.add_argument("--views", type=_positive, help="rendered views per synthetic scene")
     ap.add_argument("--backbone-steps", type=_positive, help="stage A steps")
     ap.add_argument("--head-steps", type=_positive, help="stage B steps per head")
     ap.add_argument(
+        "--data",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a dataset folder (symplane.dataset) to train on (its train split) and validate on "
+        "(its val split); repeatable; default: render the synthetic scenes into one first",
+    )
+    ap.add_argument(
+        "--test",
+        type=Path,
+        action="append",
+        default=[],
+        metavar="DIR",
+        help="a dataset folder to evaluate on (every sample); repeatable; default: the test "
+        "split of the --data folders",
+    )
+    ap.add_argument(
+        "--leave-out",
+        action="append",
+        default=[],
+        metavar="SCENE/NAME",
+        help="move this sample (or every sample of SCENE) of the --data folders from training "
+        "to the held-out set; repeatable",
+    )
+    ap.add_argument(
+        "--leave-one-out",
+        type=Path,
+        metavar="DIR",
+        help="a dataset of real scenes: compare training on the synthetic data alone with "
+        "training on it plus DIR, on held-out synthetic scenes and on DIR's frames, each "
+        "frame held out in turn (one run per frame); writes loo.md and loo.json",
+    )
+    ap.add_argument(
+        "--sampler",
+        choices=("steps", "epochs"),
+        default="steps",
+        help="batches: a fresh draw of the global batch per step (the study's), or shuffled "
+        "epochs of torch's DistributedSampler",
+    )
+    ap.add_argument(
         "--report", type=Path, help="only rewrite results.md from this results.json, no training"
     )
-    args = ap.parse_args(argv)
-    if args.report is not None:
-        doc = json.loads(args.report.read_text())
-        text = report(doc)
-        print(text)
-        (args.report.parent / "results.md").write_text(text)
-        return
-    if args.gallery:
-        args.seeds, args.variants, args.workers = [0], ["symmetryhead"], 1
-    if args.out is None:
-        default = Path("train_detector_out")
-        args.out = Path(tempfile.mkdtemp(prefix="train_detector_")) if args.gallery else default
-    cfg = _config(args)
-    seeds = args.seeds if args.seeds is not None else ([0] if args.quick else [0, 1, 2])
+    return ap.parse_args(argv), ap
+
+
+def _check_args(args: argparse.Namespace, ap: argparse.ArgumentParser) -> None:
     if args.workers < 1:
         ap.error(f"--workers must be >= 1; got {args.workers}")
-    if len(set(seeds)) != len(seeds) or min(seeds) < 0:
-        ap.error(f"--seeds must be distinct non-negative integers; got {seeds}")
+    if len(set(args.seeds)) != len(args.seeds) or min(args.seeds) < 0:
+        ap.error(f"--seeds must be distinct non-negative integers; got {args.seeds}")
+    for folder in [*args.data, *args.test] + ([args.leave_one_out] if args.leave_one_out else []):
+        if not (folder / "index.json").is_file():
+            ap.error(f"{folder} is not a dataset folder (no index.json)")
+    if args.leave_one_out is not None and args.leave_out:
+        ap.error("--leave-one-out chooses the held-out frames itself; drop --leave-out")
+    if args.leave_one_out is not None and "symmetryhead" not in args.variants:
+        ap.error("--leave-one-out compares SymmetryHead: keep it in --variants")
     try:
         args.out.mkdir(parents=True, exist_ok=True)
-        probe = args.out / ".write-test"
+        probe = args.out / f".write-test-{os.getpid()}"
         probe.write_text("")
         probe.unlink()
     except OSError as err:
         ap.error(f"--out {args.out} is not writable: {err}")
+
+
+def _shared_work_dir(out: Path) -> Path:
+    """A fresh work folder in ``out``, made by rank 0 and known to every rank."""
+    rank, world = dist_info()
+    path = [str(Path(tempfile.mkdtemp(prefix=".work-", dir=out))) if rank == 0 else ""]
+    if world > 1:
+        dist.broadcast_object_list(path, src=0)
+    return Path(path[0])
+
+
+def _left_out(key: str, leave: set[str]) -> bool:
+    """Whether the sample ``scene/name`` is left out (by its key or its scene)."""
+    return key in leave or key.split("/", 1)[0] in leave
+
+
+def gather_data(
+    train_dirs: list[Path],
+    test_dirs: list[Path],
+    leave: set[str],
+    cfg: Config,
+    extra_train: tuple[Path, ...] = (),
+    extra_test: tuple[Path, ...] = (),
+) -> dict[str, list[dict[str, Any]]]:
+    """Training, validation and held-out records from dataset folders (one code path).
+
+    Training: the ``train`` split of each ``--data`` folder (and every sample of the
+    ``extra_train`` folders); validation: their ``val`` split (the held-out set when none has
+    one); held-out: every sample of the ``--test`` folders, or the ``test`` split of the
+    ``--data`` folders, plus every sample of ``extra_test``, plus the left-out samples.
+    """
+    train, val, test, moved = [], [], [], []
+    for d in extra_train:
+        for rec in load_records(d, None, cfg):
+            (moved if _left_out(rec["key"], leave) else train).append(rec)
+    for d in extra_test:
+        test += load_records(d, None, cfg)
+    for d in train_dirs:
+        for rec in load_records(d, "train", cfg):
+            (moved if _left_out(rec["key"], leave) else train).append(rec)
+        for rec in load_records(d, "val", cfg):
+            (moved if _left_out(rec["key"], leave) else val).append(rec)
+        if not test_dirs:
+            test += load_records(d, "test", cfg)
+    for d in test_dirs:
+        test += load_records(d, None, cfg)
+    test += moved
+    if not train or not test:
+        raise SystemExit(f"no {'training' if not train else 'held-out'} samples in the data")
+    return {"train": train, "val": val or test, "test": test}
+
+
+def run_study(
+    args: argparse.Namespace,
+    cfg: Config,
+    seeds: list[int],
+    out: Path,
+    train_dirs: list[Path] | None,
+    test_dirs: list[Path],
+    leave: set[str],
+    extra_train: tuple[Path, ...] = (),
+    extra_test: tuple[Path, ...] = (),
+) -> dict[str, Any]:
+    """One study: data, backbones, heads, scores; ``out``'s results written by rank 0.
+
+    Returns the document, with the held-out per-image records (``_records``, not written).
+    """
+    rank, _ = dist_info()
     os.environ["SEEDS"] = json.dumps(seeds)
     t0 = time.time()
     load_start = _loadavg()
     command = " ".join(
-        ["python", "examples/train_detector.py", *(argv if argv is not None else sys.argv[1:])]
+        [
+            "python",
+            "examples/train_detector.py",
+            *(args.argv if args.argv is not None else sys.argv[1:]),
+        ]
     )
     kinds = list(SCENE_KINDS)
-    data = {
-        "train": render(kinds, range(cfg.train_scenes), cfg, view_seed=0),
-        "val": render(kinds, range(2000, 2000 + cfg.val_scenes), cfg, view_seed=700),
-        "test": render(kinds, range(1000, 1000 + cfg.test_scenes), cfg, view_seed=500),
-    }
-    stats = sign_statistics(data["test"])
-    work = Path(tempfile.mkdtemp(prefix=".work-", dir=args.out))
-    torch.save(data, work / "data.pt")
-    mode = "gallery" if args.gallery else "quick" if args.quick else "full"
-    print(
-        f"{mode} run{' (2x)' if args.double else ''}, seeds {seeds}, variants {args.variants}: "
-        f"{len(data['train'])} training images (+{cfg.augment_copies} augmented copies each) "
-        f"from {cfg.train_scenes * len(kinds)} scenes, {len(data['val'])} validation and "
-        f"{len(data['test'])} held-out images from other scenes, {cfg.size}×{cfg.size}, "
-        f"{cfg.backbone_steps} + {cfg.head_steps} steps ({time.time() - t0:.0f} s)",
-        flush=True,
-    )
-    cfg_d = asdict(cfg)
+    work = _shared_work_dir(out)
     try:
+        if train_dirs is None:  # the synthetic scenes, rendered into the format first
+            if rank == 0:
+                synthetic_dataset(work / "synthetic", cfg, kinds)
+            barrier()
+            train_dirs = [work / "synthetic"]
+        data = gather_data(train_dirs, test_dirs, leave, cfg, extra_train, extra_test)
+        stats = sign_statistics(data["test"])
+        if rank == 0:
+            torch.save(data, work / "data.pt")
+        barrier()
+        mode = "gallery" if args.gallery else "quick" if args.quick else "full"
+        sources = sorted({r["source"] for r in data["test"]})
+        n_scenes = {k: len({r["scene"] for r in v}) for k, v in data.items()}
+        if rank == 0:
+            print(
+                f"{mode} run{' (2x)' if args.double else ''}, seeds {seeds}, variants "
+                f"{args.variants}: {len(data['train'])} training images (+{cfg.augment_copies} "
+                f"augmented copies each) from {n_scenes['train']} scenes, {len(data['val'])} "
+                f"validation and {len(data['test'])} held-out images from other scenes, "
+                f"{cfg.size}×{cfg.size}, {cfg.backbone_steps} + {cfg.head_steps} steps "
+                f"({time.time() - t0:.0f} s)",
+                flush=True,
+            )
+        cfg_d = asdict(cfg)
         backbones, results = run_all(work, seeds, args.variants, cfg_d, args.workers, t0)
+        records = {(r["seed"], r["variant"]): r.pop("test_records", None) for r in results}
+        for r in results:
+            r.pop("val_records", None)
         doc = {
             "config": cfg_d,
             "mode": mode,
@@ -1344,30 +1690,188 @@ def main(argv: list[str] | None = None) -> None:
                 "conf_threshold": DEFAULT_CONF_THRESHOLD,
                 "neg_weight": NEG_WEIGHT,
             },
+            "data": {
+                "train": [
+                    str(d) for d in [*train_dirs, *extra_train] if not str(d).startswith(str(work))
+                ],
+                "test": [str(d) for d in [*test_dirs, *extra_test]],
+                "left_out": sorted(leave),
+            },
+            "test_label": "synthetic"
+            if sources == ["synthetic"]
+            else "synthetic and real"
+            if len(sources) > 1
+            else "real",
             "n_test_images": len(data["test"]),
-            "n_test_scenes": cfg.test_scenes * len(kinds),
+            "n_test_scenes": n_scenes["test"],
             "sign_statistics": stats,
             "backbones": backbones,
             "results": results,
         }
-        text = report(doc)
-        print()
-        print(text)
-        # outputs are written only now that the whole run has succeeded
-        curves = work / "curves.json"
-        if not args.quick:
-            if curves.exists():
-                plot_curves(
-                    json.loads(curves.read_text()), args.out / "curves.png", not args.gallery
-                )
-            plot_learning_curves(results, args.out / "learning_curves.png")
-        (args.out / "results.json").write_text(json.dumps(doc, indent=1))
-        (args.out / "results.md").write_text(text)
-        if (work / "detector.pt").exists():
-            (work / "detector.pt").replace(args.out / "detector.pt")
-        print(f"wrote {args.out / 'results.md'}, results.json, detector.pt")
+        if rank == 0:
+            text = report(doc)
+            print()
+            print(text)
+            # outputs are written only now that the whole run has succeeded
+            curves = work / "curves.json"
+            if not args.quick:
+                if curves.exists():
+                    plot_curves(
+                        json.loads(curves.read_text()), out / "curves.png", not args.gallery
+                    )
+                plot_learning_curves(results, out / "learning_curves.png")
+            (out / "results.json").write_text(json.dumps(doc, indent=1))
+            (out / "results.md").write_text(text)
+            if (work / "detector.pt").exists():
+                (work / "detector.pt").replace(out / "detector.pt")
+            print(f"wrote {out / 'results.md'}, results.json, detector.pt")
+        doc["_records"] = records
+        return doc
     finally:
-        shutil.rmtree(work, ignore_errors=True)
+        barrier()
+        if rank == 0:
+            shutil.rmtree(work, ignore_errors=True)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Data, backbones, every head variant, evaluation, the tables (under torchrun: DDP)."""
+    args, ap = parse_args(argv)
+    args.argv = argv
+    if args.report is not None:
+        doc = json.loads(args.report.read_text())
+        text = report(doc)
+        print(text)
+        (args.report.parent / "results.md").write_text(text)
+        return
+    if args.gallery:
+        args.seeds, args.variants, args.workers = [0], ["symmetryhead"], 1
+    if args.out is None:
+        default = Path("train_detector_out")
+        args.out = Path(tempfile.mkdtemp(prefix="train_detector_")) if args.gallery else default
+    if args.seeds is None:
+        args.seeds = [0] if args.quick else [0, 1, 2]
+    _check_args(args, ap)
+    distributed = "RANK" in os.environ and "WORLD_SIZE" in os.environ  # started by torchrun
+    if distributed:
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+        args.workers = 1  # the ranks are the parallelism
+    try:
+        cfg = replace(_config(args), sampler=args.sampler)
+        train_dirs = list(args.data) or None
+        if args.leave_one_out is None:
+            run_study(args, cfg, args.seeds, args.out, train_dirs, args.test, set(args.leave_out))
+        else:
+            leave_one_out(args, cfg, train_dirs)
+    finally:
+        if distributed:
+            dist.destroy_process_group()
+
+
+LOO_METRICS = (("geo", "Geodesic (°) ↓", 2), ("f5", "F@5° ↑", 3), ("dense", "E_dense ↓", 3))
+
+
+def _protocol(records: list[Any]) -> dict[str, float]:
+    """Geo, F@5 and E_dense of per-image records: per-scene medians, then the scene mean."""
+    o = summarize(records).overall
+    return {
+        "geo": float(o.geodesic.value),
+        "f5": float(np.asarray(o.fscore, float)[1]),
+        "dense": float(o.dense.value) if o.dense is not None else math.nan,
+    }
+
+
+def leave_one_out(args: argparse.Namespace, cfg: Config, train_dirs: list[Path] | None) -> None:
+    """Synthetic only against synthetic + real, on held-out synthetic and real frames.
+
+    Run 1 trains on the synthetic data (the ``--data`` folders, or the rendered scenes) and is
+    evaluated on their held-out scenes and on every frame of the real dataset. Run ``k + 1``
+    trains on the synthetic data plus every real frame but the ``k``-th, and is evaluated on
+    the held-out synthetic scenes and on frame ``k``. The real frames' scores of runs
+    ``2..n+1`` are pooled before the protocol's aggregation (per-scene median, then the mean
+    over scenes), so that each frame is scored by the model that never saw it. Per seed, then
+    mean ± std over seeds; written to ``loo.md`` and ``loo.json``.
+    """
+    real = args.leave_one_out
+    index = read_dataset(real)
+    keys = [f"{r.scene}/{r.name}" for r in index.samples]
+    rank, _ = dist_info()
+    base = run_study(
+        args,
+        cfg,
+        args.seeds,
+        args.out / "synthetic-only",
+        train_dirs,
+        [],
+        set(),
+        extra_test=(real,),
+    )
+    folds = [
+        run_study(
+            args,
+            cfg,
+            args.seeds,
+            args.out / f"fold-{k}",
+            train_dirs,
+            [],
+            {key},
+            extra_train=(real,),
+        )
+        for k, key in enumerate(keys)
+    ]
+    table: dict[str, dict[str, list[float]]] = {}
+    for label in ("synthetic only", "synthetic + real"):
+        for split in ("synthetic", "real"):
+            for m, _, _ in LOO_METRICS:
+                table.setdefault(label, {})[f"{split}:{m}"] = []
+    for seed in args.seeds:
+        recs = base["_records"][(seed, "symmetryhead")]
+        for split in ("synthetic", "real"):
+            sel = [r for r, src in recs if src == split]
+            for m, v in _protocol(sel).items():
+                table["synthetic only"][f"{split}:{m}"].append(v)
+        real_recs = [
+            r for d in folds for r, src in d["_records"][(seed, "symmetryhead")] if src == "real"
+        ]
+        synth = [
+            _protocol([r for r, src in d["_records"][(seed, "symmetryhead")] if src == "synthetic"])
+            for d in folds
+        ]
+        for m, v in _protocol(real_recs).items():
+            table["synthetic + real"][f"real:{m}"].append(v)
+        for m, _, _ in LOO_METRICS:
+            table["synthetic + real"][f"synthetic:{m}"].append(
+                float(np.mean([x[m] for x in synth]))
+            )
+    if rank != 0:
+        return
+    header = [
+        "Training data",
+        *(f"{n}, {s}" for s in ("synthetic", "real") for _, n, _ in LOO_METRICS),
+    ]
+    rows = [
+        [
+            label,
+            *(
+                _ms(table[label][f"{s}:{m}"], d)
+                for s in ("synthetic", "real")
+                for m, _, d in LOO_METRICS
+            ),
+        ]
+        for label in table
+    ]
+    t = Table(
+        f"SymmetryHead, synthetic only against synthetic + real ({real.name}, each of its "
+        f"{len(keys)} frames held out in turn), mean ± std over seeds {args.seeds}",
+        header,
+        rows,
+        "synthetic: held-out synthetic scenes (for synthetic + real, the mean over the folds); "
+        "real: every real frame, each scored by the run that did not train on it, per-scene "
+        "median then the mean over scenes.",
+    )
+    text = markdown(t) + f"\n\n{len(keys) + 1} runs, load average {_loadavg()}\n"
+    print(text)
+    (args.out / "loo.md").write_text(text)
+    (args.out / "loo.json").write_text(json.dumps({"table": table, "frames": keys}, indent=1))
 
 
 def run_all(
@@ -1407,6 +1911,8 @@ def run_all(
 
 
 def _backbone_done(r: dict[str, Any], t0: float) -> dict[str, Any]:
+    if dist_info()[0] != 0:
+        return r
     a = r["alignment"]
     print(
         f"stage A seed {r['seed']}: point error {r['point_error']:.3f} (held-out "
@@ -1426,6 +1932,8 @@ def _limit_threads(threads: int) -> None:
 def _head_done(r: dict[str, Any], t0: float) -> dict[str, Any]:
     """Print one finished head's held-out scores; drop its training log."""
     r.pop("log", None)
+    if dist_info()[0] != 0:
+        return r
     t = r.get("test", {})
     print(
         f"  seed {r['seed']} {r['variant']:>15}: geo {t.get('geo', math.nan):6.2f}  "

@@ -15,7 +15,13 @@ _EXTRAS = {
     "matplotlib": "plot",
     "sklearn": "",
 }
-_PIP_NAMES = {"cv2": "opencv-python-headless", "sklearn": "scikit-learn"}
+_PIP_NAMES = {
+    "cv2": "opencv-python-headless",
+    "sklearn": "scikit-learn",
+    # VGGT is not on PyPI: installed from a clone of its repository (facebookresearch/vggt)
+    "vggt.models.aggregator": "-e <a clone of facebookresearch/vggt>",
+    "vggt.heads.dpt_head": "-e <a clone of facebookresearch/vggt>",
+}
 
 
 def require(module: str, func: str) -> ModuleType:

@@ -42,6 +42,7 @@ EXTRA_OF = {
     "trimesh": "synthetic",
     "tqdm": "annotate",
     "distributed": "dask",
+    "torch": "torch",
 }
 
 

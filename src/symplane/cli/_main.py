@@ -15,6 +15,7 @@ from ..errors import AnnotationInputError, FileFormatError, InvalidArgumentError
 from ._annotate import add_annotate, add_batch, annotate, annotate_batch, prepare, prepare_batch
 from ._common import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_TERMINATED, Parser, stderr
 from ._dataset import add_export, export, prepare_export
+from ._detect import add_detect, detect, prepare_detect
 from ._mirror import add_mirror, mirror, prepare_mirror
 
 __all__ = ["build_parser", "main"]
@@ -29,8 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     Returns
     -------
     argparse.ArgumentParser
-        With the ``annotate``, ``annotate-batch``, ``mirror`` and ``export-dataset``
-        sub-commands.
+        With the ``annotate``, ``annotate-batch``, ``mirror``, ``export-dataset`` and
+        ``detect`` sub-commands.
 
     Raises
     ------
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_batch(sub)
     add_mirror(sub)
     add_export(sub)
+    add_detect(sub)
     return parser
 
 
@@ -107,6 +109,9 @@ def _run(args: argparse.Namespace, received: list[int]) -> int:
             elif args.command == "export-dataset":
                 job = prepare_export(args)
                 work = lambda: export(args, job)  # noqa: E731
+            elif args.command == "detect":
+                found = prepare_detect(args)
+                work = lambda: detect(args, found)  # noqa: E731
             else:
                 scenes = prepare_batch(args)
                 work = lambda: annotate_batch(args, scenes)  # noqa: E731
@@ -175,7 +180,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             if exc.code in (0, None):  # --help
                 raise
             return EXIT_BAD_INPUT  # argparse printed the one-line message
-        if args.command in ("annotate", "annotate-batch", "mirror", "export-dataset"):
+        if args.command in ("annotate", "annotate-batch", "mirror", "export-dataset", "detect"):
             return _run(args, received)
     except KeyboardInterrupt:
         stderr("symplane: interrupted")

@@ -14,6 +14,9 @@ imports it. Contents:
 - :class:`DPTHead`: a single-instance DPT head; :class:`TinyVGGT`, :class:`TinyAggregator`: a
   small CPU backbone with VGGT's output layout; :func:`load_vggt_point_head`,
   :class:`FrozenBackboneDetector`: the frozen-VGGT code path.
+- :func:`save_detector`, :func:`load_detector`, :class:`Detector`: a trained detector in one
+  file (``symplane detect`` runs it); :func:`build_vggt`: VGGT's own architecture at any
+  width, from the ``vggt`` package.
 - :class:`PlaneDataset`, :func:`collate_samples`, :class:`PlaneBatch`: a dataset folder
   (:mod:`symplane.dataset`) as a torch ``Dataset``, resized to multiples of 14 and augmented.
 """
@@ -25,6 +28,16 @@ from .._internal.optional import require_torch
 require_torch("symplane.torch")
 
 from .backbone import TinyAggregator, TinyVGGT  # noqa: E402
+from .checkpoint import (  # noqa: E402
+    DETECTOR_FORMAT,
+    DETECTOR_VERSION,
+    Detector,
+    ImageDetections,
+    StateDictDiff,
+    compare_state_dict,
+    load_detector,
+    save_detector,
+)
 from .data import PlaneBatch, PlaneDataset, collate_samples  # noqa: E402
 from .direct import (  # noqa: E402
     DirectCriterion,
@@ -41,19 +54,30 @@ from .extract import (  # noqa: E402
 )
 from .head import DPTHead, SymmetryHead  # noqa: E402
 from .loss import SymmetryCriterion, SymmetryMatcher, SymmetryTarget  # noqa: E402
-from .vggt import FrozenBackboneDetector, VGGTLoadReport, load_vggt_point_head  # noqa: E402
+from .vggt import (  # noqa: E402
+    FrozenBackboneDetector,
+    VGGTLoadReport,
+    build_vggt,
+    load_vggt_point_head,
+    vggt_head_config,
+)
 
 __all__ = [
     "DEFAULT_CONF_THRESHOLD",
     "DEFAULT_LOGIT_THRESHOLD",
+    "DETECTOR_FORMAT",
+    "DETECTOR_VERSION",
     "DPTHead",
+    "Detector",
     "DirectCriterion",
     "DirectMatcher",
     "DirectPlaneHead",
     "FrozenBackboneDetector",
+    "ImageDetections",
     "PlaneBatch",
     "PlaneDataset",
     "PlaneDetections",
+    "StateDictDiff",
     "SymmetryCriterion",
     "SymmetryHead",
     "SymmetryMatcher",
@@ -61,9 +85,14 @@ __all__ = [
     "TinyAggregator",
     "TinyVGGT",
     "VGGTLoadReport",
+    "build_vggt",
     "collate_samples",
+    "compare_state_dict",
     "extract_detections",
     "extract_direct_planes",
     "extract_planes",
+    "load_detector",
     "load_vggt_point_head",
+    "save_detector",
+    "vggt_head_config",
 ]

@@ -17,17 +17,25 @@ VGGT's output layout, so the examples exercise this exact path on a CPU.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import torch
 from torch import Tensor, nn
 
-from .._internal.checks import check_instance
+from .._internal.checks import check_instance, check_int
+from .._internal.optional import require
 from ..errors import ArgumentTypeError, ShapeError
-from ._inputs import check_bool, check_module, check_tensor
+from ._inputs import check_bool, check_int_seq, check_module, check_tensor
 
-__all__ = ["FrozenBackboneDetector", "VGGTLoadReport", "load_vggt_point_head"]
+__all__ = [
+    "FrozenBackboneDetector",
+    "VGGTLoadReport",
+    "build_vggt",
+    "load_vggt_point_head",
+    "vggt_head_config",
+]
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,19 +47,59 @@ class VGGTLoadReport:
     used : tuple of str
         Head keys that were loaded (names after prefix stripping).
     ignored : tuple of str
-        Keys of the given dict that were not loaded: other modules of VGGT, names the head lacks,
-        or tensors of another shape (e.g. ``scratch.output_conv2.2.*``: 4 vs 2 outputs).
+        Keys of the given dict that were not loaded: other modules of VGGT (keys without the
+        prefix), and the ``unexpected`` and ``mismatched`` ones.
     missing : tuple of str
         Head keys left at their initial values (decoder, FiLM, classifier, ...).
+    unexpected : tuple of str
+        Point-head keys (prefix stripped) that the head does not have.
+    mismatched : tuple of (str, tuple, tuple)
+        ``(name, shape given, shape in the head)`` of point-head tensors of another shape
+        (e.g. ``scratch.output_conv2.2.weight``: VGGT's 4 outputs against the head's 2).
 
     Shapes
     ------
-    - each attribute: a tuple of key names
+    - each attribute: a tuple of key names (``mismatched``: of triples)
+
+    Examples
+    --------
+    >>> r = VGGTLoadReport(("a",), ("aggregator.t", "point_head.b"), ("c",), ("b",), ())
+    >>> r.describe()
+    'loaded 1 tensors; missing c; unexpected b; 1 keys of other modules ignored'
     """
 
     used: tuple[str, ...]
     ignored: tuple[str, ...]
     missing: tuple[str, ...]
+    unexpected: tuple[str, ...] = ()
+    mismatched: tuple[tuple[str, tuple[int, ...], tuple[int, ...]], ...] = ()
+
+    def describe(self) -> str:
+        """One line: how many tensors loaded, then each kind of difference by name.
+
+        Returns
+        -------
+        str
+            E.g. ``"loaded 60 tensors; missing queries.query_embed.weight, ...; mis-shaped
+            scratch.output_conv2.2.weight (4, 32, 1, 1) instead of (2, 32, 1, 1)"``.
+        """
+
+        def listed(names: Sequence[str]) -> str:
+            more = len(names) - 8
+            return ", ".join(names[:8]) + (f" and {more} more" if more > 0 else "")
+
+        parts = [f"loaded {len(self.used)} tensors"]
+        if self.missing:
+            parts.append(f"missing {listed(self.missing)}")
+        if self.unexpected:
+            parts.append(f"unexpected {listed(self.unexpected)}")
+        if self.mismatched:
+            shown = [f"{n} {tuple(a)} instead of {tuple(b)}" for n, a, b in self.mismatched]
+            parts.append(f"mis-shaped {listed(shown)}")
+        other = len(self.ignored) - len(self.unexpected) - len(self.mismatched)
+        if other:
+            parts.append(f"{other} keys of other modules ignored")
+        return "; ".join(parts)
 
 
 def load_vggt_point_head(
@@ -77,7 +125,9 @@ def load_vggt_point_head(
     Returns
     -------
     VGGTLoadReport
-        Used, ignored and missing keys.
+        Used, ignored and missing keys, and the point-head keys the head lacks (unexpected)
+        or has in another shape (mismatched), each by name; ``report.describe()`` says it in
+        one line.
 
     Shapes
     ------
@@ -101,6 +151,10 @@ def load_vggt_point_head(
     >>> report = load_vggt_point_head(head, vggt_like)
     >>> len(report.used), len(report.ignored), report.ignored[0]
     (60, 3, 'point_head.scratch.output_conv2.2.weight')
+    >>> report.mismatched[0]
+    ('scratch.output_conv2.2.weight', (4, 32, 1, 1), (2, 32, 1, 1))
+    >>> report.unexpected, len(report.missing) > 0
+    ((), True)
     """
     func = "load_vggt_point_head"
     check_module(head, func, "head")
@@ -120,6 +174,8 @@ def load_vggt_point_head(
     own = head.state_dict()
     used: list[str] = []
     ignored: list[str] = []
+    unexpected: list[str] = []
+    mismatched: list[tuple[str, tuple[int, ...], tuple[int, ...]]] = []
     updates: dict[str, Tensor] = {}
     for key, value in state_dict.items():
         if not key.startswith(prefix):
@@ -127,8 +183,13 @@ def load_vggt_point_head(
             continue
         name = key[len(prefix) :]
         target = own.get(name)
-        if target is None or tuple(target.shape) != tuple(value.shape):
+        if target is None:
             ignored.append(key)
+            unexpected.append(name)
+            continue
+        if tuple(target.shape) != tuple(value.shape):
+            ignored.append(key)
+            mismatched.append((name, tuple(value.shape), tuple(target.shape)))
             continue
         updates[name] = value
         used.append(name)
@@ -137,7 +198,158 @@ def load_vggt_point_head(
             own[name].copy_(value.to(own[name].dtype))
     done = set(used)
     missing = tuple(k for k in own if k not in done)
-    return VGGTLoadReport(tuple(used), tuple(ignored), missing)
+    return VGGTLoadReport(
+        tuple(used), tuple(ignored), missing, tuple(unexpected), tuple(mismatched)
+    )
+
+
+def _vggt_layers(depth: int) -> tuple[int, int, int, int]:
+    """VGGT's DPT layers (4, 11, 17, 23) of 24, spread alike over ``depth`` blocks."""
+    if depth == 24:
+        return 4, 11, 17, 23
+    idx = [round(k * (depth - 1) / 3) for k in range(4)]
+    return idx[0], idx[1], idx[2], idx[3]
+
+
+def vggt_head_config(
+    *,
+    embed_dim: int = 1024,
+    depth: int = 24,
+    features: int = 256,
+    out_channels: Sequence[int] = (256, 512, 1024, 1024),
+    patch_size: int = 14,
+) -> dict[str, Any]:
+    """The :class:`~symplane.torch.SymmetryHead` arguments that fit a VGGT of this size.
+
+    Parameters
+    ----------
+    embed_dim, depth : int
+        The aggregator's width and number of blocks (VGGT-1B: 1024 and 24).
+    features, out_channels, patch_size
+        The point head's (VGGT-1B: 256, ``(256, 512, 1024, 1024)``, 14).
+
+    Returns
+    -------
+    dict
+        ``dim_in``, ``features``, ``out_channels``, ``intermediate_layer_idx``, ``patch_size``.
+
+    Raises
+    ------
+    InvalidArgumentError
+        If a size is not a positive int.
+
+    Shapes
+    ------
+    - not applicable
+
+    Examples
+    --------
+    >>> vggt_head_config()["intermediate_layer_idx"]
+    (4, 11, 17, 23)
+    >>> vggt_head_config(embed_dim=64, depth=4, features=32, out_channels=(16, 32, 64, 64))
+    ... # doctest: +NORMALIZE_WHITESPACE
+    {'dim_in': 128, 'features': 32, 'out_channels': (16, 32, 64, 64),
+     'intermediate_layer_idx': (0, 1, 2, 3), 'patch_size': 14}
+    """
+    func = "vggt_head_config"
+    e = check_int(embed_dim, func, "embed_dim", low=1)
+    d = check_int(depth, func, "depth", low=1)
+    return {
+        "dim_in": 2 * e,
+        "features": check_int(features, func, "features", low=1),
+        "out_channels": check_int_seq(out_channels, func, "out_channels", 4, low=1),
+        "intermediate_layer_idx": _vggt_layers(d),
+        "patch_size": check_int(patch_size, func, "patch_size", low=1),
+    }
+
+
+def build_vggt(
+    *,
+    img_size: int = 518,
+    patch_size: int = 14,
+    embed_dim: int = 1024,
+    depth: int = 24,
+    num_heads: int = 16,
+    patch_embed: str = "dinov2_vitl14_reg",
+    features: int = 256,
+    out_channels: Sequence[int] = (256, 512, 1024, 1024),
+) -> nn.Module:
+    """VGGT's own aggregator and point head, from the ``vggt`` package, at any size.
+
+    The module has VGGT's ``aggregator`` and ``point_head`` under VGGT's names, so a VGGT
+    state dict loads into it (``load_state_dict(state, strict=False)``: the camera, depth and
+    track heads' keys are the only unexpected ones) and :class:`FrozenBackboneDetector` runs
+    it. The defaults are VGGT-1B's; a small width (``embed_dim=64, depth=4, num_heads=4,
+    patch_embed="conv"``) builds the same architecture in a few megabytes, to test the code
+    path on a CPU. The DPT layers are VGGT's ``(4, 11, 17, 23)`` of 24 blocks, spread alike
+    over ``depth`` (:func:`vggt_head_config`). Nothing is downloaded.
+
+    Parameters
+    ----------
+    img_size, patch_size, embed_dim, depth, num_heads, patch_embed
+        ``vggt.models.aggregator.Aggregator``'s arguments (``patch_embed``: ``"conv"`` or one
+        of its DINOv2 names).
+    features, out_channels
+        ``vggt.heads.dpt_head.DPTHead``'s.
+
+    Returns
+    -------
+    nn.Module
+        With ``aggregator`` and ``point_head``.
+
+    Raises
+    ------
+    ImportError
+        Without the ``vggt`` package (``pip install`` it from its repository).
+    InvalidArgumentError
+        If a size is not a positive int.
+
+    Shapes
+    ------
+    - ``aggregator(images [B, S, 3, H, W])`` gives VGGT's tokens and patch start
+
+    Examples
+    --------
+    >>> pytest = __import__("pytest"); _ = pytest.importorskip("vggt")
+    >>> small = build_vggt(img_size=56, embed_dim=64, depth=4, num_heads=4, patch_embed="conv",
+    ...                    features=32, out_channels=(16, 32, 64, 64))
+    >>> sorted({k.split(".")[0] for k in small.state_dict()})
+    ['aggregator', 'point_head']
+    """
+    func = "build_vggt"
+    head_cfg = vggt_head_config(
+        embed_dim=embed_dim,
+        depth=depth,
+        features=features,
+        out_channels=out_channels,
+        patch_size=patch_size,
+    )
+    check_int(img_size, func, "img_size", low=patch_size)
+    check_int(num_heads, func, "num_heads", low=1)
+    if not isinstance(patch_embed, str):
+        raise ArgumentTypeError(f"{func}: `patch_embed` must be a str; got {patch_embed!r}")
+    aggregator_mod = require("vggt.models.aggregator", func)
+    dpt_mod = require("vggt.heads.dpt_head", func)
+    model = nn.Module()
+    model.aggregator = aggregator_mod.Aggregator(
+        img_size=img_size,
+        patch_size=patch_size,
+        embed_dim=embed_dim,
+        depth=depth,
+        num_heads=num_heads,
+        patch_embed=patch_embed,
+    )
+    model.point_head = dpt_mod.DPTHead(
+        dim_in=head_cfg["dim_in"],
+        patch_size=patch_size,
+        output_dim=4,
+        activation="inv_log",
+        conf_activation="expp1",
+        features=head_cfg["features"],
+        out_channels=list(head_cfg["out_channels"]),
+        intermediate_layer_idx=list(head_cfg["intermediate_layer_idx"]),
+    )
+    return model
 
 
 class FrozenBackboneDetector(nn.Module):
