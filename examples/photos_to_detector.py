@@ -92,7 +92,10 @@ def train(dataset: PlaneDataset, steps: tuple[int, int], size: int, log: list) -
     cfg = {"embed_dim": 32, "depth": 2, "num_heads": 4, "features": 16}
     backbone = TinyVGGT(**cfg)
     loader = torch.utils.data.DataLoader(
-        dataset, batch_size=min(4, len(dataset)), shuffle=True, collate_fn=list,
+        dataset,
+        batch_size=min(4, len(dataset)),
+        shuffle=True,
+        collate_fn=list,
         generator=torch.Generator().manual_seed(0),
     )
 
@@ -116,9 +119,17 @@ def train(dataset: PlaneDataset, steps: tuple[int, int], size: int, log: list) -
         opt.step()
         log.append(("A", float(err[valid].mean())))
     backbone.eval()
-    head_cfg = {**backbone.head_config(), "num_queries": 4, "embed_dim": 32,
-                "decoder_layers": 1, "num_heads": 4, "ffn_dim": 64, "film_mlp_hidden": 32,
-                "cls_hidden": 16, "down_ratio": 2}
+    head_cfg = {
+        **backbone.head_config(),
+        "num_queries": 4,
+        "embed_dim": 32,
+        "decoder_layers": 1,
+        "num_heads": 4,
+        "ffn_dim": 64,
+        "film_mlp_hidden": 32,
+        "cls_hidden": 16,
+        "down_ratio": 2,
+    }
     head = SymmetryHead(**head_cfg)
     load_vggt_point_head(head, backbone.point_head.state_dict())  # warm start, as for VGGT
     model = FrozenBackboneDetector(backbone.aggregator, head, point_head=backbone.point_head)
@@ -130,8 +141,9 @@ def train(dataset: PlaneDataset, steps: tuple[int, int], size: int, log: list) -
         out = model(images)
         targets = []
         for b in range(len(planes)):  # Eq. 2: GT planes moved onto the predicted points
-            t = sdf_targets(out["points"][b].double(), points[b].double(), planes[b],
-                            valid=valid[b])
+            t = sdf_targets(
+                out["points"][b].double(), points[b].double(), planes[b], valid=valid[b]
+            )
             targets.append({"sdf": t.sdf[:, ::2, ::2].float(), "valid": valid[b, ::2, ::2]})
         losses = crit(out, targets)
         opt.zero_grad()
@@ -143,6 +155,7 @@ def train(dataset: PlaneDataset, steps: tuple[int, int], size: int, log: list) -
 
 # --------------------------------------------------------------------------- the pipeline
 def run(out: Path, quick: bool) -> dict:
+    """Annotate, export, train, detect and evaluate; the training log and what was found."""
     t0 = time.time()
     size = 56 if quick else 112
     data = shared_data()
@@ -154,8 +167,9 @@ def run(out: Path, quick: bool) -> dict:
             (photos / p.name).write_bytes(p.read_bytes())  # a copy: never beside the originals
         scene = load_scene_images(photos, max_image_size=1024)
     else:
-        photos = synthetic_photos(out / "photos", (120, 160) if quick else (180, 240),
-                                  8 if quick else 10)
+        photos = synthetic_photos(
+            out / "photos", (120, 160) if quick else (180, 240), 8 if quick else 10
+        )
         scene = load_scene_images(photos)
 
     # 1. annotate (the synthetic photos carry the renderer's dense depth)
@@ -164,22 +178,41 @@ def run(out: Path, quick: bool) -> dict:
     write_annotation_json(out / "planes.json", annotation, scene)
 
     # 2. export the training dataset, as `symplane export-dataset` does
-    code = symplane(["export-dataset", str(photos), "--annotation", str(out / "planes.json"),
-                     "--out", str(out / "dataset"), "--scene", "scene", "--overwrite",
-                     "--quiet"])
+    code = symplane(
+        [
+            "export-dataset",
+            str(photos),
+            "--annotation",
+            str(out / "planes.json"),
+            "--out",
+            str(out / "dataset"),
+            "--scene",
+            "scene",
+            "--overwrite",
+            "--quiet",
+        ]
+    )
     assert code == 0, "export-dataset failed"
 
     # 3. train on every photo but the last
     every = PlaneDataset(out / "dataset", size=(size, size))
     held = len(every) - 1
-    train_set = PlaneDataset(out / "dataset", size=(size, size), augment=True,
-                             transform=lambda s: normalize_scale(s)[0])
+    train_set = PlaneDataset(
+        out / "dataset", size=(size, size), augment=True, transform=lambda s: normalize_scale(s)[0]
+    )
     train_set.indices = [i for i in train_set.indices if i != held]
     log: list = []
     steps = (60, 60) if quick else (400, 400)
     backbone, bcfg, head, hcfg = train(train_set, steps, size, log)
-    save_detector(out / "detector.pt", backbone, head, backbone_config=bcfg, head_config=hcfg,
-                  image_size=(size, size), metadata={"made_by": "photos_to_detector.py"})
+    save_detector(
+        out / "detector.pt",
+        backbone,
+        head,
+        backbone_config=bcfg,
+        head_config=hcfg,
+        image_size=(size, size),
+        metadata={"made_by": "photos_to_detector.py"},
+    )
     print(f"trained on {len(train_set)} photos, {sum(steps)} steps ({time.time() - t0:.0f} s)")
 
     # 4. detect in the held-out photo
@@ -192,11 +225,21 @@ def run(out: Path, quick: bool) -> dict:
     # 5. evaluate against the annotation's planes in that camera, in the predicted frame
     truth, _ = normalize_scale(fit_size(every.index.load(record.index), (size, size)))
     pred_pts = torch.from_numpy(found.points)
-    gt = sdf_targets(pred_pts, torch.from_numpy(truth.points), truth.planes.as_torch(),
-                     valid=torch.from_numpy(truth.valid))
+    gt = sdf_targets(
+        pred_pts,
+        torch.from_numpy(truth.points),
+        truth.planes.as_torch(),
+        valid=torch.from_numpy(truth.valid),
+    )
     moved = gt.similarity.apply(torch.from_numpy(truth.points[truth.valid]))
-    rec = evaluate(found.planes, gt.planes.as_numpy(), visible=truth.visible,
-                   points=moved.numpy(), scene="scene", image=record.name)
+    rec = evaluate(
+        found.planes,
+        gt.planes.as_numpy(),
+        visible=truth.visible,
+        points=moved.numpy(),
+        scene="scene",
+        image=record.name,
+    )
     result = {
         "planes": len(found.scores),
         "confidence": np.round(found.scores, 2).tolist(),
@@ -209,6 +252,7 @@ def run(out: Path, quick: bool) -> dict:
 
 
 def figure(res: dict, path: Path | None) -> None:
+    """The held-out photo, its predicted depth with the planes' traces, the training curves."""
     found, log = res["found"], res["log"]
     fig, axes = plt.subplots(1, 3, figsize=(11, 3.4))
     axes[0].imshow(found.image)
@@ -231,6 +275,7 @@ def figure(res: dict, path: Path | None) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
+    """The command line: ``--quick`` and ``--out``."""
     ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="CI mode: small images, short training")
     ap.add_argument("--out", type=Path, help="output folder (default: a temporary one)")

@@ -24,10 +24,11 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
 DOCS = ROOT / "docs"
-PAGES = sorted(DOCS.glob("*.rst")) + [ROOT / "README.md"]
+PAGES = [*sorted(DOCS.glob("*.rst")), ROOT / "README.md"]
 
-_RST_BLOCK = re.compile(r"^( *)\.\. (code-block:: python|code setup:)[^\n]*\n((?:\1 +.*\n|[ \t]*\n)+)",
-                        re.M)
+_RST_BLOCK = re.compile(
+    r"^( *)\.\. (code-block:: python|code setup:)[^\n]*\n((?:\1 +.*\n|[ \t]*\n)+)", re.M
+)
 _MD_BLOCK = re.compile(r"^```python\n(.*?)^```", re.M | re.S)
 _MD_SETUP = re.compile(r"^<!-- code setup:\n(.*?)^-->", re.M | re.S)
 
@@ -52,8 +53,7 @@ def code_blocks(page: Path) -> list[tuple[str, int, str]]:
     return [(kind, text.count("\n", 0, pos) + 1, code) for pos, kind, code in found]
 
 
-PYTHON_PAGES = [p for p in PAGES if p.is_file() and any(k == "block" for k, _, _ in
-                                                         code_blocks(p))]
+PYTHON_PAGES = [p for p in PAGES if p.is_file() and any(k == "block" for k, _, _ in code_blocks(p))]
 
 
 @pytest.mark.skipif(not DOCS.is_dir(), reason="docs/ is absent (tests run outside the tree)")
@@ -72,7 +72,7 @@ def test_code_blocks_run(page: Path, tmp_path: Path, monkeypatch: pytest.MonkeyP
             _run_session(code, namespace, f"{page.name}:{line}")
             continue
         try:
-            exec(compile(code, f"{page.name}:{line}", "exec"), namespace)  # noqa: S102
+            exec(compile(code, f"{page.name}:{line}", "exec"), namespace)
         except Exception as err:  # name the block in the failure
             raise AssertionError(f"{page.name}, {kind} at line {line} fails: {err!r}") from err
     os.chdir(ROOT)

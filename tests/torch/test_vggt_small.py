@@ -26,8 +26,15 @@ from symplane.torch import (  # noqa: E402
     vggt_head_config,
 )
 
-SMALL = {"img_size": 56, "embed_dim": 64, "depth": 4, "num_heads": 4, "patch_embed": "conv",
-         "features": 32, "out_channels": (16, 32, 64, 64)}
+SMALL = {
+    "img_size": 56,
+    "embed_dim": 64,
+    "depth": 4,
+    "num_heads": 4,
+    "patch_embed": "conv",
+    "features": 32,
+    "out_channels": (16, 32, 64, 64),
+}
 
 
 def test_a_small_vggt_loads_a_checkpoint_and_runs(tmp_path: Path) -> None:
@@ -41,8 +48,16 @@ def test_a_small_vggt_loads_a_checkpoint_and_runs(tmp_path: Path) -> None:
     for key, value in vggt.state_dict().items():
         assert torch.equal(value, fresh.state_dict()[key]), key
     cfg = vggt_head_config(embed_dim=64, depth=4, features=32, out_channels=(16, 32, 64, 64))
-    head = SymmetryHead(**cfg, num_queries=2, embed_dim=32, decoder_layers=1, num_heads=2,
-                        ffn_dim=32, film_mlp_hidden=16, cls_hidden=8)
+    head = SymmetryHead(
+        **cfg,
+        num_queries=2,
+        embed_dim=32,
+        decoder_layers=1,
+        num_heads=2,
+        ffn_dim=32,
+        film_mlp_hidden=16,
+        cls_hidden=8,
+    )
     report = load_vggt_point_head(head, state)
     assert report.used
     assert any(name.startswith("scratch.output_conv2") for name, _, _ in report.mismatched)

@@ -52,7 +52,7 @@ from .extract import (  # noqa: E402
     extract_detections,
     extract_planes,
 )
-from .head import DPTHead, SymmetryHead  # noqa: E402
+from .head import DPTHead, SymmetryHead, SymmetryHeadConfig  # noqa: E402
 from .loss import SymmetryCriterion, SymmetryMatcher, SymmetryTarget  # noqa: E402
 from .vggt import (  # noqa: E402
     FrozenBackboneDetector,
@@ -80,6 +80,7 @@ __all__ = [
     "StateDictDiff",
     "SymmetryCriterion",
     "SymmetryHead",
+    "SymmetryHeadConfig",
     "SymmetryMatcher",
     "SymmetryTarget",
     "TinyAggregator",

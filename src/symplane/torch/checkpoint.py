@@ -203,7 +203,7 @@ def save_detector(
     head: SymmetryHead,
     *,
     backbone_config: Mapping[str, Any],
-    head_config: Mapping[str, Any],
+    head_config: Mapping[str, Any] | None = None,
     image_size: tuple[int, int],
     logit_threshold: float = DEFAULT_LOGIT_THRESHOLD,
     conf_threshold: float = DEFAULT_CONF_THRESHOLD,
@@ -223,8 +223,10 @@ def save_detector(
         The frozen backbone (aggregator and point head).
     head : SymmetryHead
         The trained head.
-    backbone_config, head_config : dict
-        The constructor arguments of each.
+    backbone_config : dict
+        The backbone's constructor arguments.
+    head_config : dict, optional
+        The head's (default: its ``config``, :class:`~symplane.torch.SymmetryHeadConfig`).
     image_size : (int, int)
         The input size the head was trained at (multiples of 14).
     logit_threshold, conf_threshold : float

@@ -30,7 +30,7 @@ from ..augment._sample import check_sample
 from ..dataset import SPLITS, DatasetIndex, SampleRecord, read_dataset
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ..plane import Plane
-from ._inputs import check_bool
+from ._checks import check_bool
 
 __all__ = ["PlaneBatch", "PlaneDataset", "collate_samples"]
 
