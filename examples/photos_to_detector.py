@@ -40,11 +40,12 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
+import symplane.annotate
 from symplane import sdf_targets
 from symplane.annotate import annotate_scene, load_scene_images
 from symplane.annotate.export import write_annotation_json
 from symplane.augment import fit_size, normalize_scale
-from symplane.cli import main as symplane
+from symplane.cli import main as symplane_cli
 from symplane.metrics import evaluate
 from symplane.synthetic import make_scene, render_views, save_scene, write_png
 from symplane.torch import (
@@ -69,7 +70,9 @@ def shared_data() -> Path | None:
     except NameError:  # run by a tool without __file__
         here = Path.cwd()
     path = Path(env) if env else here.parent / "shared" / "data"
-    return path if (path / "berlin").is_dir() else None
+    # the photos need dense depth maps, which the annotation computes by stereo
+    dense = hasattr(symplane.annotate, "dense_depth")
+    return path if (path / "berlin").is_dir() and dense else None
 
 
 def synthetic_photos(folder: Path, size: tuple[int, int], n_views: int) -> Path:
@@ -117,7 +120,7 @@ def train(dataset: PlaneDataset, steps: tuple[int, int], size: int, log: list) -
         opt.zero_grad()
         loss.backward()
         opt.step()
-        log.append(("A", float(err[valid].mean())))
+        log.append(("A", float(err.detach()[valid].mean())))
     backbone.eval()
     head_cfg = {
         **backbone.head_config(),
@@ -178,7 +181,7 @@ def run(out: Path, quick: bool) -> dict:
     write_annotation_json(out / "planes.json", annotation, scene)
 
     # 2. export the training dataset, as `symplane export-dataset` does
-    code = symplane(
+    code = symplane_cli(
         [
             "export-dataset",
             str(photos),
@@ -202,7 +205,7 @@ def run(out: Path, quick: bool) -> dict:
     )
     train_set.indices = [i for i in train_set.indices if i != held]
     log: list = []
-    steps = (60, 60) if quick else (400, 400)
+    steps = (200, 300) if quick else (600, 900)
     backbone, bcfg, head, hcfg = train(train_set, steps, size, log)
     save_detector(
         out / "detector.pt",
@@ -282,7 +285,7 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     out = args.out or Path(tempfile.mkdtemp(prefix="photos_to_detector_"))
     out.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(max(1, min(2, os.cpu_count() or 1)))
+    torch.set_num_threads(1)  # tiny models: more threads only wait on each other
     res = run(out, args.quick)
     figure(res, out / "summary.png")
     print(f"wrote {out / 'detector.pt'}, {out / 'dataset'}, {out / 'summary.png'}")

@@ -117,7 +117,8 @@ def overlay(image: Any, points: Any, valid: Any, planes: Any, scores: Any) -> An
     A pixel is on plane ``k``'s seam when its predicted point lies within 1.5 % of the median
     point distance of the plane (``|n . x + d|``); the seam is painted in
     ``PLANE_COLORS[k]``, more opaque for a more confident plane, and the rest of the picture is
-    dimmed so that the seams stand out.
+    dimmed so that the seams stand out. Pictures are enlarged by an integer factor (nearest
+    neighbour) to at least 256 pixels on the longer side.
     """
     out = np.asarray(image, np.float64) * 0.6
     scale = float(np.median(np.linalg.norm(points[valid], axis=1))) if valid.any() else 1.0
@@ -128,7 +129,9 @@ def overlay(image: Any, points: Any, valid: Any, planes: Any, scores: Any) -> An
         alpha = 0.5 + 0.5 * float(scores[k])
         colour = np.asarray(PLANE_COLORS[k % len(PLANE_COLORS)], np.float64)
         out[seam] = (1 - alpha) * out[seam] + alpha * colour
-    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    picture = np.clip(np.rint(out), 0, 255).astype(np.uint8)
+    factor = max(1, -(-256 // max(picture.shape[:2])))
+    return np.repeat(np.repeat(picture, factor, axis=0), factor, axis=1)
 
 
 def detect(args: argparse.Namespace, job: DetectJob) -> int:

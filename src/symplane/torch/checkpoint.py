@@ -270,7 +270,8 @@ def save_detector(
     bcfg = _jsonable(
         check_instance(backbone_config, Mapping, func, "backbone_config"), func, "backbone_config"
     )
-    hcfg = _jsonable(check_instance(head_config, Mapping, func, "head_config"), func, "head_config")
+    given = head.config.to_dict() if head_config is None else head_config
+    hcfg = _jsonable(check_instance(given, Mapping, func, "head_config"), func, "head_config")
     size = _check_size(image_size, func)
     meta = _jsonable(metadata or {}, func, "metadata")
     for name, cls, cfg, module in (
