@@ -2573,6 +2573,314 @@ def _() -> dict[str, Any]:
     return {"head": head, "state_dict": state, "prefix": None}
 
 
+# ============================================================================ training data
+# symplane.augment.fit_size / patch_size, symplane.dataset, annotate.training_samples, and
+# symplane.torch's dataset, checkpoint and VGGT helpers (issue 21).
+
+_DS = "symplane.dataset."
+
+
+def _ds_sample() -> Any:
+    from symplane.augment import DetectionSample
+
+    f = _sample_fields()
+    return DetectionSample(
+        np.zeros((*f["points"].shape[:2], 3), np.uint8),
+        f["points"],
+        f["valid"],
+        f["planes"],
+        f["visible"],
+        f["K"],
+    )
+
+
+def _ds_entries() -> list[Any]:
+    from symplane.dataset import DatasetEntry
+
+    s = _ds_sample()
+    return [DatasetEntry("a", "v0", s, {"kind": "hall"}), DatasetEntry("b", "v0", s)]
+
+
+@functools.cache
+def _ds_folder() -> Path:
+    from symplane.dataset import write_dataset
+
+    root = tmp_dir() / "dataset"
+    write_dataset(root, _ds_entries(), splits={"a": "train", "b": "test"})
+    return root
+
+
+def _ds_index() -> Any:
+    from symplane.dataset import read_dataset
+
+    return read_dataset(_ds_folder())
+
+
+@entry("augment.fit_size", _AUG + "fit_size", "sample:object size:size multiple:int")
+def _() -> dict[str, Any]:
+    return {"sample": _sample(), "size": (4, 4), "multiple": 2}
+
+
+@entry("augment.patch_size", _AUG + "patch_size", "height:int width:int long_side:int multiple:int")
+def _() -> dict[str, Any]:
+    return {"height": 2448, "width": 3264, "long_side": 518, "multiple": 14}
+
+
+@entry(
+    "dataset.split_scenes",
+    _DS + "split_scenes",
+    "scenes:seq/str test_fraction:float val_fraction:float seed:seed",
+)
+def _() -> dict[str, Any]:
+    return {
+        "scenes": ["a", "b", "c", "d", "e"],
+        "test_fraction": 0.2,
+        "val_fraction": 0.2,
+        "seed": 0,
+    }
+
+
+@entry(
+    "dataset.write_dataset",
+    _DS + "write_dataset",
+    "folder:path entries:seq/object splits:str metadata:mapping overwrite:bool",
+)
+def _() -> dict[str, Any]:
+    return {
+        "folder": tmp_dir() / "out",
+        "entries": _ds_entries(),
+        "splits": "train",
+        "metadata": {"made_by": "fuzz"},
+        "overwrite": True,
+    }
+
+
+@entry("dataset.read_dataset", _DS + "read_dataset", "folder:path")
+def _() -> dict[str, Any]:
+    return {"folder": _ds_folder()}
+
+
+@entry("dataset.DatasetIndex.load", _DS + "DatasetIndex.load", "index:int")
+def _() -> dict[str, Any]:
+    return {"self": _ds_index(), "index": 1}
+
+
+@entry("dataset.DatasetIndex.scenes", _DS + "DatasetIndex.scenes", "split:str")
+def _() -> dict[str, Any]:
+    return {"self": _ds_index(), "split": "train"}
+
+
+@entry("dataset.DatasetIndex.select", _DS + "DatasetIndex.select", "split:str")
+def _() -> dict[str, Any]:
+    return {"self": _ds_index(), "split": "test"}
+
+
+@entry(
+    "dataset.view_entries",
+    _DS + "view_entries",
+    "views:seq/object scene:str tags:mapping",
+    requires=_SYNTH,
+)
+def _() -> dict[str, Any]:
+    return {"views": list(_views()), "scene": "s", "tags": {"kind": "facade"}}
+
+
+@entry(
+    "annotate.training_samples",
+    _ANN + "training_samples",
+    "annotation:plane scene:object max_size:int crop:float min_pixels:int min_fraction:float",
+    requires=_SYNTH,
+)
+def _() -> dict[str, Any]:
+    return {
+        "annotation": _scene().planes,
+        "scene": _scene_images(),
+        "max_size": 16,
+        "crop": 0.8,
+        "min_pixels": 10,
+        "min_fraction": 0.05,
+    }
+
+
+def _tiny_parts() -> tuple[Any, Any, dict[str, Any]]:
+    import torch
+
+    from symplane.torch import SymmetryHead, TinyVGGT
+
+    torch.manual_seed(0)
+    cfg = {"embed_dim": 8, "depth": 1, "num_heads": 2, "features": 8}
+    backbone = TinyVGGT(**cfg)
+    head = SymmetryHead(
+        **backbone.head_config(),
+        num_queries=1,
+        embed_dim=4,
+        decoder_layers=1,
+        num_heads=1,
+        ffn_dim=4,
+        film_mlp_hidden=4,
+        cls_hidden=4,
+    )
+    return backbone, head, cfg
+
+
+@functools.cache
+def _checkpoint() -> Path:
+    from symplane.torch import save_detector
+
+    backbone, head, cfg = _tiny_parts()
+    return save_detector(
+        tmp_dir() / "detector.pt", backbone, head, backbone_config=cfg, image_size=(14, 14)
+    )
+
+
+@entry(
+    "torch.collate_samples",
+    _T + "collate_samples",
+    "samples:seq/object dtype:dtype",
+    requires=_TORCH,
+)
+def _() -> dict[str, Any]:
+    import torch
+
+    return {"samples": [_ds_sample(), _ds_sample()], "dtype": torch.float32}
+
+
+@entry(
+    "torch.PlaneDataset",
+    _T + "PlaneDataset",
+    "folder:path split:str size:size augment:bool seed:seed transform:callable",
+    requires=_TORCH,
+)
+def _() -> dict[str, Any]:
+    return {
+        "folder": _ds_folder(),
+        "split": "train",
+        "size": (14, 14),
+        "augment": True,
+        "seed": 0,
+        "transform": lambda s: s,
+    }
+
+
+def _plane_dataset() -> Any:
+    from symplane.torch import PlaneDataset
+
+    return PlaneDataset(_ds_folder())
+
+
+@entry("torch.PlaneDataset.record", _T + "PlaneDataset.record", "i:int", requires=_TORCH)
+def _() -> dict[str, Any]:
+    return {"self": _plane_dataset(), "i": 1}
+
+
+@entry("torch.PlaneDataset.set_epoch", _T + "PlaneDataset.set_epoch", "epoch:int", requires=_TORCH)
+def _() -> dict[str, Any]:
+    return {"self": _plane_dataset(), "epoch": 2}
+
+
+@entry(
+    "torch.compare_state_dict",
+    _T + "compare_state_dict",
+    "module:object state_dict:mapping",
+    requires=_TORCH,
+)
+def _() -> dict[str, Any]:
+    import torch
+
+    return {"module": torch.nn.Linear(2, 3), "state_dict": torch.nn.Linear(2, 4).state_dict()}
+
+
+@entry(
+    "torch.save_detector",
+    _T + "save_detector",
+    "path:path backbone:object head:object backbone_config:mapping head_config:mapping "
+    "image_size:size logit_threshold:float conf_threshold:float metadata:mapping",
+    requires=_TORCH,
+    timeout=20.0,
+)
+def _() -> dict[str, Any]:
+    backbone, head, cfg = _tiny_parts()
+    return {
+        "path": tmp_dir() / "d.pt",
+        "backbone": backbone,
+        "head": head,
+        "backbone_config": cfg,
+        "head_config": head.config.to_dict(),
+        "image_size": (14, 14),
+        "logit_threshold": -0.5,
+        "conf_threshold": 2.0,
+        "metadata": {"by": "fuzz"},
+    }
+
+
+@entry(
+    "torch.load_detector",
+    _T + "load_detector",
+    "path:path vggt_weights:path",
+    requires=_TORCH,
+    timeout=20.0,
+)
+def _() -> dict[str, Any]:
+    return {"path": _checkpoint(), "vggt_weights": None}
+
+
+@entry(
+    "torch.Detector.detect",
+    _T + "Detector.detect",
+    "images:seq/array",
+    requires=_TORCH,
+    timeout=20.0,
+)
+def _() -> dict[str, Any]:
+    from symplane.torch import load_detector
+
+    return {"self": load_detector(_checkpoint()), "images": [IMAGE_U8.copy()]}
+
+
+@entry("torch.Detector.prepare", _T + "Detector.prepare", "image", requires=_TORCH, timeout=20.0)
+def _() -> dict[str, Any]:
+    from symplane.torch import load_detector
+
+    return {"self": load_detector(_checkpoint()), "image": IMAGE_U8.copy()}
+
+
+@entry(
+    "torch.vggt_head_config",
+    _T + "vggt_head_config",
+    "embed_dim:int depth:int features:int out_channels:tuple patch_size:int",
+    requires=_TORCH,
+)
+def _() -> dict[str, Any]:
+    return {
+        "embed_dim": 64,
+        "depth": 4,
+        "features": 32,
+        "out_channels": (16, 32, 64, 64),
+        "patch_size": 14,
+    }
+
+
+@entry(
+    "torch.build_vggt",
+    _T + "build_vggt",
+    "img_size:int patch_size:int embed_dim:int depth:int num_heads:int patch_embed:str "
+    "features:int out_channels:tuple",
+    requires=(*_TORCH, "vggt"),
+    timeout=30.0,
+)
+def _() -> dict[str, Any]:
+    return {
+        "img_size": 28,
+        "patch_size": 14,
+        "embed_dim": 16,
+        "depth": 2,
+        "num_heads": 2,
+        "patch_embed": "conv",
+        "features": 8,
+        "out_channels": (4, 8, 16, 16),
+    }
+
+
 def by_name() -> dict[str, Entry]:
     """The registry as a dict (names are unique)."""
     out = {e.name: e for e in ENTRIES}

@@ -26,6 +26,7 @@ PUBLIC_MODULES = (
     "symplane",
     "symplane.augment",
     "symplane.camera",
+    "symplane.dataset",
     "symplane.cluster",
     "symplane.errors",
     "symplane.matching",
@@ -74,6 +75,14 @@ _RESULTS = [
     "symplane.annotate.SceneAnnotation",
     "symplane.annotate.SceneFolder",
     "symplane.torch.PlaneDetections",
+    "symplane.torch.ImageDetections",
+    "symplane.torch.PlaneBatch",
+    "symplane.torch.StateDictDiff",
+    "symplane.torch.Detector",
+    "symplane.dataset.SampleRecord",
+    "symplane.dataset.DatasetIndex",
+    # a plain record of what to write: write_dataset (fuzzed) checks its fields, naming them
+    "symplane.dataset.DatasetEntry",
     "symplane.torch.VGGTLoadReport",
 ]
 

@@ -511,7 +511,7 @@ def _write_samples(staging: Path, entries: Iterable[Any], func: str) -> list[dic
     seen: set[tuple[str, str]] = set()
     samples: list[dict[str, Any]] = []
     for i, e in enumerate(entries):
-        where = f"{func}: entry {i}"
+        where = f"{func}: `entries[{i}]`"
         if not isinstance(e, DatasetEntry):
             raise ArgumentTypeError(f"{where} must be a DatasetEntry; got {type(e).__name__}")
         scene = _check_scene(e.scene, where, "scene")
@@ -698,10 +698,15 @@ class DatasetIndex:
         func = "DatasetIndex.select"
         if split is None:
             return list(range(len(self.samples)))
-        wanted = {
-            _check_split(s, func, "split")
-            for s in ([split] if isinstance(split, str) else list(split))
-        }
+        if isinstance(split, str):
+            names = [split]
+        elif isinstance(split, (list, tuple)):
+            names = list(split)
+        else:
+            raise InvalidArgumentError(
+                f"{func}: `split` must be a split name, a list of them or None; got {split!r}"
+            )
+        wanted = {_check_split(s, func, "split") for s in names}
         return [r.index for r in self.samples if r.split in wanted]
 
     def load(self, index: int) -> DetectionSample[npt.NDArray[Any]]:
@@ -769,6 +774,11 @@ def read_dataset(folder: str | Path) -> DatasetIndex:
     func = "read_dataset"
     root = check_path(folder, func, "folder", file=False)
     path = root / "index.json"
+    if not path.is_file():
+        raise FileFormatError(
+            f"{func}: {str(path)!r} does not exist or is not a file: `folder` {str(root)!r} is "
+            "not a dataset folder"
+        )
     doc = load_json(path, func, INDEX_SCHEMA, missing=FileFormatError)
     within(root, path, func)
     split_of = {s: sp for sp, names in doc["splits"].items() for s in names}

@@ -36,10 +36,16 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from .._internal.checks import check_instance
+from .._internal.checks import check_instance, check_real
 from .._internal.io import atomic_open, check_path
 from ..augment import DetectionSample, fit_size
-from ..errors import ArgumentTypeError, FileFormatError, InvalidArgumentError, SymplaneError
+from ..errors import (
+    ArgumentTypeError,
+    FileFormatError,
+    InvalidArgumentError,
+    ShapeError,
+    SymplaneError,
+)
 from ..plane import Plane
 from .backbone import TinyVGGT
 from .extract import DEFAULT_CONF_THRESHOLD, DEFAULT_LOGIT_THRESHOLD, extract_detections
@@ -273,6 +279,10 @@ def save_detector(
     given = head.config.to_dict() if head_config is None else head_config
     hcfg = _jsonable(check_instance(given, Mapping, func, "head_config"), func, "head_config")
     size = _check_size(image_size, func)
+    logit = check_real(logit_threshold, func, "logit_threshold")
+    conf = check_real(conf_threshold, func, "conf_threshold")
+    if metadata is not None:
+        check_instance(metadata, Mapping, func, "metadata")
     meta = _jsonable(metadata or {}, func, "metadata")
     for name, cls, cfg, module in (
         ("backbone", TinyVGGT, bcfg, backbone),
@@ -294,7 +304,7 @@ def save_detector(
         "backbone": {"kind": "tiny", "config": bcfg, "state_dict": backbone.state_dict()},
         "head": {"kind": "symmetry", "config": hcfg, "state_dict": head.state_dict()},
         "image_size": list(size),
-        "thresholds": {"logit": float(logit_threshold), "conf": float(conf_threshold)},
+        "thresholds": {"logit": logit, "conf": conf},
         "metadata": meta,
     }
     with atomic_open(p, "wb") as fh:
@@ -416,10 +426,10 @@ class Detector(nn.Module):
         ArgumentTypeError
             If it is not uint8.
         """
-        img = np.asarray(image)
-        if img.dtype != np.uint8:
-            raise ArgumentTypeError(f"Detector.prepare: `image` must be uint8; got {img.dtype}")
-        h, w = img.shape[:2] if img.ndim == 3 else (0, 0)
+        return self._prepare(_check_photo(image, "Detector.prepare", "image"))
+
+    def _prepare(self, img: Any) -> Any:
+        h, w = img.shape[:2]
         blank = Plane.from_unit(np.zeros((0, 3)), np.zeros(0), validate=False)
         sample: DetectionSample[Any] = DetectionSample(
             img, np.zeros((h, w, 3)), np.zeros((h, w), bool), blank
@@ -445,11 +455,17 @@ class Detector(nn.Module):
         ShapeError, ArgumentTypeError
             If an image is not uint8 ``(H, W, 3)``.
         """
+        func = "Detector.detect"
+        if isinstance(images, (str, bytes, dict)) or not isinstance(images, Sequence):
+            raise ArgumentTypeError(
+                f"{func}: `images` must be a sequence of images; got {type(images).__name__}"
+            )
+        photos = [_check_photo(img, func, f"images[{i}]") for i, img in enumerate(images)]
         out = []
         dr = self.down_ratio
         self.model.eval()
-        for image in images:
-            inp = self.prepare(image)
+        for photo in photos:
+            inp = self._prepare(photo)
             x = torch.from_numpy(np.ascontiguousarray(inp)).permute(2, 0, 1).float() / 255.0
             res = self.model(x[None, None])
             pts = res["points"]
@@ -474,6 +490,21 @@ class Detector(nn.Module):
                 )
             )
         return out
+
+
+def _check_photo(image: Any, func: str, name: str) -> Any:
+    """An RGB uint8 image ``(H, W, 3)`` with at least one pixel, as a numpy array."""
+    if isinstance(image, Tensor):
+        image = image.detach().cpu().numpy()
+    try:
+        img = np.asarray(image)
+    except (ValueError, TypeError):  # ragged nesting
+        raise ShapeError(f"{func}: `{name}` must be a rectangular array") from None
+    if img.dtype != np.uint8:
+        raise ArgumentTypeError(f"{func}: `{name}` must be uint8 RGB; got dtype {img.dtype}")
+    if img.ndim != 3 or img.shape[2] != 3 or img.shape[0] < 1 or img.shape[1] < 1:
+        raise ShapeError(f"{func}: `{name}` must have shape (H, W, 3); got {img.shape}")
+    return img
 
 
 def _bad(path: Path, message: str) -> FileFormatError:

@@ -266,6 +266,10 @@ class PlaneDataset(torch.utils.data.Dataset[DetectionSample[Any]]):
         func = "PlaneDataset"
         self.index = folder if isinstance(folder, DatasetIndex) else read_dataset(folder)
         if split is not None:
+            if not isinstance(split, (str, list, tuple)):
+                raise InvalidArgumentError(
+                    f"{func}: `split` must be a split name, a list of them or None; got {split!r}"
+                )
             for s in [split] if isinstance(split, str) else list(split):
                 if not isinstance(s, str) or s not in SPLITS:
                     raise InvalidArgumentError(
