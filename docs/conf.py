@@ -64,7 +64,7 @@ sphinx_gallery_conf = {
     "examples_dirs": str(ROOT / "examples"),
     "gallery_dirs": "auto_examples",
     # Every example in the gallery runs; the two end-to-end ones in their small setting.
-    "filename_pattern": r"/(plot_|detect_and_complete|train_detector)",
+    "filename_pattern": r"/(plot_|detect_and_complete|train_detector|photos_to_detector)",
     # quickstart.py is a command-line script shown in the README, not a gallery page.
     "ignore_pattern": r"(quickstart|__init__|_common)\.py",
     "download_all_examples": False,

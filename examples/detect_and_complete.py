@@ -80,26 +80,11 @@ def write_ply(path: Path, points: np.ndarray, colors: np.ndarray) -> None:
 
 def detect_with_checkpoint(path: Path, view: Any) -> tuple[Plane[Any], np.ndarray, np.ndarray]:
     """Planes (camera frame, the model's normalised units) and the predicted point map."""
-    import torch
+    from symplane.torch import load_detector
 
-    from symplane.torch import FrozenBackboneDetector, SymmetryHead, TinyVGGT, extract_planes
-
-    ckpt = torch.load(path, map_location="cpu")
-    cfg = ckpt["config"]
-    backbone = TinyVGGT(embed_dim=cfg["embed_dim"], depth=cfg["depth"], num_heads=4,
-                        features=cfg["features"])  # fmt: skip
-    backbone.load_state_dict(ckpt["backbone"])
-    head = SymmetryHead(**backbone.head_config(), **ckpt["head_kw"], film_mlp_hidden=64,
-                        cls_hidden=32)  # fmt: skip
-    head.load_state_dict(ckpt["symmetry_head"])
-    model = FrozenBackboneDetector(backbone.aggregator, head, point_head=backbone.point_head)
-    model.eval()
-    image = torch.from_numpy(view.rgb).permute(2, 0, 1).float()[None, None] / 255.0
-    with torch.no_grad():
-        out = model(image)
-    valid = torch.from_numpy(view.valid)[None]
-    planes = extract_planes(out, out["points"].double(), valid=valid)[0]
-    return planes.as_numpy(), out["points"][0].numpy().astype(np.float64), view.valid
+    detector = load_detector(path)  # symplane.torch.save_detector's checkpoint
+    (found,) = detector.detect([view.rgb])  # resized to its input size (a no-op here)
+    return found.planes, found.points, view.valid
 
 
 def main() -> None:
@@ -118,9 +103,9 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     size = 112
     if args.checkpoint is not None:
-        import torch
+        from symplane.torch import load_detector
 
-        size = int(torch.load(args.checkpoint, map_location="cpu")["config"]["size"])
+        size = load_detector(args.checkpoint).image_size[0]
     scene = make_scene(args.kind, seed=args.seed)
     view = render_views(scene, 1, size=size, seed=args.seed)[0]
     if args.checkpoint is not None:

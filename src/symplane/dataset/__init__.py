@@ -45,14 +45,22 @@ free-form ``tags``) and ``metadata`` (how it was made). A later version only add
 arrays; a reader that knows version 1 reads it by ignoring them, and :func:`read_dataset`
 refuses a version above the one it knows, naming the file.
 
-Reading it without symplane takes the standard library and numpy (and any PNG reader)::
+Reading it without symplane takes the standard library and numpy (and any PNG reader):
 
-    import json, numpy as np
-    index = json.load(open("DATASET/index.json"))
-    rec = index["samples"][0]
-    geo = np.load(f"DATASET/{rec['geometry']}")
-    points, valid, planes = geo["points"], geo["valid"], geo["planes"]
-    sdf = points[valid] @ planes[:, :3].T + planes[:, 3]   # signed distance to each plane
+>>> import json, tempfile, numpy as np
+>>> from symplane import Plane
+>>> from symplane.augment import DetectionSample
+>>> s = DetectionSample(np.zeros((2, 3, 3), np.uint8), np.ones((2, 3, 3)), np.ones((2, 3), bool),
+...                     Plane([[1.0, 0, 0]], [-0.5]), np.array([True]), np.eye(3))
+>>> folder = tempfile.mkdtemp() + "/DATASET"
+>>> _ = write_dataset(folder, [DatasetEntry("hall-0", "view_0", s)])
+>>> index = json.load(open(f"{folder}/index.json"))
+>>> rec = index["samples"][0]
+>>> geo = np.load(f"{folder}/{rec['geometry']}")
+>>> points, valid, planes = geo["points"], geo["valid"], geo["planes"]
+>>> sdf = points[valid] @ planes[:, :3].T + planes[:, 3]   # signed distance to each plane
+>>> index["splits"]["train"], sdf.shape, float(sdf[0, 0])
+(['hall-0'], (6, 1), 0.5)
 """
 
 from ._format import (
