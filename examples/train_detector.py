@@ -220,6 +220,46 @@ SYNTHETIC_SPLITS = (
 )
 
 
+def synthetic_entries(kinds: list[str], seeds: range, cfg: Config, view_seed: int) -> Any:
+    """The dataset entries of ``cfg.views`` varied views of each scene (tagged, in order)."""
+    for kind in kinds:
+        for seed in seeds:
+            scene = make_scene(kind, seed=seed)
+            views = render_views(
+                scene, cfg.views, size=cfg.size, seed=view_seed + seed, variety="wide"
+            )
+            tags = {"kind": kind, "source": "synthetic"}
+            made = view_entries(views, f"{kind}-{seed}", tags=tags)
+            for v, e in zip(views, made, strict=True):
+                yield replace(e, tags={**e.tags, "framing": framing(v.building)})
+
+
+def render(kinds: list[str], seeds: range, cfg: Config, view_seed: int) -> list[dict[str, Any]]:
+    """The records of :func:`synthetic_entries` in memory, without the dataset folder.
+
+    The same records, to the bit, as writing the entries with :func:`synthetic_dataset` and
+    reading them back with :func:`load_records` (what the study does): the tests' shortcut.
+    """
+    return [
+        pack_record(e.sample, e.scene, e.name, e.tags)
+        for e in synthetic_entries(kinds, seeds, cfg, view_seed)
+    ]
+
+
+def pack_record(sample: DetectionSample, scene: str, name: str, tags: dict) -> dict[str, Any]:
+    """A training record: the sample in VGGT's normalisation, packed, with its tags."""
+    sample, _ = normalize_scale(sample)  # VGGT's normalisation: mean distance of points = 1
+    packed = _pack(sample, scene, f"{scene}-{name}")
+    source = tags.get("source", "synthetic")
+    packed.update(
+        kind=tags.get("kind", "real" if source != "synthetic" else ""),
+        framing=tags.get("framing", ""),
+        source="synthetic" if source == "synthetic" else "real",
+        key=f"{scene}/{name}",
+    )
+    return packed
+
+
 def synthetic_dataset(folder: Path, cfg: Config, kinds: list[str]) -> Path:
     """Render the study's scenes into a dataset folder (:mod:`symplane.dataset`).
 
@@ -236,16 +276,9 @@ def synthetic_dataset(folder: Path, cfg: Config, kinds: list[str]) -> Path:
 
     def entries() -> Any:
         for _, first, view_seed, field in SYNTHETIC_SPLITS:
-            for kind in kinds:
-                for seed in range(first, first + getattr(cfg, field)):
-                    scene = make_scene(kind, seed=seed)
-                    views = render_views(
-                        scene, cfg.views, size=cfg.size, seed=view_seed + seed, variety="wide"
-                    )
-                    tags = {"kind": kind, "source": "synthetic"}
-                    made = view_entries(views, f"{kind}-{seed}", tags=tags)
-                    for v, e in zip(views, made, strict=True):
-                        yield replace(e, tags={**e.tags, "framing": framing(v.building)})
+            yield from synthetic_entries(
+                kinds, range(first, first + getattr(cfg, field)), cfg, view_seed
+            )
 
     meta = {"made_by": "examples/train_detector.py", "config": asdict(cfg)}
     write_dataset(folder, entries(), splits=splits, metadata=meta)
@@ -265,18 +298,8 @@ def load_records(
     out = []
     for i in range(len(data)):
         rec = data.record(i)
-        if f"{rec.scene}/{rec.name}" in exclude:
-            continue
-        sample, _ = normalize_scale(data[i])  # VGGT's normalisation: mean distance of points = 1
-        packed = _pack(sample, rec.scene, f"{rec.scene}-{rec.name}")
-        source = rec.tags.get("source", "synthetic")
-        packed.update(
-            kind=rec.tags.get("kind", "real" if source != "synthetic" else ""),
-            framing=rec.tags.get("framing", ""),
-            source="synthetic" if source == "synthetic" else "real",
-            key=f"{rec.scene}/{rec.name}",
-        )
-        out.append(packed)
+        if f"{rec.scene}/{rec.name}" not in exclude:
+            out.append(pack_record(data[i], rec.scene, rec.name, rec.tags))
     return out
 
 
