@@ -42,6 +42,7 @@ GROUPS = (
             "symplane.mirror",
             "symplane.metrics",
             "symplane.augment",
+            "symplane.dataset",
             "symplane.synthetic",
             "symplane.torch",
             "symplane.annotate",
