@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 import symplane
-from symplane._mirror_cli import FORMAT, VERSION
 from symplane.cli import main
+from symplane.cli._mirror import FORMAT, VERSION, read_mirror_json
+from symplane.errors import FileFormatError
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -22,7 +23,9 @@ def _box(tmp_path: Path) -> Path:
 
 
 def _read(path: Path) -> dict:
-    doc = json.loads(path.read_text())
+    """The document, read back by the strict loader (schema, finite numbers, no repeats)."""
+    doc = read_mirror_json(path)
+    assert doc == json.loads(path.read_text())
     assert doc["format"] == FORMAT == "symplane-mirror"
     assert doc["version"] == VERSION == 1
     return doc
@@ -175,3 +178,47 @@ def test_failure_leaves_previous_output(tmp_path: Path) -> None:
     assert main(["mirror", str(flat), "--out", str(out), "--quiet", "--viz", str(viz)]) == 1
     assert out.read_text() == "previous"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["flat.npy", "p.json"]
+
+
+def test_read_mirror_json_refuses_bad_files(tmp_path: Path) -> None:
+    out = tmp_path / "p.json"
+    argv = ["mirror", str(_box(tmp_path)), "--out", str(out), "--quiet", "--points", "3000"]
+    assert main(argv) == 0
+    valid = read_mirror_json(out)
+    assert valid["planes"]
+    assert valid["rotation_axes"]
+    text = out.read_text()
+    assert "\n " in text
+    assert "NaN" not in text
+
+    def edited(**change: object) -> dict:
+        doc = json.loads(text)
+        for key, value in change.items():
+            where, _, field = key.partition("__")
+            target = doc[where][0] if field else doc
+            target[field or where] = value
+        return doc
+
+    cases = [
+        (edited(format="symplane-annotation"), "has format 'symplane-annotation'"),
+        (edited(version=VERSION + 1), f"has version {VERSION + 1}"),
+        (edited(kind="photo"), "field `kind` must be one of 'mesh', 'points'"),
+        (edited(scale=0.0), "field `scale` must be a finite number > 0"),
+        (edited(planes__normal=[0.0, 0.0, 0.0]), "field `planes[0].normal` must be non-zero"),
+        (edited(planes__score=1.5), "field `planes[0].score` must be a finite number"),
+        (edited(planes__sde=None), "must both be null or not"),
+        (edited(rotation_axes__order=-1), "field `rotation_axes[0].order` must be an integer"),
+        (edited(rotation_axes__continuous=True), "exactly when `order` is 0"),
+        (edited(sde_scale=None), "field `sde_scale` must be a number"),
+    ]
+    for doc, why in cases:
+        out.write_text(json.dumps(doc))
+        with pytest.raises(FileFormatError, match="read_mirror_json") as err:
+            read_mirror_json(out)
+        assert why in str(err.value), str(err.value)
+        assert str(out) in str(err.value)
+    out.write_text(text.replace('"scale": ', '"scale": NaN, "scale": ', 1))
+    with pytest.raises(FileFormatError, match="repeats the key 'scale'"):
+        read_mirror_json(out)
+    with pytest.raises(FileNotFoundError, match="read_mirror_json"):
+        read_mirror_json(tmp_path / "none.json")

@@ -195,6 +195,24 @@ def test_gradients_reach_every_head_parameter_and_no_frozen_one() -> None:
         assert p.grad is None
 
 
+def test_the_classification_loss_reaches_the_queries_through_film() -> None:
+    # The logit is an MLP on the pooled last map: its BCE gradient reaches the queries only
+    # through FiLM. With the zero-initialised FiLM layer it reaches that layer (so that the
+    # first step makes it non-zero) but not yet the decoder; once FiLM is non-zero it does.
+    torch.manual_seed(0)
+    targets = [{"sdf": torch.randn(1, 28, 42), "valid": torch.ones(28, 42, dtype=torch.bool)}]
+    for init, reaches in (("zero", False), ("small", True)):
+        head = SymmetryHead(**SMALL, num_queries=3, film_init=init)
+        out = head(tokens(1, 1, 28, 42), image_size=(28, 42))
+        losses = SymmetryCriterion(SymmetryMatcher(num_points=None))(out, targets)
+        losses["loss_cls"].backward()
+        assert bool(head.cls[0].weight.grad.abs().sum() > 0)
+        film_last = [m for m in head.film.modules() if isinstance(m, torch.nn.Linear)][-1]
+        assert bool(film_last.weight.grad.abs().sum() > 0)
+        q = head.queries.query_feat.weight.grad
+        assert (q is not None and bool(q.abs().sum() > 0)) == reaches, init
+
+
 def test_vggt_layout_is_accepted() -> None:
     """24 token tensors [B, S, P, 2048] with 5 special tokens, as VGGT's aggregator returns."""
     cfg = {**SMALL, "dim_in": 2048}
@@ -608,3 +626,59 @@ def test_symplane_torch_without_torch_names_the_extra() -> None:
     )
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert "symplane[torch]" in res.stdout
+
+
+# ------------------------------------------------------------------- the config dataclass
+def test_config_and_keywords_build_the_same_head() -> None:
+    from symplane.torch import SymmetryHeadConfig
+
+    cfg = SymmetryHeadConfig(**SMALL, num_queries=3)
+    torch.manual_seed(0)
+    by_config = SymmetryHead(cfg)
+    torch.manual_seed(0)
+    by_keywords = SymmetryHead(**SMALL, num_queries=3)
+    assert by_config.config == by_keywords.config == cfg
+    a, b = by_config.state_dict(), by_keywords.state_dict()
+    assert list(a) == list(b)
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    # keywords override a given config's fields
+    assert SymmetryHead(cfg, num_queries=2).num_queries == 2
+
+
+def test_config_defaults_are_the_papers_and_the_heads() -> None:
+    import inspect
+
+    from symplane.torch import SymmetryHeadConfig
+
+    cfg = SymmetryHeadConfig()
+    assert (cfg.num_queries, cfg.decoder_layers, cfg.embed_dim, cfg.film_target) == (
+        8,
+        3,
+        256,
+        "path",
+    )
+    assert cfg.memory_layer_idx == -1  # the final layer's tokens (Eq. 3)
+    # one source of defaults: the head's constructor has none of its own
+    params = inspect.signature(SymmetryHead).parameters
+    assert list(params) == ["config", "overrides"]
+
+
+def test_config_round_trips_through_a_plain_dict() -> None:
+    import json
+
+    from symplane.torch import SymmetryHeadConfig
+
+    cfg = SymmetryHeadConfig(**SMALL, num_queries=3, cls_prior=0.1)
+    assert SymmetryHeadConfig.from_dict(json.loads(json.dumps(cfg.to_dict()))) == cfg
+
+
+def test_unknown_options_are_named() -> None:
+    from symplane.errors import ArgumentTypeError
+    from symplane.torch import SymmetryHeadConfig
+
+    with pytest.raises(ArgumentTypeError, match="'num_querys'"):
+        SymmetryHead(num_querys=3)
+    with pytest.raises(ArgumentTypeError, match="`config`"):
+        SymmetryHead({"num_queries": 3})  # type: ignore[arg-type]
+    with pytest.raises(ArgumentTypeError, match="'bogus'"):
+        SymmetryHeadConfig.from_dict({"bogus": 1})

@@ -7,11 +7,20 @@ from typing import Any
 
 import numpy as np
 
-from ._backend import as_float64, astype, cat, eigh64, eye_like, is_float32, namespace, zeros
-from ._checks import as_float, check_finite, check_real, check_shape
-from ._planes import check_plane
+from ._internal.backend import (
+    as_float64,
+    astype,
+    cat,
+    eigh64,
+    eye_like,
+    is_float32,
+    namespace,
+    zeros,
+)
+from ._internal.checks import as_float, check_finite, check_real, check_shape
 from .errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["plane_from_reflection", "reflect", "reflection_matrix"]
 

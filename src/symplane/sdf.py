@@ -7,7 +7,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import (
+from ._internal.backend import (
     ArrayT,
     as_bool,
     astype,
@@ -21,20 +21,21 @@ from ._backend import (
     to_like,
     to_numpy64,
 )
-from ._checks import (
+from ._internal.checks import (
     as_float,
     check_finite,
     check_points,
     check_real,
     check_shape,
     check_weights,
+    full_range,
     raise_nonfinite,
     values_finite,
 )
-from ._moments import moments
-from ._planes import check_plane
+from ._internal.moments import moments
 from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
 
@@ -170,9 +171,13 @@ def fit_plane_to_sdf(
 
     Returns the global minimiser of
 
-    .. math:: \sum_k w_k \,(n \cdot p_k + d - s_k)^2 \quad \text{subject to} \quad |n| = 1 .
+    .. math::
 
-    The offset is eliminated in closed form, ``d = s̄ - n·p̄`` (weighted means), which leaves
+        \sum_k w_k \,(n \cdot \mathrm{points}_k + d - \mathrm{sdf}_k)^2
+        \quad \text{subject to} \quad |n| = 1 ,
+
+    over the rows of ``points`` and ``sdf`` and the ``weights`` ``w_k``. The offset is eliminated
+    in closed form, ``d = mean(sdf) - n·mean(points)`` (weighted means), which leaves
     :math:`n^\top C n - 2 b^\top n + c_0` with ``C`` the centred weighted scatter of the points and
     ``b`` their centred cross-moment with the signed distances: a quadratic on the sphere, solved
     exactly by :func:`solve_sphere_quadratic` (eigendecomposition and the secular equation,
@@ -312,7 +317,7 @@ def _torch_normal(c: Any, b: Any, normal64: _F64, lam: _F64, hard: npt.NDArray[n
 
 
 def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
-    r"""The objective :math:`\sum_k w_k (n \cdot p_k + d - s_k)^2` of a candidate plane.
+    r"""The objective of a plane: the sum of ``w_k (n·points_k + d - sdf_k)²`` over the points.
 
     Shapes
     ------
@@ -331,16 +336,21 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     xp = namespace(func, points, sdf, weights, normal, names=("points", "sdf", "weights", "plane"))
     p = check_points(points, func, "points", xp)
     s = _check_sdf(sdf, p, func, xp)
+    # Non-finite points are refused here, before any arithmetic: ``0 * inf`` inside the signed
+    # distance would otherwise make a NaN (and a RuntimeWarning) of a point at infinity.
+    check_finite(p, func, "points")
     check_finite(s, func, "sdf")
     w = None if weights is None else check_weights(weights, int(p.shape[-2]), func, xp, like=p)
-    try:
-        r = plane.signed_distance(p) - s
-    except (ValueError, RuntimeError):
-        raise ShapeError(
-            f"{func}: the plane batch {plane.shape} does not broadcast against `points` of "
-            f"shape {tuple(p.shape)}"
-        ) from None
-    with np.errstate(over="ignore", invalid="ignore"):  # an overflow is reported just below
+    # Finite but huge input can still overflow (a square beyond the float range): that is
+    # reported just below, as a NonFiniteInputError, not as a warning.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            r = plane.signed_distance(p) - s
+        except (ValueError, RuntimeError):
+            raise ShapeError(
+                f"{func}: the plane batch {plane.shape} does not broadcast against `points` of "
+                f"shape {tuple(p.shape)}"
+            ) from None
         sq = r * r if w is None else r * r * w
         out = sq.sum(axis=-1)
     if not values_finite(out):  # finite inputs: the squares overflowed
@@ -416,7 +426,7 @@ def sdf_map(
             f"{func}: a plane offset overflows the float32 of `point_map`; pass a float64 "
             "point map for planes this far from the origin"
         )
-    out = (pm * n).sum(axis=-1) + d
+    out = full_range(lambda x, c: (x * n).sum(axis=-1) + c, pm, d, func, "point_map")
     if valid is None:
         return cast(ArrayT, out)
     try:

@@ -8,13 +8,13 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from ._checks import check_finite, check_real
-from ._pinhole import as_f64, check_points, host_f64
-from ._planes import check_plane
-from ._planes import plane_basis as basis_kernel
-from ._types import FloatArray
+from ._internal.checks import as_f64, check_finite, check_real, host_f64, host_points
+from ._internal.optional import require
+from ._internal.types import FloatArray
+from .camera._planes import plane_basis as basis_kernel
 from .errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["plane_basis", "plane_quad", "plot_planes_3d"]
 
@@ -67,7 +67,7 @@ def plane_basis(plane: Plane[Any]) -> tuple[FloatArray, FloatArray]:
     return basis_kernel(_host_plane(plane, "plane_basis", "plane"))
 
 
-def _check_size(size: Any, func: str) -> FloatArray:
+def _check_side(size: Any, func: str) -> FloatArray:
     """A side length >= 0: a number, or a finite array (broadcast later against the planes)."""
     if isinstance(size, bool | np.bool_ | int | float | np.integer | np.floating):
         return np.asarray(check_real(size, func, "size", low=0.0))
@@ -83,7 +83,7 @@ def _quads(
     func: str, plane: Plane[npt.NDArray[Any]], center: Any, size: Any
 ) -> npt.NDArray[np.float64]:
     """:func:`plane_quad` of a checked host plane, with ``center`` and ``size`` checked."""
-    c = check_points(center, func, "center", 3)
+    c = host_points(center, func, "center", 3)
     try:
         batch = np.broadcast_shapes(c.shape[:-1], plane.shape)
     except ValueError:
@@ -91,7 +91,7 @@ def _quads(
             f"{func}: `center` of shape {c.shape} does not broadcast against the planes' batch "
             f"shape {plane.shape}"
         ) from None
-    sz = _check_size(size, func)
+    sz = _check_side(size, func)
     try:
         np.broadcast_shapes(sz.shape, batch)
     except ValueError:
@@ -219,8 +219,6 @@ def plot_planes_3d(
     2
     >>> plt.close("all")
     """
-    from ._optional import require
-
     func = "plot_planes_3d"
     require("matplotlib", func)
     from matplotlib.colors import is_color_like

@@ -9,6 +9,7 @@ Everything else needs an entry, or a line in :data:`EXEMPT` saying why not.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
 import typing
@@ -25,6 +26,7 @@ PUBLIC_MODULES = (
     "symplane",
     "symplane.augment",
     "symplane.camera",
+    "symplane.dataset",
     "symplane.cluster",
     "symplane.errors",
     "symplane.matching",
@@ -75,6 +77,14 @@ _RESULTS = [
     "symplane.annotate.SceneAnnotation",
     "symplane.annotate.SceneFolder",
     "symplane.torch.PlaneDetections",
+    "symplane.torch.ImageDetections",
+    "symplane.torch.PlaneBatch",
+    "symplane.torch.StateDictDiff",
+    "symplane.torch.Detector",
+    "symplane.dataset.SampleRecord",
+    "symplane.dataset.DatasetIndex",
+    # a plain record of what to write: write_dataset (fuzzed) checks its fields, naming them
+    "symplane.dataset.DatasetEntry",
     "symplane.torch.VGGTLoadReport",
 ]
 
@@ -244,6 +254,9 @@ def test_every_entry_argument_is_a_parameter() -> None:
             continue
         if any(p.kind is p.VAR_POSITIONAL for p in inspect.signature(obj).parameters.values()):
             continue
+        config = getattr(obj, "config_class", None)  # keywords that are a config's fields
+        if config is not None:
+            params |= {f.name for f in dataclasses.fields(config)}
         for arg in e.args:
             top = arg.name.split(".")[0]
             if top not in params:

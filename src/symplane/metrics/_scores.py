@@ -8,20 +8,18 @@ underscore because another module imports them.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from .._angles import reflect3d_angle_deg
-from .._checks import check_bool, check_real
-from .._groups import bool_mask, checked_dense, plane_set
-from .._pinhole import host_f64
-from .._planes import Rho, angles_deg, check_rho, points_np
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.angles import reflect3d_angle_deg
+from .._internal.checks import check_bool, check_iterable, check_real, host_f64
+from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
+from ..plane._sets import Rho, angles_deg, bool_mask, check_rho, checked_dense, plane_set, points_np
 
 __all__ = [
     "ARCHSYM_THRESHOLDS_DEG",
@@ -34,6 +32,7 @@ __all__ = [
     "check_mode",
     "check_thresholds",
     "check_visible",
+    "count_duplicates",
     "dense_symmetry_error",
     "distance_record",
     "f_score",
@@ -162,14 +161,9 @@ def check_thresholds(values: Any, func: str, name: str = "threshold_deg") -> Flo
 
 def threshold_tuple(values: Any, mode: Mode, func: str) -> tuple[float, ...]:
     """``thresholds_deg``: a sequence of numbers ``>= 0``; None or empty gives the defaults."""
-    if values is not None and (
-        isinstance(values, str | bytes | Mapping) or not isinstance(values, Iterable)
-    ):
-        raise ArgumentTypeError(
-            f"{func}: `thresholds_deg` must be a sequence of numbers; got "
-            f"{type(values).__name__} {values!r}"
-        )
-    given = () if values is None else tuple(values)
+    given: Sequence[Any] = ()
+    if values is not None:
+        given = check_iterable(values, func, "thresholds_deg", "a sequence of numbers")
     if not given:
         given = REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
     return tuple(check_real(t, func, "thresholds_deg", low=0.0) for t in given)
@@ -185,6 +179,22 @@ def check_empty_fscore(value: Any, func: str) -> float:
 def check_strict(value: Any, func: str) -> bool:
     """``strict``: a bool (numpy bools too)."""
     return check_bool(value, func, "strict")
+
+
+def count_duplicates(pn: FloatArray, pd: FloatArray, angle_deg: float, offset: float) -> int:
+    """Unordered pairs of planes within ``angle_deg`` and ``offset`` of each other.
+
+    The angle is sign-invariant; offsets are compared with the signs of the normals aligned.
+    Both tests are non-strict. ``pn``: unit normals ``(N, 3)``; ``pd``: offsets ``(N,)``.
+    """
+    n = len(pn)
+    if n < 2:
+        return 0
+    ang = angles_deg(pn, pn)
+    sign = np.where((pn @ pn.T) < 0, -1.0, 1.0)
+    gap = np.abs(pd[:, None] - sign * pd[None, :])
+    close = (ang <= angle_deg) & (gap <= offset)
+    return int(np.triu(close, k=1).sum())
 
 
 def _record(ex: float, co: float) -> DistanceRecord:

@@ -59,16 +59,3 @@ __all__ = [
     "mirror_error",
     "sample_surface",
 ]
-
-# Documented (and pickled) under the module users import them from.
-for _obj in (
-    MirrorError,
-    MirrorPlanes,
-    RotationSymmetry,
-    find_mirror_planes,
-    find_rotation_axes,
-    mirror_error,
-    sample_surface,
-):
-    _obj.__module__ = "symplane.mirror"
-del _obj

@@ -7,9 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from .._checks import as_generator, check_int, check_real
-from .._groups import canon_dir
-from .._types import FloatArray
+from .._internal.checks import as_generator, check_int, check_real
+from .._internal.types import FloatArray
+from ..cluster._groups import canon_dir
 from ._cloud import Cloud, Settings
 from ._find import prepare, settings
 from ._rotation import RotationSymmetry, empty_axes, to_input_frame, verify_axis

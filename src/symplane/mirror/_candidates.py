@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .._types import FloatArray, IntArray
+from .._internal.types import FloatArray, IntArray
 from ..cluster import complete_dihedral
 from ..plane import Plane
 from ._cloud import Cloud, Settings

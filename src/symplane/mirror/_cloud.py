@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import DegenerateInputError
 
 __all__ = [

@@ -36,10 +36,10 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .._checks import as_generator, check_bool, check_int, check_real
-from .._groups import plane_set, readonly
-from .._types import BoolArray, FloatArray
+from .._internal.checks import as_generator, check_bool, check_int, check_real
+from .._internal.types import BoolArray, FloatArray
 from ..errors import DegenerateInputError, NonFiniteInputError
+from ..plane._sets import plane_set, readonly
 from ._cloud import boundary_marks, estimate_normals, sample_spacing
 from ._inputs import read_inputs
 from ._surface import MeshSurface, sample_triangles

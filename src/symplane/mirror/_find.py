@@ -7,10 +7,10 @@ from typing import Any, Generic
 
 import numpy as np
 
-from .._backend import ArrayT, is_torch
-from .._checks import as_generator, check_bool, check_int, check_real
-from .._optional import require
-from .._types import FloatArray
+from .._internal.backend import ArrayT, is_torch
+from .._internal.checks import as_generator, check_bool, check_int, check_real
+from .._internal.optional import require
+from .._internal.types import FloatArray
 from ..errors import DegenerateInputError
 from ..plane import Plane
 from ._cloud import Cloud, Settings, normalise, prepare_cloud

@@ -6,9 +6,9 @@ from typing import Any
 
 import numpy as np
 
-from .._backend import to_numpy64
-from .._checks import check_finite, check_points, check_shape
-from .._types import FloatArray
+from .._internal.backend import to_numpy64
+from .._internal.checks import check_finite, check_points, check_shape
+from .._internal.types import FloatArray
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ._surface import is_mesh, mesh_arrays, sample_triangles
 

@@ -31,7 +31,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import DegenerateInputError
 from ..fitting import fit_reflection
 from ._cloud import Level, Settings

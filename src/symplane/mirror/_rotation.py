@@ -40,8 +40,9 @@ from typing import Any
 
 import numpy as np
 
-from .._groups import axis_basis, axis_candidates, canon_dir, fit_order, line_point, readonly
-from .._types import FloatArray, IntArray
+from .._internal.types import FloatArray, IntArray
+from ..cluster._groups import axis_basis, axis_candidates, canon_dir, fit_order, line_point
+from ..plane._sets import readonly
 from ._cloud import Cloud, Level, Settings
 from ._scoring import ALONG, consistent
 

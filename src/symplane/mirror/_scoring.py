@@ -28,7 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.types import BoolArray, FloatArray, IntArray
 from ._cloud import PARALLEL, Level, Settings
 
 __all__ = [

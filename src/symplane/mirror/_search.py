@@ -33,8 +33,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .._groups import axis_basis
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.types import BoolArray, FloatArray, IntArray
+from ..cluster._groups import axis_basis
 from ._candidates import dihedral_slots, pca_seeds, vote_seeds
 from ._cloud import Cloud, Settings
 from ._refine import coarse_icp, fine_icp, polish_sde
@@ -446,9 +446,7 @@ def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: flo
     a noisy surface (the tolerance widened), where the SDE is mostly the noise's; the polished
     plane keeps its place and takes its own scores.
     """
-    rows = [
-        i for i in range(len(found.n)) if free[i] and found.sde[i] > _POLISH_ABOVE * tol * tol
-    ]
+    rows = [i for i in range(len(found.n)) if free[i] and found.sde[i] > _POLISH_ABOVE * tol * tol]
     if not rows or tol > st.tolerance:  # on a noisy surface the SDE is the noise's
         return found
     pn = np.empty((len(rows), 3))

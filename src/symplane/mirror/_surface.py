@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .._backend import to_numpy64
-from .._checks import as_generator, check_finite, check_int
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.backend import to_numpy64
+from .._internal.checks import as_generator, check_finite, check_int
+from .._internal.types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 
 __all__ = [

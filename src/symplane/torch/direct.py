@@ -20,18 +20,24 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_bool, check_finite, check_instance, check_int, check_real
-from ..errors import InvalidArgumentError, NonFiniteInputError, ShapeError
+from .._internal.checks import check_bool, check_finite, check_instance, check_int, check_real
+from ..errors import NonFiniteInputError, ShapeError
 from ..plane import Plane
-from ._inputs import check_tensor
-from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
-from ._loss_inputs import (
+from ..plane._sets import check_duplicate_tol
+from ._checks import (
+    check_logits_shape,
     check_mapping,
+    check_query_decoder,
     check_sequence,
+    check_tensor,
     check_torch_planes,
+    image_hw,
+    memory_layer,
     weight,
 )
-from ._matching import assign, attached_zero, matched, matched_bce
+from ._layers import MemoryQueries, check_token_shape, mlp, vggt_memory
+from ._matching import assign, attached_zero, matched, matched_bce, num_matched
+from .extract import DEFAULT_LOGIT_THRESHOLD, duplicate_survivors
 
 __all__ = ["DirectCriterion", "DirectMatcher", "DirectPlaneHead", "extract_direct_planes"]
 
@@ -92,25 +98,25 @@ class DirectPlaneHead(nn.Module):
     ) -> None:
         super().__init__()
         owner = "DirectPlaneHead"
-        sizes = {"dim_in": dim_in, "num_queries": num_queries, "embed_dim": embed_dim}
-        sizes |= {"num_heads": num_heads, "ffn_dim": ffn_dim, "patch_size": patch_size}
-        for name, value in (*sizes.items(), ("mlp_hidden", mlp_hidden)):
-            check_int(value, owner, name, low=1)
-        check_int(decoder_layers, owner, "decoder_layers", low=0)
-        check_real(dropout, owner, "dropout", low=0.0, high=1.0)
-        mem_dim = (
-            dim_in if memory_dim is None else check_int(memory_dim, owner, "memory_dim", low=1)
+        self.dim_in = check_int(dim_in, owner, "dim_in", low=1)
+        num_queries = check_int(num_queries, owner, "num_queries", low=1)
+        self.embed_dim = embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
+        decoder = check_query_decoder(
+            owner,
+            memory_dim=self.dim_in if memory_dim is None else memory_dim,
+            embed_dim=embed_dim,
+            decoder_layers=decoder_layers,
+            num_heads=num_heads,
+            ffn_dim=ffn_dim,
+            dropout=dropout,
         )
-        self.dim_in = int(dim_in)
-        self.patch_size = int(patch_size)
-        self.embed_dim = int(embed_dim)
+        self.patch_size = check_int(patch_size, owner, "patch_size", low=1)
+        mlp_hidden = check_int(mlp_hidden, owner, "mlp_hidden", low=1)
         self.memory_layer_idx = check_int(memory_layer_idx, owner, "memory_layer_idx")
         self.memory_include_special_tokens = check_bool(
             memory_include_special_tokens, owner, "memory_include_special_tokens"
         )
-        self.queries = MemoryQueries(
-            mem_dim, num_queries, embed_dim, decoder_layers, num_heads, ffn_dim, dropout, owner
-        )
+        self.queries = MemoryQueries(num_queries=num_queries, embed_dim=embed_dim, **decoder)
         self.normal_head = mlp(embed_dim, mlp_hidden, 3)
         self.point_head = mlp(embed_dim, mlp_hidden, 3)
         self.cls = mlp(embed_dim, mlp_hidden, 1)
@@ -138,7 +144,8 @@ class DirectPlaneHead(nn.Module):
 
         Shapes
         ------
-        - see the class docstring
+        - ``aggregated_tokens_list[memory_layer_idx]``: ``[B, S, patch_start_idx + (H/p)(W/p),
+          memory_dim]``; the outputs as in the class docstring
 
         Raises
         ------
@@ -148,7 +155,7 @@ class DirectPlaneHead(nn.Module):
             If both or neither of ``images`` and ``image_size`` are given.
         """
         func = "DirectPlaneHead.forward"
-        h, w = _image_hw(images, image_size, self.patch_size, func)
+        h, w = image_hw(images, image_size, self.patch_size, func)
         ph, pw = h // self.patch_size, w // self.patch_size
         start = check_int(patch_start_idx, func, "patch_start_idx", low=0)
         mi = self.memory_layer_idx
@@ -232,43 +239,11 @@ def _check_outputs(
         ) from None
 
 
-def _image_hw(
-    images: Tensor | None, image_size: tuple[int, int] | None, patch: int, func: str
-) -> tuple[int, int]:
-    """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``, multiples of the patch."""
-    if (images is None) == (image_size is None):
-        raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
-    if images is not None:
-        spec = "[B, S, 3, H, W] or [S, 3, H, W]"
-        images = check_tensor(images, func, "images", floating=False)
-        if images.ndim not in (4, 5):
-            raise ShapeError(f"{func}: `images` must have shape {spec}; got {tuple(images.shape)}")
-        h, w, name = int(images.shape[-2]), int(images.shape[-1]), "images"
-    else:
-        if not isinstance(image_size, tuple | list) or len(image_size) != 2:
-            raise InvalidArgumentError(
-                f"{func}: `image_size` must be a pair (height, width); got {image_size!r}"
-            )
-        h = check_int(image_size[0], func, "image_size", low=1)
-        w = check_int(image_size[1], func, "image_size", low=1)
-        name = "image_size"
-    if h <= 0 or w <= 0 or h % patch or w % patch:
-        raise ShapeError(
-            f"{func}: the height and width of `{name}` must be positive multiples of "
-            f"patch_size = {patch}; got {h}×{w}"
-        )
-    return h, w
-
-
 def _memory_tokens(tokens: Any, layer: int, func: str) -> Tensor:
     """The token tensor of layer ``layer`` of ``aggregated_tokens_list``, checked."""
     name = "aggregated_tokens_list"
-    n = len(check_sequence(tokens, func, name, what="of tensors, one per layer"))
-    if not -n <= layer < n:
-        raise ShapeError(
-            f"{func}: `{name}` holds {n} tensors; memory_layer_idx = {layer} is out of range"
-        )
-    return check_tensor(tokens[layer], func, f"{name}[{layer}]", floating=True)
+    check_sequence(tokens, func, name, what="of tensors, one per layer")
+    return check_tensor(memory_layer(tokens, layer, func), func, f"{name}[{layer}]", floating=True)
 
 
 def _check_io(
@@ -286,10 +261,7 @@ def _check_io(
             f"{tuple(normal.shape)} and {tuple(point.shape)}"
         )
     b, m = int(normal.shape[0]), int(normal.shape[1])
-    if tuple(logits.shape) != (b, m):
-        raise ShapeError(
-            f"{func}: outputs['logits'] must have shape [{b}, {m}]; got {tuple(logits.shape)}"
-        )
+    check_logits_shape(logits, b, m, func)
     planes = [
         check_torch_planes(t, func, f"targets[{i}]")
         for i, t in enumerate(check_sequence(targets, func, "targets", b))
@@ -459,7 +431,6 @@ class DirectCriterion(nn.Module):
         - see the class docstring
         """
         normal, point, logits, planes = _check_io(outputs, targets, "DirectCriterion")
-        b, m = int(normal.shape[0]), int(normal.shape[1])
         indices = self.matcher(outputs, targets)
         l_n = l_p = attached_zero(normal, point)
         for i, src, tgt in matched(indices, normal.device):
@@ -469,9 +440,9 @@ class DirectCriterion(nn.Module):
             diff = torch.minimum((n - gt_n).abs().sum(-1), (n + gt_n).abs().sum(-1))
             l_n = l_n + diff.sum()
             l_p = l_p + ((point[i, src] * gt_n).sum(-1) + gt_d).abs().sum()
-        count = sum(int(src.numel()) for src, _ in indices)
+        count = num_matched(indices)
         denom = max(count, 1)
-        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
+        loss_cls = matched_bce(logits, indices, self.neg_weight)
         loss_normal, loss_point = l_n / denom, l_p / denom
         loss = (
             self.weight_normal * loss_normal
@@ -488,7 +459,10 @@ class DirectCriterion(nn.Module):
 
 
 def extract_direct_planes(
-    outputs: Mapping[str, Tensor], *, logit_threshold: float = 0.0
+    outputs: Mapping[str, Tensor],
+    *,
+    logit_threshold: float = DEFAULT_LOGIT_THRESHOLD,
+    duplicate_tol: tuple[float, float] | None = None,
 ) -> list[Plane[Tensor]]:
     """The planes of the queries with ``logit > logit_threshold``, per image.
 
@@ -497,7 +471,11 @@ def extract_direct_planes(
     outputs : mapping
         :class:`DirectPlaneHead` outputs.
     logit_threshold : float
-        Query threshold on the raw logit.
+        Query threshold on the raw logit (default :data:`DEFAULT_LOGIT_THRESHOLD`, as for
+        :func:`extract_planes`).
+    duplicate_tol : (float, float), optional
+        ``(angle_deg, offset)``: suppress near-duplicate planes, keeping the one with the
+        highest logit, exactly as :func:`extract_planes` does (None keeps every plane).
 
     Returns
     -------
@@ -525,6 +503,7 @@ def extract_direct_planes(
     logits = check_tensor(out_map["logits"], func, "outputs['logits']", floating=True)
     # an infinite threshold is meaningful (keep every query / none); NaN is not
     check_real(logit_threshold, func, "logit_threshold", allow_inf=True)
+    tol = check_duplicate_tol(duplicate_tol, func, positive=True)
     if normal.ndim != 3 or normal.shape[-1] != 3:
         raise ShapeError(
             f"{func}: outputs['normal'] must have shape [B, M, 3]; got {tuple(normal.shape)}"
@@ -539,5 +518,6 @@ def extract_direct_planes(
     for i in range(int(normal.shape[0])):
         keep = logits[i] > logit_threshold
         plane: Plane[Tensor] = Plane(normal[i][keep], offset[i][keep])
-        out.append(plane)
+        survivors = None if tol is None else duplicate_survivors(plane, logits[i][keep], tol)
+        out.append(plane if survivors is None else plane[survivors])
     return out
