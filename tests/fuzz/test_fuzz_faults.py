@@ -185,6 +185,7 @@ def test_dask_worker_killed_then_resume(
     out = tmp_path / "out"
     stop = threading.Event()
     killed: list[int] = []
+
     # Mid-scene: the worker writes each scene's outputs itself, so once the first planes.json
     # is there it has taken the next scene (a trigger on the run, not on the clock, which a
     # fast machine beat: the whole batch once finished inside a 4 s delay).
