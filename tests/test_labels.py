@@ -26,6 +26,7 @@ from symplane.annotate import (
 )
 from symplane.annotate.export import annotation_to_dict, read_annotation_json, write_annotation_json
 from symplane.annotate.labels import ImageLabels, frame_labels, image_labels
+from symplane.camera import scale_intrinsics
 from symplane.errors import InvalidArgumentError
 from symplane.visibility import visible_planes
 
@@ -93,6 +94,22 @@ def test_dense_labels_are_the_renderers_ground_truth(rendered: Any) -> None:
             n_false += int((~view.visible).sum())
             n_total += view.visible.size
     assert 0 < n_false < n_total  # both verdicts occur, so the agreement means something
+
+
+def test_dense_labels_on_a_downscaled_depth_map(rendered: Any) -> None:
+    """A depth map at a uniform downscale of its image (as dense stereo writes them) is read
+    with K scaled to it: the frame of a twice-as-large image gives the same labels."""
+    n_visible = 0
+    for scene, views in rendered:
+        s = scene_from_views(views)
+        for f, view in zip(s.frames, views, strict=True):
+            big = dataclasses.replace(
+                f, K=scale_intrinsics(f.K, (2.0, 2.0)), width=2 * f.width, height=2 * f.height
+            )
+            lab = frame_labels(scene.planes, big)
+            np.testing.assert_array_equal(lab.visible, view.visible)
+            n_visible += int(view.visible.sum())
+    assert n_visible > 0
 
 
 def test_dense_labels_with_explicit_thresholds(rendered: Any) -> None:

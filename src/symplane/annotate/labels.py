@@ -53,6 +53,7 @@ import numpy as np
 
 from .._internal.checks import check_finite, check_fraction, check_instance, check_int, check_real
 from .._internal.types import BoolArray, FloatArray, IntArray
+from ..camera import scale_intrinsics
 from ..camera._pinhole import check_rigid_pose
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ..plane import Plane
@@ -279,16 +280,19 @@ def frame_labels(
     pose = check_rigid_pose(frame.cam_from_world, func, "frame.cam_from_world")
     planes_cam = _planes_to_camera(flat, pose)
     if frame.depth is not None:
+        h, w = np.shape(frame.depth)  # 2D: plane_side_counts refuses anything else
+        k = frame.K  # a map at a uniform downscale of the image has its K scaled to it
+        if (h, w) != (frame.height, frame.width):
+            k = scale_intrinsics(k, (w / frame.width, h / frame.height))
         # Camera-frame planes with the identity pose: the renderer's own call, to the bit.
         c = plane_side_counts(
             planes_cam,
             depth=frame.depth,
-            intrinsics=frame.K,
+            intrinsics=k,
             cam_from_world=np.eye(4),
             valid=frame.valid,
             crop=crop_f,
         )
-        h, w = np.shape(frame.depth)  # 2D: plane_side_counts refuses anything else
         need = _area_min_pixels(h, w) if mp is None else mp
         vis = _alg1(c.n_valid, c.n_positive, c.n_negative, need, frac, n_planes)
         return ImageLabels(frame.name, planes_cam, vis, "depth", int(c.n_valid), need)
