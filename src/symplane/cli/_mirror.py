@@ -279,7 +279,7 @@ def run_mirror(
     json.dumps(doc, allow_nan=False)  # a non-finite value is an error before any write
     if viz is not None:
         viz.parent.mkdir(parents=True, exist_ok=True)
-        _picture(viz, cloud, normals, res, seed)
+        _picture(viz, cloud, normals, res=res, seed=seed)
     doc["timings"] = {"total": time.perf_counter() - t0}
     path = write_json_atomic(out, doc)
     lines = [
@@ -320,7 +320,7 @@ def add_mirror(sub: Any) -> None:
     mir.add_argument("input", metavar="MESH_OR_CLOUD", help="mesh or point file")
     mir.add_argument("--out", required=True, metavar="FILE", help="output JSON file")
     mir.add_argument("--viz", metavar="PNG", help="also write a picture of the shape and planes")
-    number(mir, "--max-planes", 16, "most planes written")
+    number(mir, "--max-planes", 16, text="most planes written")
     mir.add_argument(
         "--min-score",
         type=_score,
@@ -328,8 +328,8 @@ def add_mirror(sub: Any) -> None:
         metavar="S",
         help="least score (fraction of points mirrored onto the surface; default 0.58)",
     )
-    number(mir, "--seed", 0, "random seed (sampling, subsampling)")
-    number(mir, "--points", 20000, "points sampled on a mesh")
+    number(mir, "--seed", 0, text="random seed (sampling, subsampling)")
+    number(mir, "--points", 20000, text="points sampled on a mesh")
     mir.add_argument("--quiet", action="store_true", help="no summary")
 
 

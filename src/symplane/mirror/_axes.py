@@ -37,7 +37,7 @@ def _candidates(cloud: Cloud, st: Settings) -> list[tuple[FloatArray, FloatArray
     close = any(lam[j] - lam[i] <= _DEGENERATE * lam[j] for i, j in ((0, 1), (1, 2), (0, 2)))
     if not close:
         return out
-    found = search_planes(cloud, st, 12, Rule(0.58, 0.05, None, st.tolerance**2))
+    found = search_planes(cloud, st, 12, rule=Rule(0.58, 0.05, None, st.tolerance**2))
     n, d = found.normals, found.offsets
     for i in range(len(n)):
         for j in range(i + 1, len(n)):
@@ -47,7 +47,7 @@ def _candidates(cloud: Cloud, st: Settings) -> list[tuple[FloatArray, FloatArray
                 continue
             a = a / norm
             point = np.linalg.solve(np.stack([n[i], n[j], a]), np.array([-d[i], -d[j], 0.0]))
-            if not any(_same(a, point, b, e) for b, e, _ in out):
+            if not any(_same(a, point, b, e=e) for b, e, _ in out):
                 out.append((a, point, False))
     return out
 
@@ -65,7 +65,7 @@ def _distinct(
     axes = sorted(axes, key=lambda t: (t[2] != 0, -t[2], -t[3]))
     kept: list[tuple[FloatArray, FloatArray, int, float]] = []
     for a, c, k, s in axes:
-        if not any(_same(a, c, b, e) for b, e, _, _ in kept):
+        if not any(_same(a, c, b, e=e) for b, e, _, _ in kept):
             kept.append((canon_dir(a), c, k, s))
     return kept
 
@@ -163,11 +163,23 @@ def find_rotation_axes(
     st = settings(opts, func)
     n_samples = check_int(samples, func, "samples", low=1)
     gen = as_generator(0 if rng is None else rng, func)
-    _, cloud, frame = prepare(points_or_mesh, normals, n_samples, gen, st, func, "points_or_mesh")
+    _, cloud, frame = prepare(
+        points_or_mesh, normals, n_samples, gen=gen, st=st, func=func, name="points_or_mesh"
+    )
     tol = working_tolerance(cloud, st)
     found = []
     for a, c, refine in _candidates(cloud, st):
-        got = verify_axis(cloud, a, c, st, tol, order_max, _COUNTS, floor, refine)
+        got = verify_axis(
+            cloud,
+            a,
+            c,
+            st=st,
+            tol=tol,
+            max_order=order_max,
+            counts=_COUNTS,
+            min_score=floor,
+            refine=refine,
+        )
         if got is not None:
             found.append(got)
     axes = _distinct(found)
@@ -177,7 +189,7 @@ def find_rotation_axes(
         np.array([a for a, _, _, _ in axes]),
         np.array([c for _, c, _, _ in axes]),
         np.array([k for _, _, k, _ in axes], dtype=np.int64),
-        np.array([s for _, _, _, s in axes]),
-        frame,
-        tol * frame[1],
+        score=np.array([s for _, _, _, s in axes]),
+        frame=frame,
+        tolerance=tol * frame[1],
     )

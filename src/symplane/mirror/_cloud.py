@@ -276,7 +276,7 @@ def _noise(target: FloatArray, tree: Any, normals: FloatArray | None) -> float:
         return 0.0
     m = min(_N_NOISE, len(target))
     probe_nrm = None if normals is None else normals[:m]
-    rms, _ = _quadric_rms(target[:m], target, tree, probe_nrm, normals)
+    rms, _ = _quadric_rms(target[:m], target, tree, probe_nrm=probe_nrm, source_nrm=normals)
     return rms
 
 
@@ -292,7 +292,7 @@ def boundary_marks(pts: FloatArray, nrm: FloatArray, tree: Any) -> tuple[BoolArr
     """The open-boundary marks and outward directions of a whole cloud (20 neighbours)."""
     k = min(_K_EDGE, len(pts))
     _, idx = _query(tree, pts, k)
-    return _boundary(pts, nrm, idx, pts)
+    return _boundary(pts, nrm, idx, source=pts)
 
 
 def sample_spacing(tree: Any, pts: FloatArray) -> float:
@@ -346,7 +346,7 @@ def prepare_cloud(
     cnrm = nrm[:n_c]
     feats = _descriptors(coarse, cidx)
     if edges is None:
-        cmark, cout = _boundary(coarse, cnrm, cidx[:, :k_edge], coarse)
+        cmark, cout = _boundary(coarse, cnrm, cidx[:, :k_edge], source=coarse)
         edge, edge_out = coarse[cmark], cout[cmark]
     else:
         edge, edge_out = edges

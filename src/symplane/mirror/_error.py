@@ -193,7 +193,7 @@ def mirror_error(
     unit = None if scale is None else check_real(scale, func, "scale", low=0.0, low_open=True)
     gen = as_generator(0 if rng is None else rng, func)
     pn, pd = plane_set(planes, func, "planes", need_offset=True)
-    inp = read_inputs(points_or_mesh, normals, None, gen, func, "points_or_mesh")
+    inp = read_inputs(points_or_mesh, normals, None, gen=gen, func=func, name="points_or_mesh")
     cos_tol = math.cos(math.radians(angle))
     # Work in units of the box's diagonal, about its middle: no overflow for huge inputs.
     raw = inp.mesh[0][np.unique(inp.mesh[1])] if inp.mesh is not None else inp.points
@@ -207,9 +207,19 @@ def mirror_error(
         surface = MeshSurface((verts - centre) / box, faces)
         if not len(surface.tri):
             raise DegenerateInputError(f"{func}: `points_or_mesh` has zero surface area")
-        src, src_n, _ = sample_triangles(surface.tri, count, gen, func, "points_or_mesh")
+        src, src_n, _ = sample_triangles(surface.tri, count, gen, func=func, name="points_or_mesh")
         results = [
-            _mesh_plane(surface, src, src_n, n, float(d), tol, cos_tol, signed, part)
+            _mesh_plane(
+                surface,
+                src,
+                src_n,
+                n=n,
+                d=float(d),
+                tol=tol,
+                cos_tol=cos_tol,
+                signed=signed,
+                partial=part,
+            )
             for n, d in zip(pn, od, strict=True)
         ]
     else:
@@ -220,7 +230,19 @@ def mirror_error(
         marks = boundary_marks(pts, nrm, tree) if part else None
         gap = sample_spacing(tree, pts)
         results = [
-            _cloud_plane(pts, nrm, tree, pick, n, float(d), tol, cos_tol, signed, marks, gap)
+            _cloud_plane(
+                pts,
+                nrm,
+                tree,
+                pick=pick,
+                n=n,
+                d=float(d),
+                tol=tol,
+                cos_tol=cos_tol,
+                signed=signed,
+                marks=marks,
+                spacing=gap,
+            )
             for n, d in zip(pn, od, strict=True)
         ]
         count = len(pick)
@@ -286,9 +308,9 @@ def _mesh_plane(
     x = _reflect(src, n, d)
     rn = src_n - 2.0 * (src_n @ n)[:, None] * n
     dist, point, tri, region = surface.nearest(x)
-    inlier = (dist <= tol) & _agree(rn, surface.normals[tri], cos_tol, signed)
+    inlier = (dist <= tol) & _agree(rn, surface.normals[tri], cos_tol, signed=signed)
     beyond = surface.beyond_boundary(x, point, tri, region) if partial else None
-    return _summary(dist, inlier, beyond, tol)
+    return _summary(dist, inlier, beyond, tol=tol)
 
 
 def _cloud_plane(
@@ -317,9 +339,9 @@ def _cloud_plane(
     pick = np.argmin(every, axis=1)
     rows = np.arange(len(x))
     dist, j = every[rows, pick], idx[rows, pick]
-    inlier = (dist <= tol) & _agree(rn, nrm[j], cos_tol, signed)
+    inlier = (dist <= tol) & _agree(rn, nrm[j], cos_tol, signed=signed)
     beyond = None
     if marks is not None:
         mark, out = marks
         beyond = mark[j] & (((x - pts[j]) * out[j]).sum(axis=1) > 0.0)
-    return _summary(dist, inlier, beyond, tol)
+    return _summary(dist, inlier, beyond, tol=tol)

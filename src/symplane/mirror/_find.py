@@ -114,7 +114,7 @@ def prepare(
     name: str = "points",
 ) -> tuple[Inputs, Cloud, tuple[FloatArray, float]]:
     """Read, normalise and prepare the cloud; returns the inputs, cloud and (centre, diagonal)."""
-    inp = read_inputs(points, normals, samples, gen, func, name)
+    inp = read_inputs(points, normals, samples, gen=gen, func=func, name=name)
     if len(inp.points) < 8:
         raise DegenerateInputError(
             f"{func}: `{name}` needs at least 8 points; got {len(inp.points)}"
@@ -126,7 +126,7 @@ def prepare(
         verts, faces = inp.mesh
         pts, out = open_edge_samples((verts - center) / diag, faces, _EDGE_STEP)
         edges = (pts, out)
-    return inp, prepare_cloud(x, inp.normals, perm, st, edges), (center, diag)
+    return inp, prepare_cloud(x, inp.normals, perm, st=st, edges=edges), (center, diag)
 
 
 def find_mirror_planes(
@@ -254,10 +254,10 @@ def find_mirror_planes(
     st = settings(opts, func)
     n_samples = check_int(samples, func, "samples", low=1)
     gen = as_generator(0 if rng is None else rng, func)
-    inp, cloud, frame = prepare(points, normals, n_samples, gen, st, func)
-    found = search_planes(cloud, st, k_max, Rule(floor, gap, rel, st.tolerance**2))
+    inp, cloud, frame = prepare(points, normals, n_samples, gen=gen, st=st, func=func)
+    found = search_planes(cloud, st, k_max, rule=Rule(floor, gap, rel, st.tolerance**2))
     tol = working_tolerance(cloud, st) * frame[1]
-    return result(found, frame, tol, inp.like)
+    return result(found, frame, tol, like=inp.like)
 
 
 def result(
@@ -269,7 +269,12 @@ def result(
     offset = found.offsets * diag - normal @ center
     planes = Plane.from_unit(normal, offset.reshape(-1), validate=False).canonical()
     axes = to_input_frame(
-        found.axis_dirs, found.axis_points, found.axis_orders, found.axis_score, frame, tol
+        found.axis_dirs,
+        found.axis_points,
+        found.axis_orders,
+        score=found.axis_score,
+        frame=frame,
+        tolerance=tol,
     )
     values = (found.score, found.sde, found.coverage)
     if is_torch(like):

@@ -36,7 +36,7 @@ class Inputs:
 
 
 def _unit_normals(normals: Any, pts: FloatArray, func: str) -> FloatArray:
-    nrm = to_numpy64(check_points(normals, func, "normals", None))
+    nrm = to_numpy64(check_points(normals, func, "normals", xp=None))
     if nrm.shape != pts.shape:
         raise ShapeError(
             f"{func}: `normals` must have the shape of `points` {pts.shape}; got {nrm.shape}"
@@ -69,10 +69,10 @@ def read_inputs(
         if samples is None:
             empty = np.zeros((0, 3))
             return Inputs(empty, empty, empty, (verts, faces))
-        pts, nrm, _ = sample_triangles(verts[faces], samples, gen, func, name)
+        pts, nrm, _ = sample_triangles(verts[faces], samples, gen, func=func, name=name)
         return Inputs(pts, nrm, pts, (verts, faces))
-    arr = check_points(points, func, name, None)
-    check_shape(arr, func, name, "(N, 3)", trailing=(None, 3))
+    arr = check_points(points, func, name, xp=None)
+    check_shape(arr, func, name, spec="(N, 3)", trailing=(None, 3))
     if arr.ndim != 2:
         raise ShapeError(f"{func}: `{name}` must have shape (N, 3); got {tuple(arr.shape)}")
     check_finite(arr, func, name)

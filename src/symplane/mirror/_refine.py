@@ -143,9 +143,9 @@ def coarse_icp(
         if not len(live):
             break
         bound = max(search_bound(level, tol), thr + level.spacing)
-        matches = match_many(level, pts, nrm, n[live], d[live], st, bound)
+        matches = match_many(level, pts, nrm, normals=n[live], offsets=d[live], st=st, bound=bound)
         for b, m in zip(live.tolist(), matches, strict=True):
-            inlier, observed, delta = evaluate(level, m, st, tol, st.normal_angle)
+            inlier, observed, delta = evaluate(level, m, st, tol=tol, angle=st.normal_angle)
             frac[b], sde[b] = fraction(inlier, observed), _guarded_sde(delta, observed)
         if step == _COARSE_STEPS:  # the fractions of the final planes
             break
@@ -155,17 +155,19 @@ def coarse_icp(
             hopeless &= sde[live] > _SDE_SLACK * st.tolerance**2
             alive[live[hopeless]] = False
         if thr > _POINT_TO_POINT:
-            _point_to_point(level, pts, matches, live, alive, n, d, st, thr, angle)
+            _point_to_point(
+                level, pts, matches, live=live, alive=alive, n=n, d=d, st=st, thr=thr, angle=angle
+            )
         else:
             for b, m in zip(live.tolist(), matches, strict=True):
                 if not alive[b]:
                     continue
-                keep = _trimmed(level, m, st, thr, angle)
+                keep = _trimmed(level, m, st, thr=thr, angle=angle)
                 if int(keep.sum()) < _MIN_PAIRS:
                     alive[b] = False
                     continue
                 foot = m.refl[keep] - m.resid[keep, None] * m.nq[keep]
-                n[b], d[b] = _gauss_newton(pts[keep], foot, m.nq[keep], n[b], float(d[b]))
+                n[b], d[b] = _gauss_newton(pts[keep], foot, m.nq[keep], n=n[b], d=float(d[b]))
         thr, angle = max(tol, 0.6 * thr), max(st.normal_angle, 0.8 * angle)
     return n, d, frac, sde, alive
 
@@ -201,7 +203,9 @@ def _point_to_point(
     sel = np.nonzero(enough)[0]
     if not len(sel):
         return
-    n_new, d_new, ok = _fit_pairs(q[sel], np.broadcast_to(pts, q[sel].shape), w[sel], n[live[sel]])
+    n_new, d_new, ok = _fit_pairs(
+        q[sel], np.broadcast_to(pts, q[sel].shape), w[sel], n_old=n[live[sel]]
+    )
     n[live[sel]], d[live[sel]] = n_new, d_new
     alive[live[sel][~ok]] = False
 
@@ -275,17 +279,19 @@ def fine_icp(
         if not len(live):
             break
         moved = np.zeros(len(live))
-        matches = match_many(level, pts, nrm, n[live], d[live], st, search_bound(level, tol))
+        matches = match_many(
+            level, pts, nrm, normals=n[live], offsets=d[live], st=st, bound=search_bound(level, tol)
+        )
         for row, (b, m) in enumerate(zip(live.tolist(), matches, strict=True)):
-            inlier, observed, delta = evaluate(level, m, st, tol, st.normal_angle)
+            inlier, observed, delta = evaluate(level, m, st, tol=tol, angle=st.normal_angle)
             frac[b], sde[b] = fraction(inlier, observed), _guarded_sde(delta, observed)
             if int(inlier.sum()) < _MIN_PAIRS:
                 alive[b] = False
                 continue
-            ns = _symmetric_normals(m, nrm, n[b], inlier)
+            ns = _symmetric_normals(m, nrm, n[b], sel=inlier)
             resid = ((m.refl[inlier] - level.points[m.j[inlier]]) * ns).sum(axis=1)
             foot = m.refl[inlier] - resid[:, None] * ns
-            n_new, d_new = _gauss_newton(pts[inlier], foot, ns, n[b], float(d[b]))
+            n_new, d_new = _gauss_newton(pts[inlier], foot, ns, n=n[b], d=float(d[b]))
             step = float(np.linalg.norm(n_new - n[b])) + abs(d_new - float(d[b]))
             cycled = (
                 float(np.linalg.norm(n_new - back[b][0])) + abs(d_new - back[b][1]) < 0.25 * step
@@ -301,7 +307,7 @@ def fine_icp(
         drop = (frac[live] < b_now) & ((moved < _SETTLED) | (frac[live] < b_now - _FAR_BELOW))
         drop &= sde[live] > _SDE_SLACK * st.tolerance**2
         alive[live[drop]] = False
-    return _final_fit(level, pts, n, d, pairs, alive)
+    return _final_fit(level, pts, n, d=d, pairs=pairs, alive=alive)
 
 
 def polish_sde(
@@ -317,15 +323,17 @@ def polish_sde(
     pts, nrm = level.points[:count], level.normals[:count]
     bound = search_bound(level, 3.0 * tol)
     for _ in range(_POLISH_STEPS):
-        m = match_many(level, pts, nrm, n[None, :], np.array([d]), st, bound)[0]
-        inlier, observed, _ = evaluate(level, m, st, 3.0 * tol, 90.0)
+        m = match_many(
+            level, pts, nrm, normals=n[None, :], offsets=np.array([d]), st=st, bound=bound
+        )[0]
+        inlier, observed, _ = evaluate(level, m, st, tol=3.0 * tol, angle=90.0)
         near = inlier & observed
         if int(near.sum()) < _MIN_PAIRS:
             break
-        ns = _symmetric_normals(m, nrm, n, near)
+        ns = _symmetric_normals(m, nrm, n, sel=near)
         resid = ((m.refl[near] - level.points[m.j[near]]) * ns).sum(axis=1)
         foot = m.refl[near] - resid[:, None] * ns
-        n_new, d_new = _gauss_newton(pts[near], foot, ns, n, d)
+        n_new, d_new = _gauss_newton(pts[near], foot, ns, n=n, d=d)
         step = float(np.linalg.norm(n_new - n)) + abs(d_new - d)
         n, d = n_new, d_new
         if step < _CONVERGED:
@@ -357,7 +365,7 @@ def _final_fit(
         src[row, inlier] = refl - resid[:, None] * nq
         src[row, ~inlier] = pts[~inlier]  # weight 0
         w[row, inlier] = 1.0
-    n_new, d_new, ok = _fit_pairs(src, dst, w, n[sel])
+    n_new, d_new, ok = _fit_pairs(src, dst, w, n_old=n[sel])
     idx = np.array(sel)
     n[idx[ok]], d[idx[ok]] = n_new[ok], d_new[ok]
     return n, d, alive

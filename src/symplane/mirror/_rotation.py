@@ -192,7 +192,7 @@ def rotation_score(
 ) -> float:
     """Fraction of the first ``count`` points the rotation maps onto the surface (inliers)."""
     pts, nrm = level.points[:count], level.normals[:count]
-    _, dist, _, resid, agree = _rotation_match(level, pts, nrm, a, c, theta)
+    _, dist, _, resid, agree = _rotation_match(level, pts, nrm, a=a, c=c, theta=theta)
     along = np.sqrt(np.maximum(dist * dist - resid * resid, 0.0))
     ok = (np.abs(resid) <= tol) & (along <= ALONG * level.spacing)
     ok &= consistent(agree, st, st.normal_angle)
@@ -233,18 +233,19 @@ def refine_axis(
     pts, nrm = level.points[:count], level.normals[:count]
     thr = max(_ICP_START, tol)
     for _ in range(_ICP_STEPS):
-        _rot, dist, j, resid, agree = _rotation_match(level, pts, nrm, a, c, theta)
+        _rot, dist, j, resid, agree = _rotation_match(level, pts, nrm, a=a, c=c, theta=theta)
         keep = (np.abs(resid) <= thr) & (dist <= thr + ALONG * level.spacing)
         keep &= consistent(agree, st, max(st.normal_angle, 30.0))
         if int(keep.sum()) < 12:
             break
         p, q, nq = pts[keep], level.points[j[keep]], level.normals[j[keep]]
         e1, e2 = axis_basis(a)
-        r0 = _rotation_residual(np.zeros(4), (a, c, e1, e2, theta), p, q, nq)
+        r0 = _rotation_residual(np.zeros(4), (a, c, e1, e2, theta), p, q=q, nq=nq)
         eps = 1e-6
         jac = np.stack(
             [
-                (_rotation_residual(eps * np.eye(4)[i], (a, c, e1, e2, theta), p, q, nq) - r0) / eps
+                (_rotation_residual(eps * np.eye(4)[i], (a, c, e1, e2, theta), p, q=q, nq=nq) - r0)
+                / eps
                 for i in range(4)
             ],
             axis=1,
@@ -301,7 +302,7 @@ def _significant(
     pts: FloatArray, nrm: FloatArray, a: FloatArray, c: FloatArray, max_order: int
 ) -> list[int]:
     """The significant harmonics about the axis (module docstring), in increasing order."""
-    phi, b = _features(pts, nrm, a, c)
+    phi, b = _features(pts, nrm, a, c=c)
     if len(phi) < 16:
         return [1]
     size = int(np.prod(_BINS))
@@ -325,7 +326,7 @@ def rotation_order(
     pts: FloatArray, nrm: FloatArray, a: FloatArray, c: FloatArray, max_order: int
 ) -> int:
     """The order suggested by the circular harmonics (module docstring): 0 for continuous."""
-    sig = _significant(pts, nrm, a, c, max_order)
+    sig = _significant(pts, nrm, a, c=c, max_order=max_order)
     return 0 if not sig else int(np.gcd.reduce(np.array(sig)))
 
 
@@ -354,19 +355,23 @@ def verify_axis(
     fine = cloud.fine
     n_h, n_icp, n_score = counts
     pts, nrm = fine.points[:n_h], fine.normals[:n_h]
-    sig = _significant(pts, nrm, a, c, max_order)
+    sig = _significant(pts, nrm, a, c=c, max_order=max_order)
     first = 0 if not sig else int(np.gcd.reduce(np.array(sig)))
     tries = [first] if first != 1 else sorted(set(sig) - {1}, reverse=True)[:2]
     for order in tries:
         angle = _CONTINUOUS_ANGLES[0] if order == 0 else 2.0 * math.pi / order
-        a2, c2 = refine_axis(fine, a, c, angle, n_icp, st, tol) if refine else (a, c)
-        again = rotation_order(pts, nrm, a2, c2, max_order)
+        a2, c2 = (
+            refine_axis(fine, a, c, theta=angle, count=n_icp, st=st, tol=tol) if refine else (a, c)
+        )
+        again = rotation_order(pts, nrm, a2, c=c2, max_order=max_order)
         if again == 1 or (order != 0 and (again == 0 or (again % order and order % again))):
             continue
         options = [0] if again == 0 else _divisors_desc(again)
         for k in options:
             angles = _CONTINUOUS_ANGLES if k == 0 else (2.0 * math.pi / k,)
-            score = min(rotation_score(fine, a2, c2, t, n_score, st, tol) for t in angles)
+            score = min(
+                rotation_score(fine, a2, c2, theta=t, count=n_score, st=st, tol=tol) for t in angles
+            )
             if score >= min_score:
                 return a2, c2, k, score
     return None
@@ -381,7 +386,7 @@ def axes_of_planes(
     containing the members (:func:`symplane.cluster.complete_dihedral`'s test), or None when
     no lattice with :math:`k \\le` ``max_order`` does.
     """
-    groups = axis_candidates(normals, offsets, 1.0, dtol, 2)
+    groups = axis_candidates(normals, offsets, 1.0, dtol=dtol, min_members=2)
     maximal = [g for g in groups if not any(g[0] < o[0] for o in groups)]
     maximal.sort(key=lambda g: (-len(g[0]), sorted(g[0])))
     out: list[tuple[FloatArray, FloatArray, list[int], int | None]] = []

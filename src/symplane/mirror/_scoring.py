@@ -147,7 +147,7 @@ def match_many(
         fdist = np.zeros(len(flat))
         fbeyond = np.zeros(len(flat), dtype=bool)
         if far.any():
-            fdist[far], fbeyond[far] = _far(level, flat[far], st, exact)
+            fdist[far], fbeyond[far] = _far(level, flat[far], st, exact=exact)
         shape = side.T.shape
         dist2, j2, far2 = dist.reshape(shape), j.reshape(shape), far.reshape(shape)
         fdist2, fbeyond2 = fdist.reshape(shape), fbeyond.reshape(shape)
@@ -230,9 +230,11 @@ def score_planes(
     k = len(normals)
     score, cover, sde, seen = np.zeros(k), np.zeros(k), np.zeros(k), np.zeros(k)
     bound = search_bound(level, tol)
-    matches = match_many(level, pts, nrm, normals, offsets, st, bound, exact)
+    matches = match_many(
+        level, pts, nrm, normals=normals, offsets=offsets, st=st, bound=bound, exact=exact
+    )
     for b, m in enumerate(matches):
-        inlier, observed, delta = evaluate(level, m, st, tol, angle)
+        inlier, observed, delta = evaluate(level, m, st, tol=tol, angle=angle)
         n_obs = int(observed.sum())
         seen[b] = n_obs
         cover[b] = n_obs / max(len(observed), 1)

@@ -197,13 +197,15 @@ def _ring_reduce(
     removed: set[int] = set()
     kept: set[int] = set()
     best = float(frac.max(initial=0.0))
-    for axis, point, members, _ in axes_of_planes(n, d, MAX_ORDER, 2.0 * st.nms_offset):
+    for axis, point, members, _ in axes_of_planes(n, d, MAX_ORDER, dtol=2.0 * st.nms_offset):
         live = [i for i in members if i not in removed]
         if len(live) < _RING_GROUP:
             continue
         ranked = [i for i in order.tolist() if i in live]
-        tn, td = _test_planes(axis, point, n, ranked)
-        ts = score_planes(cloud.fine, tn, td, st, _N_COARSE, tol, st.normal_angle)
+        tn, td = _test_planes(axis, point, n, ranked=ranked)
+        ts = score_planes(
+            cloud.fine, tn, td, st=st, count=_N_COARSE, tol=tol, angle=st.normal_angle
+        )
         floor = max(bar(best), float(frac[ranked[0]]) - _RING_MARGIN)
         if not bool(((ts.score >= floor) & (ts.coverage >= MIN_COVERAGE)).all()):
             continue
@@ -235,7 +237,9 @@ def _uniform_rings(
     drop: set[int] = set()
     lines: list[FloatArray] = []
     for lo, hi in rings:
-        sc = score_planes(cloud.fine, n[lo:hi], d[lo:hi], st, _N_SCREEN, tol, st.normal_angle)
+        sc = score_planes(
+            cloud.fine, n[lo:hi], d[lo:hi], st=st, count=_N_SCREEN, tol=tol, angle=st.normal_angle
+        )
         if float(sc.score.min()) < float(sc.score.max()) - _RING_MARGIN:
             # not uniform: only its peaks are seeds (a ring is circular: 180° closes it)
             v = sc.score
@@ -259,13 +263,19 @@ def _screen(
     seed, so that a ring of similar seeds gives a few well spread ones to refine.
     """
     sc = score_planes(
-        cloud.fine, n, d, st, _N_SCREEN, _SCREEN_TOL * tol, max(st.normal_angle, _SCREEN_ANGLE)
+        cloud.fine,
+        n,
+        d,
+        st=st,
+        count=_N_SCREEN,
+        tol=_SCREEN_TOL * tol,
+        angle=max(st.normal_angle, _SCREEN_ANGLE),
     )
     s = sc.score * (sc.coverage >= MIN_COVERAGE)
     best = float(s.max(initial=0.0))
     order = np.argsort(-s, kind="stable")
     wide = replace(st, nms_angle=_SCREEN_NMS, nms_offset=2.0 * st.nms_offset)
-    rest = [k for k in suppress(n, d, order, wide) if k >= n_fixed and s[k] >= 0.5 * best]
+    rest = [k for k in suppress(n, d, order, st=wide) if k >= n_fixed and s[k] >= 0.5 * best]
     return np.array(list(range(n_fixed)) + rest[:cap], dtype=np.int64)
 
 
@@ -274,12 +284,14 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
     tol = working_tolerance(cloud, st)
     pn, pd, rings = pca_seeds(cloud)
     if len(pn) > 3 and not rings:  # a hemisphere of seeds: is every plane a mirror plane?
-        sc = score_planes(cloud.fine, pn[3:], pd[3:], st, _N_SCREEN, tol, st.normal_angle)
+        sc = score_planes(
+            cloud.fine, pn[3:], pd[3:], st=st, count=_N_SCREEN, tol=tol, angle=st.normal_angle
+        )
         if float(sc.score.min()) >= float(sc.score.max()) - _RING_MARGIN:
-            return _sphere(cloud, st, tol, rule)
+            return _sphere(cloud, st, tol, rule=rule)
         peaks = _peaks(pn[3:], sc.score)  # only the local maxima are seeds
         pn, pd = np.concatenate([pn[:3], pn[3:][peaks]]), np.concatenate([pd[:3], pd[3:][peaks]])
-    keep, lines = _uniform_rings(cloud, pn, pd, rings, st, tol)
+    keep, lines = _uniform_rings(cloud, pn, pd, rings=rings, st=st, tol=tol)
     pn, pd = pn[keep], pd[keep]
     n_pca = 3
     vn, vd = vote_seeds(cloud, st, _VOTES + k_max // 2)
@@ -289,7 +301,7 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
         off |= (np.abs(vn @ axis) <= math.sin(math.radians(2.0))) & (np.abs(vd) <= st.nms_offset)
     vn, vd = vn[~off], vd[~off]
     n, d = _stack([(pn[:n_pca], pd[:n_pca]), (vn, vd), (pn[n_pca:], pd[n_pca:])])
-    pick = _screen(cloud, n, d, n_pca, st, tol, _SCREEN_CAP + k_max // 2)
+    pick = _screen(cloud, n, d, n_fixed=n_pca, st=st, tol=tol, cap=_SCREEN_CAP + k_max // 2)
 
     def coarse_bar(best: float) -> float:
         return max(0.7 * rule.min_score, rule.bar(best) - _COARSE_MARGIN)
@@ -298,32 +310,37 @@ def search_planes(cloud: Cloud, st: Settings, k_max: int, rule: Rule) -> Found:
         return max(0.85 * rule.min_score, rule.bar(best) - _FINE_MARGIN)
 
     level = cloud.fine
-    cn, cd, frac, csde, alive = coarse_icp(level, n[pick], d[pick], _N_COARSE, st, tol, coarse_bar)
-    good = np.nonzero(_promising(frac, csde, alive, coarse_bar, st.tolerance))[0]
-    kept = good[suppress(cn[good], cd[good], np.argsort(-frac[good], kind="stable"), st)]
+    cn, cd, frac, csde, alive = coarse_icp(
+        level, n[pick], d[pick], count=_N_COARSE, st=st, tol=tol, bar=coarse_bar
+    )
+    good = np.nonzero(_promising(frac, csde, alive, bar=coarse_bar, tol=st.tolerance))[0]
+    kept = good[suppress(cn[good], cd[good], np.argsort(-frac[good], kind="stable"), st=st)]
     cn, cd, frac, csde = cn[kept], cd[kept], frac[kept], csde[kept]
-    sn, sd = dihedral_slots(cn[:k_max], cd[:k_max], st, MAX_ORDER)
+    sn, sd = dihedral_slots(cn[:k_max], cd[:k_max], st, max_order=MAX_ORDER)
     sn, sd = sn[: 2 * k_max], sd[: 2 * k_max]
     if len(sn):
         sn, sd, sfrac, ssde, salive = coarse_icp(
-            level, sn, sd, _N_COARSE, st, tol, coarse_bar, start=2.0 * tol
+            level, sn, sd, count=_N_COARSE, st=st, tol=tol, bar=coarse_bar, start=2.0 * tol
         )
         cn = np.concatenate([cn, sn[salive]])
         cd = np.concatenate([cd, sd[salive]])
         frac = np.concatenate([frac, sfrac[salive]])
         csde = np.concatenate([csde, ssde[salive]])
         ones = np.ones(len(frac), dtype=bool)
-        good = np.nonzero(_promising(frac, csde, ones, coarse_bar, st.tolerance))[0]
-        kept = good[suppress(cn[good], cd[good], np.argsort(-frac[good], kind="stable"), st)]
+        good = np.nonzero(_promising(frac, csde, ones, bar=coarse_bar, tol=st.tolerance))[0]
+        kept = good[suppress(cn[good], cd[good], np.argsort(-frac[good], kind="stable"), st=st)]
         cn, cd, frac = cn[kept], cd[kept], frac[kept]
     if not len(cn):
         return _empty()
     ring = np.array(
-        _ring_reduce(cloud, cn, cd, frac, st, tol, coarse_bar)[: 3 * k_max], dtype=np.int64
+        _ring_reduce(cloud, cn, cd, frac=frac, st=st, tol=tol, bar=coarse_bar)[: 3 * k_max],
+        dtype=np.int64,
     )
-    fn, fd, ok = fine_icp(cloud.fine, cn[ring], cd[ring], _fine_count(cloud), st, tol, fine_bar)
+    fn, fd, ok = fine_icp(
+        cloud.fine, cn[ring], cd[ring], count=_fine_count(cloud), st=st, tol=tol, bar=fine_bar
+    )
     fn, fd = fn[ok], fd[ok]
-    return _select(cloud, fn, fd, st, tol, k_max, rule)
+    return _select(cloud, fn, fd, st=st, tol=tol, k_max=k_max, rule=rule)
 
 
 def _peaks(normals: FloatArray, score: FloatArray) -> IntArray:
@@ -340,8 +357,10 @@ def _sphere(cloud: Cloud, st: Settings, tol: float, rule: Rule) -> Found:
     reported, with order 0.
     """
     n, d = cloud.axes.T.copy(), np.zeros(3)
-    found = _scored(cloud, n, d, st, tol, exact=True)
-    keep = np.nonzero(_accepted(found.score, found.cover, found.sde, rule, tol, None))[0]
+    found = _scored(cloud, n, d, st=st, tol=tol, exact=True)
+    keep = np.nonzero(
+        _accepted(found.score, found.cover, found.sde, rule=rule, tol=tol, best=None)
+    )[0]
     if len(keep) < 3:
         return _empty()
     found = found.take(np.argsort(-found.score, kind="stable"))
@@ -389,13 +408,15 @@ class _Set:
 
     def best_first(self, st: Settings) -> _Set:
         """Sorted by score (ties by index), near-duplicates of better planes dropped."""
-        return self.take(suppress(self.n, self.d, np.argsort(-self.score, kind="stable"), st))
+        return self.take(suppress(self.n, self.d, np.argsort(-self.score, kind="stable"), st=st))
 
 
 def _scored(
     cloud: Cloud, n: FloatArray, d: FloatArray, st: Settings, tol: float, exact: bool = False
 ) -> _Set:
-    sc = score_planes(cloud.fine, n, d, st, _N_FINAL, tol, st.normal_angle, exact=exact)
+    sc = score_planes(
+        cloud.fine, n, d, st=st, count=_N_FINAL, tol=tol, angle=st.normal_angle, exact=exact
+    )
     return _Set(n, d, sc.score, sc.coverage, sc.sde)
 
 
@@ -411,27 +432,29 @@ def _select(
     """Final scores, the selection rule, surfaces of revolution, the groups' slots, the axes."""
     if not len(n):
         return _empty()
-    found = _scored(cloud, n, d, st, tol, exact=True)
-    keep = _accepted(found.score, found.cover, found.sde, rule, tol, None)
+    found = _scored(cloud, n, d, st=st, tol=tol, exact=True)
+    keep = _accepted(found.score, found.cover, found.sde, rule=rule, tol=tol, best=None)
     found = found.take(np.nonzero(keep)[0]).best_first(st)
     if not len(found.n):
         return _empty()
     best = float(found.score.max())
     # surfaces of revolution: two planes through each continuous line
-    rings = _rings(cloud, found, st, tol, rule, best)
-    found = _two_through(cloud, found, rings, st, tol)
-    found = _polished(cloud, found, ~_on_rings(found.n, found.d, rings, st), st, tol)
+    rings = _rings(cloud, found, st, tol=tol, rule=rule, best=best)
+    found = _two_through(cloud, found, rings, st=st, tol=tol)
+    found = _polished(cloud, found, ~_on_rings(found.n, found.d, rings, st=st), st=st, tol=tol)
     found = found.best_first(st)
     # planes implied by the groups of the selected ones (refined, kept with a wider margin);
     # a ring's planes imply nothing more (every plane through its line is a mirror plane)
-    free = ~_on_rings(found.n, found.d, rings, st)
-    sn, sd = dihedral_slots(found.n[free], found.d[free], st, MAX_ORDER)
+    free = ~_on_rings(found.n, found.d, rings, st=st)
+    sn, sd = dihedral_slots(found.n[free], found.d[free], st, max_order=MAX_ORDER)
     if len(sn):
         bar = lambda b: rule.bar(b) - rule.gap  # noqa: E731
-        sn, sd, ok = fine_icp(cloud.fine, sn, sd, _fine_count(cloud), st, tol, bar)
-        slots = _scored(cloud, sn[ok], sd[ok], st, tol, exact=True)
-        take = _accepted(slots.score, slots.cover, slots.sde, rule, tol, best, slack=rule.gap)
-        take &= ~_on_rings(slots.n, slots.d, rings, st)
+        sn, sd, ok = fine_icp(cloud.fine, sn, sd, count=_fine_count(cloud), st=st, tol=tol, bar=bar)
+        slots = _scored(cloud, sn[ok], sd[ok], st=st, tol=tol, exact=True)
+        take = _accepted(
+            slots.score, slots.cover, slots.sde, rule=rule, tol=tol, best=best, slack=rule.gap
+        )
+        take &= ~_on_rings(slots.n, slots.d, rings, st=st)
         found = found.add(slots.take(np.nonzero(take)[0])).best_first(st)
     axes = _axes(found, rings, st)  # of every selected plane, also those beyond max_planes
     found = found.take(list(range(min(k_max, len(found.n)))))
@@ -452,8 +475,10 @@ def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: flo
     pn = np.empty((len(rows), 3))
     pd = np.empty(len(rows))
     for k, i in enumerate(rows):
-        pn[k], pd[k] = polish_sde(cloud.fine, found.n[i], float(found.d[i]), _N_FINAL, st, tol)
-    new = _scored(cloud, pn, pd, st, tol, exact=True)
+        pn[k], pd[k] = polish_sde(
+            cloud.fine, found.n[i], float(found.d[i]), count=_N_FINAL, st=st, tol=tol
+        )
+    new = _scored(cloud, pn, pd, st=st, tol=tol, exact=True)
     out = found.take(list(range(len(found.n))))
     for k, i in enumerate(rows):
         if new.sde[k] < 0.9 * found.sde[i] and new.cover[k] >= MIN_COVERAGE:
@@ -501,22 +526,22 @@ def _rings(
     fit the lattice of order 8, and stay 8 planes. The test planes of all lines are scored on
     600 points first (one search): most lines fail there.
     """
-    lines = axes_of_planes(found.n, found.d, MAX_ORDER, 2.0 * st.nms_offset)
+    lines = axes_of_planes(found.n, found.d, MAX_ORDER, dtol=2.0 * st.nms_offset)
     if not lines:
         return []
     # the quick test of every line at once: one search for all their test planes
     tests = [
-        _test_planes(a, p, found.n, sorted(m, key=lambda i: (-found.score[i], i)))
+        _test_planes(a, p, found.n, ranked=sorted(m, key=lambda i: (-found.score[i], i)))
         for a, p, m, _ in lines
     ]
     quick = score_planes(
         cloud.fine,
         np.concatenate([t[0] for t in tests]),
         np.concatenate([t[1] for t in tests]),
-        st,
-        _N_QUICK,
-        tol,
-        st.normal_angle,
+        st=st,
+        count=_N_QUICK,
+        tol=tol,
+        angle=st.normal_angle,
     )
     out = []
     used: set[int] = set()
@@ -532,8 +557,8 @@ def _rings(
             low &= quick.sde[part] > 2.0 * rule.sde_max
         if bool(low.any()):
             continue
-        ts = _scored(cloud, tn, td, st, tol)
-        passed = _accepted(ts.score, ts.cover, ts.sde, rule, tol, best)
+        ts = _scored(cloud, tn, td, st=st, tol=tol)
+        passed = _accepted(ts.score, ts.cover, ts.sde, rule=rule, tol=tol, best=best)
         like = ts.score >= floor
         if irregular:  # planes at no lattice: symmetries by their SDE make a ring too
             like |= (ts.sde <= rule.sde_max) & (ts.cover >= _SDE_COVERAGE)
@@ -586,7 +611,7 @@ def _two_through(
         removed |= set(rest)
     out = found.take([i for i in range(len(found.n)) if i not in removed - kept])
     for rn, rd in extra:
-        out = out.add(_scored(cloud, rn, rd, st, tol, exact=True))
+        out = out.add(_scored(cloud, rn, rd, st=st, tol=tol, exact=True))
     return out.best_first(st)
 
 
@@ -606,7 +631,9 @@ def _axes(
     orders = [0] * len(rings)
     ascore = [r[3] for r in rings]
     cos_tol = math.cos(math.radians(2.0))
-    for axis, point, members, k in axes_of_planes(found.n, found.d, MAX_ORDER, 2.0 * st.nms_offset):
+    for axis, point, members, k in axes_of_planes(
+        found.n, found.d, MAX_ORDER, dtol=2.0 * st.nms_offset
+    ):
         if k is None:
             continue
         same = any(

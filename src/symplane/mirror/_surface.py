@@ -137,7 +137,7 @@ def sample_surface(
     count = check_int(n, func, "n", low=1)
     gen = as_generator(0 if rng is None else rng, func)
     verts, faces = mesh_arrays(mesh, func)
-    pts, normals, _ = sample_triangles(verts[faces], count, gen, func)
+    pts, normals, _ = sample_triangles(verts[faces], count, gen, func=func)
     return pts, normals
 
 
