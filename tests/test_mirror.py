@@ -234,6 +234,7 @@ def test_sample_surface() -> None:
         ({"min_score": 1.5}, InvalidArgumentError, "min_score"),
         ({"min_relative_score": -0.1}, InvalidArgumentError, "min_relative_score"),
         ({"tolerance": 0.0}, InvalidArgumentError, "tolerance"),
+        ({"tolerance": 1e300}, InvalidArgumentError, "tolerance"),  # no OverflowError
         ({"normal_angle_deg": 95.0}, InvalidArgumentError, "normal_angle_deg"),
         ({"oriented": 1}, ArgumentTypeError, "oriented"),
         ({"samples": 0}, InvalidArgumentError, "samples"),

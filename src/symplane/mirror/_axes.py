@@ -103,7 +103,7 @@ def find_rotation_axes(
     min_score : float
         Least fraction of the points the rotation must map onto the surface, in ``[0, 1]``.
     tolerance : float
-        Distance tolerance relative to the bounding-box diagonal, ``> 0`` (widened on noisy
+        Distance tolerance relative to the bounding-box diagonal, in ``(0, 1]`` (widened on noisy
         surfaces, as for :func:`find_mirror_planes`).
     normal_angle_deg : float
         Largest angle between a rotated normal and its match, in ``(0, 90]``.

@@ -88,7 +88,9 @@ class MirrorPlanes(Generic[ArrayT]):
 def settings(opts: dict[str, Any], func: str) -> Settings:
     """Check the common options (before any work) and build the run's settings."""
     return Settings(
-        tolerance=check_real(opts["tolerance"], func, "tolerance", low=0.0, low_open=True),
+        tolerance=check_real(
+            opts["tolerance"], func, "tolerance", low=0.0, high=1.0, low_open=True
+        ),  # a fraction of the diagonal: more than 1 is no tolerance (and overflows)
         normal_angle=check_real(
             opts["normal_angle_deg"], func, "normal_angle_deg", low=0.0, high=90.0, low_open=True
         ),
@@ -184,7 +186,7 @@ def find_mirror_planes(
         the best plane's score are dropped (in ``[0, 1]``; 0 keeps every plane above
         ``min_score``).
     tolerance : float
-        Distance tolerance relative to the diagonal, ``> 0``; widened to 2.5 times the
+        Distance tolerance relative to the diagonal, in ``(0, 1]``; widened to 2.5 times the
         estimated surface noise (times :math:`\sqrt 2`) when that is larger.
     normal_angle_deg : float
         Largest angle between a reflected normal and its match, in ``(0, 90]``.
