@@ -1595,6 +1595,8 @@ def _check_args(args: argparse.Namespace, ap: argparse.ArgumentParser) -> None:
 def _shared_work_dir(out: Path) -> Path:
     """A fresh work folder in ``out``, made by rank 0 and known to every rank."""
     rank, world = dist_info()
+    if rank == 0:
+        out.mkdir(parents=True, exist_ok=True)  # --leave-one-out's runs go to subfolders
     path = [str(Path(tempfile.mkdtemp(prefix=".work-", dir=out))) if rank == 0 else ""]
     if world > 1:
         dist.broadcast_object_list(path, src=0)
