@@ -3,7 +3,8 @@
 The paper's dataset-curation pipeline as reusable parts: pair selection
 (:mod:`~symplane.annotate.pairs`), matching an image against flipped images
 (:mod:`~symplane.annotate.matchers`), lifting matches to 3D
-(:mod:`~symplane.annotate.lifting`), one robust plane per pair
+(:mod:`~symplane.annotate.lifting`) with dense depth (:mod:`~symplane.annotate.depth`,
+:mod:`~symplane.annotate.depth_io`), one robust plane per pair
 (:mod:`~symplane.annotate.candidates`), clustering into the scene's planes
 (:func:`annotate_scene`), COLMAP input (:mod:`~symplane.annotate.colmap`) and exports
 (:mod:`~symplane.annotate.export`). :func:`load_scene_images` turns a folder (a saved synthetic
@@ -16,6 +17,7 @@ Importing this package imports neither OpenCV, pycolmap nor trimesh; they are lo
 
 from __future__ import annotations
 
+from ._diagnosis import Diagnosis
 from .batch import BatchRecord, SceneFolder, annotate_many, find_scenes, read_index
 from .candidates import (
     CandidateSettings,
@@ -25,6 +27,8 @@ from .candidates import (
     extract_features,
 )
 from .colmap import load_scene_images
+from .depth import DepthMaps, DepthRecord, DepthSettings, stereo_depth
+from .depth_io import dense_depth, read_depth_folder, read_depth_map, write_depth_maps
 from .labels import ImageLabels, frame_labels, image_labels
 from .lifting import Lifted, lift, lift_depth, lift_sparse
 from .matchers import FeatureMatcher, Features, Matcher, Matches, SiftMatcher
@@ -54,6 +58,10 @@ __all__ = [
     "AnnotationInputError",
     "BatchRecord",
     "CandidateSettings",
+    "DepthMaps",
+    "DepthRecord",
+    "DepthSettings",
+    "Diagnosis",
     "ExecutorLike",
     "FeatureMatcher",
     "Features",
@@ -75,6 +83,7 @@ __all__ = [
     "annotate_scene",
     "candidate_planes",
     "covisibility_similarity",
+    "dense_depth",
     "descriptor_similarity",
     "extract_features",
     "find_scenes",
@@ -87,8 +96,12 @@ __all__ = [
     "list_images",
     "load_scene_images",
     "load_synthetic",
+    "read_depth_folder",
+    "read_depth_map",
     "read_image",
     "read_index",
     "scene_from_views",
     "select_pairs",
+    "stereo_depth",
+    "write_depth_maps",
 ]

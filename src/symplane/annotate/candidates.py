@@ -27,7 +27,7 @@ from ..errors import ArgumentTypeError, DegenerateInputError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
 from ._features import check_feature_list
-from ._options import check_bool
+from ._options import check_bool, check_callable
 from ._pool import kill_me_with_parent, map_in_pool
 from ._settings import (
     CandidateSettings,
@@ -151,6 +151,10 @@ def _in_pool(fn: Callable[[_T], _R], items: Sequence[_T], workers: int, tick: An
     return results
 
 
+#: A progress callback: ``(stage, done, total)``, called as the items of a stage finish.
+ProgressFn = Callable[[str, int, int], None]
+
+
 def _iterate(
     fn: Callable[[_T], _R],
     items: Sequence[_T],
@@ -158,18 +162,26 @@ def _iterate(
     n_workers: int | None,
     progress: bool,
     desc: str,
+    on_progress: ProgressFn | None = None,
 ) -> list[_R]:
-    """Map ``fn`` over ``items`` serially, in a new process pool, or in a given executor."""
+    """Map ``fn`` over ``items`` serially, in a new process pool, or in a given executor.
+
+    ``on_progress(desc, done, len(items))`` is called before the first item and after each.
+    """
     bar: Any = None
     if progress:
         from tqdm.auto import tqdm
 
         bar = tqdm(total=len(items), desc=desc, unit="item", leave=False)
+    if on_progress is not None:
+        on_progress(desc, 0, len(items))
 
     def tick(results: Iterable[_R]) -> Iterator[_R]:
-        for r in results:
+        for done, r in enumerate(results, 1):
             if bar is not None:
                 bar.update(1)
+            if on_progress is not None:
+                on_progress(desc, done, len(items))
             yield r
 
     try:
@@ -205,6 +217,7 @@ def extract_features(
     executor: ExecutorLike = "serial",
     n_workers: int | None = None,
     progress: bool = False,
+    on_progress: ProgressFn | None = None,
 ) -> tuple[list[Features], list[Features], float]:
     """Features of every image and of every flipped image.
 
@@ -221,6 +234,8 @@ def extract_features(
         Worker count for ``"process"`` (at most one per extraction).
     progress : bool
         Show a progress bar.
+    on_progress : callable, optional
+        ``on_progress("features", done, 2 M)`` as the extractions finish.
 
     Returns
     -------
@@ -252,8 +267,10 @@ def extract_features(
     check_executor(executor, func)
     check_workers(n_workers, func)
     check_bool(progress, func, "progress")
+    if on_progress is not None:
+        check_callable(on_progress, func, "on_progress")
     jobs = [(matcher, f, flipped) for flipped in (False, True) for f in scene.frames]
-    out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features")
+    out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features", on_progress)
     m = len(scene.frames)
     feats = [o[0] for o in out]
     return feats[:m], feats[m:], float(sum(o[1] for o in out))
@@ -371,6 +388,7 @@ def candidate_planes(
     n_workers: int | None = None,
     seed: int = 0,
     progress: bool = False,
+    on_progress: ProgressFn | None = None,
 ) -> list[PairCandidate]:
     """One robust symmetry-plane fit per image pair, with support, residuals and provenance.
 
@@ -400,6 +418,9 @@ def candidate_planes(
         the default matcher.
     progress : bool
         Show progress bars.
+    on_progress : callable, optional
+        ``on_progress("pairs", done, len(pairs))`` as the pairs finish (and ``"features"`` for
+        features extracted here).
 
     Returns
     -------
@@ -453,12 +474,19 @@ def candidate_planes(
     run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress, func)
     if features is not None:
         features = _check_features(features, len(scene.frames), func)
+    if on_progress is not None:
+        check_callable(on_progress, func, "on_progress")
     if features is None and isinstance(run.matcher, FeatureMatcher):
         fa, fb, _ = extract_features(
-            scene, run.matcher, executor=executor, n_workers=n_workers, progress=progress
+            scene,
+            run.matcher,
+            executor=executor,
+            n_workers=n_workers,
+            progress=progress,
+            on_progress=on_progress,
         )
         features = (fa, fb)
-    return _fit_pairs(scene, pairs, run, features)
+    return _fit_pairs(scene, pairs, run, features, on_progress)
 
 
 def _check_features(features: Any, m: int, func: str) -> tuple[list[Features], list[Features]]:
@@ -477,6 +505,7 @@ def _fit_pairs(
     pairs: Sequence[ImagePair],
     run: RunSettings,
     features: tuple[Sequence[Features], Sequence[Features]] | None,
+    on_progress: ProgressFn | None = None,
 ) -> list[PairCandidate]:
     """One job per pair, mapped over ``run.executor``; ``features`` serve feature matchers only."""
     jobs = [
@@ -494,4 +523,6 @@ def _fit_pairs(
         )
         for p in pairs
     ]
-    return _iterate(_run_pair, jobs, run.executor, run.n_workers, run.progress, "pairs")
+    return _iterate(
+        _run_pair, jobs, run.executor, run.n_workers, run.progress, "pairs", on_progress
+    )

@@ -6,9 +6,13 @@ convention is the same; only the pixel origin differs, so principal points and k
 shifted by -0.5 to OpenCV's integer pixel centres), with sparse geometry (each image's
 keypoints that carry a 3D point) instead of depth maps.
 
-Distortion: COLMAP's default camera (``SIMPLE_RADIAL``) has a small radial term. Lifting looks
-up the nearest *observed* keypoint, so it is unaffected; ``K`` drops the distortion, which only
-matters for drawing (a few pixels at the image border).
+Distortion: COLMAP's default camera (``SIMPLE_RADIAL``) has a radial term, and on a few photos
+it can be large (0.19 to 0.44 on the three Berlin photos: 8 to 11 % of the radius at the
+corners). ``K`` is the pinhole part; the coefficients of the models OpenCV shares
+(``SIMPLE_RADIAL``, ``RADIAL``, ``OPENCV``, ``FULL_OPENCV``) go to ``Frame.distortion``, which
+dense depth, lifting from a depth map and visibility use. The fisheye, FOV and thin-prism models
+have no OpenCV equivalent: their frames keep ``distortion = None`` (a pinhole approximation,
+still exact for the sparse lifting, which looks up the nearest *observed* keypoint).
 
 Tested with pycolmap 4.2 (``symplane[colmap]``), whose PyPI wheel runs SIFT extraction,
 exhaustive matching and incremental mapping on the CPU.
@@ -45,6 +49,30 @@ _C_INT_MAX = 2**31 - 1
 _MIN_IMAGE_SIZE = 16
 # What read_colmap reads from a reconstruction object (pycolmap.Reconstruction has them all).
 _RECONSTRUCTION_FIELDS = ("images", "cameras", "points3D")
+
+
+# COLMAP model -> the indices of its parameters that are OpenCV's (k1, k2, p1, p2, k3, k4, k5, k6),
+# in that order (the rest stay 0). The pinhole models have none.
+_OPENCV_DISTORTION = {
+    "SIMPLE_PINHOLE": (),
+    "PINHOLE": (),
+    "SIMPLE_RADIAL": (3,),
+    "RADIAL": (3, 4),
+    "OPENCV": (4, 5, 6, 7),
+    "FULL_OPENCV": (4, 5, 6, 7, 8, 9, 10, 11),
+}
+
+
+def _distortion(camera: Any) -> np.ndarray | None:
+    """The camera's OpenCV distortion coefficients ``(8,)``, None for a pinhole (or other) model."""
+    model = getattr(getattr(camera, "model", None), "name", str(getattr(camera, "model", "")))
+    where = _OPENCV_DISTORTION.get(str(model), ())
+    params = np.asarray(camera.params, dtype=np.float64)
+    if not where or not np.any(params[list(where)]):
+        return None
+    out = np.zeros(8)
+    out[: len(where)] = params[list(where)]
+    return out
 
 
 def _pose_matrix(image: Any) -> np.ndarray:
@@ -166,6 +194,7 @@ def read_colmap(
                 height=int(cam.height),
                 path=inside(root, str(img.name), func, f"COLMAP image {int(img.image_id)}"),
                 sparse=sparse,
+                distortion=_distortion(cam),
             )
         )
     errors = [float(p.error) for p in rec.points3D.values()]

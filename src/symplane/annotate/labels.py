@@ -58,6 +58,7 @@ from .._types import BoolArray, FloatArray, IntArray
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ..plane import Plane
 from ..visibility import plane_side_counts
+from ._distortion import pixel_rays
 from .pipeline import SceneAnnotation
 from .scene import Frame, SceneImages, SparseGeometry
 
@@ -279,15 +280,20 @@ def frame_labels(
     pose = check_rigid_pose(frame.cam_from_world, func, "frame.cam_from_world")
     planes_cam = _planes_to_camera(flat, pose)
     if frame.depth is not None:
-        # Camera-frame planes with the identity pose: the renderer's own call, to the bit.
-        c = plane_side_counts(
-            planes_cam,
-            depth=frame.depth,
-            intrinsics=frame.K,
-            cam_from_world=np.eye(4),
-            valid=frame.valid,
-            crop=crop_f,
-        )
+        if frame.distortion is None and frame.depth_scale == (1.0, 1.0):
+            # Camera-frame planes with the identity pose: the renderer's own call, to the bit.
+            c = plane_side_counts(
+                planes_cam,
+                depth=frame.depth,
+                intrinsics=frame.K,
+                cam_from_world=np.eye(4),
+                valid=frame.valid,
+                crop=crop_f,
+            )
+        else:  # a smaller map, or a distorted lens: each pixel's own ray
+            c = plane_side_counts(
+                planes_cam, point_map=_camera_points(frame), valid=frame.valid, crop=crop_f
+            )
         h, w = np.shape(frame.depth)  # 2D: plane_side_counts refuses anything else
         need = _area_min_pixels(h, w) if mp is None else mp
         vis = _alg1(c.n_valid, c.n_positive, c.n_negative, need, frac, n_planes)
@@ -299,6 +305,19 @@ def frame_labels(
         vis = _alg1(n_crop, pos, neg, need, frac, n_planes)
         return ImageLabels(frame.name, planes_cam, vis, "sparse", n_crop, need)
     return ImageLabels(frame.name, planes_cam, np.zeros(n_planes, dtype=bool), "none", 0, 0)
+
+
+def _camera_points(frame: Frame) -> FloatArray:
+    """Camera-frame points of the depth map's pixels (NaN where the depth is invalid)."""
+    depth = np.asarray(frame.depth, dtype=np.float64)
+    h, w = depth.shape
+    sx, sy = frame.depth_scale
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    uv = np.stack([(u + 0.5) / sx - 0.5, (v + 0.5) / sy - 0.5], axis=-1)
+    rays, ok = pixel_rays(uv, np.asarray(frame.K, dtype=np.float64), frame.distortion)
+    ok &= np.isfinite(depth) & (depth > 0)
+    pts: FloatArray = np.where(ok[..., None], rays * depth[..., None], np.nan)
+    return pts
 
 
 def image_labels(

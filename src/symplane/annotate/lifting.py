@@ -17,6 +17,7 @@ from .._checks import check_instance, check_real
 from .._types import BoolArray, FloatArray, IntArray
 from ..camera import unproject_pixels
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
+from ._distortion import pixel_rays
 from ._options import real_array
 from .scene import AnnotationInputError, Frame
 
@@ -88,18 +89,23 @@ def lift_depth(
     depth discontinuities (silhouettes, which SIFT likes) would otherwise get the depth of the
     background or an average of both sides.
 
+    A depth map smaller than the image (a uniform downscale, such as the maps of
+    :func:`~symplane.annotate.stereo_depth`) is read at the pixel's position in the map,
+    ``(u + 0.5) w / W - 0.5``; the window is in map pixels. With ``frame.distortion`` the
+    pixel's ray is that of its undistorted position (:mod:`symplane.annotate.scene`).
+
     Parameters
     ----------
     frame : Frame
         A frame with ``depth``.
     uv : array_like
-        Pixels (OpenCV centres).
+        Pixels (OpenCV centres, full image resolution).
     max_relative_step : float
         Largest relative depth spread accepted in the window.
     window : int
         Half-size of the consistency window, from 0 (the pixel alone) to
         :data:`MAX_DEPTH_WINDOW` (64). No pixel is lifted when the window is larger than the
-        image.
+        depth map.
 
     Returns
     -------
@@ -120,7 +126,7 @@ def lift_depth(
 
     Shapes
     ------
-    - ``uv``: ``(N, 2)``; ``frame.depth``: ``(H, W)``
+    - ``uv``: ``(N, 2)``; ``frame.depth``: ``(H, W)`` or a uniform downscale ``(h, w)``
     - result: ``points`` ``(N, 3)``, ``ok`` and ``point_ids`` ``(N,)``
 
     Examples
@@ -151,14 +157,18 @@ def lift_depth(
         good &= frame.valid
     z = np.where(good, depth, np.nan)
     n = len(pix)
-    if 2 * window + 1 > min(h, w):  # no window fits in the image: nothing can be checked
+    if 2 * window + 1 > min(h, w):  # no window fits in the map: nothing can be checked
         return Lifted(np.zeros((n, 3)), np.zeros(n, bool), np.full(n, -1, np.int64), frame.name)
-    # The window's pixels must lie in the image; compared in float before rounding, so that
+    sx, sy = frame.depth_scale
+    # The pixel's position in the depth map (the identity for a map of the image's size).
+    with np.errstate(over="ignore", invalid="ignore"):
+        pm = pix if (sx, sy) == (1.0, 1.0) else (pix + 0.5) * np.array([sx, sy]) - 0.5
+    # The window's pixels must lie in the map; compared in float before rounding, so that
     # a far-off (or 1e300) pixel is rejected instead of overflowing the integer cast.
-    ok: BoolArray = np.asarray(np.isfinite(pix).all(axis=1))
-    ok &= (pix[:, 0] > window - 1) & (pix[:, 0] < w - window) & (pix[:, 1] > window - 1)
-    ok &= pix[:, 1] < h - window
-    r = np.rint(np.where(ok[:, None], pix, 0.0)).astype(np.int64)
+    ok: BoolArray = np.asarray(np.isfinite(pm).all(axis=1))
+    ok &= (pm[:, 0] > window - 1) & (pm[:, 0] < w - window) & (pm[:, 1] > window - 1)
+    ok &= pm[:, 1] < h - window
+    r = np.rint(np.where(ok[:, None], pm, 0.0)).astype(np.int64)
     ok &= (
         (r[:, 0] >= window) & (r[:, 0] < w - window) & (r[:, 1] >= window) & (r[:, 1] < h - window)
     )
@@ -175,7 +185,7 @@ def lift_depth(
     with np.errstate(invalid="ignore", divide="ignore"):
         ok &= zmax <= zmin * (1.0 + step)
     # Bilinear interpolation inside the (consistent, valid) window.
-    p = np.where(ok[:, None], pix, rc.astype(np.float64))
+    p = np.where(ok[:, None], pm, rc.astype(np.float64))
     u0 = np.clip(np.floor(p[:, 0]).astype(np.int64), 0, w - 2)
     v0 = np.clip(np.floor(p[:, 1]).astype(np.int64), 0, h - 2)
     fu = np.clip(p[:, 0] - u0, 0.0, 1.0)
@@ -190,9 +200,22 @@ def lift_depth(
     corners_ok = good[v0, u0] & good[v0, u0 + 1] & good[v0 + 1, u0] & good[v0 + 1, u0 + 1]
     zi = np.where(corners_ok, zi, np.nan_to_num(z[rc[:, 1], rc[:, 0]]))
     ok &= zi > 0
-    pts = unproject_pixels(p, np.where(ok, zi, 1.0), frame.K, frame.cam_from_world)
+    src = np.where(ok[:, None], pix, 0.0)
+    pts = _unproject(frame, src, np.where(ok, zi, 1.0), ok)
     pts[~ok] = 0.0
     return Lifted(pts, ok, np.full(n, -1, np.int64), frame.name)
+
+
+def _unproject(frame: Frame, uv: FloatArray, z: FloatArray, ok: BoolArray) -> FloatArray:
+    """World points of pixels ``uv`` at z-depths ``z``; ``ok`` is cleared where no ray exists."""
+    if frame.distortion is None:
+        return unproject_pixels(uv, z, frame.K, frame.cam_from_world)
+    rays, defined = pixel_rays(uv, frame.K, frame.distortion)
+    ok &= defined
+    pose = np.asarray(frame.cam_from_world, dtype=np.float64)
+    xc = rays * z[:, None] - pose[:3, 3]
+    out: FloatArray = xc @ pose[:3, :3]  # R^T (x_cam - t), row-wise
+    return out
 
 
 def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lifted:
@@ -258,7 +281,11 @@ def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lift
 
 
 def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lifted:
-    """Lift with the depth map when the frame has one, else with its sparse points.
+    """Lift with the depth map when the frame has one, with its sparse points where it fails.
+
+    A frame with both (a photo with SfM points and a dense depth map) lifts each pixel from the
+    depth map, and the pixels the map cannot lift (a hole, a depth edge) from the nearest
+    triangulated keypoint, so dense depth never lifts fewer matches than the points alone.
 
     Parameters
     ----------
@@ -272,7 +299,7 @@ def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lift
     Returns
     -------
     Lifted
-        The points.
+        The points; ``point_ids`` are those of the pixels lifted from sparse points.
 
     Raises
     ------
@@ -298,7 +325,17 @@ def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lift
     check_real(sparse_radius, func, "sparse_radius", low=0.0, allow_inf=True)
     _check_uv(uv, func)
     if frame.depth is not None:
-        return lift_depth(frame, uv)
+        dense = lift_depth(frame, uv)
+        if frame.sparse is None or dense.ok.all():
+            return dense
+        rest = lift_sparse(frame, uv, radius=sparse_radius)
+        use = ~dense.ok & rest.ok
+        return Lifted(
+            np.where(use[:, None], rest.points, dense.points),
+            dense.ok | use,
+            np.where(use, rest.point_ids, -1).astype(np.int64),
+            frame.name,
+        )
     if frame.sparse is not None:
         return lift_sparse(frame, uv, radius=sparse_radius)
     raise AnnotationInputError(

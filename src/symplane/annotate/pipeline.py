@@ -6,6 +6,7 @@ import math
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
@@ -16,9 +17,12 @@ from .._types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import ArgumentTypeError
 from ..plane import Plane
-from ._options import check_bool, optional_real
+from ._diagnosis import Diagnosis, diagnose
+from ._options import check_bool, check_callable, optional_real
 from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_pairs, resolve_run
-from .candidates import PairCandidate, candidate_planes, extract_features
+from .candidates import PairCandidate, ProgressFn, candidate_planes, extract_features
+from .depth import DepthMaps, DepthSettings
+from .depth_io import check_depth_option, dense_depth
 from .matchers import FeatureMatcher, Features, Matcher
 from .pairs import (
     ImagePair,
@@ -91,10 +95,17 @@ class SceneAnnotation:
     names : list of str
         Frame names (pair indices refer to them).
     timings : dict
-        Seconds per stage: ``"features"``, ``"similarity"``, ``"matching"``, ``"lifting"``,
-        ``"fitting"`` (summed over workers), ``"clustering"`` and the wall-clock ``"total"``.
+        Seconds per stage: ``"depth"``, ``"features"``, ``"similarity"``, ``"matching"``,
+        ``"lifting"``, ``"fitting"`` (summed over workers), ``"clustering"`` and the
+        wall-clock ``"total"``.
     settings : dict
         The settings used, for the JSON export.
+    depth : DepthMaps or None
+        The dense depth the matches were lifted with (None: sparse SfM points only); written
+        next to ``planes.json`` by the command line. ``depth.apply(scene)`` gives the scene with
+        these maps, e.g. for :func:`~symplane.annotate.image_labels`.
+    diagnosis : Diagnosis or None
+        Why no plane was found (None when there are planes).
 
     Shapes
     ------
@@ -114,6 +125,8 @@ class SceneAnnotation:
     names: list[str]
     timings: dict[str, float] = field(default_factory=dict)
     settings: dict[str, Any] = field(default_factory=dict)
+    depth: DepthMaps | None = None
+    diagnosis: Diagnosis | None = None
 
     @property
     def planes(self) -> Plane[Any]:
@@ -148,7 +161,7 @@ def _spread(
 
 
 #: The stages timed by :func:`annotate_scene`, in report order (``"total"`` comes last).
-_STAGES = ("features", "similarity", "matching", "lifting", "fitting", "clustering")
+_STAGES = ("depth", "features", "similarity", "matching", "lifting", "fitting", "clustering")
 
 _FeaturePair = tuple[list[Features], list[Features]]
 
@@ -165,11 +178,13 @@ class _Choices:
     min_pairs: int
     core_weight: float  # DBSCAN core weight in inliers
     dihedral: bool
+    depth: str | Path
 
     def record(self) -> dict[str, Any]:
         """The settings as stored in :attr:`SceneAnnotation.settings` (and the JSON)."""
         st = self.run.settings
         return {
+            "depth": self.depth if isinstance(self.depth, str) else "folder",
             "matcher": type(self.run.matcher).__name__,
             "n_neighbors": self.n_neighbors,
             "within_view": self.within_view,
@@ -203,9 +218,17 @@ def annotate_scene(
     n_workers: int | None = None,
     seed: int = 0,
     progress: bool = False,
+    depth: str | Path = "stereo",
+    depth_settings: DepthSettings | None = None,
+    on_progress: ProgressFn | None = None,
 ) -> SceneAnnotation:
     """Annotate a scene with its symmetry planes (the paper's dataset-curation pipeline).
 
+    0. Dense depth (``depth``, :func:`~symplane.annotate.dense_depth`): by default the paper's
+       dense depth map per image, from plane-sweep stereo
+       (:func:`~symplane.annotate.stereo_depth`) for the frames that carry none (photos with
+       SfM points; a synthetic scene keeps its rendered depth), or read from a folder, or none
+       (``"sparse"``: the SfM points lift the matches).
     1. Features of every image and every flipped image (when the matcher is a
        :class:`~symplane.annotate.matchers.FeatureMatcher`).
     2. Pairs: within-view ``(i, i)`` and, per image, the flips of the ``n_neighbors`` most
@@ -257,16 +280,30 @@ def annotate_scene(
         finish (see the Determinism section of the annotation guide).
     progress : bool
         Show progress bars (tqdm).
+    depth : {"stereo", "sparse"} or path
+        The dense depth to lift with (step 0): ``"stereo"`` (default), ``"sparse"`` or a folder
+        of depth maps (COLMAP ``.bin``, ``.npy``, 16-bit PNG in mm; aligned to the SfM points).
+        Pixels the dense depth cannot lift are lifted from the SfM points.
+    depth_settings : DepthSettings, optional
+        Settings of the stereo.
+    on_progress : callable, optional
+        Called as ``on_progress(stage, done, total)`` while the run goes: ``"depth"`` (frames),
+        ``"features"`` (images and flipped images), ``"pairs"``, then ``"clustering"`` (0 of
+        1, then 1 of 1).
 
     Returns
     -------
     SceneAnnotation
-        Planes by support with provenance.
+        Planes by support with provenance, the dense depth used, and a
+        :class:`~symplane.annotate.Diagnosis` when no plane was found.
 
     Raises
     ------
     AnnotationInputError
-        If a frame has no geometry.
+        If a frame has no geometry, or ``depth`` names no folder (or one that misses maps).
+    FileFormatError
+        If a depth map of the folder is unreadable, of another size or holds negative or
+        non-finite depths (the message names the file).
     ValueError
         On invalid settings.
 
@@ -292,6 +329,11 @@ def annotate_scene(
     _check_similarity(similarity)
     if pairs is not None:
         pairs = check_pairs(pairs, len(scene.frames), func)
+    depth_choice = check_depth_option(depth, func)
+    if depth_settings is not None:
+        check_instance(depth_settings, DepthSettings, func, "depth_settings")
+    if on_progress is not None:
+        check_callable(on_progress, func, "on_progress")
     t_start = time.perf_counter()
     # The scale is the scene's own here; candidate_planes accepts another.
     run = resolve_run(scene, matcher, settings, None, executor, n_workers, seed, progress, func)
@@ -305,18 +347,59 @@ def annotate_scene(
         check_int(min_pairs, func, "min_pairs", low=1),
         support if support is not None else 2.0 * run.settings.min_inliers,
         check_bool(dihedral, func, "dihedral"),
+        depth_choice,
     )
     timings = dict.fromkeys(_STAGES, 0.0)
-    features = _features(scene, run, timings)
-    if pairs is None:
-        pairs = _choose_pairs(scene, ch, features, similarity, timings)
-    cands = _fit_candidates(scene, list(pairs), run, features, timings)
     t0 = time.perf_counter()
+    dmaps = dense_depth(
+        scene,
+        depth_choice,
+        settings=depth_settings,
+        executor=run.executor,
+        n_workers=run.n_workers,
+        progress=run.progress,
+        on_progress=on_progress,
+    )
+    timings["depth"] = time.perf_counter() - t0
+    lifted = dmaps.apply(scene) if dmaps is not None else scene
+    features = _features(lifted, run, timings, on_progress)
+    if pairs is None:
+        pairs = _choose_pairs(lifted, ch, features, similarity, timings)
+    cands = _fit_candidates(lifted, list(pairs), run, features, timings, on_progress)
+    t0 = time.perf_counter()
+    if on_progress is not None:
+        on_progress("clustering", 0, 1)
     labels, annotations = _cluster(cands, ch)
     annotations += _complete_groups(annotations, ch)
+    if on_progress is not None:
+        on_progress("clustering", 1, 1)
     timings["clustering"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return SceneAnnotation(annotations, cands, labels, run.scale, scene.names, timings, ch.record())
+    why = None if annotations else _diagnose(cands, ch, dmaps)
+    record = ch.record()
+    if dmaps is not None:
+        record["depth_settings"] = dict(dmaps.settings)
+    return SceneAnnotation(
+        annotations, cands, labels, run.scale, scene.names, timings, record, dmaps, why
+    )
+
+
+def _diagnose(cands: Sequence[PairCandidate], ch: _Choices, dmaps: DepthMaps | None) -> Diagnosis:
+    """Why no plane came out (:mod:`~symplane.annotate._diagnosis`)."""
+    st = ch.run.settings
+    return diagnose(
+        cands,
+        min_inliers=st.min_inliers,
+        min_inlier_ratio=st.min_inlier_ratio,
+        min_pairs=ch.min_pairs,
+        min_support=ch.core_weight,
+        angle_eps_deg=ch.angle_eps_deg,
+        offset_eps=ch.offset_eps,
+        scale=ch.run.scale,
+        dense=dmaps is not None,
+        coverage=dmaps.median_coverage if dmaps is not None else None,
+        matcher=ch.run.matcher,
+    )
 
 
 def _check_similarity(similarity: Any) -> None:
@@ -331,13 +414,21 @@ def _check_similarity(similarity: Any) -> None:
 
 
 def _features(
-    scene: SceneImages, run: RunSettings, timings: dict[str, float]
+    scene: SceneImages,
+    run: RunSettings,
+    timings: dict[str, float],
+    on_progress: ProgressFn | None = None,
 ) -> _FeaturePair | None:
     """Step 1: features of every image and flipped image, once, for a feature matcher."""
     if not isinstance(run.matcher, FeatureMatcher):
         return None
     fa, fb, sec = extract_features(
-        scene, run.matcher, executor=run.executor, n_workers=run.n_workers, progress=run.progress
+        scene,
+        run.matcher,
+        executor=run.executor,
+        n_workers=run.n_workers,
+        progress=run.progress,
+        on_progress=on_progress,
     )
     timings["features"] = sec
     return fa, fb
@@ -373,6 +464,7 @@ def _fit_candidates(
     run: RunSettings,
     features: _FeaturePair | None,
     timings: dict[str, float],
+    on_progress: ProgressFn | None = None,
 ) -> list[PairCandidate]:
     """Step 3: one robust plane per pair, with the run's resolved settings handed down."""
     cands = candidate_planes(
@@ -386,6 +478,7 @@ def _fit_candidates(
         n_workers=run.n_workers,
         seed=run.seed,
         progress=run.progress,
+        on_progress=on_progress,
     )
     for c in cands:
         for k in ("matching", "lifting", "fitting"):

@@ -100,16 +100,24 @@ class Frame:
     path : Path or None
         Image file.
     depth : ndarray or None
-        z-depth map (0 or non-finite = invalid).
+        z-depth map (0 or non-finite = invalid), in the world frame's units. It covers the whole
+        image, at the image's size or at a uniformly scaled one (a map ``(h, w)`` holds the
+        depth at the image pixel ``((u' + 0.5) W / w - 0.5, (v' + 0.5) H / h - 0.5)`` of its
+        pixel ``(u', v')``, the pixel centres of a resize; see :func:`depth_scale`).
     valid : ndarray of bool or None
-        Valid-depth mask.
+        Valid-depth mask, the depth map's size.
     sparse : SparseGeometry or None
         Triangulated keypoints.
+    distortion : ndarray or None
+        Lens distortion, OpenCV's coefficients ``(k1, k2, p1, p2[, k3[, k4, k5, k6]])`` (None:
+        a pinhole camera). Pixel ``(u, v)`` sees the ray through the undistorted normalised
+        point of ``K^-1 (u, v, 1)``; lifting from a depth map and visibility use it.
 
     Shapes
     ------
     - ``K``: ``(3, 3)``; ``cam_from_world``: ``(4, 4)``; ``image``: ``(H, W, 3)``;
-      ``depth``, ``valid``: ``(H, W)``
+      ``depth``, ``valid``: ``(H, W)`` or a uniform downscale ``(h, w)``; ``distortion``:
+      ``(4,)``, ``(5,)`` or ``(8,)``
 
     Examples
     --------
@@ -130,11 +138,23 @@ class Frame:
     depth: FloatArray | None = None
     valid: BoolArray | None = None
     sparse: SparseGeometry | None = None
+    distortion: FloatArray | None = None
 
     @property
     def has_depth(self) -> bool:
         """Whether a dense depth map is attached."""
         return self.depth is not None
+
+    @property
+    def depth_scale(self) -> tuple[float, float]:
+        """``(w / W, h / H)``, the depth map's size relative to the image's.
+
+        ``(1, 1)`` without a depth map, or for one of the image's size.
+        """
+        shape = np.shape(self.depth) if self.depth is not None else ()
+        if len(shape) != 2 or self.width <= 0 or self.height <= 0:
+            return 1.0, 1.0  # none, or not a map (refused by whatever reads it)
+        return shape[1] / self.width, shape[0] / self.height
 
     @property
     def camera(self) -> Camera:
@@ -259,6 +279,20 @@ class SceneImages:
             return 1.0
         med = float(np.median(np.concatenate(dists)))
         return med if med > 0 and np.isfinite(med) else 1.0
+
+
+def is_resized_size(h: int, w: int, height: int, width: int) -> bool:
+    """Whether ``(h, w)`` is the size of an ``(height, width)`` image resized by one factor.
+
+    A resize by ``s`` rounds each side, ``w = round(width s)`` and ``h = round(height s)``, so
+    ``|w height - h width| <= (height + width) / 2``; any other size is a different picture.
+
+    Examples
+    --------
+    >>> is_resized_size(768, 1024, 2448, 3264), is_resized_size(1024, 768, 2448, 3264)
+    (True, False)
+    """
+    return h >= 1 and w >= 1 and 2 * abs(w * height - h * width) <= height + width
 
 
 def read_image(path: str | Path) -> ImageArray:
