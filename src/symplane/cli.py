@@ -1,8 +1,10 @@
 """The ``symplane`` command line.
 
-``symplane annotate IMAGES_DIR [--reconstruction DIR] --out planes.json [--viz DIR]``
+``symplane annotate IMAGES_DIR [--reconstruction DIR] [--depth stereo|sparse|DIR] --out
+planes.json [--viz DIR]``
 
-``symplane annotate-batch ROOT --out OUTDIR [--viz] [--resume] [--engine processes|dask]``
+``symplane annotate-batch ROOT --out OUTDIR [--depth stereo|sparse|DIR] [--viz] [--resume]
+[--engine processes|dask]``
 
 ``symplane mirror MESH_OR_CLOUD --out planes.json [--max-planes N] [--min-score S] [--seed N]
 [--points N]``
@@ -14,6 +16,17 @@ unless ``--reconstruction`` points at an existing COLMAP model) or a saved synth
 folder (it has a ``scene.json``; its depth maps and cameras are used, no SfM). The planes go to
 ``--out`` as versioned JSON (schema in :mod:`symplane.annotate.export`); ``--viz`` adds one PNG
 per image with the planes drawn over it and ``scene.glb``/``scene.ply``.
+
+``--depth`` chooses the dense depth the matches are lifted with (the paper's dense depth by
+default): ``stereo`` (plane-sweep stereo from the SfM cameras,
+:func:`symplane.annotate.stereo_depth`; a synthetic scene keeps its rendered depth),
+``sparse`` (the SfM points alone) or a folder of depth maps made elsewhere (COLMAP's
+``depth_maps/*.bin``, ``.npy``, 16-bit PNG in millimetres; aligned to the SfM points,
+:mod:`symplane.annotate.depth_io`). For ``annotate-batch`` a folder is relative to each scene
+folder. The maps used are written next to ``--out``, as ``depth/<image name>.npy``, and their
+coverage is in the summary. A run that finds no plane says why on stderr (``symplane: no plane
+found: ...``, the main rejection reason with its figures and the option that would help) and
+in the JSON (``diagnosis``).
 
 Every option is checked before anything slow starts: the numbers (``--max-size`` at least 16,
 ``--features``, ``--min-pairs`` and ``--workers`` at least 1, ``--neighbors`` and ``--seed`` at
@@ -149,6 +162,13 @@ def _add_settings(parser: argparse.ArgumentParser, workers: str) -> None:
     _number(parser, "--neighbors", 10, "cross-view pairs per image")
     _number(parser, "--min-pairs", 2, "pairs needed per plane")
     _number(parser, "--min-registered", 2, "fewest registered images accepted")
+    parser.add_argument(
+        "--depth",
+        default="stereo",
+        metavar="stereo|sparse|DIR",
+        help="dense depth to lift matches with: plane-sweep stereo (default), the SfM points "
+        "only, or a folder of depth maps (COLMAP .bin, .npy, 16-bit PNG in mm)",
+    )
     parser.add_argument("--dihedral", action="store_true", help="complete k-fold plane groups")
     _number(parser, "--workers", None, workers, "min(4, CPUs)")
 
@@ -387,12 +407,26 @@ def _matcher(args: argparse.Namespace) -> SiftMatcher:
     return SiftMatcher(max_size=args.max_size, n_features=args.features, seed=args.seed)
 
 
+def _check_depth(args: argparse.Namespace, photos: bool) -> None:
+    """``--depth``: a named choice, or a folder holding a map of every photo (before the SfM)."""
+    from .annotate import list_images
+    from .annotate.depth_io import DEPTH_CHOICES, check_depth_option, find_depth_file
+
+    if args.depth in DEPTH_CHOICES:
+        return
+    folder = check_depth_option(args.depth, "argument --depth")
+    if photos:
+        for image in list_images(args.images_dir):
+            find_depth_file(folder, image.name)
+
+
 def _prepare(args: argparse.Namespace) -> SiftMatcher:
     """Every check that can fail before the slow steps; returns the matcher to use."""
     from .annotate import is_synthetic_folder
 
     photos = not is_synthetic_folder(args.images_dir)
     _check_paths(args, photos)
+    _check_depth(args, photos)
     _check_dependencies(_needs(photos, args.viz is not None, args.quiet), "annotate")
     return _matcher(args)
 
@@ -404,6 +438,11 @@ def _prepare_batch(args: argparse.Namespace) -> list[SceneFolder]:
 
     if args.dask_address is not None and args.engine != "dask":
         raise InvalidArgumentError("argument --dask-address: needs --engine dask")
+    if args.depth not in ("stereo", "sparse") and Path(args.depth).is_absolute():
+        raise InvalidArgumentError(
+            "argument --depth: for annotate-batch a folder of depth maps is relative to each "
+            f"scene folder; got the absolute path {args.depth!r}"
+        )
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"argument --out: {str(out)!r} is a file, not a folder")
@@ -446,6 +485,7 @@ def _annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
         n_workers=args.workers,
         seed=args.seed,
         progress=not args.quiet,
+        depth=args.depth,
     )
     viz = Path(args.viz) if args.viz is not None else None
     out = write_outputs(Path(args.out), viz, scene, ann)
@@ -473,6 +513,7 @@ def _annotate_batch(args: argparse.Namespace, scenes: Sequence[SceneFolder]) -> 
         n_neighbors=args.neighbors,
         min_pairs=args.min_pairs,
         dihedral=args.dihedral,
+        depth=args.depth,
     )
     return _batch_summary(args.quiet, records, Path(args.out), time.perf_counter() - t0)
 
@@ -484,6 +525,16 @@ def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> No
         f"{len(ann.annotations)} plane(s) from {n_acc}/{len(ann.candidates)} accepted pairs "
         f"in {seconds:.1f} s -> {out}",
     )
+    if ann.depth is not None:
+        cov = ann.depth.coverage
+        _say(
+            quiet,
+            f"  depth: {ann.depth.source}, coverage median {ann.depth.median_coverage:.0%} "
+            f"(min {cov.min():.0%}, max {cov.max():.0%}) over {len(cov)} map(s) "
+            f"-> {out.parent / 'depth'}",
+        )
+    if ann.diagnosis is not None:  # a warning: printed even with --quiet
+        _stderr(f"symplane: no plane found: {ann.diagnosis.message}")
     for i, a in enumerate(ann.annotations):
         n = [round(float(v), 4) for v in a.plane.normal]
         _say(
@@ -505,6 +556,9 @@ def _batch_summary(quiet: bool, records: Sequence[BatchRecord], out: Path, secon
     )
     for r in failed:
         _stderr(f"symplane: failed: {r.name}: {r.reason}")
+    for r in ok:
+        if r.n_planes == 0 and r.reason:
+            _stderr(f"symplane: no plane found: {r.name}: {r.reason}")
     return EXIT_FAILED if failed else EXIT_OK
 
 

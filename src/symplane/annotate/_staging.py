@@ -17,13 +17,13 @@ import re
 import secrets
 import shutil
 from pathlib import Path
-from typing import TYPE_CHECKING
 
-if TYPE_CHECKING:
-    from .pipeline import SceneAnnotation
-    from .scene import SceneImages
+from . import depth_io, export
+from .pipeline import SceneAnnotation
+from .scene import SceneImages
 
 __all__ = [
+    "DEPTH_FOLDER",
     "commit_folder",
     "existing_ancestor",
     "is_leftover",
@@ -62,27 +62,48 @@ def staging_folder(folder: Path, label: str) -> Path:
 
 
 def commit_folder(staging: Path, dest: Path) -> None:
-    """Move the staged files into ``dest`` (replacing same-named ones), or make it ``dest``."""
+    """Move the staged files into ``dest`` (replacing same-named ones), or make it ``dest``.
+
+    Sub-folders are merged into those of ``dest`` the same way.
+    """
     if dest.is_dir():
         for p in sorted(staging.iterdir()):
-            os.replace(p, dest / p.name)
+            target = dest / p.name
+            if p.is_dir() and not p.is_symlink() and target.is_dir():
+                commit_folder(p, target)
+            else:
+                os.replace(p, target)
         staging.rmdir()
     else:
         dest.parent.mkdir(parents=True, exist_ok=True)
         os.replace(staging, dest)
 
 
+#: The folder, next to ``planes.json``, that the depth maps of a run are written to.
+DEPTH_FOLDER = "depth"
+
+
 def write_outputs(
     out: Path, viz: Path | None, scene: SceneImages, annotation: SceneAnnotation
 ) -> Path:
-    """Stage ``out`` (JSON) and ``viz`` (pictures), then move them into place, ``out`` last."""
-    from . import export
+    """Stage ``out`` (JSON), its depth maps and ``viz`` (pictures), then move them into place.
 
+    The depth maps the annotation lifted with go to ``out.parent / "depth"`` (one
+    ``<image name>.npy`` each), the pictures to ``viz``, and ``out`` comes last. The labels in
+    ``out`` are computed with the dense depth when there is one.
+    """
     staged: list[Path] = []
+    dense = annotation.depth.apply(scene) if annotation.depth is not None else scene
     try:
         json_dir = staging_folder(out.parent, out.name)
         staged.append(json_dir)
-        export.write_annotation_json(json_dir / out.name, annotation, scene)
+        maps = DEPTH_FOLDER if annotation.depth is not None else None
+        export.write_annotation_json(json_dir / out.name, annotation, dense, depth_folder=maps)
+        if annotation.depth is not None:
+            depth_dir = staging_folder(out.parent / DEPTH_FOLDER, DEPTH_FOLDER)
+            staged.append(depth_dir)
+            depth_io.write_depth_maps(depth_dir, annotation.depth)
+            commit_folder(depth_dir, out.parent / DEPTH_FOLDER)
         if viz is not None:
             viz_dir = staging_folder(viz, viz.name)
             staged.append(viz_dir)

@@ -23,9 +23,20 @@ cluster) and writes::
                  "planes_json": "a/planes.json" | null,
                  "timings": {"load": s, "annotate": s, "write": s, "total": s}}, ...]}
 
-Scenes are listed by name. ``ok``: the scene's outputs are complete; ``failed``: the
+Scenes are listed by name. ``ok``: the scene's outputs are complete (an ``ok`` scene without a
+plane has the reason no plane was found, :attr:`SceneAnnotation.diagnosis
+<symplane.annotate.SceneAnnotation.diagnosis>`, as its ``reason``); ``failed``: the
 annotation raised (the reason is the error, on one line); ``skipped``: not annotated in this
 run, because the batch was interrupted (or killed) before the scene finished.
+
+Each scene also gets ``<scene>/depth/`` (its depth maps, as ``symplane annotate`` writes them).
+A ``depth`` option that names a folder (not ``"stereo"`` or ``"sparse"``) is relative to each
+scene folder, e.g. ``depth="dense/stereo/depth_maps"`` for COLMAP workspaces.
+
+**Progress inside the scenes.** While a scene runs, its worker keeps a one-line record of the
+stage it is in (``structure from motion``, ``depth``, ``features``, ``pairs``,
+``clustering``) and how far it got in ``OUTDIR/.symplane-progress/<n>.json``; the progress
+bar shows them for the running scenes. The folder is removed when the batch ends.
 
 Every output is committed only when complete (staging folders, then renames, ``planes.json``
 last, as ``symplane annotate`` does), and ``index.json`` is written atomically. A batch killed
@@ -44,6 +55,8 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
+import threading
 import time
 from collections.abc import Callable, Generator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -85,7 +98,10 @@ _STATUSES = ("ok", "failed", "skipped")
 # A reason is one line; an error message can be a page (a COLMAP log, a traceback's text).
 _REASON_CHARS = 400
 # annotate_scene options the batch decides itself (one scene per worker, seeded, no bars).
-_BATCH_OWNED = ("executor", "n_workers", "seed", "progress", "pairs")
+_BATCH_OWNED = ("executor", "n_workers", "seed", "progress", "pairs", "on_progress")
+# Where the running scenes report their stage (one small JSON file each), and how often.
+_PROGRESS = ".symplane-progress"
+_PROGRESS_EVERY_S = 0.5
 # The reason of a scene not (yet) annotated: the index is rewritten as the scenes finish.
 _NOT_YET = "not annotated: the batch is running, or stopped before this scene finished"
 
@@ -129,7 +145,7 @@ class BatchRecord:
     status : {"ok", "failed", "skipped"}
         Complete outputs; the annotation raised; not annotated in this run (interrupted).
     reason : str or None
-        Why it failed or was skipped, one line.
+        Why it failed or was skipped, or why an ``ok`` scene has no plane; one line.
     n_planes : int or None
         Planes found (None unless ``ok``).
     source : str or None
@@ -308,6 +324,32 @@ class _SceneJob:
     max_image_size: int
     min_registered: int
     options: dict[str, Any]
+    progress_file: Path | None = None
+
+
+class _Reporter:
+    """Writes a scene's stage to its progress file, at most every half second per stage."""
+
+    def __init__(self, path: Path | None) -> None:
+        self.path = path
+        self.last: tuple[str, float] = ("", 0.0)
+
+    def __call__(self, stage: str, done: int, total: int) -> None:
+        if self.path is None:
+            return
+        now = time.monotonic()
+        if stage == self.last[0] and done < total and now - self.last[1] < _PROGRESS_EVERY_S:
+            return
+        self.last = (stage, now)
+        text = json.dumps({"stage": stage, "done": int(done), "total": int(total)})
+        try:
+            write_text_atomic(self.path, text + "\n")
+        except OSError:  # progress is a courtesy: never fail a scene over it
+            self.path = None
+
+    def close(self) -> None:
+        if self.path is not None:
+            self.path.unlink(missing_ok=True)
 
 
 _Iter = Generator[tuple[int, BatchRecord], None, None]
@@ -327,7 +369,13 @@ def _annotate_one(job: _SceneJob) -> BatchRecord:
     )
     t0 = time.perf_counter()
     timings: dict[str, float] = {}
+    report = _Reporter(job.progress_file)
+    options = dict(job.options)
+    depth = options.get("depth", "stereo")
+    if isinstance(depth, (str, os.PathLike)) and str(depth) not in ("stereo", "sparse"):
+        options["depth"] = sc.path / depth  # a folder of maps inside each scene
     try:
+        report("structure from motion" if source == "sfm" else "loading", 0, 1)
         scene = load_scene_images(
             sc.path,
             reconstruction=sc.reconstruction,
@@ -336,16 +384,20 @@ def _annotate_one(job: _SceneJob) -> BatchRecord:
             seed=job.seed,
         )
         t1 = time.perf_counter()
-        ann = annotate_scene(scene, executor="serial", seed=job.seed, **job.options)
+        ann = annotate_scene(scene, executor="serial", seed=job.seed, on_progress=report, **options)
         t2 = time.perf_counter()
+        report("writing", 0, 1)
         job.out.mkdir(parents=True, exist_ok=True)
         write_outputs(job.out / _PLANES, job.out / "viz" if job.viz else None, scene, ann)
         t3 = time.perf_counter()
     except Exception as err:  # one failing scene never stops the batch
         timings["total"] = time.perf_counter() - t0
         return BatchRecord(sc.name, "failed", _one_line(err), source=source, timings=timings)
+    finally:
+        report.close()
     timings = {"load": t1 - t0, "annotate": t2 - t1, "write": t3 - t2, "total": t3 - t0}
-    return BatchRecord(sc.name, "ok", None, len(ann.annotations), source, False, timings)
+    why = None if ann.diagnosis is None else ann.diagnosis.message[:_REASON_CHARS]
+    return BatchRecord(sc.name, "ok", why, len(ann.annotations), source, False, timings)
 
 
 def _died(err: BaseException) -> BatchRecord:
@@ -616,7 +668,17 @@ def annotate_many(
     out_real = out.resolve()
     found = [s for s in found if not s.path.resolve().is_relative_to(out_real)]
     jobs = [
-        _SceneJob(s, out / s.name, viz, seed, max_image_size, min_registered, opts) for s in found
+        _SceneJob(
+            s,
+            out / s.name,
+            viz,
+            seed,
+            max_image_size,
+            min_registered,
+            opts,
+            out / _PROGRESS / f"{k}.json",
+        )
+        for k, s in enumerate(found)
     ]
     settings = {
         "seed": seed,
@@ -672,9 +734,13 @@ def _run_batch(
     _write_index(out, root, settings, records)
     if not todo:
         return records
+    progress_dir = out / _PROGRESS
+    shutil.rmtree(progress_dir, ignore_errors=True)  # a killed batch's
+    progress_dir.mkdir()
     bar = _progress_bar(progress, len(jobs), len(jobs) - len(todo))
-    results = run([jobs[i] for i in todo])
     finished: set[int] = set()
+    watch = _Watcher(bar, [jobs[i] for i in todo], finished) if bar is not None else None
+    results = run([jobs[i] for i in todo])
     try:
         for k, rec in results:
             finished.add(k)
@@ -687,8 +753,45 @@ def _run_batch(
         for k in set(range(len(todo))) - finished:  # what the killed workers were writing
             remove_leftovers(jobs[todo[k]].out)
             remove_leftovers(jobs[todo[k]].out / "viz")
+            remove_leftovers(jobs[todo[k]].out / "depth")
         raise
     finally:
+        if watch is not None:
+            watch.stop()
         if bar is not None:
             bar.close()
+        shutil.rmtree(progress_dir, ignore_errors=True)
     return records
+
+
+class _Watcher:
+    """A thread that shows the stage of each running scene beside the progress bar."""
+
+    def __init__(self, bar: Any, jobs: Sequence[_SceneJob], finished: set[int]) -> None:
+        self.bar, self.jobs, self.finished = bar, list(jobs), finished
+        self.done = threading.Event()
+        self.thread = threading.Thread(target=self._run, name="symplane-progress", daemon=True)
+        self.thread.start()
+
+    def line(self) -> str:
+        """``scene: stage done/total`` for every running scene that reported, ``; ``-joined."""
+        parts = []
+        for k, job in enumerate(self.jobs):
+            if k in self.finished or job.progress_file is None:
+                continue
+            try:
+                rec = json.loads(job.progress_file.read_text())
+                stage, done, total = str(rec["stage"]), int(rec["done"]), int(rec["total"])
+            except (OSError, ValueError, KeyError, TypeError):
+                continue  # not started, just finished, or being replaced
+            where = f"{stage} {done}/{total}" if total > 1 else stage
+            parts.append(f"{job.scene.name}: {where}")
+        return "; ".join(parts)
+
+    def _run(self) -> None:
+        while not self.done.wait(_PROGRESS_EVERY_S):
+            self.bar.set_postfix_str(self.line(), refresh=True)
+
+    def stop(self) -> None:
+        self.done.set()
+        self.thread.join()

@@ -12,9 +12,10 @@ For each image ``i`` (working copy: longest side ``max_size``, undistorted, gray
 
 1. **Neighbours.** Every other image ``j`` is scored by the SfM points both observe, each point
    weighted by its triangulation angle ``theta`` (the angle between its rays to the two camera
-   centres): ``w = min(1, (theta / 5 deg)^2)`` for ``min_angle_deg <= theta <= 45 deg``, else 0
-   (no parallax, or too different a view for a window to match). The ``n_neighbors`` best with
-   a positive score are used.
+   centres): ``w = min(1, (theta / 4 deg)^2) min(1, (15 deg / theta)^2)`` for
+   ``min_angle_deg <= theta <= 45 deg``, else 0. Small angles give little parallax (depth
+   resolution), large ones views too different for a window to match (foreshortening); the
+   weight is full from 4 to 15 degrees. The ``n_neighbors`` best are used.
 2. **Depth range.** The z-depths of the image's SfM points, from the 0.5th to the 99.5th
    percentile, widened by ``margin`` on both sides, sampled by planes ``z = const`` uniform in
    inverse depth (uniform in parallax), so consecutive planes move the pixels of the reference
@@ -90,8 +91,9 @@ Float32Array = npt.NDArray[np.float32]
 #: What :func:`dense_depth` accepts: ``"stereo"``, ``"sparse"`` or a folder of depth maps.
 DepthSource = str | Path
 
-# Triangulation angle at which a shared point counts fully, and above which it does not count.
-_FULL_ANGLE_DEG = 5.0
+# Triangulation angles between which a shared point counts fully, and above which not at all.
+_FULL_ANGLE_DEG = 4.0
+_WIDE_ANGLE_DEG = 15.0
 _MAX_ANGLE_DEG = 45.0
 # Fewest SfM points an image needs for its depth range, and a neighbour's least shared score.
 _MIN_RANGE_POINTS = 8
@@ -100,6 +102,19 @@ _MIN_SCORE = 4.0
 _CELL = 8
 # Fewest planes a sweep uses (the parabola needs an interior winner).
 _MIN_PLANES = 8
+# Slanted plane families: RANSAC trials, the fewest points and share of the points a plane
+# needs, the least slant from fronto-parallel, and the seed of the sampling.
+_RANSAC_TRIALS = 200
+_MIN_PLANE_POINTS = 30
+_MIN_PLANE_SHARE = 0.2
+_SLANT_DEG = 30.0
+_GROUND_TILT_DEG = 15.0
+_UP_AGREEMENT = 0.9
+# Least share of the image a slanted family must meet within the depth range.
+_MIN_SEEN = 0.1
+# The pixels of a neighbour's map the left-right check looks at around a projection.
+_NEIGHBOURHOOD = tuple((dv, du) for dv in (-1, 0, 1) for du in (-1, 0, 1))
+_DIRECTION_SEED = 21
 # Below this NCC denominator a window is flat (no correlation defined).
 _EPS = 1e-6
 
@@ -132,6 +147,10 @@ class DepthSettings:
         Factor by which the SfM points' depth range is widened on both sides.
     min_texture : float
         Least gray standard deviation (in ``[0, 1]`` units) of a reference window.
+    plane_directions : int
+        Plane families swept per image: the fronto-parallel one and up to
+        ``plane_directions - 1`` dominant slanted planes of its SfM points (a ground, a wall
+        seen at an angle), where a fronto-parallel window would be foreshortened.
     min_angle_deg : float
         Least triangulation angle of a shared point in the neighbour score.
 
@@ -149,12 +168,13 @@ class DepthSettings:
     n_neighbors: int = 2
     window: int = 15
     min_ncc: float = 0.5
-    step_px: float = 2.0
+    step_px: float = 3.0
     max_planes: int = 256
     tolerance: float = 0.02
     min_views: int = 2
     margin: float = 1.15
     min_texture: float = 0.01
+    plane_directions: int = 2
     min_angle_deg: float = 1.0
 
     def __post_init__(self) -> None:
@@ -171,6 +191,7 @@ class DepthSettings:
         check_int(self.min_views, func, "min_views", low=1)
         check_real(self.margin, func, "margin", low=1.0)
         check_real(self.min_texture, func, "min_texture", low=0.0)
+        check_int(self.plane_directions, func, "plane_directions", low=1, high=4)
         check_real(self.min_angle_deg, func, "min_angle_deg", low=0.0, high=_MAX_ANGLE_DEG)
 
 
@@ -365,7 +386,8 @@ def _neighbour_scores(scene: SceneImages, settings: DepthSettings) -> FloatArray
     refs = [_reference_points(scene, k) for k in range(m)]
     centres = [f.center for f in scene.frames]
     lo = math.radians(settings.min_angle_deg)
-    full, hi = math.radians(_FULL_ANGLE_DEG), math.radians(_MAX_ANGLE_DEG)
+    full, wide = math.radians(_FULL_ANGLE_DEG), math.radians(_WIDE_ANGLE_DEG)
+    hi = math.radians(_MAX_ANGLE_DEG)
     score = np.zeros((m, m))
     for i in range(m):
         ids_i, xyz_i = refs[i]
@@ -384,7 +406,9 @@ def _neighbour_scores(scene: SceneImages, settings: DepthSettings) -> FloatArray
                 np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300
             )
             theta = np.arccos(np.clip(cos, -1.0, 1.0))
-            w = np.where((theta >= lo) & (theta <= hi), np.minimum(1.0, (theta / full) ** 2), 0.0)
+            with np.errstate(divide="ignore"):
+                w = np.minimum(1.0, (theta / full) ** 2) * np.minimum(1.0, (wide / theta) ** 2)
+            w = np.where((theta >= lo) & (theta <= hi), w, 0.0)
             score[i, j] = score[j, i] = float(w.sum())
     return score
 
@@ -454,37 +478,198 @@ def _relative(a: _Working, b: _Working) -> tuple[FloatArray, FloatArray]:
     return r, b.pose[:3, 3] - r @ a.pose[:3, 3]
 
 
-def _plane_depths(
-    ref: _Working, nb: _Working, near: float, far: float, settings: DepthSettings
+@dataclass(frozen=True)
+class _Direction:
+    """A family of planes ``n . X = d`` (reference camera frame) for the sweep to try."""
+
+    normal: FloatArray  # unit, oriented so that n . X > 0 on the scene
+    near: float  # the least offset d swept (> 0)
+    far: float  # the largest
+
+
+def _plane_through(x: FloatArray, inl: BoolArray, tol: float) -> tuple[FloatArray, BoolArray]:
+    """The total-least-squares plane of ``x[inl]``: its unit normal and its inliers in ``x``."""
+    pts = x[inl]
+    centre = pts.mean(0)
+    n = np.linalg.svd(pts - centre, full_matrices=False)[2][2]
+    return n, np.asarray(np.abs((x - centre) @ n) <= tol)
+
+
+def _ground_plane(
+    x: FloatArray, down: FloatArray, tol: float, rng: np.random.Generator
+) -> tuple[FloatArray, BoolArray] | None:
+    """The plane of the most points among those facing ``down`` (the ground), or None.
+
+    Candidates are the planes of normal ``down`` through sampled points (a 1D search over
+    ``down . X``); the best is refined by a fit to its inliers and kept if its normal stays
+    within 15 degrees of ``down``.
+    """
+    h = x @ down
+    idx = rng.choice(len(x), min(len(x), _RANSAC_TRIALS), replace=False)
+    counts = [int((np.abs(h - h[i]) <= tol).sum()) for i in idx]
+    best = int(idx[int(np.argmax(counts))])
+    inl = np.abs(h - h[best]) <= tol
+    if inl.sum() < _MIN_PLANE_POINTS:
+        return None
+    n, inl = _plane_through(x, inl, tol)
+    if abs(float(n @ down)) < math.cos(math.radians(_GROUND_TILT_DEG)):
+        return None
+    return n, inl
+
+
+def _dominant_plane(
+    x: FloatArray, tol: float, rng: np.random.Generator
+) -> tuple[FloatArray, BoolArray] | None:
+    """The plane of the most points within ``tol`` (RANSAC, refined), or None."""
+    best: BoolArray | None = None
+    for _ in range(_RANSAC_TRIALS):
+        a, b, c = x[rng.choice(len(x), 3, replace=False)]
+        n = np.cross(b - a, c - a)
+        norm = float(np.linalg.norm(n))
+        if norm <= 1e-12 * float(np.linalg.norm(b - a)) ** 2:
+            continue
+        n /= norm
+        inl = np.abs((x - a) @ n) <= tol
+        if best is None or inl.sum() > best.sum():
+            best = inl
+    if best is None or best.sum() < max(_MIN_PLANE_POINTS, _MIN_PLANE_SHARE * len(x)):
+        return None
+    return _plane_through(x, best, tol)
+
+
+def _directions(
+    frame: Frame,
+    xyz: FloatArray,
+    depth_range: tuple[float, float],
+    up: FloatArray | None,
+    settings: DepthSettings,
+) -> list[_Direction]:
+    """The plane families the sweep of a frame tries (module docstring, step 3).
+
+    The fronto-parallel family first; then the ground, if the cameras agree on an up direction
+    ``up`` (world frame) and the SfM points hold a plane facing it; then the dominant planes of
+    the points not yet explained. Point tolerance: 1 % of the points' median depth.
+    """
+    out = [_Direction(np.array([0.0, 0.0, 1.0]), depth_range[0], depth_range[1])]
+    pose = np.asarray(frame.cam_from_world, dtype=np.float64)
+    x = xyz @ pose[:3, :3].T + pose[:3, 3]
+    x = x[np.isfinite(x).all(1) & (x[:, 2] > 0)]
+    if settings.plane_directions == 1 or len(x) < _MIN_PLANE_POINTS:
+        return out
+    tol = 0.01 * float(np.median(x[:, 2]))
+    rng = np.random.default_rng(_DIRECTION_SEED)
+    gu, gv = np.meshgrid(np.linspace(0, frame.width - 1, 16), np.linspace(0, frame.height - 1, 16))
+    pix = np.stack([gu.ravel(), gv.ravel()], axis=-1)
+    rays = pixel_rays(pix, np.asarray(frame.K, dtype=np.float64), frame.distortion)[0].T
+    remaining = np.ones(len(x), dtype=bool)
+    if up is not None:
+        ground = _ground_plane(x, -(pose[:3, :3] @ up), tol, rng)
+        if ground is not None:
+            _add_family(out, x, *ground, rays, settings.margin)
+            remaining &= ~ground[1]
+    for _ in range(2 * settings.plane_directions):
+        if len(out) >= settings.plane_directions or remaining.sum() < _MIN_PLANE_POINTS:
+            break
+        plane = _dominant_plane(x[remaining], tol, rng)
+        if plane is None:
+            break
+        inl = np.zeros(len(x), dtype=bool)
+        inl[np.flatnonzero(remaining)[plane[1]]] = True
+        _add_family(out, x, plane[0], inl, rays, settings.margin)
+        remaining &= ~inl
+    return out
+
+
+def _add_family(
+    out: list[_Direction],
+    x: FloatArray,
+    n: FloatArray,
+    inl: BoolArray,
+    rays: FloatArray,
+    margin: float,
+) -> None:
+    """Append the family of the plane ``n`` through ``x[inl]`` when it is worth sweeping.
+
+    That is: in front of the camera, more than 30 degrees from every family already in ``out``
+    (the fronto-parallel one first: a plane that faces the camera needs no other), and met
+    within the depth range by at least a tenth of the image's ``rays``. Its offsets span those
+    of its points, widened by ``margin``.
+    """
+    d = x[inl] @ n
+    if np.median(d) < 0:
+        n, d = -n, -d
+    lo, hi = np.percentile(d, [0.5, 99.5])
+    cos_limit = math.cos(math.radians(_SLANT_DEG))
+    if lo <= 0 or any(abs(float(n @ f.normal)) > cos_limit for f in out):
+        return
+    family = _Direction(n, float(lo / margin), float(hi * margin))
+    if _seen_offsets(rays, family, (out[0].near, out[0].far))[0].mean() >= _MIN_SEEN:
+        out.append(family)
+
+
+def _seen_offsets(
+    rays: FloatArray, direction: _Direction, zlim: tuple[float, float]
+) -> tuple[BoolArray, FloatArray, FloatArray]:
+    """Rays (columns) that meet the family within the depth range, and the offsets where.
+
+    Ray ``r`` meets plane ``n . X = d`` at depth ``z = d / (n . r)``; the offsets that put that
+    depth in ``zlim`` and in ``[near, far]`` form the interval returned for each ray.
+    """
+    along = direction.normal @ rays
+    lo = np.maximum(direction.near, zlim[0] * along)
+    hi = np.minimum(direction.far, zlim[1] * along)
+    return (along > 1e-6) & (lo < hi), lo, hi
+
+
+def _plane_offsets(
+    ref: _Working,
+    nb: _Working,
+    direction: _Direction,
+    zlim: tuple[float, float],
+    settings: DepthSettings,
 ) -> FloatArray:
-    """Inverse depths of the sweep's planes, uniform, ``step_px`` apart in parallax."""
+    """Inverse offsets ``1 / d`` of the sweep's planes, uniform, ``step_px`` apart in parallax.
+
+    The parallax is measured on a 9 x 9 grid of pixels, each over the offsets that put its
+    depth within ``zlim`` (a ground plane is swept only where it lies in the scene's range).
+    """
     h, w = ref.size
     r, t = _relative(ref, nb)
     gu, gv = np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 9))
     rays = np.linalg.inv(ref.K) @ np.stack([gu.ravel(), gv.ravel(), np.ones(gu.size)])
-    ends = []
-    for z in (near, far):
-        x = r @ (rays * z) + t[:, None]
-        ends.append(x)
-    front = (ends[0][2] > 0) & (ends[1][2] > 0)
-    if front.any():
-        px = [(nb.K @ x[:, front])[:2] / (nb.K @ x[:, front])[2] for x in ends]
-        length = float(np.max(np.linalg.norm(px[0] - px[1], axis=0)))
-    else:
-        length = 0.0
+    seen, lo, hi = _seen_offsets(rays, direction, zlim)
+    length = 0.0
+    if seen.any():
+        along = direction.normal @ rays[:, seen]
+        ends = [r @ (rays[:, seen] * (d[seen] / along)) + t[:, None] for d in (lo, hi)]
+        ok = (ends[0][2] > 0) & (ends[1][2] > 0)
+        if ok.any():
+            px = [(nb.K @ x[:, ok])[:2] / (nb.K @ x[:, ok])[2] for x in ends]
+            length = float(np.max(np.linalg.norm(px[0] - px[1], axis=0)))
     n = int(np.clip(math.ceil(length / settings.step_px) + 1, _MIN_PLANES, settings.max_planes))
-    out: FloatArray = np.linspace(1.0 / near, 1.0 / far, n)
+    out: FloatArray = np.linspace(1.0 / direction.near, 1.0 / direction.far, n)
     return out
 
 
-def _sweep(ref: _Working, nb: _Working, inv: FloatArray, settings: DepthSettings) -> Float32Array:
-    """Two-view depth of ``ref`` against ``nb`` over the planes ``1 / inv`` (NaN: none)."""
+def _sweep(
+    ref: _Working,
+    nb: _Working,
+    direction: _Direction,
+    inv: FloatArray,
+    zlim: tuple[float, float],
+    settings: DepthSettings,
+) -> tuple[Float32Array, Float32Array]:
+    """Best NCC and two-view depth of ``ref`` against ``nb`` over the planes ``n . X = 1 / inv``.
+
+    The depth is NaN (and the score -2) where no plane wins (module docstring, step 3) or the
+    depth falls outside ``zlim``.
+    """
     cv2 = require("cv2", "stereo_depth")
     h, w = ref.size
     win = (settings.window, settings.window)
 
-    def box(x: Float32Array) -> Float32Array:
-        out: Float32Array = cv2.boxFilter(x, -1, win, borderType=cv2.BORDER_REFLECT)
+    def box(x: Float32Array, dst: Float32Array | None = None) -> Float32Array:
+        out: Float32Array = cv2.boxFilter(x, -1, win, dst=dst, borderType=cv2.BORDER_REFLECT)
         return out
 
     img, other = ref.gray, nb.gray
@@ -492,12 +677,17 @@ def _sweep(ref: _Working, nb: _Working, inv: FloatArray, settings: DepthSettings
     sd_i = np.sqrt(np.maximum(box(img * img) - m_i * m_i, 0.0))
     r, t = _relative(ref, nb)
     kinv = np.linalg.inv(ref.K)
+    normal = direction.normal
     best = np.full((h, w), -2.0, np.float32)
     left = np.full((h, w), -2.0, np.float32)
     right = np.full((h, w), -2.0, np.float32)
-    prev = np.full((h, w), -2.0, np.float32)
     arg = np.full((h, w), -1, np.int16)
     plane = np.empty((h, w), np.int16)
+    floor = np.full((h, w), -2.0, np.float32)
+    # Work arrays of the NCC (OpenCV's arithmetic, in place: it is multi-threaded and makes no
+    # temporaries, which takes a third off each plane), two score buffers alternating.
+    m_j, tmp, var_j, cov = (np.empty((h, w), np.float32) for _ in range(4))
+    scores = [np.empty((h, w), np.float32), np.full((h, w), -2.0, np.float32)]
     # The valid region of each plane (inside the neighbour, in front of it) on a coarse grid.
     gy, gx = np.mgrid[0 : h + _CELL : _CELL, 0 : w + _CELL : _CELL].astype(np.float64)
     grid = np.stack(
@@ -506,10 +696,9 @@ def _sweep(ref: _Working, nb: _Working, inv: FloatArray, settings: DepthSettings
     nh, nw = nb.size
     pad = settings.window // 2 + 1
     cell_kernel = np.ones((3, 3), np.uint8)
-    flat_inside = (ref.inside & (sd_i >= settings.min_texture)).astype(np.uint8)
-    zaxis = np.array([0.0, 0.0, 1.0])
+    textured = (ref.inside & (sd_i >= settings.min_texture)).astype(np.uint8)
     for k, iz in enumerate(inv):
-        hom = nb.K @ (r + np.outer(t, zaxis) * iz) @ kinv
+        hom = nb.K @ (r + np.outer(t, normal) * iz) @ kinv
         warped = cv2.warpPerspective(
             other,
             hom,
@@ -526,11 +715,23 @@ def _sweep(ref: _Working, nb: _Working, inv: FloatArray, settings: DepthSettings
         coarse = cv2.erode(cell.reshape(gx.shape).astype(np.uint8), cell_kernel)
         big = (coarse.shape[1] * _CELL, coarse.shape[0] * _CELL)
         fine = cv2.resize(coarse, big, interpolation=cv2.INTER_NEAREST)[:h, :w]
-        m_j = box(warped)
-        var_j = box(warped * warped) - m_j * m_j
-        cov = box(img * warped) - m_i * m_j
-        ncc = cov / (sd_i * np.sqrt(np.maximum(var_j, 0.0)) + np.float32(_EPS))
-        ncc[(fine & flat_inside) == 0] = -2.0
+        # ncc = (box(I W) - m_I m_W) / (sigma_I sqrt(box(W^2) - m_W^2) + eps)
+        box(warped, m_j)
+        cv2.multiply(warped, warped, dst=tmp)
+        box(tmp, var_j)
+        cv2.multiply(m_j, m_j, dst=tmp)
+        cv2.subtract(var_j, tmp, dst=var_j)
+        cv2.multiply(img, warped, dst=tmp)
+        box(tmp, cov)
+        cv2.multiply(m_i, m_j, dst=tmp)
+        cv2.subtract(cov, tmp, dst=cov)
+        cv2.max(var_j, 0.0, dst=var_j)
+        cv2.sqrt(var_j, dst=var_j)
+        cv2.multiply(var_j, sd_i, dst=var_j)
+        cv2.add(var_j, _EPS, dst=var_j)
+        ncc, prev = scores[k % 2], scores[(k + 1) % 2]
+        cv2.divide(cov, var_j, dst=ncc)
+        cv2.copyTo(floor, cv2.compare(cv2.bitwise_and(fine, textured), 0, cv2.CMP_EQ), ncc)
         # Track the best plane and the scores of its two neighbours (for the parabola).
         cv2.copyTo(ncc, cv2.compare(arg, k - 1, cv2.CMP_EQ), right)
         better = cv2.compare(ncc, best, cv2.CMP_GT)
@@ -538,7 +739,6 @@ def _sweep(ref: _Working, nb: _Working, inv: FloatArray, settings: DepthSettings
         plane.fill(k)
         cv2.copyTo(plane, better, arg)
         cv2.copyTo(prev, better, left)
-        prev = ncc
     n = len(inv)
     interior = (arg > 0) & (arg < n - 1) & (best >= settings.min_ncc)
     a, b, c = left.astype(np.float64), best.astype(np.float64), right.astype(np.float64)
@@ -547,10 +747,40 @@ def _sweep(ref: _Working, nb: _Working, inv: FloatArray, settings: DepthSettings
     off = np.where(curved, 0.5 * (a - c) / np.where(curved, den, -1.0), 0.0)
     pos = arg.astype(np.float64) + np.clip(off, -0.5, 0.5)
     ivals = np.interp(pos, np.arange(n, dtype=np.float64), inv)
-    with np.errstate(divide="ignore"):
-        z = np.where(interior & (ivals > 0), 1.0 / ivals, np.nan)
-    out: Float32Array = z.astype(np.float32)
-    return out
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    along = normal[0] * (kinv[0, 0] * u + kinv[0, 1] * v + kinv[0, 2])
+    along += normal[1] * (kinv[1, 1] * v + kinv[1, 2]) + normal[2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        z = 1.0 / (ivals * along)
+    ok = interior & (along > 1e-6) & (ivals > 0) & (z >= zlim[0]) & (z <= zlim[1])
+    depth: Float32Array = np.where(ok, z, np.nan).astype(np.float32)
+    score: Float32Array = np.where(ok, best, -2.0).astype(np.float32)
+    return score, depth
+
+
+def _two_view(
+    ref: _Working,
+    nb: _Working,
+    directions: Sequence[_Direction],
+    settings: DepthSettings,
+) -> tuple[Float32Array, int]:
+    """The two-view depth over every plane family (the best NCC wins), and the planes swept."""
+    zlim = (directions[0].near, directions[0].far)
+    best_score: Float32Array | None = None
+    best_depth: Float32Array | None = None
+    planes = 0
+    for direction in directions:
+        inv = _plane_offsets(ref, nb, direction, zlim, settings)
+        planes += len(inv)
+        score, depth = _sweep(ref, nb, direction, inv, zlim, settings)
+        if best_score is None or best_depth is None:
+            best_score, best_depth = score, depth
+        else:
+            better = score > best_score
+            best_score = np.where(better, score, best_score)
+            best_depth = np.where(better, depth, best_depth)
+    assert best_depth is not None  # at least the fronto-parallel family
+    return best_depth, planes
 
 
 def _fuse(estimates: Sequence[Float32Array], tol: float) -> Float32Array:
@@ -576,8 +806,7 @@ def _fuse(estimates: Sequence[Float32Array], tol: float) -> Float32Array:
 class _StereoJob:
     index: int
     frames: tuple[Frame, ...]  # the reference first, then its neighbours
-    near: float
-    far: float
+    directions: tuple[_Direction, ...]  # the fronto-parallel family first
     settings: DepthSettings
 
 
@@ -595,9 +824,9 @@ def _run_stereo(job: _StereoJob) -> _StereoResult:
     ref = views[0]
     estimates, planes = [], []
     for nb in views[1:]:
-        inv = _plane_depths(ref, nb, job.near, job.far, job.settings)
-        planes.append(len(inv))
-        estimates.append(_sweep(ref, nb, inv, job.settings))
+        depth, n = _two_view(ref, nb, job.directions, job.settings)
+        planes.append(n)
+        estimates.append(depth)
     fused = _fuse(estimates, job.settings.tolerance)
     return _StereoResult(job.index, fused, tuple(planes), time.perf_counter() - t0)
 
@@ -627,15 +856,20 @@ def _confirm(
             r, t = _relative(vi, vj)
             xj = r @ x + t[:, None]
             with np.errstate(divide="ignore", invalid="ignore"):
-                q = (vj.K @ xj)[:2] / xj[2]
-                qi = np.rint(q)
+                q = np.rint((vj.K @ xj)[:2] / xj[2])
             hj, wj = vj.size
-            ok = (xj[2] > 0) & (qi[0] >= 0) & (qi[0] <= wj - 1) & (qi[1] >= 0) & (qi[1] <= hj - 1)
-            qu = np.where(ok, qi[0], 0).astype(np.int64)
-            qv = np.where(ok, qi[1], 0).astype(np.int64)
-            zq = zj[qv, qu].astype(np.float64)
-            with np.errstate(invalid="ignore"):
-                count += ok & (np.abs(zq - xj[2]) <= tol * xj[2])
+            agree = np.zeros(len(z), dtype=bool)
+            # The map of j at the projection or a pixel next to it (a reprojection tolerance
+            # of one pixel: the two grids sample the surface at different places and scales).
+            for dv, du in _NEIGHBOURHOOD:
+                qu, qv = q[0] + du, q[1] + dv
+                ok = (xj[2] > 0) & (qu >= 0) & (qu <= wj - 1) & (qv >= 0) & (qv <= hj - 1)
+                iu = np.where(ok, qu, 0).astype(np.int64)
+                iv = np.where(ok, qv, 0).astype(np.int64)
+                zq = zj[iv, iu].astype(np.float64)
+                with np.errstate(invalid="ignore"):
+                    agree |= ok & (np.abs(zq - xj[2]) <= tol * xj[2])
+            count += agree
         keep = np.full(zi.shape, np.nan, np.float32)
         sel = count >= settings.min_views
         keep[v[sel], u[sel]] = zi[v[sel], u[sel]]
@@ -658,9 +892,14 @@ def _to_image_grid(z: Float32Array, frame: Frame, view: _Working) -> Float32Arra
     und[~ok] = -1e6  # sampled outside the map: no depth
     mx = np.ascontiguousarray(_node_interp(und[..., 0], h, w))
     my = np.ascontiguousarray(_node_interp(und[..., 1], h, w))
-    out: Float32Array = cv2.remap(
-        zz.astype(np.float32), mx, my, cv2.INTER_NEAREST, borderMode=cv2.BORDER_CONSTANT
-    )
+    # Bilinear where the four pixels around hold a depth (a depth edge or hole nearby: nearest).
+    flat = zz.astype(np.float32)
+    have = (flat > 0).astype(np.float32)
+    border = cv2.BORDER_CONSTANT
+    near = cv2.remap(flat, mx, my, cv2.INTER_NEAREST, borderMode=border)
+    linear = cv2.remap(flat, mx, my, cv2.INTER_LINEAR, borderMode=border)
+    full = cv2.remap(have, mx, my, cv2.INTER_LINEAR, borderMode=border) >= 1.0 - 1e-6
+    out: Float32Array = np.where(full, linear, near).astype(np.float32)
     return out
 
 
@@ -759,18 +998,21 @@ def stereo_depth(
     require("cv2", func)
     m = len(scene.frames)
     neighbours = _choose_neighbours(_neighbour_scores(scene, st), st.n_neighbors)
+    up = _common_up(scene.frames)
     jobs: list[_StereoJob] = []
     notes: dict[int, str] = {}
     for i in wanted:
         f = scene.frames[i]
-        rng = _depth_range(f, _reference_points(scene, i)[1], st.margin)
+        xyz = _reference_points(scene, i)[1]
+        rng = _depth_range(f, xyz, st.margin)
         if rng is None:
             notes[i] = f"fewer than {_MIN_RANGE_POINTS} SfM points to bound the depth"
         elif not neighbours[i]:
             notes[i] = "no neighbour shares enough points at a usable angle"
         else:
             frs = (f, *(scene.frames[j] for j in neighbours[i]))
-            jobs.append(_StereoJob(i, frs, rng[0], rng[1], st))
+            families = tuple(_directions(f, xyz, rng, up, st))
+            jobs.append(_StereoJob(i, frs, families, st))
     results = _iterate(_run_stereo, jobs, executor, n_workers, progress, "depth", on_progress)
     fused: list[Float32Array | None] = [None] * m
     views: list[_Working | None] = [None] * m
@@ -811,6 +1053,21 @@ def stereo_depth(
     return DepthMaps("stereo", maps, records, _settings_record(st))
 
 
+def _common_up(frames: Sequence[Frame]) -> FloatArray | None:
+    """The up direction the cameras agree on (world frame), or None when they do not.
+
+    Photos of buildings are taken upright: the mean of the cameras' up axes (``-y`` in OpenCV)
+    is the vertical when they agree within about 25 degrees (a resultant of at least 0.9).
+    """
+    ups = np.stack([-np.asarray(f.cam_from_world, dtype=np.float64)[1, :3] for f in frames])
+    mean = ups.mean(0)
+    norm = float(np.linalg.norm(mean))
+    if len(frames) < 2 or norm < _UP_AGREEMENT:
+        return None
+    out: FloatArray = mean / norm
+    return out
+
+
 def _geometry(frame: Frame, settings: DepthSettings) -> _Working:
     """The working camera of a frame (no pixels: the consistency check needs the geometry)."""
     h, w = working_size(frame.width, frame.height, settings.max_size)
@@ -832,6 +1089,7 @@ def _settings_record(st: DepthSettings) -> dict[str, Any]:
         "min_views": st.min_views,
         "margin": st.margin,
         "min_texture": st.min_texture,
+        "plane_directions": st.plane_directions,
         "min_angle_deg": st.min_angle_deg,
     }
 

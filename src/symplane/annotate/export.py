@@ -32,8 +32,22 @@ JSON schema (``format = "symplane-annotation"``, ``version = 1``)
       "pairs": [{"query", "flipped", "status", "n_candidates", "n_matches", "n_lifted",
                  "n_inliers", "rms", "plane": [nx, ny, nz, d] | null, "cluster": i | -1}, ...],
       "settings": {...},
-      "timings": {"features": s, "matching": s, ...}
+      "timings": {"depth": s, "features": s, "matching": s, ...},
+      "depth": null | {                  # the dense depth the matches were lifted with
+         "source": "stereo" | "folder" | "given",
+         "folder": "depth" | null,       # where the maps are, relative to this file
+         "median_coverage": c,
+         "settings": {...},              # of the stereo, or the folder read
+         "maps": [{"name", "source": "stereo" | "file" | "given" | "none",
+                   "size": [h, w], "coverage", "neighbors": [...], "seconds",
+                   "file", "scale", "n_aligned", "align_error", "note"}, ...]},
+      "diagnosis": null | {              # why no plane was found (null when there are planes)
+         "stage", "reason", "hint", "message", "option", "keyword", "counts": {...}}
     }
+
+``depth`` and ``diagnosis`` are absent from files written before them. The maps in
+``depth.folder`` are ``<image name>.npy``: float32 z-depth in the world frame's units, 0 where
+there is none, each at its image's size or a uniform downscale of it.
 
 The per-image labels (``planes_cam``, ``visible``, ``visibility_source``) are those of
 :func:`symplane.annotate.labels.image_labels`: visibility from the frame's depth map, else from
@@ -135,6 +149,7 @@ def annotation_to_dict(
     scene: SceneImages | None = None,
     *,
     labels: Sequence[ImageLabels] | None = None,
+    depth_folder: str | None = None,
 ) -> dict[str, Any]:
     """The JSON document of an annotation (schema in the module docstring).
 
@@ -149,6 +164,9 @@ def annotation_to_dict(
         The labels to write, one per frame of ``scene`` (in frame order), e.g. from
         :func:`~symplane.annotate.labels.image_labels` with other thresholds; by default
         ``image_labels(annotation, scene)``. Ignored without ``scene``.
+    depth_folder : str, optional
+        Where the depth maps are written, relative to the JSON file (``symplane annotate``
+        writes them to ``"depth"``), recorded as ``depth.folder``.
 
     Returns
     -------
@@ -176,6 +194,11 @@ def annotation_to_dict(
     ('symplane-annotation', 1, [])
     """
     check_instance(annotation, SceneAnnotation, "annotation_to_dict", "annotation")
+    if depth_folder is not None and not isinstance(depth_folder, str):
+        raise ArgumentTypeError(
+            "annotation_to_dict: `depth_folder` must be a str (a folder relative to the JSON) "
+            f"or None; got {type(depth_folder).__name__}"
+        )
     planes = []
     for a in annotation.annotations:
         members = [annotation.candidates[int(i)] for i in a.members]
@@ -220,7 +243,11 @@ def annotation_to_dict(
         "pairs": pairs,
         "settings": dict(annotation.settings),
         "timings": {k: float(v) for k, v in annotation.timings.items()},
+        "depth": None,
+        "diagnosis": None if annotation.diagnosis is None else annotation.diagnosis.to_dict(),
     }
+    if annotation.depth is not None:
+        doc["depth"] = {"folder": depth_folder, **annotation.depth.to_dict()}
     if scene is not None:
         doc["images"] = _image_records(annotation, scene, labels)
     return doc
@@ -281,6 +308,7 @@ def write_annotation_json(
     scene: SceneImages | None = None,
     *,
     labels: Sequence[ImageLabels] | None = None,
+    depth_folder: str | None = None,
 ) -> Path:
     """Write :func:`annotation_to_dict` atomically to ``path``.
 
@@ -293,6 +321,8 @@ def write_annotation_json(
     scene : SceneImages, optional
         Adds the cameras and the per-image labels.
     labels : sequence of ImageLabels, optional
+        See :func:`annotation_to_dict`.
+    depth_folder : str, optional
         See :func:`annotation_to_dict`.
 
     Returns
@@ -323,7 +353,8 @@ def write_annotation_json(
     func = "write_annotation_json"
     dest = check_path(path, func)
     check_instance(annotation, SceneAnnotation, func, "annotation")
-    return write_json_atomic(dest, annotation_to_dict(annotation, scene, labels=labels))
+    doc = annotation_to_dict(annotation, scene, labels=labels, depth_folder=depth_folder)
+    return write_json_atomic(dest, doc)
 
 
 def read_annotation_json(path: str | Path) -> dict[str, Any]:
@@ -351,8 +382,10 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
         image's labels without all three of ``planes_cam`` (one finite row ``[nx, ny, nz, d]``
         with a non-zero normal per plane), ``visible`` (one boolean per plane) and
         ``visibility_source`` (``"depth"``, ``"sparse"`` or ``"none"``, the last with no plane
-        visible)). The message names the file and the field, e.g. ``planes[2].offset`` or
-        ``images[0].visible``.
+        visible)), a ``depth`` section without its source or whose maps lack a name, a
+        ``[h, w]`` size or a coverage in ``[0, 1]``, or a ``diagnosis`` without its stage,
+        reason and hint. The message names the file and the field, e.g.
+        ``planes[2].offset`` or ``images[0].visible``.
 
     Shapes
     ------
@@ -375,6 +408,12 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
     n_planes = len(top.list_("planes"))
     for i in range(n_planes):
         _check_plane_record(top.item("planes", i))
+    if top.has("depth") and top.doc["depth"] is not None:
+        _check_depth(top.object("depth"))
+    if top.has("diagnosis") and top.doc["diagnosis"] is not None:
+        diag = top.object("diagnosis")
+        for key in ("stage", "reason", "hint"):
+            diag.str_(key)
     if top.has("images"):
         for i in range(len(top.list_("images"))):
             rec = top.item("images", i)
@@ -412,6 +451,20 @@ def _check_image_labels(rec: Fields, n_planes: int) -> None:
         )
     if source == "none" and vis.any():
         rec.fail(f"field `{rec.where}visible` must be all false when the source is 'none'")
+
+
+def _check_depth(dep: Fields) -> None:
+    """The ``depth`` section: a source, and one map record per image with its coverage."""
+    dep.str_("source")
+    if dep.has("folder") and dep.doc["folder"] is not None:
+        dep.file_name("folder")
+    for i in range(len(dep.list_("maps"))):
+        rec = dep.item("maps", i)
+        rec.str_("name")
+        rec.array("size", (2,))
+        cov = rec.number("coverage")
+        if not 0.0 <= cov <= 1.0:
+            rec.fail(f"field `{rec.where}coverage` must be in [0, 1]; got {cov}")
 
 
 def _check_plane_record(rec: Fields) -> None:
