@@ -546,8 +546,17 @@ def berlin(data_dir: Path, tmp_path_factory: pytest.TempPathFactory) -> Any:
     from symplane.annotate.colmap import run_sfm
 
     s = run_sfm(folder, tmp_path_factory.mktemp("sfm"), max_image_size=1024)
+    # The default: dense depth from plane-sweep stereo, as the paper lifts the matches.
     ann = annotate_scene(s, matcher=SiftMatcher(max_size=1024, n_features=8000), executor="serial")
     return s, ann
+
+
+@pytest.fixture(scope="module")
+def berlin_sparse(berlin: Any) -> Any:
+    """The same photos lifted with the SfM points only (``depth="sparse"``)."""
+    s, _ = berlin
+    matcher = SiftMatcher(max_size=1024, n_features=8000)
+    return annotate_scene(s, matcher=matcher, executor="serial", depth="sparse")
 
 
 #: The portal's vertical axis (centre of the door and of the mosaic above it), measured by hand on
@@ -620,3 +629,53 @@ def test_berlin_plane_is_the_portal_mirror(berlin: Any) -> None:
         mirror_error(Plane.from_point_normal(centre, rng.normal(size=3))) for _ in range(100)
     ]
     assert found < 0.75 * min(control), (found, min(control))
+
+
+def _mirror_error(pts: np.ndarray, plane: Plane[Any]) -> float:
+    """Median distance from each reflected point to the nearest point, in point spacings."""
+    from scipy.spatial import cKDTree
+
+    tree = cKDTree(pts)
+    spacing = float(np.median(tree.query(pts, k=2)[0][:, 1]))
+    return float(np.median(tree.query(np.asarray(reflect(pts, plane)))[0])) / spacing
+
+
+@pytest.mark.realdata
+def test_berlin_dense_depth_meets_the_goals(berlin: Any) -> None:
+    s, ann = berlin
+    assert ann.depth is not None
+    assert ann.depth.source == "stereo"
+    assert ann.depth.median_coverage >= 0.5  # of the full pixel grid
+    errors = []
+    for f, m in zip(s.frames, ann.depth.maps, strict=True):
+        h, w = m.shape
+        uv = (f.sparse.uv + 0.5) * np.array([w / f.width, h / f.height]) - 0.5
+        z = f.sparse.xyz @ f.cam_from_world[2, :3] + f.cam_from_world[2, 3]
+        r = np.rint(uv).astype(int)
+        zm = m[np.clip(r[:, 1], 0, h - 1), np.clip(r[:, 0], 0, w - 1)]
+        errors.append(np.abs(zm[zm > 0] - z[zm > 0]) / z[zm > 0])
+    assert np.median(np.concatenate(errors)) < 0.01
+
+
+@pytest.mark.realdata
+def test_berlin_dense_plane_is_at_the_sparse_angle_or_better(
+    berlin: Any, berlin_sparse: Any
+) -> None:
+    s, dense = berlin
+    sparse = berlin_sparse
+    assert sparse.depth is None
+    assert dense.annotations
+    assert sparse.annotations
+    nd = np.asarray(dense.planes[0].normal)
+    ns = np.asarray(sparse.planes[0].normal)
+    assert math.degrees(math.acos(min(1.0, abs(float(nd @ ns))))) < 1.0
+    # As good a mirror of the reconstruction (5 % slack for the SfM points' own noise).
+    assert _mirror_error(s.points, dense.planes[0]) <= 1.05 * _mirror_error(
+        s.points, sparse.planes[0]
+    )
+    # Dense depth lifts more matches in every pair, at least twice as many in the median.
+    lifted_d = np.array([c.n_lifted for c in dense.candidates])
+    lifted_s = np.array([c.n_lifted for c in sparse.candidates])
+    assert [c.pair for c in dense.candidates] == [c.pair for c in sparse.candidates]
+    assert (lifted_d >= lifted_s).all()
+    assert np.median(lifted_d / np.maximum(lifted_s, 1)) >= 2.0

@@ -1514,6 +1514,138 @@ def _() -> dict[str, Any]:
     return {"frame": _frame(), "uv": UV, "max_relative_step": 0.2, "window": 1}
 
 
+@functools.cache
+def _depth_scene() -> Any:
+    """Three small rendered views without their depth (stereo makes it from the cameras)."""
+    from dataclasses import replace
+
+    from symplane.annotate import scene_from_views
+    from symplane.synthetic import make_scene, render_views
+
+    views = render_views(make_scene("facade", seed=0), 3, size=(48, 64), seed=0)
+    scene = scene_from_views(views)
+    return replace(scene, frames=[replace(f, depth=None, valid=None) for f in scene.frames])
+
+
+@functools.cache
+def _depth_maps() -> Any:
+    from symplane.annotate import DepthMaps, DepthRecord
+
+    scene = _depth_scene()
+    maps = [np.full((24, 32), 30.0, np.float32) for _ in scene.frames]
+    recs = [DepthRecord(f.name, "file", (24, 32), 1.0) for f in scene.frames]
+    return DepthMaps("folder", maps, recs)
+
+
+@functools.cache
+def _depth_folder() -> Path:
+    folder = tmp_dir() / "depth"
+    folder.mkdir()
+    for f in _depth_scene().frames:
+        np.save(folder / f"{f.name}.npy", np.full((24, 32), 30.0))
+    return folder
+
+
+_SMALL_STEREO = {"window": 7, "max_size": 64}
+
+
+@entry(
+    "annotate.DepthSettings",
+    _ANN + "DepthSettings",
+    "max_size:int n_neighbors:int window:int min_ncc:float step_px:float max_planes:int "
+    "tolerance:float min_views:int margin:float min_texture:float plane_directions:int "
+    "min_angle_deg:float",
+)
+def _() -> dict[str, Any]:
+    return {
+        "max_size": 64,
+        "n_neighbors": 2,
+        "window": 7,
+        "min_ncc": 0.5,
+        "step_px": 3.0,
+        "max_planes": 64,
+        "tolerance": 0.02,
+        "min_views": 2,
+        "margin": 1.15,
+        "min_texture": 0.01,
+        "plane_directions": 2,
+        "min_angle_deg": 1.0,
+    }
+
+
+@entry(
+    "annotate.stereo_depth",
+    _ANN + "stereo_depth",
+    "scene:object settings:object frames:seq/int executor:str n_workers:int progress:bool "
+    "on_progress:callable",
+    requires=(*_SYNTH, *_CV),
+)
+def _() -> dict[str, Any]:
+    from symplane.annotate import DepthSettings
+
+    return {
+        "scene": _depth_scene(),
+        "settings": DepthSettings(**_SMALL_STEREO),
+        "frames": [0, 1],
+        "executor": "serial",
+        "n_workers": 1,
+        "progress": False,
+        "on_progress": lambda stage, done, total: None,
+    }
+
+
+@entry(
+    "annotate.dense_depth",
+    _ANN + "dense_depth",
+    "scene:object depth:path settings:object executor:str n_workers:int progress:bool",
+    requires=(*_SYNTH, *_CV),
+)
+def _() -> dict[str, Any]:
+    return {
+        "scene": _depth_scene(),
+        "depth": _depth_folder(),
+        "settings": None,
+        "executor": "serial",
+        "n_workers": 1,
+        "progress": False,
+    }
+
+
+@entry(
+    "annotate.read_depth_folder",
+    _ANN + "read_depth_folder",
+    "folder:path scene:object align:bool",
+    requires=_SYNTH,
+)
+def _() -> dict[str, Any]:
+    return {"folder": _depth_folder(), "scene": _depth_scene(), "align": True}
+
+
+@entry("annotate.read_depth_map", _ANN + "read_depth_map", "path:path", requires=_SYNTH)
+def _() -> dict[str, Any]:
+    return {"path": _depth_folder() / f"{_depth_scene().frames[0].name}.npy"}
+
+
+@entry(
+    "annotate.write_depth_maps",
+    _ANN + "write_depth_maps",
+    "folder:path depth:object",
+    requires=_SYNTH,
+)
+def _() -> dict[str, Any]:
+    return {"folder": tmp_dir() / "out", "depth": _depth_maps()}
+
+
+@entry(
+    "annotate.DepthMaps.apply",
+    _ANN + "DepthMaps.apply",
+    "self:object scene:object",
+    requires=_SYNTH,
+)
+def _() -> dict[str, Any]:
+    return {"self": _depth_maps(), "scene": _depth_scene()}
+
+
 @entry("annotate.lift_sparse", _ANN + "lift_sparse", "frame:object uv radius:float")
 def _() -> dict[str, Any]:
     return {"frame": _frame(), "uv": UV + 0.5, "radius": 3.0}

@@ -102,12 +102,12 @@ def _largest_group(
     cands: Sequence[PairCandidate], angle_deg: float, offset: float
 ) -> tuple[int, float]:
     """Pairs in the largest set of accepted planes within the radii of one of them, its support."""
-    acc = [c for c in cands if c.plane is not None]
+    acc = [(c.plane, c.support) for c in cands if c.plane is not None]
     if not acc:
         return 0, 0.0
-    n = np.stack([np.asarray(c.plane.normal, dtype=np.float64) for c in acc if c.plane])
-    d = np.array([float(c.plane.offset) for c in acc if c.plane is not None])
-    w = np.array([c.support for c in acc])
+    n = np.stack([np.asarray(p.normal, dtype=np.float64) for p, _ in acc])
+    d = np.array([float(p.offset) for p, _ in acc])
+    w = np.array([s for _, s in acc])
     ang = angles_deg(n, n)  # sign-invariant, in [0, 90]
     sign = np.where(n @ n.T >= 0, 1.0, -1.0)
     near = (ang <= angle_deg) & (np.abs(sign * d[None, :] - d[:, None]) <= offset)

@@ -57,7 +57,7 @@ class CandidateSettings:
     12
     """
 
-    threshold: float = 0.02
+    threshold: float = 0.01
     min_inliers: int = 12
     min_inlier_ratio: float = 0.15
     sparse_radius: float = 3.0

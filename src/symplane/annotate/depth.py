@@ -166,8 +166,8 @@ class DepthSettings:
 
     max_size: int = 1024
     n_neighbors: int = 2
-    window: int = 15
-    min_ncc: float = 0.5
+    window: int = 21
+    min_ncc: float = 0.6
     step_px: float = 3.0
     max_planes: int = 256
     tolerance: float = 0.02
