@@ -306,16 +306,32 @@ def print_table(
 
 
 def print_sgbm(
-    scene: SceneImages, maps: list[Any], notes: list[str], seconds: float, held: np.ndarray
+    scene: SceneImages,
+    maps: list[Any],
+    notes: list[str],
+    seconds: float,
+    held: np.ndarray,
+    exact: list[np.ndarray] | None = None,
 ) -> None:
     errs = held_out_errors(scene, maps, held)
     cov = [float((m > 0).mean()) for m in maps]
     all_e = np.concatenate([e for e, _ in errs]) if errs else np.zeros(0)
-    print(
+    line = (
         f"baseline stereoRectify + SGBM: median coverage {np.median(cov):.3f}, median "
         f"relative error {np.median(all_e) if len(all_e) else float('nan'):.4f}, "
         f"{seconds:.1f} s per image"
     )
+    if exact is not None:
+        ex = []
+        for m, z in zip(maps, exact, strict=True):
+            ok = (m > 0) & (z > 0)
+            ex.append(np.abs(m[ok] - z[ok]) / z[ok])
+        e = np.concatenate(ex)
+        line += (
+            f"; against the exact depth: median {np.median(e):.4f}, within 1 %: "
+            f"{np.mean(e <= 0.01):.3f}, beyond 5 %: {np.mean(e > 0.05):.3f}"
+        )
+    print(line)
     for f, n in zip(scene.frames, notes, strict=True):
         print(f"  {f.name}: {n}")
 
@@ -449,13 +465,18 @@ def generated(settings: DepthSettings, size: tuple[int, int], n_views: int) -> d
             for v, m in zip(views, depth.maps, strict=True)
         ]
     )
+    allex = np.concatenate(exact)
     print(
         f"coverage of the pixels that see the scene (no sky): median {valid_cov:.3f}; "
-        f"pixels within 1 % of the exact depth: "
-        f"{np.mean(np.concatenate(exact) <= 0.01):.3f}"
+        f"depths within 1 % of the exact depth: {np.mean(allex <= 0.01):.3f}, beyond 5 %: "
+        f"{np.mean(allex > 0.05):.3f}"
     )
     maps, notes, sgbm_sec = sgbm_maps(part, depth, settings.tolerance)
-    print_sgbm(scene, maps, notes, sgbm_sec, held)
+    truth = [
+        cv2.resize(v.depth, (m.shape[1], m.shape[0]), interpolation=cv2.INTER_NEAREST)
+        for v, m in zip(views, maps, strict=True)
+    ]
+    print_sgbm(scene, maps, notes, sgbm_sec, held, truth)
     r = lifted(scene, depth, SiftMatcher())
     print_lifted(r)
     for k in ("sparse", "dense"):
@@ -477,18 +498,19 @@ def main(argv: Any = None) -> None:
     ap.add_argument("--threads", type=int, default=2, help="OpenCV threads (default 2)")
     ap.add_argument("--size", type=int, default=1024, help="working size (longest side)")
     ap.add_argument("--views", type=int, default=12, help="views of the generated scene")
-    ap.add_argument("--skip-generated", action="store_true")
+    ap.add_argument("--sets", default="berlin,generated", help="which sets to measure")
     args = ap.parse_args(argv)
     cv2.setNumThreads(args.threads)
     print(machine(), f"| OpenCV {cv2.__version__} on {args.threads} threads")
     settings = DepthSettings(max_size=args.size)
     data = Path(args.data)
     results = {}
-    if (data / "berlin").is_dir():
+    sets = args.sets.split(",")
+    if "berlin" in sets and (data / "berlin").is_dir():
         results["Berlin"] = berlin(data, settings)
-    else:
+    elif "berlin" in sets:
         print(f"berlin: {data / 'berlin'} is absent, skipped")
-    if not args.skip_generated:
+    if "generated" in sets:
         h = round(args.size * 3 / 4)
         results["generated"] = generated(settings, (h, args.size), args.views)
     print("\n| set | median rel. error | median coverage | s per image | CPU s per image |")

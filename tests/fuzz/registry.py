@@ -1529,20 +1529,22 @@ def _depth_scene() -> Any:
 
 @functools.cache
 def _depth_maps() -> Any:
+    """Maps of the frames of ``_scene_images()`` (half their size)."""
     from symplane.annotate import DepthMaps, DepthRecord
 
-    scene = _depth_scene()
-    maps = [np.full((24, 32), 30.0, np.float32) for _ in scene.frames]
-    recs = [DepthRecord(f.name, "file", (24, 32), 1.0) for f in scene.frames]
+    scene = _scene_images()
+    maps = [np.full((12, 16), 30.0, np.float32) for _ in scene.frames]
+    recs = [DepthRecord(f.name, "file", (12, 16), 1.0) for f in scene.frames]
     return DepthMaps("folder", maps, recs)
 
 
 @functools.cache
 def _depth_folder() -> Path:
+    """A folder of ``.npy`` maps of ``_scene_images()``'s frames, in millimetres."""
     folder = tmp_dir() / "depth"
     folder.mkdir()
-    for f in _depth_scene().frames:
-        np.save(folder / f"{f.name}.npy", np.full((24, 32), 30.0))
+    for f in _scene_images().frames:
+        np.save(folder / f"{f.name}.npy", 1000.0 * np.asarray(f.depth) * np.asarray(f.valid))
     return folder
 
 
@@ -1602,7 +1604,7 @@ def _() -> dict[str, Any]:
 )
 def _() -> dict[str, Any]:
     return {
-        "scene": _depth_scene(),
+        "scene": _scene_images(),
         "depth": _depth_folder(),
         "settings": None,
         "executor": "serial",
@@ -1618,12 +1620,12 @@ def _() -> dict[str, Any]:
     requires=_SYNTH,
 )
 def _() -> dict[str, Any]:
-    return {"folder": _depth_folder(), "scene": _depth_scene(), "align": True}
+    return {"folder": _depth_folder(), "scene": _scene_images(), "align": True}
 
 
 @entry("annotate.read_depth_map", _ANN + "read_depth_map", "path:path", requires=_SYNTH)
 def _() -> dict[str, Any]:
-    return {"path": _depth_folder() / f"{_depth_scene().frames[0].name}.npy"}
+    return {"path": _depth_folder() / f"{_scene_images().frames[0].name}.npy"}
 
 
 @entry(
@@ -1639,11 +1641,11 @@ def _() -> dict[str, Any]:
 @entry(
     "annotate.DepthMaps.apply",
     _ANN + "DepthMaps.apply",
-    "self:object scene:object",
+    "scene:object",
     requires=_SYNTH,
 )
 def _() -> dict[str, Any]:
-    return {"self": _depth_maps(), "scene": _depth_scene()}
+    return {"self": _depth_maps(), "scene": _scene_images()}
 
 
 @entry("annotate.lift_sparse", _ANN + "lift_sparse", "frame:object uv radius:float")

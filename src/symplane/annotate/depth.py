@@ -16,25 +16,33 @@ For each image ``i`` (working copy: longest side ``max_size``, undistorted, gray
    ``min_angle_deg <= theta <= 45 deg``, else 0. Small angles give little parallax (depth
    resolution), large ones views too different for a window to match (foreshortening); the
    weight is full from 4 to 15 degrees. The ``n_neighbors`` best are used.
-2. **Depth range.** The z-depths of the image's SfM points, from the 0.5th to the 99.5th
-   percentile, widened by ``margin`` on both sides, sampled by planes ``z = const`` uniform in
-   inverse depth (uniform in parallax), so consecutive planes move the pixels of the reference
-   by at most ``step_px`` in the neighbour (at most ``max_planes`` planes).
-3. **Plane sweep** against each neighbour. Plane ``z = z_k`` of the reference camera maps its
-   pixel ``p`` to the neighbour's ``H_k p`` with
+2. **Plane families.** Planes ``n . X = d`` (reference camera frame) are swept in families of
+   one normal ``n``: the fronto-parallel planes ``n = (0, 0, 1)`` over the z-depths of the
+   image's SfM points (0.5th to 99.5th percentile, widened by ``margin`` on both sides); the
+   ground, when the cameras agree on an up direction (photos are taken upright) and the SfM
+   points hold a plane facing it; and the dominant planes of the remaining points (RANSAC).
+   A slanted family is kept when it is more than 30 degrees from the others and the depth
+   range meets it in a tenth of the image; its offsets span its points'. Up to
+   ``plane_directions`` families. A slanted surface seen obliquely foreshortens a
+   fronto-parallel window; its own family does not.
+3. **Plane sweep** against each neighbour. Plane ``n . X = d_k`` of the reference camera maps
+   its pixel ``p`` to the neighbour's ``H_k p`` with
 
    .. math::
 
-       H_k = K_j \left(R + \frac{t\,(0, 0, 1)}{z_k}\right) K_i^{-1},
+       H_k = K_j \left(R + \frac{t\, n^T}{d_k}\right) K_i^{-1},
 
-   ``(R, t)`` the pose of ``j`` relative to ``i``. The neighbour is warped by ``H_k`` and
-   compared with the reference by zero-mean normalised cross-correlation over
-   ``window x window`` windows (box filters: ``NCC = cov(I, J) / (sigma_I sigma_J)``). Per
-   pixel, the plane of the highest NCC wins; a parabola through it and its two neighbours
-   refines it to a fraction of a plane (in inverse depth). A pixel keeps this two-view depth
+   ``(R, t)`` the pose of ``j`` relative to ``i``, for offsets uniform in ``1 / d`` (uniform in
+   parallax: consecutive planes move a pixel by at most ``step_px`` in the neighbour, at most
+   ``max_planes`` planes). The neighbour is warped by ``H_k`` and compared with the reference
+   by zero-mean normalised cross-correlation over ``window x window`` windows (box filters:
+   ``NCC = cov(I, J) / (sigma_I sigma_J)``). Per pixel, the plane of the highest NCC wins; a
+   parabola through it and its two neighbours refines it to a fraction of a plane (in ``1 /
+   d``), and the depth is ``z = d / (n . K_i^-1 p)``. A pixel keeps this two-view depth
    ``z_ij`` only if the NCC is at least ``min_ncc``, the reference window is textured (gray
    standard deviation at least ``min_texture``), the winner is not the first or last plane,
-   and the window lies inside both images and in front of both cameras.
+   the depth is within the fronto-parallel range and the window lies inside both images and in
+   front of both cameras. Across families, the higher NCC wins.
 4. **Multi-view consistency.** With estimates ``z_ij`` from ``k`` neighbours at a pixel and
    ``m`` their median, the agreeing set is ``A = {j : |z_ij - m| <= tau m}`` (``tau`` =
    ``tolerance``). The pixel is kept when a majority agrees, ``|A| > k / 2``, with the mean of
@@ -43,7 +51,8 @@ For each image ``i`` (working copy: longest side ``max_size``, undistorted, gray
    ``X`` and projected into every image ``j`` it was compared with (its neighbours, and the
    images that used it as a neighbour): ``q = pi_j(X)``, with depth ``z_j(X)`` in ``j``. The
    view ``j`` confirms ``p`` when its own map, computed with ``j`` as the reference, holds a
-   depth at ``q`` with ``|z_j(q) - z_j(X)| <= tau z_j(X)``. Pixels confirmed in fewer than
+   depth at ``q`` or one of its eight neighbouring pixels (a one-pixel reprojection tolerance)
+   with ``|z_j(q) - z_j(X)| <= tau z_j(X)``. Pixels confirmed in fewer than
    ``min_views`` views (the reference counts as one) are dropped. This is the classic
    left-right check of two-view stereo, generalised to any camera pair.
 6. The maps are resampled from the undistorted working grid to the image's (distorted) working
