@@ -254,14 +254,17 @@ class DepthRecord:
     note: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        """The record as the ``depth.maps`` entries of ``planes.json``."""
+        """The record as the ``depth.maps`` entries of ``planes.json``.
+
+        Without ``seconds``: the file holds the same bytes for the same inputs, its
+        ``timings`` excepted (the stage's total is ``timings["depth"]``).
+        """
         return {
             "name": self.name,
             "source": self.source,
             "size": [int(self.size[0]), int(self.size[1])],
             "coverage": float(self.coverage),
             "neighbors": list(self.neighbors),
-            "seconds": float(self.seconds),
             "file": self.file,
             "scale": float(self.scale),
             "n_aligned": int(self.n_aligned),

@@ -39,7 +39,7 @@ JSON schema (``format = "symplane-annotation"``, ``version = 1``)
          "median_coverage": c,
          "settings": {...},              # of the stereo, or the folder read
          "maps": [{"name", "source": "stereo" | "file" | "given" | "none",
-                   "size": [h, w], "coverage", "neighbors": [...], "seconds",
+                   "size": [h, w], "coverage", "neighbors": [...],
                    "file", "scale", "n_aligned", "align_error", "note"}, ...]},
       "diagnosis": null | {              # why no plane was found (null when there are planes)
          "stage", "reason", "hint", "message", "option", "keyword", "counts": {...}}

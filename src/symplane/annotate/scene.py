@@ -37,6 +37,7 @@ __all__ = [
     "Frame",
     "SceneImages",
     "SparseGeometry",
+    "is_resized_size",
     "is_synthetic_folder",
     "list_images",
     "load_synthetic",
