@@ -533,6 +533,15 @@ def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> No
             f"(min {cov.min():.0%}, max {cov.max():.0%}) over {len(cov)} map(s) "
             f"-> {out.parent / 'depth'}",
         )
+        if ann.depth.source == "folder" and ann.depth.settings.get("aligned"):
+            scales = [r.scale for r in ann.depth.records]
+            errs = [r.align_error for r in ann.depth.records if r.align_error is not None]
+            resid = f", median residual {100 * max(errs):.2f} % at most" if errs else ""
+            _say(
+                quiet,
+                f"  aligned to the SfM points: scale {min(scales):.6g} to {max(scales):.6g}"
+                f"{resid} (per map in planes.json)",
+            )
     if ann.diagnosis is not None:  # a warning: printed even with --quiet
         _stderr(f"symplane: no plane found: {ann.diagnosis.message}")
     for i, a in enumerate(ann.annotations):

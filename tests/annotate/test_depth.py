@@ -483,3 +483,28 @@ def test_depth_records_serialise() -> None:
     assert doc["maps"][0]["size"] == [2, 3]
     assert doc["median_coverage"] == 0.5  # the records' coverage
     assert math.isfinite(doc["maps"][0]["scale"])
+
+
+def test_cli_reads_the_maps_it_wrote(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    pytest.importorskip("trimesh")
+    from symplane.cli import main
+    from symplane.synthetic import make_scene, render_views, save_scene
+
+    sc = make_scene("facade", seed=0)
+    root = save_scene(tmp_path / "facade", sc, render_views(sc, 4, size=(180, 240), seed=0))
+    first, second = tmp_path / "a" / "planes.json", tmp_path / "b" / "planes.json"
+    base = ["annotate", str(root), "--serial"]
+    assert main([*base, "--out", str(first), "--quiet"]) == 0
+    assert main([*base, "--out", str(second), "--depth", str(first.parent / "depth")]) == 0
+    err = capsys.readouterr().err
+    assert "depth: folder, coverage median" in err
+    assert "aligned to the SfM points: scale" in err
+    doc = json.loads(second.read_text())
+    assert doc["depth"]["source"] == "folder"
+    assert all(abs(m["scale"] - 1.0) < 1e-3 for m in doc["depth"]["maps"])  # the same frame
+    before = json.loads(first.read_text())["planes"]
+    assert len(before) == len(doc["planes"]) >= 1
+    for a, b in zip(before, doc["planes"], strict=True):  # float32 maps: the same planes
+        np.testing.assert_allclose(a["normal"], b["normal"], atol=1e-4)
+    assert main([*base, "--out", str(second), "--depth", str(tmp_path / "none")]) == 2
+    assert "is not a directory" in capsys.readouterr().err
