@@ -7,7 +7,7 @@ from typing import Any, cast
 import numpy as np
 import numpy.typing as npt
 
-from ._backend import (
+from ._internal.backend import (
     ArrayT,
     as_bool,
     astype,
@@ -21,20 +21,21 @@ from ._backend import (
     to_like,
     to_numpy64,
 )
-from ._checks import (
+from ._internal.checks import (
     as_float,
     check_finite,
     check_points,
     check_real,
     check_shape,
     check_weights,
+    full_range,
     raise_nonfinite,
     values_finite,
 )
-from ._moments import moments
-from ._planes import check_plane
+from ._internal.moments import moments
 from .errors import DegenerateInputError, NonFiniteInputError, ShapeError
 from .plane import Plane
+from .plane._sets import check_plane
 
 __all__ = ["fit_plane_to_sdf", "sdf_map", "sdf_objective", "solve_sphere_quadratic"]
 
@@ -170,9 +171,13 @@ def fit_plane_to_sdf(
 
     Returns the global minimiser of
 
-    .. math:: \sum_k w_k \,(n \cdot p_k + d - s_k)^2 \quad \text{subject to} \quad |n| = 1 .
+    .. math::
 
-    The offset is eliminated in closed form, ``d = s̄ - n·p̄`` (weighted means), which leaves
+        \sum_k w_k \,(n \cdot \mathrm{points}_k + d - \mathrm{sdf}_k)^2
+        \quad \text{subject to} \quad |n| = 1 ,
+
+    over the rows of ``points`` and ``sdf`` and the ``weights`` ``w_k``. The offset is eliminated
+    in closed form, ``d = mean(sdf) - n·mean(points)`` (weighted means), which leaves
     :math:`n^\top C n - 2 b^\top n + c_0` with ``C`` the centred weighted scatter of the points and
     ``b`` their centred cross-moment with the signed distances: a quadratic on the sphere, solved
     exactly by :func:`solve_sphere_quadratic` (eigendecomposition and the secular equation,
@@ -312,7 +317,7 @@ def _torch_normal(c: Any, b: Any, normal64: _F64, lam: _F64, hard: npt.NDArray[n
 
 
 def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = None) -> Any:
-    r"""The objective :math:`\sum_k w_k (n \cdot p_k + d - s_k)^2` of a candidate plane.
+    r"""The objective of a plane: the sum of ``w_k (n·points_k + d - sdf_k)²`` over the points.
 
     Shapes
     ------
@@ -421,7 +426,7 @@ def sdf_map(
             f"{func}: a plane offset overflows the float32 of `point_map`; pass a float64 "
             "point map for planes this far from the origin"
         )
-    out = (pm * n).sum(axis=-1) + d
+    out = full_range(lambda x, c: (x * n).sum(axis=-1) + c, pm, d, func, "point_map")
     if valid is None:
         return cast(ArrayT, out)
     try:

@@ -7,8 +7,8 @@ from typing import Any, Generic, Literal, cast
 
 import numpy as np
 
-from ._backend import ArrayT, astype, cat, is_torch, namespace, to_numpy64, zeros
-from ._checks import (
+from ._internal.backend import ArrayT, astype, cat, is_torch, namespace, to_numpy64, zeros
+from ._internal.checks import (
     as_float,
     check_finite,
     check_pairs,
@@ -17,8 +17,7 @@ from ._checks import (
     raise_nonfinite,
     values_finite,
 )
-from ._moments import moments
-from ._planes import check_plane
+from ._internal.moments import moments
 from .errors import (
     ArgumentTypeError,
     DegenerateInputError,
@@ -27,6 +26,7 @@ from .errors import (
     ShapeError,
 )
 from .plane import Plane
+from .plane._sets import check_plane
 from .sdf import sdf_map
 
 __all__ = ["SDFTargets", "Similarity", "align_similarity", "sdf_targets"]

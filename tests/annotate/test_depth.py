@@ -27,6 +27,7 @@ from symplane.annotate import (
     Frame,
     SceneImages,
     SparseGeometry,
+    annotate_many,
     dense_depth,
     frame_labels,
     lift,
@@ -508,3 +509,64 @@ def test_cli_reads_the_maps_it_wrote(tmp_path: Path, capsys: pytest.CaptureFixtu
         np.testing.assert_allclose(a["normal"], b["normal"], atol=1e-4)
     assert main([*base, "--out", str(second), "--depth", str(tmp_path / "none")]) == 2
     assert "is not a directory" in capsys.readouterr().err
+
+
+def test_depth_files_outside_their_folder_are_never_read(wall: Any, tmp_path: Path) -> None:
+    scene, depths, _ = wall
+    folder, outside = tmp_path / "maps", tmp_path / "outside"
+    folder.mkdir()
+    outside.mkdir()
+    for f, z in zip(scene.frames, depths, strict=True):
+        np.save(outside / f"{f.name}.npy", z)
+    for f in scene.frames[:2]:
+        (folder / f"{f.name}.npy").symlink_to(outside / f"{f.name}.npy")
+    with pytest.raises(FileFormatError, match="leads outside"):
+        read_depth_folder(folder, scene)
+    with pytest.raises(FileFormatError, match="leads outside"):
+        read_depth_map(folder / f"{scene.frames[0].name}.npy")
+    with pytest.raises(FileFormatError, match="leads outside"):
+        find_depth_file(folder, "../outside/v0.png")
+    inner = tmp_path / "inner"
+    inner.mkdir()
+    np.save(inner / "real.npy", depths[0])
+    (inner / "v0.png.npy").symlink_to(inner / "real.npy")  # a link inside the folder: fine
+    np.testing.assert_array_equal(read_depth_map(inner / "v0.png.npy"), depths[0])
+
+
+def test_depth_map_sizes_are_checked_before_the_data(wall: Any, tmp_path: Path) -> None:
+    scene, depths, _ = wall
+    for f, z in zip(scene.frames, depths, strict=True):
+        np.save(tmp_path / f"{f.name}.npy", z)
+    # a header declaring a map far larger than its image, with no data behind it
+    (tmp_path / "v1.png.npy").unlink()
+    (tmp_path / "v1.png.bin").write_bytes(b"8000&6000&1&" + b"\0" * 16)
+    with pytest.raises(FileFormatError, match=r"v1\.png\.bin.*8000x6000 pixels.*160x120"):
+        read_depth_folder(tmp_path, scene)
+    with pytest.raises(FileFormatError, match="holds 16 bytes of data"):
+        read_depth_map(tmp_path / "v1.png.bin")
+    for head in (b"-8&6&1&", b" 8&6&1&", b"8_0&6&1&"):  # int() would take these
+        (tmp_path / "v1.png.bin").write_bytes(head + b"\0" * 192)
+        with pytest.raises(FileFormatError, match="malformed COLMAP header"):
+            read_depth_map(tmp_path / "v1.png.bin")
+
+
+def test_aligned_depths_beyond_float32_are_refused(wall: Any, tmp_path: Path) -> None:
+    scene, depths, _ = wall
+    for f, z in zip(scene.frames, depths, strict=True):
+        np.save(tmp_path / f"{f.name}.npy", z * 1e-3)  # millimetres as metres: scale ~1000
+    bad = depths[0] * 1e-3
+    bad[5, 5] = 3e38
+    np.save(tmp_path / "v0.png.npy", bad)
+    with pytest.raises(FileFormatError, match=r"v0\.png\.npy.*exceed float32"):
+        read_depth_folder(tmp_path, scene)
+
+
+def test_batch_refuses_a_depth_folder_linked_from_outside(tmp_path: Path) -> None:
+    root, outside = tmp_path / "root", tmp_path / "outside"
+    (root / "a").mkdir(parents=True)
+    outside.mkdir()
+    (root / "a" / "x.jpg").touch()
+    (root / "a" / "maps").symlink_to(outside)
+    records = annotate_many(root, tmp_path / "out", depth="maps", progress=False, workers=1)
+    assert [r.status for r in records] == ["failed"]
+    assert "leads outside" in str(records[0].reason)

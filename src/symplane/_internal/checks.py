@@ -13,7 +13,7 @@ types, shapes and dtypes read metadata only and always run.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -24,9 +24,21 @@ from ..errors import (
     InvalidArgumentError,
     NonFiniteInputError,
     ShapeError,
+    SymplaneError,
 )
 from ..options import value_checks_enabled
-from .backend import all_finite, count_nonfinite, eye_like, is_float32, is_torch, namespace, promote
+from .backend import (
+    all_finite,
+    count_nonfinite,
+    eye_like,
+    is_float32,
+    is_torch,
+    namespace,
+    promote,
+    to_host,
+    xp_of,
+)
+from .types import FloatArray
 
 __all__ = [
     "as_float",
@@ -38,6 +50,7 @@ __all__ = [
     "check_fraction",
     "check_instance",
     "check_int",
+    "check_iterable",
     "check_normal_offset",
     "check_pairs",
     "check_point_normal",
@@ -164,6 +177,41 @@ def values_finite(*arrays: Any) -> bool:
     if not value_checks_enabled():
         return True
     return all(all_finite(a) for a in arrays)
+
+
+def full_range(
+    kernel: Callable[[Any, Any], Any], points: Any, offset: Any, func: str, name: str = "points"
+) -> Any:
+    """``kernel(points, offset)`` over the whole floating range, for a kernel of degree 1.
+
+    Signed distances ``n·x + d``, projections and reflections ``x - 2 (n·x + d) n`` are
+    homogeneous of degree 1 in ``(points, offset)``: ``f(c x, c d) = c f(x, d)``. On finite
+    input near the float maximum the direct evaluation can overflow in an intermediate
+    (``2 (n·x + d)``, a partial sum of ``n·x``) although the answer is representable; there the
+    whole evaluation is redone on ``(x, d) / 2**k``, exact powers of two that bring the largest
+    value to ``[0.5, 1)``, and scaled back. A result beyond the range is a
+    :class:`NonFiniteInputError`; NaN or infinite input propagates as before (nothing is
+    redone). The one check of the result is a sum (no temporary array): finite iff every entry
+    is, but for sums of finite values that overflow, which the rescaled evaluation then serves
+    too. Skipped with :func:`symplane.options.value_checks` off.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        out = kernel(points, offset)
+        if not value_checks_enabled() or bool(xp_of(out).isfinite(out.sum())):
+            return out
+    if not (all_finite(points) and all_finite(offset)):
+        return out
+    xp = xp_of(points)
+    top = max(float(xp.abs(points).max()), float(xp.abs(offset).max()), 1.0)
+    scale = math.ldexp(1.0, -math.frexp(top)[1])
+    with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+        out = kernel(points * scale, offset * scale) / scale
+    if not all_finite(out):
+        raise NonFiniteInputError(
+            f"{func}: the result overflows {out.dtype}: `{name}` or the plane offsets hold values "
+            "too large for it"
+        )
+    return out
 
 
 def raise_nonfinite(func: str, **arrays: Any) -> None:
@@ -352,13 +400,22 @@ def check_transform(
 
 
 # ------------------------------------------------------------------------------- options
-def as_generator(rng: int | np.random.Generator, func: str) -> np.random.Generator:
-    """``rng`` itself, or a new generator seeded with the int ``rng``."""
+def as_generator(rng: Any, func: str, *, allow_none: bool = True) -> np.random.Generator:
+    """A numpy Generator from ``rng``: a Generator, an int seed ``>= 0`` or None (fresh).
+
+    Anything else (a float, a bool, a string, a negative seed; None unless ``allow_none``) is
+    rejected by name.
+    """
     if isinstance(rng, np.random.Generator):
         return rng
-    if isinstance(rng, (int, np.integer)) and not isinstance(rng, bool):
-        return np.random.default_rng(check_int(rng, func, "rng", low=0))
-    raise ArgumentTypeError(f"{func}: `rng` must be an int seed or a numpy Generator; got {rng!r}")
+    if rng is None and allow_none:
+        return np.random.default_rng()
+    if isinstance(rng, bool | np.bool_) or not isinstance(rng, int | np.integer):
+        extra = ", a numpy Generator or None" if allow_none else " or a numpy Generator"
+        raise ArgumentTypeError(
+            f"{func}: `rng` must be an int seed{extra}; got {type(rng).__name__} {rng!r}"
+        )
+    return np.random.default_rng(check_int(rng, func, "rng", low=0))
 
 
 def check_real(
@@ -400,6 +457,11 @@ def check_real(
     return x
 
 
+def check_positive(value: float, func: str, name: str, *, allow_inf: bool = False) -> float:
+    """``value`` as a float, or an :class:`InvalidArgumentError` unless it is positive."""
+    return check_real(value, func, name, low=0.0, low_open=True, allow_inf=allow_inf)
+
+
 def check_int(
     value: Any, func: str, name: str, *, low: int | None = None, high: int | None = None
 ) -> int:
@@ -439,28 +501,90 @@ def check_instance(value: Any, cls: type, func: str, name: str) -> Any:
     return value
 
 
+def check_iterable(
+    value: Any, func: str, name: str, expected: str, *, show: bool = True
+) -> list[Any]:
+    """The items of ``value`` as a list, if it is an iterable other than a string or a mapping.
+
+    Else an :class:`ArgumentTypeError` "``{func}: `{name}` must be {expected}; got`` the type"
+    (and, with ``show``, the value's repr): a string would iterate over its characters and a
+    mapping over its keys, neither of which a caller of a sequence argument means.
+    """
+    if isinstance(value, str | bytes | Mapping) or not isinstance(value, Iterable):
+        got = f"{type(value).__name__} {value!r}" if show else type(value).__name__
+        raise ArgumentTypeError(f"{func}: `{name}` must be {expected}; got {got}")
+    return list(value)
+
+
 def check_fraction(value: Any, func: str, name: str) -> float:
     """A number in ``(0, 1]``."""
     return check_real(value, func, name, low=0.0, high=1.0, low_open=True)
 
 
-def check_size(size: Any, func: str) -> tuple[int, int]:
-    """An image size ``(height, width)`` from one positive int or a pair of them."""
+def check_size(
+    size: Any,
+    func: str,
+    *,
+    low: int = 1,
+    high: int | None = None,
+    error: type[SymplaneError] = InvalidArgumentError,
+) -> tuple[int, int]:
+    """An image size ``(height, width)`` from one int or a pair of ints in ``[low, high]``.
+
+    Bools and non-integers are refused. ``error`` is the class raised (the synthetic renderer's
+    sizes are a :class:`ShapeError`, as documented there).
+    """
     pair = size if isinstance(size, (tuple, list)) else (size, size)
-    if len(pair) != 2:
-        raise InvalidArgumentError(
-            f"{func}: `size` must be an int or a pair (height, width); got {size!r}"
+    ints = len(pair) == 2 and all(
+        isinstance(s, (int, np.integer)) and not isinstance(s, bool) for s in pair
+    )
+    if not ints:
+        raise error(
+            f"{func}: `size` must be an int or a (height, width) pair of ints; got {size!r}"
         )
-    out = []
-    for s in pair:
-        if isinstance(s, bool) or not isinstance(s, (int, np.integer)) or s < 1:
-            raise InvalidArgumentError(
-                f"{func}: `size` must be a positive int or a pair of them; got {size!r}"
-            )
-        out.append(int(s))
-    return out[0], out[1]
+    hw = (int(pair[0]), int(pair[1]))
+    if min(hw) < low or (high is not None and max(hw) > high):
+        bound = f">= {low}" if high is None else f"between {low} and {high}"
+        raise error(f"{func}: `size` must be {bound} pixels per side; got (height, width) = {hw}")
+    return hw
 
 
 def check_amount(value: Any, func: str, name: str) -> float:
     """A finite number ``>= 0``."""
     return check_real(value, func, name, low=0.0)
+
+
+# ------------------------------------------------------------ float64 host arrays
+def host_f64(x: Any, func: str, name: str) -> FloatArray:
+    """``x`` as a float64 numpy array (tensors are detached and moved to the host).
+
+    Complex, non-numeric (strings, objects) and ragged input are typed errors: a complex array
+    would otherwise lose its imaginary part without a word. NaN and inf are kept.
+    """
+    try:
+        a = to_host(x, widen_half=True)
+    except (TypeError, ValueError):  # ragged nested lists
+        raise ShapeError(f"{func}: `{name}` must be a rectangular numeric array") from None
+    if a.dtype.kind == "c":
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {a.dtype}")
+    if a.dtype.kind not in "biuf":
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a real numeric array; got dtype {a.dtype}"
+        )
+    return a.astype(np.float64, copy=False)
+
+
+def as_f64(x: Any, func: str, name: str) -> FloatArray:
+    """:func:`host_f64`, which must be finite."""
+    a = host_f64(x, func, name)
+    if not np.isfinite(a).all():
+        raise NonFiniteInputError(f"{func}: `{name}` must be finite")
+    return a
+
+
+def host_points(x: Any, func: str, name: str, width: int) -> FloatArray:
+    """A finite float64 host array whose last axis has size ``width`` (:func:`as_f64`)."""
+    a = as_f64(x, func, name)
+    if a.ndim < 1 or a.shape[-1] != width:
+        raise ShapeError(f"{func}: `{name}` must have shape (..., {width}); got {a.shape}")
+    return a

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from .._planes import angles_deg
+from ..plane._sets import angles_deg
 from .candidates import PairCandidate
 
 __all__ = ["Diagnosis", "diagnose"]

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from .._types import BoolArray, FloatArray
+from .._internal.types import BoolArray, FloatArray
 from ..errors import InvalidArgumentError, ShapeError
 from ._options import real_array
 

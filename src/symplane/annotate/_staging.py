@@ -17,10 +17,15 @@ import re
 import secrets
 import shutil
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from . import depth_io, export
-from .pipeline import SceneAnnotation
-from .scene import SceneImages
+from ._pictures import export_scene_3d, save_plane_overlays
+from .depth_io import write_depth_maps
+from .export import write_annotation_json
+
+if TYPE_CHECKING:
+    from .pipeline import SceneAnnotation
+    from .scene import SceneImages
 
 __all__ = [
     "DEPTH_FOLDER",
@@ -33,7 +38,7 @@ __all__ = [
 ]
 
 # The names of staging folders (``.symplane-<label>-<8 hex>.tmp``) and of the temporary files
-# of the atomic writes (``.<name>.<8 hex>.tmp``, symplane._io): nothing else is named so.
+# of the atomic writes (``.<name>.<8 hex>.tmp``, symplane._internal.io): nothing else is named so.
 _LEFTOVER = re.compile(r"^\.(symplane-.+-|.+\.)[0-9a-f]{8}\.tmp$")
 
 
@@ -98,18 +103,18 @@ def write_outputs(
         json_dir = staging_folder(out.parent, out.name)
         staged.append(json_dir)
         maps = DEPTH_FOLDER if annotation.depth is not None else None
-        export.write_annotation_json(json_dir / out.name, annotation, dense, depth_folder=maps)
+        write_annotation_json(json_dir / out.name, annotation, dense, depth_folder=maps)
         if annotation.depth is not None:
             depth_dir = staging_folder(out.parent / DEPTH_FOLDER, DEPTH_FOLDER)
             staged.append(depth_dir)
-            depth_io.write_depth_maps(depth_dir, annotation.depth)
+            write_depth_maps(depth_dir, annotation.depth)
             commit_folder(depth_dir, out.parent / DEPTH_FOLDER)
         if viz is not None:
             viz_dir = staging_folder(viz, viz.name)
             staged.append(viz_dir)
-            export.save_plane_overlays(scene, annotation, viz_dir)
-            export.export_scene_3d(scene, annotation, viz_dir / "scene.glb")
-            export.export_scene_3d(scene, annotation, viz_dir / "scene.ply")
+            save_plane_overlays(scene, annotation, viz_dir)
+            export_scene_3d(scene, annotation, viz_dir / "scene.glb")
+            export_scene_3d(scene, annotation, viz_dir / "scene.ply")
             commit_folder(viz_dir, viz)
         out.parent.mkdir(parents=True, exist_ok=True)
         os.replace(json_dir / out.name, out)

@@ -75,9 +75,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance, check_int, check_real
-from .._optional import require
-from .._types import BoolArray, FloatArray
+from .._internal.checks import check_instance, check_int, check_real
+from .._internal.optional import require
+from .._internal.types import BoolArray, FloatArray
 from ..camera import scale_intrinsics
 from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._distortion import pixel_rays

@@ -24,6 +24,14 @@ In every form 0 means no depth. A file must cover its image: the image's size or
 downscale of it (:func:`~symplane.annotate.scene.is_resized_size`); its depths must be finite
 and non-negative. Anything else is an error naming the file.
 
+**Hostile files** (the promises of the Guarantees page): the size a file declares (the COLMAP
+header, the ``.npy`` header, the PNG's ``IHDR`` with every chunk's CRC checked) is checked
+against :data:`symplane.errors.MAX_IMAGE_PIXELS`, and in a folder against its image, before
+any data is read or decoded; a file over :data:`symplane.errors.MAX_FILE_BYTES` is refused
+unread; ``.npy`` pickles are never loaded; only regular files are opened, and nothing outside
+the folder is read, whether an image name leads there or a symbolic link does (a standalone
+file: nothing outside its own folder).
+
 **Scale alignment.** Depth made elsewhere is in its own units (metres, millimetres, an
 arbitrary scale); the SfM frame has its own arbitrary scale. Each map is multiplied by the
 factor ``s = median(z_sfm / z_map)`` over the SfM points the image observes, where ``z_sfm`` is
@@ -40,16 +48,27 @@ from __future__ import annotations
 import io
 import os
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from .._checks import check_instance
-from .._io import _png_header, check_image_size, inside, load_npy, require_file, write_bytes_atomic
-from .._optional import require
-from .._types import FloatArray
+from .. import errors
+from .._internal.checks import check_instance
+from .._internal.io import (
+    check_image_size,
+    inside,
+    load_npy,
+    npy_header,
+    png_header,
+    require_file,
+    within,
+    write_bytes_atomic,
+)
+from .._internal.optional import require
+from .._internal.types import FloatArray
 from ..errors import AnnotationInputError, FileFormatError, InvalidArgumentError
 from ._options import check_bool, check_path
 from ._settings import ExecutorLike, check_executor, check_workers
@@ -75,6 +94,9 @@ _HEADER_MAX = 64
 # Pixels of a frame's own depth map sampled as alignment points when it has no SfM points.
 _DEPTH_SAMPLES = 4000
 _MM = 1000.0
+# Digits in one number of the COLMAP header: far more than any allowed size.
+_HEADER_DIGITS = 12
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
 
 
 def _candidates(folder: Path, name: str) -> list[Path]:
@@ -115,6 +137,9 @@ def find_depth_file(folder: str | Path, name: str) -> Path:
     ------
     AnnotationInputError
         If the folder holds none of the forms, naming the image and the files looked for.
+    FileFormatError
+        If the image name leads outside ``folder`` (absolute, ``..``), or a file looked for is
+        a symbolic link that does.
     InvalidArgumentError
         If ``folder`` is not a path (:class:`ArgumentTypeError`).
 
@@ -135,6 +160,8 @@ def find_depth_file(folder: str | Path, name: str) -> Path:
     inside(root, str(name), func, "the image name")
     tried = _candidates(root, str(name))
     for p in tried:
+        if p.is_symlink():
+            within(root, p, func)  # a link out of the folder is not followed
         if p.is_file():
             return p
     raise AnnotationInputError(
@@ -148,20 +175,53 @@ def _bad(path: Path, func: str, why: str) -> FileFormatError:
     return FileFormatError(f"{func}: {str(path)!r} {why}")
 
 
-def _read_colmap_bin(path: Path, func: str) -> FloatArray:
-    raw = path.read_bytes()
+_SizeCheck = Callable[[int, int], None]
+
+
+def _read_bytes(path: Path, func: str) -> bytes:
+    """The bytes of a regular file of at most ``MAX_FILE_BYTES`` (checked before reading)."""
+    size = path.stat().st_size
+    if size > errors.MAX_FILE_BYTES:
+        raise _bad(
+            path,
+            func,
+            f"is {size} bytes, more than symplane.errors.MAX_FILE_BYTES = {errors.MAX_FILE_BYTES}",
+        )
+    with open(path, "rb") as fh:
+        raw = fh.read(errors.MAX_FILE_BYTES + 1)
+    if len(raw) > errors.MAX_FILE_BYTES:  # it grew since stat()
+        raise _bad(path, func, "is larger than symplane.errors.MAX_FILE_BYTES")
+    return raw
+
+
+def _declared(path: Path, func: str, height: int, width: int, fits: _SizeCheck | None) -> None:
+    """The size a header declares: within the pixel limit, and what the caller expects."""
+    check_image_size(height, width, f"{func}: {str(path)!r}")
+    if fits is not None:
+        fits(height, width)
+
+
+def _colmap_header(raw: bytes, path: Path, func: str) -> tuple[int, int, int, int]:
+    """``(width, height, channels, data offset)`` of a COLMAP dense map's text header."""
     head = raw[:_HEADER_MAX]
     ends = [i for i, b in enumerate(head) if b == ord("&")][:3]
     if len(ends) < 3:
         raise _bad(path, func, "is not a COLMAP depth map (no 'width&height&channels&' header)")
-    try:
-        width, height, channels = (int(x) for x in head[: ends[2]].decode("ascii").split("&"))
-    except (UnicodeDecodeError, ValueError):
-        raise _bad(path, func, f"has a malformed COLMAP header {head[: ends[2] + 1]!r}") from None
+    parts = head[: ends[2]].split(b"&")
+    # ASCII digits only: int() would also take signs, spaces and underscores
+    if not all(p.isdigit() and len(p) <= _HEADER_DIGITS for p in parts):
+        raise _bad(path, func, f"has a malformed COLMAP header {head[: ends[2] + 1]!r}")
+    width, height, channels = (int(p) for p in parts)
+    return width, height, channels, ends[2] + 1
+
+
+def _read_colmap_bin(path: Path, func: str, fits: _SizeCheck | None) -> FloatArray:
+    raw = _read_bytes(path, func)
+    width, height, channels, start = _colmap_header(raw, path, func)
     if channels != 1:
         raise _bad(path, func, f"has {channels} channels; a depth map has 1 (a normal map?)")
-    check_image_size(height, width, f"{func}: {str(path)!r}")
-    data = raw[ends[2] + 1 :]
+    _declared(path, func, height, width, fits)
+    data = raw[start:]
     if len(data) != 4 * width * height:
         raise _bad(
             path,
@@ -174,39 +234,19 @@ def _read_colmap_bin(path: Path, func: str) -> FloatArray:
     return out
 
 
-def _npy_shape(path: Path, func: str) -> tuple[int, ...]:
-    """The shape a ``.npy`` header declares (nothing else is read)."""
-    try:
-        with open(path, "rb") as fh:
-            version = np.lib.format.read_magic(fh)
-            if version == (1, 0):
-                shape = np.lib.format.read_array_header_1_0(fh)[0]
-            elif version == (2, 0):
-                shape = np.lib.format.read_array_header_2_0(fh)[0]
-            else:
-                raise _bad(path, func, f"has .npy version {version}; expected 1.0 or 2.0")
-    except FileFormatError:
-        raise
-    except (ValueError, OSError, EOFError) as err:
-        raise _bad(path, func, f"is not a valid .npy file ({err})") from None
-    return tuple(int(n) for n in shape)
-
-
-def _read_npy(path: Path, func: str) -> FloatArray:
-    shape = _npy_shape(path, func)
-    if len(shape) == 3 and shape[2] == 1:
-        pass
-    elif len(shape) != 2:
+def _read_npy(path: Path, func: str, fits: _SizeCheck | None) -> FloatArray:
+    shape = npy_header(path, func, kinds="fiu")  # no pickles, nothing but the header read
+    if not (len(shape) == 2 or (len(shape) == 3 and shape[2] == 1)):
         raise _bad(path, func, f"holds an array of shape {shape}; a depth map is (H, W)")
-    check_image_size(shape[0], shape[1], f"{func}: {str(path)!r}")
+    _declared(path, func, shape[0], shape[1], fits)
     arr = load_npy(path, func, shape=shape, kinds="fiu")
     return np.asarray(arr, dtype=np.float64).reshape(shape[0], shape[1])
 
 
-def _read_png16(path: Path, func: str) -> FloatArray:
-    raw = path.read_bytes()
+def _read_png16(path: Path, func: str, fits: _SizeCheck | None) -> FloatArray:
+    raw = _read_bytes(path, func)
     where = f"{func}: {str(path)!r}"
-    _, (width, height, depth, colour, _) = _png_header(raw, where)
+    _, (width, height, depth, colour, _) = png_header(raw, where)  # every chunk's CRC checked
     if depth != 16 or colour != 0:
         raise _bad(
             path,
@@ -214,13 +254,45 @@ def _read_png16(path: Path, func: str) -> FloatArray:
             f"must be a 16-bit grayscale PNG of millimetres; got bit depth {depth}, colour "
             f"type {colour}",
         )
-    check_image_size(height, width, where)
+    _declared(path, func, height, width, fits)
     cv2 = require("cv2", func)
-    img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)
+    try:
+        img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)
+    except cv2.error as err:  # a header that passed, and a body OpenCV refuses
+        raise _bad(path, func, f"cannot be decoded as a 16-bit PNG ({err})") from None
     if img is None or img.dtype != np.uint16 or img.shape != (height, width):
         raise _bad(path, func, "cannot be decoded as a 16-bit PNG (truncated or corrupt?)")
     out: FloatArray = img.astype(np.float64) / _MM
     return out
+
+
+_READERS = {".bin": _read_colmap_bin, ".npy": _read_npy, ".png": _read_png16}
+
+
+def _read_map(p: Path, func: str, fits: _SizeCheck | None = None) -> FloatArray:
+    """One checked map (``read_depth_map``); ``fits`` checks the declared size before reading."""
+    reader = _READERS.get(p.suffix.lower())
+    if reader is None:
+        raise InvalidArgumentError(
+            f"{func}: {str(p)!r} is not a depth map file (.bin COLMAP, .npy, .png 16-bit mm)"
+        )
+    if p.exists() and not p.is_file():  # a FIFO, a socket or a folder is never opened
+        raise _bad(p, func, "is not a regular file")
+    require_file(p, func)
+    z = reader(p, func, fits)
+    finite = np.isfinite(z)
+    if not finite.all():
+        bad = int((~finite).sum())
+        raise _bad(p, func, f"holds {bad} non-finite depth(s) (NaN or inf); use 0 for no depth")
+    neg = z < 0
+    if neg.any():
+        raise _bad(
+            p,
+            func,
+            f"holds {int(neg.sum())} negative depth(s) (the least {float(z.min()):g}); use 0 "
+            "for no depth",
+        )
+    return z
 
 
 def read_depth_map(path: str | Path) -> FloatArray:
@@ -241,10 +313,12 @@ def read_depth_map(path: str | Path) -> FloatArray:
     FileNotFoundError
         If the file does not exist.
     FileFormatError
-        If the file is not a depth map of its format (a malformed header, a wrong channel or
-        bit depth, truncated data, a header declaring more than
-        :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels), or holds non-finite or negative
-        depths; the message names the file.
+        If the file is not a regular file (a FIFO is never opened), is not a depth map of its
+        format (a malformed header, a wrong channel or bit depth, a PNG chunk failing its CRC,
+        truncated data, a COLMAP map with bytes after its data, a header declaring more than
+        :data:`symplane.errors.MAX_IMAGE_PIXELS` pixels, a pickled or non-numeric ``.npy``,
+        more than :data:`symplane.errors.MAX_FILE_BYTES` bytes), holds non-finite or negative
+        depths, or is a symbolic link that leads out of its folder; the message names the file.
     InvalidArgumentError
         If the suffix is none of ``.bin``, ``.npy``, ``.png`` (or ``path`` is not a path).
 
@@ -267,31 +341,9 @@ def read_depth_map(path: str | Path) -> FloatArray:
     symplane.errors.FileFormatError: read_depth_map: '...a.jpg.bin' holds 1 negative depth(s) ...
     """
     func = "read_depth_map"
-    p = require_file(check_path(path, func, "path"), func)
-    suffix = p.suffix.lower()
-    if suffix == ".bin":
-        z = _read_colmap_bin(p, func)
-    elif suffix == ".npy":
-        z = _read_npy(p, func)
-    elif suffix == ".png":
-        z = _read_png16(p, func)
-    else:
-        raise InvalidArgumentError(
-            f"{func}: {str(p)!r} is not a depth map file (.bin COLMAP, .npy, .png 16-bit mm)"
-        )
-    finite = np.isfinite(z)
-    if not finite.all():
-        bad = int((~finite).sum())
-        raise _bad(p, func, f"holds {bad} non-finite depth(s) (NaN or inf); use 0 for no depth")
-    neg = z < 0
-    if neg.any():
-        raise _bad(
-            p,
-            func,
-            f"holds {int(neg.sum())} negative depth(s) (the least {float(z.min()):g}); use 0 "
-            "for no depth",
-        )
-    return z
+    p = check_path(path, func, "path")
+    within(p.parent, p, func)  # a link that leads out of the file's folder is not followed
+    return _read_map(p, func)
 
 
 # --------------------------------------------------------------------------- a folder
@@ -324,6 +376,20 @@ def _alignment_samples(frame: Frame, z: FloatArray) -> tuple[FloatArray, FloatAr
     return np.zeros(0), np.zeros(0)
 
 
+def _covers(path: Path, frame: Frame, func: str) -> _SizeCheck:
+    """The check that a declared map size is its image's or a uniform downscale of it."""
+
+    def fits(height: int, width: int) -> None:
+        if not is_resized_size(height, width, frame.height, frame.width):
+            raise FileFormatError(
+                f"{func}: {str(path)!r} is {width}x{height} pixels, but image {frame.name!r} "
+                f"is {frame.width}x{frame.height}; a depth map must be the image's size or a "
+                "uniform downscale of it"
+            )
+
+    return fits
+
+
 def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = True) -> DepthMaps:
     """The depth maps of a scene's frames from a folder, scale-aligned to its SfM points.
 
@@ -349,8 +415,10 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
         If ``folder`` is not a directory, misses an image's map (the message names the image
         and the files looked for), or no frame can be aligned (no SfM points, no depth).
     FileFormatError
-        If a map is not the size of its image nor a uniform downscale of it, or is not a valid
-        depth map (:func:`read_depth_map`); the message names the file.
+        If a map is not the size of its image nor a uniform downscale of it (checked from its
+        header, before its data is read), is not a valid depth map (:func:`read_depth_map`),
+        lies outside ``folder`` (:func:`find_depth_file`), or its depths exceed float32 once
+        aligned; the message names the file.
     InvalidArgumentError
         If ``folder`` is not a path or ``align`` not a bool (:class:`ArgumentTypeError`).
 
@@ -381,18 +449,11 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
     for f in scene.frames:
         t0 = time.perf_counter()
         p = find_depth_file(root, f.name)
-        z = read_depth_map(p)
-        if not is_resized_size(z.shape[0], z.shape[1], f.height, f.width):
-            raise FileFormatError(
-                f"{func}: {str(p)!r} is {z.shape[1]}x{z.shape[0]} pixels, but image {f.name!r} "
-                f"is {f.width}x{f.height}; a depth map must be the image's size or a uniform "
-                "downscale of it"
-            )
-        raw.append(z)
+        raw.append(_read_map(p, func, _covers(p, f, func)))
         files.append(p)
         seconds.append(time.perf_counter() - t0)
     scales, counts, errors = _align(scene, raw, align, root, func)
-    maps = [(s * z).astype(np.float32) for s, z in zip(scales, raw, strict=True)]
+    maps = [_scaled(s, z, p, func) for s, z, p in zip(scales, raw, files, strict=True)]
     records = []
     for k, f in enumerate(scene.frames):
         own = counts[k] >= MIN_ALIGN_POINTS
@@ -414,6 +475,19 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
             )
         )
     return DepthMaps("folder", maps, records, {"folder": str(root), "aligned": align})
+
+
+def _scaled(scale: float, z: FloatArray, path: Path, func: str) -> npt.NDArray[np.float32]:
+    """``scale * z`` as float32; a depth that the factor takes past float32 is an error."""
+    out = scale * z
+    if out.size and float(out.max()) > _FLOAT32_MAX:
+        raise _bad(
+            path,
+            func,
+            f"holds depths up to {float(z.max()):g}; scaled by {scale:g} to the SfM frame they "
+            "exceed float32 (a map of mixed or wrong units?)",
+        )
+    return out.astype(np.float32)
 
 
 def _align(

@@ -51,12 +51,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_finite, check_fraction, check_instance, check_int, check_real
-from .._pinhole import check_rigid_pose
-from .._planes import check_plane
-from .._types import BoolArray, FloatArray, IntArray
+from .._internal.checks import check_finite, check_fraction, check_instance, check_int, check_real
+from .._internal.types import BoolArray, FloatArray, IntArray
+from ..camera._pinhole import check_rigid_pose
 from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ..plane import Plane
+from ..plane._sets import check_plane
 from ..visibility import plane_side_counts
 from ._distortion import pixel_rays
 from .pipeline import SceneAnnotation

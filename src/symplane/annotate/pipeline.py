@@ -11,12 +11,12 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._checks import check_instance, check_int, check_real
-from .._planes import angles_deg
-from .._types import FloatArray, IntArray
+from .._internal.checks import check_instance, check_int, check_real
+from .._internal.types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import ArgumentTypeError
 from ..plane import Plane
+from ..plane._sets import angles_deg
 from ._diagnosis import Diagnosis, diagnose
 from ._options import check_bool, check_callable, optional_real
 from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_pairs, resolve_run

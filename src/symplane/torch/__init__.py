@@ -18,7 +18,7 @@ imports it. Contents:
 
 from __future__ import annotations
 
-from .._optional import require_torch
+from .._internal.optional import require_torch
 
 require_torch("symplane.torch")
 
@@ -31,16 +31,18 @@ from .direct import (  # noqa: E402
 )
 from .extract import (  # noqa: E402
     DEFAULT_CONF_THRESHOLD,
+    DEFAULT_LOGIT_THRESHOLD,
     PlaneDetections,
     extract_detections,
     extract_planes,
 )
-from .head import DPTHead, SymmetryHead  # noqa: E402
+from .head import DPTHead, SymmetryHead, SymmetryHeadConfig  # noqa: E402
 from .loss import SymmetryCriterion, SymmetryMatcher, SymmetryTarget  # noqa: E402
 from .vggt import FrozenBackboneDetector, VGGTLoadReport, load_vggt_point_head  # noqa: E402
 
 __all__ = [
     "DEFAULT_CONF_THRESHOLD",
+    "DEFAULT_LOGIT_THRESHOLD",
     "DPTHead",
     "DirectCriterion",
     "DirectMatcher",
@@ -49,6 +51,7 @@ __all__ = [
     "PlaneDetections",
     "SymmetryCriterion",
     "SymmetryHead",
+    "SymmetryHeadConfig",
     "SymmetryMatcher",
     "SymmetryTarget",
     "TinyAggregator",

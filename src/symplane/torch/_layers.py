@@ -16,11 +16,10 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from .._checks import check_int
+from .._internal.checks import check_int
 from ..errors import InvalidArgumentError, ShapeError
-from ._inputs import (
+from ._checks import (
     check_bool,
-    check_dropout,
     check_int_seq,
     check_size_pair,
     check_tensor,
@@ -28,6 +27,7 @@ from ._inputs import (
 )
 
 __all__ = [
+    "DPT_OPTIONS",
     "DPTBase",
     "FusionBlock",
     "MemoryQueries",
@@ -37,9 +37,7 @@ __all__ = [
     "check_token_shape",
     "conv1x1",
     "grid_tokens",
-    "image_hw",
     "inv_log",
-    "memory_layer",
     "mlp",
     "resize",
     "sincos_grid",
@@ -142,30 +140,6 @@ def grid_tokens(tokens: Tensor, start: int, ph: int, pw: int) -> Tensor:
     return patches.reshape(b * s, ph * pw, c).transpose(1, 2).reshape(b * s, c, ph, pw)
 
 
-def image_hw(
-    images: Tensor | None, image_size: tuple[int, int] | None, patch_size: int, func: str
-) -> tuple[int, int]:
-    """``(H, W)`` from ``images [.., 3, H, W]`` or ``image_size``; both multiples of the patch."""
-    if (images is None) == (image_size is None):
-        raise InvalidArgumentError(f"{func}: give exactly one of `images` and `image_size`")
-    if image_size is not None:
-        name = "image_size"
-        h, w = check_size_pair(image_size, func)
-    else:
-        name = "images"
-        # only the shape is read, so any dtype will do
-        x = check_tensor(
-            images, func, name, ndim=(4, 5), spec="[B, S, 3, H, W] or [S, 3, H, W]", real=False
-        )
-        h, w = int(x.shape[-2]), int(x.shape[-1])
-    if h <= 0 or w <= 0 or h % patch_size or w % patch_size:
-        raise ShapeError(
-            f"{func}: the height and width of `{name}` must be positive multiples of "
-            f"patch_size = {patch_size}; got {h}×{w}"
-        )
-    return h, w
-
-
 def check_token_shape(
     t: Tensor, start: int, ph: int, pw: int, dim: int, func: str, where: str
 ) -> None:
@@ -180,16 +154,6 @@ def check_token_shape(
             f"{func}: `aggregated_tokens_list{where}` must have shape [B, S, {want}, {dim}] "
             f"(patch_start_idx = {start} plus {ph}×{pw} patches); got {tuple(t.shape)}"
         )
-
-
-def memory_layer(tokens: Sequence[Tensor], layer: int, func: str) -> Tensor:
-    """The token tensor of layer ``layer`` (a head's ``memory_layer_idx``), range-checked."""
-    n = len(tokens)
-    if not -n <= layer < n:
-        raise ShapeError(
-            f"{func}: memory_layer_idx = {layer} is out of range for a list of {n} tensors"
-        )
-    return tokens[layer]
 
 
 def value_activation(x: Tensor, kind: str) -> Tensor:
@@ -280,6 +244,19 @@ class _Scratch(nn.Module):
         self.output_conv2 = nn.Sequential(
             nn.Conv2d(half, 32, 3, padding=1), nn.ReLU(), nn.Conv2d(32, output_dim, 1)
         )
+
+
+#: The keyword options of :class:`DPTBase` that size a DPT decoder, by the names a head's
+#: config gives them (:class:`~symplane.torch.SymmetryHeadConfig` has a field of each name).
+DPT_OPTIONS = (
+    "dim_in",
+    "features",
+    "out_channels",
+    "intermediate_layer_idx",
+    "patch_size",
+    "pos_embed",
+    "down_ratio",
+)
 
 
 class DPTBase(nn.Module):
@@ -528,10 +505,15 @@ class QueryDecoder(nn.Module):
 
 
 class MemoryQueries(nn.Module):
-    """Memory projection, learned instance queries and their decoder (shared by both heads)."""
+    """Memory projection, learned instance queries and their decoder (shared by both heads).
+
+    The arguments are checked: the head checks ``num_queries`` and ``embed_dim`` and the rest
+    with :func:`~symplane.torch._checks.check_query_decoder`.
+    """
 
     def __init__(
         self,
+        *,
         memory_dim: int,
         num_queries: int,
         embed_dim: int,
@@ -539,21 +521,8 @@ class MemoryQueries(nn.Module):
         num_heads: int,
         ffn_dim: int,
         dropout: float,
-        owner: str,
     ) -> None:
         super().__init__()
-        memory_dim = check_int(memory_dim, owner, "memory_dim", low=1)
-        num_queries = check_int(num_queries, owner, "num_queries", low=1)
-        embed_dim = check_int(embed_dim, owner, "embed_dim", low=1)
-        decoder_layers = check_int(decoder_layers, owner, "decoder_layers", low=0)
-        num_heads = check_int(num_heads, owner, "num_heads", low=1)
-        ffn_dim = check_int(ffn_dim, owner, "ffn_dim", low=1)
-        dropout = check_dropout(dropout, owner)
-        if embed_dim % num_heads != 0 or embed_dim % 4 != 0:
-            raise InvalidArgumentError(
-                f"{owner}: `embed_dim` must be a multiple of `num_heads` and of 4; got "
-                f"embed_dim = {embed_dim}, num_heads = {num_heads}"
-            )
         self.memory_dim = int(memory_dim)
         self.embed_dim = int(embed_dim)
         self.num_queries = int(num_queries)

@@ -23,18 +23,19 @@ from typing import TypedDict
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_bool, check_instance
-from ..errors import ShapeError
-from ._inputs import check_tensor
-from ._loss_inputs import (
-    check_positive,
+from .._internal.checks import check_bool, check_instance, values_finite
+from ..errors import NonFiniteInputError, ShapeError
+from ._checks import (
+    check_positive_values,
+    check_target_maps,
+    check_tensor,
     head_outputs,
     optional_count,
     optional_seed,
     symmetry_targets,
     weight,
 )
-from ._matching import assign, attached_zero, finite_cost, matched, matched_bce
+from ._matching import assign, attached_zero, finite_cost, matched, matched_bce, num_matched
 
 __all__ = ["SymmetryCriterion", "SymmetryMatcher", "SymmetryTarget"]
 
@@ -59,7 +60,7 @@ def _check(
     b, _, h, w = (int(v) for v in sdf.shape)
     pairs = symmetry_targets(targets, b, h, w, func)
     # log(c) and c·|ŝ - s| need c > 0 (the head's 1 + exp(·) is >= 1); NaN fails this too
-    check_positive(conf, func, "outputs['conf']", "the loss takes its log")
+    check_positive_values(conf, func, "outputs['conf']", "the loss takes its log")
     return sdf, conf, logits, pairs
 
 
@@ -178,15 +179,8 @@ class SymmetryMatcher(nn.Module):
                 f"{func}: `sdf`, `conf` and `logits` must have shapes [M, H, W], [M, H, W] and "
                 f"[M]; got {tuple(sdf.shape)}, {tuple(conf.shape)} and {tuple(logits.shape)}"
             )
-        if target_sdf.ndim != 3 or tuple(target_sdf.shape[1:]) != (h, w):
-            raise ShapeError(
-                f"{func}: `target_sdf` must have shape [N, {h}, {w}]; got {tuple(target_sdf.shape)}"
-            )
-        if tuple(valid.shape) != (h, w):
-            raise ShapeError(
-                f"{func}: `valid` must have shape [{h}, {w}]; got {tuple(valid.shape)}"
-            )
-        check_positive(conf, func, "conf", "the cost takes its log")
+        check_target_maps(target_sdf, valid, h, w, func, ("target_sdf", "valid"))
+        check_positive_values(conf, func, "conf", "the cost takes its log")
         return self._cost(sdf, conf, logits, target_sdf, valid)
 
     def _cost(
@@ -352,7 +346,6 @@ class SymmetryCriterion(nn.Module):
         - see the class docstring
         """
         sdf, conf, logits, pairs = _check(outputs, targets, "SymmetryCriterion")
-        b, m = int(sdf.shape[0]), int(sdf.shape[1])
         indices = self.matcher(outputs, targets)
         total = attached_zero(sdf, conf)
         l1 = total.detach().clone()
@@ -370,11 +363,16 @@ class SymmetryCriterion(nn.Module):
             err = (s - g).abs()
             total = total + (c * err - self.alpha * torch.log(c)).mean(dim=1).sum()
             l1 = l1 + err.detach().mean(dim=1).sum()
-        count = sum(int(src.numel()) for src, _ in indices)
+        count = num_matched(indices)
         denom = max(count, 1)
         loss_sdf = total / denom
-        loss_cls = matched_bce(logits, indices, b, m, self.neg_weight)
+        loss_cls = matched_bce(logits, indices, self.neg_weight)
         loss = self.weight_sdf * loss_sdf + self.weight_cls * loss_cls
+        if not values_finite(loss):  # finite (checked) inputs: the sums overflowed
+            raise NonFiniteInputError(
+                f"SymmetryCriterion: the loss overflows {loss.dtype}; `outputs.sdf`, "
+                "`outputs.conf` or the targets' `sdf` hold values too large"
+            )
         return {
             "loss": loss,
             "loss_sdf": loss_sdf,
