@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from symplane import Plane
@@ -287,12 +287,15 @@ def test_pixel_rays_match_opencv() -> None:
 
 
 @given(scale=st.floats(0.05, 1.0), hw=st.tuples(st.integers(50, 4000), st.integers(50, 4000)))
+@example(scale=0.25, hw=(110, 113))  # both sides round to 28: the transpose is the same size
 def test_resized_sizes_are_recognised(scale: float, hw: tuple[int, int]) -> None:
     h, w = hw
     small = (max(1, round(h * scale)), max(1, round(w * scale)))
     assert is_resized_size(small[0], small[1], h, w)
-    if abs(h - w) > 2 and min(small) > 4:
-        assert not is_resized_size(small[1], small[0], h, w)  # transposed
+    # Transposed: refused once the sides differ by more than the rounding can explain
+    # (|small_h - small_w| > 2 gives s |h - w| > 1, beyond the tolerance of (h + w) / 2).
+    if abs(small[0] - small[1]) > 2:
+        assert not is_resized_size(small[1], small[0], h, w)
 
 
 # --------------------------------------------------------------------------- lifting, labels

@@ -380,7 +380,8 @@ def _covers(path: Path, frame: Frame, func: str) -> _SizeCheck:
     """The check that a declared map size is its image's or a uniform downscale of it."""
 
     def fits(height: int, width: int) -> None:
-        if not is_resized_size(height, width, frame.height, frame.width):
+        larger = height > frame.height or width > frame.width  # a downscale, never more
+        if larger or not is_resized_size(height, width, frame.height, frame.width):
             raise FileFormatError(
                 f"{func}: {str(path)!r} is {width}x{height} pixels, but image {frame.name!r} "
                 f"is {frame.width}x{frame.height}; a depth map must be the image's size or a "
