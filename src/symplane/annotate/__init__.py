@@ -9,7 +9,9 @@ The paper's dataset-curation pipeline as reusable parts: pair selection
 (:func:`annotate_scene`), COLMAP input (:mod:`~symplane.annotate.colmap`) and exports
 (:mod:`~symplane.annotate.export`). :func:`load_scene_images` turns a folder (a saved synthetic
 scene, or photos with or without a COLMAP model) into the :class:`SceneImages` to annotate;
-:func:`annotate_many` (:mod:`~symplane.annotate.batch`) annotates a folder of such scenes.
+:func:`annotate_many` (:mod:`~symplane.annotate.batch`) annotates a folder of such scenes;
+:func:`training_samples` (:mod:`~symplane.annotate.training`) turns an annotated scene into
+the detector's training samples.
 
 Importing this package imports neither OpenCV, pycolmap nor trimesh; they are loaded when used
 (``pip install 'symplane[annotate,colmap]'``).
@@ -52,6 +54,7 @@ from .scene import (
     read_image,
     scene_from_views,
 )
+from .training import training_samples
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -103,5 +106,6 @@ __all__ = [
     "scene_from_views",
     "select_pairs",
     "stereo_depth",
+    "training_samples",
     "write_depth_maps",
 ]
