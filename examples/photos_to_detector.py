@@ -40,9 +40,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 import torch
 
-import symplane.annotate
 from symplane import sdf_targets
-from symplane.annotate import annotate_scene, load_scene_images
+from symplane.annotate import annotate_scene, load_scene_images, write_depth_maps
 from symplane.annotate.export import write_annotation_json
 from symplane.augment import fit_size, normalize_scale
 from symplane.cli import main as symplane_cli
@@ -70,9 +69,7 @@ def shared_data() -> Path | None:
     except NameError:  # run by a tool without __file__
         here = Path.cwd()
     path = Path(env) if env else here.parent / "shared" / "data"
-    # the photos need dense depth maps, which the annotation computes by stereo
-    dense = hasattr(symplane.annotate, "dense_depth")
-    return path if (path / "berlin").is_dir() and dense else None
+    return path if (path / "berlin").is_dir() else None
 
 
 def synthetic_photos(folder: Path, size: tuple[int, int], n_views: int) -> Path:
@@ -178,7 +175,13 @@ def run(out: Path, quick: bool) -> dict:
     # 1. annotate (the synthetic photos carry the renderer's dense depth)
     annotation = annotate_scene(scene, executor="serial", n_neighbors=3)
     print(f"annotated {len(annotation.annotations)} planes ({time.time() - t0:.0f} s)")
-    write_annotation_json(out / "planes.json", annotation, scene)
+    # the dense depth maps beside planes.json, as `symplane annotate` writes them: the
+    # photos' export reads them (stereo depth; the synthetic photos' rendered depth)
+    labelled, folder = scene, None
+    if annotation.depth is not None:
+        write_depth_maps(out / "depth", annotation.depth)
+        labelled, folder = annotation.depth.apply(scene), "depth"
+    write_annotation_json(out / "planes.json", annotation, labelled, depth_folder=folder)
 
     # 2. export the training dataset, as `symplane export-dataset` does
     code = symplane_cli(

@@ -109,6 +109,35 @@ def test_annotated_photos_with_depth_maps(scene_dir: Path, tmp_path: Path) -> No
         assert s.planes.shape == (len(planes),)
 
 
+def test_depth_maps_at_a_downscale_and_links_out(
+    scene_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The depth folder is read as a depth folder: a half-size map exports, a link out does not.
+
+    ``symplane annotate`` writes its stereo maps at the working size (longest side 1024), a
+    uniform downscale of larger photos; the samples are then at the maps' size.
+    """
+    depth = tmp_path / "depth"
+    depth.mkdir()
+    scene = load_synthetic(scene_dir)
+    for f in scene.frames:
+        np.save(depth / f"{f.name}.npy", f.depth[::2, ::2].astype(np.float32))  # 42 -> 21 px
+    out = tmp_path / "data"
+    argv = ["export-dataset", str(scene_dir), "--depth", str(depth), "--quiet"]
+    assert main([*argv, "--out", str(out)]) == 0
+    index = read_dataset(out)
+    for rec, f in zip(index.samples, scene.frames, strict=True):
+        s = index.load(rec.index)
+        assert s.points.shape == (21, 21, 3)
+        np.testing.assert_allclose(s.points[..., 2][s.valid], f.depth[::2, ::2][s.valid], rtol=1e-6)
+    elsewhere = tmp_path / "elsewhere.npy"
+    (depth / f"{scene.frames[0].name}.npy").rename(elsewhere)
+    (depth / f"{scene.frames[0].name}.npy").symlink_to(elsewhere)
+    assert main([*argv, "--out", str(tmp_path / "o")]) == 2
+    assert "leads outside" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
 def test_bad_input_is_refused_before_any_work(scene_dir: Path, tmp_path: Path, capsys) -> None:
     photos = tmp_path / "photos"
     photos.mkdir()

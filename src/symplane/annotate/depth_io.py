@@ -194,11 +194,11 @@ def _read_bytes(path: Path, func: str) -> bytes:
     return raw
 
 
-def _declared(path: Path, func: str, height: int, width: int, fits: _SizeCheck | None) -> None:
+def _declared(path: Path, func: str, size: tuple[int, int], *, fits: _SizeCheck | None) -> None:
     """The size a header declares: within the pixel limit, and what the caller expects."""
-    check_image_size(height, width, f"{func}: {str(path)!r}")
+    check_image_size(*size, f"{func}: {str(path)!r}")
     if fits is not None:
-        fits(height, width)
+        fits(*size)
 
 
 def _colmap_header(raw: bytes, path: Path, func: str) -> tuple[int, int, int, int]:
@@ -220,7 +220,7 @@ def _read_colmap_bin(path: Path, func: str, fits: _SizeCheck | None) -> FloatArr
     width, height, channels, start = _colmap_header(raw, path, func)
     if channels != 1:
         raise _bad(path, func, f"has {channels} channels; a depth map has 1 (a normal map?)")
-    _declared(path, func, height, width, fits)
+    _declared(path, func, (height, width), fits=fits)
     data = raw[start:]
     if len(data) != 4 * width * height:
         raise _bad(
@@ -238,7 +238,7 @@ def _read_npy(path: Path, func: str, fits: _SizeCheck | None) -> FloatArray:
     shape = npy_header(path, func, kinds="fiu")  # no pickles, nothing but the header read
     if not (len(shape) == 2 or (len(shape) == 3 and shape[2] == 1)):
         raise _bad(path, func, f"holds an array of shape {shape}; a depth map is (H, W)")
-    _declared(path, func, shape[0], shape[1], fits)
+    _declared(path, func, (shape[0], shape[1]), fits=fits)
     arr = load_npy(path, func, shape=shape, kinds="fiu")
     return np.asarray(arr, dtype=np.float64).reshape(shape[0], shape[1])
 
@@ -254,7 +254,7 @@ def _read_png16(path: Path, func: str, fits: _SizeCheck | None) -> FloatArray:
             f"must be a 16-bit grayscale PNG of millimetres; got bit depth {depth}, colour "
             f"type {colour}",
         )
-    _declared(path, func, height, width, fits)
+    _declared(path, func, (height, width), fits=fits)
     cv2 = require("cv2", func)
     try:
         img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_UNCHANGED)
@@ -453,8 +453,8 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
         raw.append(_read_map(p, func, _covers(p, f, func)))
         files.append(p)
         seconds.append(time.perf_counter() - t0)
-    scales, counts, errors = _align(scene, raw, align, root, func)
-    maps = [_scaled(s, z, p, func) for s, z, p in zip(scales, raw, files, strict=True)]
+    scales, counts, errors = _align(scene, raw, align=align, where=(root, func))
+    maps = [_scaled(s * z, p, func) for s, z, p in zip(scales, raw, files, strict=True)]
     records = []
     for k, f in enumerate(scene.frames):
         own = counts[k] >= MIN_ALIGN_POINTS
@@ -478,23 +478,23 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
     return DepthMaps("folder", maps, records, {"folder": str(root), "aligned": align})
 
 
-def _scaled(scale: float, z: FloatArray, path: Path, func: str) -> npt.NDArray[np.float32]:
-    """``scale * z`` as float32; a depth that the factor takes past float32 is an error."""
-    out = scale * z
-    if out.size and float(out.max()) > _FLOAT32_MAX:
+def _scaled(z: FloatArray, path: Path, func: str) -> npt.NDArray[np.float32]:
+    """An aligned map as float32; a depth that the scale factor took past float32 is an error."""
+    if z.size and float(z.max()) > _FLOAT32_MAX:
         raise _bad(
             path,
             func,
-            f"holds depths up to {float(z.max()):g}; scaled by {scale:g} to the SfM frame they "
-            "exceed float32 (a map of mixed or wrong units?)",
+            f"holds depths that, scaled to the SfM frame, reach {float(z.max()):g} and exceed "
+            "float32 (a map of mixed or wrong units?)",
         )
-    return out.astype(np.float32)
+    return z.astype(np.float32)
 
 
 def _align(
-    scene: SceneImages, raw: list[FloatArray], align: bool, root: Path, func: str
+    scene: SceneImages, raw: list[FloatArray], *, align: bool, where: tuple[Path, str]
 ) -> tuple[list[float], list[int], list[float | None]]:
     """Per-frame scale factors, the points behind them and the residual after scaling."""
+    root, func = where
     m = len(raw)
     if not align:
         return [1.0] * m, [0] * m, [None] * m

@@ -10,7 +10,6 @@ from typing import Any
 
 import numpy as np
 
-from .._internal.io import load_npy
 from ..annotate import (
     AnnotationInputError,
     Frame,
@@ -20,9 +19,10 @@ from ..annotate import (
     training_samples,
 )
 from ..annotate.colmap import read_colmap
+from ..annotate.depth_io import read_depth_folder
 from ..annotate.export import read_annotation_json
 from ..dataset import SPLITS, DatasetEntry, write_dataset
-from ..errors import FileFormatError, InvalidArgumentError
+from ..errors import InvalidArgumentError
 from ..plane import Plane
 from ._common import EXIT_OK, check_dependencies, check_folder, number, say
 
@@ -128,28 +128,22 @@ def _frames_of(doc: dict[str, Any], photos: Path, annotation: Path) -> list[Fram
 
 
 def _with_depth(scene: SceneImages, folder: Path) -> SceneImages:
-    """The scene with the depth map ``folder/<image name>.npy`` on every frame."""
+    """The scene with its depth map from ``folder`` on every frame (:func:`read_depth_folder`).
+
+    The maps are taken as they are (``align=False``: ``symplane annotate`` writes them in the
+    SfM frame's units), at the image's size or a uniform downscale of it, read with every
+    check of a depth folder (no link out of it, the size from the header first).
+    """
     if not folder.is_dir():
         raise AnnotationInputError(
             f"the depth folder {str(folder)!r} does not exist; annotate with dense depth, or "
             "give --depth DIR"
         )
-    frames = []
-    for f in scene.frames:
-        path = folder / f"{f.name}.npy"
-        if not path.is_file():
-            raise FileFormatError(
-                f"export-dataset: the depth folder {str(folder)!r} has no map for the image "
-                f"{f.name!r} (expected {str(path)!r})"
-            )
-        depth = load_npy(path, "export-dataset", shape=(f.height, f.width), kinds="f")
-        depth = depth.astype(np.float64)
-        if not np.isfinite(depth).all() or (depth < 0).any():
-            raise FileFormatError(
-                f"export-dataset: {str(path)!r} holds negative or non-finite depths (0 marks "
-                "an invalid pixel)"
-            )
-        frames.append(replace(f, depth=depth, valid=depth > 0))
+    maps = read_depth_folder(folder, scene, align=False)
+    frames = [
+        replace(f, depth=np.asarray(m, dtype=np.float64), valid=m > 0)
+        for f, m in zip(scene.frames, maps.maps, strict=True)
+    ]
     return replace(scene, frames=frames)
 
 
