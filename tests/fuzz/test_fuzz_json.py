@@ -1,9 +1,9 @@
 """A structural fault set for every JSON reader: the file is loaded, or refused with a
 FileFormatError naming it; never another exception, a hang or a silent wrong document.
 
-Readers: ``read_annotation_json`` (``planes.json``), ``read_index`` (``index.json``) and
-``load_scene`` (``scene.json``). Structural faults (each reader): nesting 10**5 deep, integers of
-4,301 and 10**5 digits, a repeated key at the top and deep inside, ``NaN``, ``Infinity`` and
+Readers: ``read_annotation_json`` (``planes.json``, also with its ``depth`` and ``diagnosis``
+sections), ``read_index`` (``index.json``) and ``load_scene`` (``scene.json``). Structural
+faults (each reader): nesting 10**5 deep, integers of 4,301 and 10**5 digits, a repeated key at the top and deep inside, ``NaN``, ``Infinity`` and
 ``-Infinity`` literals, ``1e400``, a UTF-8 byte-order mark, UTF-16 (both orders) and UTF-32, a
 truncated file, an empty file, invalid UTF-8, a JSON list. Semantic faults: every field
 (each leaf and each object member) of a valid document replaced by values of the wrong type or
@@ -26,6 +26,9 @@ import pytest
 from symplane import Plane
 from symplane.annotate import (
     BatchRecord,
+    DepthMaps,
+    DepthRecord,
+    Diagnosis,
     Frame,
     PlaneAnnotation,
     SceneAnnotation,
@@ -110,15 +113,43 @@ def _check(load: Callable[[], Any], fault: str) -> str:
 
 
 # ---------------------------------------------------------------- the valid documents
-def _annotation(path: Path) -> None:
+def _annotation(path: Path, *, depth: bool = False) -> None:
+    """A valid ``planes.json``; with ``depth``, its ``depth`` and ``diagnosis`` sections too."""
     planes = Plane(np.eye(3)[:2], [0.0, -1.5])
     none = np.zeros(0, np.int64)
+    maps = DepthMaps(
+        "folder",
+        [np.full((50, 50), 2.0, np.float32)],
+        [
+            DepthRecord(
+                "a",
+                "file",
+                (50, 50),
+                1.0,
+                neighbors=("b",),
+                file="maps/a.npy",
+                scale=2.0,
+                n_aligned=12,
+                align_error=0.01,
+                note="n",
+            )
+        ],
+        {"folder": "maps", "aligned": True},
+    )
+    why = Diagnosis("lifting", "3 of 3 pairs", "try x", "--depth stereo", "depth", {"pairs": 3})
     ann = SceneAnnotation(
-        [PlaneAnnotation(planes[i], 10.0 - i, 3, none) for i in range(2)], [], none, 2.0, ["a"]
+        [PlaneAnnotation(planes[i], 10.0 - i, 3, none) for i in range(2)],
+        [],
+        none,
+        2.0,
+        ["a"],
+        depth=maps if depth else None,
+        diagnosis=why if depth else None,
     )
     k = np.array([[50.0, 0, 49.5], [0, 50.0, 49.5], [0, 0, 1]])
     frame = Frame("a", k, np.eye(4), 100, 100, depth=np.full((100, 100), 2.0))
-    write_annotation_json(path, ann, SceneImages([frame], np.zeros((0, 3))))
+    scene = SceneImages([frame], np.zeros((0, 3)))
+    write_annotation_json(path, ann, scene, depth_folder="depth" if depth else None)
 
 
 def _index(path: Path) -> None:
@@ -148,14 +179,14 @@ def scene_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-READERS = ("read_annotation_json", "read_index", "load_scene")
+READERS = ("read_annotation_json", "read_annotation_json+depth", "read_index", "load_scene")
 
 
 def _setup(reader: str, tmp_path: Path, scene_root: Path | None) -> tuple[Path, Callable[[], Any]]:
     """The file a reader reads (valid) and a call of the reader."""
-    if reader == "read_annotation_json":
+    if reader.startswith("read_annotation_json"):
         path = tmp_path / "planes.json"
-        _annotation(path)
+        _annotation(path, depth=reader.endswith("+depth"))
         return path, lambda: read_annotation_json(path)
     if reader == "read_index":
         path = tmp_path / "index.json"
