@@ -3,12 +3,13 @@ FileFormatError naming it; never another exception, a hang or a silent wrong doc
 
 Readers: ``read_annotation_json`` (``planes.json``, also with its ``depth`` and ``diagnosis``
 sections), ``read_index`` (``index.json``) and ``load_scene`` (``scene.json``). Structural
-faults (each reader): nesting 10**5 deep, integers of 4,301 and 10**5 digits, a repeated key at the top and deep inside, ``NaN``, ``Infinity`` and
-``-Infinity`` literals, ``1e400``, a UTF-8 byte-order mark, UTF-16 (both orders) and UTF-32, a
-truncated file, an empty file, invalid UTF-8, a JSON list. Semantic faults: every field
-(each leaf and each object member) of a valid document replaced by values of the wrong type or
-range, or removed. CI runs a deterministic sample of the semantic faults (``SAMPLE`` fields per
-reader); ``SYMPLANE_FUZZ_FULL=1`` runs them all.
+faults (each reader): nesting 10**5 deep, integers of 4,301 and 10**5 digits, a repeated key at
+the top and deep inside, ``NaN``, ``Infinity`` and ``-Infinity`` literals, ``1e400``, a UTF-8
+byte-order mark, UTF-16 (both orders) and UTF-32, a truncated file, an empty file, invalid
+UTF-8, a JSON list. Semantic faults: every field (each leaf and each object member) of a valid
+document replaced by values of the wrong type or range, or removed. CI runs a deterministic
+sample of the semantic faults (``SAMPLE`` fields per reader); ``SYMPLANE_FUZZ_FULL=1`` runs them
+all.
 """
 
 from __future__ import annotations
