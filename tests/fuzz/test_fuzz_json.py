@@ -2,14 +2,14 @@
 FileFormatError naming it; never another exception, a hang or a silent wrong document.
 
 Readers: ``read_annotation_json`` (``planes.json``, also with its ``depth`` and ``diagnosis``
-sections), ``read_index`` (``index.json``) and ``load_scene`` (``scene.json``). Structural
-faults (each reader): nesting 10**5 deep, integers of 4,301 and 10**5 digits, a repeated key at
-the top and deep inside, ``NaN``, ``Infinity`` and ``-Infinity`` literals, ``1e400``, a UTF-8
-byte-order mark, UTF-16 (both orders) and UTF-32, a truncated file, an empty file, invalid
-UTF-8, a JSON list. Semantic faults: every field (each leaf and each object member) of a valid
-document replaced by values of the wrong type or range, or removed. CI runs a deterministic
-sample of the semantic faults (``SAMPLE`` fields per reader); ``SYMPLANE_FUZZ_FULL=1`` runs them
-all.
+sections), ``read_index`` (``index.json``), ``load_scene`` (``scene.json``) and
+``read_mirror_json`` (``symplane mirror``'s output). Structural faults (each reader): nesting
+10**5 deep, integers of 4,301 and 10**5 digits, a repeated key at the top and deep inside,
+``NaN``, ``Infinity`` and ``-Infinity`` literals, ``1e400``, a UTF-8 byte-order mark, UTF-16
+(both orders) and UTF-32, a truncated file, an empty file, invalid UTF-8, a JSON list. Semantic
+faults: every field (each leaf and each object member) of a valid document replaced by values of
+the wrong type or range, or removed. CI runs a deterministic sample of the semantic faults
+(``SAMPLE`` fields per reader); ``SYMPLANE_FUZZ_FULL=1`` runs them all.
 """
 
 from __future__ import annotations
@@ -37,7 +37,9 @@ from symplane.annotate import (
     read_index,
 )
 from symplane.annotate.batch import INDEX_FORMAT
-from symplane.annotate.export import read_annotation_json, write_annotation_json
+from symplane.annotate.export import read_annotation_json, write_annotation_json, write_json_atomic
+from symplane.cli._mirror import FORMAT as MIRROR_FORMAT
+from symplane.cli._mirror import read_mirror_json
 from symplane.errors import FileFormatError
 
 FULL = os.environ.get("SYMPLANE_FUZZ_FULL") == "1"
@@ -169,6 +171,42 @@ def _index(path: Path) -> None:
     path.write_text(json.dumps(doc))
 
 
+def _mirror(path: Path) -> None:
+    doc = {
+        "format": MIRROR_FORMAT,
+        "version": 1,
+        "input": "box.stl",
+        "kind": "mesh",
+        "units": {"length": "input units"},
+        "scale": 2.9,
+        "tolerance": 0.029,
+        "sde_scale": 2.98,
+        "revolution": False,
+        "planes": [
+            {
+                "normal": [1.0, 0.0, 0.0],
+                "offset": -0.5,
+                "score": 0.98,
+                "coverage": 1.0,
+                "sde": 1e-9,
+                "inlier_fraction": 1.0,
+            }
+        ],
+        "rotation_axes": [
+            {
+                "direction": [0.0, 0.0, 1.0],
+                "point": [0.5, 0.0, 0.0],
+                "order": 2,
+                "continuous": False,
+                "score": 0.97,
+            }
+        ],
+        "settings": {"max_planes": 16, "seed": 0},
+        "timings": {"total": 0.3},
+    }
+    write_json_atomic(path, doc)
+
+
 @pytest.fixture(scope="module")
 def scene_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     pytest.importorskip("trimesh")
@@ -180,7 +218,13 @@ def scene_root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
-READERS = ("read_annotation_json", "read_annotation_json+depth", "read_index", "load_scene")
+READERS = (
+    "read_annotation_json",
+    "read_annotation_json+depth",
+    "read_index",
+    "load_scene",
+    "read_mirror_json",
+)
 
 
 def _setup(reader: str, tmp_path: Path, scene_root: Path | None) -> tuple[Path, Callable[[], Any]]:
@@ -193,6 +237,10 @@ def _setup(reader: str, tmp_path: Path, scene_root: Path | None) -> tuple[Path, 
         path = tmp_path / "index.json"
         _index(path)
         return path, lambda: read_index(path)
+    if reader == "read_mirror_json":
+        path = tmp_path / "mirror.json"
+        _mirror(path)
+        return path, lambda: read_mirror_json(path)
     assert scene_root is not None
     from symplane.synthetic import load_scene
 

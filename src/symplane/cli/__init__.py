@@ -6,8 +6,8 @@ planes.json [--viz DIR]``
 ``symplane annotate-batch ROOT --out OUTDIR [--depth stereo|sparse|DIR] [--viz] [--resume]
 [--engine processes|dask]``
 
-``symplane mirror MESH_OR_CLOUD --out planes.json [--max-planes N] [--min-score S] [--seed N]
-[--points N]``
+``symplane mirror MESH_OR_CLOUD --out planes.json [--viz picture.png] [--max-planes N]
+[--min-score S] [--seed N] [--points N]``
 
 ``symplane --version``
 
@@ -51,11 +51,14 @@ folders next to their destinations, then moved into place, the ``--viz`` files f
 ``planes.json`` last. A failed or interrupted run leaves the previous outputs and no temporary
 files.
 
-``mirror`` finds the mirror planes of a mesh (any format trimesh reads, sampled with
-``--points`` points by area) or of a point array (``.npy``, or text ``.txt``/``.xyz``/``.csv``
-with 3 columns, or 6 with normals) with :func:`symplane.mirror.find_mirror_planes` and writes
-them in the JSON format of ``annotate`` (``support`` is each plane's score, ``scale`` the
-bounding-box diagonal).
+``mirror`` finds the mirror planes and rotation axes of a mesh (any format trimesh reads, sampled
+with ``--points`` points by area) or of a point array (``.npy``, or text ``.txt``/``.xyz``/
+``.csv`` with 3 columns, or 6 with normals) with :func:`symplane.find_mirror_planes`,
+:func:`symplane.mirror_error` and :func:`symplane.find_rotation_axes`, and writes them as JSON
+in its own format, ``symplane-mirror`` (schema in :mod:`symplane.cli._mirror`: planes, scores,
+SDE, rotation axes, units); ``--viz`` also writes a PNG picture of the shape and its planes. A
+file that is neither a point array nor a mesh format trimesh reads (a photo) is refused with one
+line.
 
 Exit status: 0 on success; 2 for bad input (a bad option or folder, an empty folder, an
 unreadable image, a malformed input file such as a ``scene.json`` that is not a scene, a missing

@@ -43,6 +43,7 @@ EXTRA_OF = {
     "tqdm": "annotate",
     "distributed": "dask",
     "torch": "torch",
+    "matplotlib": "plot",
 }
 
 

@@ -54,7 +54,7 @@ def build_parser() -> argparse.ArgumentParser:
     ('scenes', 'processes', False, False)
     >>> args = build_parser().parse_args(["mirror", "mesh.stl", "--out", "p.json"])
     >>> args.max_planes, args.min_score, args.points
-    (8, 0.58, 20000)
+    (16, 0.58, 20000)
     """
     parser = Parser(prog="symplane", description="3D reflective-symmetry tools (symplane).")
     parser.add_argument("--version", action="version", version=f"symplane {__version__}")
