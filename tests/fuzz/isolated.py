@@ -29,8 +29,10 @@ import json, resource, signal, sys
 sys.setrecursionlimit(10_000)
 limit = int(sys.argv[1])
 timeout = int(sys.argv[2])
+import numpy as np
 from symplane.errors import SymplaneError
-from symplane.annotate import read_image, list_images, read_index
+from symplane.annotate import Frame, SceneImages, read_image, list_images, read_index
+from symplane.annotate.depth_io import read_depth_folder, read_depth_map
 from symplane.annotate.colmap import read_colmap
 from symplane.annotate.export import read_annotation_json
 from symplane.synthetic import load_scene
@@ -42,6 +44,15 @@ LOADERS = {
     "read_annotation_json": lambda a: read_annotation_json(a[0]),
     "read_index": lambda a: read_index(a[0]),
     "load_scene": lambda a: load_scene(a[0]),
+    "read_depth_map": lambda a: read_depth_map(a[0]),
+    # a folder of maps for one image ``a[1]`` of ``a[2]`` x ``a[3]`` pixels with its own depth
+    "read_depth_folder": lambda a: read_depth_folder(
+        a[0],
+        SceneImages(
+            [Frame(a[1], np.eye(3), np.eye(4), a[2], a[3], depth=np.ones((a[3], a[2])))],
+            np.zeros((0, 3)),
+        ),
+    ),
 }
 resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 signal.signal(signal.SIGALRM, signal.SIG_DFL)

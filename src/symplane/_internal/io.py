@@ -39,6 +39,8 @@ __all__ = [
     "is_plain_name",
     "jpeg_size",
     "load_npy",
+    "npy_header",
+    "png_header",
     "png_size",
     "read_json",
     "read_png",
@@ -342,7 +344,7 @@ def read_png(path: str | Path, *, size: tuple[int, int] | None = None) -> npt.ND
     """
     raw = require_file(check_path(path, "read_png"), "read_png").read_bytes()
     where = f"read_png: {str(path)!r}"
-    chunks, (width, height, depth, colour, interlace) = _png_header(raw, where)
+    chunks, (width, height, depth, colour, interlace) = png_header(raw, where)
     if depth != 8 or colour not in (0, 2, 6) or interlace != 0:
         raise FileFormatError(
             f"{where} must be an 8-bit, non-interlaced gray/RGB/RGBA PNG; got bit depth "
@@ -632,16 +634,7 @@ def load_npy(
     where = f"{func}: {str(p)!r}"
     try:
         with open(p, "rb") as fh:
-            version = np.lib.format.read_magic(fh)
-            if version == (1, 0):
-                header = np.lib.format.read_array_header_1_0(fh)
-            elif version == (2, 0):
-                header = np.lib.format.read_array_header_2_0(fh)
-            else:
-                raise FileFormatError(f"{where} has .npy version {version}; expected 1.0 or 2.0")
-            got, fortran, dtype = header
-            if dtype.hasobject or dtype.kind not in kinds:
-                raise FileFormatError(f"{where} holds dtype {dtype}; expected kind {kinds!r}")
+            got, fortran, dtype = _npy_header(fh, where, kinds)
             if tuple(got) != tuple(shape):
                 raise FileFormatError(
                     f"{where} declares shape {tuple(got)}; expected {tuple(shape)}"
@@ -657,7 +650,49 @@ def load_npy(
     return data.reshape(shape, order="F" if fortran else "C")
 
 
-def _png_header(raw: bytes, where: str) -> tuple[list[tuple[bytes, bytes]], tuple[int, ...]]:
+def _npy_header(
+    fh: BinaryIO, where: str, kinds: str
+) -> tuple[tuple[int, ...], bool, np.dtype[Any]]:
+    """``(shape, fortran_order, dtype)`` from an open ``.npy`` file's header (no data read)."""
+    version = np.lib.format.read_magic(fh)
+    if version == (1, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
+    elif version == (2, 0):
+        shape, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
+    else:
+        raise FileFormatError(f"{where} has .npy version {version}; expected 1.0 or 2.0")
+    if dtype.hasobject or dtype.kind not in kinds:
+        raise FileFormatError(f"{where} holds dtype {dtype}; expected kind {kinds!r}")
+    return tuple(int(n) for n in shape), bool(fortran), dtype
+
+
+def npy_header(path: str | Path, func: str, *, kinds: str) -> tuple[int, ...]:
+    """The shape a ``.npy`` file declares, its dtype kind checked against ``kinds``.
+
+    Only the header is read, so a caller can check the shape (then read the file with
+    :func:`load_npy`) before anything is allocated. A malformed header, another version than
+    1.0 or 2.0, an object dtype (a pickle) or another kind is a :class:`FileFormatError`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> p = Path(tempfile.mkdtemp()) / "a.npy"
+    >>> np.save(p, np.zeros((2, 3), np.float32))
+    >>> npy_header(p, "reader", kinds="f")
+    (2, 3)
+    """
+    p = require_file(path, func)
+    where = f"{func}: {str(p)!r}"
+    try:
+        with open(p, "rb") as fh:
+            return _npy_header(fh, where, kinds)[0]
+    except FileFormatError:
+        raise
+    except (ValueError, OSError, EOFError) as err:
+        raise FileFormatError(f"{where} is not a valid .npy file ({err})") from None
+
+
+def png_header(raw: bytes, where: str) -> tuple[list[tuple[bytes, bytes]], tuple[int, ...]]:
     """The checked chunks and the IHDR fields (width, height, depth, colour, interlace)."""
     if raw[:8] != _PNG_SIG:
         raise FileFormatError(f"{where} is not a PNG file (bad signature)")
@@ -673,7 +708,7 @@ def png_size(raw: bytes, where: str) -> tuple[tuple[int, int], bool]:
 
     ``supported`` says whether :func:`read_png` decodes it (8-bit, non-interlaced gray/RGB/RGBA).
     """
-    _, (width, height, depth, colour, interlace) = _png_header(raw, where)
+    _, (width, height, depth, colour, interlace) = png_header(raw, where)
     return (height, width), depth == 8 and colour in (0, 2, 6) and interlace == 0
 
 

@@ -32,8 +32,22 @@ JSON schema (``format = "symplane-annotation"``, ``version = 1``)
       "pairs": [{"query", "flipped", "status", "n_candidates", "n_matches", "n_lifted",
                  "n_inliers", "rms", "plane": [nx, ny, nz, d] | null, "cluster": i | -1}, ...],
       "settings": {...},
-      "timings": {"features": s, "matching": s, ...}
+      "timings": {"depth": s, "features": s, "matching": s, ...},
+      "depth": null | {                  # the dense depth the matches were lifted with
+         "source": "stereo" | "folder" | "given",
+         "folder": "depth" | null,       # where the maps are, relative to this file
+         "median_coverage": c,
+         "settings": {...},              # of the stereo, or the folder read
+         "maps": [{"name", "source": "stereo" | "file" | "given" | "none",
+                   "size": [h, w], "coverage", "neighbors": [...],
+                   "file", "scale", "n_aligned", "align_error", "note"}, ...]},
+      "diagnosis": null | {              # why no plane was found (null when there are planes)
+         "stage", "reason", "hint", "message", "option", "keyword", "counts": {...}}
     }
+
+``depth`` and ``diagnosis`` are absent from files written before them. The maps in
+``depth.folder`` are ``<image name>.npy``: float32 z-depth in the world frame's units, 0 where
+there is none, each at its image's size or a uniform downscale of it.
 
 The per-image labels (``planes_cam``, ``visible``, ``visibility_source``) are those of
 :func:`symplane.annotate.labels.image_labels`: visibility from the frame's depth map, else from
@@ -132,6 +146,7 @@ def annotation_to_dict(
     scene: SceneImages | None = None,
     *,
     labels: Sequence[ImageLabels] | None = None,
+    depth_folder: str | None = None,
 ) -> dict[str, Any]:
     """The JSON document of an annotation (schema in the module docstring).
 
@@ -146,6 +161,9 @@ def annotation_to_dict(
         The labels to write, one per frame of ``scene`` (in frame order), e.g. from
         :func:`~symplane.annotate.labels.image_labels` with other thresholds; by default
         ``image_labels(annotation, scene)``. Ignored without ``scene``.
+    depth_folder : str, optional
+        Where the depth maps are written, relative to the JSON file (``symplane annotate``
+        writes them to ``"depth"``), recorded as ``depth.folder``.
 
     Returns
     -------
@@ -173,6 +191,11 @@ def annotation_to_dict(
     ('symplane-annotation', 1, [])
     """
     check_instance(annotation, SceneAnnotation, "annotation_to_dict", "annotation")
+    if depth_folder is not None and not isinstance(depth_folder, str):
+        raise ArgumentTypeError(
+            "annotation_to_dict: `depth_folder` must be a str (a folder relative to the JSON) "
+            f"or None; got {type(depth_folder).__name__}"
+        )
     planes = []
     for a in annotation.annotations:
         members = [annotation.candidates[int(i)] for i in a.members]
@@ -217,7 +240,11 @@ def annotation_to_dict(
         "pairs": pairs,
         "settings": dict(annotation.settings),
         "timings": {k: float(v) for k, v in annotation.timings.items()},
+        "depth": None,
+        "diagnosis": None if annotation.diagnosis is None else annotation.diagnosis.to_dict(),
     }
+    if annotation.depth is not None:
+        doc["depth"] = {"folder": depth_folder, **annotation.depth.to_dict()}
     if scene is not None:
         doc["images"] = _image_records(annotation, scene, labels)
     return doc
@@ -278,6 +305,7 @@ def write_annotation_json(
     scene: SceneImages | None = None,
     *,
     labels: Sequence[ImageLabels] | None = None,
+    depth_folder: str | None = None,
 ) -> Path:
     """Write :func:`annotation_to_dict` atomically to ``path``.
 
@@ -290,6 +318,8 @@ def write_annotation_json(
     scene : SceneImages, optional
         Adds the cameras and the per-image labels.
     labels : sequence of ImageLabels, optional
+        See :func:`annotation_to_dict`.
+    depth_folder : str, optional
         See :func:`annotation_to_dict`.
 
     Returns
@@ -320,7 +350,8 @@ def write_annotation_json(
     func = "write_annotation_json"
     dest = check_path(path, func)
     check_instance(annotation, SceneAnnotation, func, "annotation")
-    return write_json_atomic(dest, annotation_to_dict(annotation, scene, labels=labels))
+    doc = annotation_to_dict(annotation, scene, labels=labels, depth_folder=depth_folder)
+    return write_json_atomic(dest, doc)
 
 
 def read_annotation_json(path: str | Path) -> dict[str, Any]:
@@ -348,8 +379,11 @@ def read_annotation_json(path: str | Path) -> dict[str, Any]:
         image's labels without all three of ``planes_cam`` (one finite row ``[nx, ny, nz, d]``
         with a non-zero normal per plane), ``visible`` (one boolean per plane) and
         ``visibility_source`` (``"depth"``, ``"sparse"`` or ``"none"``, the last with no plane
-        visible)). The message names the file and the field, e.g. ``planes[2].offset`` or
-        ``images[0].visible``.
+        visible)), a ``depth`` section without a known source or whose maps lack a name, a
+        known source, a ``[h, w]`` size of positive integers or a coverage in ``[0, 1]``
+        (its ``folder`` a plain name), or a ``diagnosis`` without its stage, reason and hint
+        (its ``counts`` integers >= 0). The message names the file and the field, e.g.
+        ``planes[2].offset`` or ``images[0].visible``.
 
     Shapes
     ------
@@ -447,6 +481,39 @@ _IMAGE = Obj(
     },
     check=check_camera_record,
 )
+_DEPTH_MAP = Obj(
+    {
+        "name": Str(name="relative"),
+        "source": Str(("stereo", "file", "given", "none")),
+        "size": Arr(Int(low=1), 2),
+        "coverage": Num(low=0.0, high=1.0),
+    },
+    {
+        "neighbors": Arr(Str(name="relative")),
+        "file": Nullable(Str()),
+        "scale": Num(low=0.0, strict_low=True),
+        "n_aligned": _COUNT,
+        "align_error": Nullable(Num(low=0.0)),
+        "note": Nullable(Str()),
+    },
+)
+_DEPTH = Obj(
+    {"source": Str(("stereo", "folder", "given")), "maps": Arr(_DEPTH_MAP)},
+    {
+        "folder": Nullable(Str(name="plain")),
+        "median_coverage": Num(low=0.0, high=1.0),
+        "settings": Obj({}),
+    },
+)
+_DIAGNOSIS = Obj(
+    {"stage": Str(), "reason": Str(), "hint": Str()},
+    {
+        "message": Str(),
+        "option": Nullable(Str()),
+        "keyword": Nullable(Str()),
+        "counts": Map(_COUNT),
+    },
+)
 _PAIR = Obj(
     {"query": Str(name="relative"), "flipped": Str(name="relative"), "status": Str()},
     {
@@ -472,6 +539,8 @@ ANNOTATION_SCHEMA = Obj(
         "pairs": Arr(_PAIR),
         "settings": Obj({}),
         "timings": Map(Num(low=0.0)),
+        "depth": Nullable(_DEPTH),
+        "diagnosis": Nullable(_DIAGNOSIS),
     },
     header=(ANNOTATION_FORMAT, ANNOTATION_VERSION),
     check=_check_document,

@@ -59,6 +59,7 @@ from ..errors import ArgumentTypeError, DegenerateInputError, ShapeError
 from ..plane import Plane
 from ..plane._sets import check_plane
 from ..visibility import plane_side_counts
+from ._distortion import pixel_rays
 from .pipeline import SceneAnnotation
 from .scene import Frame, SceneImages, SparseGeometry
 
@@ -281,18 +282,23 @@ def frame_labels(
     planes_cam = _planes_to_camera(flat, pose)
     if frame.depth is not None:
         h, w = np.shape(frame.depth)  # 2D: plane_side_counts refuses anything else
-        k = frame.K  # a map at a uniform downscale of the image has its K scaled to it
-        if (h, w) != (frame.height, frame.width):
-            k = scale_intrinsics(k, (w / frame.width, h / frame.height))
-        # Camera-frame planes with the identity pose: the renderer's own call, to the bit.
-        c = plane_side_counts(
-            planes_cam,
-            depth=frame.depth,
-            intrinsics=k,
-            cam_from_world=np.eye(4),
-            valid=frame.valid,
-            crop=crop_f,
-        )
+        if frame.distortion is None:
+            k = frame.K  # a map at a uniform downscale of the image has its K scaled to it
+            if (h, w) != (frame.height, frame.width):
+                k = scale_intrinsics(k, (w / frame.width, h / frame.height))
+            # Camera-frame planes with the identity pose: the renderer's own call, to the bit.
+            c = plane_side_counts(
+                planes_cam,
+                depth=frame.depth,
+                intrinsics=k,
+                cam_from_world=np.eye(4),
+                valid=frame.valid,
+                crop=crop_f,
+            )
+        else:  # a distorted lens: each pixel's own ray
+            c = plane_side_counts(
+                planes_cam, point_map=_camera_points(frame), valid=frame.valid, crop=crop_f
+            )
         need = _area_min_pixels(h, w) if mp is None else mp
         vis = _alg1(c.n_valid, c.n_positive, c.n_negative, need, frac, n_planes)
         return ImageLabels(frame.name, planes_cam, vis, "depth", int(c.n_valid), need)
@@ -303,6 +309,19 @@ def frame_labels(
         vis = _alg1(n_crop, pos, neg, need, frac, n_planes)
         return ImageLabels(frame.name, planes_cam, vis, "sparse", n_crop, need)
     return ImageLabels(frame.name, planes_cam, np.zeros(n_planes, dtype=bool), "none", 0, 0)
+
+
+def _camera_points(frame: Frame) -> FloatArray:
+    """Camera-frame points of the depth map's pixels (NaN where the depth is invalid)."""
+    depth = np.asarray(frame.depth, dtype=np.float64)
+    h, w = depth.shape
+    sx, sy = frame.depth_scale
+    v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+    uv = np.stack([(u + 0.5) / sx - 0.5, (v + 0.5) / sy - 0.5], axis=-1)
+    rays, ok = pixel_rays(uv, np.asarray(frame.K, dtype=np.float64), frame.distortion)
+    ok &= np.isfinite(depth) & (depth > 0)
+    pts: FloatArray = np.where(ok[..., None], rays * depth[..., None], np.nan)
+    return pts
 
 
 def image_labels(

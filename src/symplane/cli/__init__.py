@@ -1,8 +1,10 @@
 """The ``symplane`` command line.
 
-``symplane annotate IMAGES_DIR [--reconstruction DIR] --out planes.json [--viz DIR]``
+``symplane annotate IMAGES_DIR [--reconstruction DIR] [--depth stereo|sparse|DIR] --out
+planes.json [--viz DIR]``
 
-``symplane annotate-batch ROOT --out OUTDIR [--viz] [--resume] [--engine processes|dask]``
+``symplane annotate-batch ROOT --out OUTDIR [--depth stereo|sparse|DIR] [--viz] [--resume]
+[--engine processes|dask]``
 
 ``symplane mirror MESH_OR_CLOUD --out planes.json [--viz picture.png] [--max-planes N]
 [--min-score S] [--seed N] [--points N]``
@@ -14,6 +16,17 @@ unless ``--reconstruction`` points at an existing COLMAP model) or a saved synth
 folder (it has a ``scene.json``; its depth maps and cameras are used, no SfM). The planes go to
 ``--out`` as versioned JSON (schema in :mod:`symplane.annotate.export`); ``--viz`` adds one PNG
 per image with the planes drawn over it and ``scene.glb``/``scene.ply``.
+
+``--depth`` chooses the dense depth the matches are lifted with (the paper's dense depth by
+default): ``stereo`` (plane-sweep stereo from the SfM cameras,
+:func:`symplane.annotate.stereo_depth`; a synthetic scene keeps its rendered depth),
+``sparse`` (the SfM points alone) or a folder of depth maps made elsewhere (COLMAP's
+``depth_maps/*.bin``, ``.npy``, 16-bit PNG in millimetres; aligned to the SfM points,
+:mod:`symplane.annotate.depth_io`). For ``annotate-batch`` a folder is relative to each scene
+folder. The maps used are written next to ``--out``, as ``depth/<image name>.npy``, and their
+coverage is in the summary. A run that finds no plane says why on stderr (``symplane: no plane
+found: ...``, the main rejection reason with its figures and the option that would help) and
+in the JSON (``diagnosis``).
 
 Every option is checked before anything slow starts: the numbers (``--max-size`` at least 16,
 ``--features``, ``--min-pairs`` and ``--workers`` at least 1, ``--neighbors`` and ``--seed`` at

@@ -18,9 +18,11 @@ from ..annotate import (
     annotate_scene,
     find_scenes,
     is_synthetic_folder,
+    list_images,
     load_scene_images,
 )
-from ..annotate._staging import write_outputs
+from ..annotate._staging import DEPTH_FOLDER, write_outputs
+from ..annotate.depth_io import DEPTH_CHOICES, check_depth_option, find_depth_file
 from ..errors import InvalidArgumentError
 from ._common import (
     EXIT_FAILED,
@@ -41,6 +43,13 @@ def add_settings(parser: argparse.ArgumentParser, workers: str) -> None:
     number(parser, "--neighbors", 10, "cross-view pairs per image")
     number(parser, "--min-pairs", 2, "pairs needed per plane")
     number(parser, "--min-registered", 2, "fewest registered images accepted")
+    parser.add_argument(
+        "--depth",
+        default="stereo",
+        metavar="stereo|sparse|DIR",
+        help="dense depth to lift matches with: plane-sweep stereo (default), the SfM points "
+        "only, or a folder of depth maps (COLMAP .bin, .npy, 16-bit PNG in mm)",
+    )
     parser.add_argument("--dihedral", action="store_true", help="complete k-fold plane groups")
     number(parser, "--workers", None, workers, "min(4, CPUs)")
 
@@ -130,10 +139,21 @@ def _matcher(args: argparse.Namespace) -> SiftMatcher:
     return SiftMatcher(max_size=args.max_size, n_features=args.features, seed=args.seed)
 
 
+def _check_depth(args: argparse.Namespace, photos: bool) -> None:
+    """``--depth``: a named choice, or a folder holding a map of every photo (before the SfM)."""
+    if args.depth in DEPTH_CHOICES:
+        return
+    folder = check_depth_option(args.depth, "argument --depth")
+    if photos:
+        for image in list_images(args.images_dir):
+            find_depth_file(folder, image.name)
+
+
 def prepare(args: argparse.Namespace) -> SiftMatcher:
     """Every check that can fail before the slow steps; returns the matcher to use."""
     photos = not is_synthetic_folder(args.images_dir)
     _check_paths(args, photos)
+    _check_depth(args, photos)
     check_dependencies(_needs(photos, args.viz is not None, args.quiet), "annotate")
     return _matcher(args)
 
@@ -142,6 +162,11 @@ def prepare_batch(args: argparse.Namespace) -> list[SceneFolder]:
     """The checks of ``annotate-batch``: ROOT holds scenes, OUTDIR is writable, dependencies."""
     if args.dask_address is not None and args.engine != "dask":
         raise InvalidArgumentError("argument --dask-address: needs --engine dask")
+    if args.depth not in DEPTH_CHOICES and Path(args.depth).is_absolute():
+        raise InvalidArgumentError(
+            "argument --depth: for annotate-batch a folder of depth maps is relative to each "
+            f"scene folder; got the absolute path {args.depth!r}"
+        )
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InvalidArgumentError(f"argument --out: {str(out)!r} is a file, not a folder")
@@ -181,6 +206,7 @@ def annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
         n_workers=args.workers,
         seed=args.seed,
         progress=not args.quiet,
+        depth=args.depth,
     )
     viz = Path(args.viz) if args.viz is not None else None
     out = write_outputs(Path(args.out), viz, scene, ann)
@@ -206,6 +232,7 @@ def annotate_batch(args: argparse.Namespace, scenes: Sequence[SceneFolder]) -> i
         n_neighbors=args.neighbors,
         min_pairs=args.min_pairs,
         dihedral=args.dihedral,
+        depth=args.depth,
     )
     return _batch_summary(args.quiet, records, Path(args.out), time.perf_counter() - t0)
 
@@ -217,6 +244,25 @@ def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> No
         f"{len(ann.annotations)} plane(s) from {n_acc}/{len(ann.candidates)} accepted pairs "
         f"in {seconds:.1f} s -> {out}",
     )
+    if ann.depth is not None:
+        cov = ann.depth.coverage
+        say(
+            quiet,
+            f"  depth: {ann.depth.source}, coverage median {ann.depth.median_coverage:.0%} "
+            f"(min {cov.min():.0%}, max {cov.max():.0%}) over {len(cov)} map(s) "
+            f"-> {out.parent / DEPTH_FOLDER}",
+        )
+        if ann.depth.source == "folder" and ann.depth.settings.get("aligned"):
+            scales = [r.scale for r in ann.depth.records]
+            errs = [r.align_error for r in ann.depth.records if r.align_error is not None]
+            resid = f", median residual {100 * max(errs):.2f} % at most" if errs else ""
+            say(
+                quiet,
+                f"  aligned to the SfM points: scale {min(scales):.6g} to {max(scales):.6g}"
+                f"{resid} (per map in planes.json)",
+            )
+    if ann.diagnosis is not None:  # a warning: printed even with --quiet
+        stderr(f"symplane: no plane found: {ann.diagnosis.message}")
     for i, a in enumerate(ann.annotations):
         n = [round(float(v), 4) for v in a.plane.normal]
         say(
@@ -238,4 +284,7 @@ def _batch_summary(quiet: bool, records: Sequence[BatchRecord], out: Path, secon
     )
     for r in failed:
         stderr(f"symplane: failed: {r.name}: {r.reason}")
+    for r in ok:
+        if r.n_planes == 0 and r.reason:
+            stderr(f"symplane: no plane found: {r.name}: {r.reason}")
     return EXIT_FAILED if failed else EXIT_OK
