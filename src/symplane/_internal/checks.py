@@ -22,6 +22,7 @@ from ..errors import (
     ArgumentTypeError,
     DegenerateInputError,
     InvalidArgumentError,
+    MissingKeyError,
     NonFiniteInputError,
     ShapeError,
     SymplaneError,
@@ -38,7 +39,7 @@ from .backend import (
     to_host,
     xp_of,
 )
-from .types import FloatArray
+from .types import FloatArray, ImageArray
 
 __all__ = [
     "as_float",
@@ -46,11 +47,15 @@ __all__ = [
     "check_amount",
     "check_bool",
     "check_broadcast",
+    "check_callable",
     "check_finite",
     "check_fraction",
+    "check_image",
     "check_instance",
     "check_int",
+    "check_items",
     "check_iterable",
+    "check_mapping",
     "check_normal_offset",
     "check_pairs",
     "check_point_normal",
@@ -61,9 +66,17 @@ __all__ = [
     "check_transform",
     "check_unit_length",
     "check_weights",
+    "describe",
+    "optional_int",
+    "optional_real",
+    "quote",
     "raise_nonfinite",
+    "real_array",
     "values_finite",
 ]
+
+#: Largest value of an 8-bit pixel.
+_U8_MAX = 255
 
 
 # ------------------------------------------------------------------------ arrays: conversion
@@ -588,3 +601,128 @@ def host_points(x: Any, func: str, name: str, width: int) -> FloatArray:
     if a.ndim < 1 or a.shape[-1] != width:
         raise ShapeError(f"{func}: `{name}` must have shape (..., {width}); got {a.shape}")
     return a
+
+
+# ------------------------------------------------------------------ containers, callables, images
+def describe(value: Any) -> str:
+    """``type value`` for a message, the value's repr cut short (an array can be long)."""
+    text = repr(value)
+    return f"{type(value).__name__} {text if len(text) <= 60 else text[:57] + '...'}"
+
+
+def quote(name: str) -> str:
+    """An argument name for a message, in backticks unless it is an entry of a mapping.
+
+    A path such as ``outputs['sdf']`` is self-delimiting, and the form the messages always used.
+    """
+    return name if "['" in name else f"`{name}`"
+
+
+def check_callable(value: Any, func: str, name: str) -> Any:
+    """``value`` itself if it can be called."""
+    if not callable(value):
+        raise ArgumentTypeError(f"{func}: `{name}` must be callable; got {describe(value)}")
+    return value
+
+
+def check_mapping(value: Any, func: str, name: str, keys: Sequence[str] = ()) -> Mapping[Any, Any]:
+    """``value`` itself if it is a mapping (a dict) holding every key of ``keys``.
+
+    Examples
+    --------
+    >>> check_mapping({"a": 1}, "f", "opts", ["a", "b"])
+    Traceback (most recent call last):
+    ...
+    symplane.errors.MissingKeyError: f: `opts` must contain 'b'; got the keys ['a']
+    """
+    if not isinstance(value, Mapping):
+        what = f"with keys {', '.join(map(repr, keys))}" if keys else "(dict)"
+        raise ArgumentTypeError(
+            f"{func}: {quote(name)} must be a mapping {what}; got {describe(value)}"
+        )
+    for key in keys:
+        if key not in value:
+            raise MissingKeyError(
+                f"{func}: {quote(name)} must contain {key!r}; got the keys "
+                f"{sorted(map(str, value))}"
+            )
+    return value
+
+
+def check_items(value: Any, func: str, name: str) -> list[Any]:
+    """The items of a sequence argument as a list; a str, bytes or mapping is no sequence."""
+    if isinstance(value, (str, bytes, Mapping)) or not isinstance(value, Sequence):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a sequence (list or tuple); got {describe(value)}"
+        )
+    return list(value)
+
+
+def optional_int(value: Any, func: str, name: str, *, low: int | None = None) -> int | None:
+    """None, or an integer ``>= low``."""
+    return None if value is None else check_int(value, func, name, low=low)
+
+
+def optional_real(
+    value: Any, func: str, name: str, *, low: float | None = None, low_open: bool = False
+) -> float | None:
+    """None, or a finite real number above ``low``."""
+    return None if value is None else check_real(value, func, name, low=low, low_open=low_open)
+
+
+def _numeric(x: Any, func: str, name: str) -> np.ndarray[Any, Any]:
+    """``x`` as a numpy array of real numbers (bool, int or float), or a typed error."""
+    if is_torch(x):
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be a numpy array (or nested lists); got a torch tensor "
+            "(convert it with .detach().cpu().numpy())"
+        )
+    try:
+        arr = np.asarray(x)
+    except (ValueError, TypeError) as err:  # ragged nested lists, objects numpy refuses
+        raise ShapeError(
+            f"{func}: `{name}` must be a rectangular array of numbers; got {describe(x)} "
+            f"({' '.join(str(err).split())[:80]})"
+        ) from None
+    if arr.dtype.kind == "c":
+        raise ArgumentTypeError(f"{func}: `{name}` must be real; got dtype {arr.dtype}")
+    if arr.dtype.kind not in "biuf":
+        raise ArgumentTypeError(
+            f"{func}: `{name}` must be an array of real numbers; got {describe(x)} "
+            f"(dtype {arr.dtype})"
+        )
+    return arr
+
+
+def real_array(x: Any, func: str, name: str) -> FloatArray:
+    """``x`` as a float64 numpy array: rectangular, real (complex refused), not a tensor."""
+    arr: FloatArray = as_float(_numeric(x, func, name), func, name, np).astype(
+        np.float64, copy=False
+    )
+    return arr
+
+
+def check_image(image: Any, func: str, name: str = "image") -> ImageArray:
+    """An 8-bit image ``(H, W)`` or ``(H, W, 3)``, non-empty, as a contiguous uint8 array.
+
+    Other real dtypes are cast when every value is a finite pixel value in ``[0, 255]``;
+    anything else (NaN, 1e300, -5, an int 300) would wrap or saturate silently in the cast, so
+    it is an error naming the argument. The result may share memory with ``image``: copy it
+    before drawing on it.
+    """
+    arr = _numeric(image, func, name)
+    if not (arr.ndim == 2 or (arr.ndim == 3 and arr.shape[2] == 3)):
+        raise ShapeError(f"{func}: `{name}` must have shape (H, W) or (H, W, 3); got {arr.shape}")
+    if arr.size == 0:
+        raise ShapeError(f"{func}: `{name}` is empty (shape {arr.shape}); an image has pixels")
+    if arr.dtype != np.uint8:
+        if arr.dtype.kind == "f":
+            check_finite(arr, func, name)
+        lo, hi = float(arr.min()), float(arr.max())
+        if lo < 0 or hi > _U8_MAX:
+            raise InvalidArgumentError(
+                f"{func}: `{name}` must hold 8-bit pixel values in [0, 255]; got values in "
+                f"[{lo:g}, {hi:g}] (dtype {arr.dtype})"
+            )
+    out: ImageArray = np.ascontiguousarray(arr, dtype=np.uint8)
+    return out

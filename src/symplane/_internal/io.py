@@ -28,6 +28,7 @@ import numpy.typing as npt
 
 from .. import errors
 from ..errors import ArgumentTypeError, FileFormatError, InvalidArgumentError, ShapeError
+from .checks import describe
 from .jsondoc import ANY, is_plain_name, load_json
 
 __all__ = [
@@ -40,6 +41,7 @@ __all__ = [
     "jpeg_size",
     "load_npy",
     "npy_header",
+    "optional_path",
     "png_header",
     "png_size",
     "read_json",
@@ -142,12 +144,16 @@ def write_text_atomic(path: str | Path, text: str) -> Path:
     return Path(path)
 
 
-def check_path(path: Any, func: str, name: str = "path", *, file: bool = True) -> Path:
+def check_path(
+    path: Any, func: str, name: str = "path", *, file: bool = True, empty: bool = False
+) -> Path:
     """``path`` as a Path if it is a ``str`` or ``os.PathLike``, else an ArgumentTypeError.
 
     Numbers are refused rather than passed on: ``open(0)`` would silently use file descriptor 0
-    (stdin). With ``file`` (a file to write or read, not a folder) the empty path, which Path
-    turns into the current folder, is an :class:`InvalidArgumentError` naming the argument.
+    (stdin). The empty path, which Path turns into the current folder, is an
+    :class:`InvalidArgumentError` naming the argument unless ``empty`` allows it; ``file`` says
+    whether the path names a file (to read or write) or a folder, for that message. A NUL
+    character, which no file system allows, is an :class:`InvalidArgumentError` too.
 
     Examples
     --------
@@ -157,17 +163,35 @@ def check_path(path: Any, func: str, name: str = "path", *, file: bool = True) -
     Traceback (most recent call last):
     ...
     symplane.errors.ArgumentTypeError: writer: `path` must be a str or os.PathLike; got int 3
+    >>> check_path("", "reader")
+    Traceback (most recent call last):
+    ...
+    symplane.errors.InvalidArgumentError: reader: `path` must be a non-empty file path; got ''
     """
     if not isinstance(path, str | os.PathLike):
         raise ArgumentTypeError(
-            f"{func}: `{name}` must be a str or os.PathLike; got {_describe(path)}"
+            f"{func}: `{name}` must be a str or os.PathLike; got {describe(path)}"
         )
-    fspath = os.fspath(path)
+    try:
+        fspath = os.fspath(path)
+    except TypeError as err:  # a PathLike whose __fspath__ returns something odd
+        raise ArgumentTypeError(f"{func}: `{name}` is not a usable path ({err})") from None
     if not isinstance(fspath, str):  # a PathLike of bytes
         raise ArgumentTypeError(f"{func}: `{name}` must be a text path; got {fspath!r}")
-    if file and fspath == "":
-        raise InvalidArgumentError(f"{func}: `{name}` must be a non-empty file path; got ''")
+    if fspath == "" and not empty:
+        if file:
+            raise InvalidArgumentError(f"{func}: `{name}` must be a non-empty file path; got ''")
+        raise InvalidArgumentError(
+            f"{func}: `{name}` is an empty path; pass '.' for the current folder"
+        )
+    if "\0" in fspath:
+        raise InvalidArgumentError(f"{func}: `{name}` contains a NUL character: {fspath!r}")
     return Path(fspath)
+
+
+def optional_path(value: Any, func: str, name: str, *, file: bool = True) -> Path | None:
+    """None, or ``value`` checked by :func:`check_path`."""
+    return None if value is None else check_path(value, func, name, file=file)
 
 
 def require_file(path: str | Path, func: str, error: type[Exception] = FileNotFoundError) -> Path:
@@ -469,11 +493,6 @@ def _outside(folder: str | Path, real: str) -> str:
     )
 
 
-def _describe(value: Any) -> str:
-    text = repr(value)
-    return f"{type(value).__name__} {text if len(text) <= 60 else text[:57] + '...'}"
-
-
 class Fields:
     """Typed access to one JSON object of a file, with errors naming the file and the field.
 
@@ -485,7 +504,7 @@ class Fields:
         self.path, self.func, self.where = str(path), func, where
         if not isinstance(doc, dict):
             what = f"`{where[:-1]}`" if where else "the document"
-            self.fail(f"{what} must be a JSON object; got {_describe(doc)}")
+            self.fail(f"{what} must be a JSON object; got {describe(doc)}")
         self.doc: dict[str, Any] = doc
 
     def fail(self, message: str) -> NoReturn:
@@ -497,7 +516,7 @@ class Fields:
         return self.doc[key]
 
     def _bad(self, key: str, expected: str, value: Any) -> NoReturn:
-        self.fail(f"field `{self.where}{key}` must be {expected}; got {_describe(value)}")
+        self.fail(f"field `{self.where}{key}` must be {expected}; got {describe(value)}")
 
     def format_version(self, fmt: str, latest: int) -> int:
         """Check the ``format`` field and return the ``version`` (at most ``latest``)."""

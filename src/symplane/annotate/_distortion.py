@@ -26,9 +26,9 @@ from typing import Any
 
 import numpy as np
 
+from .._internal.checks import real_array
 from .._internal.types import BoolArray, FloatArray
 from ..errors import InvalidArgumentError, ShapeError
-from ._options import real_array
 
 __all__ = ["check_distortion", "distort", "pixel_rays", "undistort"]
 

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from .._internal.checks import check_items
 from ..errors import ArgumentTypeError, ShapeError
-from ._options import check_items
 from .matchers import Features
 
 __all__ = ["check_feature_list"]

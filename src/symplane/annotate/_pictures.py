@@ -13,7 +13,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._internal.checks import check_finite, check_instance, check_int, check_real, host_f64
+from .._internal.checks import (
+    check_finite,
+    check_image,
+    check_instance,
+    check_int,
+    check_real,
+    host_f64,
+)
 from .._internal.io import check_path, write_bytes_atomic
 from .._internal.optional import require
 from ..camera import plane_extent, scale_intrinsics
@@ -49,23 +56,6 @@ def _polygons(
 _MAX_THICKNESS = 32767
 
 
-def _check_image(image: Any, func: str) -> npt.NDArray[np.uint8]:
-    """A non-empty ``(H, W, 3)`` (or ``(H, W)``) real image, as a contiguous uint8 copy."""
-    a = host_f64(image, func, "image") if not isinstance(image, np.ndarray) else image
-    if a.dtype.kind not in "biuf":
-        raise ArgumentTypeError(f"{func}: `image` must be a real numeric array; got {a.dtype}")
-    if not (a.ndim == 2 or (a.ndim == 3 and a.shape[2] == 3)) or 0 in a.shape:
-        raise ShapeError(f"{func}: `image` must be a non-empty (H, W, 3) array; got {a.shape}")
-    if a.dtype.kind == "f":
-        check_finite(a, func, "image")
-        # a float outside the uint8 range has no defined cast (numpy warns, the bits are noise)
-        if a.size and not (a.min() >= 0.0 and a.max() <= 255.0):
-            raise InvalidArgumentError(
-                f"{func}: `image` must hold values in [0, 255]; got [{a.min():g}, {a.max():g}]"
-            )
-    return np.ascontiguousarray(image, dtype=np.uint8).copy()
-
-
 def _check_polygons(polygons: Any, func: str) -> list[npt.NDArray[np.float64]]:
     """A sequence of finite ``(M, 3)`` polygons, each named ``polygons[k]`` in errors."""
     if isinstance(polygons, str | bytes) or not isinstance(polygons, Sequence | np.ndarray):
@@ -82,7 +72,7 @@ def _check_polygons(polygons: Any, func: str) -> list[npt.NDArray[np.float64]]:
     return out
 
 
-def _check_labels(labels: Any, func: str) -> list[str] | None:
+def _check_draw_labels(labels: Any, func: str) -> list[str] | None:
     """None, or a sequence of str (a str itself is not a sequence of labels)."""
     if labels is None:
         return None
@@ -162,9 +152,9 @@ def draw_planes(
     """
     func = "draw_planes"
     cv2 = require("cv2", func)
-    out = _check_image(image, func)
+    out = check_image(image, func).copy()  # drawn on: never the caller's array
     polys = _check_polygons(polygons, func)
-    labels = _check_labels(labels, func)
+    labels = _check_draw_labels(labels, func)
     check_real(alpha, func, "alpha", low=0.0, high=1.0)
     if thickness is not None:
         check_int(thickness, func, "thickness", low=0, high=_MAX_THICKNESS)  # 0: the default
@@ -264,7 +254,7 @@ def save_plane_overlays(
     func = "save_plane_overlays"
     check_instance(scene, SceneImages, func, "scene")
     check_instance(annotation, SceneAnnotation, func, "annotation")
-    root = check_path(out_dir, func, "out_dir", file=False)
+    root = check_path(out_dir, func, "out_dir", file=False, empty=True)
     check_real(band, func, "band", low=0.0)
     check_int(max_planes, func, "max_planes", low=0)
     if max_size is not None:

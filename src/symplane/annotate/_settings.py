@@ -12,9 +12,15 @@ from concurrent.futures import Executor
 from dataclasses import dataclass
 from typing import Any, Literal, NoReturn
 
-from .._internal.checks import check_instance, check_int, check_real
+from .._internal.checks import (
+    check_bool,
+    check_instance,
+    check_int,
+    check_items,
+    check_real,
+    optional_real,
+)
 from ..errors import ArgumentTypeError, InvalidArgumentError
-from ._options import check_bool, check_items, optional_real
 from .matchers import FeatureMatcher, Matcher, SiftMatcher
 from .pairs import ImagePair
 from .scene import SceneImages
@@ -25,8 +31,8 @@ __all__ = [
     "RunSettings",
     "bad_executor",
     "check_executor",
+    "check_image_pairs",
     "check_matcher",
-    "check_pairs",
     "check_workers",
     "resolve_run",
 ]
@@ -131,7 +137,7 @@ def check_executor(executor: Any, func: str) -> ExecutorLike:
     bad_executor(executor, func)
 
 
-def check_pairs(pairs: Any, m: int, func: str) -> list[ImagePair]:
+def check_image_pairs(pairs: Any, m: int, func: str) -> list[ImagePair]:
     """``pairs`` as a list of :class:`ImagePair` of frame indices in ``[0, m)``.
 
     A plain ``(query, flipped)`` tuple of two integers counts as a pair.

@@ -63,12 +63,11 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
-from .._internal.checks import check_int
-from .._internal.io import within, write_text_atomic
+from .._internal.checks import check_bool, check_int, check_items, check_mapping
+from .._internal.io import check_path, within, write_text_atomic
 from .._internal.jsondoc import Arr, At, Bool, Int, Map, Nullable, Num, Obj, Str, load_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 from ._engines import import_distributed, run_dask, run_processes
-from ._options import check_bool, check_items, check_path, require_keys
 from ._settings import check_workers
 from ._staging import remove_leftovers, write_outputs
 from .colmap import load_scene_images
@@ -192,7 +191,7 @@ class BatchRecord:
         Raises :class:`ArgumentTypeError` if ``d`` is not a mapping, :class:`MissingKeyError` if
         it lacks ``name`` or ``status``.
         """
-        require_keys(d, ("name", "status"), "BatchRecord.from_dict", "d")
+        check_mapping(d, "BatchRecord.from_dict", "d", ("name", "status"))
         n = d.get("n_planes")
         return cls(
             name=str(d["name"]),
@@ -265,7 +264,7 @@ def find_scenes(root: str | Path) -> list[SceneFolder]:
     >>> [(s.name, s.kind, s.reconstruction is not None) for s in find_scenes(root)]
     [('a', 'photos', True), ('b', 'photos', False)]
     """
-    base = check_path(root, "find_scenes", "root")
+    base = check_path(root, "find_scenes", "root", file=False)
     if not base.is_dir():
         raise AnnotationInputError(f"find_scenes: {str(base)!r} is not a directory (`root`)")
     itself = _as_scene(base, base.resolve().name)
@@ -300,10 +299,10 @@ def _scene_list(scenes: str | Path | Sequence[str | Path]) -> tuple[list[SceneFo
     """The scenes of a root folder (discovered), or of a list of scene folders (checked)."""
     func = "annotate_many"
     if isinstance(scenes, (str, os.PathLike)):
-        return find_scenes(check_path(scenes, func, "scenes")), Path(scenes).resolve()
+        return find_scenes(check_path(scenes, func, "scenes", file=False)), Path(scenes).resolve()
     out: list[SceneFolder] = []
     for k, item in enumerate(check_items(scenes, func, "scenes")):
-        folder = check_path(item, func, f"scenes[{k}]")
+        folder = check_path(item, func, f"scenes[{k}]", file=False)
         scene = _as_scene(folder, folder.resolve().name) if folder.is_dir() else None
         if scene is None:
             raise AnnotationInputError(
@@ -474,7 +473,7 @@ def _check_record(rec: dict[str, Any], at: At) -> None:
         )
 
 
-def _check_index(doc: dict[str, Any], at: At) -> None:
+def _check_batch_index(doc: dict[str, Any], at: At) -> None:
     names = [rec["name"] for rec in doc["scenes"]]
     if len(set(names)) != len(names):
         twice = sorted({n for n in names if names.count(n) > 1})[0]
@@ -509,7 +508,7 @@ INDEX_SCHEMA = Obj(
         "counts": Obj({s: Int(low=0) for s in _STATUSES}),
     },
     header=(INDEX_FORMAT, INDEX_VERSION),
-    check=_check_index,
+    check=_check_batch_index,
 )
 
 
@@ -716,7 +715,7 @@ def annotate_many(
     for flag, value in (("resume", resume), ("viz", viz), ("progress", progress)):
         check_bool(value, "annotate_many", flag)
     opts = _check_options(options)
-    out = check_path(out_dir, "annotate_many", "out_dir")
+    out = check_path(out_dir, "annotate_many", "out_dir", file=False)
     run = _engine(engine, n_workers, dask_address)
     found, root = _scene_list(scenes)
     out_real = out.resolve()

@@ -20,14 +20,13 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from .._internal.checks import check_instance
+from .._internal.checks import check_bool, check_callable, check_instance
 from .._internal.types import FloatArray, IntArray
 from ..camera import flip_image, flip_pixels
 from ..errors import ArgumentTypeError, DegenerateInputError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
 from ._features import check_feature_list
-from ._options import check_bool, check_callable
 from ._pool import kill_me_with_parent, map_in_pool
 from ._settings import (
     CandidateSettings,
@@ -35,8 +34,8 @@ from ._settings import (
     RunSettings,
     bad_executor,
     check_executor,
+    check_image_pairs,
     check_matcher,
-    check_pairs,
     check_workers,
     resolve_run,
 )
@@ -467,7 +466,7 @@ def candidate_planes(
     """
     func = "candidate_planes"
     check_instance(scene, SceneImages, func, "scene")
-    pairs = check_pairs(pairs, len(scene.frames), func)
+    pairs = check_image_pairs(pairs, len(scene.frames), func)
     run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress, func)
     if features is not None:
         features = _check_features(features, len(scene.frames), func)

@@ -32,13 +32,12 @@ from typing import Any
 
 import numpy as np
 
-from .._internal.checks import check_int
-from .._internal.io import inside
+from .._internal.checks import check_bool, check_callable, check_int, optional_int
+from .._internal.io import check_path, inside, optional_path
 from .._internal.optional import require
 from ..camera import colmap_to_opencv_pixels
 from ..errors import ArgumentTypeError
 from ._colmap_files import check_model_files, check_reconstruction
-from ._options import check_bool, check_callable, check_path, optional_int, optional_path
 from .scene import (
     AnnotationInputError,
     Frame,
@@ -154,12 +153,12 @@ def read_colmap(
     symplane.errors.AnnotationInputError: read_colmap: ... holds no COLMAP ...
     """
     func = "read_colmap"
-    root = check_path(image_dir, func, "image_dir")
+    root = check_path(image_dir, func, "image_dir", file=False)
     check_int(min_registered, func, "min_registered", low=1)
     optional_int(n_images, func, "n_images", low=0)
     pycolmap = require("pycolmap", func)
     if isinstance(reconstruction, (str, os.PathLike)):
-        folder = check_path(reconstruction, func, "reconstruction")
+        folder = check_path(reconstruction, func, "reconstruction", file=False)
         if not any((folder / f"images.{ext}").is_file() for ext in ("bin", "txt")):
             raise AnnotationInputError(
                 f"{func}: {str(folder)!r} holds no COLMAP reconstruction (images.bin/.txt)"
@@ -330,8 +329,8 @@ def run_sfm(
     symplane.errors.AnnotationInputError: run_sfm: ... holds no image files ...
     """
     func = "run_sfm"
-    image_dir = check_path(image_dir, func, "image_dir")
-    work_dir = optional_path(work_dir, func, "work_dir")
+    image_dir = check_path(image_dir, func, "image_dir", file=False)
+    work_dir = optional_path(work_dir, func, "work_dir", file=False)
     _check_sfm(func, max_image_size, min_registered, seed)
     check_int(seed, func, "seed", high=_C_INT_MAX)  # COLMAP's seeds are C ints too
     check_int(max_num_features, func, "max_num_features", low=1, high=_C_INT_MAX)
@@ -507,9 +506,9 @@ directory (`folder`)
     ('synthetic', 2)
     """
     func = "load_scene_images"
-    root = check_path(folder, func, "folder")
-    reconstruction = optional_path(reconstruction, func, "reconstruction")
-    work_dir = optional_path(work_dir, func, "work_dir")
+    root = check_path(folder, func, "folder", file=False)
+    reconstruction = optional_path(reconstruction, func, "reconstruction", file=False)
+    work_dir = optional_path(work_dir, func, "work_dir", file=False)
     _check_sfm(func, max_image_size, min_registered, seed)
     check_bool(deterministic, func, "deterministic")
     say = _quiet if log is None else check_callable(log, func, "log")

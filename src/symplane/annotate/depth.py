@@ -75,13 +75,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._internal.checks import check_instance, check_int, check_real
+from .._internal.checks import check_bool, check_callable, check_instance, check_int, check_real
 from .._internal.optional import require
 from .._internal.types import BoolArray, FloatArray
 from ..camera import scale_intrinsics
 from ..errors import ArgumentTypeError, InvalidArgumentError
 from ._distortion import pixel_rays
-from ._options import check_bool, check_callable
 from ._settings import ExecutorLike, check_executor, check_workers
 from .candidates import ProgressFn, _iterate
 from .scene import Frame, SceneImages

@@ -56,9 +56,10 @@ import numpy as np
 import numpy.typing as npt
 
 from .. import errors
-from .._internal.checks import check_instance
+from .._internal.checks import check_bool, check_instance
 from .._internal.io import (
     check_image_size,
+    check_path,
     inside,
     load_npy,
     npy_header,
@@ -70,7 +71,6 @@ from .._internal.io import (
 from .._internal.optional import require
 from .._internal.types import FloatArray
 from ..errors import AnnotationInputError, FileFormatError, InvalidArgumentError
-from ._options import check_bool, check_path
 from ._settings import ExecutorLike, check_executor, check_workers
 from .candidates import ProgressFn
 from .depth import DepthMaps, DepthRecord, DepthSettings, stereo_depth
@@ -156,7 +156,7 @@ def find_depth_file(folder: str | Path, name: str) -> Path:
     'a.npy'
     """
     func = "find_depth_file"
-    root = check_path(folder, func, "folder")
+    root = check_path(folder, func, "folder", file=False)
     inside(root, str(name), func, "the image name")
     tried = _candidates(root, str(name))
     for p in tried:
@@ -439,7 +439,7 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
     ((10, 20), 2.0, 0.5)
     """
     func = "read_depth_folder"
-    root = check_path(folder, func, "folder")
+    root = check_path(folder, func, "folder", file=False)
     check_instance(scene, SceneImages, func, "scene")
     check_bool(align, func, "align")
     if not root.is_dir():
@@ -554,7 +554,7 @@ def write_depth_maps(folder: str | Path, depth: DepthMaps) -> list[Path]:
     ['a.jpg.npy']
     """
     func = "write_depth_maps"
-    root = check_path(folder, func, "folder")
+    root = check_path(folder, func, "folder", file=False)
     check_instance(depth, DepthMaps, func, "depth")
     out = []
     for rec, m in zip(depth.records, depth.maps, strict=True):
@@ -581,7 +581,7 @@ def check_depth_option(value: Any, func: str, name: str = "depth") -> str | Path
     if isinstance(value, str) and value in DEPTH_CHOICES:
         return value
     if isinstance(value, (str, os.PathLike)):
-        folder = check_path(value, func, name)
+        folder = check_path(value, func, name, file=False)
         if not folder.is_dir():
             raise AnnotationInputError(
                 f"{func}: `{name}` must be 'stereo', 'sparse' or a folder of depth maps; "

@@ -418,7 +418,7 @@ def _nonzero_normal(rows: list[list[float]], at: At) -> None:
             at.index(i).fail(f"field `{at.index(i).field}` has a zero normal")
 
 
-def _check_plane(rec: dict[str, Any], at: At) -> None:
+def _check_plane_record(rec: dict[str, Any], at: At) -> None:
     if not any(v != 0 for v in rec["normal"]):
         at.fail(f"field `{at.key('normal').field}` must be non-zero; got {rec['normal']}")
 
@@ -462,7 +462,7 @@ _PLANE = Obj(
         "offset_spread": Num(low=0.0),
         "pairs": Arr(Arr(Str(name="relative"), 2)),
     },
-    check=_check_plane,
+    check=_check_plane_record,
 )
 _LABELS = Obj(
     {

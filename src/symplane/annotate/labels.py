@@ -206,7 +206,7 @@ def _world_planes(value: Any, func: str, name: str) -> Plane[Any]:
     return flat
 
 
-def _check_thresholds(
+def _check_visibility_thresholds(
     func: str, crop: Any, min_pixels: Any, min_fraction: Any
 ) -> tuple[float, int | None, float]:
     c = check_fraction(crop, func, "crop")
@@ -274,7 +274,7 @@ def frame_labels(
     (array([ True, False]), 'depth', 6400, 10)
     """
     func = "frame_labels"
-    crop_f, mp, frac = _check_thresholds(func, crop, min_pixels, min_fraction)
+    crop_f, mp, frac = _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
     flat = _world_planes(planes, func, "planes")
     check_instance(frame, Frame, func, "frame")
     n_planes = int(flat.shape[0])
@@ -377,7 +377,7 @@ def image_labels(
             f"{func}: `annotation` must be a SceneAnnotation or a Plane; got "
             f"{type(annotation).__name__}"
         )
-    _check_thresholds(func, crop, min_pixels, min_fraction)
+    _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
     return [
         frame_labels(planes, f, crop=crop, min_pixels=min_pixels, min_fraction=min_fraction)
         for f in scene.frames

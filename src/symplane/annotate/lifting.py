@@ -13,12 +13,11 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from .._internal.checks import check_instance, check_real
+from .._internal.checks import check_instance, check_real, real_array
 from .._internal.types import BoolArray, FloatArray, IntArray
 from ..camera import unproject_pixels
 from ..errors import ArgumentTypeError, InvalidArgumentError, ShapeError
 from ._distortion import pixel_rays
-from ._options import real_array
 from .scene import AnnotationInputError, Frame
 
 __all__ = ["MAX_DEPTH_WINDOW", "Lifted", "lift", "lift_depth", "lift_sparse"]

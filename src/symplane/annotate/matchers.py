@@ -38,11 +38,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-from .._internal.checks import check_instance, check_int, check_real
+from .._internal.checks import check_image, check_instance, check_int, check_real, real_array
 from .._internal.optional import require
 from .._internal.types import FloatArray
 from ..errors import ShapeError
-from ._options import check_image, real_array
 
 __all__ = ["FeatureMatcher", "Features", "Matcher", "Matches", "SiftMatcher"]
 

@@ -20,11 +20,10 @@ from typing import NamedTuple
 import numpy as np
 import numpy.typing as npt
 
-from .._internal.checks import check_instance, check_int
+from .._internal.checks import check_bool, check_instance, check_int, real_array
 from .._internal.types import FloatArray
 from ..errors import ShapeError
 from ._features import check_feature_list
-from ._options import check_bool, real_array
 from .matchers import Features
 from .scene import SceneImages
 

@@ -11,15 +11,21 @@ from typing import Any, Literal
 
 import numpy as np
 
-from .._internal.checks import check_instance, check_int, check_real
+from .._internal.checks import (
+    check_bool,
+    check_callable,
+    check_instance,
+    check_int,
+    check_real,
+    optional_real,
+)
 from .._internal.types import FloatArray, IntArray
 from ..cluster import cluster_planes, complete_dihedral
 from ..errors import ArgumentTypeError
 from ..plane import Plane
 from ..plane._sets import angles_deg
 from ._diagnosis import Diagnosis, diagnose
-from ._options import check_bool, check_callable, optional_real
-from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_pairs, resolve_run
+from ._settings import CandidateSettings, ExecutorLike, RunSettings, check_image_pairs, resolve_run
 from .candidates import PairCandidate, ProgressFn, candidate_planes, extract_features
 from .depth import DepthMaps, DepthSettings
 from .depth_io import check_depth_option, dense_depth
@@ -328,7 +334,7 @@ def annotate_scene(
     check_instance(scene, SceneImages, func, "scene")
     _check_similarity(similarity)
     if pairs is not None:
-        pairs = check_pairs(pairs, len(scene.frames), func)
+        pairs = check_image_pairs(pairs, len(scene.frames), func)
     depth_choice = check_depth_option(depth, func)
     if depth_settings is not None:
         check_instance(depth_settings, DepthSettings, func, "depth_settings")

@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from .. import errors
-from .._internal.checks import check_int
+from .._internal.checks import check_int, check_items, check_mapping
 from .._internal.images import image_header
-from .._internal.io import check_image_size, read_png, require_file, within
+from .._internal.io import check_image_size, check_path, read_png, require_file, within
 from .._internal.optional import require
 from .._internal.types import BoolArray, FloatArray, ImageArray, IntArray
 from ..camera import Camera, camera_center, unproject_depth
@@ -33,7 +33,6 @@ from ..errors import AnnotationInputError, ArgumentTypeError, FileFormatError
 from ..plane import Plane
 from ..plane._sets import check_plane
 from ..synthetic.io import load_scene
-from ._options import check_items, check_mapping, check_path
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -426,7 +425,7 @@ def list_images(folder: str | Path) -> list[Path]:
 
 def image_files(folder: Any, func: str, name: str) -> list[Path]:
     """:func:`list_images` for the argument ``name`` of the public function ``func``."""
-    root = check_path(folder, func, name)
+    root = check_path(folder, func, name, file=False)
     if not root.is_dir():
         raise AnnotationInputError(f"{func}: {str(root)!r} is not a directory (`{name}`)")
     # Regular files only (is_file follows links and skips FIFOs, sockets and folders); a link
@@ -470,7 +469,9 @@ def is_synthetic_folder(folder: str | Path) -> bool:
     >>> is_synthetic_folder(tempfile.mkdtemp())
     False
     """
-    return (check_path(folder, "is_synthetic_folder", "folder") / "scene.json").is_file()
+    return (
+        check_path(folder, "is_synthetic_folder", "folder", file=False) / "scene.json"
+    ).is_file()
 
 
 def _depth_points(frames: Sequence[Frame], stride: int) -> tuple[FloatArray, ImageArray]:

@@ -35,7 +35,7 @@ from ..augment._transforms import resample_image
 from ..camera import scale_intrinsics, unproject_depth
 from ..errors import AnnotationInputError, ArgumentTypeError
 from ..plane import Plane
-from .labels import _check_thresholds, _world_planes, frame_labels
+from .labels import _check_visibility_thresholds, _world_planes, frame_labels
 from .pipeline import SceneAnnotation
 from .scene import Frame, SceneImages
 
@@ -133,7 +133,7 @@ def training_samples(
             f"{func}: `annotation` must be a SceneAnnotation or a Plane; got "
             f"{type(annotation).__name__}"
         )
-    crop_f, mp, frac = _check_thresholds(func, crop, min_pixels, min_fraction)
+    crop_f, mp, frac = _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
     limit = None if max_size is None else check_int(max_size, func, "max_size", low=1)
     lacking = [f.name for f in scene.frames if f.depth is None]
     if lacking:

@@ -272,7 +272,7 @@ def view_entries(
         raise ArgumentTypeError(
             f"{func}: `views` must be a sequence of View; got {type(views).__name__}"
         )
-    name = _check_scene(scene, func, "scene")
+    name = _check_scene_name(scene, func, "scene")
     extra = _check_tags(tags, func)
     out = []
     for i, v in enumerate(views):
@@ -284,7 +284,7 @@ def view_entries(
     return out
 
 
-def _check_scene(value: Any, func: str, name: str) -> str:
+def _check_scene_name(value: Any, func: str, name: str) -> str:
     if not isinstance(value, str):
         raise ArgumentTypeError(f"{func}: `{name}` must be a str; got {type(value).__name__}")
     if not is_plain_name(value) or value.startswith("."):
@@ -445,7 +445,7 @@ def write_dataset(
     elif isinstance(splits, Mapping):
         fixed = {}
         for k, v in splits.items():
-            fixed[_check_scene(k, func, "splits")] = _check_split(v, func, f"splits[{k!r}]")
+            fixed[_check_scene_name(k, func, "splits")] = _check_split(v, func, f"splits[{k!r}]")
     elif splits is not None:
         raise ArgumentTypeError(
             f"{func}: `splits` must be a dict, a split name or None; got {type(splits).__name__}"
@@ -514,7 +514,7 @@ def _write_samples(staging: Path, entries: Iterable[Any], func: str) -> list[dic
         where = f"{func}: `entries[{i}]`"
         if not isinstance(e, DatasetEntry):
             raise ArgumentTypeError(f"{where} must be a DatasetEntry; got {type(e).__name__}")
-        scene = _check_scene(e.scene, where, "scene")
+        scene = _check_scene_name(e.scene, where, "scene")
         if not isinstance(e.name, str) or not e.name:
             raise InvalidArgumentError(f"{where}: `name` must be a non-empty str; got {e.name!r}")
         if (scene, e.name) in seen:
@@ -546,7 +546,7 @@ def _write_samples(staging: Path, entries: Iterable[Any], func: str) -> list[dic
 
 
 # --------------------------------------------------------------------------- reading
-def _check_index(doc: dict[str, Any], at: At) -> None:
+def _check_dataset_index(doc: dict[str, Any], at: At) -> None:
     """Cross-field checks: splits partition the scenes, samples name known scenes, counts."""
     split_of: dict[str, str] = {}
     for sp, names in doc["splits"].items():
@@ -607,7 +607,7 @@ INDEX_SCHEMA = Obj(
     },
     {"metadata": Map(ANY)},
     header=(FORMAT, FORMAT_VERSION),
-    check=_check_index,
+    check=_check_dataset_index,
 )
 
 
@@ -772,7 +772,7 @@ def read_dataset(folder: str | Path) -> DatasetIndex:
     symplane.errors.FileFormatError: read_dataset: '.../index.json' does not exist ...
     """
     func = "read_dataset"
-    root = check_path(folder, func, "folder", file=False)
+    root = check_path(folder, func, "folder", file=False, empty=True)
     path = root / "index.json"
     if not path.is_file():
         raise FileFormatError(

@@ -178,7 +178,7 @@ def save_scene(
     (['depth', 'faces', 'rgb', 'scene.json', 'valid'], ['view_0000.png'])
     """
     func = "save_scene"
-    root = check_path(path, func, file=False)
+    root = check_path(path, func, file=False, empty=True)
     check_instance(scene, Scene, func, "scene")
     _check_views(views, func)
     if visibility is not None and not isinstance(visibility, Mapping):
@@ -454,7 +454,7 @@ def load_scene(path: str | Path) -> SavedScene:
     >>> loaded.kind, len(loaded.views), loaded.views[0].rgb.shape, loaded.planes.shape
     ('tower', 1, (16, 16, 3), (4,))
     """
-    root = check_path(path, "load_scene", file=False)
+    root = check_path(path, "load_scene", file=False, empty=True)
     meta = _read_meta(root)
     nb = meta.int_("n_building_faces")
     return SavedScene(
@@ -535,7 +535,7 @@ class ViewDataset(Sequence[ViewSample]):
     """
 
     def __init__(self, root: str | Path) -> None:
-        base = check_path(root, "ViewDataset", "root", file=False)
+        base = check_path(root, "ViewDataset", "root", file=False, empty=True)
         files = sorted(base.rglob("scene.json"))
         if not files:
             raise FileNotFoundError(f"ViewDataset: no scene.json under {str(base)!r}")

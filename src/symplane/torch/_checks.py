@@ -20,13 +20,14 @@ from .._internal.checks import (
     check_finite,
     check_instance,
     check_int,
+    check_mapping,
     check_real,
+    quote,
     values_finite,
 )
 from ..errors import (
     ArgumentTypeError,
     InvalidArgumentError,
-    MissingKeyError,
     NonFiniteInputError,
     ShapeError,
 )
@@ -157,14 +158,6 @@ def check_module(value: Any, func: str, name: str, *, optional: bool = False) ->
 
 
 # ------------------------------------------------------------------------------- tensors
-def quote(name: str) -> str:
-    """An argument name for a message, in backticks unless it is an entry of a mapping.
-
-    A path such as ``outputs['sdf']`` is self-delimiting, and the form the messages always used.
-    """
-    return name if "['" in name else f"`{name}`"
-
-
 def check_tensor(
     x: Any,
     func: str,
@@ -286,22 +279,6 @@ def optional_seed(value: Any, func: str, name: str = "seed") -> int | None:
 
 
 # ------------------------------------------------------------------------- containers, tensors
-def check_mapping(value: Any, func: str, name: str, keys: Sequence[str]) -> Mapping[str, Any]:
-    """``value`` as a mapping that holds every key of ``keys``."""
-    if not isinstance(value, Mapping):
-        raise ArgumentTypeError(
-            f"{func}: {quote(name)} must be a mapping with keys {', '.join(map(repr, keys))}; got "
-            f"{type(value).__name__}"
-        )
-    for key in keys:
-        if key not in value:
-            raise MissingKeyError(
-                f"{func}: {quote(name)} must contain {key!r}; got the keys "
-                f"{sorted(map(str, value))}"
-            )
-    return value
-
-
 def check_sequence(
     value: Any,
     func: str,

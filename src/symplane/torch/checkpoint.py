@@ -190,7 +190,7 @@ def _jsonable(value: Any, func: str, name: str) -> Any:
     )
 
 
-def _check_size(value: Any, func: str) -> tuple[int, int]:
+def _check_size_in_patches(value: Any, func: str) -> tuple[int, int]:
     if not isinstance(value, tuple | list) or len(value) != 2:
         raise InvalidArgumentError(f"{func}: `image_size` must be (H, W); got {value!r}")
     out = []
@@ -278,7 +278,7 @@ def save_detector(
     )
     given = head.config.to_dict() if head_config is None else head_config
     hcfg = _jsonable(check_instance(given, Mapping, func, "head_config"), func, "head_config")
-    size = _check_size(image_size, func)
+    size = _check_size_in_patches(image_size, func)
     logit = check_real(logit_threshold, func, "logit_threshold")
     conf = check_real(conf_threshold, func, "conf_threshold")
     if metadata is not None:
@@ -634,7 +634,7 @@ def load_detector(path: str | Path, *, vggt_weights: str | Path | None = None) -
         raise _bad(p, f"has the head kind {hpart.get('kind')!r}; expected 'symmetry'")
     head = _build(SymmetryHead, hpart, "head", p)
     try:
-        size = _check_size(doc.get("image_size"), func)
+        size = _check_size_in_patches(doc.get("image_size"), func)
         thr = doc.get("thresholds", {})
         logit = float(thr.get("logit", DEFAULT_LOGIT_THRESHOLD))
         conf = float(thr.get("conf", DEFAULT_CONF_THRESHOLD))
