@@ -8,7 +8,7 @@ import threading
 import pytest
 from threadpoolctl import threadpool_info
 
-from symplane.annotate import _engines, _pool
+from symplane.annotate import _parallel
 
 
 def _threads_here(_: int) -> tuple[int, str]:
@@ -20,22 +20,22 @@ def _threads_here(_: int) -> tuple[int, str]:
 def test_threads_per_worker_shares_the_cores(
     monkeypatch: pytest.MonkeyPatch, cores: int, workers: int, threads: int
 ) -> None:
-    monkeypatch.setattr(_pool, "available_cores", lambda: cores)
-    assert _pool.threads_per_worker(workers) == threads
+    monkeypatch.setattr(_parallel, "available_cores", lambda: cores)
+    assert _parallel.threads_per_worker(workers) == threads
 
 
 @pytest.mark.parametrize("workers", [1, 2])
 def test_pool_workers_cap_their_blas_and_openmp_threads(workers: int) -> None:
-    found = list(_pool.map_in_pool(_threads_here, list(range(2 * workers)), workers))
-    expected = _pool.threads_per_worker(workers)
-    assert workers * expected <= max(_pool.available_cores(), workers)
+    found = list(_parallel.map_in_pool(_threads_here, list(range(2 * workers)), workers))
+    expected = _parallel.threads_per_worker(workers)
+    assert workers * expected <= max(_parallel.available_cores(), workers)
     assert found == [(expected, str(expected))] * (2 * workers)
 
 
 def test_dask_tasks_run_on_one_thread() -> None:
     # the wrapper that run_dask submits, run in a pool worker so this process keeps its threads
-    task = _engines._OneThread(_threads_here)
-    assert list(_pool.map_in_pool(task, [0], 1)) == [(1, "1")]
+    task = _parallel._OneThread(_threads_here)
+    assert list(_parallel.map_in_pool(task, [0], 1)) == [(1, "1")]
 
 
 def _opencv_in_child(_: int) -> int:
@@ -55,7 +55,7 @@ def test_pool_workers_after_opencv_ran_in_the_parent() -> None:
         cv2.GaussianBlur(image, (15, 15), 0)
     done: list[int] = []
     run = threading.Thread(
-        target=lambda: done.extend(_pool.map_in_pool(_opencv_in_child, [0, 1], 2)), daemon=True
+        target=lambda: done.extend(_parallel.map_in_pool(_opencv_in_child, [0, 1], 2)), daemon=True
     )
     run.start()
     run.join(60.0)

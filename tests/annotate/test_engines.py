@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from symplane.annotate import _engines
+from symplane.annotate import _parallel
 
 distributed = pytest.importorskip("distributed")
 
@@ -25,11 +25,11 @@ def test_a_cluster_that_fails_to_start_is_started_again(monkeypatch: pytest.Monk
                 raise RuntimeError("Nanny failed to start.")
 
     fake = type("fake", (), {"LocalCluster": Flaky})
-    assert isinstance(_engines.start_local_cluster(fake, 2), Flaky)
+    assert isinstance(_parallel.start_local_cluster(fake, 2), Flaky)
     assert len(calls) == 3
     calls.clear()
     with pytest.raises(OSError, match=r"did not start in 2 attempts \(RuntimeError: Nanny"):
-        _engines.start_local_cluster(fake, 2, attempts=2)
+        _parallel.start_local_cluster(fake, 2, attempts=2)
 
 
 def test_cli_says_one_line_when_the_cluster_never_starts(
@@ -77,7 +77,7 @@ def test_a_worker_killed_mid_scene_has_its_scene_retried(tmp_path: Path) -> None
     cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the workers cannot import us
     try:
         jobs = [(str(tmp_path / "died"), 1), (str(tmp_path / "died"), 2)]
-        results = dict(_engines.run_dask(_die_once, jobs, 1, None))
+        results = dict(_parallel.run_dask(_die_once, jobs, 1, None))
     finally:
         cloudpickle.unregister_pickle_by_value(sys.modules[__name__])
     assert results == {0: 2, 1: 4}  # nothing lost: Dask ran the task again on a new worker

@@ -67,7 +67,7 @@ from .._internal.checks import check_bool, check_int, check_items, check_mapping
 from .._internal.io import check_path, within, write_text_atomic
 from .._internal.jsondoc import Arr, At, Bool, Int, Map, Nullable, Num, Obj, Str, load_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
-from ._engines import import_distributed, run_dask, run_processes
+from ._parallel import import_distributed, run_dask, run_processes
 from ._settings import check_workers
 from ._staging import remove_leftovers, write_outputs
 from .colmap import load_scene_images

@@ -27,7 +27,7 @@ from ..errors import ArgumentTypeError, DegenerateInputError
 from ..fitting import fit_reflection_ransac
 from ..plane import Plane
 from ._features import check_feature_list
-from ._pool import kill_me_with_parent, map_in_pool
+from ._parallel import kill_me_with_parent, map_in_pool
 from ._settings import (
     CandidateSettings,
     ExecutorLike,
