@@ -45,6 +45,7 @@ __all__ = [
     "png_header",
     "png_size",
     "read_json",
+    "read_npy_header",
     "read_png",
     "require_file",
     "within",
@@ -653,7 +654,7 @@ def load_npy(
     where = f"{func}: {str(p)!r}"
     try:
         with open(p, "rb") as fh:
-            got, fortran, dtype = _npy_header(fh, where, kinds)
+            got, fortran, dtype = read_npy_header(fh, where, kinds)
             if tuple(got) != tuple(shape):
                 raise FileFormatError(
                     f"{where} declares shape {tuple(got)}; expected {tuple(shape)}"
@@ -669,10 +670,13 @@ def load_npy(
     return data.reshape(shape, order="F" if fortran else "C")
 
 
-def _npy_header(
-    fh: BinaryIO, where: str, kinds: str
+def read_npy_header(
+    fh: IO[bytes], where: str, kinds: str
 ) -> tuple[tuple[int, ...], bool, np.dtype[Any]]:
-    """``(shape, fortran_order, dtype)`` from an open ``.npy`` file's header (no data read)."""
+    """``(shape, fortran_order, dtype)`` from an open ``.npy`` file's header (no data read).
+
+    ``where`` starts the messages (the function and the file, or the archive member).
+    """
     version = np.lib.format.read_magic(fh)
     if version == (1, 0):
         shape, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
@@ -704,7 +708,7 @@ def npy_header(path: str | Path, func: str, *, kinds: str) -> tuple[int, ...]:
     where = f"{func}: {str(p)!r}"
     try:
         with open(p, "rb") as fh:
-            return _npy_header(fh, where, kinds)[0]
+            return read_npy_header(fh, where, kinds)[0]
     except FileFormatError:
         raise
     except (ValueError, OSError, EOFError) as err:

@@ -206,6 +206,18 @@ def _world_planes(value: Any, func: str, name: str) -> Plane[Any]:
     return flat
 
 
+def _annotation_planes(annotation: Any, func: str) -> Plane[Any]:
+    """The world planes of ``annotation``: a :class:`SceneAnnotation`'s, or a checked Plane."""
+    if isinstance(annotation, SceneAnnotation):
+        return annotation.planes
+    if isinstance(annotation, Plane):
+        return _world_planes(annotation, func, "annotation")
+    raise ArgumentTypeError(
+        f"{func}: `annotation` must be a SceneAnnotation or a Plane; got "
+        f"{type(annotation).__name__}"
+    )
+
+
 def _check_visibility_thresholds(
     func: str, crop: Any, min_pixels: Any, min_fraction: Any
 ) -> tuple[float, int | None, float]:
@@ -368,15 +380,7 @@ def image_labels(
     """
     func = "image_labels"
     check_instance(scene, SceneImages, func, "scene")
-    if isinstance(annotation, SceneAnnotation):
-        planes = annotation.planes
-    elif isinstance(annotation, Plane):
-        planes = _world_planes(annotation, func, "annotation")
-    else:
-        raise ArgumentTypeError(
-            f"{func}: `annotation` must be a SceneAnnotation or a Plane; got "
-            f"{type(annotation).__name__}"
-        )
+    planes = _annotation_planes(annotation, func)
     _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
     return [
         frame_labels(planes, f, crop=crop, min_pixels=min_pixels, min_fraction=min_fraction)

@@ -33,9 +33,9 @@ from .._internal.types import FloatArray
 from ..augment import DetectionSample, resize
 from ..augment._transforms import resample_image
 from ..camera import scale_intrinsics, unproject_depth
-from ..errors import AnnotationInputError, ArgumentTypeError
+from ..errors import AnnotationInputError
 from ..plane import Plane
-from .labels import _check_visibility_thresholds, _world_planes, frame_labels
+from .labels import _annotation_planes, _check_visibility_thresholds, frame_labels
 from .pipeline import SceneAnnotation
 from .scene import Frame, SceneImages
 
@@ -124,15 +124,7 @@ def training_samples(
     """
     func = "training_samples"
     check_instance(scene, SceneImages, func, "scene")
-    if isinstance(annotation, SceneAnnotation):
-        planes = annotation.planes
-    elif isinstance(annotation, Plane):
-        planes = _world_planes(annotation, func, "annotation")
-    else:
-        raise ArgumentTypeError(
-            f"{func}: `annotation` must be a SceneAnnotation or a Plane; got "
-            f"{type(annotation).__name__}"
-        )
+    planes = _annotation_planes(annotation, func)
     crop_f, mp, frac = _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
     limit = None if max_size is None else check_int(max_size, func, "max_size", low=1)
     lacking = [f.name for f in scene.frames if f.depth is None]

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .._internal.io import atomic_open
+from .._internal.io import atomic_open, read_npy_header
 from ..errors import FileFormatError
 
 __all__ = ["read_npz", "write_npz"]
@@ -56,15 +56,7 @@ def _read_member(
     except KeyError:
         raise FileFormatError(f"{where} has no array {name!r}") from None
     with zf.open(info) as fh:
-        version = np.lib.format.read_magic(fh)
-        if version == (1, 0):
-            got, fortran, dtype = np.lib.format.read_array_header_1_0(fh)
-        elif version == (2, 0):
-            got, fortran, dtype = np.lib.format.read_array_header_2_0(fh)
-        else:
-            raise FileFormatError(f"{where}: {name!r} has .npy version {version}")
-        if dtype.hasobject or dtype.kind not in kinds:
-            raise FileFormatError(f"{where}: {name!r} has dtype {dtype}; expected kind {kinds!r}")
+        got, fortran, dtype = read_npy_header(fh, f"{where}: {name!r}", kinds)
         ok = len(got) == len(shape) and all(
             e is None or g == e for g, e in zip(got, shape, strict=True)
         )

@@ -51,6 +51,7 @@ __all__ = [
     "check_query_decoder",
     "check_sequence",
     "check_size_pair",
+    "check_state_dict",
     "check_target_maps",
     "check_tensor",
     "check_tensor_list",
@@ -279,6 +280,18 @@ def optional_seed(value: Any, func: str, name: str = "seed") -> int | None:
 
 
 # ------------------------------------------------------------------------- containers, tensors
+def check_state_dict(value: Any, func: str, name: str = "state_dict") -> Mapping[str, Tensor]:
+    """``value`` itself if it is a mapping of str keys to tensors (a module's state dict)."""
+    state: Mapping[str, Tensor] = check_instance(value, Mapping, func, name)
+    for key, item in state.items():
+        if not isinstance(key, str) or not isinstance(item, Tensor):
+            raise ArgumentTypeError(
+                f"{func}: `{name}` must map str keys to tensors; got {type(key).__name__} "
+                f"{key!r} -> {type(item).__name__}"
+            )
+    return state
+
+
 def check_sequence(
     value: Any,
     func: str,

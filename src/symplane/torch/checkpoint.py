@@ -47,10 +47,11 @@ from ..errors import (
     SymplaneError,
 )
 from ..plane import Plane
+from ._checks import check_state_dict
 from .backbone import TinyVGGT
 from .extract import DEFAULT_CONF_THRESHOLD, DEFAULT_LOGIT_THRESHOLD, extract_detections
 from .head import SymmetryHead
-from .vggt import FrozenBackboneDetector, build_vggt
+from .vggt import FrozenBackboneDetector, build_vggt, key_differences
 
 __all__ = [
     "DETECTOR_FORMAT",
@@ -67,8 +68,6 @@ __all__ = [
 DETECTOR_FORMAT = "symplane-detector"
 #: The checkpoint version :func:`save_detector` writes.
 DETECTOR_VERSION = 1
-# How many names of each kind a message lists before "... and N more".
-_LISTED = 8
 
 
 class StateDictDiff(NamedTuple):
@@ -109,19 +108,7 @@ class StateDictDiff(NamedTuple):
         str
             ``"missing a, b; unexpected c; mis-shaped d (3,) instead of (4,)"``, or ``"none"``.
         """
-
-        def listed(names: Sequence[str]) -> str:
-            more = len(names) - _LISTED
-            return ", ".join(names[:_LISTED]) + (f" and {more} more" if more > 0 else "")
-
-        parts = []
-        if self.missing:
-            parts.append(f"missing {listed(self.missing)}")
-        if self.unexpected:
-            parts.append(f"unexpected {listed(self.unexpected)}")
-        if self.mismatched:
-            shown = [f"{n} {tuple(a)} instead of {tuple(b)}" for n, a, b in self.mismatched]
-            parts.append(f"mis-shaped {listed(shown)}")
+        parts = key_differences(self.missing, self.unexpected, self.mismatched)
         return "; ".join(parts) if parts else "none"
 
 
@@ -158,13 +145,7 @@ def compare_state_dict(module: nn.Module, state_dict: Mapping[str, Any]) -> Stat
     """
     func = "compare_state_dict"
     check_instance(module, nn.Module, func, "module")
-    check_instance(state_dict, Mapping, func, "state_dict")
-    for key, value in state_dict.items():
-        if not isinstance(key, str) or not isinstance(value, Tensor):
-            raise ArgumentTypeError(
-                f"{func}: `state_dict` must map str keys to tensors; got {type(key).__name__} "
-                f"{key!r} -> {type(value).__name__}"
-            )
+    check_state_dict(state_dict, func)
     own = module.state_dict()
     missing = tuple(k for k in own if k not in state_dict)
     unexpected = tuple(k for k in state_dict if k not in own)

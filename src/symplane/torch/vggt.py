@@ -24,10 +24,10 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 
-from .._internal.checks import check_instance, check_int
+from .._internal.checks import check_int
 from .._internal.optional import require
 from ..errors import ArgumentTypeError
-from ._checks import check_bool, check_images, check_int_seq, check_module
+from ._checks import check_bool, check_images, check_int_seq, check_module, check_state_dict
 
 __all__ = [
     "FrozenBackboneDetector",
@@ -36,6 +36,36 @@ __all__ = [
     "load_vggt_point_head",
     "vggt_head_config",
 ]
+
+
+#: How many names of each kind a message lists before "and N more".
+_LISTED = 8
+
+
+def key_differences(
+    missing: Sequence[str],
+    unexpected: Sequence[str],
+    mismatched: Sequence[tuple[str, tuple[int, ...], tuple[int, ...]]],
+) -> list[str]:
+    """``["missing a, b", "unexpected c", "mis-shaped d (3,) instead of (4,)"]``, kinds present.
+
+    Each kind lists its first :data:`_LISTED` names, then how many more; shared by the load
+    reports of a checkpoint and of VGGT weights.
+    """
+
+    def listed(names: Sequence[str]) -> str:
+        more = len(names) - _LISTED
+        return ", ".join(names[:_LISTED]) + (f" and {more} more" if more > 0 else "")
+
+    parts = []
+    if missing:
+        parts.append(f"missing {listed(missing)}")
+    if unexpected:
+        parts.append(f"unexpected {listed(unexpected)}")
+    if mismatched:
+        shown = [f"{n} {tuple(a)} instead of {tuple(b)}" for n, a, b in mismatched]
+        parts.append(f"mis-shaped {listed(shown)}")
+    return parts
 
 
 @dataclass(frozen=True, slots=True)
@@ -83,19 +113,8 @@ class VGGTLoadReport:
             E.g. ``"loaded 60 tensors; missing queries.query_embed.weight, ...; mis-shaped
             scratch.output_conv2.2.weight (4, 32, 1, 1) instead of (2, 32, 1, 1)"``.
         """
-
-        def listed(names: Sequence[str]) -> str:
-            more = len(names) - 8
-            return ", ".join(names[:8]) + (f" and {more} more" if more > 0 else "")
-
         parts = [f"loaded {len(self.used)} tensors"]
-        if self.missing:
-            parts.append(f"missing {listed(self.missing)}")
-        if self.unexpected:
-            parts.append(f"unexpected {listed(self.unexpected)}")
-        if self.mismatched:
-            shown = [f"{n} {tuple(a)} instead of {tuple(b)}" for n, a, b in self.mismatched]
-            parts.append(f"mis-shaped {listed(shown)}")
+        parts += key_differences(self.missing, self.unexpected, self.mismatched)
         other = len(self.ignored) - len(self.unexpected) - len(self.mismatched)
         if other:
             parts.append(f"{other} keys of other modules ignored")
@@ -158,13 +177,7 @@ def load_vggt_point_head(
     """
     func = "load_vggt_point_head"
     check_module(head, func, "head")
-    check_instance(state_dict, Mapping, func, "state_dict")
-    for key, value in state_dict.items():
-        if not isinstance(key, str) or not isinstance(value, Tensor):
-            raise ArgumentTypeError(
-                f"{func}: `state_dict` must map str keys to tensors; got {type(key).__name__} "
-                f"{key!r} -> {type(value).__name__}"
-            )
+    check_state_dict(state_dict, func)
     if prefix is None:
         prefix = "point_head." if any(k.startswith("point_head.") for k in state_dict) else ""
     elif not isinstance(prefix, str):
