@@ -107,9 +107,9 @@ def fit_plane(points: ArrayT, *, weights: Any = None, rtol: float = 1e-6) -> Pla
     func = "fit_plane"
     rtol = check_real(rtol, func, "rtol", low=0.0)
     xp = namespace(func, points, weights, names=("points", "weights"))
-    p = check_points(points, func, "points", xp)
+    p = check_points(points, func, "points", xp=xp)
     n_pts = int(p.shape[-2])
-    w = check_weights(weights, n_pts, func, xp, like=p)
+    w = check_weights(weights, n_pts, func, xp=xp, like=p)
     if n_pts < 3:
         raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
     mom = moments([p], w, func)
@@ -270,9 +270,9 @@ def fit_reflection(
     func = "fit_reflection"
     rtol = check_real(rtol, func, "rtol", low=0.0)
     namespace(func, src, dst, weights, names=("src", "dst", "weights"))
-    _, s, t, w = check_pairs(src, dst, weights, func)
+    _, s, t, w = check_pairs(src, dst, weights, func=func)
     with np.errstate(over="ignore", invalid="ignore"):  # overflow is reported just below
-        mom = cross_moments(s, t, w, func)
+        mom = cross_moments(s, t, w, func=func)
         a, mid = _reflection_system(mom)
     if not values_finite(a, mom.sq_diff, mid):
         raise_nonfinite(func, src=s, dst=t, weights=w)
@@ -282,7 +282,7 @@ def fit_reflection(
     # pairs 30 ulps apart at 1e6 from the origin fit accurately).
     _check_coincide(mom, func, eps(np.float64))
     evals, evecs = eigh64(a)
-    _check_gap(evals, mom.sq_diff, func, rtol)
+    _check_gap(evals, mom.sq_diff, func, rtol=rtol)
     normal = evecs[..., :, 0]
     offset = -(normal * mid).sum(axis=-1)
     objective = clamp_min(mom.sq_diff + evals[..., 0], 0.0)  # rounding can push it below 0
@@ -349,7 +349,7 @@ def reflection_objective(src: Any, dst: Any, plane: Plane[Any], *, weights: Any 
     # Mixing numpy points with a torch plane (or the reverse) is an ArgumentTypeError.
     normal = check_plane(plane, func).normal
     namespace(func, src, dst, weights, normal, names=("src", "dst", "weights", "plane"))
-    _, s, t, w = check_pairs(src, dst, weights, func)
+    _, s, t, w = check_pairs(src, dst, weights, func=func)
     check_finite(s, func, "src")
     check_finite(t, func, "dst")
     check_finite(plane.normal, func, "plane")
@@ -501,7 +501,14 @@ def fit_reflection_ransac(
     """
     func = "fit_reflection_ransac"
     s, t = _check_ransac_args(
-        src, dst, threshold, confidence, max_trials, sample_size, min_inliers, refine_iterations
+        src,
+        dst,
+        threshold,
+        confidence=confidence,
+        max_trials=max_trials,
+        sample_size=sample_size,
+        min_inliers=min_inliers,
+        refine_iterations=refine_iterations,
     )
     gen = as_generator(rng, func)
     pairs = _host_pairs(s, t, func)
@@ -512,10 +519,19 @@ def fit_reflection_ransac(
         )
     # a threshold beyond 1e154 squares past float64: every residual is then within it
     th2 = threshold * threshold if threshold < 1e154 else math.inf
-    best, best_cost, trials = _search(gen, pairs, th2, sample_size, max_trials, confidence)
+    best, best_cost, trials = _search(
+        gen, pairs, th2, sample_size=sample_size, max_trials=max_trials, confidence=confidence
+    )
     if best is None:
         raise DegenerateInputError(f"{func}: no valid hypothesis in {trials} trials")
-    inliers = _refine(best, best_cost, pairs, th2, min_inliers, refine_iterations)
+    inliers = _refine(
+        best,
+        best_cost,
+        pairs,
+        th2=th2,
+        min_inliers=min_inliers,
+        refine_iterations=refine_iterations,
+    )
     count = int(inliers.sum())
     if count < min_inliers:
         raise DegenerateInputError(
@@ -540,8 +556,8 @@ def _check_ransac_args(
     """The float ``(N, 3)`` points of :func:`fit_reflection_ransac`, its options checked."""
     func = "fit_reflection_ransac"
     xp = namespace(func, src, dst, names=("src", "dst"))
-    s = check_points(src, func, "src", xp)
-    t = check_points(dst, func, "dst", xp, like=s)
+    s = check_points(src, func, "src", xp=xp)
+    t = check_points(dst, func, "dst", xp=xp, like=s)
     if s.ndim != 2 or t.ndim != 2 or s.shape != t.shape:
         raise ShapeError(
             f"{func}: `src` and `dst` must both have shape (N, 3); got {tuple(s.shape)} and "
@@ -579,17 +595,17 @@ def _search(
     needed = float(max_trials)
     while trials < min(needed, max_trials):
         k = int(min(_BATCH, max_trials - trials))
-        normals, offsets = _hypotheses(gen, k, sample_size, pairs)
+        normals, offsets = _hypotheses(gen, k, sample_size, pairs=pairs)
         trials += k
         if normals.shape[0] == 0:
             continue
-        costs, counts = _score(normals, offsets, pairs, th2)
+        costs, counts = _score(normals, offsets, pairs, th2=th2)
         i = int(np.argmin(costs))
         if costs[i] < best_cost:
             best_cost = float(costs[i])
             best = (normals[i], float(offsets[i]))
             ratio = int(counts[i]) / pairs.u.shape[0]
-            needed = _trials_needed(ratio, confidence, sample_size, needed)
+            needed = _trials_needed(ratio, confidence, sample_size, needed=needed)
     return best, best_cost, trials
 
 
@@ -631,11 +647,11 @@ def _refine(
         # The refit's offset is for the original frame; the residuals use midpoints relative
         # to the centre, for which the same plane has offset d + n·centre.
         ro = float(refit.plane.offset) + float(rn @ pairs.centre)
-        cost, _ = _score(rn[None], np.array([ro]), pairs, th2)
+        cost, _ = _score(rn[None], np.array([ro]), pairs, th2=th2)
         if cost[0] > best_cost:
             break
         best_cost = float(cost[0])
-        new_inliers = _inliers(rn, ro, pairs, th2)
+        new_inliers = _inliers(rn, ro, pairs, th2=th2)
         if np.array_equal(new_inliers, inliers):
             break
         inliers = new_inliers
@@ -656,7 +672,7 @@ def _hypotheses(
         return normals, offsets
     n = u.shape[0]
     idx = np.stack([gen.choice(n, size=sample_size, replace=False) for _ in range(k)])
-    mom = cross_moments(pairs.s64[idx], pairs.t64[idx], None, "fit_reflection_ransac")
+    mom = cross_moments(pairs.s64[idx], pairs.t64[idx], None, func="fit_reflection_ransac")
     a, _ = _reflection_system(mom)
     evals, evecs = np.linalg.eigh(a)
     scale = np.maximum(np.abs(evals).max(axis=-1), mom.sq_diff)
@@ -683,7 +699,7 @@ def _score(
     step = max(1, 2**22 // max(k, 1))
     for start in range(0, pairs.u.shape[0], step):
         sl = slice(start, start + step)
-        r2 = _residual_sq(normals, offsets, pairs.u[sl], pairs.mid[sl], pairs.u_sq[sl])
+        r2 = _residual_sq(normals, offsets, pairs.u[sl], mid=pairs.mid[sl], u_sq=pairs.u_sq[sl])
         costs += np.minimum(r2, th2).sum(axis=1)
         counts += (r2 < th2).sum(axis=1)
     return costs, counts
@@ -692,5 +708,5 @@ def _score(
 def _inliers(
     normal: npt.NDArray[np.float64], offset: float, pairs: _Pairs, th2: float
 ) -> npt.NDArray[np.bool_]:
-    r2 = _residual_sq(normal[None], np.array([offset]), pairs.u, pairs.mid, pairs.u_sq)[0]
+    r2 = _residual_sq(normal[None], np.array([offset]), pairs.u, mid=pairs.mid, u_sq=pairs.u_sq)[0]
     return np.asarray(r2 < th2)

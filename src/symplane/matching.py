@@ -105,7 +105,9 @@ def dense_error_matrix(pred: Plane[Any], gt: Plane[Any], points: Any, *, rho: Rh
     rho = check_rho(rho, func)
     pn, pd = plane_set(pred, func, "pred", need_offset=True)
     gn, gd = plane_set(gt, func, "gt", need_offset=True)
-    return checked_dense((pn, pd, gn, gd), points_np(points, func), rho, func, ("pred", "gt"))[0]
+    return checked_dense(
+        (pn, pd, gn, gd), points_np(points, func), rho, func=func, names=("pred", "gt")
+    )[0]
 
 
 @dataclass(frozen=True, eq=False, slots=True)
@@ -245,7 +247,7 @@ def match_planes(
                 f"{func}: cost='dense' needs at least one point in `points`; got shape (0, 3)"
             )
         rho = check_rho(rho, func)
-        mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
+        mat = checked_dense((pn, pd, gn, gd), pts, rho, func=func, names=("pred", "gt"))[0]
     else:
         raise InvalidArgumentError(
             f"{func}: `cost` must be 'angle', 'dense' or a callable; got {cost!r}"

@@ -64,8 +64,8 @@ def reflect(points: Any, plane: Plane[Any]) -> Any:
         )
     pl = check_plane(plane, func)
     xp = namespace(func, pl.normal, points, names=("plane", "points"))
-    p = as_float(points, func, "points", xp, like=pl.normal)
-    check_shape(p, func, "points", "(..., N, 3)", trailing=(3,))
+    p = as_float(points, func, "points", xp=xp, like=pl.normal)
+    check_shape(p, func, "points", spec="(..., N, 3)", trailing=(3,))
     if pl.ndim and p.ndim >= 2:
         try:
             np.broadcast_shapes(tuple(p.shape[:-2]), tuple(pl.shape))
@@ -167,7 +167,7 @@ def plane_from_reflection(matrix: Any, *, atol: float | None = None) -> Plane[An
     """
     func = "plane_from_reflection"
     m = as_float(matrix, func, "matrix")
-    check_shape(m, func, "matrix", "(..., 4, 4)", trailing=(4, 4))
+    check_shape(m, func, "matrix", spec="(..., 4, 4)", trailing=(4, 4))
     check_finite(m, func, "matrix")
     xp = namespace(func, m)
     tol = check_real(atol, func, "atol", low=0.0) if atol is not None else None

@@ -118,7 +118,7 @@ def solve_sphere_quadratic(
     phi0 = np.where(in_first, 0.0, beta * beta / (safe_delta * safe_delta)).sum(axis=-1)
     hard = (beta_first <= b_tol) & (phi0 <= 1.0)
 
-    mu = _secular_root(beta, delta, beta_first, b_norm)
+    mu = _secular_root(beta, delta, beta_first, hi=b_norm)
     coef = beta / np.where(delta + mu[..., None] > 0, delta + mu[..., None], 1.0)
     normal = np.einsum("...ij,...j->...i", q, coef)
     if bool(hard.any()):
@@ -237,10 +237,10 @@ def fit_plane_to_sdf(
     func = "fit_plane_to_sdf"
     rtol = check_real(rtol, func, "rtol", low=0.0)
     xp = namespace(func, points, sdf, weights, names=("points", "sdf", "weights"))
-    p = check_points(points, func, "points", xp)
-    s = _check_sdf(sdf, p, func, xp)
+    p = check_points(points, func, "points", xp=xp)
+    s = _check_sdf(sdf, p, func, xp=xp)
     n_pts = int(p.shape[-2])
-    w = check_weights(weights, n_pts, func, xp, like=p)
+    w = check_weights(weights, n_pts, func, xp=xp, like=p)
     if n_pts < 3:
         raise DegenerateInputError(f"{func}: `points` must hold at least 3 points; got N = {n_pts}")
     mom = moments([p, s[..., None]], w, func)
@@ -253,7 +253,7 @@ def fit_plane_to_sdf(
     normal: Any
     normal, lam, hard = solve_sphere_quadratic(to_numpy64(c), to_numpy64(b))
     if xp is not np:  # torch only: put the host solution back on the autograd graph
-        normal = _torch_normal(c, b, normal, lam, hard)
+        normal = _torch_normal(c, b, normal, lam=lam, hard=hard)
     dtype = result_dtype(p, s)
     offset = mom.mean[..., 3] - (normal * mom.mean[..., :3]).sum(axis=-1)
     return Plane.from_unit(astype(normal, dtype), astype(offset, dtype), validate=False)
@@ -261,7 +261,7 @@ def fit_plane_to_sdf(
 
 def _check_sdf(sdf: Any, p: Any, func: str, xp: Any) -> Any:
     """``sdf`` as floats of shape ``(..., N)`` matching the points ``(..., N, 3)``."""
-    s = as_float(sdf, func, "sdf", xp, like=p)
+    s = as_float(sdf, func, "sdf", xp=xp, like=p)
     n_pts = int(p.shape[-2])
     if s.ndim == 0 or s.shape[-1] != n_pts:
         raise ShapeError(
@@ -334,13 +334,13 @@ def sdf_objective(points: Any, sdf: Any, plane: Plane[Any], *, weights: Any = No
     func = "sdf_objective"
     normal = check_plane(plane, func).normal
     xp = namespace(func, points, sdf, weights, normal, names=("points", "sdf", "weights", "plane"))
-    p = check_points(points, func, "points", xp)
-    s = _check_sdf(sdf, p, func, xp)
+    p = check_points(points, func, "points", xp=xp)
+    s = _check_sdf(sdf, p, func, xp=xp)
     # Non-finite points are refused here, before any arithmetic: ``0 * inf`` inside the signed
     # distance would otherwise make a NaN (and a RuntimeWarning) of a point at infinity.
     check_finite(p, func, "points")
     check_finite(s, func, "sdf")
-    w = None if weights is None else check_weights(weights, int(p.shape[-2]), func, xp, like=p)
+    w = None if weights is None else check_weights(weights, int(p.shape[-2]), func, xp=xp, like=p)
     # Finite but huge input can still overflow (a square beyond the float range): that is
     # reported just below, as a NonFiniteInputError, not as a warning.
     with np.errstate(over="ignore", invalid="ignore"):
@@ -408,8 +408,8 @@ def sdf_map(
     check_plane(plane, func)
     fill = check_real(fill_value, func, "fill_value")
     xp = namespace(func, point_map, plane.normal, valid, names=("point_map", "plane", "valid"))
-    pm = as_float(point_map, func, "point_map", xp, like=plane.normal)
-    check_shape(pm, func, "point_map", "(..., H, W, 3)", trailing=(None, None, 3))
+    pm = as_float(point_map, func, "point_map", xp=xp, like=plane.normal)
+    check_shape(pm, func, "point_map", spec="(..., H, W, 3)", trailing=(None, None, 3))
     # torch follows the point map; numpy promotes it with the planes, except that a float32
     # point map gives float32 maps.
     planes = (plane.normal, plane.offset)
@@ -426,7 +426,7 @@ def sdf_map(
             f"{func}: a plane offset overflows the float32 of `point_map`; pass a float64 "
             "point map for planes this far from the origin"
         )
-    out = full_range(lambda x, c: (x * n).sum(axis=-1) + c, pm, d, func, "point_map")
+    out = full_range(lambda x, c: (x * n).sum(axis=-1) + c, pm, d, func=func, name="point_map")
     if valid is None:
         return cast(ArrayT, out)
     try:

@@ -78,9 +78,9 @@ class Similarity(Generic[ArrayT]):
         """
         func = "Similarity.apply"
         xp = namespace(func, self.rotation, points, names=("self", "points"))
-        p = as_float(points, func, "points", xp, like=self.rotation)
-        check_shape(p, func, "points", "(..., N, 3)", trailing=(None, 3))
-        _check_batch(tuple(p.shape[:-2]), self.shape, func, "points")
+        p = as_float(points, func, "points", xp=xp, like=self.rotation)
+        check_shape(p, func, "points", spec="(..., N, 3)", trailing=(None, 3))
+        _check_batch(tuple(p.shape[:-2]), self.shape, func, name="points")
         check_finite(p, func, "points")
         r = astype(self.rotation, p.dtype)
         s = astype(self.scale, p.dtype)
@@ -92,7 +92,7 @@ class Similarity(Generic[ArrayT]):
         func = "Similarity.apply_to_plane"
         plane = check_plane(plane, func)
         namespace(func, self.rotation, plane.normal, names=("self", "plane"))
-        _check_batch(plane.shape, self.shape, func, "plane")
+        _check_batch(plane.shape, self.shape, func, name="plane")
         check_finite(plane.normal, func, "plane")
         check_finite(plane.offset, func, "plane")
         with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # checked below
@@ -189,7 +189,7 @@ def align_similarity(
     func = "align_similarity"
     rtol = check_real(rtol, func, "rtol", low=0.0)
     namespace(func, src, dst, weights, names=("src", "dst", "weights"))
-    xp, x, y, w = check_pairs(src, dst, weights, func)
+    xp, x, y, w = check_pairs(src, dst, weights, func=func)
     mom = moments([x, y], w, func)
     if not values_finite(mom.scatter, mom.mean):
         raise_nonfinite(func, src=x, dst=y, weights=w)
@@ -364,9 +364,9 @@ def sdf_targets(
     names = ("pred_points", "gt_points", "valid", "gt_planes")
     xp = namespace(func, pred_points, gt_points, valid, gt_planes.normal, names=names)
     _check_planes_values(gt_planes, func)
-    pred = as_float(pred_points, func, "pred_points", xp)
-    gt = as_float(gt_points, func, "gt_points", xp, like=pred)
-    check_shape(pred, func, "pred_points", "(..., H, W, 3)", trailing=(None, None, 3))
+    pred = as_float(pred_points, func, "pred_points", xp=xp)
+    gt = as_float(gt_points, func, "gt_points", xp=xp, like=pred)
+    check_shape(pred, func, "pred_points", spec="(..., H, W, 3)", trailing=(None, None, 3))
     if tuple(gt.shape) != tuple(pred.shape):
         raise ShapeError(
             f"{func}: `gt_points` must have the shape of `pred_points` {tuple(pred.shape)}; got "
@@ -378,13 +378,13 @@ def sdf_targets(
     weights = None
     mask = None
     if valid is not None:
-        mask = as_float(valid, func, "valid", xp, like=pred)
+        mask = as_float(valid, func, "valid", xp=xp, like=pred)
         if tuple(mask.shape[-2:]) != (h, w):
             raise ShapeError(
                 f"{func}: `valid` must have shape (..., {h}, {w}); got {tuple(mask.shape)}"
             )
         weights = mask.reshape(*mask.shape[:-2], h * w)
-    sim = _align(flat_gt, flat_pred, weights, func)
+    sim = _align(flat_gt, flat_pred, weights, func=func)
     batched = Similarity(
         sim.scale[..., None], sim.rotation[..., None, :, :], sim.translation[..., None, :]
     )
@@ -398,8 +398,8 @@ def sdf_targets(
     if orientation == "camera":
         centre = zeros((3,), like=pred)
         if camera_center is not None:
-            centre = as_float(camera_center, func, "camera_center", xp, like=pred)
-            check_shape(centre, func, "camera_center", "(..., 3)", trailing=(3,))
+            centre = as_float(camera_center, func, "camera_center", xp=xp, like=pred)
+            check_shape(centre, func, "camera_center", spec="(..., 3)", trailing=(3,))
             _check_centre_batch(tuple(centre.shape[:-1]), tuple(pred.shape[:-3]), func)
             centre = centre[..., None, :]
         n_values = int(np.prod(flat_pred.shape))

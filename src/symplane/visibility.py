@@ -100,7 +100,7 @@ def _camera_points(
     zc = z[rows, cols]
     ok = np.isfinite(zc) & (zc > 0)
     if valid is not None:
-        ok &= _valid_mask(valid, z.shape, func, "depth")[rows, cols]
+        ok &= _valid_mask(valid, z.shape, func, geometry="depth")[rows, cols]
     vv, uu = np.nonzero(ok)
     u = uu + cols.start
     v_ = vv + rows.start
@@ -176,7 +176,14 @@ def plane_side_counts(
     (6400, array([3200]), array([3200]))
     """
     return _side_counts(
-        planes, depth, intrinsics, cam_from_world, point_map, valid, crop, "plane_side_counts"
+        planes,
+        depth,
+        intrinsics,
+        cam_from_world=cam_from_world,
+        point_map=point_map,
+        valid=valid,
+        crop=crop,
+        func="plane_side_counts",
     )
 
 
@@ -205,12 +212,14 @@ def _side_counts(
         pc = pm[rows, cols]
         ok = np.isfinite(pc).all(axis=2)
         if valid is not None:
-            ok &= _valid_mask(valid, pm.shape[:2], func, "point_map")[rows, cols]
+            ok &= _valid_mask(valid, pm.shape[:2], func, geometry="point_map")[rows, cols]
         pts = pc[ok]
     else:
         if intrinsics is None or cam_from_world is None:
             raise InvalidArgumentError(f"{func}: `depth` needs `intrinsics` and `cam_from_world`")
-        pts, rot, trans = _camera_points(depth, intrinsics, cam_from_world, crop, valid, func)
+        pts, rot, trans = _camera_points(
+            depth, intrinsics, cam_from_world, crop=crop, valid=valid, func=func
+        )
         # Move the planes into the camera frame instead of the points into the world frame.
         with np.errstate(over="ignore", invalid="ignore"):
             n_cam = n @ rot.T
@@ -289,7 +298,16 @@ def visible_planes(
     func = "visible_planes"
     min_pixels = check_int(min_pixels, func, "min_pixels", low=0)
     frac = check_real(min_fraction, func, "min_fraction", low=0.0, high=0.5)
-    c = _side_counts(planes, depth, intrinsics, cam_from_world, point_map, valid, crop, func)
+    c = _side_counts(
+        planes,
+        depth,
+        intrinsics,
+        cam_from_world=cam_from_world,
+        point_map=point_map,
+        valid=valid,
+        crop=crop,
+        func=func,
+    )
     need = frac * c.n_valid
     enough = c.n_valid >= int(min_pixels) and c.n_valid > 0
     return np.asarray(enough & (c.n_positive >= need) & (c.n_negative >= need), dtype=bool)

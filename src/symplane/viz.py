@@ -83,7 +83,7 @@ def _quads(
     func: str, plane: Plane[npt.NDArray[Any]], center: Any, size: Any
 ) -> npt.NDArray[np.float64]:
     """:func:`plane_quad` of a checked host plane, with ``center`` and ``size`` checked."""
-    c = host_points(center, func, "center", 3)
+    c = host_points(center, func, "center", width=3)
     try:
         batch = np.broadcast_shapes(c.shape[:-1], plane.shape)
     except ValueError:
@@ -155,7 +155,7 @@ def plane_quad(
            [ 1.,  1.,  1.],
            [-1.,  1.,  1.]])
     """
-    return _quads("plane_quad", _host_plane(plane, "plane_quad", "plane"), center, size)
+    return _quads("plane_quad", _host_plane(plane, "plane_quad", "plane"), center, size=size)
 
 
 def plot_planes_3d(
@@ -231,12 +231,12 @@ def plot_planes_3d(
         )
     host = _host_plane(planes, func, "planes")
     batch = host.reshape(-1) if host.ndim != 1 else host
-    quads = _quads(func, batch, center, size)
+    quads = _quads(func, batch, center, size=size)
     n = len(batch)
     cycle = [f"C{i % 10}" for i in range(n)]
-    cols = _per_plane(colors, n, func, "colors", is_color_like, "a matplotlib colour")
+    cols = _per_plane(colors, n, func, name="colors", ok=is_color_like, what="a matplotlib colour")
     check_real(alpha, func, "alpha", low=0.0, high=1.0)
-    labs = _per_plane(labels, n, func, "labels", lambda x: isinstance(x, str), "a str")
+    labs = _per_plane(labels, n, func, name="labels", ok=lambda x: isinstance(x, str), what="a str")
     cols = cols if cols is not None else cycle
     artists = []
     for i, quad in enumerate(quads):

@@ -242,8 +242,8 @@ def raise_nonfinite(func: str, **arrays: Any) -> None:
 
 def check_points(x: Any, func: str, name: str, xp: Any, like: Any = None) -> Any:
     """Float array ``(..., N, 3)`` with at least one point."""
-    arr = as_float(x, func, name, xp, like=like)
-    check_shape(arr, func, name, "(..., N, 3)", trailing=(None, 3))
+    arr = as_float(x, func, name, xp=xp, like=like)
+    check_shape(arr, func, name, spec="(..., N, 3)", trailing=(None, 3))
     if arr.shape[-2] == 0:
         raise DegenerateInputError(
             f"{func}: `{name}` is empty (N = 0); at least one point is needed"
@@ -257,14 +257,14 @@ def check_pairs(src: Any, dst: Any, weights: Any, func: str) -> tuple[Any, Any, 
     Returns the backend and the float ``src``, ``dst`` and ``weights`` (None stays None).
     """
     xp = namespace(func, src, dst, weights)
-    s = check_points(src, func, "src", xp)
-    t = check_points(dst, func, "dst", xp, like=s)
+    s = check_points(src, func, "src", xp=xp)
+    t = check_points(dst, func, "dst", xp=xp, like=s)
     if s.shape[-2] != t.shape[-2]:
         raise ShapeError(
             f"{func}: `src` and `dst` must hold the same number of points N; got shapes "
             f"{tuple(s.shape)} and {tuple(t.shape)}"
         )
-    w = check_weights(weights, int(s.shape[-2]), func, xp, like=s)
+    w = check_weights(weights, int(s.shape[-2]), func, xp=xp, like=s)
     return xp, s, t, w
 
 
@@ -272,7 +272,7 @@ def check_weights(weights: Any, n: int, func: str, xp: Any, like: Any) -> Any:
     """Validate ``(..., N)`` weights: finite and non-negative (the sum is checked later)."""
     if weights is None:
         return None
-    w = as_float(weights, func, "weights", xp, like=like)
+    w = as_float(weights, func, "weights", xp=xp, like=like)
     if w.ndim == 0 or w.shape[-1] != n:
         raise ShapeError(
             f"{func}: `weights` must have shape (..., N) with N = {n}; got shape {tuple(w.shape)}"
@@ -299,10 +299,10 @@ def check_normal_offset(
     ``finite=False`` when the caller folds them into one check of its own).
     """
     xp = namespace(func, normal, offset, names=("normal", "offset"))
-    n = as_float(normal, func, "normal", xp)
-    d = as_float(offset, func, "offset", xp, like=n)
+    n = as_float(normal, func, "normal", xp=xp)
+    d = as_float(offset, func, "offset", xp=xp, like=n)
     n, d = promote(n, d)  # tensors: the offset follows the normal's device
-    check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+    check_shape(n, func, "normal", spec="(..., 3)", trailing=(3,))
     try:
         batch = tuple(xp.broadcast_shapes(tuple(n.shape[:-1]), tuple(d.shape)))
     except (ValueError, RuntimeError):
@@ -330,11 +330,11 @@ def _check_device(func: str, first: Any, other: Any, name: str) -> None:
 def check_point_normal(point: Any, normal: Any, func: str) -> tuple[Any, Any]:
     """Float, finite ``point`` and ``normal``, both ``(..., 3)``, batch shapes broadcasting."""
     xp = namespace(func, point, normal, names=("point", "normal"))
-    n = as_float(normal, func, "normal", xp)
-    p = as_float(point, func, "point", xp, like=n)
-    _check_device(func, n, p, "point")
-    check_shape(p, func, "point", "(..., 3)", trailing=(3,))
-    check_shape(n, func, "normal", "(..., 3)", trailing=(3,))
+    n = as_float(normal, func, "normal", xp=xp)
+    p = as_float(point, func, "point", xp=xp, like=n)
+    _check_device(func, n, p, name="point")
+    check_shape(p, func, "point", spec="(..., 3)", trailing=(3,))
+    check_shape(n, func, "normal", spec="(..., 3)", trailing=(3,))
     try:
         np.broadcast_shapes(tuple(p.shape), tuple(n.shape))
     except ValueError:
@@ -380,13 +380,13 @@ def check_transform(
     """
     names = ("self", "rotation", "translation", "scale")
     xp = namespace(func, like, rotation, translation, scale, names=names)
-    r = as_float(rotation, func, "rotation", xp, like=like)
-    t = as_float(translation, func, "translation", xp, like=like)
-    s = as_float(scale, func, "scale", xp, like=like)
+    r = as_float(rotation, func, "rotation", xp=xp, like=like)
+    t = as_float(translation, func, "translation", xp=xp, like=like)
+    s = as_float(scale, func, "scale", xp=xp, like=like)
     for arr, name in ((r, "rotation"), (t, "translation"), (s, "scale")):
-        _check_device(func, like, arr, name)
-    check_shape(r, func, "rotation", "(..., 3, 3)", trailing=(3, 3))
-    check_shape(t, func, "translation", "(..., 3)", trailing=(3,))
+        _check_device(func, like, arr, name=name)
+    check_shape(r, func, "rotation", spec="(..., 3, 3)", trailing=(3, 3))
+    check_shape(t, func, "translation", spec="(..., 3)", trailing=(3,))
     check_broadcast(
         func,
         tuple(like.shape[:-1]),
@@ -696,7 +696,7 @@ def _numeric(x: Any, func: str, name: str) -> np.ndarray[Any, Any]:
 
 def real_array(x: Any, func: str, name: str) -> FloatArray:
     """``x`` as a float64 numpy array: rectangular, real (complex refused), not a tensor."""
-    arr: FloatArray = as_float(_numeric(x, func, name), func, name, np).astype(
+    arr: FloatArray = as_float(_numeric(x, func, name), func, name, xp=np).astype(
         np.float64, copy=False
     )
     return arr

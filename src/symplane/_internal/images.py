@@ -36,14 +36,14 @@ def _unpack(fmt: str, raw: bytes, pos: int, where: str) -> tuple[int, ...]:
 def tiff_size(raw: bytes, where: str) -> tuple[int, int]:
     """``(height, width)`` from the first image directory of a TIFF or BigTIFF file."""
     order = {b"II": "<", b"MM": ">"}[raw[:2]]
-    (version,) = _unpack(order + "H", raw, 2, where)
+    (version,) = _unpack(order + "H", raw, 2, where=where)
     if version == 42:
-        (ifd,) = _unpack(order + "I", raw, 4, where)
-        (n,) = _unpack(order + "H", raw, ifd, where)
+        (ifd,) = _unpack(order + "I", raw, 4, where=where)
+        (n,) = _unpack(order + "H", raw, ifd, where=where)
         entry, head, value = 12, 2, "I"
     elif version == 43:
-        (ifd,) = _unpack(order + "Q", raw, 8, where)
-        (n,) = _unpack(order + "Q", raw, ifd, where)
+        (ifd,) = _unpack(order + "Q", raw, 8, where=where)
+        (n,) = _unpack(order + "Q", raw, ifd, where=where)
         entry, head, value = 20, 8, "Q"
     else:
         raise FileFormatError(f"{where} is not a TIFF file (version {version})")
@@ -52,10 +52,10 @@ def tiff_size(raw: bytes, where: str) -> tuple[int, int]:
     size: dict[int, int] = {}
     for k in range(n):
         pos = ifd + head + k * entry
-        tag, kind = _unpack(order + "HH", raw, pos, where)
+        tag, kind = _unpack(order + "HH", raw, pos, where=where)
         if tag in (_WIDTH, _LENGTH) and kind in _INT_TYPES:
             offset = pos + 4 + struct.calcsize(value)
-            (size[tag],) = _unpack(order + _INT_TYPES[kind], raw, offset, where)
+            (size[tag],) = _unpack(order + _INT_TYPES[kind], raw, offset, where=where)
     if _WIDTH not in size or _LENGTH not in size:
         raise FileFormatError(f"{where} declares no image width and length in its directory")
     return size[_LENGTH], size[_WIDTH]
@@ -63,11 +63,11 @@ def tiff_size(raw: bytes, where: str) -> tuple[int, int]:
 
 def bmp_size(raw: bytes, where: str) -> tuple[int, int]:
     """``(height, width)`` from a BMP file's info header (core, OS/2 or Windows, any version)."""
-    (header,) = _unpack("<I", raw, 14, where)
+    (header,) = _unpack("<I", raw, 14, where=where)
     if header == 12:  # BITMAPCOREHEADER: unsigned 16-bit sizes
-        width, height = _unpack("<HH", raw, 18, where)
+        width, height = _unpack("<HH", raw, 18, where=where)
     elif header >= 16:  # OS/2 2.x and BITMAPINFOHEADER and later: signed 32-bit sizes
-        width, height = _unpack("<ii", raw, 18, where)
+        width, height = _unpack("<ii", raw, 18, where=where)
     else:
         raise FileFormatError(f"{where} has an unknown BMP header of {header} bytes")
     return abs(height), width  # a negative height: rows stored top-down
@@ -79,13 +79,13 @@ def webp_size(raw: bytes, where: str) -> tuple[int, int]:
     if chunk == b"VP8 ":
         if raw[23:26] != b"\x9d\x01\x2a":
             raise FileFormatError(f"{where} has a corrupt VP8 frame header")
-        width, height = _unpack("<HH", raw, 26, where)
+        width, height = _unpack("<HH", raw, 26, where=where)
         return height & 0x3FFF, width & 0x3FFF
     if chunk == b"VP8L":
-        (sig,) = _unpack("<B", raw, 20, where)
+        (sig,) = _unpack("<B", raw, 20, where=where)
         if sig != 0x2F:
             raise FileFormatError(f"{where} has a corrupt VP8L header")
-        (bits,) = _unpack("<I", raw, 21, where)
+        (bits,) = _unpack("<I", raw, 21, where=where)
         return ((bits >> 14) & 0x3FFF) + 1, (bits & 0x3FFF) + 1
     if chunk == b"VP8X":
         if len(raw) < 30:

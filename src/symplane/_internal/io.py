@@ -375,7 +375,7 @@ def read_png(path: str | Path, *, size: tuple[int, int] | None = None) -> npt.ND
             f"{where} must be an 8-bit, non-interlaced gray/RGB/RGBA PNG; got bit depth "
             f"{depth}, colour type {colour}, interlace {interlace}"
         )
-    check_image_size(height, width, where, size)
+    check_image_size(height, width, where, size=size)
     channels = {0: 1, 2: 3, 6: 4}[colour]
     stride = width * channels
     expected = height * (stride + 1)
@@ -395,7 +395,7 @@ def read_png(path: str | Path, *, size: tuple[int, int] | None = None) -> npt.ND
         )
     buf = np.frombuffer(data, dtype=np.uint8)
     try:
-        out = _unfilter(buf.reshape(height, stride + 1), width, channels, str(path))
+        out = _unfilter(buf.reshape(height, stride + 1), width, channels, path=str(path))
     except InvalidArgumentError as err:
         raise FileFormatError(str(err)) from None
     img = out.reshape(height, width, channels)

@@ -96,8 +96,8 @@ def moments(blocks: Sequence[Any], weights: Any, func: str) -> Moments:
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         # Chunking saves memory traffic on the host; tensors take the dense path on their device.
         if not is_torch(blocks[0]) and n >= 2 * _CHUNK:
-            return _moments_chunked(blocks, weights, batch, n, func)
-        return _moments_dense(blocks, weights, batch, func)
+            return _moments_chunked(blocks, weights, batch, n=n, func=func)
+        return _moments_dense(blocks, weights, batch, func=func)
 
 
 def _f64_broadcast(x: Any, shape: tuple[int, ...]) -> Any:
@@ -125,7 +125,7 @@ def _moments_dense(
     blocks: Sequence[Any], weights: Any, batch: tuple[int, ...], func: str
 ) -> Moments:
     x = cat([_f64_broadcast(b, (*batch, *b.shape[-2:])) for b in blocks], -1)
-    w, weight = _dense_weights(weights, x, batch, int(x.shape[-2]), func)
+    w, weight = _dense_weights(weights, x, batch, n=int(x.shape[-2]), func=func)
     mean = _weighted_mean(x, w, weight)
     xc = x - mean[..., None, :]
     scatter = (xc if w is None else xc * w).swapaxes(-1, -2) @ xc
@@ -200,8 +200,8 @@ def cross_moments(src: Any, dst: Any, weights: Any, func: str) -> CrossMoments:
     n = int(src.shape[-2])
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         if not is_torch(src) and n >= 2 * _CHUNK:  # as in `moments`
-            return _cross_chunked(src, dst, weights, batch, n, func)
-        return _cross_dense(src, dst, weights, batch, n, func)
+            return _cross_chunked(src, dst, weights, batch=batch, n=n, func=func)
+        return _cross_dense(src, dst, weights, batch=batch, n=n, func=func)
 
 
 def _cross_dense(
@@ -209,7 +209,7 @@ def _cross_dense(
 ) -> CrossMoments:
     s = _f64_broadcast(src, (*batch, n, 3))
     t = _f64_broadcast(dst, (*batch, n, 3))
-    w, weight = _dense_weights(weights, s, batch, n, func)
+    w, weight = _dense_weights(weights, s, batch, n=n, func=func)
     mean_s = _weighted_mean(s, w, weight)
     mean_t = _weighted_mean(t, w, weight)
     sc = s - mean_s[..., None, :]

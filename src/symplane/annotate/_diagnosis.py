@@ -163,7 +163,15 @@ def diagnose(
     if n_acc:
         groups = _largest_group(cands, angle_eps_deg, offset_eps * scale)
         radii = f"within {angle_eps_deg:g}° and {offset_eps:.0%} of the scene scale"
-        return _clustering(groups, n_acc, total, min_pairs, min_support, radii, counts)
+        return _clustering(
+            groups,
+            n_acc,
+            total,
+            min_pairs=min_pairs,
+            min_support=min_support,
+            radii=radii,
+            counts=counts,
+        )
     stage = max(_ORDER, key=lambda s: (counts.get(s, 0), -_ORDER.index(s)))
     mine = [c for c, s in zip(cands, stages, strict=True) if s == stage]
     k = len(mine)

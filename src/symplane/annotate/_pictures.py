@@ -165,7 +165,7 @@ def draw_planes(
     k_mat = check_k(K, func)
     pose = check_pose(cam_from_world, func)
     for k, poly in enumerate(polys):
-        uv = project_polygon(poly, k_mat, pose, 1e-3, func, f"polygons[{k}]")
+        uv = project_polygon(poly, k_mat, pose, near=1e-3, func=func, name=f"polygons[{k}]")
         projected.append(uv)
         if len(uv) < 3:
             continue
@@ -252,8 +252,8 @@ def save_plane_overlays(
     ['a.png']
     """
     func = "save_plane_overlays"
-    check_instance(scene, SceneImages, func, "scene")
-    check_instance(annotation, SceneAnnotation, func, "annotation")
+    check_instance(scene, SceneImages, func, name="scene")
+    check_instance(annotation, SceneAnnotation, func, name="annotation")
     root = check_path(out_dir, func, "out_dir", file=False, empty=True)
     check_real(band, func, "band", low=0.0)
     check_int(max_planes, func, "max_planes", low=0)
@@ -277,7 +277,7 @@ def save_plane_overlays(
                 img, (round(f.width * s), round(f.height * s)), interpolation=cv2.INTER_AREA
             )
             kk = scale_intrinsics(kk, s)
-        drawn = draw_planes(img, polys, kk, f.cam_from_world, labels=labels)
+        drawn = draw_planes(img, polys, kk, cam_from_world=f.cam_from_world, labels=labels)
         path = root / f"{Path(f.name).stem}.png"
         # Encoded in memory (the bytes cv2.imwrite would write), then replaced atomically.
         ok, png = cv2.imencode(".png", np.ascontiguousarray(drawn[:, :, ::-1]))
@@ -346,8 +346,8 @@ def export_scene_3d(
     '.ply'
     """
     func = "export_scene_3d"
-    check_instance(scene, SceneImages, func, "scene")
-    check_instance(annotation, SceneAnnotation, func, "annotation")
+    check_instance(scene, SceneImages, func, name="scene")
+    check_instance(annotation, SceneAnnotation, func, name="annotation")
     dest = check_path(path, func)
     suffix = dest.suffix.lower()
     if suffix not in (".glb", ".ply"):

@@ -198,11 +198,11 @@ def resolve_run(
     >>> resolve_run(empty, None, None, 2, "serial", None, 0, False).scale
     2.0
     """
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     if matcher is not None:
         check_matcher(matcher, func)
     if settings is not None:
-        check_instance(settings, CandidateSettings, func, "settings")
+        check_instance(settings, CandidateSettings, func, name="settings")
     optional_real(scale, func, "scale", low=0.0, low_open=True)
     check_executor(executor, func)
     check_workers(n_workers, func)

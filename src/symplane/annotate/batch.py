@@ -191,7 +191,7 @@ class BatchRecord:
         Raises :class:`ArgumentTypeError` if ``d`` is not a mapping, :class:`MissingKeyError` if
         it lacks ``name`` or ``status``.
         """
-        check_mapping(d, "BatchRecord.from_dict", "d", ("name", "status"))
+        check_mapping(d, "BatchRecord.from_dict", "d", keys=("name", "status"))
         n = d.get("n_planes")
         return cls(
             name=str(d["name"]),
@@ -396,7 +396,9 @@ def _annotate_one(job: _SceneJob) -> BatchRecord:
         t2 = time.perf_counter()
         report("writing", 0, 1)
         job.out.mkdir(parents=True, exist_ok=True)
-        write_outputs(job.out / _PLANES, job.out / "viz" if job.viz else None, scene, ann)
+        write_outputs(
+            job.out / _PLANES, job.out / "viz" if job.viz else None, scene, annotation=ann
+        )
         t3 = time.perf_counter()
     except Exception as err:  # one failing scene never stops the batch
         timings["total"] = time.perf_counter() - t0
@@ -711,7 +713,9 @@ def annotate_many(
     >>> sorted(p.name for p in (root / "out").iterdir())
     ['facade', 'index.json', 'tower']
     """
-    n_workers = _check_run(engine, dask_address, workers, seed, (max_image_size, min_registered))
+    n_workers = _check_run(
+        engine, dask_address, workers, seed=seed, sfm=(max_image_size, min_registered)
+    )
     for flag, value in (("resume", resume), ("viz", viz), ("progress", progress)):
         check_bool(value, "annotate_many", flag)
     opts = _check_options(options)
@@ -741,7 +745,7 @@ def annotate_many(
         "options": {k: _json_value(v) for k, v in sorted(opts.items())},
     }
     out.mkdir(parents=True, exist_ok=True)
-    return _run_batch(jobs, out, root, settings, resume, progress, run)
+    return _run_batch(jobs, out, root, settings=settings, resume=resume, progress=progress, run=run)
 
 
 def _engine(engine: str, workers: int, address: str | None) -> _Run:
@@ -756,7 +760,7 @@ def _engine(engine: str, workers: int, address: str | None) -> _Run:
 
     if engine == "dask":
         import_distributed("annotate_many")  # before anything is written
-        return lambda jobs: records(run_dask(_annotate_one, jobs, workers, address))
+        return lambda jobs: records(run_dask(_annotate_one, jobs, workers, address=address))
     return lambda jobs: records(run_processes(_annotate_one, jobs, workers))
 
 
@@ -784,7 +788,7 @@ def _run_batch(
             records[i] = kept
         else:
             todo.append(i)
-    _write_index(out, root, settings, records)
+    _write_index(out, root, settings, records=records)
     if not todo:
         return records
     progress_dir = out / _PROGRESS
@@ -798,7 +802,7 @@ def _run_batch(
         for k, rec in results:
             finished.add(k)
             records[todo[k]] = replace(rec, name=jobs[todo[k]].scene.name)
-            _write_index(out, root, settings, records)
+            _write_index(out, root, settings, records=records)
             if bar is not None:
                 bar.update(1)
     except BaseException:

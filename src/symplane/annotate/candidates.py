@@ -139,7 +139,7 @@ _kill_me_with_parent = kill_me_with_parent
 
 def _in_pool(fn: Callable[[_T], _R], items: Sequence[_T], workers: int, tick: Any) -> list[_R]:
     """``fn`` over ``items`` in a new process pool whose workers do not outlive this process."""
-    jobs = map_in_pool(fn, items, workers, _kill_me_with_parent)
+    jobs = map_in_pool(fn, items, workers, die_with_parent=_kill_me_with_parent)
     try:
         results: list[_R] = list(tick(jobs))
     finally:
@@ -188,7 +188,7 @@ def _iterate(
             workers = min(n_workers or min(4, os.cpu_count() or 1), len(items))
             if workers <= 1:
                 return list(tick(map(fn, items)))
-            return _in_pool(fn, items, workers, tick)
+            return _in_pool(fn, items, workers, tick=tick)
         if not isinstance(executor, Executor):
             bad_executor(executor, desc)
         return list(tick(executor.map(fn, items)))
@@ -258,7 +258,7 @@ def extract_features(
     (1, 1)
     """
     func = "extract_features"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     check_matcher(matcher, func, features=True)
     check_executor(executor, func)
     check_workers(n_workers, func)
@@ -266,7 +266,15 @@ def extract_features(
     if on_progress is not None:
         check_callable(on_progress, func, "on_progress")
     jobs = [(matcher, f, flipped) for flipped in (False, True) for f in scene.frames]
-    out = _iterate(_extract_job, jobs, executor, n_workers, progress, "features", on_progress)
+    out = _iterate(
+        _extract_job,
+        jobs,
+        executor,
+        n_workers=n_workers,
+        progress=progress,
+        desc="features",
+        on_progress=on_progress,
+    )
     m = len(scene.frames)
     feats = [o[0] for o in out]
     return feats[:m], feats[m:], float(sum(o[1] for o in out))
@@ -465,9 +473,19 @@ def candidate_planes(
     (4, True)
     """
     func = "candidate_planes"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     pairs = check_image_pairs(pairs, len(scene.frames), func)
-    run = resolve_run(scene, matcher, settings, scale, executor, n_workers, seed, progress, func)
+    run = resolve_run(
+        scene,
+        matcher,
+        settings,
+        scale=scale,
+        executor=executor,
+        n_workers=n_workers,
+        seed=seed,
+        progress=progress,
+        func=func,
+    )
     if features is not None:
         features = _check_features(features, len(scene.frames), func)
     if on_progress is not None:
@@ -482,7 +500,7 @@ def candidate_planes(
             on_progress=on_progress,
         )
         features = (fa, fb)
-    return _fit_pairs(scene, pairs, run, features, on_progress)
+    return _fit_pairs(scene, pairs, run, features=features, on_progress=on_progress)
 
 
 def _check_features(features: Any, m: int, func: str) -> tuple[list[Features], list[Features]]:
@@ -492,8 +510,8 @@ def _check_features(features: Any, m: int, func: str) -> tuple[list[Features], l
             f"{func}: `features` must be a pair (features, flipped_features); got "
             f"{type(features).__name__}"
         )
-    fa = check_feature_list(features[0], m, func, "features[0]")
-    return fa, check_feature_list(features[1], m, func, "features[1]")
+    fa = check_feature_list(features[0], m, func, name="features[0]")
+    return fa, check_feature_list(features[1], m, func, name="features[1]")
 
 
 def _fit_pairs(
@@ -520,5 +538,11 @@ def _fit_pairs(
         for p in pairs
     ]
     return _iterate(
-        _run_pair, jobs, run.executor, run.n_workers, run.progress, "pairs", on_progress
+        _run_pair,
+        jobs,
+        run.executor,
+        n_workers=run.n_workers,
+        progress=run.progress,
+        desc="pairs",
+        on_progress=on_progress,
     )

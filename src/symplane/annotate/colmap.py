@@ -212,7 +212,7 @@ def read_colmap(
                 cam_from_world=_pose_matrix(img),
                 width=int(cam.width),
                 height=int(cam.height),
-                path=inside(root, str(img.name), func, f"COLMAP image {int(img.image_id)}"),
+                path=inside(root, str(img.name), func, source=f"COLMAP image {int(img.image_id)}"),
                 sparse=sparse,
                 distortion=_distortion(cam),
             )
@@ -331,7 +331,7 @@ def run_sfm(
     func = "run_sfm"
     image_dir = check_path(image_dir, func, "image_dir", file=False)
     work_dir = optional_path(work_dir, func, "work_dir", file=False)
-    _check_sfm(func, max_image_size, min_registered, seed)
+    _check_sfm(func, max_image_size, min_registered, seed=seed)
     check_int(seed, func, "seed", high=_C_INT_MAX)  # COLMAP's seeds are C ints too
     check_int(max_num_features, func, "max_num_features", low=1, high=_C_INT_MAX)
     check_int(num_threads, func, "num_threads", low=1, high=_C_INT_MAX)
@@ -363,7 +363,11 @@ def run_sfm(
         out = work / "sparse"
         out.mkdir(exist_ok=True)
         ext, match, verify, opts = _sfm_options(
-            pycolmap, max_image_size, max_num_features, threads, seed if deterministic else None
+            pycolmap,
+            max_image_size,
+            max_num_features,
+            threads=threads,
+            seed=seed if deterministic else None,
         )
         mode = pycolmap.CameraMode.SINGLE if single_camera else pycolmap.CameraMode.AUTO
         pycolmap.extract_features(
@@ -509,7 +513,7 @@ directory (`folder`)
     root = check_path(folder, func, "folder", file=False)
     reconstruction = optional_path(reconstruction, func, "reconstruction", file=False)
     work_dir = optional_path(work_dir, func, "work_dir", file=False)
-    _check_sfm(func, max_image_size, min_registered, seed)
+    _check_sfm(func, max_image_size, min_registered, seed=seed)
     check_bool(deterministic, func, "deterministic")
     say = _quiet if log is None else check_callable(log, func, "log")
     if is_synthetic_folder(root):

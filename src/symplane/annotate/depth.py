@@ -339,7 +339,7 @@ class DepthMaps:
         InvalidArgumentError
             If the scene's frames are not those of the maps.
         """
-        check_instance(scene, SceneImages, "DepthMaps.apply", "scene")
+        check_instance(scene, SceneImages, "DepthMaps.apply", name="scene")
         if scene.names != self.names:
             raise InvalidArgumentError(
                 f"DepthMaps.apply: the maps are of frames {self.names[:3]}...; the scene has "
@@ -574,9 +574,10 @@ def _directions(
     rays = pixel_rays(pix, np.asarray(frame.K, dtype=np.float64), frame.distortion)[0].T
     remaining = np.ones(len(x), dtype=bool)
     if up is not None:
-        ground = _ground_plane(x, -(pose[:3, :3] @ up), tol, rng)
+        ground = _ground_plane(x, -(pose[:3, :3] @ up), tol, rng=rng)
         if ground is not None:
-            _add_family(out, x, *ground, rays, settings.margin)
+            n_ground, on_ground = ground
+            _add_family(out, x, n=n_ground, inl=on_ground, rays=rays, margin=settings.margin)
             remaining &= ~ground[1]
     for _ in range(2 * settings.plane_directions):
         if len(out) >= settings.plane_directions or remaining.sum() < _MIN_PLANE_POINTS:
@@ -586,7 +587,7 @@ def _directions(
             break
         inl = np.zeros(len(x), dtype=bool)
         inl[np.flatnonzero(remaining)[plane[1]]] = True
-        _add_family(out, x, plane[0], inl, rays, settings.margin)
+        _add_family(out, x, plane[0], inl=inl, rays=rays, margin=settings.margin)
         remaining &= ~inl
     return out
 
@@ -781,9 +782,9 @@ def _two_view(
     best_depth: Float32Array | None = None
     planes = 0
     for direction in directions:
-        inv = _plane_offsets(ref, nb, direction, zlim, settings)
+        inv = _plane_offsets(ref, nb, direction, zlim=zlim, settings=settings)
         planes += len(inv)
-        score, depth = _sweep(ref, nb, direction, inv, zlim, settings)
+        score, depth = _sweep(ref, nb, direction, inv=inv, zlim=zlim, settings=settings)
         if best_score is None or best_depth is None:
             best_score, best_depth = score, depth
         else:
@@ -835,7 +836,7 @@ def _run_stereo(job: _StereoJob) -> _StereoResult:
     ref = views[0]
     estimates, planes = [], []
     for nb in views[1:]:
-        depth, n = _two_view(ref, nb, job.directions, job.settings)
+        depth, n = _two_view(ref, nb, job.directions, settings=job.settings)
         planes.append(n)
         estimates.append(depth)
     fused = _fuse(estimates, job.settings.tolerance)
@@ -997,9 +998,9 @@ def stereo_depth(
     ('stereo', (120, 160), dtype('float32'), True)
     """
     func = "stereo_depth"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     st = settings if settings is not None else DepthSettings()
-    check_instance(st, DepthSettings, func, "settings")
+    check_instance(st, DepthSettings, func, name="settings")
     wanted = _check_frames(frames, len(scene.frames), func)
     check_executor(executor, func)
     check_workers(n_workers, func)
@@ -1022,9 +1023,17 @@ def stereo_depth(
             notes[i] = "no neighbour shares enough points at a usable angle"
         else:
             frs = (f, *(scene.frames[j] for j in neighbours[i]))
-            families = tuple(_directions(f, xyz, rng, up, st))
+            families = tuple(_directions(f, xyz, rng, up=up, settings=st))
             jobs.append(_StereoJob(i, frs, families, st))
-    results = _iterate(_run_stereo, jobs, executor, n_workers, progress, "depth", on_progress)
+    results = _iterate(
+        _run_stereo,
+        jobs,
+        executor,
+        n_workers=n_workers,
+        progress=progress,
+        desc="depth",
+        on_progress=on_progress,
+    )
     fused: list[Float32Array | None] = [None] * m
     views: list[_Working | None] = [None] * m
     by_index = {r.index: r for r in results}
@@ -1037,7 +1046,7 @@ def stereo_depth(
         sorted({*neighbours[i], *(j for j in by_index if i in neighbours[j])} - {i})
         for i in range(m)
     ]
-    confirmed = _confirm(fused, views, partners, st)
+    confirmed = _confirm(fused, views, partners, settings=st)
     maps: list[Float32Array] = []
     records: list[DepthRecord] = []
     for i, f in enumerate(scene.frames):

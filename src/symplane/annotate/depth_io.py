@@ -157,7 +157,7 @@ def find_depth_file(folder: str | Path, name: str) -> Path:
     """
     func = "find_depth_file"
     root = check_path(folder, func, "folder", file=False)
-    inside(root, str(name), func, "the image name")
+    inside(root, str(name), func, source="the image name")
     tried = _candidates(root, str(name))
     for p in tried:
         if p.is_symlink():
@@ -381,7 +381,7 @@ def _covers(path: Path, frame: Frame, func: str) -> _SizeCheck:
 
     def fits(height: int, width: int) -> None:
         larger = height > frame.height or width > frame.width  # a downscale, never more
-        if larger or not is_resized_size(height, width, frame.height, frame.width):
+        if larger or not is_resized_size(height, width, frame.height, width=frame.width):
             raise FileFormatError(
                 f"{func}: {str(path)!r} is {width}x{height} pixels, but image {frame.name!r} "
                 f"is {frame.width}x{frame.height}; a depth map must be the image's size or a "
@@ -440,7 +440,7 @@ def read_depth_folder(folder: str | Path, scene: SceneImages, *, align: bool = T
     """
     func = "read_depth_folder"
     root = check_path(folder, func, "folder", file=False)
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     check_bool(align, func, "align")
     if not root.is_dir():
         raise AnnotationInputError(f"{func}: {str(root)!r} is not a directory (`folder`)")
@@ -555,10 +555,10 @@ def write_depth_maps(folder: str | Path, depth: DepthMaps) -> list[Path]:
     """
     func = "write_depth_maps"
     root = check_path(folder, func, "folder", file=False)
-    check_instance(depth, DepthMaps, func, "depth")
+    check_instance(depth, DepthMaps, func, name="depth")
     out = []
     for rec, m in zip(depth.records, depth.maps, strict=True):
-        dest = inside(root, f"{rec.name}.npy", func, f"frame {rec.name!r}")
+        dest = inside(root, f"{rec.name}.npy", func, source=f"frame {rec.name!r}")
         dest.parent.mkdir(parents=True, exist_ok=True)
         write_bytes_atomic(dest, _npy_bytes(np.ascontiguousarray(m, dtype=np.float32)))
         out.append(dest)
@@ -650,10 +650,10 @@ def dense_depth(
     True
     """
     func = "dense_depth"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     choice = check_depth_option(depth, func)
     if settings is not None:
-        check_instance(settings, DepthSettings, func, "settings")
+        check_instance(settings, DepthSettings, func, name="settings")
     check_executor(executor, func)
     check_workers(n_workers, func)
     if choice == "sparse":

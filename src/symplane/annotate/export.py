@@ -190,7 +190,7 @@ def annotation_to_dict(
     >>> d["format"], d["version"], d["planes"]
     ('symplane-annotation', 1, [])
     """
-    check_instance(annotation, SceneAnnotation, "annotation_to_dict", "annotation")
+    check_instance(annotation, SceneAnnotation, "annotation_to_dict", name="annotation")
     if depth_folder is not None and not isinstance(depth_folder, str):
         raise ArgumentTypeError(
             "annotation_to_dict: `depth_folder` must be a str (a folder relative to the JSON) "
@@ -349,7 +349,7 @@ def write_annotation_json(
     """
     func = "write_annotation_json"
     dest = check_path(path, func)
-    check_instance(annotation, SceneAnnotation, func, "annotation")
+    check_instance(annotation, SceneAnnotation, func, name="annotation")
     doc = annotation_to_dict(annotation, scene, labels=labels, depth_folder=depth_folder)
     return write_json_atomic(dest, doc)
 

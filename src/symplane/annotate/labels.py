@@ -286,9 +286,11 @@ def frame_labels(
     (array([ True, False]), 'depth', 6400, 10)
     """
     func = "frame_labels"
-    crop_f, mp, frac = _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
+    crop_f, mp, frac = _check_visibility_thresholds(
+        func, crop, min_pixels, min_fraction=min_fraction
+    )
     flat = _world_planes(planes, func, "planes")
-    check_instance(frame, Frame, func, "frame")
+    check_instance(frame, Frame, func, name="frame")
     n_planes = int(flat.shape[0])
     pose = check_rigid_pose(frame.cam_from_world, func, "frame.cam_from_world")
     planes_cam = _planes_to_camera(flat, pose)
@@ -312,13 +314,22 @@ def frame_labels(
                 planes_cam, point_map=_camera_points(frame), valid=frame.valid, crop=crop_f
             )
         need = _area_min_pixels(h, w) if mp is None else mp
-        vis = _alg1(c.n_valid, c.n_positive, c.n_negative, need, frac, n_planes)
+        vis = _alg1(
+            c.n_valid,
+            c.n_positive,
+            c.n_negative,
+            min_count=need,
+            min_fraction=frac,
+            n_planes=n_planes,
+        )
         return ImageLabels(frame.name, planes_cam, vis, "depth", int(c.n_valid), need)
     if frame.sparse is not None and len(frame.sparse):
-        n_img, n_crop, pos, neg = _sparse_counts(frame, frame.sparse, planes_cam, pose, crop_f)
+        n_img, n_crop, pos, neg = _sparse_counts(
+            frame, frame.sparse, planes_cam, pose=pose, crop=crop_f
+        )
         px = _area_min_pixels(frame.height, frame.width) if mp is None else mp
         need = math.ceil(px * n_img / max(1, frame.height * frame.width))
-        vis = _alg1(n_crop, pos, neg, need, frac, n_planes)
+        vis = _alg1(n_crop, pos, neg, min_count=need, min_fraction=frac, n_planes=n_planes)
         return ImageLabels(frame.name, planes_cam, vis, "sparse", n_crop, need)
     return ImageLabels(frame.name, planes_cam, np.zeros(n_planes, dtype=bool), "none", 0, 0)
 
@@ -379,9 +390,9 @@ def image_labels(
     [('a', 'none', [False])]
     """
     func = "image_labels"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     planes = _annotation_planes(annotation, func)
-    _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
+    _check_visibility_thresholds(func, crop, min_pixels, min_fraction=min_fraction)
     return [
         frame_labels(planes, f, crop=crop, min_pixels=min_pixels, min_fraction=min_fraction)
         for f in scene.frames

@@ -142,7 +142,7 @@ def lift_depth(
     symplane.errors.InvalidArgumentError: lift_depth: `window` must be in [0, 64]; got 1000000
     """
     func = "lift_depth"
-    check_instance(frame, Frame, func, "frame")
+    check_instance(frame, Frame, func, name="frame")
     if frame.depth is None:
         raise AnnotationInputError(f"{func}: frame {frame.name!r} has no depth map")
     window = _check_window(window, func)
@@ -200,7 +200,7 @@ def lift_depth(
     zi = np.where(corners_ok, zi, np.nan_to_num(z[rc[:, 1], rc[:, 0]]))
     ok &= zi > 0
     src = np.where(ok[:, None], pix, 0.0)
-    pts = _unproject(frame, src, np.where(ok, zi, 1.0), ok)
+    pts = _unproject(frame, src, np.where(ok, zi, 1.0), ok=ok)
     pts[~ok] = 0.0
     return Lifted(pts, ok, np.full(n, -1, np.int64), frame.name)
 
@@ -208,7 +208,7 @@ def lift_depth(
 def _unproject(frame: Frame, uv: FloatArray, z: FloatArray, ok: BoolArray) -> FloatArray:
     """World points of pixels ``uv`` at z-depths ``z``; ``ok`` is cleared where no ray exists."""
     if frame.distortion is None:
-        return unproject_pixels(uv, z, frame.K, frame.cam_from_world)
+        return unproject_pixels(uv, z, frame.K, cam_from_world=frame.cam_from_world)
     rays, defined = pixel_rays(uv, frame.K, frame.distortion)
     ok &= defined
     pose = np.asarray(frame.cam_from_world, dtype=np.float64)
@@ -259,7 +259,7 @@ def lift_sparse(frame: Frame, uv: npt.ArrayLike, *, radius: float = 3.0) -> Lift
     (array([1., 2., 3.]), array([ True, False]), array([ 7, -1]))
     """
     func = "lift_sparse"
-    check_instance(frame, Frame, func, "frame")
+    check_instance(frame, Frame, func, name="frame")
     if frame.sparse is None:
         raise AnnotationInputError(f"{func}: frame {frame.name!r} has no sparse geometry")
     # inf: the nearest keypoint however far (the k-d tree's own default bound)
@@ -320,7 +320,7 @@ def lift(frame: Frame, uv: npt.ArrayLike, *, sparse_radius: float = 3.0) -> Lift
     symplane.errors.AnnotationInputError: lift: frame 'a' has neither a depth map nor ...
     """
     func = "lift"
-    check_instance(frame, Frame, func, "frame")
+    check_instance(frame, Frame, func, name="frame")
     check_real(sparse_radius, func, "sparse_radius", low=0.0, allow_inf=True)
     _check_uv(uv, func)
     if frame.depth is not None:

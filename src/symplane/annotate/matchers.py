@@ -344,8 +344,8 @@ class SiftMatcher:
         - return: ``(N, 2)`` pixel arrays
         """
         cv2 = require("cv2", "SiftMatcher.match_features")
-        check_instance(a, Features, "SiftMatcher.match_features", "a")
-        check_instance(b, Features, "SiftMatcher.match_features", "b")
+        check_instance(a, Features, "SiftMatcher.match_features", name="a")
+        check_instance(b, Features, "SiftMatcher.match_features", name="b")
         if len(a) < 2 or len(b) < 2:
             return Matches.empty()
         if min(len(a), len(b)) > self.flann_above:

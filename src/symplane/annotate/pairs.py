@@ -191,10 +191,10 @@ def descriptor_similarity(
     ((2, 2), True)
     """
     func = "descriptor_similarity"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     m = len(scene.frames)
-    features = check_feature_list(features, m, func, "features")
-    flipped_features = check_feature_list(flipped_features, m, func, "flipped_features")
+    features = check_feature_list(features, m, func, name="features")
+    flipped_features = check_feature_list(flipped_features, m, func, name="flipped_features")
     check_int(vocabulary_size, func, "vocabulary_size", low=1)
     check_int(max_descriptors, func, "max_descriptors", low=1)
     check_int(seed, func, "seed", low=0)  # numpy's generators refuse negative seeds
@@ -291,7 +291,7 @@ def covisibility_similarity(
            [2., 2., 0.],
            [0., 0., 1.]])
     """
-    check_instance(scene, SceneImages, "covisibility_similarity", "scene")
+    check_instance(scene, SceneImages, "covisibility_similarity", name="scene")
     sets = [
         set(f.sparse.point_ids.tolist()) if f.sparse is not None else set() for f in scene.frames
     ]

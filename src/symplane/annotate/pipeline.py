@@ -331,18 +331,28 @@ def annotate_scene(
     True
     """
     func = "annotate_scene"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     _check_similarity(similarity)
     if pairs is not None:
         pairs = check_image_pairs(pairs, len(scene.frames), func)
     depth_choice = check_depth_option(depth, func)
     if depth_settings is not None:
-        check_instance(depth_settings, DepthSettings, func, "depth_settings")
+        check_instance(depth_settings, DepthSettings, func, name="depth_settings")
     if on_progress is not None:
         check_callable(on_progress, func, "on_progress")
     t_start = time.perf_counter()
     # The scale is the scene's own here; candidate_planes accepts another.
-    run = resolve_run(scene, matcher, settings, None, executor, n_workers, seed, progress, func)
+    run = resolve_run(
+        scene,
+        matcher,
+        settings,
+        scale=None,
+        executor=executor,
+        n_workers=n_workers,
+        seed=seed,
+        progress=progress,
+        func=func,
+    )
     support = optional_real(min_support, func, "min_support", low=0.0)
     ch = _Choices(
         run,
@@ -368,10 +378,12 @@ def annotate_scene(
     )
     timings["depth"] = time.perf_counter() - t0
     lifted = dmaps.apply(scene) if dmaps is not None else scene
-    features = _features(lifted, run, timings, on_progress)
+    features = _features(lifted, run, timings, on_progress=on_progress)
     if pairs is None:
-        pairs = _choose_pairs(lifted, ch, features, similarity, timings)
-    cands = _fit_candidates(lifted, list(pairs), run, features, timings, on_progress)
+        pairs = _choose_pairs(lifted, ch, features, similarity=similarity, timings=timings)
+    cands = _fit_candidates(
+        lifted, list(pairs), run, features=features, timings=timings, on_progress=on_progress
+    )
     t0 = time.perf_counter()
     if on_progress is not None:
         on_progress("clustering", 0, 1)

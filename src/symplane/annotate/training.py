@@ -123,9 +123,11 @@ def training_samples(
     (2, (28, 28, 3), (2,), dtype('bool'))
     """
     func = "training_samples"
-    check_instance(scene, SceneImages, func, "scene")
+    check_instance(scene, SceneImages, func, name="scene")
     planes = _annotation_planes(annotation, func)
-    crop_f, mp, frac = _check_visibility_thresholds(func, crop, min_pixels, min_fraction)
+    crop_f, mp, frac = _check_visibility_thresholds(
+        func, crop, min_pixels, min_fraction=min_fraction
+    )
     limit = None if max_size is None else check_int(max_size, func, "max_size", low=1)
     lacking = [f.name for f in scene.frames if f.depth is None]
     if lacking:
@@ -134,7 +136,7 @@ def training_samples(
             f"(first: {lacking[0]!r}); annotate with dense depth (annotate_scene's default "
             "depth='stereo') or give depth maps (`symplane export-dataset --depth DIR`)"
         )
-    return _samples(planes, scene, limit, crop_f, mp, frac)
+    return _samples(planes, scene, limit, crop=crop_f, min_pixels=mp, min_fraction=frac)
 
 
 def _samples(
@@ -146,7 +148,9 @@ def _samples(
     min_fraction: float,
 ) -> Iterator[DetectionSample[Any]]:
     for frame in scene.frames:
-        sample = _frame_sample(planes, frame, crop, min_pixels, min_fraction)
+        sample = _frame_sample(
+            planes, frame, crop, min_pixels=min_pixels, min_fraction=min_fraction
+        )
         h, w = sample.image.shape[:2]
         if limit is not None and max(h, w) > limit:
             s = limit / max(h, w)

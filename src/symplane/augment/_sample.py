@@ -97,7 +97,7 @@ class DetectionSample(Generic[ArrayT]):
         if image.ndim != 3:
             raise ShapeError(f"{func}: `image` must have shape (H, W, C); got {tuple(image.shape)}")
         h, w = int(image.shape[0]), int(image.shape[1])
-        points = as_float(points, func, "points", xp)
+        points = as_float(points, func, "points", xp=xp)
         if tuple(points.shape) != (h, w, 3):
             raise ShapeError(
                 f"{func}: `points` must have shape (H, W, 3) = ({h}, {w}, 3) like `image`; got "

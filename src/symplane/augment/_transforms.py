@@ -119,7 +119,7 @@ def _crop(
     sample: DetectionSample[ArrayT], fh: float, fw: float, *, update_visibility: bool
 ) -> DetectionSample[ArrayT]:
     h, w = image_size(sample)
-    return _crop_pixels(sample, *_crop_window(h, w, fh, fw), update_visibility=update_visibility)
+    return _crop_pixels(sample, *_crop_window(h, w, fh, fw=fw), update_visibility=update_visibility)
 
 
 def _crop_pixels(
@@ -494,7 +494,7 @@ def fit_size(
     hr = max(h, math.floor(h_in * s + 0.5))
     wr = max(w, math.floor(w_in * s + 0.5))
     out = resize(sample, (hr, wr))
-    return _crop_pixels(out, (hr - h) // 2, (wr - w) // 2, h, w, update_visibility=True)
+    return _crop_pixels(out, (hr - h) // 2, (wr - w) // 2, ch=h, cw=w, update_visibility=True)
 
 
 def augment(

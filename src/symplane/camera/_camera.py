@@ -271,7 +271,7 @@ def project_points(points: Any, K: Any, cam_from_world: Any) -> Projection:
     array([[55., 30.]])
     """
     func = "project_points"
-    x = host_points(points, func, "points", 3)
+    x = host_points(points, func, "points", width=3)
     k = check_k(K, func)
     p = check_pose(cam_from_world, func, invertible=True)
     with np.errstate(over="ignore", invalid="ignore"):  # huge values: reported just below
@@ -321,7 +321,7 @@ def unproject_pixels(uv: Any, depth: Any, K: Any, cam_from_world: Any) -> FloatA
     array([[ 0.1, -0.2,  2. ]])
     """
     func = "unproject_pixels"
-    pix = host_points(uv, func, "uv", 2)
+    pix = host_points(uv, func, "uv", width=2)
     z = as_f64(depth, func, "depth")
     if z.shape != pix.shape[:-1]:
         raise ShapeError(
@@ -403,10 +403,10 @@ def unproject_depth(depth: Any, K: Any, cam_from_world: Any, *, valid: Any = Non
         raise ShapeError(f"{func}: `depth` must have shape (H, W); got {z.shape}")
     ok = np.isfinite(z) & (z > 0)
     if valid is not None:
-        ok &= check_mask(valid, func, "valid", z.shape, like="depth")
+        ok &= check_mask(valid, func, "valid", shape=z.shape, like="depth")
     u, v_ = pixel_grid(*z.shape)
     zz = np.where(ok, z, 0.0)
-    pts = unproject_pixels(np.stack([u, v_], axis=-1), zz, K, cam_from_world)
+    pts = unproject_pixels(np.stack([u, v_], axis=-1), zz, K, cam_from_world=cam_from_world)
     return PointMap(pts, ok)
 
 

@@ -174,7 +174,7 @@ def colmap_to_opencv_pixels(uv: Any) -> FloatArray:
     >>> colmap_to_opencv_pixels([[0.5, 0.5]])
     array([[0., 0.]])
     """
-    return host_points(uv, "colmap_to_opencv_pixels", "uv", 2) - 0.5
+    return host_points(uv, "colmap_to_opencv_pixels", "uv", width=2) - 0.5
 
 
 def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
@@ -206,7 +206,7 @@ def opencv_to_colmap_pixels(uv: Any) -> FloatArray:
     >>> opencv_to_colmap_pixels(colmap_to_opencv_pixels([[3.5, 0.5]]))
     array([[3.5, 0.5]])
     """
-    return host_points(uv, "opencv_to_colmap_pixels", "uv", 2) + 0.5
+    return host_points(uv, "opencv_to_colmap_pixels", "uv", width=2) + 0.5
 
 
 def flip_intrinsics(K: Any, width: int) -> FloatArray:

@@ -116,7 +116,7 @@ def plane_extent(
         raise InvalidArgumentError(
             f"{func}: `quantiles` must satisfy low < high; got {quantiles!r}"
         )
-    x = host_points(points, func, "points", 3).reshape(-1, 3)
+    x = host_points(points, func, "points", width=3).reshape(-1, 3)
     if len(x) == 0:
         raise DegenerateInputError(f"{func}: `points` is empty")
     n, d = np.asarray(pl.normal), float(pl.offset)
@@ -181,12 +181,12 @@ def project_plane(polygon: Any, K: Any, cam_from_world: Any, *, near: float = 1e
     """
     func = "project_plane"
     near = check_real(near, func, "near", low=0.0, low_open=True)
-    poly = host_points(polygon, func, "polygon", 3)
+    poly = host_points(polygon, func, "polygon", width=3)
     if poly.ndim != 2:
         raise ShapeError(f"{func}: `polygon` must have shape (M, 3); got {poly.shape}")
     k = check_k(K, func)
     p = check_pose(cam_from_world, func)
-    return project_polygon(poly, k, p, near, func, "polygon")
+    return project_polygon(poly, k, p, near=near, func=func, name="polygon")
 
 
 def project_polygon(

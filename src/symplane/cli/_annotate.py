@@ -38,11 +38,11 @@ from ._common import (
 
 def add_settings(parser: argparse.ArgumentParser, workers: str) -> None:
     """The options ``annotate`` and ``annotate-batch`` share (SIFT, pairs, planes, run)."""
-    number(parser, "--max-size", 1024, "longest side for SIFT")
-    number(parser, "--features", 8000, "SIFT features per image")
-    number(parser, "--neighbors", 10, "cross-view pairs per image")
-    number(parser, "--min-pairs", 2, "pairs needed per plane")
-    number(parser, "--min-registered", 2, "fewest registered images accepted")
+    number(parser, "--max-size", 1024, text="longest side for SIFT")
+    number(parser, "--features", 8000, text="SIFT features per image")
+    number(parser, "--neighbors", 10, text="cross-view pairs per image")
+    number(parser, "--min-pairs", 2, text="pairs needed per plane")
+    number(parser, "--min-registered", 2, text="fewest registered images accepted")
     parser.add_argument(
         "--depth",
         default="stereo",
@@ -51,7 +51,7 @@ def add_settings(parser: argparse.ArgumentParser, workers: str) -> None:
         "only, or a folder of depth maps (COLMAP .bin, .npy, 16-bit PNG in mm)",
     )
     parser.add_argument("--dihedral", action="store_true", help="complete k-fold plane groups")
-    number(parser, "--workers", None, workers, "min(4, CPUs)")
+    number(parser, "--workers", None, text=workers, shown="min(4, CPUs)")
 
 
 # (one-line help, description) of the sub-commands.
@@ -83,7 +83,7 @@ def add_annotate(sub: Any) -> None:
     )
     add_settings(ann, "process-pool size")
     ann.add_argument("--serial", action="store_true", help="run in this process (no pool)")
-    number(ann, "--seed", 0, "random seed (SfM, matching, RANSAC)")
+    number(ann, "--seed", 0, text="random seed (SfM, matching, RANSAC)")
     ann.add_argument("--quiet", action="store_true", help="no progress bars or summary")
 
 
@@ -107,7 +107,7 @@ def add_batch(sub: Any) -> None:
         help="scheduler of an existing Dask cluster (default: a local one for the run)",
     )
     add_settings(bat, "scenes at a time")
-    number(bat, "--seed", 0, "random seed (SfM, matching, RANSAC)")
+    number(bat, "--seed", 0, text="random seed (SfM, matching, RANSAC)")
     bat.add_argument("--quiet", action="store_true", help="no progress bar or summary")
 
 
@@ -209,8 +209,8 @@ def annotate(args: argparse.Namespace, matcher: SiftMatcher) -> int:
         depth=args.depth,
     )
     viz = Path(args.viz) if args.viz is not None else None
-    out = write_outputs(Path(args.out), viz, scene, ann)
-    _summary(args.quiet, ann, out, time.perf_counter() - t0)
+    out = write_outputs(Path(args.out), viz, scene, annotation=ann)
+    _summary(args.quiet, ann, out, seconds=time.perf_counter() - t0)
     return EXIT_OK
 
 
@@ -234,7 +234,7 @@ def annotate_batch(args: argparse.Namespace, scenes: Sequence[SceneFolder]) -> i
         dihedral=args.dihedral,
         depth=args.depth,
     )
-    return _batch_summary(args.quiet, records, Path(args.out), time.perf_counter() - t0)
+    return _batch_summary(args.quiet, records, Path(args.out), seconds=time.perf_counter() - t0)
 
 
 def _summary(quiet: bool, ann: SceneAnnotation, out: Path, seconds: float) -> None:

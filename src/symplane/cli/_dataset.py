@@ -66,7 +66,9 @@ def add_export(sub: Any) -> None:
         default="train",
         help="the scene's split (default: train); the split is by scene, as in the paper",
     )
-    number(exp, "--max-size", None, "resample samples whose longer side is larger", "none")
+    number(
+        exp, "--max-size", None, text="resample samples whose longer side is larger", shown="none"
+    )
     exp.add_argument("--overwrite", action="store_true", help="replace an existing DATASET")
     exp.add_argument("--quiet", action="store_true", help="no summary")
 

@@ -145,7 +145,9 @@ def detect(args: argparse.Namespace, job: DetectJob) -> int:
             photo = read_image(path)
             (found,) = job.detector.detect([photo])
             valid = found.points_conf > 1.0
-            picture = overlay(found.image, found.points, valid, found.planes, found.scores)
+            picture = overlay(
+                found.image, found.points, valid, planes=found.planes, scores=found.scores
+            )
             write_png(staging / f"{path.name}.png", picture)
             normal = np.asarray(found.planes.normal, np.float64).reshape(-1, 3)
             offset = np.asarray(found.planes.offset, np.float64).reshape(-1)

@@ -188,7 +188,7 @@ def _centres(
         theta = angle_rad(nm, centre[lm])
         coef = wm / np.maximum(theta, floor)
     sign = np.where((nm * centre[lm]).sum(1) >= 0, 1.0, -1.0)
-    offset = _weighted_median(dm * sign, wm, lm, k)
+    offset = _weighted_median(dm * sign, wm, lm, k=k)
     return centre, offset
 
 
@@ -303,11 +303,19 @@ def cluster_planes(
         )
     if num == 0:
         return PlaneClustering([], np.zeros(0, np.int64), np.zeros(0, np.int64), s)
-    raw, _ = dbscan(n, d, w, angle_eps, off_eps * s, int(min_samples), algorithm)
+    raw, _ = dbscan(
+        n,
+        d,
+        w,
+        angle_eps=angle_eps,
+        off_tol=off_eps * s,
+        min_samples=int(min_samples),
+        algorithm=algorithm,
+    )
     k = int(raw.max()) + 1 if (raw >= 0).any() else 0
     if k == 0:
         return PlaneClustering([], raw, np.arange(num, dtype=np.int64), s)
-    centre, offset = _centres(n, d, w, raw, k, angle_eps)
+    centre, offset = _centres(n, d, w, labels=raw, k=k, angle_eps=angle_eps)
     canon = Plane.from_unit(centre, offset, validate=False).canonical()
     cn, cd = np.asarray(canon.normal), np.asarray(canon.offset)
     support = np.bincount(raw[raw >= 0], weights=w[raw >= 0], minlength=k)

@@ -170,7 +170,7 @@ def build_grid(n: FloatArray, d: FloatArray, c: float, tau: float) -> Grid:
     a, b = cell_pairs(sk[:, first].T, r_y, r_t)
     box = boxes(pts, members, start)
     lo, hi = [box[k][a] for k in range(4)], [box[k][a] for k in range(4, 8)]
-    keep = reach(lo, hi, box, b, c * c, tau)
+    keep = reach(lo, hi, box, cells=b, c2=c * c, tau=tau)
     a, b = a[keep], b[keep]
     ncell = len(first)
     src = np.concatenate([np.arange(ncell), a, b])
@@ -239,10 +239,10 @@ def point_rows(
     for r, cells in expand(g.cell[pts], g.nb_start, g.nb, chunk=CHUNK // 4):
         p = pts[r]
         at = [row[p] for row in g.x]
-        keep = reach(at, at, box, cells, g.c2, g.tau)
+        keep = reach(at, at, box, cells=cells, c2=g.c2, tau=g.tau)
         p, cells, at = p[keep], cells[keep], [v[keep] for v in at]
         cov = (
-            reach(at, at, box, cells, g.c2, g.tau, wholly=True)
+            reach(at, at, box, cells=cells, c2=g.c2, tau=g.tau, wholly=True)
             if covers
             else np.zeros(len(p), bool)
         )
@@ -300,8 +300,8 @@ def witnesses(
     ``cap`` points of each are tried when ``cap`` is given.
     """
     found = np.zeros(len(u), bool)
-    for e, p in expand(u, start, members, cap, chunk=CHUNK // 4):
-        for r, q in expand(v[e], start, members, cap):
+    for e, p in expand(u, start, members, cap=cap, chunk=CHUNK // 4):
+        for r, q in expand(v[e], start, members, cap=cap):
             found[e[r[pair_test(g, p[r], q)[0]]]] = True
     return found
 
@@ -351,7 +351,7 @@ def refined_witnesses(
         z[3] = 0.0
     e, u, v, nprev = np.arange(len(a)), a, b, len(start) - 1
     for level in range(1, MAX_LEVEL + 1):
-        node, nstart, nmembers, nbox, parent = split_nodes(g, pts, node, z, level)
+        node, nstart, nmembers, nbox, parent = split_nodes(g, pts, node, z=z, level=level)
         cstart = np.searchsorted(parent, np.arange(nprev + 1)).astype(np.int64)
         ids, size, nprev = np.arange(len(parent)), np.diff(nstart), len(parent)
         kept: list[tuple[IntArray, IntArray, IntArray]] = []
@@ -359,11 +359,15 @@ def refined_witnesses(
             for r2, cv in expand(v[r], cstart, ids):
                 pe, pu = e[r[r2]], cu[r2]
                 ulo, uhi = [nbox[k][pu] for k in range(4)], [nbox[k][pu] for k in range(4, 8)]
-                ok = reach(ulo, uhi, nbox, cv, g.c2, g.tau) & ~found[pe]
-                found[pe[ok & reach(ulo, uhi, nbox, cv, g.c2, g.tau, wholly=True)]] = True
+                ok = reach(ulo, uhi, nbox, cells=cv, c2=g.c2, tau=g.tau) & ~found[pe]
+                found[pe[ok & reach(ulo, uhi, nbox, cells=cv, c2=g.c2, tau=g.tau, wholly=True)]] = (
+                    True
+                )
                 ok &= ~found[pe]
                 small = ok & ((size[pu] * size[cv] <= SMALL_PAIR) | (level == MAX_LEVEL))
-                found[pe[small][witnesses(g, pu[small], cv[small], nstart, nmembers)]] = True
+                found[
+                    pe[small][witnesses(g, pu[small], cv[small], start=nstart, members=nmembers)]
+                ] = True
                 ok &= ~small
                 kept.append((pe[ok], pu[ok], cv[ok]))
         e, u, v = (np.concatenate(x) for x in zip(*kept, strict=True))
@@ -383,7 +387,12 @@ def core_clusters(g: Grid, core: BoolArray, cc: tuple[IntArray, IntArray, FloatA
     sel = (src < g.nb) & has[src] & has[g.nb]
     a, b = src[sel], g.nb[sel]
     keep = reach(
-        [box[k][a] for k in range(4)], [box[k][a] for k in range(4, 8)], box, b, g.c2, g.tau
+        [box[k][a] for k in range(4)],
+        [box[k][a] for k in range(4, 8)],
+        box,
+        cells=b,
+        c2=g.c2,
+        tau=g.tau,
     )
     a, b = a[keep], b[keep]
     # The core points of one cell are mutual neighbours; a plane's copy is the plane itself.
@@ -396,9 +405,9 @@ def core_clusters(g: Grid, core: BoolArray, cc: tuple[IntArray, IntArray, FloatA
         if not len(a):
             break
         if cap is None:
-            found = refined_witnesses(g, a, b, cc)
+            found = refined_witnesses(g, a, b, cc=cc)
         else:
-            found = witnesses(g, a, b, start, members, cap)
+            found = witnesses(g, a, b, start=start, members=members, cap=cap)
         ea.append(a[found])
         eb.append(b[found])
         comp = components(ncell, ea, eb)
@@ -453,7 +462,7 @@ def neighbour_pairs(
     Materialises the neighbour graph: for ``algorithm="sklearn"`` and the tests only.
     """
     c = 2.0 * math.sin(math.radians(angle_eps) / 2.0)
-    return all_pairs(build_grid(n, d, c, off_tol), len(n))
+    return all_pairs(build_grid(n, d, c, tau=off_tol), len(n))
 
 
 def all_pairs(g: Grid, num: int) -> tuple[IntArray, IntArray, FloatArray, FloatArray]:
@@ -507,15 +516,15 @@ def dbscan(
     """DBSCAN labels (clusters numbered by smallest core index, -1 noise) and the core mask."""
     if len(n) == 0:
         return np.zeros(0, np.int64), np.zeros(0, bool)
-    g = build_grid(n, d, 2.0 * math.sin(math.radians(angle_eps) / 2.0), off_tol)
+    g = build_grid(n, d, 2.0 * math.sin(math.radians(angle_eps) / 2.0), tau=off_tol)
     if algorithm == "sklearn":
-        raw, core = sklearn_core(g, w, min_samples, (angle_eps, off_tol))
+        raw, core = sklearn_core(g, w, min_samples, eps=(angle_eps, off_tol))
         cc = core_cells(g, core)
     else:
-        core = core_mask(g, w, len(n), min_samples * (1.0 - 1e-12))
+        core = core_mask(g, w, len(n), thr=min_samples * (1.0 - 1e-12))
         cc = core_cells(g, core)
         raw = core_clusters(g, core, cc)
-    assign_border(g, raw, core, cc, (angle_eps, off_tol))
+    assign_border(g, raw, core, cc=cc, eps=(angle_eps, off_tol))
     return raw, core
 
 

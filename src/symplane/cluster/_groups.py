@@ -218,7 +218,7 @@ def complete_dihedral(
     )
     max_order = check_int(max_order, func, "max_order", low=1)
     min_members = check_int(min_members, func, "min_members", low=2)
-    candidates = axis_candidates(n, d, tol, dtol, min_members)
+    candidates = axis_candidates(n, d, tol, dtol=dtol, min_members=min_members)
     # Keep maximal member sets only.
     maximal = [c for c in candidates if not any(c[0] < o[0] for o in candidates)]
     maximal.sort(key=lambda c: (-len(c[0]), sorted(c[0])))

@@ -276,7 +276,7 @@ def view_entries(
     extra = _check_tags(tags, func)
     out = []
     for i, v in enumerate(views):
-        check_instance(v, View, func, f"views[{i}]")
+        check_instance(v, View, func, name=f"views[{i}]")
         sample: DetectionSample[Any] = DetectionSample(
             v.rgb, v.points_cam(), v.valid, v.planes_cam, v.visible, v.K
         )
@@ -520,7 +520,7 @@ def _write_samples(staging: Path, entries: Iterable[Any], func: str) -> list[dic
         if (scene, e.name) in seen:
             raise InvalidArgumentError(f"{where} repeats the sample {scene!r}/{e.name!r}")
         seen.add((scene, e.name))
-        check_instance(e.sample, DetectionSample, where, "sample")
+        check_instance(e.sample, DetectionSample, where, name="sample")
         tags = _check_tags(e.tags, where)
         arrays = _geometry_arrays(e.sample, where)
         h, w = arrays["valid"].shape

@@ -90,7 +90,7 @@ def read_npz(
     try:
         with zipfile.ZipFile(path) as zf:
             return {
-                name: _read_member(zf, name, shape, kinds, where)
+                name: _read_member(zf, name, shape, kinds=kinds, where=where)
                 for name, (shape, kinds) in members.items()
             }
     except FileFormatError:

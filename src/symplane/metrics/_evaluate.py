@@ -143,7 +143,7 @@ def _ids(values: Any, default: list[str], b: int, func: str, name: str) -> list[
     """Scene or image identifiers, one per batch item."""
     if values is None:
         return default
-    ids = check_iterable(values, func, name, f"a sequence of B = {b} identifiers")
+    ids = check_iterable(values, func, name, expected=f"a sequence of B = {b} identifiers")
     if len(ids) != b:
         raise ShapeError(f"{func}: `{name}` must have length B = {b}; got {len(ids)}")
     return ids
@@ -164,7 +164,9 @@ def _image_record(
     matching: Matching = "hungarian",
     n_duplicates: int | None = None,
 ) -> ImageRecord:
-    f, tp, fp, fn, ign = threshold_counts(ang, vis, thr, mode, strict, empty_fscore, matching)
+    f, tp, fp, fn, ign = threshold_counts(
+        ang, vis, thr, mode=mode, strict=strict, empty_fscore=empty_fscore, matching=matching
+    )
     n_p, n_g = ang.shape
     geo = distance_record(ang, vis, mode)
     return ImageRecord(
@@ -282,7 +284,7 @@ def evaluate(
         if len(pts) == 0:
             dense = DistanceRecord(math.nan, math.nan, math.nan)
         else:
-            mat = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred", "gt"))[0]
+            mat = checked_dense((pn, pd, gn, gd), pts, rho, func=func, names=("pred", "gt"))[0]
             dense = distance_record(mat, vis, mode)
     matching = check_matching(matching, func)
     return _image_record(
@@ -402,8 +404,8 @@ def evaluate_batch(
         raise NonFiniteInputError(f"{func}: a normal in an unmasked row has zero length")
     angle = reflect3d_angle_deg if mode == "reflect3d" else angle_deg
     ang = angle(pn[:, :, None, :], gn[:, None, :, :])
-    scene_ids = _ids(scenes, [""] * b, b, func, "scenes")
-    image_ids = _ids(images, [str(k) for k in range(b)], b, func, "images")
+    scene_ids = _ids(scenes, [""] * b, b, func=func, name="scenes")
+    image_ids = _ids(images, [str(k) for k in range(b)], b, func=func, name="images")
     full = bool(pm.all() and gm.all())
     strict_b, empty = check_strict(strict, func), check_empty_fscore(empty_fscore, func)
     out: list[ImageRecord] = []

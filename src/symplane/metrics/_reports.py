@@ -413,7 +413,9 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     func = "summarize"
     if median not in ("numpy", "upper"):
         raise InvalidArgumentError(f"{func}: `median` must be 'numpy' or 'upper'; got {median!r}")
-    recs = check_iterable(records, func, "records", "an iterable of ImageRecord", show=False)
+    recs = check_iterable(
+        records, func, "records", expected="an iterable of ImageRecord", show=False
+    )
     for r in recs:
         if not isinstance(r, ImageRecord):
             raise ArgumentTypeError(
@@ -437,9 +439,11 @@ def summarize(records: Iterable[ImageRecord], *, median: str = "numpy") -> Summa
     groups: dict[str, list[ImageRecord]] = {}
     for r in recs:
         groups.setdefault(r.scene, []).append(r)
-    scenes = tuple(_aggregate(k, v, mode, median, len(thr), dense) for k, v in groups.items())
+    scenes = tuple(
+        _aggregate(k, v, mode, median=median, n_t=len(thr), dense=dense) for k, v in groups.items()
+    )
     if mode == "reflect3d":
-        overall = _aggregate("overall", recs, mode, median, len(thr), dense)
+        overall = _aggregate("overall", recs, mode, median=median, n_t=len(thr), dense=dense)
     else:
 
         def over(get: Any) -> float:

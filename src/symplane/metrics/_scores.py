@@ -163,7 +163,7 @@ def threshold_tuple(values: Any, mode: Mode, func: str) -> tuple[float, ...]:
     """``thresholds_deg``: a sequence of numbers ``>= 0``; None or empty gives the defaults."""
     given: Sequence[Any] = ()
     if values is not None:
-        given = check_iterable(values, func, "thresholds_deg", "a sequence of numbers")
+        given = check_iterable(values, func, "thresholds_deg", expected="a sequence of numbers")
     if not given:
         given = REFLECT3D_THRESHOLDS_DEG if mode == "reflect3d" else ARCHSYM_THRESHOLDS_DEG
     return tuple(check_real(t, func, "thresholds_deg", low=0.0) for t in given)
@@ -329,8 +329,12 @@ def geodesic_distance(
     """
     func = "geodesic_distance"
     mode = check_mode(mode, func)
-    ang = _angle_matrix(pred_normals, gt_normals, func, mode, ("pred_normals", "gt_normals"))
-    return distance_record(ang, check_visible(visible, ang.shape[1], func, "gt_normals"), mode)
+    ang = _angle_matrix(
+        pred_normals, gt_normals, func, mode=mode, names=("pred_normals", "gt_normals")
+    )
+    return distance_record(
+        ang, check_visible(visible, ang.shape[1], func, gt_name="gt_normals"), mode
+    )
 
 
 def f_score_counts(
@@ -409,17 +413,17 @@ def f_score_counts(
         raise InvalidArgumentError(
             f"{func}: `threshold_deg` must be a single number; got {threshold_deg!r}"
         )
-    ang = _angle_matrix(pred, gt, func, mode)
+    ang = _angle_matrix(pred, gt, func, mode=mode)
     vis = check_visible(visible, ang.shape[1], func)
     matching = check_matching(matching, func)
     f, tp, fp, fn, ign = threshold_counts(
         ang,
         vis,
         thr,
-        mode,
-        check_strict(strict, func),
-        check_empty_fscore(empty_fscore, func),
-        matching,
+        mode=mode,
+        strict=check_strict(strict, func),
+        empty_fscore=check_empty_fscore(empty_fscore, func),
+        matching=matching,
     )
     return FScoreCounts(int(tp[0]), int(fp[0]), int(fn[0]), int(ign[0]), float(f[0]))
 
@@ -556,8 +560,10 @@ def dense_symmetry_error(
     pn, pd = plane_set(pred_planes, func, "pred_planes", need_offset=True)
     gn, gd = plane_set(gt_planes, func, "gt_planes", need_offset=True)
     pts = points_np(points, func)
-    vis = check_visible(visible, len(gn), func, "gt_planes")
+    vis = check_visible(visible, len(gn), func, gt_name="gt_planes")
     if len(pts) == 0:
         return DistanceRecord(math.nan, math.nan, math.nan)
-    mat, _ = checked_dense((pn, pd, gn, gd), pts, rho, func, ("pred_planes", "gt_planes"))
+    mat, _ = checked_dense(
+        (pn, pd, gn, gd), pts, rho, func=func, names=("pred_planes", "gt_planes")
+    )
     return distance_record(mat, vis, mode)

@@ -344,7 +344,7 @@ def _canonical_by(self: Plane[Any], ref: Any, func: str, name: str) -> Plane[Any
     comp = take_along(n, argmax(xp.abs(n), -1)[..., None], -1)[..., 0]
     sign = astype(xp.where(comp < 0, -1.0, 1.0), n.dtype)
     if ref is not None:
-        _check_to_batch(ref, self.shape, func, name)
+        _check_to_batch(ref, self.shape, func, name=name)
         proj = _dot(n, astype(ref, n.dtype))
         sign = astype(xp.where(proj > 0, 1.0, xp.where(proj < 0, -1.0, sign)), n.dtype)
         sign = xp.broadcast_to(sign, self.shape) if sign.shape != self.shape else sign
@@ -435,7 +435,7 @@ class Plane(Generic[ArrayT]):
                 off = d / norm
         else:
             unit, off = _normalize_checked(n, d)
-        _set(self, unit, off, batch)
+        _set(self, unit, off, batch=batch)
 
     @classmethod
     def from_unit(cls, normal: Any, offset: Any, *, validate: bool = True) -> Plane[Any]:
@@ -488,11 +488,11 @@ class Plane(Generic[ArrayT]):
             # normals' kind, dtype and device for an offset); arrays and tensors keep theirs.
             n = normal if is_torch(normal) or isinstance(normal, np.ndarray) else _as_f64(normal)
             d = offset if is_torch(offset) or isinstance(offset, np.ndarray) else to_like(offset, n)
-            _set(obj, n + 0.0, d + 0.0, None)  # + 0.0: no negative zeros
+            _set(obj, n + 0.0, d + 0.0, batch=None)  # + 0.0: no negative zeros
             return obj
         n, d, batch = check_normal_offset(normal, offset, "Plane.from_unit")
         norm = check_unit_length(n, "Plane.from_unit")
-        _set(obj, n / norm[..., None], d + 0.0, batch)
+        _set(obj, n / norm[..., None], d + 0.0, batch=batch)
         return obj
 
     # ----------------------------------------------------------------- constructors
@@ -534,7 +534,7 @@ class Plane(Generic[ArrayT]):
         """
         func = "Plane.from_equation"
         eq = as_float(equation, func, "equation")
-        check_shape(eq, func, "equation", "(..., 4)", trailing=(4,))
+        check_shape(eq, func, "equation", spec="(..., 4)", trailing=(4,))
         return cls(eq[..., :3], eq[..., 3])
 
     # ----------------------------------------------------------------- properties
@@ -579,8 +579,8 @@ class Plane(Generic[ArrayT]):
     # ----------------------------------------------------------------- geometry
     def _coerce_points(self, points: Any, func: str, name: str = "points") -> Any:
         xp = namespace(func, self.normal, points, names=("self", name))
-        p = as_float(points, func, name, xp, like=self.normal)
-        check_shape(p, func, name, "(..., 3)", trailing=(3,))
+        p = as_float(points, func, name, xp=xp, like=self.normal)
+        check_shape(p, func, name, spec="(..., 3)", trailing=(3,))
         if is_torch(p) and p.device != self.normal.device:
             raise ArgumentTypeError(
                 f"{func}: `{name}` is on {p.device} but the planes are on {self.normal.device}"
@@ -620,7 +620,7 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.signed_distance")
         n, d = self._batch_nd(p, 1)
-        return full_range(lambda x, c: _dot(x, n) + c, p, d, "Plane.signed_distance")
+        return full_range(lambda x, c: _dot(x, n) + c, p, d, func="Plane.signed_distance")
 
     def project(self, points: Any) -> Any:
         """Orthogonal projection of points onto the planes, ``x - (n·x + d) n``.
@@ -636,7 +636,9 @@ class Plane(Generic[ArrayT]):
         """
         p = self._coerce_points(points, "Plane.project")
         n, d = self._batch_nd(p, 1)
-        return full_range(lambda x, c: x - (_dot(x, n) + c)[..., None] * n, p, d, "Plane.project")
+        return full_range(
+            lambda x, c: x - (_dot(x, n) + c)[..., None] * n, p, d, func="Plane.project"
+        )
 
     def reflect(self, points: Any) -> Any:
         """Mirror points across the planes, ``x - 2 (n·x + d) n``.
@@ -656,7 +658,7 @@ class Plane(Generic[ArrayT]):
         n, d = self._batch_nd(p, 1)
         # infinite points: inf - inf is NaN, not a warning (full_range evaluates under errstate)
         return full_range(
-            lambda x, c: x - 2.0 * (_dot(x, n) + c)[..., None] * n, p, d, "Plane.reflect"
+            lambda x, c: x - 2.0 * (_dot(x, n) + c)[..., None] * n, p, d, func="Plane.reflect"
         )
 
     # ----------------------------------------------------------------- sign handling
@@ -689,7 +691,7 @@ class Plane(Generic[ArrayT]):
         """
         func = "Plane.canonical"
         ref = None if reference is None else self._coerce_points(reference, func, "reference")
-        return _canonical_by(self, ref, func, "reference")
+        return _canonical_by(self, ref, func, name="reference")
 
     def oriented_toward(
         self: Plane[Any], point: Any, *, atol: float = 0.0, tie_direction: Any = (1.0, 0.0, 0.0)
@@ -749,9 +751,9 @@ class Plane(Generic[ArrayT]):
         xp = namespace(func, n, point, tie_direction, names=("self", "point", "tie_direction"))
         p = self._coerce_points(point, func, "point")
         tie_ref = self._coerce_points(tie_direction, func, "tie_direction")
-        _check_to_batch(p, self.shape, func, "point")
+        _check_to_batch(p, self.shape, func, name="point")
         sd = _dot(n, astype(p, n.dtype)) + self.offset
-        tie = _canonical_by(self, tie_ref, func, "tie_direction")
+        tie = _canonical_by(self, tie_ref, func, name="tie_direction")
         on_plane = xp.abs(sd) <= atol
         tie_sign = (tie.normal * n).sum(-1)  # ±1: the tie rule's sign relative to n
         side = 1.0 - 2.0 * astype(sd < 0, n.dtype)
@@ -795,7 +797,7 @@ class Plane(Generic[ArrayT]):
         Plane(normal=[0. 1. 0.], offset=-2.0)
         """
         func = "Plane.transform"
-        r, t, s = check_transform(rotation, translation, scale, func, like=self.normal)
+        r, t, s = check_transform(rotation, translation, scale, func=func, like=self.normal)
         xp = namespace(func, r)
         # numpy promotes the scale too (a Python scale is float64); torch casts it to the others'.
         operands = (self.normal, r, t, s) if xp is np else (self.normal, r, t)
@@ -1126,8 +1128,10 @@ class Plane(Generic[ArrayT]):
         d: Any = self.offset
         if is_torch(n):  # only tensors have a device
             torch = xp_of(n)
-            dev, dt = torch_target(device, dtype, "Plane.to", torch)
-            return self.from_unit(*place((n, d), dev, dt, "Plane.to", torch), validate=False)
+            dev, dt = torch_target(device, dtype, "Plane.to", torch=torch)
+            return self.from_unit(
+                *place((n, d), dev, dt, func="Plane.to", torch=torch), validate=False
+            )
         if device is not None and device != "cpu":
             raise ArgumentTypeError("Plane.to: numpy planes have no device; use as_torch(device)")
         if dtype is None:
@@ -1167,9 +1171,9 @@ class Plane(Generic[ArrayT]):
         """
         func = "Plane.as_torch"
         torch = require_torch(func)
-        dev, dt = torch_target(device, dtype, func, torch)
+        dev, dt = torch_target(device, dtype, func, torch=torch)
         # tensors are moved; numpy arrays are copied into new tensors
-        n, d = place((self.normal, self.offset), dev, dt, func, torch)
+        n, d = place((self.normal, self.offset), dev, dt, func=func, torch=torch)
         return self.from_unit(n, d, validate=False)
 
     def __repr__(self) -> str:

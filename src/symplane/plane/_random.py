@@ -103,7 +103,7 @@ def random_planes(
     n = n / norm
     d = gen.uniform(-scale, scale, size=shape)
     if device is not None or _is_torch_dtype(dtype):
-        return _torch_planes(n, d, dtype, device, func)
+        return _torch_planes(n, d, dtype, device=device, func=func)
     try:
         npdtype = np.dtype(dtype) if dtype is not None else np.dtype(np.float64)
     except TypeError:

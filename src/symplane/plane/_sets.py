@@ -214,7 +214,7 @@ def checked_dense(
     pn, pd, gn, gd = planes
     try:
         with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            mat, rho_a = dense_matrix(pn, pd, gn, gd, points, rho)
+            mat, rho_a = dense_matrix(pn, pd, gn, gd=gd, points=points, rho=rho)
     except DegenerateInputError:
         raise DegenerateInputError(
             f"{func}: every point of `points` lies on a plane of `{names[1]}`, so the normaliser "
@@ -238,7 +238,9 @@ def check_duplicate_tol(
     """
     if value is None:
         return None
-    pair = check_iterable(value, func, "duplicate_tol", "None or a pair (angle_deg, offset)")
+    pair = check_iterable(
+        value, func, "duplicate_tol", expected="None or a pair (angle_deg, offset)"
+    )
     if len(pair) != 2:
         raise InvalidArgumentError(
             f"{func}: `duplicate_tol` must be a pair (angle_deg, offset); got {len(pair)} values"

@@ -70,12 +70,21 @@ def box(lo: npt.ArrayLike, hi: npt.ArrayLike) -> tuple[FloatArray, IntArray]:
     v = a + corners * (b - a)
     f = np.array(
         [
-            [0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5],  # x = lo, x = hi
-            [0, 4, 5], [0, 5, 1], [2, 3, 7], [2, 7, 6],  # y = lo, y = hi
-            [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3],  # z = lo, z = hi
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],  # x = lo, x = hi
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],  # y = lo, y = hi
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],  # z = lo, z = hi
         ],
         dtype=np.int64,
-    )  # fmt: skip
+    )
     return v, f
 
 
@@ -157,14 +166,23 @@ def window(
         (box([xc - w / 2 - fr, yo - 0.18, zb - fr], [xc - w / 2, yo, zb + h + fr]), tx.TRIM),
         (box([xc + w / 2, yo - 0.18, zb - fr], [xc + w / 2 + fr, yo, zb + h + fr]), tx.TRIM),
         (box([xc - w / 2, yo - 0.18, zb + h], [xc + w / 2, yo, zb + h + fr]), tx.TRIM),
-        (box([xc - w / 2 - 1.5 * fr, yo - 0.3, zb - 1.6 * fr], [xc + w / 2 + 1.5 * fr, yo,
-                                                                zb - fr]), tx.TRIM),
+        (
+            box(
+                [xc - w / 2 - 1.5 * fr, yo - 0.3, zb - 1.6 * fr],
+                [xc + w / 2 + 1.5 * fr, yo, zb - fr],
+            ),
+            tx.TRIM,
+        ),
         (box([xc - 0.04, yo - 0.1, zb], [xc + 0.04, yo - 0.05, zb + h]), tx.TRIM),
-        (box([xc - w / 2, yo - 0.1, zb + 0.62 * h], [xc + w / 2, yo - 0.05, zb + 0.62 * h + 0.08]),
-         tx.TRIM),
-    ]  # fmt: skip
+        (
+            box(
+                [xc - w / 2, yo - 0.1, zb + 0.62 * h], [xc + w / 2, yo - 0.05, zb + 0.62 * h + 0.08]
+            ),
+            tx.TRIM,
+        ),
+    ]
     if arched:  # a pediment above the window
-        v, f = gable(-0.5, 0.5, -1.0, 1.0, 0.0, 1.0)
+        v, f = gable(-0.5, 0.5, -1.0, y1=1.0, z0=0.0, z1=1.0)
         v = v[:, [1, 0, 2]] * np.array([w / 2 + 1.5 * fr, 0.2, 0.45 * w]) + np.array(
             [xc, yo - 0.2, zb + h + fr]
         )
@@ -187,7 +205,7 @@ def window_grid(
     for s in range(n_storeys):
         zb = z0 + s * storey_h + 0.32 * storey_h
         for x in xs:
-            parts += window(float(x), zb, w, h, y_wall, arched=(s == arched_row))
+            parts += window(float(x), zb, w, h=h, y_wall=y_wall, arched=(s == arched_row))
     return parts
 
 
@@ -209,15 +227,28 @@ def build_facade(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[
     win_h = float(rng.uniform(0.45, 0.55)) * sh
     yf = -depth / 2
     p.add(box([-width / 2, yf, 0.0], [width / 2, depth / 2, height]), tx.WALL)
-    p.add(box([-width / 2 - 0.3, yf - 0.3, height - 0.45], [width / 2 + 0.3, depth / 2 + 0.3,
-                                                            height]), tx.TRIM)  # fmt: skip
+    p.add(
+        box(
+            [-width / 2 - 0.3, yf - 0.3, height - 0.45], [width / 2 + 0.3, depth / 2 + 0.3, height]
+        ),
+        tx.TRIM,
+    )
     p.add(box([-width / 2 - 0.2, yf - 0.2, 0.0], [width / 2 + 0.2, depth / 2 + 0.2, 0.6]), tx.TRIM)
-    p.add(gable(-width / 2 - 0.3, width / 2 + 0.3, yf - 0.3, depth / 2 + 0.3, height,
-                height + roof_h), tx.ROOF)  # fmt: skip
+    p.add(
+        gable(
+            -width / 2 - 0.3,
+            width / 2 + 0.3,
+            yf - 0.3,
+            y1=depth / 2 + 0.3,
+            z0=height,
+            z1=height + roof_h,
+        ),
+        tx.ROOF,
+    )
     # Central projecting bay (risalit) with a pediment and the door.
     yr = yf - proj
     p.add(box([-risalit_w / 2, yr, 0.0], [risalit_w / 2, yf, height + 0.8]), tx.WALL)
-    v, f = gable(-0.5, 0.5, -1.0, 1.0, 0.0, 1.0)
+    v, f = gable(-0.5, 0.5, -1.0, y1=1.0, z0=0.0, z1=1.0)
     ped = v[:, [1, 0, 2]] * np.array([risalit_w / 2 + 0.3, (proj + 0.6) / 2, roof_h * 0.8])
     ped += np.array([0.0, yr + (proj + 0.6) / 2 - 0.3, height + 0.8])
     p.add((ped, f), tx.ACCENT)
@@ -225,21 +256,40 @@ def build_facade(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[
     p.add(box([-door_w / 2, yr - 0.06, 0.0], [door_w / 2, yr, 0.75 * sh]), tx.DOOR)
     p.add(box([-door_w / 2 - 0.8, yr - 1.2, 0.0], [door_w / 2 + 0.8, yr, 0.2]), tx.TRIM)
     p.add(box([-door_w / 2 - 0.5, yr - 0.8, 0.2], [door_w / 2 + 0.5, yr, 0.4]), tx.TRIM)
-    for part, mat in window_grid(rng, np.zeros(1), n_st - 1, sh, yr, win_w, win_h, z0=sh,
-                                 arched_row=n_st - 2):  # fmt: skip
+    for part, mat in window_grid(
+        rng,
+        np.zeros(1),
+        n_st - 1,
+        storey_h=sh,
+        y_wall=yr,
+        w=win_w,
+        h=win_h,
+        z0=sh,
+        arched_row=n_st - 2,
+    ):
         p.add(part, mat)
     # Wings: window columns on one side, mirrored by the orbit.
     half = width / 2
     xs = risalit_w / 2 + (np.arange(n_cols) + 0.5) * (half - risalit_w / 2) / n_cols
-    for part, mat in window_grid(rng, xs, n_st, sh, yf, win_w, win_h, arched_row=1):
+    for part, mat in window_grid(
+        rng, xs, n_st, storey_h=sh, y_wall=yf, w=win_w, h=win_h, arched_row=1
+    ):
         p.add_orbit(part, mat, group)
     # Corner pilasters and side windows (on the +x side, mirrored).
     p.add_orbit(box([half - 0.7, yf - 0.25, 0.0], [half + 0.15, yf + 0.7, height]), tx.TRIM, group)
-    side = window_grid(rng, np.array([-depth / 4, depth / 4]), n_st, sh, -half, win_w, win_h)
+    side = window_grid(
+        rng, np.array([-depth / 4, depth / 4]), n_st, storey_h=sh, y_wall=-half, w=win_w, h=win_h
+    )
     for part, mat in side:
         p.add_orbit(apply(part, rotz_exact(1)), mat, group)
-    return {"width": width, "depth": depth, "storeys": n_st, "storey_height": sh,
-            "roof_height": roof_h, "window_columns": n_cols}  # fmt: skip
+    return {
+        "width": width,
+        "depth": depth,
+        "storeys": n_st,
+        "storey_height": sh,
+        "roof_height": roof_h,
+        "window_columns": n_cols,
+    }
 
 
 def build_hall(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[str, Any]:
@@ -257,13 +307,22 @@ def build_hall(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[st
     p.add(box([-hw - 0.35, -hd - 0.35, height - 0.5], [hw + 0.35, hd + 0.35, height]), tx.TRIM)
     p.add(box([-hw - 0.2, -hd - 0.2, 0.0], [hw + 0.2, hd + 0.2, 0.7]), tx.TRIM)
     if rng.random() < 0.5:
-        p.add(gable(-hw - 0.35, hw + 0.35, -hd - 0.35, hd + 0.35, height, height + roof_h),
-              tx.ROOF)  # fmt: skip
+        p.add(
+            gable(-hw - 0.35, hw + 0.35, -hd - 0.35, y1=hd + 0.35, z0=height, z1=height + roof_h),
+            tx.ROOF,
+        )
         roof = "gable"
     else:
         ridge = max(hw - hd, 0.5)
-        p.add(loft(rect(-hw - 0.35, hw + 0.35, -hd - 0.35, hd + 0.35), height,
-                   rect(-ridge, ridge, -0.05, 0.05), height + roof_h), tx.ROOF)  # fmt: skip
+        p.add(
+            loft(
+                rect(-hw - 0.35, hw + 0.35, -hd - 0.35, y1=hd + 0.35),
+                height,
+                rect(-ridge, ridge, -0.05, y1=0.05),
+                z1=height + roof_h,
+            ),
+            tx.ROOF,
+        )
         roof = "hip"
     lantern = float(rng.uniform(1.2, 2.2))
     p.add(
@@ -272,30 +331,42 @@ def build_hall(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[st
     )
     p.add(
         loft(
-            rect(-lantern - 0.3, lantern + 0.3, -lantern - 0.3, lantern + 0.3),
+            rect(-lantern - 0.3, lantern + 0.3, -lantern - 0.3, y1=lantern + 0.3),
             height + roof_h + 2.0,
             np.zeros((1, 2)),
-            height + roof_h + 4.0,
+            z1=height + roof_h + 4.0,
         ),
         tx.ROOF,
     )
     door_w = float(rng.uniform(2.0, 3.0))
     p.add_orbit(box([-door_w / 2, -hd - 0.06, 0.0], [door_w / 2, -hd, 0.8 * sh]), tx.DOOR, group)
-    p.add_orbit(box([-door_w / 2 - 0.4, -hd - 0.3, 0.0], [-door_w / 2, -hd, 0.9 * sh]), tx.TRIM,
-                group)  # fmt: skip
+    p.add_orbit(
+        box([-door_w / 2 - 0.4, -hd - 0.3, 0.0], [-door_w / 2, -hd, 0.9 * sh]), tx.TRIM, group
+    )
     xs = (np.arange(n_cols) + 0.5) * (hw - 1.0) / n_cols + 0.6
     xs = xs[xs > door_w / 2 + 1.2]
-    for part, mat in window_grid(rng, xs, n_st, sh, -hd, win_w, win_h, arched_row=0):
+    for part, mat in window_grid(
+        rng, xs, n_st, storey_h=sh, y_wall=-hd, w=win_w, h=win_h, arched_row=0
+    ):
         p.add_orbit(part, mat, group)
     if n_st > 1:
-        for part, mat in window_grid(rng, np.zeros(1), n_st - 1, sh, -hd, win_w, win_h, z0=sh):
+        for part, mat in window_grid(
+            rng, np.zeros(1), n_st - 1, storey_h=sh, y_wall=-hd, w=win_w, h=win_h, z0=sh
+        ):
             p.add_orbit(part, mat, group)
     ys = np.array([0.0, hd * 0.55])
-    for part, mat in window_grid(rng, ys, n_st, sh, -hw, win_w, win_h):
+    for part, mat in window_grid(rng, ys, n_st, storey_h=sh, y_wall=-hw, w=win_w, h=win_h):
         p.add_orbit(apply(part, rotz_exact(1)), mat, group)
     p.add_orbit(box([hw - 0.6, -hd - 0.3, 0.0], [hw + 0.3, -hd + 0.6, height]), tx.TRIM, group)
-    return {"width": width, "depth": depth, "storeys": n_st, "storey_height": sh,
-            "roof": roof, "roof_height": roof_h, "window_columns": len(xs)}  # fmt: skip
+    return {
+        "width": width,
+        "depth": depth,
+        "storeys": n_st,
+        "storey_height": sh,
+        "roof": roof,
+        "roof_height": roof_h,
+        "window_columns": len(xs),
+    }
 
 
 def build_tower(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[str, Any]:
@@ -310,8 +381,9 @@ def build_tower(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[s
     win_h = 0.5 * sh
     two = rng.random() < 0.5
     xs = np.array([-a / 2.4, a / 2.4]) if two else np.zeros(1)
-    for part, mat in window_grid(rng, xs, n_st, sh, -a, win_w, win_h, z0=0.0,
-                                 arched_row=n_st - 1):  # fmt: skip
+    for part, mat in window_grid(
+        rng, xs, n_st, storey_h=sh, y_wall=-a, w=win_w, h=win_h, z0=0.0, arched_row=n_st - 1
+    ):
         p.add_orbit(part, mat, group)
     p.add_orbit(box([a - 0.45, -a - 0.2, 0.0], [a + 0.2, -a + 0.45, shaft_h]), tx.TRIM, group)
     # Clock storey: a cornice, then the clock faces (16-gon discs) on the four sides.
@@ -320,7 +392,7 @@ def build_tower(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[s
     clock_h = float(rng.uniform(0.9, 1.2)) * side
     p.add(box([-a, -a, z + 0.4], [a, a, z + 0.4 + clock_h]), tx.WALL)
     rc = 0.36 * side
-    disc = loft(ngon(16, rc), -0.15, ngon(16, rc), 0.0)
+    disc = loft(ngon(16, rc), -0.15, ngon(16, rc), z1=0.0)
     v = disc[0][:, [0, 2, 1]] + np.array([0.0, -a, z + 0.4 + clock_h / 2])
     p.add_orbit((v, disc[1]), tx.ACCENT, group)
     hand = box(
@@ -337,10 +409,23 @@ def build_tower(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[s
     z += 0.3 + bel_h
     p.add(box([-a - 0.4, -a - 0.4, z], [a + 0.4, a + 0.4, z + 0.4]), tx.TRIM)
     spire = float(rng.uniform(1.2, 2.2)) * side
-    p.add(loft(rect(-a - 0.4, a + 0.4, -a - 0.4, a + 0.4), z + 0.4, np.zeros((1, 2)),
-               z + 0.4 + spire), tx.ROOF)  # fmt: skip
-    return {"side": side, "storeys": n_st, "storey_height": sh, "clock_height": clock_h,
-            "spire_height": spire, "window_columns": len(xs)}  # fmt: skip
+    p.add(
+        loft(
+            rect(-a - 0.4, a + 0.4, -a - 0.4, y1=a + 0.4),
+            z + 0.4,
+            np.zeros((1, 2)),
+            z1=z + 0.4 + spire,
+        ),
+        tx.ROOF,
+    )
+    return {
+        "side": side,
+        "storeys": n_st,
+        "storey_height": sh,
+        "clock_height": clock_h,
+        "spire_height": spire,
+        "window_columns": len(xs),
+    }
 
 
 def build_octagon(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict[str, Any]:
@@ -351,30 +436,41 @@ def build_octagon(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict
     n_st = int(rng.integers(1, 3))
     sh = float(rng.uniform(4.0, 5.0))
     height = n_st * sh
-    p.add(loft(ngon(8, radius + 0.6, phase), 0.0, ngon(8, radius + 0.6, phase), 0.8), tx.TRIM)
-    p.add(loft(ngon(8, radius, phase), 0.0, ngon(8, radius, phase), height), tx.WALL)
-    p.add(loft(ngon(8, radius + 0.4, phase), height, ngon(8, radius + 0.4, phase),
-               height + 0.5), tx.TRIM)  # fmt: skip
+    p.add(loft(ngon(8, radius + 0.6, phase), 0.0, ngon(8, radius + 0.6, phase), z1=0.8), tx.TRIM)
+    p.add(loft(ngon(8, radius, phase), 0.0, ngon(8, radius, phase), z1=height), tx.WALL)
+    p.add(
+        loft(ngon(8, radius + 0.4, phase), height, ngon(8, radius + 0.4, phase), z1=height + 0.5),
+        tx.TRIM,
+    )
     win_w = float(rng.uniform(0.28, 0.36)) * edge
     win_h = 0.5 * sh
-    for part, mat in window_grid(rng, np.zeros(1), n_st, sh, -apothem, win_w, win_h,
-                                 arched_row=n_st - 1):  # fmt: skip
+    for part, mat in window_grid(
+        rng, np.zeros(1), n_st, storey_h=sh, y_wall=-apothem, w=win_w, h=win_h, arched_row=n_st - 1
+    ):
         p.add_orbit(part, mat, group)
     door = box([-0.3 * edge, -apothem - 0.06, 0.0], [0.3 * edge, -apothem, 0.3 * sh])
     p.add_orbit(door, tx.DOOR, group)
     # Piers at the vertices (one built, the orbit makes eight).
     v0 = ngon(8, radius, phase)[0]
-    pier = loft(ngon(4, 0.45, np.pi / 4) + v0, 0.0, ngon(4, 0.45, np.pi / 4) + v0, height)
+    pier = loft(ngon(4, 0.45, np.pi / 4) + v0, 0.0, ngon(4, 0.45, np.pi / 4) + v0, z1=height)
     p.add_orbit(pier, tx.TRIM, group)
     # Drum, dome (stepped octagonal frustums) and lantern.
     z = height + 0.5
     drum_r = float(rng.uniform(0.55, 0.7)) * radius
     drum_h = float(rng.uniform(2.0, 3.0))
-    p.add(loft(ngon(8, radius + 0.4, phase), z, ngon(8, drum_r, phase), z + 1.2), tx.ROOF)
+    p.add(loft(ngon(8, radius + 0.4, phase), z, ngon(8, drum_r, phase), z1=z + 1.2), tx.ROOF)
     z += 1.2
-    p.add(loft(ngon(8, drum_r, phase), z, ngon(8, drum_r, phase), z + drum_h), tx.WALL)
-    dwin = window_grid(rng, np.zeros(1), 1, drum_h, -drum_r * np.cos(np.pi / 8), 0.5, 0.5 * drum_h,
-                       z0=z)  # fmt: skip
+    p.add(loft(ngon(8, drum_r, phase), z, ngon(8, drum_r, phase), z1=z + drum_h), tx.WALL)
+    dwin = window_grid(
+        rng,
+        np.zeros(1),
+        1,
+        storey_h=drum_h,
+        y_wall=-drum_r * np.cos(np.pi / 8),
+        w=0.5,
+        h=0.5 * drum_h,
+        z0=z,
+    )
     for part, mat in dwin:
         p.add_orbit(part, mat, group)
     z += drum_h
@@ -382,13 +478,20 @@ def build_octagon(rng: np.random.Generator, p: Parts, group: FloatArray) -> dict
     rings = [drum_r + 0.3, 0.92 * drum_r, 0.75 * drum_r, 0.45 * drum_r, 0.2 * drum_r]
     heights = [0.0, 0.35, 0.65, 0.9, 1.0]
     for r0, r1, h0, h1 in zip(rings[:-1], rings[1:], heights[:-1], heights[1:], strict=True):
-        p.add(loft(ngon(8, r0, phase), z + h0 * dome_h, ngon(8, r1, phase), z + h1 * dome_h),
-              tx.ROOF)  # fmt: skip
+        p.add(
+            loft(ngon(8, r0, phase), z + h0 * dome_h, ngon(8, r1, phase), z1=z + h1 * dome_h),
+            tx.ROOF,
+        )
     z += dome_h
-    p.add(loft(ngon(8, 0.2 * drum_r, phase), z, ngon(8, 0.2 * drum_r, phase), z + 1.5), tx.TRIM)
-    p.add(loft(ngon(8, 0.3 * drum_r, phase), z + 1.5, np.zeros((1, 2)), z + 3.0), tx.ACCENT)
-    return {"radius": radius, "storeys": n_st, "storey_height": sh, "drum_radius": drum_r,
-            "dome_height": dome_h}  # fmt: skip
+    p.add(loft(ngon(8, 0.2 * drum_r, phase), z, ngon(8, 0.2 * drum_r, phase), z1=z + 1.5), tx.TRIM)
+    p.add(loft(ngon(8, 0.3 * drum_r, phase), z + 1.5, np.zeros((1, 2)), z1=z + 3.0), tx.ACCENT)
+    return {
+        "radius": radius,
+        "storeys": n_st,
+        "storey_height": sh,
+        "drum_radius": drum_r,
+        "dome_height": dome_h,
+    }
 
 
 BUILDERS: dict[str, Builder] = {
@@ -406,9 +509,9 @@ def tree(
     h = float(rng.uniform(3.0, 7.0))
     r = float(rng.uniform(0.8, 2.0))
     at = np.array([x, y])
-    trunk = loft(ngon(6, 0.2, rng.uniform(0, 1)) + at, 0.0, ngon(6, 0.15) + at, 0.5 * h)
+    trunk = loft(ngon(6, 0.2, rng.uniform(0, 1)) + at, 0.0, ngon(6, 0.15) + at, z1=0.5 * h)
     off = rng.normal(0.0, 0.25, size=2)
-    crown = loft(ngon(7, r, rng.uniform(0, 1)) + at, 0.35 * h, ngon(7, 0.1) + at + off, h)
+    crown = loft(ngon(7, r, rng.uniform(0, 1)) + at, 0.35 * h, ngon(7, 0.1) + at + off, z1=h)
     return [(trunk, tx.TRUNK), (crown, tx.FOLIAGE)]
 
 
@@ -441,7 +544,9 @@ def other_building(
     h = float(rng.uniform(5.0, 14.0))
     rot = rotz(float(rng.uniform(0, 2 * np.pi)))
     body = box([-w / 2, -d / 2, 0.0], [w / 2, d / 2, h])
-    roof = gable(-w / 2 - 0.2, w / 2 + 0.2, -d / 2 - 0.2, d / 2 + 0.2, h, h + rng.uniform(1.5, 4))
+    roof = gable(
+        -w / 2 - 0.2, w / 2 + 0.2, -d / 2 - 0.2, y1=d / 2 + 0.2, z0=h, z1=h + rng.uniform(1.5, 4)
+    )
     annex_w = rng.uniform(2.0, 5.0)
     annex = box([w / 2, -d / 2, 0.0], [w / 2 + annex_w, d / 4, 0.5 * h])
     return [
@@ -457,8 +562,15 @@ def add_clutter(
     """Ground, props near the building and other buildings in the background (local frame)."""
     g = 4.5 * sphere
     c = rng.uniform(-0.3, 0.3, size=2) * sphere
-    ground_v = np.array([[c[0] - g, c[1] - g, 0], [c[0] + g, c[1] - g, 0], [c[0] + g, c[1] + g, 0],
-                         [c[0] - g, c[1] + g, 0]], dtype=np.float64)  # fmt: skip
+    ground_v = np.array(
+        [
+            [c[0] - g, c[1] - g, 0],
+            [c[0] + g, c[1] - g, 0],
+            [c[0] + g, c[1] + g, 0],
+            [c[0] - g, c[1] + g, 0],
+        ],
+        dtype=np.float64,
+    )
     p.add((ground_v, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64)), tx.GROUND)
     n_props = int(rng.integers(3, 8))
     placed = 0

@@ -114,7 +114,7 @@ def sample_cameras(
     >>> len(cams), float(cams[0].K[0, 2])
     (2, 31.5)
     """
-    check_instance(scene, Scene, "sample_cameras", "scene")
+    check_instance(scene, Scene, "sample_cameras", name="scene")
     func = "sample_cameras"
     check_count(n_views, func)
     check_seed(seed, func)
@@ -177,7 +177,9 @@ def probe(scene: Scene, cam: Camera, backend: Backend) -> float:
     # probe ray on a triangle edge and so the camera picked for a seed; these bits are kept.
     k = np.diag([*sub, 1.0]) @ cam.K
     k[:2, 2] += 0.5 * sub - 0.5  # pixel centres: u' = (u + 0.5) s - 0.5
-    face, _, _ = cast(scene, k, cam.cam_from_world, 8, 8, resolve_backend(backend, "probe"))
+    face, _, _ = cast(
+        scene, k, cam.cam_from_world, h=8, w=8, backend=resolve_backend(backend, "probe")
+    )
     return float(((face >= 0) & (face < scene.n_building_faces)).mean())
 
 

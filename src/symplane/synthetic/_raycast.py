@@ -193,6 +193,6 @@ def cast(
     if backend == "embree":
         face = embree_faces(scene, origin, dirs)
     else:
-        face, _ = raster_numpy(scene, k, pose, h, w)
-    face, t = exact_depth(scene, origin, dirs, face)
+        face, _ = raster_numpy(scene, k, pose, h=h, w=w)
+    face, t = exact_depth(scene, origin, dirs, face=face)
     return face, t, dirs

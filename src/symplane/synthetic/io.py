@@ -179,7 +179,7 @@ def save_scene(
     """
     func = "save_scene"
     root = check_path(path, func, file=False, empty=True)
-    check_instance(scene, Scene, func, "scene")
+    check_instance(scene, Scene, func, name="scene")
     _check_views(views, func)
     if visibility is not None and not isinstance(visibility, Mapping):
         raise ArgumentTypeError(
@@ -230,7 +230,7 @@ def _check_views(views: Any, func: str) -> None:
     if not views:
         raise InvalidArgumentError(f"{func}: `views` must hold at least one view; got 0")
     for i, v in enumerate(views):
-        check_instance(v, View, func, f"views[{i}]")
+        check_instance(v, View, func, name=f"views[{i}]")
 
 
 def _save_npy(path: Path, array: npt.NDArray[Any]) -> None:

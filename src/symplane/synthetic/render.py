@@ -306,7 +306,7 @@ def _shade(
     # Clutter is textured in world coordinates (not symmetric).
     q[~on_building] = pts[~on_building]
     n_q[~on_building] = nrm[~on_building]
-    albedo = tx.surface_albedo(q, n_q, scene.face_material[fh], scene.appearance)
+    albedo = tx.surface_albedo(q, n_q, scene.face_material[fh], appearance=scene.appearance)
     light = tx.shade(nrm, _lights(scene, lighting), scene.appearance.ambient)
     rgb[hit] = albedo * light[:, None]
     return rgb
@@ -413,11 +413,18 @@ def render_view(
     (24, 32)
     """
     func = "render_view"
-    check_instance(scene, Scene, func, "scene")
-    check_instance(camera, Camera, func, "camera")
+    check_instance(scene, Scene, func, name="scene")
+    check_instance(camera, Camera, func, name="camera")
     if not isinstance(name, str):
         raise ArgumentTypeError(f"{func}: `name` must be a str; got {type(name).__name__}")
-    _check_view_options(func, lighting, antialias, crop, min_pixels, min_side_fraction)
+    _check_view_options(
+        func,
+        lighting,
+        antialias,
+        crop=crop,
+        min_pixels=min_pixels,
+        min_side_fraction=min_side_fraction,
+    )
     kind = resolve_backend(backend, func, has_embree)  # this module's name, patchable in tests
     h, w = camera.height, camera.width
     k = np.asarray(camera.K, dtype=np.float64)
@@ -429,8 +436,8 @@ def render_view(
     # Sub-pixel grid: sub-pixel u' = s u + c has its centre at pixel coordinate u + (k - c) / s.
     # (This is scale_intrinsics(k, s) written as a product, which leaves k's bits alone at s = 1.)
     k_sub = np.array([[s, 0.0, c], [0.0, s, c], [0.0, 0.0, 1.0]]) @ k
-    face_s, t_s, dirs_s = cast(scene, k_sub, pose, h * s, w * s, kind)
-    rgb_s = _shade(scene, face_s, t_s, dirs_s, origin, lighting)
+    face_s, t_s, dirs_s = cast(scene, k_sub, pose, h=h * s, w=w * s, backend=kind)
+    rgb_s = _shade(scene, face_s, t_s, dirs=dirs_s, origin=origin, lighting=lighting)
     rgb = rgb_s.reshape(h, s, w, s, 3).mean(axis=(1, 3))
     mid = int(c)
     face = face_s.reshape(h, s, w, s)[:, mid, :, mid].reshape(-1)
@@ -445,7 +452,7 @@ def render_view(
         depth2,
         valid,
         k,
-        planes_cam,
+        planes_cam=planes_cam,
         crop=crop,
         min_pixels=min_pixels,
         min_side_fraction=min_side_fraction,
@@ -529,8 +536,15 @@ def render_views(
     (['view_0000', 'view_0001'], dtype('uint8'))
     """
     func = "render_views"
-    check_instance(scene, Scene, func, "scene")
-    _check_view_options(func, lighting, antialias, crop, min_pixels, min_side_fraction)
+    check_instance(scene, Scene, func, name="scene")
+    _check_view_options(
+        func,
+        lighting,
+        antialias,
+        crop=crop,
+        min_pixels=min_pixels,
+        min_side_fraction=min_side_fraction,
+    )
     cams = sample_cameras(scene, n_views, size=size, seed=seed, backend=backend, variety=variety)
     return [
         render_view(
@@ -612,8 +626,8 @@ def plane_polygons(view: View, scene: Scene, *, near: float = 1e-3) -> list[Floa
     >>> [p.shape[1] for p in plane_polygons(view, scene)]
     [2]
     """
-    check_instance(scene, Scene, "plane_polygons", "scene")
-    check_instance(view, View, "plane_polygons", "view")
+    check_instance(scene, Scene, "plane_polygons", name="scene")
+    check_instance(view, View, "plane_polygons", name="view")
     near = check_real(near, "plane_polygons", "near", low=0.0)
     lo, hi = scene.local_bounds
     bits = np.array([[(i >> a) & 1 for a in range(3)] for i in range(8)], dtype=np.float64)

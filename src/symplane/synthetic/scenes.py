@@ -314,7 +314,7 @@ def make_scene(kind: str, *, seed: int) -> Scene:
     centre_local = np.array([0.0, 0.0, 0.5 * bounds[1, 2]])
     sphere = float(np.linalg.norm(used - centre_local, axis=1).max())
     clutter = Parts()
-    params.update(add_clutter(rng, kind, clutter, footprint, sphere))
+    params.update(add_clutter(rng, kind, clutter, footprint=footprint, sphere=sphere))
     cv, cf, cm = clutter.arrays()
     yaw = float(rng.uniform(0.0, 2.0 * np.pi))
     shift = np.array([*rng.uniform(-8.0, 8.0, size=2), 0.0])

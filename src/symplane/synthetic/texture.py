@@ -285,7 +285,7 @@ def value_noise(points: npt.ArrayLike, perm: IntArray, values: FloatArray) -> Fl
             wy = w[:, 1] if dy else 1.0 - w[:, 1]
             for dz in (0, 1):
                 wz = w[:, 2] if dz else 1.0 - w[:, 2]
-                h = _hash3(perm, i[:, 0] + dx, i[:, 1] + dy, i[:, 2] + dz)
+                h = _hash3(perm, i[:, 0] + dx, i[:, 1] + dy, iz=i[:, 2] + dz)
                 out += wx * wy * wz * values[h]
     return out
 
@@ -293,7 +293,7 @@ def value_noise(points: npt.ArrayLike, perm: IntArray, values: FloatArray) -> Fl
 def _cell(perm: IntArray, values: FloatArray, a: FloatArray, b: FloatArray, m: int) -> FloatArray:
     """A random value per integer cell of the 2D coordinates (a, b), salted with ``m``."""
     ia, ib = np.floor(a).astype(np.int64), np.floor(b).astype(np.int64)
-    out: FloatArray = values[_hash3(perm, ia, ib, np.full_like(ia, m))]
+    out: FloatArray = values[_hash3(perm, ia, ib, iz=np.full_like(ia, m))]
     return out
 
 
@@ -362,12 +362,12 @@ def surface_albedo(
     joint = (np.abs(v / course - np.round(v / course)) < 0.06) | (
         np.abs(s_off - np.round(s_off)) < 0.04
     )
-    stone = 0.72 + 0.5 * _cell(perm, vals, s_off, row, 1)
+    stone = 0.72 + 0.5 * _cell(perm, vals, s_off, b=row, m=1)
     factor = shade.copy()
     is_wall = (mat == WALL) | (mat == OTHER_WALL)
     factor = np.where(is_wall, shade * np.where(joint, 0.62, stone), factor)
     tile_row = np.floor(v / 0.35)
-    tile = 0.75 + 0.4 * _cell(perm, vals, s / 0.5 + 0.5 * (tile_row % 2), tile_row, 2)
+    tile = 0.75 + 0.4 * _cell(perm, vals, s / 0.5 + 0.5 * (tile_row % 2), b=tile_row, m=2)
     is_roof = (mat == ROOF) | (mat == OTHER_ROOF)
     factor = np.where(is_roof, shade * tile, factor)
     # Glass: reflections and curtains, high-contrast blobs that break each window's own
@@ -375,9 +375,9 @@ def surface_albedo(
     blob = value_noise(p * np.array([1.7, 1.7, 1.1]) + 5.0, perm, vals)
     glass = 0.35 + 1.6 * np.clip((blob - 0.35) * 3.0, 0.0, 1.0)
     factor = np.where(mat == WINDOW, glass, factor)
-    planks = 0.8 + 0.35 * _cell(perm, vals, s / 0.18, np.zeros_like(s), 3)
+    planks = 0.8 + 0.35 * _cell(perm, vals, s / 0.18, b=np.zeros_like(s), m=3)
     factor = np.where(mat == DOOR, shade * planks, factor)
-    slab = 0.8 + 0.35 * _cell(perm, vals, p[:, 0] / 1.2, p[:, 1] / 1.2, 4)
+    slab = 0.8 + 0.35 * _cell(perm, vals, p[:, 0] / 1.2, b=p[:, 1] / 1.2, m=4)
     slab_joint = (np.abs(p[:, 0] / 1.2 - np.round(p[:, 0] / 1.2)) < 0.03) | (
         np.abs(p[:, 1] / 1.2 - np.round(p[:, 1] / 1.2)) < 0.03
     )

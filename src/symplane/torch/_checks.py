@@ -154,7 +154,7 @@ def check_module(value: Any, func: str, name: str, *, optional: bool = False) ->
     """An :class:`torch.nn.Module` (or None when ``optional``)."""
     if value is None and optional:
         return None
-    module: nn.Module = check_instance(value, nn.Module, func, name)
+    module: nn.Module = check_instance(value, nn.Module, func, name=name)
     return module
 
 
@@ -282,7 +282,7 @@ def optional_seed(value: Any, func: str, name: str = "seed") -> int | None:
 # ------------------------------------------------------------------------- containers, tensors
 def check_state_dict(value: Any, func: str, name: str = "state_dict") -> Mapping[str, Tensor]:
     """``value`` itself if it is a mapping of str keys to tensors (a module's state dict)."""
-    state: Mapping[str, Tensor] = check_instance(value, Mapping, func, name)
+    state: Mapping[str, Tensor] = check_instance(value, Mapping, func, name=name)
     for key, item in state.items():
         if not isinstance(key, str) or not isinstance(item, Tensor):
             raise ArgumentTypeError(
@@ -346,7 +346,7 @@ def check_positive_values(x: Tensor, func: str, name: str, why: str) -> None:
 # ------------------------------------------------------------------------- SymmetryHead I/O
 def head_outputs(outputs: Any, func: str) -> tuple[Tensor, Tensor, Tensor]:
     """``(sdf [B, M, H, W], conf [B, M, H, W], logits [B, M])`` of a SymmetryHead output."""
-    out = check_mapping(outputs, func, "outputs", ("sdf", "conf", "logits"))
+    out = check_mapping(outputs, func, "outputs", keys=("sdf", "conf", "logits"))
     spec = "[B, M, H, W]"
     sdf = check_tensor(out["sdf"], func, "outputs['sdf']", floating=True, ndim=4, spec=spec)
     conf = check_tensor(out["conf"], func, "outputs['conf']", floating=True, ndim=4, spec=spec)
@@ -357,7 +357,7 @@ def head_outputs(outputs: Any, func: str) -> tuple[Tensor, Tensor, Tensor]:
             f"got {tuple(sdf.shape)} and {tuple(conf.shape)}"
         )
     b, m = int(sdf.shape[0]), int(sdf.shape[1])
-    check_logits_shape(logits, b, m, func, " (B and M of outputs['sdf'])")
+    check_logits_shape(logits, b, m, func=func, source=" (B and M of outputs['sdf'])")
     return sdf, conf, logits
 
 
@@ -375,12 +375,12 @@ def symmetry_targets(
 ) -> list[tuple[Tensor, Tensor]]:
     """``(sdf [N, H, W], valid [H, W])`` of each of the ``b`` SymmetryTarget mappings."""
     out = []
-    for i, t in enumerate(check_sequence(targets, func, "targets", b)):
-        item = check_mapping(t, func, f"targets[{i}]", ("sdf", "valid"))
+    for i, t in enumerate(check_sequence(targets, func, "targets", length=b)):
+        item = check_mapping(t, func, f"targets[{i}]", keys=("sdf", "valid"))
         sdf = check_tensor(item["sdf"], func, f"targets[{i}]['sdf']", floating=False)
         valid = check_tensor(item["valid"], func, f"targets[{i}]['valid']", floating=False)
         check_target_maps(
-            sdf, valid, h, w, func, (f"targets[{i}]['sdf']", f"targets[{i}]['valid']")
+            sdf, valid, h, w=w, func=func, names=(f"targets[{i}]['sdf']", f"targets[{i}]['valid']")
         )
         out.append((sdf, valid))
     return out

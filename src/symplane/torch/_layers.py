@@ -278,8 +278,8 @@ class DPTBase(nn.Module):
         super().__init__()
         dim_in = check_int(dim_in, owner, "dim_in", low=1)
         features = check_int(features, owner, "features", low=1)
-        oc = check_int_seq(out_channels, owner, "out_channels", 4, low=1)
-        idx = check_int_seq(intermediate_layer_idx, owner, "intermediate_layer_idx", 4)
+        oc = check_int_seq(out_channels, owner, "out_channels", length=4, low=1)
+        idx = check_int_seq(intermediate_layer_idx, owner, "intermediate_layer_idx", length=4)
         patch_size = check_int(patch_size, owner, "patch_size", low=1)
         down_ratio = check_int(down_ratio, owner, "down_ratio", low=1)
         pos_embed = check_bool(pos_embed, owner, "pos_embed")
@@ -335,11 +335,15 @@ class DPTBase(nn.Module):
         ph, pw = hw[0] // self.patch_size, hw[1] // self.patch_size
         grids = []
         i0 = self.intermediate_layer_idx[0]
-        first = self.check_tokens(tokens[i0], patch_start_idx, ph, pw, func, f"[{i0}]")
+        first = self.check_tokens(
+            tokens[i0], patch_start_idx, ph, pw=pw, func=func, where=f"[{i0}]"
+        )
         b, s = int(first.shape[0]), int(first.shape[1])
         for i in self.intermediate_layer_idx:
-            t = self.check_tokens(tokens[i], patch_start_idx, ph, pw, func, f"[{i}]", b, s)
-            grids.append(grid_tokens(t, patch_start_idx, ph, pw))
+            t = self.check_tokens(
+                tokens[i], patch_start_idx, ph, pw=pw, func=func, where=f"[{i}]", b=b, s=s
+            )
+            grids.append(grid_tokens(t, patch_start_idx, ph, pw=pw))
         return grids, b, s, ph, pw
 
     def check_tokens(
@@ -354,7 +358,7 @@ class DPTBase(nn.Module):
         s: int | None = None,
     ) -> Tensor:
         """Validate one token tensor ``[B, S, start + ph·pw, dim_in]``; cast it to the weights."""
-        check_token_shape(t, start, ph, pw, self.dim_in, func, where)
+        check_token_shape(t, start, ph, pw=pw, dim=self.dim_in, func=func, where=where)
         if int(t.shape[0]) * int(t.shape[1]) == 0:
             raise ShapeError(
                 f"{func}: `aggregated_tokens_list{where}` is empty (B·S = 0); got {tuple(t.shape)}"

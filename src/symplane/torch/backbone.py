@@ -220,7 +220,7 @@ class TinyVGGT(nn.Module):
         self.aggregator = TinyAggregator(embed_dim, depth, num_heads, patch_size)
         oc: tuple[int, ...] = (features // 2, features, 2 * features, 2 * features)
         if out_channels is not None:
-            oc = check_int_seq(out_channels, owner, "out_channels", 4, low=1)
+            oc = check_int_seq(out_channels, owner, "out_channels", length=4, low=1)
         self._head_cfg: dict[str, Any] = {
             "dim_in": 2 * embed_dim,
             "features": features,

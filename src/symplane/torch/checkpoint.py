@@ -144,7 +144,7 @@ def compare_state_dict(module: nn.Module, state_dict: Mapping[str, Any]) -> Stat
     'mis-shaped weight (4, 2) instead of (3, 2), bias (4,) instead of (3,)'
     """
     func = "compare_state_dict"
-    check_instance(module, nn.Module, func, "module")
+    check_instance(module, nn.Module, func, name="module")
     check_state_dict(state_dict, func)
     own = module.state_dict()
     missing = tuple(k for k in own if k not in state_dict)
@@ -252,18 +252,20 @@ def save_detector(
     """
     func = "save_detector"
     p = check_path(path, func)
-    check_instance(backbone, TinyVGGT, func, "backbone")
-    check_instance(head, SymmetryHead, func, "head")
+    check_instance(backbone, TinyVGGT, func, name="backbone")
+    check_instance(head, SymmetryHead, func, name="head")
     bcfg = _jsonable(
-        check_instance(backbone_config, Mapping, func, "backbone_config"), func, "backbone_config"
+        check_instance(backbone_config, Mapping, func, name="backbone_config"),
+        func,
+        "backbone_config",
     )
     given = head.config.to_dict() if head_config is None else head_config
-    hcfg = _jsonable(check_instance(given, Mapping, func, "head_config"), func, "head_config")
+    hcfg = _jsonable(check_instance(given, Mapping, func, name="head_config"), func, "head_config")
     size = _check_size_in_patches(image_size, func)
     logit = check_real(logit_threshold, func, "logit_threshold")
     conf = check_real(conf_threshold, func, "conf_threshold")
     if metadata is not None:
-        check_instance(metadata, Mapping, func, "metadata")
+        check_instance(metadata, Mapping, func, name="metadata")
     meta = _jsonable(metadata or {}, func, "metadata")
     for name, cls, cfg, module in (
         ("backbone", TinyVGGT, bcfg, backbone),
@@ -589,7 +591,7 @@ def load_detector(path: str | Path, *, vggt_weights: str | Path | None = None) -
     bpart, hpart = _part(doc, "backbone", p), _part(doc, "head", p)
     kind = bpart.get("kind")
     if kind == "tiny":
-        backbone = _build(TinyVGGT, bpart, "backbone", p)
+        backbone = _build(TinyVGGT, bpart, "backbone", path=p)
         aggregator: nn.Module = backbone.aggregator  # type: ignore[assignment]
         point_head: nn.Module = backbone.point_head  # type: ignore[assignment]
     elif kind == "vggt":
@@ -613,7 +615,7 @@ def load_detector(path: str | Path, *, vggt_weights: str | Path | None = None) -
         raise _bad(p, f"has the backbone kind {kind!r}; expected 'tiny' or 'vggt'")
     if hpart.get("kind") != "symmetry":
         raise _bad(p, f"has the head kind {hpart.get('kind')!r}; expected 'symmetry'")
-    head = _build(SymmetryHead, hpart, "head", p)
+    head = _build(SymmetryHead, hpart, "head", path=p)
     try:
         size = _check_size_in_patches(doc.get("image_size"), func)
         thr = doc.get("thresholds", {})

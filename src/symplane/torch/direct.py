@@ -155,16 +155,23 @@ class DirectPlaneHead(nn.Module):
             If both or neither of ``images`` and ``image_size`` are given.
         """
         func = "DirectPlaneHead.forward"
-        h, w = image_hw(images, image_size, self.patch_size, func)
+        h, w = image_hw(images, image_size, self.patch_size, func=func)
         ph, pw = h // self.patch_size, w // self.patch_size
         start = check_int(patch_start_idx, func, "patch_start_idx", low=0)
         mi = self.memory_layer_idx
         t = _memory_tokens(aggregated_tokens_list, mi, func)
-        check_token_shape(t, start, ph, pw, self.queries.memory_dim, func, f"[{mi}]")
-        memory, pos = vggt_memory(
-            t, start, ph, pw, self.memory_include_special_tokens, self.embed_dim
+        check_token_shape(
+            t, start, ph, pw=pw, dim=self.queries.memory_dim, func=func, where=f"[{mi}]"
         )
-        return self._run(memory, pos, func, "aggregated_tokens_list")
+        memory, pos = vggt_memory(
+            t,
+            start,
+            ph,
+            pw=pw,
+            include_special=self.memory_include_special_tokens,
+            embed_dim=self.embed_dim,
+        )
+        return self._run(memory, pos, func, source="aggregated_tokens_list")
 
     def forward_memory(self, memory: Tensor, memory_pos: Tensor | None = None) -> dict[str, Tensor]:
         """Run on memory tokens of any backbone.
@@ -192,7 +199,7 @@ class DirectPlaneHead(nn.Module):
                 memory_pos, func, "memory_pos", floating=True, ndim=3, spec="[B or 1, N, E]"
             )
         self.queries.check_memory(memory, memory_pos, func)
-        return self._run(memory, memory_pos, func, "memory")
+        return self._run(memory, memory_pos, func, source="memory")
 
     def _run(
         self, memory: Tensor, memory_pos: Tensor | None, func: str, source: str
@@ -210,7 +217,9 @@ class DirectPlaneHead(nn.Module):
         logits = self.cls(q)[..., 0]
         # the positions are the caller's only in forward_memory (forward computes them)
         pos = memory_pos if source == "memory" else None
-        _check_outputs((normal, point, logits), func, (source, memory), ("memory_pos", pos))
+        _check_outputs(
+            (normal, point, logits), func, (source, memory), positions=("memory_pos", pos)
+        )
         return {"normal": normal, "point": point, "offset": offset, "logits": logits, "queries": q}
 
 
@@ -250,7 +259,7 @@ def _check_io(
     outputs: Mapping[str, Tensor], targets: Sequence[Plane[Tensor]], func: str
 ) -> tuple[Tensor, Tensor, Tensor, list[Plane[Tensor]]]:
     """The checked ``normal [B, M, 3]``, ``point [B, M, 3]``, ``logits [B, M]`` and planes."""
-    out = check_mapping(outputs, func, "outputs", ("normal", "point", "logits"))
+    out = check_mapping(outputs, func, "outputs", keys=("normal", "point", "logits"))
     spec = "[B, M, 3]"
     normal = check_tensor(out["normal"], func, "outputs['normal']", floating=True)
     point = check_tensor(out["point"], func, "outputs['point']", floating=True)
@@ -261,10 +270,10 @@ def _check_io(
             f"{tuple(normal.shape)} and {tuple(point.shape)}"
         )
     b, m = int(normal.shape[0]), int(normal.shape[1])
-    check_logits_shape(logits, b, m, func)
+    check_logits_shape(logits, b, m, func=func)
     planes = [
         check_torch_planes(t, func, f"targets[{i}]")
-        for i, t in enumerate(check_sequence(targets, func, "targets", b))
+        for i, t in enumerate(check_sequence(targets, func, "targets", length=b))
     ]
     return normal, point, logits, planes
 
@@ -343,7 +352,9 @@ class DirectMatcher(nn.Module):
             On inconsistent shapes, or a number of targets other than B.
         """
         normal, point, logits, planes = _check_io(outputs, targets, "DirectMatcher")
-        return [assign(self._cost(normal[i], point[i], logits[i], t)) for i, t in enumerate(planes)]
+        return [
+            assign(self._cost(normal[i], point[i], logits[i], t=t)) for i, t in enumerate(planes)
+        ]
 
     def _cost(
         self, normal: Tensor, point: Tensor, logits: Tensor, t: Plane[Tensor]
@@ -354,7 +365,9 @@ class DirectMatcher(nn.Module):
         n = normal.float()
         gt_n = t.normal.to(n.device, torch.float32)
         gt_d = t.offset.to(n.device, torch.float32)
-        cost = _pair_cost(n, point.float(), gt_n, gt_d, self.cost_normal, self.cost_point)
+        cost = _pair_cost(
+            n, point.float(), gt_n, gt_d=gt_d, w_n=self.cost_normal, w_p=self.cost_point
+        )
         if self.cost_class:
             cost = cost - self.cost_class * torch.sigmoid(logits.float())[:, None]
         return cost
@@ -405,7 +418,7 @@ class DirectCriterion(nn.Module):
         super().__init__()
         owner = "DirectCriterion"
         matcher = DirectMatcher() if matcher is None else matcher
-        self.matcher = check_instance(matcher, DirectMatcher, owner, "matcher")
+        self.matcher = check_instance(matcher, DirectMatcher, owner, name="matcher")
         self.weight_normal = weight(weight_normal, owner, "weight_normal")
         self.weight_point = weight(weight_point, owner, "weight_point")
         self.weight_cls = weight(weight_cls, owner, "weight_cls")
@@ -497,7 +510,7 @@ def extract_direct_planes(
     [(1,)]
     """
     func = "extract_direct_planes"
-    out_map = check_mapping(outputs, func, "outputs", ("normal", "offset", "logits"))
+    out_map = check_mapping(outputs, func, "outputs", keys=("normal", "offset", "logits"))
     normal = check_tensor(out_map["normal"], func, "outputs['normal']", floating=True)
     offset = check_tensor(out_map["offset"], func, "outputs['offset']", floating=True)
     logits = check_tensor(out_map["logits"], func, "outputs['logits']", floating=True)

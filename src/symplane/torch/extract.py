@@ -189,8 +189,8 @@ def extract_detections(
         outputs,
         point_map,
         (logit_threshold, conf_threshold, min_pixels, weighting, duplicate_tol),
-        valid,
-        "extract_detections",
+        valid=valid,
+        func="extract_detections",
     )
 
 
@@ -242,7 +242,7 @@ def _detect(
     logit_threshold, conf_threshold, min_pixels, weighting, dup = options
     tol = check_duplicate_tol(dup, func, positive=True)
     sdf, conf, logits, point_map, valid = _check_inputs(
-        outputs, point_map, valid, options[:4], func
+        outputs, point_map, valid, options=options[:4], func=func
     )
     b, m = int(sdf.shape[0]), int(sdf.shape[1])
     n_px = int(sdf.shape[2]) * int(sdf.shape[3])
@@ -269,7 +269,7 @@ def _detect(
         s = torch.where(keep[chosen], s, 0.0)
         safe_pts = torch.where(ok[:, None], pts, 0.0)
         try:
-            fit = _fit_queries(safe_pts, s, wgt, chosen)
+            fit = _fit_queries(safe_pts, s, wgt, chosen=chosen)
         except NonFiniteInputError:
             # only finite values enter the fit, so its sums overflowed: they are too large
             raise NonFiniteInputError(
@@ -380,7 +380,7 @@ def extract_planes(
         outputs,
         point_map,
         (logit_threshold, conf_threshold, min_pixels, weighting, duplicate_tol),
-        valid,
-        "extract_planes",
+        valid=valid,
+        func="extract_planes",
     )
     return [d.planes for d in dets]

@@ -108,7 +108,7 @@ class DPTHead(DPTBase):
         down_ratio: int = 1,
     ) -> None:
         output_dim = check_int(output_dim, "DPTHead", "output_dim", low=2)
-        check_choice(activation, "DPTHead", "activation", ("inv_log", "linear", "exp"))
+        check_choice(activation, "DPTHead", "activation", choices=("inv_log", "linear", "exp"))
         super().__init__(
             dim_in=dim_in,
             features=features,
@@ -153,7 +153,7 @@ class DPTHead(DPTBase):
         - returns ``[B, S, H', W', output_dim - 1]`` and ``[B, S, H', W']``
         """
         func = "DPTHead.forward"
-        hw = image_hw(images, image_size, self.patch_size, func)
+        hw = image_hw(images, image_size, self.patch_size, func=func)
         grids, b, s, _, _ = self.layer_grids(aggregated_tokens_list, patch_start_idx, hw, func)
         vals, conf = self._maps(self.reassemble(grids), hw)
         check_outputs_finite(func, (vals, conf), {"aggregated_tokens_list": aggregated_tokens_list})
@@ -447,7 +447,7 @@ class SymmetryHead(DPTBase):
         cfg = SymmetryHeadConfig._resolve(config, overrides, owner)
         #: The hyper-parameters the head was built with (a checkpoint rebuilds it from them).
         self.config = cfg
-        film_target = check_choice(cfg.film_target, owner, "film_target", _FILM_TARGETS)
+        film_target = check_choice(cfg.film_target, owner, "film_target", choices=_FILM_TARGETS)
         num_queries = check_int(cfg.num_queries, owner, "num_queries", low=1)
         # "none" has one (sdf, conf) channel pair per query; the others one pair per instance pass
         super().__init__(
@@ -456,9 +456,9 @@ class SymmetryHead(DPTBase):
             owner=owner,
         )
         self.sdf_activation = check_choice(
-            cfg.sdf_activation, owner, "sdf_activation", ("linear", "inv_log")
+            cfg.sdf_activation, owner, "sdf_activation", choices=("linear", "inv_log")
         )
-        check_choice(cfg.film_init, owner, "film_init", ("zero", "small"))
+        check_choice(cfg.film_init, owner, "film_init", choices=("zero", "small"))
         film_init = cfg.film_init
         self.instance_chunk_size = check_optional_int(
             cfg.instance_chunk_size, owner, "instance_chunk_size", low=1
@@ -489,7 +489,7 @@ class SymmetryHead(DPTBase):
         features = self.features
         self.film: nn.Sequential | None = None
         if film_target != "none":
-            self.film = film_mlp(embed_dim, film_mlp_hidden, features, film_init)
+            self.film = film_mlp(embed_dim, film_mlp_hidden, features, init=film_init)
         # the logit reads the pooled map Z (F/2 channels), or the query itself without FiLM
         cls_in = embed_dim if film_target == "none" else features // 2
         cls_out = nn.Linear(cls_hidden, 1)  # created first: see film_mlp on the draw order
@@ -551,15 +551,22 @@ class SymmetryHead(DPTBase):
         """
         func = "SymmetryHead.forward"
         return_film = self._check_return_film(return_film, func)
-        hw = image_hw(images, image_size, self.patch_size, func)
+        hw = image_hw(images, image_size, self.patch_size, func=func)
         grids, b, s, ph, pw = self.layer_grids(aggregated_tokens_list, patch_start_idx, hw, func)
         mi, start = self.memory_layer_idx, int(patch_start_idx)
         mem = memory_layer(aggregated_tokens_list, mi, func)
         mem = self.check_tokens(mem, start, ph, pw, func, f"[{mi}]", b, s)
         memory, memory_pos = vggt_memory(
-            mem, start, ph, pw, self.memory_include_special_tokens, self.embed_dim
+            mem,
+            start,
+            ph,
+            pw=pw,
+            include_special=self.memory_include_special_tokens,
+            embed_dim=self.embed_dim,
         )
-        out = self._run(self.reassemble(grids), memory, hw, s, memory_pos, return_film)
+        out = self._run(
+            self.reassemble(grids), memory, hw, s=s, memory_pos=memory_pos, return_film=return_film
+        )
         check_outputs_finite(func, out, {"aggregated_tokens_list": aggregated_tokens_list})
         return out
 
@@ -598,7 +605,14 @@ class SymmetryHead(DPTBase):
         hw, s = self.queries.check_inputs(
             int(grid_features[0].shape[0]), memory, memory_pos, image_size, num_frames, func
         )
-        out = self._run(self.reassemble(grid_features), memory, hw, s, memory_pos, return_film)
+        out = self._run(
+            self.reassemble(grid_features),
+            memory,
+            hw,
+            s=s,
+            memory_pos=memory_pos,
+            return_film=return_film,
+        )
         inputs = {"grid_features": grid_features, "memory": memory, "memory_pos": memory_pos}
         check_outputs_finite(func, out, inputs)
         return out
@@ -668,7 +682,7 @@ class SymmetryHead(DPTBase):
         hw, s = self.queries.check_inputs(
             int(pyramid[0].shape[0]), memory, memory_pos, image_size, num_frames, func
         )
-        out = self._run(pyramid, memory, hw, s, memory_pos, return_film)
+        out = self._run(pyramid, memory, hw, s=s, memory_pos=memory_pos, return_film=return_film)
         check_outputs_finite(
             func, out, {"pyramid": pyramid, "memory": memory, "memory_pos": memory_pos}
         )
@@ -696,10 +710,12 @@ class SymmetryHead(DPTBase):
                     self._plain_maps, l1, l2, l3, l4, out_hw, use_reentrant=False
                 )
             else:
-                o = self._plain_maps(l1, l2, l3, l4, out_hw)  # [B·S, 2M, H', W']
+                o = self._plain_maps(l1, l2, l3, l4=l4, out_hw=out_hw)  # [B·S, 2M, H', W']
             sdf = value_activation(o[:, :m], self.sdf_activation)
             conf = 1.0 + torch.exp(o[:, m:])
-            return self._outputs(sdf, conf, self.cls(queries)[..., 0], queries, b, s, out_hw)
+            return self._outputs(
+                sdf, conf, self.cls(queries)[..., 0], queries=queries, b=b, s=s, out_hw=out_hw
+            )
         sc = self.scratch
         blocks = (sc.refinenet1, sc.refinenet2, sc.refinenet3)
         shared = shared_skips(blocks, self.laterals(pyramid), self.film_target)
@@ -721,7 +737,7 @@ class SymmetryHead(DPTBase):
         conf = torch.cat(confs, dim=1)
         # one logit per query and image: the mean of its frames' logits
         logit = torch.cat(logits, dim=1).reshape(b, s, m).mean(dim=1)
-        out = self._outputs(sdf, conf, logit, queries, b, s, out_hw)
+        out = self._outputs(sdf, conf, logit, queries=queries, b=b, s=s, out_hw=out_hw)
         if return_film:
             out["film"] = film
         return out
@@ -767,7 +783,7 @@ class SymmetryHead(DPTBase):
         x = self.fuse_blocks(
             modulate(film, 3, s4),
             [t.shape[2:] for t in shared],
-            lambda x, k, block: film_block_input(target, film, shared, x, k, block),
+            lambda x, k, block: film_block_input(target, film, shared, x=x, k=k, block=block),
         )
         z = self.output_features(x, out_hw)  # [N·Mc, F/2, H', W']
         logit = self.cls(z.mean(dim=(2, 3)))[:, 0].reshape(n, mc)

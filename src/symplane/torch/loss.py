@@ -58,9 +58,9 @@ def _check(
     """The checked ``sdf``, ``conf``, ``logits`` and per-image ``(sdf, valid)`` targets."""
     sdf, conf, logits = head_outputs(outputs, func)
     b, _, h, w = (int(v) for v in sdf.shape)
-    pairs = symmetry_targets(targets, b, h, w, func)
+    pairs = symmetry_targets(targets, b, h, w=w, func=func)
     # log(c) and c·|ŝ - s| need c > 0 (the head's 1 + exp(·) is >= 1); NaN fails this too
-    check_positive_values(conf, func, "outputs['conf']", "the loss takes its log")
+    check_positive_values(conf, func, "outputs['conf']", why="the loss takes its log")
     return sdf, conf, logits, pairs
 
 
@@ -179,9 +179,9 @@ class SymmetryMatcher(nn.Module):
                 f"{func}: `sdf`, `conf` and `logits` must have shapes [M, H, W], [M, H, W] and "
                 f"[M]; got {tuple(sdf.shape)}, {tuple(conf.shape)} and {tuple(logits.shape)}"
             )
-        check_target_maps(target_sdf, valid, h, w, func, ("target_sdf", "valid"))
-        check_positive_values(conf, func, "conf", "the cost takes its log")
-        return self._cost(sdf, conf, logits, target_sdf, valid)
+        check_target_maps(target_sdf, valid, h, w=w, func=func, names=("target_sdf", "valid"))
+        check_positive_values(conf, func, "conf", why="the cost takes its log")
+        return self._cost(sdf, conf, logits, target_sdf=target_sdf, valid=valid)
 
     def _cost(
         self, sdf: Tensor, conf: Tensor, logits: Tensor, target_sdf: Tensor, valid: Tensor
@@ -253,7 +253,9 @@ class SymmetryMatcher(nn.Module):
                     stacklevel=2,
                 )
                 self._warned = True
-            out.append(assign(self._cost(sdf[i], conf[i], logits[i], target_sdf, valid)))
+            out.append(
+                assign(self._cost(sdf[i], conf[i], logits[i], target_sdf=target_sdf, valid=valid))
+            )
         return out
 
 
@@ -324,7 +326,7 @@ class SymmetryCriterion(nn.Module):
         self._gen = _seeded(optional_seed(seed, owner))
         if matcher is None:
             matcher = SymmetryMatcher(alpha=self.alpha)
-        self.matcher = check_instance(matcher, SymmetryMatcher, owner, "matcher")
+        self.matcher = check_instance(matcher, SymmetryMatcher, owner, name="matcher")
 
     def forward(
         self, outputs: Mapping[str, Tensor], targets: Sequence[SymmetryTarget]

@@ -270,7 +270,7 @@ def vggt_head_config(
     return {
         "dim_in": 2 * e,
         "features": check_int(features, func, "features", low=1),
-        "out_channels": check_int_seq(out_channels, func, "out_channels", 4, low=1),
+        "out_channels": check_int_seq(out_channels, func, "out_channels", length=4, low=1),
         "intermediate_layer_idx": _vggt_layers(d),
         "patch_size": check_int(patch_size, func, "patch_size", low=1),
     }
