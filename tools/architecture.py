@@ -25,8 +25,12 @@ A *walk* follows one parameter of one function through the calls that pass it on
 value computed from it), into the callee's parameter, depth first in the order the code is
 written; a function already walked is not walked again. It reports each call that crosses from
 one room into another: a room is *entered* once per call edge that arrives from another room,
-and a *climb* is a call into a room of a higher layer. Calls the reader cannot resolve (methods
-of objects, numpy) end the walk there, so the figures are a lower bound on what runs.
+and a *climb* is a call into a room of a higher layer. The rule of the house is that data
+walks downhill and enters each room once: along every call path of the walk (the rooms it
+enters, in order), no room is entered twice, and there is no climb. The total entries per
+room are printed too; they count how many calls cross into it (a room of checks that every
+package calls is entered once per caller). Calls the reader cannot resolve (methods of
+objects, numpy) end the walk there, so the figures are a lower bound on what runs.
 """
 
 from __future__ import annotations
@@ -298,6 +302,10 @@ class Walk:
     steps: list[tuple[int, str, str, str]] = field(default_factory=list)
     edges: list[tuple[str, str]] = field(default_factory=list)  # caller room, callee room
     seen: set[tuple[str, str]] = field(default_factory=set)
+    # Along one call path (the rooms it enters, in order): the most entries of one room, and
+    # the first path that reached it.
+    path_worst: int = 0
+    worst_path: tuple[str, ...] = ()
 
 
 def _names(expr: ast.AST) -> set[str]:
@@ -360,12 +368,25 @@ def _params(fn: ast.FunctionDef) -> list[str]:
 
 
 def walk_function(
-    m: Module, qual: str, param: str, mods: dict[str, Module], w: Walk, depth: int
+    m: Module,
+    qual: str,
+    param: str,
+    mods: dict[str, Module],
+    w: Walk,
+    depth: int,
+    path: tuple[str, ...] = (),
 ) -> None:
-    """Walk ``param`` of ``m.qual`` and the calls that pass it on (depth first)."""
+    """Walk ``param`` of ``m.qual`` and the calls that pass it on (depth first).
+
+    ``path`` is the sequence of rooms the call path to here entered, in order.
+    """
     if (m.name, qual) in w.seen:
         return
     w.seen.add((m.name, qual))
+    path = path or (room(m.name),)
+    here = path.count(path[-1])
+    if here > w.path_worst:
+        w.path_worst, w.worst_path = here, path
     w.steps.append((depth, m.name, qual, param))
     fn = m.functions[qual]
     cls = qual.split(".")[0] if "." in qual else None
@@ -399,13 +420,15 @@ def walk_function(
             for p in passed:
                 if (cm.name, cq) in w.seen:
                     continue
+                inner = path
                 if room(cm.name) != room(m.name):
                     w.edges.append((room(m.name), room(cm.name)))
-                walk_function(cm, cq, p, mods, w, depth + 1)
+                    inner = (*path, room(cm.name))
+                walk_function(cm, cq, p, mods, w, depth + 1, inner)
 
 
 def report_walk(spec: str, mods: dict[str, Module]) -> tuple[int, int]:
-    """Print one walk; return the most entries of one room and the number of climbs."""
+    """Print one walk; return the most entries of one room along one path, and the climbs."""
     module, func, param = spec.split(":")
     found = _follow(module, func, mods)
     if found is None:
@@ -421,12 +444,15 @@ def report_walk(spec: str, mods: dict[str, Module]) -> tuple[int, int]:
     worst = max(entries.values())
     print(f"\n## walk of `{param}` from {module}.{func}")
     print(f"{len(w.steps)} functions, {len(entries)} rooms, {len(w.edges)} calls between rooms, "
-          f"{len(climbs)} climbs; most entries of one room: {worst}")  # fmt: skip
+          f"{len(climbs)} climbs; most entries of one room: {worst} in all, "
+          f"{w.path_worst} along one call path")  # fmt: skip
+    if w.path_worst > 1:
+        print(f"  a path that enters a room again: {' -> '.join(w.worst_path)}")
     for r, n in sorted(entries.items(), key=lambda kv: -layer(kv[0])):
         print(f"  {r:<12} layer {layer(r)}  entered {n}×")
     for depth, mname, qual, p in w.steps:
         print(f"    {'  ' * depth}{mname}.{qual}({p})")
-    return worst, len(climbs)
+    return w.path_worst, len(climbs)
 
 
 def main() -> None:
@@ -480,6 +506,7 @@ def main() -> None:
     broken = bool(circ or up or len(local) > 3 or rew or twice or len(private_root) > 2 or unknown)
     broken |= bool(positional)
     broken |= len(root_modules) + 1 > 16
+    broken |= worst > 1 or climbs > 0  # the walks: each room once along a path, downhill
     if args.check and broken:
         sys.exit("house rules broken (see above)")
 
