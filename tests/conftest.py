@@ -1,4 +1,4 @@
-"""Shared fixtures and Hypothesis profiles.
+"""Hypothesis profiles, hooks, and the shared fixtures of ``support/fixtures.py``.
 
 Profiles: ``ci`` (derandomized, moderate example count; selected when ``CI`` is set), ``dev``
 (the default) and ``thorough`` (more examples, for a scheduled run). Select one with
@@ -8,12 +8,11 @@ Profiles: ``ci`` (derandomized, moderate example count; selected when ``CI`` is 
 from __future__ import annotations
 
 import os
-import shutil
-from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
+from support.fixtures import berlin_photos, data_dir, one_torch_thread
 
 settings.register_profile(
     "ci",
@@ -38,6 +37,9 @@ _NEEDS_SOURCE_TREE = {
 }
 
 
+__all__ = ["berlin_photos", "data_dir", "one_torch_thread"]  # fixtures, for every test
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     if _SOURCE_TREE:
         return
@@ -45,48 +47,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for item in items:
         if f"{item.path.name}::{item.name}" in _NEEDS_SOURCE_TREE:
             item.add_marker(skip)
-
-
-def _data_dir() -> Path:
-    env = os.environ.get("SYMPLANE_TEST_DATA")
-    return Path(env) if env else ROOT.parent / "shared" / "data"
-
-
-@pytest.fixture(scope="session")
-def data_dir() -> Path:
-    """``../shared/data`` (or ``$SYMPLANE_TEST_DATA``); skips the test when it is absent."""
-    path = _data_dir()
-    if not path.is_dir():
-        pytest.skip(f"test data folder {path} is absent")
-    return path
-
-
-@pytest.fixture
-def berlin_photos(data_dir: Path, tmp_path: Path) -> Path:
-    """The Berlin photos copied to a temporary folder (SfM writes beside them, never in data).
-
-    Copied, not linked: symplane reads nothing outside the folder it is given, and a link to
-    ``data/`` leads outside it.
-    """
-    pytest.importorskip("pycolmap")
-    src = data_dir / "berlin"
-    if not src.is_dir():
-        pytest.skip(f"{src} is absent")
-    folder = tmp_path / "berlin"
-    folder.mkdir()
-    for p in sorted(src.glob("*.jpg")):
-        shutil.copyfile(p, folder / p.name)
-    return folder
-
-
-@pytest.fixture
-def one_torch_thread() -> Iterator[None]:
-    """Run a test with one torch thread: faster on tiny tensors, immune to CPU contention."""
-    torch = pytest.importorskip("torch")
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:

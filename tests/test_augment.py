@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from strategies import planes, seeds, similarities
+from support.strategies import planes, seeds, similarities
 
 from symplane import Plane, sdf_map, sdf_targets, visible_planes
 from symplane.augment import (

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import given
-from strategies import planes, point_clouds, seeds, similarities
+from support.strategies import planes, point_clouds, seeds, similarities
 
 import symplane as sp
 from symplane.errors import DegenerateInputError, NonFiniteInputError, ShapeError

@@ -1,7 +1,7 @@
 """Tests for symplane.cluster: exact neighbourhoods, DBSCAN, centres, symmetry groups.
 
 The grid DBSCAN is checked label for label against the pair-list algorithm it replaced
-(``_reference_cluster``).
+(``support/reference_cluster.py``).
 """
 
 from __future__ import annotations
@@ -11,10 +11,10 @@ import time
 
 import numpy as np
 import pytest
-from _reference_cluster import reference_dbscan
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from sklearn.cluster import DBSCAN
+from support.reference_cluster import reference_dbscan
 
 import symplane.cluster._cluster as cluster_module
 import symplane.cluster._dbscan as grid_dbscan

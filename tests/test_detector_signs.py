@@ -17,7 +17,7 @@ from symplane import Plane, fit_plane_to_sdf, sdf_map, sdf_targets
 from symplane.errors import InvalidArgumentError
 
 torch = pytest.importorskip("torch")
-from strategies import planes, rotations  # noqa: E402
+from support.strategies import planes, rotations  # noqa: E402
 
 from symplane.torch import (  # noqa: E402
     SymmetryCriterion,

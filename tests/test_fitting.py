@@ -2,11 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from brute import minimise_over_sphere, plane_objective
-from brute import reflection_objective as brute_reflection_objective
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import planes, point_clouds, seeds, similarities
+from support.brute import minimise_over_sphere, plane_objective
+from support.brute import reflection_objective as brute_reflection_objective
+from support.strategies import planes, point_clouds, seeds, similarities
 
 from symplane import (
     Plane,

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-from strategies import planes, point_clouds, similarities
+from support.strategies import planes, point_clouds, similarities
 
 from symplane import Plane, random_planes
 from symplane.errors import (

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import given
-from strategies import planes, point_clouds, similarities
+from support.strategies import planes, point_clouds, similarities
 
 from symplane import Plane, plane_from_reflection, random_planes, reflect, reflection_matrix
 from symplane.errors import DegenerateInputError, ShapeError

@@ -2,11 +2,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from brute import minimise_over_sphere
-from brute import sdf_objective as brute_sdf_objective
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from strategies import planes, point_clouds, seeds, similarities
+from support.brute import minimise_over_sphere
+from support.brute import sdf_objective as brute_sdf_objective
+from support.strategies import planes, point_clouds, seeds, similarities
 
 from symplane import Plane, fit_plane_to_sdf, random_planes, sdf_map, sdf_objective
 from symplane.errors import DegenerateInputError, NonFiniteInputError, ShapeError

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hypothesis import given
-from strategies import planes, point_clouds, seeds, similarities
+from support.strategies import planes, point_clouds, seeds, similarities
 
 from symplane import Plane, Similarity, align_similarity, random_planes, sdf_map, sdf_targets
 from symplane.errors import DegenerateInputError, ShapeError

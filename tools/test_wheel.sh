@@ -43,7 +43,7 @@ import sys, tomllib
 opts = tomllib.load(open(sys.argv[1], "rb"))["tool"]["pytest"]["ini_options"]
 addopts = " ".join(a for a in opts["addopts"].split() if a != "--doctest-modules")
 lines = ["[pytest]", "testpaths = tests", f"addopts = {addopts}"]
-for key in ("doctest_optionflags", "markers", "filterwarnings"):
+for key in ("pythonpath", "doctest_optionflags", "markers", "filterwarnings"):
     lines.append(f"{key} =")
     lines += [f"    {v}" for v in opts.get(key, [])]
 open(sys.argv[2], "w").write("\n".join(lines) + "\n")

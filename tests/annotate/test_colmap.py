@@ -17,7 +17,7 @@ from symplane.errors import FileFormatError, SymplaneError
 
 pycolmap = pytest.importorskip("pycolmap")
 
-from colmap_model import N_POINTS, write_model  # noqa: E402
+from support.colmap_model import N_POINTS, write_model  # noqa: E402
 
 from symplane.annotate.colmap import read_colmap  # noqa: E402
 

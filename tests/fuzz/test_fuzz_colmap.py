@@ -1,6 +1,6 @@
 """A byte-mutation corpus of COLMAP binary models: every case refused with a SymplaneError.
 
-From one small valid model (``tests/colmap_model.py``): every truncation of each of the five
+From one small valid model (``tests/support/colmap_model.py``): every truncation of each of the five
 files, every count field set to ``2**62`` and to ``2**64 - 1``, every double set to NaN and to
 infinity, non-UTF-8 image names, and seeded random byte flips. Each case runs in a subprocess
 under a timeout and a memory limit (``isolated.py``). CI runs a deterministic sample (every
@@ -22,7 +22,7 @@ import pytest
 pytest.importorskip("pycolmap")
 pytest.importorskip("resource")
 
-from colmap_model import write_model
+from support.colmap_model import write_model
 
 from .isolated import failures, run_cases
 

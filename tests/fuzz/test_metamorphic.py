@@ -14,7 +14,7 @@ answer moves accordingly:
 - **numpy equals torch**, and the torch gradients match finite differences (``gradcheck``).
 
 All of it passes; it guards the relations against regressions. Tolerances are relative and the
-strategies well conditioned (``tests/strategies.py``).
+strategies well conditioned (``tests/support/strategies.py``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from strategies import planes, point_clouds, rotations, seeds, similarities
+from support.strategies import planes, point_clouds, rotations, seeds, similarities
 
 from symplane import (
     Plane,

@@ -1,0 +1,1 @@
+"""What the tests share: Hypothesis strategies, brute-force references, fixtures, models."""
