@@ -32,7 +32,7 @@ pytest.importorskip("trimesh")
 from symplane import Plane  # noqa: E402
 from symplane.torch import extract_planes  # noqa: E402
 
-EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "train_detector.py"
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "train_detector.py"
 
 
 @pytest.fixture(scope="module")

@@ -558,7 +558,7 @@ def test_optional_dependencies_are_lazy():
         "assert 'trimesh' not in sys.modules, 'trimesh imported'; "
         "assert 'cv2' not in sys.modules; assert 'embreex' not in sys.modules"
     )
-    src = str(Path(__file__).resolve().parents[1] / "src")
+    src = str(Path(__file__).resolve().parents[2] / "src")
     env = {"PYTHONPATH": src, "PATH": ""}
     res = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, env=env, check=False
