@@ -1,12 +1,23 @@
 from __future__ import annotations
 
+import re
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given
 from support.strategies import planes, point_clouds, similarities
 
-from symplane import Plane, plane_from_reflection, random_planes, reflect, reflection_matrix
-from symplane.errors import DegenerateInputError, ShapeError
+import symplane as sp
+from symplane import (
+    Plane,
+    Similarity,
+    plane_from_reflection,
+    random_planes,
+    reflect,
+    reflection_matrix,
+)
+from symplane.errors import ArgumentTypeError, DegenerateInputError, ShapeError, SymplaneError
 
 
 @given(planes(), point_clouds())
@@ -97,3 +108,28 @@ def test_plane_from_reflection_shape():
 def test_reflect_validates_points():
     with pytest.raises(ShapeError, match="`points`"):
         reflect(np.zeros((4, 2)), Plane([0.0, 0.0, 1.0], 0.0))
+
+
+N3 = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+
+
+def _raises_naming(name: str, call: Any, cls: type[Exception] = SymplaneError) -> None:
+    with pytest.raises(cls) as info:
+        call()
+    assert re.search(rf"`{re.escape(name)}`", str(info.value)), str(info.value)
+
+
+# ------------------------------------------------------------------------ shapes, empties
+def test_batch_mismatches_are_shape_errors() -> None:
+    planes = Plane(N3, [0.0] * 3)
+    _raises_naming("plane", lambda: sp.reflect(np.zeros((4, 5, 3)), planes), ShapeError)
+    _raises_naming("points", lambda: sp.reflect(np.zeros((0, 5, 3)), planes), ShapeError)
+    sim = Similarity(np.ones(2), np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)))
+    _raises_naming("points", lambda: sim.apply(np.zeros((3, 4, 3))), ShapeError)
+    _raises_naming("plane", lambda: sim.apply_to_plane(planes), ShapeError)
+    assert sp.plane_from_reflection(np.zeros((0, 4, 4))).shape == (0,)
+
+
+def test_reflect_swapped_arguments() -> None:
+    with pytest.raises(ArgumentTypeError, match=r"swapped.*`points`.*Plane.*`plane`"):
+        sp.reflect(Plane(N3[0], 0.0), np.zeros((2, 3)))  # type: ignore[arg-type]

@@ -1,5 +1,8 @@
 from __future__ import annotations
 
+import re
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -8,8 +11,15 @@ from support.brute import minimise_over_sphere
 from support.brute import sdf_objective as brute_sdf_objective
 from support.strategies import planes, point_clouds, seeds, similarities
 
+import symplane as sp
 from symplane import Plane, fit_plane_to_sdf, random_planes, sdf_map, sdf_objective
-from symplane.errors import DegenerateInputError, NonFiniteInputError, ShapeError
+from symplane.errors import (
+    ArgumentTypeError,
+    DegenerateInputError,
+    NonFiniteInputError,
+    ShapeError,
+    SymplaneError,
+)
 from symplane.sdf import solve_sphere_quadratic
 
 
@@ -271,3 +281,72 @@ def test_sdf_map_near_the_float_maximum_is_exact() -> None:
     np.testing.assert_allclose(got, np.full((2, 2), 1.7e308 / np.sqrt(3.0)), rtol=1e-15)
     with pytest.raises(NonFiniteInputError, match="`point_map`"):
         sdf_map(np.full((1, 1, 3), 1.7e308), Plane(n, 0.0))
+
+
+N3 = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+
+
+def _raises_naming(name: str, call: Any, cls: type[Exception] = SymplaneError) -> None:
+    with pytest.raises(cls) as info:
+        call()
+    assert re.search(rf"`{re.escape(name)}`", str(info.value)), str(info.value)
+
+
+# --------------------------------------------------------------------- unchecked plane sets
+def _unchecked(normal: Any, offset: Any) -> Plane[Any]:
+    return Plane.from_unit(np.asarray(normal), np.asarray(offset), validate=False)
+
+
+@pytest.mark.parametrize("bad", [{"a": 1}, "abc", None, [Plane(N3[0], 0.0)]], ids=repr)
+def test_sdf_targets_needs_a_plane(bad: Any) -> None:
+    gt = np.random.default_rng(0).normal(size=(4, 5, 3))
+    _raises_naming("gt_planes", lambda: sp.sdf_targets(gt, gt, bad), ArgumentTypeError)
+
+
+def test_sdf_targets_names_its_own_arguments() -> None:
+    gt = np.random.default_rng(0).normal(size=(4, 5, 3))
+    planes = Plane(N3[:2], [0.0, 0.0])
+    bad = gt.copy()
+    bad[0, 0, 0] = np.nan
+    _raises_naming("pred_points", lambda: sp.sdf_targets(bad, gt, planes), NonFiniteInputError)
+    _raises_naming("gt_points", lambda: sp.sdf_targets(gt, bad, planes), NonFiniteInputError)
+    _raises_naming("valid", lambda: sp.sdf_targets(gt, gt, planes, valid=np.zeros((4, 5))))
+    zero = _unchecked([[0.0, 0, 0], [0, 1.0, 0]], [0.0, 0.0])
+    _raises_naming("gt_planes", lambda: sp.sdf_targets(gt, gt, zero), DegenerateInputError)
+    with pytest.raises(ShapeError, match="`camera_center`"):
+        sp.sdf_targets(gt, gt, planes, camera_center=np.zeros((1, 3)))
+
+
+@given(planes(), point_clouds())
+def test_sdf_map_is_the_per_pixel_signed_distance(plane, pts):
+    n = len(pts) - len(pts) % 2
+    pm = pts[:n].reshape(2, n // 2, 3)
+    out = sp.sdf_map(pm, plane)
+    np.testing.assert_allclose(
+        out.reshape(-1), plane.signed_distance(pts[:n]), rtol=1e-12, atol=1e-12
+    )
+    np.testing.assert_allclose(sp.sdf_map(pm, plane.flipped()), -out, atol=1e-12)
+
+
+@given(planes(), similarities(), seeds())
+def test_sdf_targets_follow_the_prediction_frame(plane, sim, seed):
+    rot, t, s = sim
+    gen = np.random.default_rng(seed)
+    gt = gen.normal(size=(5, 6, 3)) * [1.0, 2.0, 0.5]
+    pred = s * gt @ rot.T + t
+    both = sp.Plane.stack([plane, plane.flipped()])
+    out = sp.sdf_targets(pred, gt, both, orientation="as_given")
+    # exact up to a similarity: the targets are the GT distances scaled by s, sign preserved
+    np.testing.assert_allclose(out.sdf[0], s * sp.sdf_map(gt, plane), atol=1e-8 * (1 + s))
+    np.testing.assert_allclose(out.sdf[1], -out.sdf[0], atol=1e-8 * (1 + s))
+    # the default camera rule gives a plane and its flip the same targets, up to the sign rule
+    cam = sp.sdf_targets(pred, gt, both)
+    np.testing.assert_allclose(cam.sdf[1], cam.sdf[0], atol=1e-8 * (1 + s))
+    np.testing.assert_allclose(np.abs(cam.sdf[0]), np.abs(out.sdf[0]), atol=1e-8 * (1 + s))
+    # and a plane refitted from predicted points and targets is the moved GT plane
+    refit = sp.fit_plane_to_sdf(pred.reshape(-1, 3), out.sdf[0].reshape(-1))
+    assert bool(
+        refit.isclose(
+            out.planes[0], angle_tol_deg=1e-6, offset_tol=1e-7 * (1 + s + np.abs(t).sum())
+        )
+    )

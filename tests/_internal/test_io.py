@@ -7,6 +7,7 @@ import json
 import os
 import re
 import struct
+import zlib
 from pathlib import Path
 from typing import Any
 
@@ -30,7 +31,16 @@ from symplane._internal.jsondoc import (
     load_json,
     parse_json,
 )
-from symplane.errors import FileFormatError
+from symplane.annotate import read_image
+from symplane.annotate.export import read_annotation_json
+from symplane.errors import (
+    ArgumentTypeError,
+    FileFormatError,
+    InvalidArgumentError,
+    ShapeError,
+    SymplaneError,
+)
+from symplane.synthetic import read_png, write_png
 
 
 def _file(tmp_path: Path, raw: bytes, name: str = "doc.json") -> Path:
@@ -304,3 +314,62 @@ def test_image_headers_agree_with_opencv(tmp_path: Path) -> None:
 def test_bad_image_headers(raw: bytes, words: str) -> None:
     with pytest.raises(FileFormatError, match=re.escape(words)):
         image_header(raw, "here")
+
+
+BAD_PATHS = [None, 0, -1, 2.5, True, 1 + 1j, b"x.png"]
+
+
+def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
+    with pytest.raises(cls) as info:
+        func(*args, **kwargs)
+    assert isinstance(info.value, SymplaneError)
+    assert name in str(info.value), str(info.value)
+
+
+# --------------------------------------------------------------------------------- paths
+@pytest.mark.parametrize("bad", BAD_PATHS)
+def test_path_arguments_must_be_paths(bad: Any, tmp_path: Path) -> None:
+    from symplane.annotate.export import write_json_atomic
+
+    img = np.zeros((2, 2), np.uint8)
+    _raises(ArgumentTypeError, "`path`", write_png, bad, img)
+    _raises(ArgumentTypeError, "`path`", read_png, bad)
+    _raises(ArgumentTypeError, "`path`", write_json_atomic, bad, {"a": 1})
+    _raises(ArgumentTypeError, "`path`", read_annotation_json, bad)
+    assert not list(tmp_path.iterdir())
+
+
+@pytest.mark.parametrize("func", ["write_png", "write_json_atomic"])
+def test_empty_file_path_is_refused(func: str) -> None:
+    from symplane.annotate.export import write_json_atomic
+
+    call = {
+        "write_png": lambda: write_png("", np.zeros((2, 2), np.uint8)),
+        "write_json_atomic": lambda: write_json_atomic("", {"a": 1}),
+    }[func]
+    _raises(InvalidArgumentError, "`path`", call)
+
+
+def test_write_png_ragged_image(tmp_path: Path) -> None:
+    _raises(ShapeError, "`image`", write_png, tmp_path / "a.png", [[1, 2], [3]])
+    assert not list(tmp_path.iterdir())
+
+
+def _png_with_ihdr(path: Path, width: int, height: int, payload: bytes = b"") -> None:
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(tag + data) & 0xFFFFFFFF
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", crc)
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    idat = zlib.compress(payload or b"\0" * 1024)
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
+    )
+
+
+def test_read_png_and_read_image_refuse_images_over_the_pixel_limit(tmp_path: Path) -> None:
+    bomb = tmp_path / "bomb.png"
+    _png_with_ihdr(bomb, 20_000, 20_000)
+    for reader in (read_png, read_image):
+        with pytest.raises(FileFormatError, match=r"bomb\.png.*20000"):
+            reader(bomb)

@@ -3,6 +3,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
@@ -24,11 +25,23 @@ from symplane.annotate import (
     SceneImages,
     SiftMatcher,
     SparseGeometry,
+    annotate_many,
     annotate_scene,
     candidate_planes,
     covisibility_similarity,
+    extract_features,
+    find_scenes,
+    frame_labels,
+    image_labels,
+    is_synthetic_folder,
+    lift,
     lift_depth,
     lift_sparse,
+    list_images,
+    load_scene_images,
+    load_synthetic,
+    read_image,
+    read_index,
     scene_from_views,
     select_pairs,
 )
@@ -39,6 +52,7 @@ from symplane.camera import (
     project_points,
     unproject_pixels,
 )
+from symplane.errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 
 cv2 = pytest.importorskip("cv2")
 
@@ -622,3 +636,71 @@ def test_berlin_plane_is_the_portal_mirror(berlin: Any) -> None:
         mirror_error(Plane.from_point_normal(centre, rng.normal(size=3))) for _ in range(100)
     ]
     assert found < 0.75 * min(control), (found, min(control))
+
+
+def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
+    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
+
+
+def _frame() -> Frame:
+    k = np.array([[20.0, 0, 15.5], [0, 20.0, 11.5], [0, 0, 1]])
+    gen = np.random.default_rng(0)
+    sparse = SparseGeometry(gen.random((5, 2)) * 20, gen.random((5, 3)) + 3, np.arange(5))
+    return Frame("a", k, np.eye(4), 32, 24, depth=np.full((24, 32), 3.0), sparse=sparse)
+
+
+def _scene() -> SceneImages:
+    img = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
+    f = Frame("a", np.eye(3), np.eye(4), 32, 24, image=img, depth=np.full((24, 32), 3.0))
+    return SceneImages([f], np.zeros((0, 3)))
+
+
+# --------------------------------------------------------------------------- object types
+@pytest.mark.parametrize("bad", [None, {"a": 1}, "abc", 1, []])
+def test_wrong_objects_named(bad: Any) -> None:
+    uv = np.zeros((1, 2))
+    for call, arg in [
+        (lambda: lift(bad, uv), "frame"),
+        (lambda: lift_depth(bad, uv), "frame"),
+        (lambda: lift_sparse(bad, uv), "frame"),
+        (lambda: frame_labels(Plane([1.0, 0, 0], 0.0), bad), "frame"),
+        (lambda: frame_labels(bad, _frame()), "planes"),
+        (lambda: image_labels(bad, _scene()), "annotation"),
+        (lambda: SiftMatcher().match_features(bad, bad), "a"),
+        (lambda: extract_features(_scene(), bad), "matcher"),
+        (lambda: candidate_planes(_scene(), [], matcher=bad), "matcher"),
+        (lambda: candidate_planes(_scene(), [], settings=bad), "settings"),
+        (lambda: annotate_scene(_scene(), matcher=bad, pairs=[]), "matcher"),
+        (lambda: annotate_scene(_scene(), settings=bad, pairs=[]), "settings"),
+    ]:
+        if bad is None and arg in ("matcher", "settings"):
+            continue  # None is their documented default
+        with pytest.raises(ArgumentTypeError) as err:
+            call()
+        assert names(err, arg), (arg, str(err.value))
+
+
+# --------------------------------------------------------------------------- paths
+@pytest.mark.parametrize("bad", [None, -1, 2.5, True, 1 + 1j, ""])
+def test_path_arguments(bad: Any) -> None:
+    for call, arg in [
+        (lambda: read_image(bad), "path"),
+        (lambda: list_images(bad), "folder"),
+        (lambda: is_synthetic_folder(bad), "folder"),
+        (lambda: find_scenes(bad), "root"),
+        (lambda: read_index(bad), "path"),
+        (lambda: load_synthetic(bad), "path"),
+        (lambda: load_scene_images(bad), "folder"),
+        (lambda: annotate_many(bad, "out", progress=False), "scenes"),
+        (lambda: annotate_many(".", bad, progress=False), "out_dir"),
+    ]:
+        with pytest.raises(InvalidArgumentError) as err:
+            call()
+        assert names(err, arg), (arg, str(err.value))
+
+
+def test_folder_errors_name_the_argument(tmp_path: Path) -> None:
+    with pytest.raises(SymplaneError, match="`folder`"):
+        list_images(tmp_path)
+    with pytest.raises(SymplaneError, match="`folder`"):
+        load_scene_images(tmp_path / "missing")

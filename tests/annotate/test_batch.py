@@ -4,14 +4,16 @@
 from __future__ import annotations
 
 import json
+import math
+import re
 from pathlib import Path
 from typing import Any
 
 import pytest
 
-from symplane.annotate import BatchRecord, find_scenes, read_index
+from symplane.annotate import BatchRecord, annotate_many, find_scenes, read_index
 from symplane.annotate.batch import INDEX_FORMAT, _previous
-from symplane.errors import FileFormatError
+from symplane.errors import ArgumentTypeError, FileFormatError, InvalidArgumentError
 
 
 def _index(tmp_path: Path, *records: dict[str, Any], **top: Any) -> Path:
@@ -98,3 +100,29 @@ def test_find_scenes_never_follows_a_link_out_of_the_root(tmp_path: Path) -> Non
     (root / "again").symlink_to(root / "a")  # inside: a second name for scene a
     (root / "loop").symlink_to(root)  # a loop: visited once
     assert [s.name for s in find_scenes(root)] == ["a", "again"]
+
+
+def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
+    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
+
+
+def test_batch_record_from_dict() -> None:
+    for bad in (None, [], "abc"):
+        with pytest.raises(ArgumentTypeError, match="`d`"):
+            BatchRecord.from_dict(bad)  # type: ignore[arg-type]
+    with pytest.raises(KeyError, match="`d`"):
+        BatchRecord.from_dict({})
+
+
+def test_annotate_many_options(tmp_path: Path) -> None:
+    for kwargs, arg in [
+        ({"workers": 0}, "workers"),
+        ({"workers": "x"}, "workers"),
+        ({"viz": math.nan}, "viz"),
+        ({"resume": None}, "resume"),
+        ({"dask_address": 3, "engine": "dask"}, "dask_address"),
+    ]:
+        with pytest.raises(InvalidArgumentError) as err:
+            annotate_many(tmp_path, tmp_path / "out", **{"progress": False, **kwargs})
+        assert names(err, arg)
+    assert not (tmp_path / "out").exists()  # nothing written

@@ -4,22 +4,32 @@ on a NaN median."""
 
 from __future__ import annotations
 
+import math
+import re
 import shutil
 import struct
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
-from symplane.annotate import AnnotationInputError, Frame, SceneImages, SparseGeometry
-from symplane.errors import FileFormatError, SymplaneError
+from symplane.annotate import (
+    AnnotationInputError,
+    Frame,
+    SceneImages,
+    SparseGeometry,
+    load_scene_images,
+)
+from symplane.errors import FileFormatError, InvalidArgumentError, SymplaneError
 
 pycolmap = pytest.importorskip("pycolmap")
 
 from support.colmap_model import N_POINTS, write_model  # noqa: E402
 
 from symplane.annotate.colmap import read_colmap  # noqa: E402
+from symplane.synthetic import write_png  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -185,3 +195,94 @@ def test_reconstruction_object_with_nan_point(model: tuple[Path, Path]) -> None:
     rec.points3D[pid].xyz = np.array([np.nan, 0.0, 1.0])
     with pytest.raises(AnnotationInputError, match=r"`reconstruction`.*xyz"):
         read_colmap(rec, model[0])
+
+
+def test_read_image_and_colmap_names_outside_the_folder(tmp_path: Path) -> None:
+    pycolmap = pytest.importorskip("pycolmap")
+    from symplane.annotate.colmap import read_colmap
+
+    images = tmp_path / "images"
+    images.mkdir()
+    secret = tmp_path / "outside"
+    secret.mkdir()
+    write_png(secret / "secret.png", np.zeros((8, 8, 3), np.uint8))
+    model = tmp_path / "sparse"
+    model.mkdir()
+    (model / "cameras.txt").write_text("1 PINHOLE 8 8 10 10 4 4\n")
+    (model / "images.txt").write_text(
+        "1 1 0 0 0 0 0 0 1 ../outside/secret.png\n\n2 1 0 0 0 0.1 0 0 1 ok.png\n\n"
+    )
+    (model / "points3D.txt").write_text("")
+    assert pycolmap is not None
+    with pytest.raises(FileFormatError, match=r"secret\.png.*outside"):
+        read_colmap(model, images)
+
+
+def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
+    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
+
+
+def test_load_scene_images_options(tmp_path: Path) -> None:
+    for kwargs, arg in [
+        ({"log": "x"}, "log"),
+        ({"max_image_size": 2.5}, "max_image_size"),
+        ({"min_registered": None}, "min_registered"),
+        ({"deterministic": "yes"}, "deterministic"),
+        ({"reconstruction": 3}, "reconstruction"),
+    ]:
+        with pytest.raises(InvalidArgumentError) as err:
+            load_scene_images(tmp_path, **kwargs)
+        assert names(err, arg)
+
+
+# --------------------------------------------------------------------------- COLMAP
+def test_read_colmap_arguments(tmp_path: Path) -> None:
+    pytest.importorskip("pycolmap")
+    from symplane.annotate.colmap import read_colmap
+
+    for kwargs, arg in [
+        ({"reconstruction": None}, "reconstruction"),
+        ({"reconstruction": 2.5}, "reconstruction"),
+        ({"image_dir": None}, "image_dir"),
+        ({"min_registered": 2.5}, "min_registered"),
+        ({"min_registered": math.inf}, "min_registered"),
+        ({"n_images": "x"}, "n_images"),
+    ]:
+        args = {"reconstruction": tmp_path, "image_dir": tmp_path, **kwargs}
+        with pytest.raises(InvalidArgumentError) as err:
+            read_colmap(**args)
+        assert names(err, arg)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "arg"),
+    [
+        ({"image_dir": None}, "image_dir"),
+        ({"image_dir": ""}, "image_dir"),
+        ({"work_dir": 0}, "work_dir"),
+        ({"max_image_size": True}, "max_image_size"),
+        ({"max_image_size": 1e300}, "max_image_size"),
+        ({"max_image_size": 10**30}, "max_image_size"),
+        ({"max_num_features": 0}, "max_num_features"),
+        ({"max_num_features": 2.5}, "max_num_features"),
+        ({"num_threads": "x"}, "num_threads"),
+        ({"min_registered": math.inf}, "min_registered"),
+        ({"single_camera": None}, "single_camera"),
+        ({"seed": -1}, "seed"),
+    ],
+)
+def test_run_sfm_options_before_colmap(
+    kwargs: dict[str, Any], arg: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    pycolmap = pytest.importorskip("pycolmap")
+    from symplane.annotate.colmap import run_sfm
+    from symplane.synthetic import write_png
+
+    def boom(*args: Any, **kw: Any) -> Any:
+        raise AssertionError("COLMAP ran before the options were checked")
+
+    monkeypatch.setattr(pycolmap, "extract_features", boom)
+    write_png(tmp_path / "a.png", np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(InvalidArgumentError) as err:
+        run_sfm(**{"image_dir": tmp_path, **kwargs})
+    assert names(err, arg)

@@ -27,7 +27,7 @@ from symplane.annotate import (
 from symplane.annotate.export import annotation_to_dict, read_annotation_json, write_annotation_json
 from symplane.annotate.labels import ImageLabels, frame_labels, image_labels
 from symplane.camera import scale_intrinsics
-from symplane.errors import InvalidArgumentError
+from symplane.errors import InvalidArgumentError, SymplaneError
 from symplane.visibility import visible_planes
 
 trimesh = pytest.importorskip("trimesh")
@@ -264,3 +264,31 @@ def test_json_round_trip(rendered: Any, tmp_path: Path) -> None:
 def test_json_without_scene_is_unchanged() -> None:
     ann = _annotation(Plane(np.eye(3)[:2], [0.5, -1.0]), [])
     assert annotation_to_dict(ann)["images"] == []
+
+
+def _frame() -> Frame:
+    k = np.array([[20.0, 0, 15.5], [0, 20.0, 11.5], [0, 0, 1]])
+    gen = np.random.default_rng(0)
+    sparse = SparseGeometry(gen.random((5, 2)) * 20, gen.random((5, 3)) + 3, np.arange(5))
+    return Frame("a", k, np.eye(4), 32, 24, depth=np.full((24, 32), 3.0), sparse=sparse)
+
+
+def _scene() -> SceneImages:
+    img = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
+    f = Frame("a", np.eye(3), np.eye(4), 32, 24, image=img, depth=np.full((24, 32), 3.0))
+    return SceneImages([f], np.zeros((0, 3)))
+
+
+@pytest.mark.parametrize("plane_fault", ["nan", "zero", "complex"])
+def test_label_planes_values(plane_fault: str) -> None:
+    n = np.array([[1.0, 0.0, 0.0]])
+    d = np.array([0.0])
+    if plane_fault == "nan":
+        n[0, 1] = np.nan
+    elif plane_fault == "zero":
+        n[:] = 0.0
+    bad = Plane.from_unit(n.astype(complex) if plane_fault == "complex" else n, d, validate=False)
+    with pytest.raises(SymplaneError, match="`planes`"):
+        frame_labels(bad, _frame())
+    with pytest.raises(SymplaneError, match="`annotation`"):
+        image_labels(bad, _scene())

@@ -3,15 +3,17 @@ format, unknown formats, links out of the folder, FIFOs and names with newlines.
 
 from __future__ import annotations
 
+import math
 import os
+import re
 import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from symplane.annotate import AnnotationInputError, list_images, read_image
-from symplane.errors import FileFormatError
+from symplane.annotate import AnnotationInputError, list_images, read_image, scene_from_views
+from symplane.errors import FileFormatError, InvalidArgumentError
 
 cv2 = pytest.importorskip("cv2")
 
@@ -121,3 +123,29 @@ def test_names_with_newlines(tmp_path: Path) -> None:
     with pytest.raises(FileFormatError) as info:
         read_image(odd)
     assert "\n" not in str(info.value)  # quoted: the message stays one line
+
+
+def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
+    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
+
+
+def test_scene_from_views_arguments() -> None:
+    class View:
+        rgb = np.zeros((4, 4, 3), np.uint8)
+        depth = np.full((4, 4), 2.0)
+        valid = np.ones((4, 4), bool)
+        K = np.eye(3)
+        cam_from_world = np.eye(4)
+
+    for kwargs, arg in [
+        ({"views": "abc"}, "views"),
+        ({"views": [None]}, "views"),
+        ({"point_stride": None}, "point_stride"),
+        ({"point_stride": math.nan}, "point_stride"),
+        ({"metadata": ["a"]}, "metadata"),
+        ({"reference_planes": np.eye(3)}, "reference_planes"),
+    ]:
+        with pytest.raises(InvalidArgumentError) as err:
+            scene_from_views(**{"views": [View()], **kwargs})
+        assert names(err, arg)
+    assert len(scene_from_views([View()], point_stride=2)) == 1

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -28,7 +29,7 @@ from symplane.camera import (
     scale_intrinsics,
     unproject_depth,
 )
-from symplane.errors import DegenerateInputError, InvalidArgumentError, ShapeError
+from symplane.errors import DegenerateInputError, InvalidArgumentError, ShapeError, SymplaneError
 
 EYE = np.eye(4)
 
@@ -416,3 +417,20 @@ def _fields(s: DetectionSample) -> tuple[Any, ...]:
 
 def _np(x: Any) -> Any:
     return x.numpy() if hasattr(x, "numpy") and not isinstance(x, np.ndarray) else x
+
+
+N3 = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+
+
+def _raises_naming(name: str, call: Any, cls: type[Exception] = SymplaneError) -> None:
+    with pytest.raises(cls) as info:
+        call()
+    assert re.search(rf"`{re.escape(name)}`", str(info.value)), str(info.value)
+
+
+def test_negative_seed_is_named() -> None:
+    s = DetectionSample(
+        np.zeros((8, 8, 3)), np.ones((8, 8, 3)), np.ones((8, 8), bool), Plane(N3[:1], [0.0])
+    )
+    _raises_naming("rng", lambda: augment(s, -1))
+    _raises_naming("flip_probability", lambda: augment(s, 0, flip_probability="x"))  # type: ignore[arg-type]

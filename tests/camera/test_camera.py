@@ -1,6 +1,9 @@
 from __future__ import annotations
 
 import dataclasses
+import math
+import warnings
+from typing import Any
 
 import numpy as np
 import pytest
@@ -27,6 +30,7 @@ from symplane.camera import (
     unproject_pixels,
 )
 from symplane.errors import (
+    ArgumentTypeError,
     DegenerateInputError,
     InvalidArgumentError,
     NonFiniteInputError,
@@ -382,3 +386,70 @@ def test_hardened_camera_and_plane_geometry_options():
         cam.project_points(np.ones((2, 3)) + 1j, K, np.eye(4))
     with pytest.raises(ArgumentTypeError, match="numeric"):
         cam.unproject_depth(np.array([["a"]]), K, np.eye(4))
+
+
+@pytest.fixture
+def _warnings_are_errors() -> Any:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        yield
+
+
+# ------------------------------------------------------------------------------ camera
+@pytest.mark.usefixtures("_warnings_are_errors")
+@pytest.mark.parametrize("name", ["fx", "fy", "cx", "cy", "skew"])
+@pytest.mark.parametrize("bad", [None, "x", 1 + 1j, math.nan, math.inf])
+def test_intrinsics_matrix_checks_each_number(name: str, bad: Any):
+    args = {"fx": 100.0, "fy": 90.0, "cx": 31.5, "cy": 23.5, "skew": 0.0, name: bad}
+    with pytest.raises((ArgumentTypeError, InvalidArgumentError), match=f"`{name}`"):
+        intrinsics_matrix(**args)
+
+
+@pytest.mark.usefixtures("_warnings_are_errors")
+@pytest.mark.parametrize("name", ["fx", "fy"])
+def test_intrinsics_matrix_zero_focal_length(name: str):
+    args = {"fx": 100.0, "fy": 90.0, "cx": 31.5, "cy": 23.5, name: 0.0}
+    with pytest.raises(DegenerateInputError, match=f"`{name}`"):
+        intrinsics_matrix(**args)
+
+
+@pytest.mark.usefixtures("_warnings_are_errors")
+def test_intrinsics_matrix_accepts_ints_and_0d_arrays():
+    k = intrinsics_matrix(100, np.float32(90), np.array(31.5), 23, skew=np.int64(0))
+    np.testing.assert_array_equal(k, [[100, 0, 31.5], [0, 90, 23], [0, 0, 1]])
+
+
+@pytest.mark.usefixtures("_warnings_are_errors")
+def test_project_points_refuses_a_singular_pose():
+    k = intrinsics_matrix(100.0, 100.0, 50.0, 40.0)
+    with pytest.raises(DegenerateInputError, match="`cam_from_world`"):
+        project_points([[0.1, -0.2, 2.0]], k, np.zeros((4, 4)))
+
+
+@pytest.mark.usefixtures("_warnings_are_errors")
+def test_unproject_huge_pose_is_named():
+    k = intrinsics_matrix(10.0, 10.0, 1.0, 1.0)
+    pose = np.eye(4)
+    pose[:3, 3] = [1.0, 2.0, 3.0]
+    with pytest.raises(NonFiniteInputError, match="cam_from_world"):
+        unproject_pixels([[1.0, 1.0]], [2.0], k, 1e300 * pose)
+    with pytest.raises(NonFiniteInputError, match="cam_from_world"):
+        unproject_depth(np.full((3, 3), 2.0), k, 1e300 * pose)
+
+
+@pytest.mark.usefixtures("_warnings_are_errors")
+@pytest.mark.parametrize(
+    ("valid", "err", "match"),
+    [
+        (np.ones((3, 4), bool), ShapeError, "shape of `depth`"),
+        ([[True, False], [True]], ShapeError, "`valid` must be a rectangular"),
+        (np.array(["a"] * 9).reshape(3, 3), ArgumentTypeError, "`valid`"),
+    ],
+)
+def test_unproject_depth_checks_valid(valid: Any, err: type[Exception], match: str):
+    k = intrinsics_matrix(10.0, 10.0, 1.0, 1.0)
+    with pytest.raises(err, match=match):
+        unproject_depth(np.full((3, 3), 2.0), k, np.eye(4), valid=valid)
+    cam = Camera(k, np.eye(4), 3, 3)
+    with pytest.raises(err, match=match):
+        cam.unproject(np.full((3, 3), 2.0), valid=valid)

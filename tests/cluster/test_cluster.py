@@ -7,7 +7,9 @@ The grid DBSCAN is checked label for label against the pair-list algorithm it re
 from __future__ import annotations
 
 import math
+import re
 import time
+from typing import Any
 
 import numpy as np
 import pytest
@@ -16,18 +18,14 @@ from hypothesis import strategies as st
 from sklearn.cluster import DBSCAN
 from support.reference_cluster import reference_dbscan
 
+import symplane as sp
 import symplane.cluster._cluster as cluster_module
 import symplane.cluster._dbscan as grid_dbscan
 from symplane import Plane
-from symplane.cluster import (
-    cluster_planes,
-    complete_dihedral,
-    default_scale,
-    rotation_axes,
-)
+from symplane.cluster import cluster_planes, complete_dihedral, default_scale, rotation_axes
 from symplane.cluster._dbscan import SPLIT as _SPLIT
 from symplane.cluster._dbscan import neighbour_pairs as _neighbour_pairs
-from symplane.errors import NonFiniteInputError, ShapeError
+from symplane.errors import NonFiniteInputError, ShapeError, SymplaneError
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -566,3 +564,25 @@ def test_rotation_axes_parallel_and_empty():
     assert ax.pairs.shape == (0, 2)
     assert ax.matrices().shape == (0, 4, 4)
     assert rotation_axes(Plane.stack([])).point.shape == (0, 3)
+
+
+N3 = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+
+
+def _raises_naming(name: str, call: Any, cls: type[Exception] = SymplaneError) -> None:
+    with pytest.raises(cls) as info:
+        call()
+    assert re.search(rf"`{re.escape(name)}`", str(info.value)), str(info.value)
+
+
+@pytest.mark.parametrize("value", [2.5, -1, 1e300])
+def test_integer_options_reject_non_integers_and_negatives(value: float) -> None:
+    planes = Plane(N3, [0.0, 1.0, 2.0])
+    _raises_naming("max_order", lambda: sp.complete_dihedral(planes, max_order=value))  # type: ignore[arg-type]
+    _raises_naming("min_samples", lambda: sp.cluster_planes(planes, min_samples=value))  # type: ignore[arg-type]
+
+
+def test_default_scale_input() -> None:
+    _raises_naming("offsets", lambda: default_scale({"a": 1}))
+    _raises_naming("offsets", lambda: default_scale([1.0, math.inf]))
+    assert default_scale([1.0, -2.0, 3.0]) == 2.0

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from typing import Any
 
 import numpy as np
 import pytest
@@ -10,7 +12,8 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from symplane import Plane
-from symplane.errors import NonFiniteInputError, ShapeError
+from symplane import metrics as M
+from symplane.errors import ArgumentTypeError, NonFiniteInputError, ShapeError, SymplaneError
 from symplane.metrics import (
     REFLECT3D_THRESHOLDS_DEG,
     dense_symmetry_error,
@@ -494,3 +497,24 @@ def test_summary_counts_precision_recall_and_duplicates():
     # reflect3d pools images
     r3 = summarize([evaluate([X, Y], [X], mode="reflect3d"), evaluate([X], [X], mode="reflect3d")])
     assert r3.overall.planes_per_image == 1.5
+
+
+N3 = np.array([[1.0, 0, 0], [0, 1.0, 0], [0, 0, 1.0]])
+
+
+def _raises_naming(name: str, call: Any, cls: type[Exception] = SymplaneError) -> None:
+    with pytest.raises(cls) as info:
+        call()
+    assert re.search(rf"`{re.escape(name)}`", str(info.value)), str(info.value)
+
+
+# ------------------------------------------------------------------------ report helpers
+@pytest.mark.parametrize("bad", [None, "abc", {"a": 1}, [None]], ids=repr)
+def test_report_helpers_check_types(bad: Any) -> None:
+    s = M.summarize([M.evaluate(N3, N3)])
+    _raises_naming("records", lambda: M.summarize(bad), ArgumentTypeError)
+    _raises_naming("summaries", lambda: M.table1_markdown(bad), ArgumentTypeError)
+    with pytest.raises(ArgumentTypeError, match="`method`"):
+        s.to_markdown(1)  # type: ignore[arg-type]
+    with pytest.raises(ArgumentTypeError, match="`scenes`"):
+        M.evaluate_batch(N3[None], N3[None], scenes=3)  # type: ignore[arg-type]

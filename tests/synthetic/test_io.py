@@ -5,17 +5,27 @@ from __future__ import annotations
 
 import json
 import shutil
+import struct
+import time
+import zlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from symplane.errors import FileFormatError
+from symplane.errors import FileFormatError, SymplaneError
 
 pytest.importorskip("trimesh")
 
-from symplane.synthetic import load_scene, make_scene, render_views, save_scene
+
+import pytest
+
+from symplane.annotate import load_synthetic
+from symplane.annotate.export import read_annotation_json, write_annotation_json
+from symplane.errors import ArgumentTypeError
+from symplane.synthetic import ViewDataset, load_scene, make_scene, render_views, save_scene
 
 
 @pytest.fixture(scope="module")
@@ -81,3 +91,249 @@ def test_files_linked_from_outside_are_never_read(root: Path, tmp_path: Path) ->
     shutil.move(tmp_path / "elsewhere.png", root / "rgb" / "real.png")
     rgb.symlink_to(root / "rgb" / "real.png")  # a link inside the folder is fine
     assert len(load_scene(root).views) == 2
+
+
+def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
+    with pytest.raises(cls) as info:
+        func(*args, **kwargs)
+    assert isinstance(info.value, SymplaneError)
+    assert name in str(info.value), str(info.value)
+
+
+def test_scene_folders_must_be_paths() -> None:
+    from symplane.synthetic import ViewDataset, load_scene
+
+    _raises(ArgumentTypeError, "`path`", load_scene, 3)
+    _raises(ArgumentTypeError, "`root`", ViewDataset, None)
+
+
+# ----------------------------------------------------------------------------- synthetic
+@pytest.fixture(scope="module")
+def hall() -> Any:
+    pytest.importorskip("trimesh")
+    from symplane.synthetic import make_scene
+
+    return make_scene("hall", seed=0)
+
+
+def test_save_scene_bad_views_and_options(hall: Any, tmp_path: Path) -> None:
+    from symplane.synthetic import render_views, save_scene
+
+    views = render_views(hall, 1, size=8, seed=0)
+    for bad in ["abc", {"items": views}, None]:
+        _raises(ArgumentTypeError, "`views`", save_scene, tmp_path / "s", hall, bad)
+    _raises(ArgumentTypeError, "`views[0]`", save_scene, tmp_path / "s", hall, [None])
+    _raises(ArgumentTypeError, "`path`", save_scene, 3, hall, views)
+    _raises(
+        ArgumentTypeError, "`visibility`", save_scene, tmp_path / "s", hall, views, visibility="x"
+    )
+    _raises(
+        ArgumentTypeError, "`overwrite`", save_scene, tmp_path / "s", hall, views, overwrite="x"
+    )
+    assert not list(tmp_path.iterdir())
+    assert (save_scene(tmp_path / "s", hall, tuple(views)) / "scene.json").is_file()
+
+
+@pytest.fixture(scope="module")
+def saved_scene(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    scene = make_scene("tower", seed=1)
+    root = tmp_path_factory.mktemp("good") / "scene"
+    save_scene(root, scene, render_views(scene, 2, size=16, seed=0))
+    return root
+
+
+@pytest.fixture
+def scene_dir(saved_scene: Path, tmp_path: Path) -> Path:
+    root = tmp_path / "scene"
+    shutil.copytree(saved_scene, root)
+    return root
+
+
+def _load_dataset(root: Path) -> Any:
+    return list(ViewDataset(root))
+
+
+LOADERS: dict[str, Callable[[Path], Any]] = {
+    "load_scene": load_scene,
+    "ViewDataset": _load_dataset,
+    "load_synthetic": load_synthetic,
+}
+
+
+def _meta(root: Path) -> dict[str, Any]:
+    out: dict[str, Any] = json.loads((root / "scene.json").read_text())
+    return out
+
+
+def _write_meta(root: Path, meta: Any) -> None:
+    (root / "scene.json").write_text(json.dumps(meta))
+
+
+def _expect(loader: Callable[[Path], Any], root: Path, *words: str) -> FileFormatError:
+    t0 = time.perf_counter()
+    with pytest.raises(FileFormatError) as info:
+        loader(root)
+    assert time.perf_counter() - t0 < 5.0
+    msg = str(info.value)
+    for word in words:
+        assert word in msg, (word, msg)
+    return info.value
+
+
+# ---------------------------------------------------------------- names that escape the folder
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+@pytest.mark.parametrize("name", ["../../outside/secret", "/etc/passwd", "a/../../b", ""])
+def test_view_names_must_stay_inside_the_folder(scene_dir: Path, loader: Any, name: str) -> None:
+    outside = scene_dir.parent / "outside"
+    outside.mkdir(exist_ok=True)
+    for sub in ("rgb", "valid", "depth", "faces"):
+        (outside / sub).mkdir(exist_ok=True)
+    meta = _meta(scene_dir)
+    meta["views"][0]["name"] = name
+    _write_meta(scene_dir, meta)
+    _expect(loader, scene_dir, "scene.json", "name")
+
+
+# ---------------------------------------------------------------- unbounded allocations
+
+
+def _npy_header_only(path: Path, shape: tuple[int, ...]) -> None:
+    header = {"descr": "<f8", "fortran_order": False, "shape": shape}
+    with open(path, "wb") as fh:
+        np.lib.format.write_array_header_1_0(fh, header)  # type: ignore[no-untyped-call]
+        fh.write(b"\0" * 64)
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+def test_npy_declaring_a_huge_array_is_rejected_before_allocating(
+    scene_dir: Path, loader: Any
+) -> None:
+    target = scene_dir / "depth" / "view_0000.npy"
+    _npy_header_only(target, (200_000, 200_000))
+    assert target.stat().st_size < 300
+    _expect(loader, scene_dir, "view_0000.npy")
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+def test_npy_of_the_wrong_size_or_dtype(scene_dir: Path, loader: Any) -> None:
+    np.save(scene_dir / "faces" / "view_0001.npy", np.zeros((3, 5), np.int64))
+    _expect(loader, scene_dir, "view_0001.npy", "16")
+    np.save(scene_dir / "faces" / "view_0001.npy", np.array([["a"] * 16] * 16))
+    _expect(loader, scene_dir, "view_0001.npy")
+
+
+def _png_with_ihdr(path: Path, width: int, height: int, payload: bytes = b"") -> None:
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        crc = zlib.crc32(tag + data) & 0xFFFFFFFF
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", crc)
+
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    idat = zlib.compress(payload or b"\0" * 1024)
+    path.write_bytes(
+        b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", idat) + chunk(b"IEND", b"")
+    )
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+def test_png_bomb_is_rejected_at_its_header(scene_dir: Path, loader: Any) -> None:
+    _png_with_ihdr(scene_dir / "rgb" / "view_0000.png", 20_000, 20_000)
+    _expect(loader, scene_dir, "view_0000.png")
+
+
+# ---------------------------------------------------------------- truncation and corruption
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+@pytest.mark.parametrize("keep", [8, 20, 0.5])
+def test_truncated_png(scene_dir: Path, loader: Any, keep: float) -> None:
+    target = scene_dir / "valid" / "view_0001.png"
+    data = target.read_bytes()
+    n = int(len(data) * keep) if isinstance(keep, float) else int(keep)
+    target.write_bytes(data[:n])
+    _expect(loader, scene_dir, "view_0001.png")
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+def test_truncated_npy(scene_dir: Path, loader: Any) -> None:
+    target = scene_dir / "depth" / "view_0001.npy"
+    target.write_bytes(target.read_bytes()[:150])
+    _expect(loader, scene_dir, "view_0001.npy")
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+@pytest.mark.parametrize(
+    ("edit", "field"),
+    [
+        (lambda m: [m], "scene.json"),
+        (lambda m: {**m, "views": 5}, "views"),
+        (lambda m: {**m, "views": [5]}, "views"),
+        (lambda m: {k: v for k, v in m.items() if k != "planes_world"}, "planes_world"),
+        (lambda m: {**m, "planes_world": "x"}, "planes_world"),
+        (lambda m: {**m, "planes_world": [[0, 0, float("nan"), 1]]}, "planes_world"),
+        (lambda m: {**m, "n_building_faces": "many"}, "n_building_faces"),
+        (lambda m: {**m, "seed": [1]}, "seed"),
+        (lambda m: {**m, "version": "two"}, "version"),
+    ],
+)
+def test_malformed_scene_json(scene_dir: Path, loader: Any, edit: Any, field: str) -> None:
+    _write_meta(scene_dir, edit(_meta(scene_dir)))
+    _expect(loader, scene_dir, "scene.json", field)
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("K", "x"),
+        ("K", [[1, 0], [0, 1]]),
+        ("cam_from_world", [[float("inf")] * 4] * 4),
+        ("planes_cam", [[0, 0, 0, 1]]),
+        ("visible", "yes"),
+        ("height", -16),
+        ("width", "16"),
+        ("name", 7),
+    ],
+)
+def test_malformed_view_record(scene_dir: Path, loader: Any, key: str, value: Any) -> None:
+    meta = _meta(scene_dir)
+    meta["views"][1][key] = value
+    _write_meta(scene_dir, meta)
+    _expect(loader, scene_dir, "scene.json", key)
+
+
+@pytest.mark.parametrize("loader", LOADERS.values(), ids=LOADERS.keys())
+def test_scene_json_that_is_not_json(scene_dir: Path, loader: Any) -> None:
+    (scene_dir / "scene.json").write_bytes(b'{"format": "symplane-synthetic", \xff\xfe')
+    _expect(loader, scene_dir, "scene.json")
+
+
+# ---------------------------------------------------------------- annotation JSON
+
+
+@pytest.fixture
+def annotation_file(tmp_path: Path) -> Path:
+    from symplane import Plane
+    from symplane.annotate import PlaneAnnotation, SceneAnnotation
+
+    planes = Plane(np.eye(3)[:2], [0.5, -1.0])
+    none = np.zeros(0, np.int64)
+    ann = SceneAnnotation(
+        annotations=[PlaneAnnotation(planes[i], 10.0 - i, 3, none) for i in range(2)],
+        candidates=[],
+        labels=none,
+        scale=2.0,
+        names=[],
+    )
+    path = tmp_path / "planes.json"
+    write_annotation_json(path, ann)
+    return path
+
+
+def test_good_files_still_load(saved_scene: Path, annotation_file: Path) -> None:
+    assert len(load_scene(saved_scene).views) == 2
+    assert len(ViewDataset(saved_scene)) == 2
+    assert len(load_synthetic(saved_scene).frames) == 2
+    assert len(read_annotation_json(annotation_file)["planes"]) == 2
+    assert isinstance(FileFormatError("x"), SymplaneError)

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,7 +20,7 @@ trimesh = pytest.importorskip("trimesh")
 from scipy.spatial import cKDTree  # noqa: E402
 
 from symplane import Plane  # noqa: E402
-from symplane.errors import ShapeError  # noqa: E402
+from symplane.errors import InvalidArgumentError, ShapeError, SymplaneError  # noqa: E402
 from symplane.synthetic import (  # noqa: E402
     FORMAT,
     SCENE_KINDS,
@@ -686,3 +688,30 @@ def test_plane_polygon_vertices_lie_on_their_planes(scenes, views):
             dist = np.abs(scene.planes[i].signed_distance(world))
             assert dist.max() < 1e-6 * scene.scale
             np.testing.assert_allclose(cam.project(world).uv, poly, atol=1e-6)
+
+
+def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
+    with pytest.raises(cls) as info:
+        func(*args, **kwargs)
+    assert isinstance(info.value, SymplaneError)
+    assert name in str(info.value), str(info.value)
+
+
+# ----------------------------------------------------------------------------- synthetic
+@pytest.fixture(scope="module")
+def hall() -> Any:
+    pytest.importorskip("trimesh")
+    from symplane.synthetic import make_scene
+
+    return make_scene("hall", seed=0)
+
+
+def test_negative_seeds(hall: Any) -> None:
+    from symplane.synthetic import make_scene, plane_polygons, render_views, sample_cameras
+
+    _raises(InvalidArgumentError, "`seed`", make_scene, "hall", seed=-1)
+    _raises(InvalidArgumentError, "`seed`", sample_cameras, hall, 1, size=8, seed=-1)
+    _raises(InvalidArgumentError, "`seed`", render_views, hall, 1, size=8, seed=-1)
+    view = render_views(hall, 1, size=8, seed=0)[0]
+    for near in [None, "x", -1.0, math.nan]:
+        _raises(SymplaneError, "`near`", plane_polygons, view, hall, near=near)

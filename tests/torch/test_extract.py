@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 torch = pytest.importorskip("torch")
 
 from symplane import Plane, sdf_map  # noqa: E402
-from symplane.errors import InvalidArgumentError, ShapeError  # noqa: E402
+from symplane.errors import InvalidArgumentError, NonFiniteInputError, ShapeError  # noqa: E402
 from symplane.metrics import evaluate  # noqa: E402
 from symplane.torch import extract_detections, extract_direct_planes, extract_planes  # noqa: E402
 
@@ -236,3 +236,65 @@ def test_duplicate_suppression_property(seed: int, m: int) -> None:
     # the best-scoring plane always survives
     best = int(direct["logits"][0].argmax())
     assert bool(kept.isclose(Plane(direct["normal"][0, best], direct["offset"][0, best])).any())
+
+
+def sym_outputs() -> dict[str, Any]:
+    gen = torch.Generator().manual_seed(0)
+    return {
+        "sdf": torch.randn(1, 2, 4, 4, generator=gen),
+        "conf": torch.full((1, 2, 4, 4), 1.5),
+        "logits": torch.zeros(1, 2),
+    }
+
+
+def direct_outputs() -> dict[str, Any]:
+    return {
+        "normal": torch.eye(3)[None, :2].clone(),
+        "point": torch.zeros(1, 2, 3),
+        "offset": torch.zeros(1, 2),
+        "logits": torch.zeros(1, 2),
+    }
+
+
+@pytest.mark.parametrize(
+    ("kw", "name"),
+    [
+        ({"min_pixels": -1}, "min_pixels"),
+        ({"min_pixels": None}, "min_pixels"),
+        ({"logit_threshold": "x"}, "logit_threshold"),
+        ({"conf_threshold": 1 + 1j}, "conf_threshold"),
+        ({"weighting": None}, "weighting"),
+    ],
+)
+@pytest.mark.parametrize("func", [extract_planes, extract_detections])
+def test_bad_extraction_options_are_refused(func: Any, kw: dict[str, Any], name: str) -> None:
+    with pytest.raises(InvalidArgumentError, match=f"`{name}`"):
+        func(sym_outputs(), torch.zeros(1, 4, 4, 3), **kw)
+
+
+def test_infinite_thresholds_are_meaningful() -> None:
+    assert extract_planes(sym_outputs(), torch.randn(1, 4, 4, 3), logit_threshold=math.inf)[
+        0
+    ].shape == (0,)
+    assert extract_direct_planes(direct_outputs(), logit_threshold=-math.inf)[0].shape == (2,)
+    with pytest.raises(InvalidArgumentError, match="`logit_threshold`"):
+        extract_direct_planes(direct_outputs(), logit_threshold=math.nan)
+
+
+# ------------------------------------------------------------------------------- overflows
+@pytest.mark.parametrize("func", [extract_planes, extract_detections])
+@pytest.mark.parametrize("what", ["sdf", "point_map"])
+def test_an_overflowing_plane_fit_names_the_function(func: Any, what: str) -> None:
+    gen = torch.Generator().manual_seed(4)
+    pm = torch.randn(1, 6, 6, 3, dtype=torch.float64, generator=gen)
+    out = {
+        "sdf": torch.randn(1, 1, 6, 6, dtype=torch.float64, generator=gen),
+        "conf": torch.full((1, 1, 6, 6), 3.0),
+        "logits": torch.ones(1, 1),
+    }
+    if what == "sdf":
+        out["sdf"] = out["sdf"] * 1e300
+    else:
+        pm = pm * 1e300
+    with pytest.raises(NonFiniteInputError, match=f"^{func.__name__}: .*too large"):
+        func(out, pm)

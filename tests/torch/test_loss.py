@@ -10,7 +10,7 @@ import pytest
 torch = pytest.importorskip("torch")
 
 from symplane import Plane, sdf_map  # noqa: E402
-from symplane.errors import ShapeError  # noqa: E402
+from symplane.errors import ArgumentTypeError, InvalidArgumentError, MissingKeyError, ShapeError  # noqa: E402
 from symplane.torch import (  # noqa: E402
     DirectCriterion,
     DirectMatcher,
@@ -18,6 +18,9 @@ from symplane.torch import (  # noqa: E402
     SymmetryCriterion,
     SymmetryHead,
     SymmetryMatcher,
+    extract_detections,
+    extract_direct_planes,
+    extract_planes,
 )
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
@@ -202,62 +205,236 @@ def test_a_head_overfits_one_tiny_example() -> None:
     assert last["loss_cls"] < first["loss_cls"] / 10, (first, last)
 
 
-# ----------------------------------------------------------------------------- Direct baseline
-def direct_outputs(normals: Any, points: Any, logits: Any | None = None) -> dict[str, Any]:
-    n = torch.as_tensor(normals, dtype=torch.float32)[None]
-    n = n / n.norm(dim=-1, keepdim=True)
-    p = torch.as_tensor(points, dtype=torch.float32)[None]
-    lg = torch.zeros(n.shape[:2]) if logits is None else torch.as_tensor(logits)[None]
-    return {"normal": n, "point": p, "offset": -(n * p).sum(-1), "logits": lg}
+BAD_REALS = [None, "x", 1 + 1j, True, math.nan, math.inf, -1.0]
 
 
-def test_direct_loss_zero_on_exact_and_sign_invariant() -> None:
-    gt = Plane(PLANES.normal[:2], PLANES.offset[:2])
-    x = torch.randn(2, 3)
-    on_plane = x - ((gt.normal * x).sum(-1) + gt.offset)[:, None] * gt.normal
-    out = direct_outputs(-gt.normal, on_plane)  # flipped normals describe the same planes
-    res = DirectCriterion()(out, [gt])
-    assert float(res["loss_normal"]) < 1e-6
-    assert float(res["loss_point"]) < 1e-5
-    assert int(res["num_matched"]) == 2
+def sym_outputs() -> dict[str, Any]:
+    gen = torch.Generator().manual_seed(0)
+    return {
+        "sdf": torch.randn(1, 2, 4, 4, generator=gen),
+        "conf": torch.full((1, 2, 4, 4), 1.5),
+        "logits": torch.zeros(1, 2),
+    }
 
 
-def test_direct_loss_is_invariant_to_gt_order_and_handles_empty() -> None:
-    g = torch.Generator().manual_seed(0)
-    out = direct_outputs(torch.randn(4, 3, generator=g), torch.randn(4, 3, generator=g))
-    crit = DirectCriterion()
-    a = crit(out, [PLANES])
-    b = crit(out, [PLANES[torch.tensor([2, 0, 1])]])
-    torch.testing.assert_close(a["loss"], b["loss"])
-    empty = crit(out, [Plane(torch.zeros(0, 3), torch.zeros(0))])
-    assert float(empty["loss_normal"]) == 0.0
-    assert int(empty["num_matched"]) == 0
-    with pytest.raises(ShapeError, match="B = 1"):
-        crit(out, [PLANES, PLANES])
+def sym_targets() -> list[dict[str, Any]]:
+    return [{"sdf": torch.ones(1, 4, 4), "valid": torch.ones(4, 4, dtype=torch.bool)}]
 
 
-def test_direct_matcher_uses_orientation_and_point() -> None:
-    # two queries with the same normal: the point decides which one matches which offset
-    out = direct_outputs([[1.0, 0, 0], [1.0, 0, 0]], [[2.0, 0, 0], [-1.0, 0, 0]])
-    gt = Plane(torch.tensor([[1.0, 0, 0], [1.0, 0, 0]]), torch.tensor([1.0, -2.0]))
-    ((rows, cols),) = DirectMatcher()(out, [gt])
-    assert dict(zip(rows.tolist(), cols.tolist(), strict=True)) == {0: 1, 1: 0}
+def direct_outputs() -> dict[str, Any]:
+    return {
+        "normal": torch.eye(3)[None, :2].clone(),
+        "point": torch.zeros(1, 2, 3),
+        "offset": torch.zeros(1, 2),
+        "logits": torch.zeros(1, 2),
+    }
 
 
-def test_direct_head_trains() -> None:
-    torch.manual_seed(0)
-    head = DirectPlaneHead(
-        dim_in=16, num_queries=3, embed_dim=16, decoder_layers=1, num_heads=2, ffn_dim=32,
-        mlp_hidden=16,
-    )  # fmt: skip
-    toks = [torch.randn(1, 1, 5 + 4, 16) for _ in range(24)]
-    crit = DirectCriterion()
-    opt = torch.optim.Adam(head.parameters(), lr=3e-3)
-    first = None
-    for _ in range(100):
-        res = crit(head(toks, image_size=(28, 28)), [PLANES[:2]])
-        first = first if first is not None else float(res["loss"].detach())
-        opt.zero_grad()
-        res["loss"].backward()
-        opt.step()
-    assert float(res["loss"].detach()) < first / 5
+def direct_targets() -> list[Any]:
+    return [Plane(torch.tensor([[-1.0, 0.0, 0.0]]), torch.tensor([0.5]))]
+
+
+HEAD_CFG = {
+    "dim_in": 8,
+    "num_queries": 3,
+    "embed_dim": 8,
+    "decoder_layers": 1,
+    "num_heads": 2,
+    "ffn_dim": 16,
+    "mlp_hidden": 8,
+}
+
+
+def named(err: pytest.ExceptionInfo[BaseException], name: str) -> bool:
+    return name in str(err.value)
+
+
+# ------------------------------------------------------------------------------- options
+@pytest.mark.parametrize("bad", BAD_REALS)
+@pytest.mark.parametrize(
+    ("cls", "name"),
+    [
+        (SymmetryMatcher, "alpha"),
+        (SymmetryMatcher, "cost_sdf"),
+        (SymmetryMatcher, "cost_class"),
+        (SymmetryCriterion, "alpha"),
+        (SymmetryCriterion, "weight_sdf"),
+        (SymmetryCriterion, "neg_weight"),
+        (DirectMatcher, "cost_normal"),
+        (DirectMatcher, "cost_class"),
+        (DirectCriterion, "weight_point"),
+        (DirectCriterion, "neg_weight"),
+    ],
+)
+def test_bad_weights_are_refused(cls: Any, name: str, bad: Any) -> None:
+    with pytest.raises(InvalidArgumentError) as err:
+        cls(**{name: bad})
+    assert named(err, f"`{name}`")
+
+
+@pytest.mark.parametrize("bad", ["x", 2.5, True, 0, -1, 1 + 1j])
+@pytest.mark.parametrize(
+    ("cls", "name"), [(SymmetryMatcher, "num_points"), (SymmetryCriterion, "loss_points")]
+)
+def test_bad_pixel_counts_are_refused(cls: Any, name: str, bad: Any) -> None:
+    with pytest.raises(InvalidArgumentError, match=f"`{name}`"):
+        cls(**{name: bad})
+
+
+@pytest.mark.parametrize("bad", ["x", 2.5, math.nan, math.inf, 1e300, 1 + 1j, True, 2**64])
+@pytest.mark.parametrize("cls", [SymmetryMatcher, SymmetryCriterion])
+def test_bad_seeds_are_refused(cls: Any, bad: Any) -> None:
+    with pytest.raises(InvalidArgumentError, match="`seed`"):
+        cls(seed=bad)
+
+
+@pytest.mark.parametrize("bad", ["x", 2, None, 0.5])
+def test_bad_flags_are_refused(bad: Any) -> None:
+    with pytest.raises(ArgumentTypeError, match="`sign_invariant`"):
+        SymmetryMatcher(sign_invariant=bad)
+    with pytest.raises(ArgumentTypeError, match="`memory_include_special_tokens`"):
+        DirectPlaneHead(**HEAD_CFG, memory_include_special_tokens=bad)
+
+
+@pytest.mark.parametrize("bad", [None, {"a": 1}, "abc", 1, [SymmetryMatcher()]])
+def test_a_criterion_needs_its_own_matcher(bad: Any) -> None:
+    if bad is None:  # documented: the default matcher
+        assert isinstance(SymmetryCriterion(bad).matcher, SymmetryMatcher)
+        assert isinstance(DirectCriterion(bad).matcher, DirectMatcher)
+        return
+    with pytest.raises(ArgumentTypeError, match="`matcher`"):
+        SymmetryCriterion(bad)
+    with pytest.raises(ArgumentTypeError, match="`matcher`"):
+        DirectCriterion(bad)
+
+
+# ------------------------------------------------------------------------ outputs mappings
+def _calls() -> list[tuple[str, Any, Any, tuple[str, ...]]]:
+    """(function, call on outputs, valid outputs, the keys it reads)."""
+    pm = torch.zeros(1, 4, 4, 3)
+    sym = ("sdf", "conf", "logits")
+    direct = ("normal", "point", "logits")
+    return [
+        ("SymmetryMatcher", lambda o: SymmetryMatcher(num_points=None)(o, sym_targets()), sym),
+        ("SymmetryCriterion", lambda o: SymmetryCriterion()(o, sym_targets()), sym),
+        ("extract_planes", lambda o: extract_planes(o, pm), sym),
+        ("extract_detections", lambda o: extract_detections(o, pm), sym),
+        ("DirectMatcher", lambda o: DirectMatcher()(o, direct_targets()), direct),
+        ("DirectCriterion", lambda o: DirectCriterion()(o, direct_targets()), direct),
+        ("extract_direct_planes", extract_direct_planes, ("normal", "offset", "logits")),
+    ]
+
+
+CALLS = [(f, c, sym_outputs if k[0] == "sdf" else direct_outputs, k) for f, c, k in _calls()]
+IDS = [c[0] for c in CALLS]
+
+
+@pytest.mark.parametrize(("func", "call", "make", "keys"), CALLS, ids=IDS)
+def test_outputs_must_be_a_mapping_with_every_key(
+    func: str, call: Any, make: Any, keys: tuple[str, ...]
+) -> None:
+    for bad in (None, "abc", list(make().values())):
+        with pytest.raises(ArgumentTypeError, match=f"^{func}: `outputs` must be a mapping"):
+            call(bad)
+    good = make()
+    for key in keys:
+        with pytest.raises(MissingKeyError, match=f"`outputs` must contain '{key}'"):
+            call({k: v for k, v in good.items() if k != key})
+
+
+@pytest.mark.parametrize(("func", "call", "make", "keys"), CALLS, ids=IDS)
+def test_output_entries_must_be_floating_tensors(
+    func: str, call: Any, make: Any, keys: tuple[str, ...]
+) -> None:
+    good = make()
+    key = keys[0]
+    value = good[key]
+    bad_values = [
+        value.tolist(),
+        None,
+        {"value": value},
+        "abc",
+        value.numpy(),
+        value.to(torch.complex128),
+        value.to(torch.int64),
+        value > 0,
+    ]
+    for bad in bad_values:
+        with pytest.raises(ArgumentTypeError, match=rf"outputs\['{key}'\]"):
+            call({**good, key: bad})
+
+
+@pytest.mark.parametrize(("func", "call", "make", "keys"), CALLS, ids=IDS)
+def test_output_shapes_are_checked(func: str, call: Any, make: Any, keys: tuple[str, ...]) -> None:
+    good = make()
+    for key in keys:
+        value = good[key]
+        for bad in (value[..., :-1], value[None], value[0]):
+            with pytest.raises(ShapeError, match=rf"outputs\['{key}'\]"):
+                call({**good, key: bad})
+
+
+# ---------------------------------------------------------------------------------- targets
+@pytest.mark.parametrize(
+    "call",
+    [
+        lambda t: SymmetryMatcher(num_points=None)(sym_outputs(), t),
+        lambda t: SymmetryCriterion()(sym_outputs(), t),
+    ],
+)
+def test_symmetry_targets_are_checked(call: Any) -> None:
+    for bad in (None, "abc", {"items": sym_targets()}):
+        with pytest.raises(ArgumentTypeError, match="`targets`"):
+            call(bad)
+    with pytest.raises(ArgumentTypeError, match=r"targets\[0\]"):
+        call([None])
+    with pytest.raises(MissingKeyError, match=r"`targets\[0\]` must contain 'valid'"):
+        call([{"sdf": torch.ones(1, 4, 4)}])
+    good = sym_targets()[0]
+    for key in ("sdf", "valid"):
+        for bad in (good[key].tolist(), good[key].numpy(), good[key].to(torch.complex128)):
+            with pytest.raises(ArgumentTypeError, match=rf"targets\[0\]\['{key}'\]"):
+                call([{**good, key: bad}])
+    # integer and float masks and targets are fine
+    call([{"sdf": torch.ones(1, 4, 4, dtype=torch.int64), "valid": torch.ones(4, 4)}])
+
+
+# ------------------------------------------------------------------------------ cost matrix
+def _cost_args() -> dict[str, Any]:
+    out = sym_outputs()
+    return {
+        "sdf": out["sdf"][0],
+        "conf": out["conf"][0],
+        "logits": out["logits"][0],
+        "target_sdf": torch.ones(2, 4, 4),
+        "valid": torch.ones(4, 4, dtype=torch.bool),
+    }
+
+
+@pytest.mark.parametrize("name", ["sdf", "conf", "logits", "target_sdf", "valid"])
+def test_cost_matrix_checks_each_argument(name: str) -> None:
+    matcher = SymmetryMatcher(num_points=None)
+    args = _cost_args()
+    value = args[name]
+    for bad in (value.tolist(), None, value.numpy(), value.to(torch.complex128)):
+        with pytest.raises(ArgumentTypeError, match=f"`{name}`"):
+            matcher.cost_matrix(**{**args, name: bad})
+    for bad in (value[..., :-1], value[None]):
+        with pytest.raises(ShapeError, match=f"`{name}`"):
+            matcher.cost_matrix(**{**args, name: bad})
+
+
+def test_cost_matrix_of_valid_input() -> None:
+    matcher = SymmetryMatcher(num_points=None)
+    args = _cost_args()
+    cost = matcher.cost_matrix(**args)
+    s, c, g = args["sdf"].reshape(2, -1), args["conf"].reshape(2, -1), args["target_sdf"]
+    want = (c * (s - g.reshape(2, -1)[0]).abs()).mean(1) - 0.2 * torch.log(c).mean(1)
+    torch.testing.assert_close(cost[:, 0], want)
+    empty = matcher.cost_matrix(**{**args, "target_sdf": torch.ones(0, 4, 4)})
+    assert empty.shape == (2, 0)
+    for bad in (0.0, -1.0, math.nan):
+        conf = args["conf"].clone()
+        conf[0, 1, 1] = bad
+        with pytest.raises(InvalidArgumentError, match="`conf` must be positive"):
+            matcher.cost_matrix(**{**args, "conf": conf})

@@ -1,9 +1,10 @@
-"""Bad input to the core, metric and geometry callables gets a typed error naming the argument.
+"""The bad-input contract of ``symplane.errors``, across the core, metric and geometry callables:
+a typed error (a ``ValueError`` and ``SymplaneError``) naming the argument.
 
 Pins the classes of fixes of issue 12 (hardening) outside the fuzz suite: scalar options that
 used to reach numpy, plane sets whose contents were never checked, boolean masks, huge values
-that overflowed with a RuntimeWarning, shape mismatches whose message did not say which argument
-set the expected size, and the swapped-argument trap of ``reflect`` (issue 14).
+that overflowed with a RuntimeWarning, and the points and weights of every fit. The checks of one
+module alone are in that module's test file.
 """
 
 from __future__ import annotations
@@ -18,8 +19,6 @@ import pytest
 import symplane as sp
 from symplane import Plane, Similarity
 from symplane import metrics as M
-from symplane.augment import DetectionSample, augment
-from symplane.cluster import default_scale
 from symplane.errors import (
     ArgumentTypeError,
     DegenerateInputError,
@@ -102,27 +101,6 @@ def test_bad_scalar_option_is_named(name: str, call: Any, value: Any) -> None:
     _raises_naming(name, lambda: call(value))
 
 
-@pytest.mark.parametrize("value", [2.5, -1, 1e300])
-def test_integer_options_reject_non_integers_and_negatives(value: float) -> None:
-    planes = Plane(N3, [0.0, 1.0, 2.0])
-    _raises_naming("max_order", lambda: sp.complete_dihedral(planes, max_order=value))  # type: ignore[arg-type]
-    _raises_naming("min_samples", lambda: sp.cluster_planes(planes, min_samples=value))  # type: ignore[arg-type]
-
-
-@pytest.mark.parametrize("device", ["x", 2.5, True])
-def test_random_planes_bad_device(device: Any) -> None:
-    pytest.importorskip("torch")
-    _raises_naming("device", lambda: sp.random_planes(3, rng=0, device=device))
-
-
-def test_negative_seed_is_named() -> None:
-    s = DetectionSample(
-        np.zeros((8, 8, 3)), np.ones((8, 8, 3)), np.ones((8, 8), bool), Plane(N3[:1], [0.0])
-    )
-    _raises_naming("rng", lambda: augment(s, -1))
-    _raises_naming("flip_probability", lambda: augment(s, 0, flip_probability="x"))  # type: ignore[arg-type]
-
-
 # --------------------------------------------------------------------- unchecked plane sets
 def _unchecked(normal: Any, offset: Any) -> Plane[Any]:
     return Plane.from_unit(np.asarray(normal), np.asarray(offset), validate=False)
@@ -145,26 +123,6 @@ def test_plane_set_contents_are_checked(plane: Plane[Any], cls: type[Exception])
     _raises_naming("planes", lambda: sp.rotation_axes(plane), cls)
     _raises_naming("planes", lambda: sp.cluster_planes(plane), cls)
     _raises_naming("gt_normals", lambda: M.geodesic_distance(good, plane), cls)
-
-
-@pytest.mark.parametrize("bad", [{"a": 1}, "abc", None, [Plane(N3[0], 0.0)]], ids=repr)
-def test_sdf_targets_needs_a_plane(bad: Any) -> None:
-    gt = np.random.default_rng(0).normal(size=(4, 5, 3))
-    _raises_naming("gt_planes", lambda: sp.sdf_targets(gt, gt, bad), ArgumentTypeError)
-
-
-def test_sdf_targets_names_its_own_arguments() -> None:
-    gt = np.random.default_rng(0).normal(size=(4, 5, 3))
-    planes = Plane(N3[:2], [0.0, 0.0])
-    bad = gt.copy()
-    bad[0, 0, 0] = np.nan
-    _raises_naming("pred_points", lambda: sp.sdf_targets(bad, gt, planes), NonFiniteInputError)
-    _raises_naming("gt_points", lambda: sp.sdf_targets(gt, bad, planes), NonFiniteInputError)
-    _raises_naming("valid", lambda: sp.sdf_targets(gt, gt, planes, valid=np.zeros((4, 5))))
-    zero = _unchecked([[0.0, 0, 0], [0, 1.0, 0]], [0.0, 0.0])
-    _raises_naming("gt_planes", lambda: sp.sdf_targets(gt, gt, zero), DegenerateInputError)
-    with pytest.raises(ShapeError, match="`camera_center`"):
-        sp.sdf_targets(gt, gt, planes, camera_center=np.zeros((1, 3)))
 
 
 # ------------------------------------------------------------------------------------ masks
@@ -234,35 +192,78 @@ def test_non_finite_and_singular_geometry() -> None:
         )
 
 
-# ------------------------------------------------------------------------ shapes, empties
-def test_batch_mismatches_are_shape_errors() -> None:
-    planes = Plane(N3, [0.0] * 3)
-    _raises_naming("plane", lambda: sp.reflect(np.zeros((4, 5, 3)), planes), ShapeError)
-    _raises_naming("points", lambda: sp.reflect(np.zeros((0, 5, 3)), planes), ShapeError)
-    sim = Similarity(np.ones(2), np.tile(np.eye(3), (2, 1, 1)), np.zeros((2, 3)))
-    _raises_naming("points", lambda: sim.apply(np.zeros((3, 4, 3))), ShapeError)
-    _raises_naming("plane", lambda: sim.apply_to_plane(planes), ShapeError)
-    assert sp.plane_from_reflection(np.zeros((0, 4, 4))).shape == (0,)
+rng = np.random.default_rng(0)
+P = rng.normal(size=(12, 3))
+Q = P * [-1.0, 1.0, 1.0] + 0.01 * rng.normal(size=(12, 3))
+S = rng.normal(size=12)
 
 
-def test_reflect_swapped_arguments() -> None:
-    with pytest.raises(ArgumentTypeError, match=r"swapped.*`points`.*Plane.*`plane`"):
-        sp.reflect(Plane(N3[0], 0.0), np.zeros((2, 3)))  # type: ignore[arg-type]
+def _nan(x):
+    y = np.array(x, dtype=float)
+    y.flat[1] = np.nan
+    return y
 
 
-# ------------------------------------------------------------------------ report helpers
-@pytest.mark.parametrize("bad", [None, "abc", {"a": 1}, [None]], ids=repr)
-def test_report_helpers_check_types(bad: Any) -> None:
-    s = M.summarize([M.evaluate(N3, N3)])
-    _raises_naming("records", lambda: M.summarize(bad), ArgumentTypeError)
-    _raises_naming("summaries", lambda: M.table1_markdown(bad), ArgumentTypeError)
-    with pytest.raises(ArgumentTypeError, match="`method`"):
-        s.to_markdown(1)  # type: ignore[arg-type]
-    with pytest.raises(ArgumentTypeError, match="`scenes`"):
-        M.evaluate_batch(N3[None], N3[None], scenes=3)  # type: ignore[arg-type]
+CALLS = {
+    "fit_plane": lambda a: sp.fit_plane(a["p"], weights=a["w"]),
+    "fit_reflection": lambda a: sp.fit_reflection(a["p"], a["q"], weights=a["w"]),
+    "fit_reflection_ransac": lambda a: sp.fit_reflection_ransac(a["p"], a["q"], threshold=0.1),
+    "fit_plane_to_sdf": lambda a: sp.fit_plane_to_sdf(a["p"], a["s"], weights=a["w"]),
+    "align_similarity": lambda a: sp.align_similarity(a["p"], a["q"], weights=a["w"]),
+}
+GOOD = {"p": P, "q": Q, "s": S, "w": None}
 
 
-def test_default_scale_input() -> None:
-    _raises_naming("offsets", lambda: default_scale({"a": 1}))
-    _raises_naming("offsets", lambda: default_scale([1.0, math.inf]))
-    assert default_scale([1.0, -2.0, 3.0]) == 2.0
+@pytest.mark.parametrize("func", sorted(CALLS))
+def test_good_input_works(func):
+    CALLS[func](GOOD)
+
+
+@pytest.mark.parametrize("func", sorted(CALLS))
+@pytest.mark.parametrize(
+    ("change", "err", "match"),
+    [
+        ({"p": P[:, :2]}, ShapeError, r"`(points|src)` must have shape \(\.\.\., N, 3\)"),
+        ({"p": P[0]}, ShapeError, r"`(points|src)` must have shape"),
+        ({"p": _nan(P)}, NonFiniteInputError, r"`(points|src)` must be finite"),
+        (
+            {"p": np.zeros((0, 3)), "q": np.zeros((0, 3)), "s": np.zeros(0)},
+            DegenerateInputError,
+            "empty",
+        ),
+    ],
+)
+def test_points_argument(func, change, err, match):
+    with pytest.raises(err, match=match):
+        CALLS[func]({**GOOD, **change})
+
+
+@pytest.mark.parametrize(
+    "func", ["fit_plane", "fit_reflection", "fit_plane_to_sdf", "align_similarity"]
+)
+@pytest.mark.parametrize(
+    ("w", "err", "match"),
+    [
+        (np.zeros(12), DegenerateInputError, "total weight of 0"),
+        (-np.ones(12), DegenerateInputError, "non-negative"),
+        (np.ones(11), ShapeError, r"`weights` must have shape \(\.\.\., N\) with N = 12"),
+        (_nan(np.ones(12)), NonFiniteInputError, "`weights` must be finite"),
+    ],
+)
+def test_weights_argument(func, w, err, match):
+    with pytest.raises(err, match=match):
+        CALLS[func]({**GOOD, "w": w})
+
+
+def test_errors_are_value_errors_and_symplane_errors():
+    for cls in (ShapeError, DegenerateInputError, NonFiniteInputError):
+        assert issubclass(cls, ValueError)
+        assert issubclass(cls, sp.errors.SymplaneError)
+
+
+def test_complex_and_mixed_inputs_are_type_errors():
+    with pytest.raises(TypeError, match="must be real"):
+        sp.fit_plane(P + 1j)
+    torch = pytest.importorskip("torch")
+    with pytest.raises(TypeError, match="mix numpy arrays and torch tensors"):
+        sp.fit_plane_to_sdf(torch.as_tensor(P), S)

@@ -1,0 +1,71 @@
+"""``symplane.annotate.pairs``: the options of ``select_pairs`` and of the pair rankings."""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Any
+
+import numpy as np
+import pytest
+
+from symplane.annotate import Features, Frame, SceneImages, descriptor_similarity, select_pairs
+from symplane.errors import InvalidArgumentError, SymplaneError
+
+
+def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
+    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "arg"),
+    [
+        ({"n_images": None}, "n_images"),
+        ({"n_images": 2.5}, "n_images"),
+        ({"n_images": True}, "n_images"),
+        ({"n_neighbors": 1e300}, "n_neighbors"),
+        ({"n_neighbors": "x"}, "n_neighbors"),
+        ({"within_view": "yes"}, "within_view"),
+        ({"similarity": [[0.0, 1.0], [1.0]]}, "similarity"),
+        ({"similarity": np.ones((3, 3), complex)}, "similarity"),
+        ({"similarity": {"a": 1}}, "similarity"),
+        ({"similarity": "abc"}, "similarity"),
+    ],
+)
+def test_select_pairs_options(kwargs: dict[str, Any], arg: str) -> None:
+    args = {"n_images": 3, "similarity": np.zeros((3, 3)), **kwargs}
+    with pytest.raises(InvalidArgumentError if arg != "similarity" else SymplaneError) as err:
+        select_pairs(**args)
+    assert names(err, arg)
+
+
+def _descriptor_args() -> dict[str, Any]:
+    gen = np.random.default_rng(0)
+    feats = [
+        Features(np.zeros((30, 2)), gen.random((30, 8)).astype(np.float32), (9, 9))
+        for _ in range(2)
+    ]
+    scene = SceneImages(
+        [Frame(str(i), np.eye(3), np.eye(4), 9, 9) for i in range(2)], np.zeros((0, 3))
+    )
+    return {"scene": scene, "features": feats, "flipped_features": feats[::-1]}
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "arg"),
+    [
+        ({"features": None}, "features"),
+        ({"features": []}, "features"),
+        ({"features": "abc"}, "features"),
+        ({"flipped_features": [None, None]}, "flipped_features"),
+        ({"vocabulary_size": None}, "vocabulary_size"),
+        ({"max_descriptors": -1}, "max_descriptors"),
+        ({"max_descriptors": 2.5}, "max_descriptors"),
+        ({"seed": -1}, "seed"),
+        ({"seed": math.inf}, "seed"),
+    ],
+)
+def test_descriptor_similarity_options(kwargs: dict[str, Any], arg: str) -> None:
+    with pytest.raises(SymplaneError) as err:
+        descriptor_similarity(**{**_descriptor_args(), **kwargs})
+    assert names(err, arg)
