@@ -1,11 +1,7 @@
 from __future__ import annotations
 
-import json
 import math
-import os
 import re
-import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -17,18 +13,14 @@ from symplane import Plane, fit_plane, reflect
 from symplane.annotate import (
     AnnotationInputError,
     CandidateSettings,
-    FeatureMatcher,
     Frame,
     ImagePair,
-    Matcher,
-    Matches,
     SceneImages,
     SiftMatcher,
     SparseGeometry,
     annotate_many,
     annotate_scene,
     candidate_planes,
-    covisibility_similarity,
     extract_features,
     find_scenes,
     frame_labels,
@@ -50,7 +42,6 @@ from symplane.camera import (
     intrinsics_matrix,
     invert_pose,
     project_points,
-    unproject_pixels,
 )
 from symplane.errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
 
@@ -173,88 +164,6 @@ def test_flip_matches_map_back_to_mirror_points() -> None:
     assert np.median(np.abs(m.uv_a - m.uv_b)) < 1.0
 
 
-def test_matcher_protocols() -> None:
-    assert isinstance(SiftMatcher(), FeatureMatcher)
-
-    class Dense:
-        def match(self, image_a: np.ndarray, image_b: np.ndarray) -> Matches:
-            return Matches.empty()
-
-    assert isinstance(Dense(), Matcher)
-    assert not isinstance(Dense(), FeatureMatcher)
-    with pytest.raises(ValueError, match="ratio"):
-        SiftMatcher(ratio=1.5)
-
-
-def test_lift_depth_exact_and_rejects_edges() -> None:
-    k = intrinsics_matrix(100.0, 100.0, 31.5, 23.5)
-    rng = np.random.default_rng(1)
-    pose = np.eye(4)
-    pose[:3, 3] = [0.5, -0.2, 1.0]
-    depth = np.full((48, 64), 4.0)
-    depth[:, 40:] = 9.0  # a depth step at u = 39.5
-    f = Frame("a", k, pose, 64, 48, depth=depth)
-    uv = np.stack([rng.uniform(2, 36, 50), rng.uniform(2, 45, 50)], 1)
-    r = lift_depth(f, np.concatenate([uv, [[39.6, 20.0], [-5.0, 3.0]]]))
-    assert r.ok[:50].all()
-    assert not r.ok[50]
-    assert not r.ok[51]
-    np.testing.assert_allclose(r.points[:50], unproject_pixels(uv, np.full(50, 4.0), k, pose))
-    np.testing.assert_allclose(project_points(r.points[:50], k, pose).uv, uv, atol=1e-9)
-    with pytest.raises(AnnotationInputError):
-        lift_depth(Frame("b", k, pose, 64, 48), uv)
-
-
-def test_lift_sparse_radius_and_provenance() -> None:
-    g = SparseGeometry(np.array([[10.0, 10.0], [30.0, 5.0]]), np.eye(3)[:2], np.array([11, 12]))
-    f = Frame("s", np.eye(3), np.eye(4), 40, 20, sparse=g)
-    r = lift_sparse(f, [[12.5, 10.0], [30.0, 9.0], [29.0, 5.5]], radius=3.0)
-    assert r.ok.tolist() == [True, False, True]
-    assert r.point_ids.tolist() == [11, -1, 12]
-    assert r.frame == "s"
-
-
-def test_lift_depth_window_is_bounded() -> None:
-    from symplane.annotate.lifting import MAX_DEPTH_WINDOW
-    from symplane.errors import InvalidArgumentError
-
-    f = Frame("a", intrinsics_matrix(10, 10, 2, 2), np.eye(4), 5, 5, depth=np.full((5, 5), 2.0))
-    none = np.zeros((0, 2))
-    for bad in (10**6, MAX_DEPTH_WINDOW + 1, -1):  # 10**6 used to loop (2e6 + 1)**2 times
-        with pytest.raises(InvalidArgumentError, match="`window`"):
-            lift_depth(f, none, window=bad)
-    with pytest.raises(TypeError, match="`window` must be an integer"):
-        lift_depth(f, none, window=1.5)  # type: ignore[arg-type]
-    assert lift_depth(f, none, window=MAX_DEPTH_WINDOW).points.shape == (0, 3)
-    r = lift_depth(f, [[2.0, 2.0]], window=0)  # the pixel alone
-    assert r.ok.tolist() == [True]
-    assert not lift_depth(f, [[2.0, 2.0]], window=3).ok[0]  # larger than the image
-
-
-def test_select_pairs_within_and_cross_view() -> None:
-    sim = np.arange(16.0).reshape(4, 4)
-    pairs = select_pairs(4, sim, n_neighbors=2)
-    assert len(pairs) == 4 * 3
-    assert all(ImagePair(i, i) in pairs for i in range(4))
-    assert ImagePair(0, 3) in pairs
-    assert ImagePair(0, 2) in pairs
-    assert ImagePair(0, 1) not in pairs
-    assert select_pairs(3, n_neighbors=0) == [ImagePair(0, 0), ImagePair(1, 1), ImagePair(2, 2)]
-    with pytest.raises(ValueError, match="n_images"):
-        select_pairs(0)
-
-
-def test_covisibility_ranking_drives_pairs() -> None:
-    def fr(name: str, ids: list[int]) -> Frame:
-        g = SparseGeometry(np.zeros((len(ids), 2)), np.zeros((len(ids), 3)), np.array(ids))
-        return Frame(name, np.eye(3), np.eye(4), 9, 9, sparse=g)
-
-    s = SceneImages([fr("a", [1, 2, 3]), fr("b", [2, 3]), fr("c", [9])], np.zeros((0, 3)))
-    pairs = select_pairs(3, covisibility_similarity(s), n_neighbors=1, within_view=False)
-    assert pairs[0] == ImagePair(0, 1)
-    assert ImagePair(1, 0) in pairs
-
-
 @pytest.fixture(scope="module")
 def facade_scene() -> Any:
     synth = pytest.importorskip("symplane.synthetic")
@@ -293,110 +202,6 @@ def test_executors_agree(facade_scene: Any) -> None:
         assert [c.status for c in other.candidates] == [c.status for c in serial.candidates]
     with pytest.raises(ValueError, match="executor"):
         annotate_scene(s, executor="cluster", n_neighbors=1)  # type: ignore[arg-type]
-
-
-class _SlowMatcher:
-    """Sleeps per pair; raises on the frame whose image is all ones (picklable for the pool)."""
-
-    def __init__(self, seconds: float) -> None:
-        self.seconds = seconds
-
-    def match(self, image_a: np.ndarray, image_b: np.ndarray) -> Matches:
-        if int(image_a[0, 0, 0]) == 1:
-            raise AnnotationInputError("a failing pair")
-        time.sleep(self.seconds)
-        return Matches.empty()
-
-
-def _tiny_scene(m: int, failing: int | None = None) -> SceneImages:
-    frames = []
-    for i in range(m):
-        img = np.full((8, 8, 3), 1 if i == failing else 0, np.uint8)
-        frames.append(Frame(f"f{i}", np.eye(3), np.eye(4), 8, 8, image=img, depth=np.ones((8, 8))))
-    return SceneImages(frames, np.zeros((0, 3)))
-
-
-def test_pool_stops_at_the_first_failed_job() -> None:
-    import multiprocessing
-
-    s = _tiny_scene(40, failing=0)
-    pairs = [ImagePair(i, i) for i in range(40)]
-    t0 = time.monotonic()
-    with pytest.raises(AnnotationInputError, match="a failing pair"):
-        candidate_planes(
-            s, pairs, matcher=_SlowMatcher(0.25), scale=1.0, executor="process", n_workers=2
-        )
-    # The 39 queued pairs (about 5 s on two workers) are cancelled, the workers killed.
-    assert time.monotonic() - t0 < 4.0
-    # SIGKILL is asynchronous: give the killed workers a moment to be reaped on a busy machine.
-    deadline = time.monotonic() + 5.0
-    while multiprocessing.active_children() and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert multiprocessing.active_children() == []
-
-
-_ORPHAN_SCRIPT = """
-import sys, time
-import numpy as np
-import symplane.annotate.candidates as c
-from symplane.annotate import Frame, ImagePair, Matches, SceneImages, candidate_planes
-
-c._kill_me_with_parent = lambda: False  # as on a POSIX system without prctl
-
-
-class Slow:
-    def match(self, a, b):
-        time.sleep(60)
-        return Matches.empty()
-
-
-img = np.zeros((8, 8, 3), np.uint8)
-frames = [Frame(f"f{i}", np.eye(3), np.eye(4), 8, 8, image=img, depth=np.ones((8, 8)))
-          for i in range(4)]
-pairs = [ImagePair(i, i) for i in range(4)]
-candidate_planes(SceneImages(frames, np.zeros((0, 3))), pairs, matcher=Slow(), scale=1.0,
-                 executor="process", n_workers=2)
-"""
-
-
-@pytest.mark.skipif(sys.platform != "linux", reason="process-tree inspection uses /proc")
-def test_pool_workers_without_prctl_still_die_with_their_parent() -> None:
-    import signal
-    import subprocess
-
-    proc = subprocess.Popen([sys.executable, "-c", _ORPHAN_SCRIPT], stderr=subprocess.PIPE)
-    assert proc.stderr is not None
-    try:
-        kids: list[int] = []
-        t0 = time.monotonic()
-        while len(kids) < 2 and time.monotonic() - t0 < 60 and proc.poll() is None:
-            try:
-                out = subprocess.run(["pgrep", "-P", str(proc.pid)], capture_output=True)
-            except FileNotFoundError:
-                pytest.skip("pgrep is not available")
-            kids = [int(x) for x in out.stdout.split()]
-            time.sleep(0.05)
-        assert len(kids) >= 2, proc.stderr.read() if proc.poll() is not None else "no pool"
-        time.sleep(0.5)  # the initializers have run: each worker polls its parent
-    finally:
-        proc.kill()
-        proc.wait()
-        proc.stderr.close()
-
-    def alive(pid: int) -> bool:
-        stat = Path(f"/proc/{pid}/stat")
-        try:
-            return stat.read_text().split()[2] != "Z"
-        except (FileNotFoundError, ProcessLookupError):
-            return False
-
-    t0 = time.monotonic()
-    while any(alive(k) for k in kids) and time.monotonic() - t0 < 5.0:
-        time.sleep(0.05)
-    left = [k for k in kids if alive(k)]
-    for k in left:
-        os.kill(k, signal.SIGKILL)
-    assert left == [], "pool workers outlived their killed parent"
 
 
 def test_dihedral_completion_adds_missing_planes() -> None:
@@ -461,50 +266,6 @@ def test_json_schema_and_viz(facade_scene: Any, tmp_path: Path) -> None:
         export_scene_3d(s, ann, tmp_path / "scene.obj")
 
 
-def test_atomic_write_keeps_old_file_on_failure(tmp_path: Path) -> None:
-    from symplane.annotate.export import write_json_atomic
-
-    dest = tmp_path / "planes.json"
-    write_json_atomic(dest, {"planes": [1]})
-    with pytest.raises(TypeError):
-        write_json_atomic(dest, {"planes": [object()]})  # fails half-way through dumping
-    assert json.loads(dest.read_text()) == {"planes": [1]}
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["planes.json"]
-
-
-def test_atomic_writes_keep_the_old_file_and_leave_no_temporary(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    import os
-
-    from symplane.annotate.export import write_json_atomic
-    from symplane.synthetic import read_png, write_png
-
-    old = np.full((2, 3), 7, np.uint8)
-    png, js = tmp_path / "a.png", tmp_path / "a.json"
-    write_png(png, old)
-    write_json_atomic(js, {"v": 1})
-    # A file written atomically gets the permissions of an ordinary new file (the umask's).
-    (tmp_path / "plain").write_text("x")
-    assert js.stat().st_mode == png.stat().st_mode == (tmp_path / "plain").stat().st_mode
-    (tmp_path / "plain").unlink()
-
-    def failing_fsync(fd: int) -> None:  # the data is written; the disk then fails
-        raise OSError("disk full")
-
-    monkeypatch.setattr(os, "fsync", failing_fsync)
-    with pytest.raises(OSError, match="disk full"):
-        write_png(png, np.zeros((4, 4), np.uint8))
-    with pytest.raises(OSError, match="disk full"):
-        write_json_atomic(js, {"v": 2})
-    with pytest.raises(OSError, match="disk full"):
-        write_png(tmp_path / "new.png", old)  # no previous file: none is left either
-    monkeypatch.undo()
-    np.testing.assert_array_equal(read_png(png), old)
-    assert json.loads(js.read_text()) == {"v": 1}
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.png"]
-
-
 def test_missing_files_are_named_by_their_reader(tmp_path: Path) -> None:
     from symplane.annotate import read_image
     from symplane.annotate.export import read_annotation_json
@@ -517,20 +278,6 @@ def test_missing_files_are_named_by_their_reader(tmp_path: Path) -> None:
         read_annotation_json(missing)
     with pytest.raises(AnnotationInputError, match=r"read_image: .*does not exist"):
         read_image(missing)
-
-
-def test_exports_keep_their_documented_names() -> None:
-    import symplane.annotate as ann
-
-    # Each is importable from its documented module and defined once (the regroup of issue 20
-    # removed the __module__ rewrites this test used to pin).
-    from symplane.annotate import _pictures, export
-    from symplane.synthetic import io, read_png, write_png
-
-    for f in (export.draw_planes, export.save_plane_overlays, export.export_scene_3d):
-        assert f is getattr(_pictures, f.__name__)
-    assert (read_png, write_png) == (io.read_png, io.write_png)
-    assert ann.CandidateSettings is ann.candidates.CandidateSettings
 
 
 def test_candidate_planes_given_resolved_settings_matches_its_defaults(facade_scene: Any) -> None:

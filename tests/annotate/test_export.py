@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +12,12 @@ import numpy as np
 import pytest
 
 from symplane import Plane
-from symplane.annotate import Frame, PlaneAnnotation, SceneAnnotation, SceneImages
+from symplane.annotate import (
+    Frame,
+    PlaneAnnotation,
+    SceneAnnotation,
+    SceneImages,
+)
 from symplane.annotate.export import read_annotation_json, write_annotation_json
 from symplane.errors import (
     ArgumentTypeError,
@@ -367,3 +373,60 @@ def test_image_labels_are_optional(labelled_annotation_file: Path) -> None:
         _image(doc).pop(key)
     labelled_annotation_file.write_text(json.dumps(doc))
     assert len(read_annotation_json(labelled_annotation_file)["images"]) == 1
+
+
+def test_atomic_write_keeps_old_file_on_failure(tmp_path: Path) -> None:
+    from symplane.annotate.export import write_json_atomic
+
+    dest = tmp_path / "planes.json"
+    write_json_atomic(dest, {"planes": [1]})
+    with pytest.raises(TypeError):
+        write_json_atomic(dest, {"planes": [object()]})  # fails half-way through dumping
+    assert json.loads(dest.read_text()) == {"planes": [1]}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["planes.json"]
+
+
+def test_atomic_writes_keep_the_old_file_and_leave_no_temporary(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+
+    from symplane.annotate.export import write_json_atomic
+    from symplane.synthetic import read_png, write_png
+
+    old = np.full((2, 3), 7, np.uint8)
+    png, js = tmp_path / "a.png", tmp_path / "a.json"
+    write_png(png, old)
+    write_json_atomic(js, {"v": 1})
+    # A file written atomically gets the permissions of an ordinary new file (the umask's).
+    (tmp_path / "plain").write_text("x")
+    assert js.stat().st_mode == png.stat().st_mode == (tmp_path / "plain").stat().st_mode
+    (tmp_path / "plain").unlink()
+
+    def failing_fsync(fd: int) -> None:  # the data is written; the disk then fails
+        raise OSError("disk full")
+
+    monkeypatch.setattr(os, "fsync", failing_fsync)
+    with pytest.raises(OSError, match="disk full"):
+        write_png(png, np.zeros((4, 4), np.uint8))
+    with pytest.raises(OSError, match="disk full"):
+        write_json_atomic(js, {"v": 2})
+    with pytest.raises(OSError, match="disk full"):
+        write_png(tmp_path / "new.png", old)  # no previous file: none is left either
+    monkeypatch.undo()
+    np.testing.assert_array_equal(read_png(png), old)
+    assert json.loads(js.read_text()) == {"v": 1}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.png"]
+
+
+def test_exports_keep_their_documented_names() -> None:
+    import symplane.annotate as ann
+
+    # Each is importable from its documented module and defined once (the regroup of issue 20
+    # removed the __module__ rewrites this test used to pin).
+    from symplane.annotate import _pictures, export
+    from symplane.synthetic import io, read_png, write_png
+
+    for f in (export.draw_planes, export.save_plane_overlays, export.export_scene_3d):
+        assert f is getattr(_pictures, f.__name__)
+    assert (read_png, write_png) == (io.read_png, io.write_png)
+    assert ann.CandidateSettings is ann.candidates.CandidateSettings

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from symplane.annotate import Matches, SiftMatcher
+from symplane.annotate import FeatureMatcher, Matcher, Matches, SiftMatcher
 from symplane.errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError, ShapeError
 
 BAD_NUMBERS = [None, "x", math.nan, math.inf, True, 1 + 1j]
@@ -73,3 +73,16 @@ def test_matcher_images_valid_dtypes_still_work() -> None:
     ref = m.extract(img)
     for other in (img.astype(np.int64), img.astype(np.float32), img.astype(np.float16)):
         np.testing.assert_array_equal(m.extract(other).uv, ref.uv)
+
+
+def test_matcher_protocols() -> None:
+    assert isinstance(SiftMatcher(), FeatureMatcher)
+
+    class Dense:
+        def match(self, image_a: np.ndarray, image_b: np.ndarray) -> Matches:
+            return Matches.empty()
+
+    assert isinstance(Dense(), Matcher)
+    assert not isinstance(Dense(), FeatureMatcher)
+    with pytest.raises(ValueError, match="ratio"):
+        SiftMatcher(ratio=1.5)

@@ -9,7 +9,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from symplane.annotate import Features, Frame, SceneImages, descriptor_similarity, select_pairs
+from symplane.annotate import (
+    Features,
+    Frame,
+    ImagePair,
+    SceneImages,
+    SparseGeometry,
+    covisibility_similarity,
+    descriptor_similarity,
+    select_pairs,
+)
 from symplane.errors import InvalidArgumentError, SymplaneError
 
 
@@ -69,3 +78,27 @@ def test_descriptor_similarity_options(kwargs: dict[str, Any], arg: str) -> None
     with pytest.raises(SymplaneError) as err:
         descriptor_similarity(**{**_descriptor_args(), **kwargs})
     assert names(err, arg)
+
+
+def test_select_pairs_within_and_cross_view() -> None:
+    sim = np.arange(16.0).reshape(4, 4)
+    pairs = select_pairs(4, sim, n_neighbors=2)
+    assert len(pairs) == 4 * 3
+    assert all(ImagePair(i, i) in pairs for i in range(4))
+    assert ImagePair(0, 3) in pairs
+    assert ImagePair(0, 2) in pairs
+    assert ImagePair(0, 1) not in pairs
+    assert select_pairs(3, n_neighbors=0) == [ImagePair(0, 0), ImagePair(1, 1), ImagePair(2, 2)]
+    with pytest.raises(ValueError, match="n_images"):
+        select_pairs(0)
+
+
+def test_covisibility_ranking_drives_pairs() -> None:
+    def fr(name: str, ids: list[int]) -> Frame:
+        g = SparseGeometry(np.zeros((len(ids), 2)), np.zeros((len(ids), 3)), np.array(ids))
+        return Frame(name, np.eye(3), np.eye(4), 9, 9, sparse=g)
+
+    s = SceneImages([fr("a", [1, 2, 3]), fr("b", [2, 3]), fr("c", [9])], np.zeros((0, 3)))
+    pairs = select_pairs(3, covisibility_similarity(s), n_neighbors=1, within_view=False)
+    assert pairs[0] == ImagePair(0, 1)
+    assert ImagePair(1, 0) in pairs

@@ -3,6 +3,7 @@ never reads outside the scene folder."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 import struct
@@ -22,10 +23,21 @@ pytest.importorskip("trimesh")
 
 import pytest
 
+from symplane import Plane
 from symplane.annotate import load_synthetic
 from symplane.annotate.export import read_annotation_json, write_annotation_json
-from symplane.errors import ArgumentTypeError
-from symplane.synthetic import ViewDataset, load_scene, make_scene, render_views, save_scene
+from symplane.errors import ArgumentTypeError, ShapeError
+from symplane.synthetic import (
+    FORMAT,
+    SCENE_KINDS,
+    ViewDataset,
+    load_scene,
+    make_scene,
+    read_png,
+    render_views,
+    save_scene,
+    write_png,
+)
 
 
 @pytest.fixture(scope="module")
@@ -314,7 +326,6 @@ def test_scene_json_that_is_not_json(scene_dir: Path, loader: Any) -> None:
 
 @pytest.fixture
 def annotation_file(tmp_path: Path) -> Path:
-    from symplane import Plane
     from symplane.annotate import PlaneAnnotation, SceneAnnotation
 
     planes = Plane(np.eye(3)[:2], [0.5, -1.0])
@@ -337,3 +348,121 @@ def test_good_files_still_load(saved_scene: Path, annotation_file: Path) -> None
     assert len(load_synthetic(saved_scene).frames) == 2
     assert len(read_annotation_json(annotation_file)["planes"]) == 2
     assert isinstance(FileFormatError("x"), SymplaneError)
+
+
+KINDS = list(SCENE_KINDS)
+
+
+@pytest.fixture(scope="module")
+def scenes() -> dict[str, object]:
+    return {kind: make_scene(kind, seed=11) for kind in KINDS}
+
+
+# --------------------------------------------------------------------------- rendering
+@pytest.fixture(scope="module")
+def views(scenes) -> dict[str, list]:
+    return {kind: render_views(scenes[kind], 2, size=(72, 96), seed=3) for kind in KINDS}
+
+
+# --------------------------------------------------------------------------- input and output
+def test_png_codec_roundtrip(tmp_path):
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, size=(7, 5, 3), dtype=np.uint8)
+    gray = rng.integers(0, 256, size=(3, 9), dtype=np.uint8)
+    write_png(tmp_path / "a.png", rgb)
+    write_png(tmp_path / "b.png", gray)
+    np.testing.assert_array_equal(read_png(tmp_path / "a.png"), rgb)
+    np.testing.assert_array_equal(read_png(tmp_path / "b.png"), gray)
+    with pytest.raises(TypeError):
+        write_png(tmp_path / "c.png", rgb.astype(np.float32))
+    with pytest.raises(ShapeError):
+        write_png(tmp_path / "c.png", rgb[..., :2])
+    (tmp_path / "bad.png").write_bytes(b"not a png")
+    with pytest.raises(ValueError, match="not a PNG"):
+        read_png(tmp_path / "bad.png")
+
+
+def test_png_reader_handles_all_filters(tmp_path):
+    image_mod = pytest.importorskip("PIL.Image")
+    rng = np.random.default_rng(1)
+    smooth = np.cumsum(rng.integers(0, 3, size=(40, 30, 3)), axis=1).astype(np.uint8)
+    img = np.concatenate([smooth, rng.integers(0, 256, size=(40, 30, 3), dtype=np.uint8)], 1)
+    image_mod.fromarray(img).save(tmp_path / "pil.png", optimize=True)
+    image_mod.fromarray(img).convert("RGBA").save(tmp_path / "pil4.png")
+    np.testing.assert_array_equal(read_png(tmp_path / "pil.png"), img)
+    np.testing.assert_array_equal(read_png(tmp_path / "pil4.png"), img)
+
+
+def test_save_load_roundtrip(tmp_path, scenes, views):
+    scene = scenes["hall"]
+    vs = views["hall"]
+    root = save_scene(tmp_path / "hall", scene, vs)
+    meta = json.loads((root / "scene.json").read_text())
+    assert meta["format"] == FORMAT
+    assert meta["version"] == 1
+    assert meta["params"] == json.loads(json.dumps(scene.params))
+    assert meta["params"]["storeys"] == scene.params["storeys"]
+    for sub, ext in (("rgb", "png"), ("depth", "npy"), ("valid", "png"), ("faces", "npy")):
+        assert sorted(p.name for p in (root / sub).iterdir()) == [f"{v.name}.{ext}" for v in vs]
+    loaded = load_scene(root)
+    assert loaded.kind == "hall"
+    assert loaded.seed == scene.seed
+    assert loaded.planes.isclose(scene.planes).all()
+    for a, b in zip(vs, loaded.views, strict=True):
+        assert a.name == b.name
+        np.testing.assert_array_equal(a.rgb, b.rgb)
+        np.testing.assert_array_equal(a.valid, b.valid)
+        np.testing.assert_array_equal(a.face_index, b.face_index)
+        np.testing.assert_array_equal(a.building, b.building)
+        np.testing.assert_array_equal(a.visible, b.visible)
+        np.testing.assert_array_equal(a.K, b.K)
+        np.testing.assert_array_equal(a.cam_from_world, b.cam_from_world)
+        np.testing.assert_allclose(a.depth, b.depth, rtol=1e-6)
+        assert a.planes_cam.isclose(b.planes_cam).all()
+    # the saved seed rebuilds the mesh
+    rebuilt = make_scene(loaded.kind, seed=loaded.seed)
+    np.testing.assert_array_equal(rebuilt.mesh.vertices, scene.mesh.vertices)
+    with pytest.raises(FileExistsError):
+        save_scene(root, scene, vs)
+    save_scene(root, scene, vs[:1], overwrite=True)
+    assert len(load_scene(root).views) == 1
+
+
+def test_dataset_iterates_all_scenes(tmp_path, scenes, views):
+    for kind in ("tower", "facade"):
+        save_scene(tmp_path / "data" / kind, scenes[kind], views[kind])
+    data = ViewDataset(tmp_path / "data")
+    assert len(data) == 4
+    assert [s.name for s in data.scenes] == ["facade", "tower"]
+    items = list(data)
+    assert [it.kind for it in items] == ["facade", "facade", "tower", "tower"]
+    assert items[2].planes_world.shape == (4,)
+    np.testing.assert_array_equal(items[3].view.rgb, views["tower"][1].rgb)
+    np.testing.assert_array_equal(data[-1].view.rgb, items[3].view.rgb)
+    assert len(data[1:3]) == 2
+    with pytest.raises(IndexError):
+        data[4]
+    with pytest.raises(FileNotFoundError):
+        ViewDataset(tmp_path / "empty")
+
+
+def test_load_rejects_other_formats(tmp_path):
+    (tmp_path / "x").mkdir()
+    (tmp_path / "x" / "scene.json").write_text(json.dumps({"format": "other", "version": 1}))
+    with pytest.raises(ValueError, match="format"):
+        load_scene(tmp_path / "x")
+    (tmp_path / "x" / "scene.json").write_text(json.dumps({"format": FORMAT, "version": 99}))
+    with pytest.raises(ValueError, match="version"):
+        load_scene(tmp_path / "x")
+    with pytest.raises(FileNotFoundError):
+        load_scene(tmp_path / "missing")
+
+
+def test_save_rejects_bad_views(tmp_path, scenes, views):
+    with pytest.raises(ValueError, match="at least one"):
+        save_scene(tmp_path / "a", scenes["hall"], [])
+    v = views["hall"][0]
+    with pytest.raises(ValueError, match="unique"):
+        save_scene(tmp_path / "a", scenes["hall"], [v, v])
+    with pytest.raises(ValueError, match="plain file names"):
+        save_scene(tmp_path / "a", scenes["hall"], [dataclasses.replace(v, name="../evil")])
