@@ -14,7 +14,7 @@
   placeholder, i.e. an example that did not run or drew no figure.
 
 It reads only the files (standard library, no network) and is run by ``.ci/run`` and the
-docs workflow after ``sphinx-build``; ``tests/test_docs_build.py`` tests it on snippets.
+docs workflow after ``sphinx-build``; ``tests/docs/test_build.py`` tests it on snippets.
 """
 
 from __future__ import annotations
