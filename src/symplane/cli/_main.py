@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from types import FrameType
+from typing import Any
 
 from .. import __version__
 from ..errors import AnnotationInputError, FileFormatError, InvalidArgumentError, SymplaneError
@@ -95,26 +96,27 @@ def _error(err: BaseException, with_type: bool = False) -> None:
     stderr(f"symplane: error: {kind}{err}")
 
 
+# Each sub-command in two halves: every check before anything slow (returning what the work
+# needs), then the work (returning the exit status).
+_COMMANDS: dict[
+    str, tuple[Callable[[argparse.Namespace], Any], Callable[[argparse.Namespace, Any], int]]
+] = {
+    "annotate": (prepare, annotate),
+    "annotate-batch": (prepare_batch, annotate_batch),
+    "mirror": (prepare_mirror, mirror),
+    "export-dataset": (prepare_export, export),
+    "detect": (prepare_detect, detect),
+}
+
+
 def _run(args: argparse.Namespace, received: list[int]) -> int:
     """Check, then run; every error becomes one line on stderr and an exit status."""
     try:
         work: Callable[[], int]
+        check, run = _COMMANDS[args.command]  # the parser admits no other command
         try:
-            if args.command == "annotate":
-                matcher = prepare(args)
-                work = lambda: annotate(args, matcher)  # noqa: E731
-            elif args.command == "mirror":
-                source = prepare_mirror(args)
-                work = lambda: mirror(args, source)  # noqa: E731
-            elif args.command == "export-dataset":
-                job = prepare_export(args)
-                work = lambda: export(args, job)  # noqa: E731
-            elif args.command == "detect":
-                found = prepare_detect(args)
-                work = lambda: detect(args, found)  # noqa: E731
-            else:
-                scenes = prepare_batch(args)
-                work = lambda: annotate_batch(args, scenes)  # noqa: E731
+            job = check(args)
+            work = lambda: run(args, job)  # noqa: E731
         except (AnnotationInputError, FileFormatError, InvalidArgumentError, ImportError) as err:
             _error(err)  # nothing slow has started: always bad input
             return EXIT_BAD_INPUT
