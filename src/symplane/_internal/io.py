@@ -40,6 +40,7 @@ __all__ = [
     "is_plain_name",
     "jpeg_size",
     "load_npy",
+    "new_staging_folder",
     "npy_header",
     "optional_path",
     "png_header",
@@ -72,6 +73,22 @@ def _create_temp(dest: Path) -> tuple[int, Path]:
         except FileExistsError:
             continue
     raise FileExistsError(f"atomic_open: no free temporary name beside {str(dest)!r}")
+
+
+def new_staging_folder(base: Path, label: str) -> Path:
+    """Create a new hidden folder ``.symplane-<label>-<8 hex>.tmp`` inside ``base``; return it.
+
+    The staging folders of :mod:`symplane.annotate` and :mod:`symplane.dataset` are named so,
+    and their clean-up recognises the name. Made with :func:`os.mkdir`'s default mode (what an
+    ordinary ``mkdir`` gives); a name already taken is drawn again.
+    """
+    while True:
+        staging = base / f".symplane-{label}-{secrets.token_hex(4)}.tmp"
+        try:
+            staging.mkdir()
+        except FileExistsError:
+            continue
+        return staging
 
 
 @contextmanager

@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import os
 import re
-import secrets
 import shutil
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from .._internal.io import new_staging_folder
 from ._pictures import export_scene_3d, save_plane_overlays
 from .depth_io import write_depth_maps
 from .export import write_annotation_json
@@ -57,13 +57,7 @@ def staging_folder(folder: Path, label: str) -> Path:
     folder renamed into place gets the permissions an ordinary ``mkdir`` would have given it.
     """
     base = folder if folder.is_dir() else existing_ancestor(folder.parent)
-    while True:
-        staging = base / f".symplane-{label}-{secrets.token_hex(4)}.tmp"
-        try:
-            staging.mkdir()
-        except FileExistsError:
-            continue
-        return staging
+    return new_staging_folder(base, label)
 
 
 def commit_folder(staging: Path, dest: Path) -> None:

@@ -17,7 +17,14 @@ import numpy.typing as npt
 
 from .._internal.backend import to_host
 from .._internal.checks import check_bool, check_instance, check_int, check_real
-from .._internal.io import check_path, read_png, within, write_png, write_text_atomic
+from .._internal.io import (
+    check_path,
+    new_staging_folder,
+    read_png,
+    within,
+    write_png,
+    write_text_atomic,
+)
 from .._internal.jsondoc import ANY, Arr, At, Int, Map, Obj, Str, is_plain_name, load_json
 from ..augment import DetectionSample
 from ..camera._pinhole import check_k
@@ -351,13 +358,7 @@ def _staging(folder: Path) -> Path:
     """
     parent = folder.parent
     parent.mkdir(parents=True, exist_ok=True)
-    while True:
-        staging = parent / f".symplane-{folder.name}-{secrets.token_hex(4)}.tmp"
-        try:
-            staging.mkdir()
-        except FileExistsError:
-            continue
-        return staging
+    return new_staging_folder(parent, folder.name)
 
 
 def _commit(staging: Path, folder: Path) -> None:
