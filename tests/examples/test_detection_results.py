@@ -109,7 +109,9 @@ def test_every_result_has_the_issue_keys(doc: dict[str, Any]) -> None:
         assert t["geo"] < 1e-6
         assert {"test+dedup", "test_by_view", "val"} <= set(r)
         assert {"facade-like", "tower-like"} <= set(r["test_by_view"])
-        json.dumps(r)  # results.json holds it
+        # results.json holds it, less the per-image records run_study keeps in memory (the
+        # --leave-one-out pooling reads them; they are not written)
+        json.dumps({k: v for k, v in r.items() if k not in ("test_records", "val_records")})
 
 
 def test_report_and_docs_tables(study: Any, doc: dict[str, Any]) -> None:
