@@ -400,3 +400,19 @@ def test_read_index_rejects_other_files(tmp_path: Path) -> None:
         read_index(tmp_path / "index.json")
     rec = BatchRecord("a", "ok", n_planes=2, timings={"total": 1.0})
     assert BatchRecord.from_dict(rec.to_dict()) == rec
+
+
+def test_a_resumed_scene_without_planes_keeps_its_reason(tmp_path: Path) -> None:
+    """``--resume`` keeps a complete scene; its record reads the reason planes.json recorded."""
+    pytest.importorskip("trimesh")
+    from symplane.synthetic import make_scene, render_views, save_scene
+
+    sc = make_scene("facade", seed=0)
+    save_scene(tmp_path / "in" / "facade", sc, render_views(sc, 4, size=(120, 160), seed=0))
+    first = annotate_many(tmp_path / "in", tmp_path / "out", workers=1, progress=False)
+    assert first[0].n_planes == 0  # four small views: too few agreeing pairs
+    assert first[0].reason is not None
+    assert "pairs" in first[0].reason
+    again = annotate_many(tmp_path / "in", tmp_path / "out", workers=1, progress=False, resume=True)
+    assert again[0].resumed
+    assert again[0].reason == first[0].reason

@@ -549,7 +549,18 @@ def _kept(job: _SceneJob, previous: BatchRecord | None) -> BatchRecord | None:
         return None  # written by a batch without viz
     source = previous.source if previous is not None else None
     timings = dict(previous.timings) if previous is not None else {}
-    return BatchRecord(job.scene.name, "ok", None, len(doc["planes"]), source, True, timings)
+    # The reason a scene without planes has, as the run that wrote planes.json recorded it.
+    found = doc.get("diagnosis")
+    why = None if found is None else f"{found['reason']}; {found['hint']}"[:_REASON_CHARS]
+    return BatchRecord(
+        job.scene.name,
+        "ok",
+        why,
+        n_planes=len(doc["planes"]),
+        source=source,
+        resumed=True,
+        timings=timings,
+    )
 
 
 # --------------------------------------------------------------------------- the batch
