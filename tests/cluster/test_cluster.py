@@ -459,7 +459,7 @@ def test_cluster_planes_outputs_equal_those_on_reference_labels(args):
     kw = {"angle_eps_deg": eps, "offset_eps": tol, "min_samples": ms, "scale": 1.0, "weights": w}
     got = cluster_planes(Plane(n, d), **kw)
     saved = cluster_module.dbscan
-    cluster_module.dbscan = lambda n, d, w, e, t, m, alg: reference_dbscan(n, d, w, e, t, m)
+    cluster_module.dbscan = lambda n, d, w, *, algorithm, **kw: reference_dbscan(n, d, w, **kw)
     try:
         ref = cluster_planes(Plane(n, d), **kw)
     finally:
