@@ -282,7 +282,9 @@ def figure(res: dict, path: Path | None) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     """The command line: ``--quick`` and ``--out``."""
-    ap = argparse.ArgumentParser(description=__doc__.strip().splitlines()[0])
+    ap = argparse.ArgumentParser(
+        description="From photos to a trained detector: annotate, export, train, detect, evaluate."
+    )
     ap.add_argument("--quick", action="store_true", help="CI mode: small images, short training")
     ap.add_argument("--out", type=Path, help="output folder (default: a temporary one)")
     args = ap.parse_args(argv)
