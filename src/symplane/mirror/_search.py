@@ -74,8 +74,12 @@ _FINE_MARGIN = 0.02
 _RING_GROUP = 5
 # Planes with an SDE above this many squared tolerances are polished towards the least SDE.
 _POLISH_ABOVE = 0.5
-# A plane's SDE is at most the square of this many tolerances.
-_RMS_TOLERANCES = 2.0
+# A plane's SDE is at most the square of this many tolerances: one where (nearly) every
+# reflection is observed (a complete view, coverage at least _SDE_COVERAGE), two on a partial
+# view, where reflections next to the cut land where the surface is missing but no boundary is
+# marked, and add to the SDE without saying anything against the plane.
+_RMS_TOLERANCES = 1.0
+_RMS_PARTIAL = 2.0
 # Planes through one line fitting no lattice make a ring by their SDE when at least this many.
 _IRREGULAR = 3
 # The SDE clause of the selection needs this coverage.
@@ -101,12 +105,13 @@ class Rule:
     r"""Which planes are returned.
 
     With ``best`` the best score among the valid planes (coverage at least
-    :data:`MIN_COVERAGE`, SDE at most :math:`(2\tau)^2` unless ``relative`` is given), a valid
-    plane is kept when its score
-    is at least ``min_score`` and :meth:`bar`, or when its SDE is at most ``sde_max`` (the
-    squared requested tolerance, not widened for noise) with (nearly) every reflection
-    observable and a score of at least half ``min_score`` (a symmetry to within the tolerance
-    in the mean-square sense, though most reflections may land just beyond it).
+    :data:`MIN_COVERAGE`, SDE at most :math:`\tau^2` where at least :data:`_SDE_COVERAGE` of
+    its reflections are observable and :math:`(2\tau)^2` elsewhere, unless ``relative`` is
+    given), a valid plane is kept when its score is at least ``min_score`` and :meth:`bar`, or
+    when its SDE is at most ``sde_max`` (the squared requested tolerance, not widened for
+    noise) with (nearly) every reflection observable and a score of at least half
+    ``min_score`` (a symmetry to within the tolerance in the mean-square sense, though most
+    reflections may land just beyond it).
     """
 
     min_score: float
@@ -497,12 +502,13 @@ def _accepted(
     slack: float = 0.0,
 ) -> BoolArray:
     """The planes the rule keeps (``best`` from these planes unless given)."""
-    # a plane whose reflections are off the surface by more than twice the tolerance (in the
-    # root-mean-square sense) is no mirror plane, whatever fraction lands within it (the
-    # relative rule of 0.1.0 keeps such partial symmetries when asked for)
+    # a plane whose reflections are off the surface by more than the tolerance (in the
+    # root-mean-square sense; twice it on a partial view) is no mirror plane, whatever fraction
+    # lands within it (the relative rule of 0.1.0 keeps such partial symmetries when asked for)
     valid = cover >= MIN_COVERAGE
     if rule.relative is None:
-        valid &= sde <= (_RMS_TOLERANCES * tol) ** 2
+        rms = np.where(cover >= _SDE_COVERAGE, _RMS_TOLERANCES, _RMS_PARTIAL) * tol
+        valid &= sde <= rms * rms
     if best is None:
         best = float(score[valid].max(initial=0.0))
     bar = rule.bar(best) - slack
