@@ -467,7 +467,7 @@ def _select(
 
 
 def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: float) -> _Set:
-    """The planes, each polished towards the least SDE where that lowers its SDE by 10 %.
+    """The planes, each polished towards the least SDE where that lowers its SDE.
 
     Only the ``free`` planes (not through the line of a ring) whose SDE exceeds half the
     squared tolerance are polished (an exact symmetry is at the least SDE already), and not on
@@ -486,7 +486,7 @@ def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: flo
     new = _scored(cloud, pn, pd, st=st, tol=tol, exact=True)
     out = found.take(list(range(len(found.n))))
     for k, i in enumerate(rows):
-        if new.sde[k] < 0.9 * found.sde[i] and new.cover[k] >= MIN_COVERAGE:
+        if new.sde[k] < found.sde[i] and new.cover[k] >= MIN_COVERAGE:
             out.n[i], out.d[i] = new.n[k], new.d[k]
             out.score[i], out.cover[i], out.sde[i] = new.score[k], new.cover[k], new.sde[k]
     return out
