@@ -597,15 +597,19 @@ def _two_through(
 ) -> _Set:
     """The planes with only two of those through each continuous line: the best, a right one.
 
-    The second is the member closest to 90° from the best when one is within 10° of that, or
-    else the plane through the line at 90° from the best.
+    The best is the member of the least SDE (every member is a mirror plane, and the score
+    saturates where the SDE still ranks them: a gear of more than 12 teeth, near-symmetric in
+    every tooth's plane, is exactly symmetric in a few); ties go to the better score. The
+    second is the member closest to 90° from the best when one is within 10° of that, or else
+    the plane through the line at 90° from the best.
     """
     removed: set[int] = set()
     kept: set[int] = set()
     extra: list[tuple[FloatArray, FloatArray]] = []
     right = math.cos(math.radians(80.0))
     for axis, point, ranked, _ in rings:
-        first, rest = ranked[0], ranked[1:]
+        first = min(ranked, key=lambda i: (float(found.sde[i]), ranked.index(i)))
+        rest = [i for i in ranked if i != first]
         kept.add(first)
         dots = np.abs(found.n[rest] @ found.n[first]) if rest else np.ones(0)
         if len(rest) and float(dots.min()) <= right:
