@@ -21,7 +21,8 @@ votes are accumulated on a Hough grid: 2,048 normals (a Fibonacci lattice of the
 4.5° apart, each vote counted at :math:`u` and :math:`-u`) times offset bins of 1/64 of the
 diagonal, smoothed over the lattice neighbours within 5.5° and one offset bin on either side.
 Peaks are taken greedily (each one suppressing its neighbourhood); a peak's plane is the mean of
-the votes within 5° and 0.02 of it.
+the votes within 5° and 0.02 of it. The grid is filled twice, with one vote per pair and with
+each source's votes weighing one over its number of pairs (:func:`vote_seeds`).
 """
 
 from __future__ import annotations
@@ -125,13 +126,19 @@ def _feature_tolerance(cloud: Cloud) -> FloatArray:
     return out
 
 
-def _votes(cloud: Cloud, st: Settings) -> tuple[FloatArray, FloatArray]:
-    """The bisector votes of the descriptor-matched, normal-consistent pairs (module docstring)."""
+def _votes(cloud: Cloud, st: Settings) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The bisector votes of the descriptor-matched, normal-consistent pairs (module docstring).
+
+    Returns their normals, offsets and weights: one over the number of pairs of the vote's
+    source point, scaled to a mean of 1 over the sources that vote (so that the vote floors
+    keep their meaning).
+    """
     c = cloud.coarse
     m = min(_SOURCES, len(c.points))
     cos_tol = math.cos(math.radians(max(st.normal_angle, 10.0)))
     us: list[FloatArray] = []
     ds: list[FloatArray] = []
+    src: list[IntArray] = []
     feats = cloud.features / _feature_tolerance(cloud)  # a match: all within 1
     for lo in range(0, m, _CHUNK):
         hi = min(lo + _CHUNK, m)
@@ -153,23 +160,45 @@ def _votes(cloud: Cloud, st: Settings) -> tuple[FloatArray, FloatArray]:
         mid = 0.5 * (c.points[i[ok]] + c.points[j[ok]])
         us.append(u)
         ds.append(-(u * mid).sum(axis=1))
-    return np.concatenate(us), np.concatenate(ds)
+        src.append(i[ok])
+    source = np.concatenate(src)
+    per = np.bincount(source, minlength=m).astype(np.float64)
+    w = (len(source) / max(int((per > 0).sum()), 1)) / np.maximum(per[source], 1.0)
+    return np.concatenate(us), np.concatenate(ds), w
 
 
 def vote_seeds(cloud: Cloud, st: Settings, count: int) -> tuple[FloatArray, FloatArray]:
-    """At most ``count`` planes at the peaks of the pair votes (module docstring)."""
-    u, d = _votes(cloud, st)
+    """Planes at the peaks of the pair votes: at most ``count`` plain, then ``count`` weighted.
+
+    The plain votes favour planes many pairs agree on; the weighted ones (each source's votes
+    weigh one over its number of pairs, :func:`_votes`) favour planes many sources agree on,
+    which generic parts (smooth patches whose descriptors match everywhere) cannot outvote.
+    Near-duplicates of the two lists are left to the screening.
+    """
+    u, d, w = _votes(cloud, st)
     if len(u) < 3:
         return np.zeros((0, 3)), np.zeros(0)
+    pn, pd = _hough_peaks(u, d, np.ones(len(u)), count=count)
+    wn, wd = _hough_peaks(u, d, w, count=count)
+    return np.concatenate([pn, wn]), np.concatenate([pd, wd])
+
+
+def _hough_peaks(
+    u: FloatArray, d: FloatArray, w: FloatArray, count: int
+) -> tuple[FloatArray, FloatArray]:
+    """At most ``count`` planes at the peaks of the votes ``(u, d)`` of weights ``w``."""
     tree, lattice, nb = _lattice(_LATTICE, _SMOOTH_DEG)
     n_bins = round(2 * _OFFSET_RANGE / _BIN)
     both_u = np.concatenate([u, -u])
     both_d = np.concatenate([d, -d])
+    both_w = np.concatenate([w, w])
     _, cell = tree.query(both_u)
     obin = np.floor((both_d + _OFFSET_RANGE) / _BIN).astype(np.int64)
     inside = (obin >= 0) & (obin < n_bins)
     counts = np.bincount(
-        cell[inside] * n_bins + obin[inside], minlength=len(lattice) * n_bins
+        cell[inside] * n_bins + obin[inside],
+        weights=both_w[inside],
+        minlength=len(lattice) * n_bins,
     ).reshape(len(lattice), n_bins)
     smooth = _smooth(counts, nb)
     best = float(smooth.max())
@@ -203,7 +232,7 @@ def vote_seeds(cloud: Cloud, st: Settings, count: int) -> tuple[FloatArray, Floa
     return np.array(out_n), np.array(out_d)
 
 
-def _smooth(counts: IntArray, nb: IntArray) -> FloatArray:
+def _smooth(counts: Any, nb: IntArray) -> FloatArray:
     """Counts summed over one offset bin either side and over each cell's lattice neighbours."""
     wide = np.zeros((len(counts) + 1, counts.shape[1]))  # the last row: the padding's zeros
     wide[:-1] = counts
