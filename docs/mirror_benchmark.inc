@@ -2,41 +2,48 @@ The benchmark
 -------------
 
 ``benchmarks/bench_mirror.py FOLDER --rst table.inc --figure figure.png`` (its docstring
-describes the measures) on 57 public meshes: the models of trimesh's test suite, the common 3D
+describes the measures) on 58 public meshes: the models of trimesh's test suite, the common 3D
 test models (Suzanne, the teapot, Spot, the fandisk, ...) and the first items of the ABC dataset
-of CAD models; one is skipped as flat. Each shape is under a random similarity; the reference
+of CAD models; two are skipped as flat. Each shape is under a random similarity; the reference
 planes come from an exhaustive search; a plane is true when its SDE is at most 1e-4. The last
-run, on 2 cores shared with other jobs (load average 10.6 at the start, 3.9 at the end):
+run, on 2 cores shared with other jobs (load average 7.7 at the start and at the end):
 
 .. list-table::
    :header-rows: 1
 
    * - measure
-     - 57 public meshes
+     - 58 public meshes
    * - shapes (with mirror planes)
      - 56 (50)
    * - reference planes all found
      - 54/56
    * - every returned plane SDE <= 1e-4
-     - 52/56
+     - 54/56
    * - best plane worse than PCA's
-     - 3/56
+     - 1/56
    * - crop 15 %: top plane true
-     - 43/50
+     - 44/50
    * - crop 30 %: top plane true
-     - 42/50
+     - 43/50
    * - crop 15 %, 30 %: no plane on a shape without
-     - 6, 6 of 6
+     - 6, 5 of 6
    * - same planes for every seed
-     - 49/56
+     - 50/56
    * - time median / max (s)
-     - 0.410 / 21.079
+     - 0.347 / 1.701
    * - CPU median / max (s)
-     - 0.277 / 15.957
+     - 0.327 / 1.465
 
 The two shapes whose reference planes are not all found are spheres (every plane through the
-centre is a mirror plane). The slowest shapes are ``soup.stl`` (100 faces, no mirror plane:
-21 s) and ``cycloidal.ply`` (3.3 s); every other shape took at most 1.5 s.
+centre is a mirror plane). Every shape took at most 1.7 s (``tube.obj``); ``soup.stl``, a soup
+of 100 triangles with no mirror plane, took 21 s before the SDE guard of the ICP (an SDE over
+fewer than 90 % observable points vouches for nothing) and the one-step duplicate test of
+:func:`symplane.complete_dihedral`, and takes 0.5 s. The shapes whose returned planes are not
+all true are the Duck (an open mesh: its best plane's SDE is 1.5e-4, the best principal
+plane's 1.2e-4, the best of the exhaustive search 7.9e-5 on 2,000 samples and 1.2e-4 on the
+benchmark's 1,000) and ``cycloidal.ply`` (a gear of more than 12 teeth, reported as a surface
+of revolution: its best plane has an SDE of 1.1e-5, the best principal plane 7.9e-5, the plane
+at right angles to the best 1.2e-4).
 
 .. figure:: /_static/mirror/benchmark.png
    :alt: Left: the SDE of the best returned plane against that of the best principal plane,
