@@ -74,8 +74,12 @@ _FINE_MARGIN = 0.02
 _RING_GROUP = 5
 # Planes with an SDE above this many squared tolerances are polished towards the least SDE.
 _POLISH_ABOVE = 0.5
-# A plane's SDE is at most the square of this many tolerances.
-_RMS_TOLERANCES = 2.0
+# A plane's SDE is at most the square of this many tolerances: one where (nearly) every
+# reflection is observed (a complete view, coverage at least _SDE_COVERAGE), two on a partial
+# view, where reflections next to the cut land where the surface is missing but no boundary is
+# marked, and add to the SDE without saying anything against the plane.
+_RMS_TOLERANCES = 1.0
+_RMS_PARTIAL = 2.0
 # Planes through one line fitting no lattice make a ring by their SDE when at least this many.
 _IRREGULAR = 3
 # The SDE clause of the selection needs this coverage.
@@ -101,12 +105,13 @@ class Rule:
     r"""Which planes are returned.
 
     With ``best`` the best score among the valid planes (coverage at least
-    :data:`MIN_COVERAGE`, SDE at most :math:`(2\tau)^2` unless ``relative`` is given), a valid
-    plane is kept when its score
-    is at least ``min_score`` and :meth:`bar`, or when its SDE is at most ``sde_max`` (the
-    squared requested tolerance, not widened for noise) with (nearly) every reflection
-    observable and a score of at least half ``min_score`` (a symmetry to within the tolerance
-    in the mean-square sense, though most reflections may land just beyond it).
+    :data:`MIN_COVERAGE`, SDE at most :math:`\tau^2` where at least :data:`_SDE_COVERAGE` of
+    its reflections are observable and :math:`(2\tau)^2` elsewhere, unless ``relative`` is
+    given), a valid plane is kept when its score is at least ``min_score`` and :meth:`bar`, or
+    when its SDE is at most ``sde_max`` (the squared requested tolerance, not widened for
+    noise) with (nearly) every reflection observable and a score of at least half
+    ``min_score`` (a symmetry to within the tolerance in the mean-square sense, though most
+    reflections may land just beyond it).
     """
 
     min_score: float
@@ -462,7 +467,7 @@ def _select(
 
 
 def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: float) -> _Set:
-    """The planes, each polished towards the least SDE where that lowers its SDE by 10 %.
+    """The planes, each polished towards the least SDE where that lowers its SDE.
 
     Only the ``free`` planes (not through the line of a ring) whose SDE exceeds half the
     squared tolerance are polished (an exact symmetry is at the least SDE already), and not on
@@ -481,7 +486,7 @@ def _polished(cloud: Cloud, found: _Set, free: BoolArray, st: Settings, tol: flo
     new = _scored(cloud, pn, pd, st=st, tol=tol, exact=True)
     out = found.take(list(range(len(found.n))))
     for k, i in enumerate(rows):
-        if new.sde[k] < 0.9 * found.sde[i] and new.cover[k] >= MIN_COVERAGE:
+        if new.sde[k] < found.sde[i] and new.cover[k] >= MIN_COVERAGE:
             out.n[i], out.d[i] = new.n[k], new.d[k]
             out.score[i], out.cover[i], out.sde[i] = new.score[k], new.cover[k], new.sde[k]
     return out
@@ -497,12 +502,13 @@ def _accepted(
     slack: float = 0.0,
 ) -> BoolArray:
     """The planes the rule keeps (``best`` from these planes unless given)."""
-    # a plane whose reflections are off the surface by more than twice the tolerance (in the
-    # root-mean-square sense) is no mirror plane, whatever fraction lands within it (the
-    # relative rule of 0.1.0 keeps such partial symmetries when asked for)
+    # a plane whose reflections are off the surface by more than the tolerance (in the
+    # root-mean-square sense; twice it on a partial view) is no mirror plane, whatever fraction
+    # lands within it (the relative rule of 0.1.0 keeps such partial symmetries when asked for)
     valid = cover >= MIN_COVERAGE
     if rule.relative is None:
-        valid &= sde <= (_RMS_TOLERANCES * tol) ** 2
+        rms = np.where(cover >= _SDE_COVERAGE, _RMS_TOLERANCES, _RMS_PARTIAL) * tol
+        valid &= sde <= rms * rms
     if best is None:
         best = float(score[valid].max(initial=0.0))
     bar = rule.bar(best) - slack
@@ -591,15 +597,19 @@ def _two_through(
 ) -> _Set:
     """The planes with only two of those through each continuous line: the best, a right one.
 
-    The second is the member closest to 90° from the best when one is within 10° of that, or
-    else the plane through the line at 90° from the best.
+    The best is the member of the least SDE (every member is a mirror plane, and the score
+    saturates where the SDE still ranks them: a gear of more than 12 teeth, near-symmetric in
+    every tooth's plane, is exactly symmetric in a few); ties go to the better score. The
+    second is the member closest to 90° from the best when one is within 10° of that, or else
+    the plane through the line at 90° from the best.
     """
     removed: set[int] = set()
     kept: set[int] = set()
     extra: list[tuple[FloatArray, FloatArray]] = []
     right = math.cos(math.radians(80.0))
     for axis, point, ranked, _ in rings:
-        first, rest = ranked[0], ranked[1:]
+        first = min(ranked, key=lambda i: (float(found.sde[i]), ranked.index(i)))
+        rest = [i for i in ranked if i != first]
         kept.add(first)
         dots = np.abs(found.n[rest] @ found.n[first]) if rest else np.ones(0)
         if len(rest) and float(dots.min()) <= right:
