@@ -145,8 +145,8 @@ def closest_on_triangles(x: FloatArray, a: FloatArray, b: FloatArray, c: FloatAr
     """Closest points on triangles ``(a, b, c)`` to points ``x`` (all ``(M, 3)``), and region.
 
     The region code is 0 for the interior, 1 to 3 for the vertices ``a``, ``b``, ``c`` and 4 to
-    6 for the edges ``ab``, ``bc``, ``ca`` (Ericson's Voronoi-region test; degenerate triangles
-    fall through to an edge or a vertex).
+    6 for the edges ``ab``, ``bc``, ``ca`` (Ericson's Voronoi-region test; a triangle of zero
+    area gets the closest point of its three edges).
     """
     ab, ac, ap = b - a, c - a, x - a
     d1, d2 = (ab * ap).sum(1), (ac * ap).sum(1)
@@ -157,32 +157,45 @@ def closest_on_triangles(x: FloatArray, a: FloatArray, b: FloatArray, c: FloatAr
     vc = d1 * d4 - d3 * d2
     vb = d5 * d2 - d1 * d6
     va = d3 * d6 - d5 * d4
+    # A degenerate triangle (zero area) divides by zero here: its NaN candidates are replaced
+    # by its nearest vertex below.
     with np.errstate(divide="ignore", invalid="ignore"):
         v_ab = d1 / (d1 - d3)
         w_ac = d2 / (d2 - d6)
         w_bc = (d4 - d3) / ((d4 - d3) + (d5 - d6))
         denom = va + vb + vc
         v_in, w_in = vb / denom, vc / denom
-    region = np.zeros(len(x), dtype=np.int64)
-    out = a + ab * v_in[:, None] + ac * w_in[:, None]
-    # Later tests take precedence (the order of Ericson's early returns, reversed).
-    cases = [
-        ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 5, b + (c - b) * w_bc[:, None]),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), 6, a + ac * w_ac[:, None]),
-        ((d6 >= 0) & (d5 <= d6), 3, c),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), 4, a + ab * v_ab[:, None]),
-        ((d3 >= 0) & (d4 <= d3), 2, b),
-        ((d1 <= 0) & (d2 <= 0), 1, a),
-    ]
+        region = np.zeros(len(x), dtype=np.int64)
+        out = a + ab * v_in[:, None] + ac * w_in[:, None]
+        # Later tests take precedence (the order of Ericson's early returns, reversed).
+        cases = [
+            ((va <= 0) & (d4 - d3 >= 0) & (d5 - d6 >= 0), 5, b + (c - b) * w_bc[:, None]),
+            ((vb <= 0) & (d2 >= 0) & (d6 <= 0), 6, a + ac * w_ac[:, None]),
+            ((d6 >= 0) & (d5 <= d6), 3, c),
+            ((vc <= 0) & (d1 >= 0) & (d3 <= 0), 4, a + ab * v_ab[:, None]),
+            ((d3 >= 0) & (d4 <= d3), 2, b),
+            ((d1 <= 0) & (d2 <= 0), 1, a),
+        ]
     for mask, code, point in cases:
         out = np.where(mask[:, None], point, out)
         region = np.where(mask, code, region)
     bad = ~np.isfinite(out).all(axis=1)  # a degenerate triangle that reached the interior case
     if bad.any():
-        cand = np.stack([a[bad], b[bad], c[bad]], axis=1)
-        k = np.argmin(((cand - x[bad, None, :]) ** 2).sum(-1), axis=1)
-        out[bad] = cand[np.arange(len(k)), k]
-        region[bad] = k + 1
+        # A triangle of zero area is the union of its edges: the closest point of the three
+        # segments (a zero-length one is its vertex).
+        xb = x[bad, None, :]
+        p = np.stack([a[bad], b[bad], c[bad]], axis=1)
+        q = np.stack([b[bad], c[bad], a[bad]], axis=1)
+        e = q - p
+        ee = (e * e).sum(-1)
+        t = np.clip(((xb - p) * e).sum(-1) / np.where(ee > 0, ee, 1.0), 0.0, 1.0)
+        cand = p + t[..., None] * e
+        k = np.argmin(((cand - xb) ** 2).sum(-1), axis=1)
+        rows = np.arange(len(k))
+        out[bad] = cand[rows, k]
+        tk = t[rows, k]
+        # The region: a vertex at a segment's end, else the edge (ab, bc, ca are 4, 5, 6).
+        region[bad] = np.where(tk <= 0.0, k + 1, np.where(tk >= 1.0, (k + 1) % 3 + 1, k + 4))
     return out, region
 
 
