@@ -10,36 +10,14 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from support.torch_heads import HEAD_CFG, direct_outputs, direct_targets  # noqa: E402
+
 from symplane import Plane  # noqa: E402
 from symplane.errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError, ShapeError  # noqa: E402
 from symplane.torch import DirectCriterion, DirectMatcher, DirectPlaneHead  # noqa: E402
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 BAD_COUNTS = [None, "x", 2.5, True, 0, -1, 1e300]
-
-
-def direct_outputs() -> dict[str, Any]:
-    return {
-        "normal": torch.eye(3)[None, :2].clone(),
-        "point": torch.zeros(1, 2, 3),
-        "offset": torch.zeros(1, 2),
-        "logits": torch.zeros(1, 2),
-    }
-
-
-def direct_targets() -> list[Any]:
-    return [Plane(torch.tensor([[-1.0, 0.0, 0.0]]), torch.tensor([0.5]))]
-
-
-HEAD_CFG = {
-    "dim_in": 8,
-    "num_queries": 3,
-    "embed_dim": 8,
-    "decoder_layers": 1,
-    "num_heads": 2,
-    "ffn_dim": 16,
-    "mlp_hidden": 8,
-}
 
 
 def head() -> Any:

@@ -12,6 +12,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from support.torch_heads import HEAD, SYM  # noqa: E402
+
 from symplane.errors import (  # noqa: E402
     ArgumentTypeError,
     InvalidArgumentError,
@@ -692,18 +694,6 @@ def test_unknown_options_are_named() -> None:
         SymmetryHeadConfig.from_dict({"bogus": 1})
 
 
-HEAD = {"dim_in": 8, "features": 8, "out_channels": (4, 4, 8, 8)}
-SYM = {
-    **HEAD,
-    "intermediate_layer_idx": (0, 1, 2, 3),
-    "num_queries": 2,
-    "embed_dim": 8,
-    "decoder_layers": 1,
-    "num_heads": 2,
-    "ffn_dim": 8,
-    "film_mlp_hidden": 8,
-    "cls_hidden": 8,
-}
 DPT = {**HEAD, "intermediate_layer_idx": (0, 1, 2, 3)}
 BAD_NUMBERS = [None, "x", -1, 2.5, math.nan, math.inf, True, 1e300, 1 + 1j]
 

@@ -9,6 +9,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from support.torch_heads import HEAD_CFG, direct_outputs, direct_targets  # noqa: E402
+
 from symplane import Plane, sdf_map  # noqa: E402
 from symplane.errors import ArgumentTypeError, InvalidArgumentError, MissingKeyError, ShapeError  # noqa: E402
 from symplane.torch import (  # noqa: E402
@@ -219,30 +221,6 @@ def sym_outputs() -> dict[str, Any]:
 
 def sym_targets() -> list[dict[str, Any]]:
     return [{"sdf": torch.ones(1, 4, 4), "valid": torch.ones(4, 4, dtype=torch.bool)}]
-
-
-def direct_outputs() -> dict[str, Any]:
-    return {
-        "normal": torch.eye(3)[None, :2].clone(),
-        "point": torch.zeros(1, 2, 3),
-        "offset": torch.zeros(1, 2),
-        "logits": torch.zeros(1, 2),
-    }
-
-
-def direct_targets() -> list[Any]:
-    return [Plane(torch.tensor([[-1.0, 0.0, 0.0]]), torch.tensor([0.5]))]
-
-
-HEAD_CFG = {
-    "dim_in": 8,
-    "num_queries": 3,
-    "embed_dim": 8,
-    "decoder_layers": 1,
-    "num_heads": 2,
-    "ffn_dim": 16,
-    "mlp_hidden": 8,
-}
 
 
 def named(err: pytest.ExceptionInfo[BaseException], name: str) -> bool:

@@ -18,6 +18,8 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
+from support.torch_heads import HEAD, SYM  # noqa: E402
+
 # The tests of VGGT's own code need the vggt package; the argument checks of the module do not.
 needs_vggt = pytest.mark.skipif(
     importlib.util.find_spec("vggt") is None, reason="needs the vggt package (not on PyPI)"
@@ -85,20 +87,6 @@ def test_another_width_is_named(tmp_path: Path) -> None:
     diff = compare_state_dict(build_vggt(**SMALL), wide.state_dict())
     assert diff.mismatched
     assert "aggregator." in diff.describe()
-
-
-HEAD = {"dim_in": 8, "features": 8, "out_channels": (4, 4, 8, 8)}
-SYM = {
-    **HEAD,
-    "intermediate_layer_idx": (0, 1, 2, 3),
-    "num_queries": 2,
-    "embed_dim": 8,
-    "decoder_layers": 1,
-    "num_heads": 2,
-    "ffn_dim": 8,
-    "film_mlp_hidden": 8,
-    "cls_hidden": 8,
-}
 
 
 def _named(err: pytest.ExceptionInfo[BaseException], name: str) -> None:
