@@ -7,34 +7,30 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import raises_naming
 
 from symplane import Plane
 from symplane.errors import ArgumentTypeError, NonFiniteInputError, ShapeError, SymplaneError
 from symplane.viz import plane_basis, plane_quad
 
 
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
-
-
 # ----------------------------------------------------------------------------------- viz
 def test_plane_quad_and_basis_bad_input() -> None:
     pl = Plane([[1.0, 0, 0], [0, 1.0, 0]], [0.0, 0.5])
     bad_normal = Plane.from_unit(np.array([math.inf, 0.0, 0.0]), np.array(0.0), validate=False)
-    _raises(NonFiniteInputError, "`plane`", plane_basis, bad_normal)
+    raises_naming(NonFiniteInputError, "`plane`", plane_basis, bad_normal)
     cplx = Plane.from_unit(pl.normal.astype(complex), pl.offset.astype(complex), validate=False)
-    _raises(ArgumentTypeError, "`plane`", plane_basis, cplx)
-    _raises(ArgumentTypeError, "`plane`", plane_quad, pl.normal, center=[0, 0, 0], size=1.0)
+    raises_naming(ArgumentTypeError, "`plane`", plane_basis, cplx)
+    raises_naming(ArgumentTypeError, "`plane`", plane_quad, pl.normal, center=[0, 0, 0], size=1.0)
     for center, error in [([0.0, 0.0], ShapeError), (0.0, ShapeError), ("abc", ArgumentTypeError)]:
-        _raises(error, "`center`", plane_quad, pl, center=center, size=1.0)
-    _raises(ShapeError, "`center`", plane_quad, pl, center=np.zeros((3, 3)), size=1.0)
-    _raises(NonFiniteInputError, "`center`", plane_quad, pl, center=[math.inf, 0, 0], size=1.0)
+        raises_naming(error, "`center`", plane_quad, pl, center=center, size=1.0)
+    raises_naming(ShapeError, "`center`", plane_quad, pl, center=np.zeros((3, 3)), size=1.0)
+    raises_naming(
+        NonFiniteInputError, "`center`", plane_quad, pl, center=[math.inf, 0, 0], size=1.0
+    )
     for size in [None, "x", math.inf, -1.0, 1j, True]:
-        _raises(SymplaneError, "`size`", plane_quad, pl, center=[0, 0, 0], size=size)
-    _raises(ShapeError, "`size`", plane_quad, pl, center=[0, 0, 0], size=[1.0, 2.0, 3.0])
+        raises_naming(SymplaneError, "`size`", plane_quad, pl, center=[0, 0, 0], size=size)
+    raises_naming(ShapeError, "`size`", plane_quad, pl, center=[0, 0, 0], size=[1.0, 2.0, 3.0])
 
 
 def test_plane_quad_torch_half_and_grad() -> None:
@@ -81,7 +77,7 @@ def test_plot_planes_3d_bad_options(axis: Any, option: str, value: Any, name: st
 
     kwargs: dict[str, Any] = {"center": [0.0, 0.0, 0.0], "size": 2.0, option: value}
     pl = Plane([[1.0, 0, 0], [0, 1.0, 0]], [0.0, 0.5])
-    _raises(SymplaneError, name, plot_planes_3d, axis, pl, **kwargs)
+    raises_naming(SymplaneError, name, plot_planes_3d, axis, pl, **kwargs)
     assert not axis.collections  # nothing drawn before the refusal
 
 
@@ -90,9 +86,9 @@ def test_plot_planes_3d_bad_axis_and_planes(axis: Any) -> None:
 
     pl = Plane([[1.0, 0, 0], [0, 1.0, 0]], [0.0, 0.5])
     for ax in [None, {"a": 1}, "abc", [axis]]:
-        _raises(ArgumentTypeError, "`ax`", plot_planes_3d, ax, pl, center=[0, 0, 0], size=1.0)
+        raises_naming(ArgumentTypeError, "`ax`", plot_planes_3d, ax, pl, center=[0, 0, 0], size=1.0)
     for planes in [pl.normal, [pl], None]:
-        _raises(
+        raises_naming(
             ArgumentTypeError, "`planes`", plot_planes_3d, axis, planes, center=[0, 0, 0], size=1.0
         )
     assert (

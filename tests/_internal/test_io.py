@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import raises_naming
 
 from symplane import errors
 from symplane._internal.images import image_header
@@ -38,7 +39,6 @@ from symplane.errors import (
     FileFormatError,
     InvalidArgumentError,
     ShapeError,
-    SymplaneError,
 )
 from symplane.synthetic import read_png, write_png
 
@@ -319,23 +319,16 @@ def test_bad_image_headers(raw: bytes, words: str) -> None:
 BAD_PATHS = [None, 0, -1, 2.5, True, 1 + 1j, b"x.png"]
 
 
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
-
-
 # --------------------------------------------------------------------------------- paths
 @pytest.mark.parametrize("bad", BAD_PATHS)
 def test_path_arguments_must_be_paths(bad: Any, tmp_path: Path) -> None:
     from symplane.annotate.export import write_json_atomic
 
     img = np.zeros((2, 2), np.uint8)
-    _raises(ArgumentTypeError, "`path`", write_png, bad, img)
-    _raises(ArgumentTypeError, "`path`", read_png, bad)
-    _raises(ArgumentTypeError, "`path`", write_json_atomic, bad, {"a": 1})
-    _raises(ArgumentTypeError, "`path`", read_annotation_json, bad)
+    raises_naming(ArgumentTypeError, "`path`", write_png, bad, img)
+    raises_naming(ArgumentTypeError, "`path`", read_png, bad)
+    raises_naming(ArgumentTypeError, "`path`", write_json_atomic, bad, {"a": 1})
+    raises_naming(ArgumentTypeError, "`path`", read_annotation_json, bad)
     assert not list(tmp_path.iterdir())
 
 
@@ -347,11 +340,11 @@ def test_empty_file_path_is_refused(func: str) -> None:
         "write_png": lambda: write_png("", np.zeros((2, 2), np.uint8)),
         "write_json_atomic": lambda: write_json_atomic("", {"a": 1}),
     }[func]
-    _raises(InvalidArgumentError, "`path`", call)
+    raises_naming(InvalidArgumentError, "`path`", call)
 
 
 def test_write_png_ragged_image(tmp_path: Path) -> None:
-    _raises(ShapeError, "`image`", write_png, tmp_path / "a.png", [[1, 2], [3]])
+    raises_naming(ShapeError, "`image`", write_png, tmp_path / "a.png", [[1, 2], [3]])
     assert not list(tmp_path.iterdir())
 
 

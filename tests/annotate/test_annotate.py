@@ -1,13 +1,14 @@
 from __future__ import annotations
 
 import math
-import re
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from support.annotate_inputs import small_frame, small_scene
+from support.errors import names
 
 from symplane import Plane, fit_plane, reflect
 from symplane.annotate import (
@@ -17,7 +18,6 @@ from symplane.annotate import (
     ImagePair,
     SceneImages,
     SiftMatcher,
-    SparseGeometry,
     annotate_many,
     annotate_scene,
     candidate_planes,
@@ -444,23 +444,6 @@ def test_berlin_dense_plane_is_at_the_sparse_angle_or_better(
     assert np.median(lifted_d / np.maximum(lifted_s, 1)) >= 2.0
 
 
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
-
-
-def _frame() -> Frame:
-    k = np.array([[20.0, 0, 15.5], [0, 20.0, 11.5], [0, 0, 1]])
-    gen = np.random.default_rng(0)
-    sparse = SparseGeometry(gen.random((5, 2)) * 20, gen.random((5, 3)) + 3, np.arange(5))
-    return Frame("a", k, np.eye(4), 32, 24, depth=np.full((24, 32), 3.0), sparse=sparse)
-
-
-def _scene() -> SceneImages:
-    img = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
-    f = Frame("a", np.eye(3), np.eye(4), 32, 24, image=img, depth=np.full((24, 32), 3.0))
-    return SceneImages([f], np.zeros((0, 3)))
-
-
 # --------------------------------------------------------------------------- object types
 @pytest.mark.parametrize("bad", [None, {"a": 1}, "abc", 1, []])
 def test_wrong_objects_named(bad: Any) -> None:
@@ -470,14 +453,14 @@ def test_wrong_objects_named(bad: Any) -> None:
         (lambda: lift_depth(bad, uv), "frame"),
         (lambda: lift_sparse(bad, uv), "frame"),
         (lambda: frame_labels(Plane([1.0, 0, 0], 0.0), bad), "frame"),
-        (lambda: frame_labels(bad, _frame()), "planes"),
-        (lambda: image_labels(bad, _scene()), "annotation"),
+        (lambda: frame_labels(bad, small_frame()), "planes"),
+        (lambda: image_labels(bad, small_scene()), "annotation"),
         (lambda: SiftMatcher().match_features(bad, bad), "a"),
-        (lambda: extract_features(_scene(), bad), "matcher"),
-        (lambda: candidate_planes(_scene(), [], matcher=bad), "matcher"),
-        (lambda: candidate_planes(_scene(), [], settings=bad), "settings"),
-        (lambda: annotate_scene(_scene(), matcher=bad, pairs=[]), "matcher"),
-        (lambda: annotate_scene(_scene(), settings=bad, pairs=[]), "settings"),
+        (lambda: extract_features(small_scene(), bad), "matcher"),
+        (lambda: candidate_planes(small_scene(), [], matcher=bad), "matcher"),
+        (lambda: candidate_planes(small_scene(), [], settings=bad), "settings"),
+        (lambda: annotate_scene(small_scene(), matcher=bad, pairs=[]), "matcher"),
+        (lambda: annotate_scene(small_scene(), settings=bad, pairs=[]), "settings"),
     ]:
         if bad is None and arg in ("matcher", "settings"):
             continue  # None is their documented default

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import shutil
 import signal
 import subprocess
@@ -18,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from support.errors import names
 
 from symplane.annotate import (
     AnnotationInputError,
@@ -115,10 +115,6 @@ def test_find_scenes_never_follows_a_link_out_of_the_root(tmp_path: Path) -> Non
     (root / "again").symlink_to(root / "a")  # inside: a second name for scene a
     (root / "loop").symlink_to(root)  # a loop: visited once
     assert [s.name for s in find_scenes(root)] == ["a", "again"]
-
-
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
 
 
 def test_batch_record_from_dict() -> None:

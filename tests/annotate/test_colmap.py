@@ -5,7 +5,6 @@ on a NaN median."""
 from __future__ import annotations
 
 import math
-import re
 import shutil
 import struct
 import time
@@ -14,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import names
 
 from symplane.annotate import (
     AnnotationInputError,
@@ -216,10 +216,6 @@ def test_read_image_and_colmap_names_outside_the_folder(tmp_path: Path) -> None:
     assert pycolmap is not None
     with pytest.raises(FileFormatError, match=r"secret\.png.*outside"):
         read_colmap(model, images)
-
-
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
 
 
 def test_load_scene_images_options(tmp_path: Path) -> None:

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import raises_naming
 
 from symplane import Plane
 from symplane.annotate import (
@@ -99,23 +100,16 @@ QUAD = np.array([[-1.0, -1, 4], [1, -1, 4], [1, 1, 4], [-1, 1, 4]])
 K = np.array([[30.0, 0, 15.5], [0, 30.0, 11.5], [0, 0, 1]])
 
 
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
-
-
 # ---------------------------------------------------------------------------------- JSON
 def test_write_json_atomic_bad_documents(tmp_path: Path) -> None:
     from symplane.annotate.export import write_json_atomic
 
     dest = tmp_path / "d.json"
-    _raises(NonFiniteInputError, "`document`", write_json_atomic, dest, {"x": math.nan})
-    _raises(ArgumentTypeError, "`document`", write_json_atomic, dest, {"x": object()})
+    raises_naming(NonFiniteInputError, "`document`", write_json_atomic, dest, {"x": math.nan})
+    raises_naming(ArgumentTypeError, "`document`", write_json_atomic, dest, {"x": object()})
     loop: list[Any] = []
     loop.append(loop)
-    _raises(InvalidArgumentError, "`document`", write_json_atomic, dest, loop)
+    raises_naming(InvalidArgumentError, "`document`", write_json_atomic, dest, loop)
     assert not dest.exists()
     with pytest.raises(TypeError):  # still a TypeError, as documented before
         write_json_atomic(dest, {1j})
@@ -165,7 +159,7 @@ def _draw(**kwargs: Any) -> Any:
 )
 def test_draw_planes_bad_input(kwargs: dict[str, Any], error: type[Exception], name: str) -> None:
     pytest.importorskip("cv2")
-    _raises(error, name, _draw, **kwargs)
+    raises_naming(error, name, _draw, **kwargs)
 
 
 def test_draw_planes_valid_variants_still_draw() -> None:
@@ -211,7 +205,7 @@ def test_save_plane_overlays_bad_options(
 
     scene, ann = small_scene
     kwargs: dict[str, Any] = {"out_dir": tmp_path, option: value}
-    _raises(SymplaneError, f"`{option}`", save_plane_overlays, scene, ann, **kwargs)
+    raises_naming(SymplaneError, f"`{option}`", save_plane_overlays, scene, ann, **kwargs)
 
 
 @pytest.mark.parametrize(
@@ -235,7 +229,7 @@ def test_export_scene_3d_bad_options(
 
     scene, ann = small_scene
     kwargs: dict[str, Any] = {"path": tmp_path / "s.ply", option: value}
-    _raises(SymplaneError, f"`{option}`", export_scene_3d, scene, ann, **kwargs)
+    raises_naming(SymplaneError, f"`{option}`", export_scene_3d, scene, ann, **kwargs)
     assert not list(tmp_path.iterdir())
 
 
@@ -243,8 +237,8 @@ def test_write_annotation_json_bad_path(small_scene: tuple[Any, Any]) -> None:
     from symplane.annotate.export import write_annotation_json
 
     _, ann = small_scene
-    _raises(ArgumentTypeError, "`path`", write_annotation_json, 1.5, ann)
-    _raises(InvalidArgumentError, "`path`", write_annotation_json, "", ann)
+    raises_naming(ArgumentTypeError, "`path`", write_annotation_json, 1.5, ann)
+    raises_naming(InvalidArgumentError, "`path`", write_annotation_json, "", ann)
 
 
 # ---------------------------------------------------------------- annotation JSON

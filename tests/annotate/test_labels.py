@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.annotate_inputs import small_frame, small_scene
 
 from symplane import Plane
 from symplane.annotate import (
@@ -266,19 +267,6 @@ def test_json_without_scene_is_unchanged() -> None:
     assert annotation_to_dict(ann)["images"] == []
 
 
-def _frame() -> Frame:
-    k = np.array([[20.0, 0, 15.5], [0, 20.0, 11.5], [0, 0, 1]])
-    gen = np.random.default_rng(0)
-    sparse = SparseGeometry(gen.random((5, 2)) * 20, gen.random((5, 3)) + 3, np.arange(5))
-    return Frame("a", k, np.eye(4), 32, 24, depth=np.full((24, 32), 3.0), sparse=sparse)
-
-
-def _scene() -> SceneImages:
-    img = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
-    f = Frame("a", np.eye(3), np.eye(4), 32, 24, image=img, depth=np.full((24, 32), 3.0))
-    return SceneImages([f], np.zeros((0, 3)))
-
-
 @pytest.mark.parametrize("plane_fault", ["nan", "zero", "complex"])
 def test_label_planes_values(plane_fault: str) -> None:
     n = np.array([[1.0, 0.0, 0.0]])
@@ -289,6 +277,6 @@ def test_label_planes_values(plane_fault: str) -> None:
         n[:] = 0.0
     bad = Plane.from_unit(n.astype(complex) if plane_fault == "complex" else n, d, validate=False)
     with pytest.raises(SymplaneError, match="`planes`"):
-        frame_labels(bad, _frame())
+        frame_labels(bad, small_frame())
     with pytest.raises(SymplaneError, match="`annotation`"):
-        image_labels(bad, _scene())
+        image_labels(bad, small_scene())

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.annotate_inputs import small_frame
 
 from symplane.annotate import (
     AnnotationInputError,
@@ -21,15 +22,8 @@ from symplane.camera import intrinsics_matrix, project_points, unproject_pixels
 from symplane.errors import InvalidArgumentError, SymplaneError
 
 
-def _frame() -> Frame:
-    k = np.array([[20.0, 0, 15.5], [0, 20.0, 11.5], [0, 0, 1]])
-    gen = np.random.default_rng(0)
-    sparse = SparseGeometry(gen.random((5, 2)) * 20, gen.random((5, 3)) + 3, np.arange(5))
-    return Frame("a", k, np.eye(4), 32, 24, depth=np.full((24, 32), 3.0), sparse=sparse)
-
-
 def test_lift_options() -> None:
-    f = _frame()
+    f = small_frame()
     for bad in (None, "x", math.nan, -1.0):
         with pytest.raises(InvalidArgumentError, match="`max_relative_step`"):
             lift_depth(f, np.zeros((1, 2)), max_relative_step=bad)
@@ -49,13 +43,13 @@ def test_lift_options() -> None:
 )
 def test_lift_pixels_checked(func: Any, uv: Any) -> None:
     with pytest.raises(SymplaneError, match="`uv`"):
-        func(_frame(), uv)
+        func(small_frame(), uv)
 
 
 def test_lift_depth_far_pixels_are_not_lifted() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        r = lift_depth(_frame(), np.array([[1e300, 3.0], [-1e300, 5.0], [10.0, 10.0]]))
+        r = lift_depth(small_frame(), np.array([[1e300, 3.0], [-1e300, 5.0], [10.0, 10.0]]))
     assert r.ok.tolist() == [False, False, True]
     assert np.isfinite(r.points).all()
 

@@ -3,20 +3,16 @@
 from __future__ import annotations
 
 import math
-import re
 from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import names
 
 from symplane.annotate import FeatureMatcher, Matcher, Matches, SiftMatcher
 from symplane.errors import ArgumentTypeError, InvalidArgumentError, NonFiniteInputError, ShapeError
 
 BAD_NUMBERS = [None, "x", math.nan, math.inf, True, 1 + 1j]
-
-
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
 
 
 # --------------------------------------------------------------------------- scalar options

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import re
 from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import names
 
 from symplane.annotate import (
     Features,
@@ -20,10 +20,6 @@ from symplane.annotate import (
     select_pairs,
 )
 from symplane.errors import InvalidArgumentError, SymplaneError
-
-
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
 
 
 @pytest.mark.parametrize(

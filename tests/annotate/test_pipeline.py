@@ -2,24 +2,14 @@
 
 from __future__ import annotations
 
-import re
 from typing import Any
 
-import numpy as np
 import pytest
+from support.annotate_inputs import small_scene
+from support.errors import names
 
-from symplane.annotate import Frame, SceneImages, annotate_scene
+from symplane.annotate import annotate_scene
 from symplane.errors import InvalidArgumentError
-
-
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
-
-
-def _scene() -> SceneImages:
-    img = (np.random.default_rng(0).random((24, 32, 3)) * 255).astype(np.uint8)
-    f = Frame("a", np.eye(3), np.eye(4), 32, 24, image=img, depth=np.full((24, 32), 3.0))
-    return SceneImages([f], np.zeros((0, 3)))
 
 
 @pytest.mark.parametrize(
@@ -40,5 +30,5 @@ def _scene() -> SceneImages:
 )
 def test_annotate_scene_options(kwargs: dict[str, Any], arg: str) -> None:
     with pytest.raises(InvalidArgumentError) as err:
-        annotate_scene(_scene(), **{"executor": "serial", **kwargs})
+        annotate_scene(small_scene(), **{"executor": "serial", **kwargs})
     assert names(err, arg)

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 import math
 import os
-import re
 import struct
 from pathlib import Path
 
 import numpy as np
 import pytest
+from support.errors import names
 
 from symplane.annotate import AnnotationInputError, list_images, read_image, scene_from_views
 from symplane.errors import FileFormatError, InvalidArgumentError
@@ -123,10 +123,6 @@ def test_names_with_newlines(tmp_path: Path) -> None:
     with pytest.raises(FileFormatError) as info:
         read_image(odd)
     assert "\n" not in str(info.value)  # quoted: the message stays one line
-
-
-def names(err: pytest.ExceptionInfo[BaseException], arg: str) -> bool:
-    return re.search(rf"`{re.escape(arg)}", str(err.value)) is not None
 
 
 def test_scene_from_views_arguments() -> None:

@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import raises_naming
 
 from symplane.errors import FileFormatError, SymplaneError
 
@@ -105,18 +106,11 @@ def test_files_linked_from_outside_are_never_read(root: Path, tmp_path: Path) ->
     assert len(load_scene(root).views) == 2
 
 
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
-
-
 def test_scene_folders_must_be_paths() -> None:
     from symplane.synthetic import ViewDataset, load_scene
 
-    _raises(ArgumentTypeError, "`path`", load_scene, 3)
-    _raises(ArgumentTypeError, "`root`", ViewDataset, None)
+    raises_naming(ArgumentTypeError, "`path`", load_scene, 3)
+    raises_naming(ArgumentTypeError, "`root`", ViewDataset, None)
 
 
 # ----------------------------------------------------------------------------- synthetic
@@ -133,13 +127,13 @@ def test_save_scene_bad_views_and_options(hall: Any, tmp_path: Path) -> None:
 
     views = render_views(hall, 1, size=8, seed=0)
     for bad in ["abc", {"items": views}, None]:
-        _raises(ArgumentTypeError, "`views`", save_scene, tmp_path / "s", hall, bad)
-    _raises(ArgumentTypeError, "`views[0]`", save_scene, tmp_path / "s", hall, [None])
-    _raises(ArgumentTypeError, "`path`", save_scene, 3, hall, views)
-    _raises(
+        raises_naming(ArgumentTypeError, "`views`", save_scene, tmp_path / "s", hall, bad)
+    raises_naming(ArgumentTypeError, "`views[0]`", save_scene, tmp_path / "s", hall, [None])
+    raises_naming(ArgumentTypeError, "`path`", save_scene, 3, hall, views)
+    raises_naming(
         ArgumentTypeError, "`visibility`", save_scene, tmp_path / "s", hall, views, visibility="x"
     )
-    _raises(
+    raises_naming(
         ArgumentTypeError, "`overwrite`", save_scene, tmp_path / "s", hall, views, overwrite="x"
     )
     assert not list(tmp_path.iterdir())

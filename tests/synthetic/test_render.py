@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import raises_naming
 
 from symplane import Plane
 from symplane.errors import ArgumentTypeError, ShapeError, SymplaneError
@@ -24,13 +25,6 @@ from symplane.synthetic import (
 from symplane.synthetic.render import _plane_visibility
 
 trimesh = pytest.importorskip("trimesh")  # the scenes are meshes
-
-
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
 
 
 # ----------------------------------------------------------------------------- synthetic
@@ -63,8 +57,10 @@ def test_render_options_are_checked_first(hall: Any, option: str, value: Any) ->
     from symplane.synthetic import render_view, render_views, sample_cameras
 
     cam = sample_cameras(hall, 1, size=(8, 8), seed=0)[0]
-    _raises(SymplaneError, f"`{option}`", render_view, hall, cam, **{option: value})
-    _raises(SymplaneError, f"`{option}`", render_views, hall, 1, size=8, seed=0, **{option: value})
+    raises_naming(SymplaneError, f"`{option}`", render_view, hall, cam, **{option: value})
+    raises_naming(
+        SymplaneError, f"`{option}`", render_views, hall, 1, size=8, seed=0, **{option: value}
+    )
 
 
 def test_render_view_camera_and_name(hall: Any) -> None:
@@ -72,8 +68,8 @@ def test_render_view_camera_and_name(hall: Any) -> None:
 
     cam = sample_cameras(hall, 1, size=(8, 8), seed=0)[0]
     for bad in [None, {"a": 1}, [cam]]:
-        _raises(ArgumentTypeError, "`camera`", render_view, hall, bad)
-    _raises(ArgumentTypeError, "`name`", render_view, hall, cam, name=None)
+        raises_naming(ArgumentTypeError, "`camera`", render_view, hall, bad)
+    raises_naming(ArgumentTypeError, "`name`", render_view, hall, cam, name=None)
 
 
 KINDS = list(SCENE_KINDS)

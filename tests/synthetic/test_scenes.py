@@ -11,6 +11,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import cKDTree
+from support.errors import raises_naming
 
 from symplane import Plane
 from symplane.errors import (
@@ -18,7 +19,6 @@ from symplane.errors import (
     DegenerateInputError,
     NonFiniteInputError,
     ShapeError,
-    SymplaneError,
 )
 from symplane.synthetic import (
     SCENE_KINDS,
@@ -27,13 +27,6 @@ from symplane.synthetic import (
 )
 
 trimesh = pytest.importorskip("trimesh")  # the scenes are meshes
-
-
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
 
 
 # -------------------------------------------------------------------------- group arrays
@@ -52,7 +45,7 @@ def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs:
     ],
 )
 def test_symmetry_group_bad_normals(normals: Any, error: type[Exception]) -> None:
-    _raises(error, "`normals`", symmetry_group, normals)
+    raises_naming(error, "`normals`", symmetry_group, normals)
 
 
 trimesh = pytest.importorskip("trimesh")

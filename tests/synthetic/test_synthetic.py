@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from support.errors import raises_naming
 
 trimesh = pytest.importorskip("trimesh")
 
@@ -176,13 +177,6 @@ def test_one_camera_model(scenes, views):
     np.testing.assert_array_equal(again.depth, view.depth)
 
 
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
-
-
 # ----------------------------------------------------------------------------- synthetic
 @pytest.fixture(scope="module")
 def hall() -> Any:
@@ -195,9 +189,9 @@ def hall() -> Any:
 def test_negative_seeds(hall: Any) -> None:
     from symplane.synthetic import make_scene, render_views, sample_cameras
 
-    _raises(InvalidArgumentError, "`seed`", make_scene, "hall", seed=-1)
-    _raises(InvalidArgumentError, "`seed`", sample_cameras, hall, 1, size=8, seed=-1)
-    _raises(InvalidArgumentError, "`seed`", render_views, hall, 1, size=8, seed=-1)
+    raises_naming(InvalidArgumentError, "`seed`", make_scene, "hall", seed=-1)
+    raises_naming(InvalidArgumentError, "`seed`", sample_cameras, hall, 1, size=8, seed=-1)
+    raises_naming(InvalidArgumentError, "`seed`", render_views, hall, 1, size=8, seed=-1)
     view = render_views(hall, 1, size=8, seed=0)[0]
     for near in [None, "x", -1.0, math.nan]:
-        _raises(SymplaneError, "`near`", plane_polygons, view, hall, near=near)
+        raises_naming(SymplaneError, "`near`", plane_polygons, view, hall, near=near)

@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from support.errors import raises_naming
 
-from symplane.errors import ArgumentTypeError, NonFiniteInputError, ShapeError, SymplaneError
+from symplane.errors import ArgumentTypeError, NonFiniteInputError, ShapeError
 from symplane.synthetic import (
     fold_points,
     make_scene,
@@ -21,24 +22,17 @@ from symplane.synthetic.texture import make_appearance, surface_albedo
 trimesh = pytest.importorskip("trimesh")  # the scenes are meshes
 
 
-def _raises(cls: type[Exception], name: str, func: Any, /, *args: Any, **kwargs: Any) -> None:
-    with pytest.raises(cls) as info:
-        func(*args, **kwargs)
-    assert isinstance(info.value, SymplaneError)
-    assert name in str(info.value), str(info.value)
-
-
 def test_fold_points_bad_arrays() -> None:
     g = symmetry_group([[1.0, 0.0, 0.0]])
     pts = np.ones((4, 3))
-    _raises(ShapeError, "`points`", fold_points, np.ones((4, 2)), g)
-    _raises(ArgumentTypeError, "`points`", fold_points, pts.astype(complex), g)
-    _raises(NonFiniteInputError, "`points`", fold_points, [[math.nan, 0, 0]], g)
-    _raises(ShapeError, "`group`", fold_points, pts, g[:0])
-    _raises(ShapeError, "`group`", fold_points, pts, g[..., :2])
+    raises_naming(ShapeError, "`points`", fold_points, np.ones((4, 2)), g)
+    raises_naming(ArgumentTypeError, "`points`", fold_points, pts.astype(complex), g)
+    raises_naming(NonFiniteInputError, "`points`", fold_points, [[math.nan, 0, 0]], g)
+    raises_naming(ShapeError, "`group`", fold_points, pts, g[:0])
+    raises_naming(ShapeError, "`group`", fold_points, pts, g[..., :2])
     g_inf = g.copy()
     g_inf[1, 0, 0] = math.inf
-    _raises(NonFiniteInputError, "`group`", fold_points, pts, g_inf)
+    raises_naming(NonFiniteInputError, "`group`", fold_points, pts, g_inf)
     folded, index = fold_points(np.zeros((0, 3)), g)  # a set-level function: empty in, empty out
     assert folded.shape == (0, 3)
     assert index.shape == (0,)
