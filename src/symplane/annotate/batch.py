@@ -67,6 +67,7 @@ from .._internal.checks import check_bool, check_int, check_items, check_mapping
 from .._internal.io import check_path, within, write_text_atomic
 from .._internal.jsondoc import Arr, At, Bool, Int, Map, Nullable, Num, Obj, Str, load_json
 from ..errors import ArgumentTypeError, InvalidArgumentError, SymplaneError
+from ._diagnosis import Diagnosis
 from ._parallel import import_distributed, run_dask, run_processes
 from ._settings import check_workers
 from ._staging import remove_leftovers, write_outputs
@@ -549,9 +550,12 @@ def _kept(job: _SceneJob, previous: BatchRecord | None) -> BatchRecord | None:
         return None  # written by a batch without viz
     source = previous.source if previous is not None else None
     timings = dict(previous.timings) if previous is not None else {}
-    # The reason a scene without planes has, as the run that wrote planes.json recorded it.
+    # The reason a scene without planes has, as the run that wrote planes.json recorded it
+    # (formatted by Diagnosis, as for a fresh run).
     found = doc.get("diagnosis")
-    why = None if found is None else f"{found['reason']}; {found['hint']}"[:_REASON_CHARS]
+    why = None
+    if found is not None:
+        why = Diagnosis(found["stage"], found["reason"], found["hint"]).message[:_REASON_CHARS]
     return BatchRecord(
         job.scene.name,
         "ok",
