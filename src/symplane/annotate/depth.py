@@ -455,6 +455,10 @@ class _Working:
 def working_size(width: int, height: int, max_size: int) -> tuple[int, int]:
     """``(h, w)`` of an image resized so that its longer side is at most ``max_size``.
 
+    Shapes
+    ------
+    - not applicable (sizes in pixels; an image no larger than ``max_size`` keeps its size)
+
     Examples
     --------
     >>> working_size(3264, 2448, 1024)

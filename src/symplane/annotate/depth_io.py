@@ -577,7 +577,28 @@ DEPTH_CHOICES = ("stereo", "sparse")
 
 
 def check_depth_option(value: Any, func: str, name: str = "depth") -> str | Path:
-    """``"stereo"``, ``"sparse"``, or the folder ``value`` names (which must be a directory)."""
+    """``"stereo"``, ``"sparse"``, or the folder ``value`` names (which must be a directory).
+
+    The check of the ``depth`` option of :func:`~symplane.annotate.annotate_scene` and of
+    ``symplane annotate --depth``, done before any slow step.
+
+    Shapes
+    ------
+    - not applicable
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> check_depth_option("stereo", "annotate_scene")
+    'stereo'
+    >>> folder = tempfile.mkdtemp()
+    >>> check_depth_option(folder, "annotate_scene") == Path(folder)
+    True
+    >>> check_depth_option("dense", "annotate_scene")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    symplane.errors.AnnotationInputError: annotate_scene: `depth` must be 'stereo', 'sparse' or ...
+    """
     if isinstance(value, str) and value in DEPTH_CHOICES:
         return value
     if isinstance(value, (str, os.PathLike)):

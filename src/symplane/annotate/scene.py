@@ -306,6 +306,10 @@ def is_resized_size(h: int, w: int, height: int, width: int) -> bool:
     A resize by ``s`` rounds each side, ``w = round(width s)`` and ``h = round(height s)``, so
     ``|w height - h width| <= (height + width) / 2``; any other size is a different picture.
 
+    Shapes
+    ------
+    - not applicable (sizes in pixels)
+
     Examples
     --------
     >>> is_resized_size(768, 1024, 2448, 3264), is_resized_size(1024, 768, 2448, 3264)
